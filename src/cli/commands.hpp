@@ -1,0 +1,26 @@
+// Subcommands of the `bpql` executable. Each takes the arguments after its name and
+// returns the process exit status: 0 success, 2 bad input or a refused request, 1 a
+// failure while running.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace bpql::cli {
+
+inline constexpr int kExitOk = 0;
+inline constexpr int kExitFailure = 1;
+inline constexpr int kExitBadInput = 2;
+
+struct Command {
+  const char* name;
+  const char* summary;
+  int (*run)(const std::vector<std::string>& args);
+};
+
+int RunVerify(const std::vector<std::string>& args);
+
+/// The table of subcommands, in the order `bpql --help` lists them.
+const std::vector<Command>& Commands();
+
+}  // namespace bpql::cli

@@ -1,0 +1,45 @@
+// bpql: command-line front end. Thin: parsing and printing here, all work in bpql_core.
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "commands.hpp"
+
+namespace bpql::cli {
+
+const std::vector<Command>& Commands() {
+  static const std::vector<Command> commands = {
+      {"verify", "exact tabular quantities of a CDMDP and checks of the paper's theory", RunVerify},
+  };
+  return commands;
+}
+
+}  // namespace bpql::cli
+
+namespace {
+
+void PrintUsage(std::FILE* out) {
+  std::fprintf(out,
+               "bpql: belief projection-based RL for environments with delayed feedback\n\n"
+               "usage: bpql COMMAND [OPTIONS]    (bpql COMMAND --help for its options)\n\ncommands:\n");
+  for (const auto& c : bpql::cli::Commands()) std::fprintf(out, "  %-10s %s\n", c.name, c.summary);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    PrintUsage(stderr);
+    return bpql::cli::kExitBadInput;
+  }
+  const std::string name = argv[1];
+  if (name == "--help" || name == "-h" || name == "help") {
+    PrintUsage(stdout);
+    return bpql::cli::kExitOk;
+  }
+  std::vector<std::string> args(argv + 2, argv + argc);
+  for (const auto& c : bpql::cli::Commands())
+    if (name == c.name) return c.run(args);
+  std::fprintf(stderr, "bpql: unknown command '%s' (bpql --help lists them)\n", name.c_str());
+  return bpql::cli::kExitBadInput;
+}
