@@ -1,12 +1,122 @@
-#include <cstdio>
+// bpql verify: parse options, run bpql::RunVerify, print the report, write the JSON.
+#include <boost/program_options.hpp>
+#include <fmt/format.h>
 
+#include <cstdio>
+#include <iostream>
+
+#include "bpql/mdp_io.hpp"
+#include "bpql/verify.hpp"
 #include "commands.hpp"
+#include "problem_options.hpp"
+
+namespace po = boost::program_options;
 
 namespace bpql::cli {
 
-int RunVerify(const std::vector<std::string>&) {
-  std::fprintf(stderr, "bpql verify: not built yet\n");
-  return kExitFailure;
+namespace {
+
+int Fail(const Status& status) {
+  std::fprintf(stderr, "bpql verify: %s\n", status.message().c_str());
+  const bool bad_input = status.code() == StatusCode::kInvalidArgument || status.code() == StatusCode::kResourceExhausted;
+  return bad_input ? kExitBadInput : kExitFailure;
+}
+
+SolveMethod ParseMethod(const std::string& text, bool* ok) {
+  *ok = true;
+  if (text == "auto") return SolveMethod::kAuto;
+  if (text == "direct") return SolveMethod::kDirect;
+  if (text == "iterative") return SolveMethod::kIterative;
+  *ok = false;
+  return SolveMethod::kAuto;
+}
+
+}  // namespace
+
+int RunVerify(const std::vector<std::string>& argv) {
+  ProblemArgs problem;
+  std::string weights = "stationary", json_path, method = "auto", memory_limit, write_mdp, write_policy;
+  double alpha = 0.0;
+  VerifyOptions options;
+  bool quiet = false, help = false;
+  po::options_description desc(
+      "bpql verify: every exact tabular quantity of a constant-delay MDP (augmented chain, stationary\n"
+      "distribution, belief projection, beta values, both beta Q fixed points, contraction) and the\n"
+      "paper's checks on them.\n\nusage: bpql verify [OPTIONS]\n\noptions");
+  AddProblemOptions(desc, problem, "two-state", 2, "softmax:1:1");
+  desc.add_options()
+      ("alpha", po::value(&alpha)->default_value(0.0), "soft-evaluation temperature alpha >= 0 (0: ordinary evaluation)")
+      ("weights", po::value(&weights)->default_value("stationary")->value_name("W"),
+       "weights of the projection: stationary (the hypothesis of Proposition 3.2), uniform, or FILE "
+       "(a JSON array of j non-negative numbers)")
+      ("json", po::value(&json_path)->value_name("OUT"), "write the bpql-verify/1 result to OUT (atomically)")
+      ("method", po::value(&method)->default_value("auto"),
+       "linear solves: auto (sparse LU up to --direct-limit augmented states, iterative beyond), direct, iterative")
+      ("direct-limit", po::value(&options.solve.direct_limit)->default_value(options.solve.direct_limit),
+       "largest j solved by sparse LU under --method auto")
+      ("tolerance", po::value(&options.iteration.tolerance)->default_value(options.iteration.tolerance),
+       "stopping tolerance of the projected iterations (relative sup-norm change)")
+      ("max-iterations", po::value(&options.iteration.max_iterations)->default_value(options.iteration.max_iterations),
+       "iteration cap of the projected iterations")
+      ("memory-limit", po::value(&memory_limit)->value_name("SIZE"),
+       "refuse requests estimated above SIZE (e.g. 8G); default: the machine's available memory")
+      ("write-mdp", po::value(&write_mdp)->value_name("FILE"), "also write the MDP as bpql-mdp/1")
+      ("write-policy", po::value(&write_policy)->value_name("FILE"), "also write the augmented policy as bpql-policy/1")
+      ("quiet", po::bool_switch(&quiet), "no report on stdout")
+      ("help,h", po::bool_switch(&help), "show this help");
+  po::variables_map vm;
+  try {
+    po::store(po::command_line_parser(argv).options(desc).run(), vm);
+    po::notify(vm);
+  } catch (const po::error& e) {
+    std::fprintf(stderr, "bpql verify: %s (bpql verify --help lists the options)\n", e.what());
+    return kExitBadInput;
+  }
+  if (help) {
+    std::cout << desc << "\nExit status: 0 success, 2 bad input or a request refused up front, 1 a numerical failure.\n";
+    return kExitOk;
+  }
+  problem.discount_given = vm.count("discount") > 0;
+  if (problem.mdp_file.empty() && problem.garnet.empty() && problem.toy.empty()) problem.toy = "two-state";
+
+  FiniteMdp mdp;
+  if (Status st = LoadProblemMdp(problem, &mdp); !st.ok()) return Fail(st);
+  AugmentedSpace space;
+  if (Status st = AugmentedSpace::Create(mdp.num_states, mdp.num_actions, problem.delay, &space); !st.ok()) return Fail(st);
+  if (!memory_limit.empty())
+    if (Status st = ParseByteSize(memory_limit, "--memory-limit", &options.memory_limit_bytes); !st.ok()) return Fail(st);
+  // Refuse oversized requests before building the policy (itself j x m).
+  if (Status st = EstimateVerifyMemory(mdp, space).Check(options.memory_limit_bytes); !st.ok()) return Fail(st);
+  bool method_ok;
+  options.solve.method = ParseMethod(method, &method_ok);
+  options.stationary.method = options.solve.method;
+  options.stationary.direct_limit = options.solve.direct_limit;
+  if (!method_ok) return Fail(Status::InvalidArgument(fmt::format("--method: '{}' is not auto, direct or iterative", method)));
+  if (!(options.iteration.tolerance > 0.0))
+    return Fail(Status::InvalidArgument("--tolerance: must be positive"));
+  RowMatrix policy;
+  if (Status st = LoadProblemPolicy(problem, mdp, space, &policy); !st.ok()) return Fail(st);
+  options.delay = problem.delay;
+  options.alpha = alpha;
+  options.weight_source = weights;
+  if (weights == "stationary") {
+    options.weight_kind = WeightKind::kStationary;
+  } else if (weights == "uniform") {
+    options.weight_kind = WeightKind::kUniform;
+  } else {
+    options.weight_kind = WeightKind::kFile;
+    if (Status st = ReadWeightsFile(weights, space.size(), &options.file_weights); !st.ok()) return Fail(st);
+  }
+  VerifyResult result;
+  if (Status st = bpql::RunVerify(mdp, policy, options, &result); !st.ok()) return Fail(st);
+  if (!json_path.empty())
+    if (Status st = WriteFileAtomically(json_path, VerifyResultToJson(mdp, result).dump(1) + "\n"); !st.ok()) return Fail(st);
+  if (!write_mdp.empty())
+    if (Status st = WriteFileAtomically(write_mdp, MdpToJson(mdp).dump(1) + "\n"); !st.ok()) return Fail(st);
+  if (!write_policy.empty())
+    if (Status st = WriteFileAtomically(write_policy, PolicyToJson(space, policy).dump(1) + "\n"); !st.ok()) return Fail(st);
+  if (!quiet) std::fputs(VerifyReport(mdp, result).c_str(), stdout);
+  return kExitOk;
 }
 
 }  // namespace bpql::cli

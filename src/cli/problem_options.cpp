@@ -1,0 +1,130 @@
+#include "problem_options.hpp"
+
+#include <fmt/format.h>
+
+#include <charconv>
+#include <sstream>
+
+#include "bpql/mdp_io.hpp"
+#include "bpql/policy.hpp"
+
+namespace po = boost::program_options;
+
+namespace bpql::cli {
+
+namespace {
+
+std::vector<std::string> Split(const std::string& text, char sep) {
+  std::vector<std::string> parts;
+  std::stringstream in(text);
+  std::string part;
+  while (std::getline(in, part, sep)) parts.push_back(part);
+  return parts;
+}
+
+template <typename T>
+bool ParseNumber(const std::string& text, T* value) {
+  const char* end = text.data() + text.size();
+  auto [ptr, ec] = std::from_chars(text.data(), end, *value);
+  return ec == std::errc() && ptr == end && !text.empty();
+}
+
+Status ParseSoftmaxSpec(const std::string& spec, const std::string& prefix, std::uint64_t* seed, double* temperature) {
+  const auto parts = Split(spec.substr(prefix.size()), ':');
+  if (parts.size() != 2 || !ParseNumber(parts[0], seed) || !ParseNumber(parts[1], temperature) || !(*temperature > 0.0))
+    return Status::InvalidArgument(
+        fmt::format("--policy: '{}' must be {}SEED:TEMP with an integer seed and a temperature > 0", spec, prefix));
+  return Status::Ok();
+}
+
+}  // namespace
+
+void AddProblemOptions(po::options_description& desc, ProblemArgs& args, const std::string& default_toy,
+                       int default_delay, const std::string& default_policy) {
+  args.toy = "";
+  args.delay = default_delay;
+  args.policy = default_policy;
+  desc.add_options()
+      ("mdp", po::value(&args.mdp_file)->value_name("FILE"), "MDP file in the bpql-mdp/1 format")
+      ("garnet", po::value(&args.garnet)->value_name("N,M,B"),
+       "random Garnet MDP: N states, M actions, B successors per (s, a)")
+      ("seed", po::value(&args.seed)->default_value(0), "seed of the Garnet generator")
+      ("toy", po::value(&args.toy)->value_name("NAME"),
+       ("built-in toy MDP: two-state, ring or gridworld (default: " + default_toy + ")").c_str())
+      ("discount", po::value(&args.discount)->value_name("GAMMA"),
+       "discount in (0, 1) for --garnet and --toy (default 0.9); files carry their own")
+      ("delay", po::value(&args.delay)->default_value(default_delay), "observation delay d >= 0")
+      ("policy", po::value(&args.policy)->default_value(default_policy)->value_name("SPEC"),
+       "augmented policy: FILE (bpql-policy/1), uniform, softmax:SEED:TEMP (random logits / TEMP per "
+       "augmented state), lifted:FILE (a delay-0 policy file lifted through the belief), or "
+       "lifted-softmax:SEED:TEMP (a random policy on original states, lifted)");
+}
+
+Status LoadProblemMdp(const ProblemArgs& args, FiniteMdp* mdp) {
+  const int sources = !args.mdp_file.empty() + !args.garnet.empty() + !args.toy.empty();
+  if (sources > 1) return Status::InvalidArgument("give at most one of --mdp, --garnet and --toy");
+  if (!args.mdp_file.empty()) {
+    if (args.discount_given) return Status::InvalidArgument("--discount: not allowed with --mdp (the file sets it)");
+    return ReadMdpFile(args.mdp_file, mdp);
+  }
+  if (!(args.discount > 0.0 && args.discount < 1.0))
+    return Status::InvalidArgument(fmt::format("--discount: {} is not in (0, 1)", args.discount));
+  if (!args.garnet.empty()) {
+    const auto parts = Split(args.garnet, ',');
+    int n = 0, m = 0, b = 0;
+    if (parts.size() != 3 || !ParseNumber(parts[0], &n) || !ParseNumber(parts[1], &m) || !ParseNumber(parts[2], &b) ||
+        n <= 0 || m <= 0 || b <= 0)
+      return Status::InvalidArgument(fmt::format("--garnet: '{}' must be N,M,B with positive integers", args.garnet));
+    return MakeGarnet(n, m, b, args.seed, args.discount, mdp);
+  }
+  return MakeToyMdp(args.toy, args.discount, mdp);
+}
+
+Status LoadProblemPolicy(const ProblemArgs& args, const FiniteMdp& mdp, const AugmentedSpace& space,
+                         RowMatrix* policy) {
+  const std::string& spec = args.policy;
+  std::uint64_t seed;
+  double temperature;
+  if (spec == "uniform") {
+    *policy = UniformPolicy(space);
+    return Status::Ok();
+  }
+  if (spec.rfind("softmax:", 0) == 0) {
+    BPQL_RETURN_IF_ERROR(ParseSoftmaxSpec(spec, "softmax:", &seed, &temperature));
+    *policy = SoftmaxPolicy(space, seed, temperature);
+    return Status::Ok();
+  }
+  if (spec.rfind("lifted-softmax:", 0) == 0 || spec.rfind("lifted:", 0) == 0) {
+    AugmentedSpace plain;
+    BPQL_RETURN_IF_ERROR(AugmentedSpace::Create(space.num_states(), space.num_actions(), 0, &plain));
+    RowMatrix state_policy;
+    if (spec.rfind("lifted-softmax:", 0) == 0) {
+      BPQL_RETURN_IF_ERROR(ParseSoftmaxSpec(spec, "lifted-softmax:", &seed, &temperature));
+      state_policy = SoftmaxPolicy(plain, seed, temperature);
+    } else {
+      BPQL_RETURN_IF_ERROR(ReadPolicyFile(spec.substr(7), plain, &state_policy));
+    }
+    *policy = LiftPolicy(BeliefMatrix(mdp, space), state_policy);
+    return Status::Ok();
+  }
+  return ReadPolicyFile(spec, space, policy);
+}
+
+Status ParseByteSize(const std::string& text, const std::string& option, std::uint64_t* bytes) {
+  if (text.empty()) return Status::InvalidArgument(option + ": empty size");
+  std::uint64_t scale = 1;
+  std::string digits = text;
+  switch (text.back()) {
+    case 'K': case 'k': scale = 1ULL << 10; digits.pop_back(); break;
+    case 'M': case 'm': scale = 1ULL << 20; digits.pop_back(); break;
+    case 'G': case 'g': scale = 1ULL << 30; digits.pop_back(); break;
+    default: break;
+  }
+  double value;
+  if (!ParseNumber(digits, &value) || value < 0)
+    return Status::InvalidArgument(fmt::format("{}: '{}' is not a size like 512M or 8G", option, text));
+  *bytes = static_cast<std::uint64_t>(value * static_cast<double>(scale));
+  return Status::Ok();
+}
+
+}  // namespace bpql::cli

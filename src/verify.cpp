@@ -1,0 +1,235 @@
+#include "bpql/verify.hpp"
+
+#include <fmt/format.h>
+
+#include <chrono>
+#include <cmath>
+
+#include "bpql/policy.hpp"
+
+namespace bpql {
+
+namespace {
+
+double Seconds(std::chrono::steady_clock::time_point since) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
+}
+
+nlohmann::json VectorJson(const Eigen::VectorXd& v) {
+  nlohmann::json a = nlohmann::json::array();
+  for (Eigen::Index i = 0; i < v.size(); ++i) a.push_back(v[i]);
+  return a;
+}
+
+template <typename Matrix>
+nlohmann::json MatrixJson(const Matrix& x) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (Eigen::Index i = 0; i < x.rows(); ++i) {
+    nlohmann::json row = nlohmann::json::array();
+    for (Eigen::Index k = 0; k < x.cols(); ++k) {
+      const double v = x(i, k);
+      if (std::isfinite(v)) row.push_back(v);
+      else row.push_back(nullptr);
+    }
+    rows.push_back(std::move(row));
+  }
+  return rows;
+}
+
+nlohmann::json NumberOrNull(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+
+}  // namespace
+
+MemoryEstimate EstimateVerifyMemory(const FiniteMdp& mdp, const AugmentedSpace& space) {
+  const double j = static_cast<double>(space.size());
+  const double n = space.num_states(), m = space.num_actions();
+  const double b = std::max(1, mdp.MaxBranching());
+  const double nnz = j * m * b;
+  const double dense_jn = j * n * 8.0;
+  const double belief = dense_jn;
+  const double chain = nnz * 12.0 + j * 4.0;
+  const double per_action = 3.0 * j * m * 8.0;            // policy, R̄, Q̄
+  const double work = 5.0 * dense_jn + m * dense_jn;      // P̄B, Y, DB, moved/πB and the m weighted solves
+  const double lu = nnz * 16.0 * 30.0;                    // sparse LU with a 30x fill allowance
+  MemoryEstimate e;
+  e.bytes = static_cast<std::uint64_t>(belief + chain + per_action + work + lu);
+  e.breakdown = fmt::format("j = {} augmented states: belief matrix {}, augmented chain {}, work arrays {}, sparse LU {}",
+                            space.size(), FormatBytes(static_cast<std::uint64_t>(belief)),
+                            FormatBytes(static_cast<std::uint64_t>(chain)),
+                            FormatBytes(static_cast<std::uint64_t>(per_action + work)),
+                            FormatBytes(static_cast<std::uint64_t>(lu)));
+  return e;
+}
+
+Status RunVerify(const FiniteMdp& mdp, const RowMatrix& policy, const VerifyOptions& options, VerifyResult* result) {
+  const auto start = std::chrono::steady_clock::now();
+  VerifyResult out;
+  BPQL_RETURN_IF_ERROR(AugmentedSpace::Create(mdp.num_states, mdp.num_actions, options.delay, &out.space));
+  BPQL_RETURN_IF_ERROR(EstimateVerifyMemory(mdp, out.space).Check(options.memory_limit_bytes));
+  BPQL_RETURN_IF_ERROR(ValidatePolicy(policy, out.space, "policy"));
+  if (!(options.alpha >= 0.0) || !std::isfinite(options.alpha))
+    return Status::InvalidArgument(fmt::format("--alpha: {} must be finite and >= 0", options.alpha));
+  const AugmentedSpace& space = out.space;
+  out.gamma = mdp.discount;
+  out.alpha = options.alpha;
+
+  const RowMatrix belief = BeliefMatrix(mdp, space);
+  const RowMatrix rewards = AugmentedRewards(mdp, belief);
+  const SparseRowMatrix chain = AugmentedChain(mdp, space, policy);
+  BPQL_RETURN_IF_ERROR(StationaryDistribution(chain, options.stationary, &out.stationary));
+
+  switch (options.weight_kind) {
+    case WeightKind::kStationary: out.weights = out.stationary.distribution; break;
+    case WeightKind::kUniform: out.weights = Eigen::VectorXd::Constant(space.size(), 1.0 / static_cast<double>(space.size())); break;
+    case WeightKind::kFile:
+      if (options.file_weights.size() != space.size())
+        return Status::InvalidArgument(fmt::format("{}: {} weights for {} augmented states", options.weight_source,
+                                                   options.file_weights.size(), space.size()));
+      out.weights = options.file_weights;
+      break;
+  }
+  out.weight_source = options.weight_source;
+
+  BPQL_RETURN_IF_ERROR(
+      EvaluateAugmentedPolicy(mdp, space, chain, rewards, policy, options.alpha, options.solve, &out.augmented));
+
+  const BeliefProjection projection(belief, out.weights);
+  out.gram = projection.gram_inverse();
+  BPQL_RETURN_IF_ERROR(SolveBetaValues(projection, chain, mdp.discount, out.augmented.soft_reward, options.iteration,
+                                       &out.beta_values));
+  out.beta_values_least_squares = projection.Coefficients(out.augmented.values);
+  BPQL_RETURN_IF_ERROR(SolveBetaQProjected(mdp, space, belief, rewards, policy, out.weights, options.alpha,
+                                           options.iteration, &out.beta_q_projected));
+  const auto sampled_start = std::chrono::steady_clock::now();
+  BPQL_RETURN_IF_ERROR(
+      SolveBetaQSampled(mdp, space, policy, out.stationary.distribution, options.alpha, &out.beta_q_sampled));
+  out.seconds_sampled = Seconds(sampled_start);
+  out.contraction = CheckContraction(projection, chain, mdp.discount, out.beta_values.m);
+
+  out.residual_w_norm = projection.WNorm(out.augmented.values - belief * out.beta_values.direct);
+  out.projection_w_error = projection.WNorm(out.augmented.values - projection.Apply(out.augmented.values));
+  const RowMatrix q_residual = out.augmented.q - belief * out.beta_q_projected.direct;
+  double q_sq = 0.0;
+  for (Eigen::Index i = 0; i < q_residual.rows(); ++i)
+    for (Eigen::Index a = 0; a < q_residual.cols(); ++a)
+      q_sq += out.weights[i] * policy(i, a) * q_residual(i, a) * q_residual(i, a);
+  out.q_residual_w_norm = std::sqrt(q_sq);
+  out.seconds_total = Seconds(start);
+  *result = std::move(out);
+  return Status::Ok();
+}
+
+nlohmann::json VerifyResultToJson(const FiniteMdp& mdp, const VerifyResult& r) {
+  nlohmann::json doc;
+  doc["format"] = "bpql-verify/1";
+  doc["mdp_name"] = mdp.name;
+  doc["num_states"] = r.space.num_states();
+  doc["num_actions"] = r.space.num_actions();
+  doc["delay"] = r.space.delay();
+  doc["discount"] = r.gamma;
+  doc["alpha"] = r.alpha;
+  doc["augmented_states"] = r.space.size();
+  doc["weights"] = r.weight_source;
+  doc["stationary"] = VectorJson(r.stationary.distribution);
+  doc["irreducible"] = r.stationary.irreducible;
+  doc["augmented_values"] = VectorJson(r.augmented.values);
+  doc["augmented_q"] = MatrixJson(r.augmented.q);
+  doc["beta_values"] = VectorJson(r.beta_values.direct);
+  doc["beta_q_projected"] = MatrixJson(r.beta_q_projected.direct);
+  doc["beta_q_sampled"] = MatrixJson(r.beta_q_sampled.q);
+  doc["residual_w_norm"] = r.residual_w_norm;
+  doc["projection_w_error"] = r.projection_w_error;
+  doc["contraction"] = {{"gamma", r.gamma},
+                        {"modulus", NumberOrNull(r.contraction.modulus)},
+                        {"spectral_radius", r.contraction.spectral_radius},
+                        {"bounded", r.contraction.bounded}};
+  // Additions beyond the contract's minimum.
+  doc["beta_values_least_squares"] = VectorJson(r.beta_values_least_squares);
+  doc["q_residual_w_norm"] = r.q_residual_w_norm;
+  doc["beta_q_sampled_weight"] = MatrixJson(r.beta_q_sampled.weight);
+  doc["diagnostics"] = {
+      {"stationary_method", SolveMethodName(r.stationary.method_used)},
+      {"stationary_residual_l1", r.stationary.residual_l1},
+      {"closed_classes", r.stationary.classes.num_closed_classes()},
+      {"transient_states", r.stationary.classes.num_transient},
+      {"value_method", SolveMethodName(r.augmented.method_used)},
+      {"value_bellman_residual", r.augmented.bellman_residual},
+      {"gram_rank", r.gram.rank},
+      {"gram_condition", NumberOrNull(r.gram.condition)},
+      {"beta_values_iterations", r.beta_values.iterations},
+      {"beta_values_iteration_converged", r.beta_values.converged},
+      {"beta_values_iteration_difference", NumberOrNull(r.beta_values.max_difference)},
+      {"beta_q_iterations", r.beta_q_projected.iterations},
+      {"beta_q_iteration_converged", r.beta_q_projected.converged},
+      {"beta_q_iteration_difference", NumberOrNull(r.beta_q_projected.max_difference)},
+      {"beta_q_sampled_residual", r.beta_q_sampled.bellman_residual},
+      {"seconds_total", r.seconds_total},
+      {"seconds_beta_q_sampled", r.seconds_sampled}};
+  return doc;
+}
+
+std::string VerifyReport(const FiniteMdp& mdp, const VerifyResult& r) {
+  const AugmentedSpace& sp = r.space;
+  std::string o;
+  o += fmt::format("BPQL exact verifier: {}\n", mdp.name.empty() ? "(unnamed MDP)" : mdp.name);
+  o += fmt::format("  states n = {}, actions m = {}, delay d = {}, augmented states j = n*m^d = {}\n", sp.num_states(),
+                   sp.num_actions(), sp.delay(), sp.size());
+  o += fmt::format("  discount gamma = {}, temperature alpha = {}, projection weights: {}\n\n", r.gamma, r.alpha,
+                   r.weight_source);
+  const auto& st = r.stationary;
+  o += "Stationary distribution of the augmented chain\n";
+  o += fmt::format("  method: {}, residual ||rho P - rho||_1 = {:.2e}\n", SolveMethodName(st.method_used), st.residual_l1);
+  o += fmt::format("  rho ranges over [{:.4g}, {:.4g}]; closed classes: {}; transient states: {}\n",
+                   st.distribution.minCoeff(), st.distribution.maxCoeff(), st.classes.num_closed_classes(),
+                   st.classes.num_transient);
+  if (st.irreducible) {
+    o += "  irreducible: yes (one closed class, rho > 0): Proposition 3.2 applies\n";
+  } else {
+    o += "  irreducible: NO";
+    if (!st.classes.transient_examples.empty()) {
+      o += "; transient e.g.";
+      for (auto i : st.classes.transient_examples) o += fmt::format(" {}", sp.Describe(i));
+    }
+    o += "\n";
+  }
+  o += fmt::format("\nExact augmented evaluation: {}, Bellman residual {:.2e}\n", SolveMethodName(r.augmented.method_used),
+                   r.augmented.bellman_residual);
+  o += fmt::format("  V-bar ranges over [{:.6g}, {:.6g}]\n", r.augmented.values.minCoeff(), r.augmented.values.maxCoeff());
+  o += fmt::format("\nBelief projection: Gram B'DB rank {} of {}, condition {:.3g}\n", r.gram.rank, sp.num_states(),
+                   r.gram.condition);
+  const auto& c = r.contraction;
+  o += fmt::format("  ||Pi_W gamma P-bar||_W = {} (gamma = {}): {}\n",
+                   c.bounded ? fmt::format("{:.12g}", c.modulus) : std::string("unbounded"), r.gamma,
+                   c.bounded && c.modulus <= r.gamma * (1 + 1e-10) ? "a gamma-contraction" : "NOT a gamma-contraction");
+  o += fmt::format("  spectral radius of Pi_W gamma P-bar = {:.12g}\n", c.spectral_radius);
+  o += fmt::format("  projected iteration: {} after {} iterations, |iterated - direct| = {:.2e}\n",
+                   r.beta_values.converged ? "converged" : "did NOT converge", r.beta_values.iterations,
+                   r.beta_values.max_difference);
+  o += "\nBeta values V_beta (fixed point of the projected iteration) and the W-closest fit G+B'D V-bar\n";
+  for (int s = 0; s < sp.num_states(); ++s)
+    o += fmt::format("  s = {:3d}   {:>14.8f}   {:>14.8f}\n", s, r.beta_values.direct[s], r.beta_values_least_squares[s]);
+  o += "\nBeta Q-values: belief projection (eq. 18) | sampled critic fixed point (eq. 24) | difference\n";
+  o += fmt::format("  {:>10}", "(s, a)");
+  o += fmt::format("   {:>14}   {:>14}   {:>11}\n", "projected", "sampled", "difference");
+  double max_diff = 0.0;
+  for (int s = 0; s < sp.num_states(); ++s)
+    for (int a = 0; a < sp.num_actions(); ++a) {
+      const double p = r.beta_q_projected.direct(s, a);
+      const double q = r.beta_q_sampled.q(s, a);
+      const bool defined = r.beta_q_sampled.defined(s, a);
+      if (defined) max_diff = std::max(max_diff, std::abs(p - q));
+      o += fmt::format("  ({:3d}, {:2d})   {:>14.8f}   {:>14}   {:>11}\n", s, a, p,
+                       defined ? fmt::format("{:.8f}", q) : std::string("undefined"),
+                       defined ? fmt::format("{:+.2e}", q - p) : std::string("-"));
+    }
+  o += fmt::format("  largest difference: {:.3e}\n", max_diff);
+  o += "\nResiduals\n";
+  o += fmt::format("  equation (11): ||V-bar - B V_beta||_W       = {:.6e}\n", r.residual_w_norm);
+  o += fmt::format("  projection:    ||V-bar - Pi_W V-bar||_W     = {:.6e}\n", r.projection_w_error);
+  o += fmt::format("  equation (12): ||Q-bar - B Q_beta||_(W pi)  = {:.6e}\n", r.q_residual_w_norm);
+  o += fmt::format("\nTime: {:.3f} s in all, of which {:.3f} s for the sampled fixed point\n", r.seconds_total,
+                   r.seconds_sampled);
+  return o;
+}
+
+}  // namespace bpql
