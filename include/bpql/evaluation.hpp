@@ -8,8 +8,8 @@ namespace bpql {
 
 struct LinearSolveOptions {
   SolveMethod method = SolveMethod::kAuto;
-  std::int64_t direct_limit = 200000;  // kAuto factorises up to this many unknowns
-  double tolerance = 1e-12;            // iterative: relative residual ||b - Ax|| / ||b||
+  std::int64_t direct_limit = 1000;    // kAuto factorises up to this many unknowns (LU fill grows fast on augmented chains)
+  double tolerance = 1e-14;            // iterative: relative residual ||b - Ax|| / ||b||
   int max_iterations = 100000;
 };
 

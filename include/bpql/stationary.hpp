@@ -30,7 +30,7 @@ const char* SolveMethodName(SolveMethod method);
 struct StationaryOptions {
   SolveMethod method = SolveMethod::kAuto;
   /// kAuto factorises (UMFPACK) up to this many states and iterates beyond.
-  std::int64_t direct_limit = 200000;
+  std::int64_t direct_limit = 1000;
   /// Iterative method: stop when ||ρ_{k+1} - ρ_k||_1 <= tolerance.
   double tolerance = 1e-13;
   int max_iterations = 1000000;
