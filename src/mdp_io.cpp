@@ -21,11 +21,14 @@ Status ReadJsonFile(const std::string& path, json* doc) {
   text << in.rdbuf();
   try {
     *doc = json::parse(text.str());
-  } catch (const json::parse_error& e) {
-    std::string what = e.what();
+  } catch (const json::exception& e) {
     // nlohmann's message: "[json.exception.parse_error.101] parse error at line 1, column 2: ..."
-    const auto at = what.find("parse error");
-    return Status::InvalidArgument(fmt::format("{}: malformed JSON: {}", path, at == std::string::npos ? what : what.substr(at)));
+    // (out_of_range.406 for numbers such as 1e999 that overflow a double).
+    std::string what = e.what();
+    auto at = what.find("] ");
+    if (at != std::string::npos) at += 2;
+    return Status::InvalidArgument(
+        fmt::format("{}: malformed JSON: {}", path, at == std::string::npos ? what : what.substr(at)));
   }
   return Status::Ok();
 }

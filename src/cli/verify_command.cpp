@@ -54,8 +54,8 @@ int RunVerify(const std::vector<std::string>& argv) {
        "linear solves: auto (sparse LU up to --direct-limit augmented states, iterative beyond), direct, iterative")
       ("direct-limit", po::value(&options.solve.direct_limit)->default_value(options.solve.direct_limit),
        "largest j solved by sparse LU under --method auto")
-      ("tolerance", po::value(&options.iteration.tolerance)->default_value(options.iteration.tolerance),
-       "stopping tolerance of the projected iterations (relative sup-norm change)")
+      ("tolerance", po::value(&options.iteration.tolerance)->default_value(options.iteration.tolerance, "1e-12"),
+       "error tolerance of the projected iterations: stop when the step times gamma/(1-gamma) is below it (relative to the iterate)")
       ("max-iterations", po::value(&options.iteration.max_iterations)->default_value(options.iteration.max_iterations),
        "iteration cap of the projected iterations")
       ("memory-limit", po::value(&memory_limit)->value_name("SIZE"),

@@ -1,0 +1,195 @@
+// `bpql verify` as a user runs it: the JSON result against the dense reference, and every
+// bad-input case of the contract rejected with one line, exit status 2 and no output file.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "bpql/mdp_io.hpp"
+#include "bpql/policy.hpp"
+#include "dense_reference.hpp"
+#include "random_cases.hpp"
+#include "test_util.hpp"
+
+namespace bpql {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+struct RunResult {
+  int exit_status;
+  std::string out, err;
+};
+
+std::string ReadAll(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+class CliTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("bpql_cli_" + std::to_string(::getpid()) + "_" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  RunResult Run(const std::string& args) {
+    const std::string cmd = std::string(BPQL_CLI_PATH) + " " + args + " >" + (dir_ / "out").string() + " 2>" +
+                            (dir_ / "err").string();
+    const int raw = std::system(cmd.c_str());
+    return {WIFEXITED(raw) ? WEXITSTATUS(raw) : -1, ReadAll(dir_ / "out"), ReadAll(dir_ / "err")};
+  }
+  std::string Write(const std::string& name, const std::string& text) {
+    std::ofstream(dir_ / name) << text;
+    return (dir_ / name).string();
+  }
+  fs::path dir_;
+};
+
+// One [s, a, s', p] per entry of a valid 2-state, 2-action MDP, as text to tamper with.
+const char* kGoodMdp = R"({"format": "bpql-mdp/1", "num_states": 2, "num_actions": 2, "discount": 0.9,
+  "transitions": [[0,0,0,0.5],[0,0,1,0.5],[0,1,1,1.0],[1,0,0,1.0],[1,1,0,0.25],[1,1,1,0.75]],
+  "rewards": [[1.0, 0.0], [0.0, 0.5]]})";
+
+TEST_F(CliTest, JsonResultMatchesDenseReference) {
+  int compared = 0;
+  for (const auto& c : testing::MakeRandomCases(12, 200, 1200, 23, 2)) {
+    const auto built = testing::BuildCase(c);
+    const std::string mdp = Write("m.json", MdpToJson(built.mdp).dump());
+    const std::string pol = Write("p.json", PolicyToJson(built.space, built.policy).dump());
+    const std::string out = (dir_ / "v.json").string();
+    const RunResult r = Run(fmt::format("verify --mdp {} --delay {} --policy {} --alpha {:.17g} --json {} --quiet", mdp,
+                                        c.delay, pol, c.alpha, out));
+    ASSERT_EQ(r.exit_status, 0) << r.err;
+    const json v = json::parse(ReadAll(out));
+    if (!v["irreducible"].get<bool>()) continue;
+    ++compared;
+    const auto ref = testing::ComputeDenseReference(built.mdp, c.delay, Eigen::MatrixXd(built.policy), c.alpha);
+    EXPECT_EQ(v["format"], "bpql-verify/1");
+    EXPECT_EQ(v["augmented_states"].get<int>(), ref.j);
+    const double tol = testing::Tolerance(1e-8);
+    for (int i = 0; i < ref.j; ++i) {
+      EXPECT_NEAR(v["stationary"][i].get<double>(), ref.stationary[i], tol);
+      EXPECT_NEAR(v["augmented_values"][i].get<double>(), ref.values[i], tol);
+      for (int a = 0; a < ref.m; ++a) EXPECT_NEAR(v["augmented_q"][i][a].get<double>(), ref.q(i, a), tol);
+    }
+    for (int s = 0; s < ref.n; ++s) {
+      EXPECT_NEAR(v["beta_values"][s].get<double>(), ref.beta_values[s], tol);
+      for (int a = 0; a < ref.m; ++a) {
+        EXPECT_NEAR(v["beta_q_projected"][s][a].get<double>(), ref.beta_q_projected(s, a), tol);
+        if (std::isnan(ref.beta_q_sampled(s, a))) {
+          EXPECT_TRUE(v["beta_q_sampled"][s][a].is_null());
+        } else {
+          EXPECT_NEAR(v["beta_q_sampled"][s][a].get<double>(), ref.beta_q_sampled(s, a), tol);
+        }
+      }
+    }
+    EXPECT_NEAR(v["contraction"]["modulus"].get<double>(), ref.modulus, tol);
+    EXPECT_NEAR(v["contraction"]["spectral_radius"].get<double>(), ref.spectral_radius, tol);
+    EXPECT_NEAR(v["contraction"]["gamma"].get<double>(), c.gamma, 0.0);
+  }
+  EXPECT_GE(compared, 8);
+}
+
+TEST_F(CliTest, DefaultRunPrintsAReport) {
+  const RunResult r = Run("verify");
+  ASSERT_EQ(r.exit_status, 0) << r.err;
+  EXPECT_NE(r.out.find("irreducible: yes"), std::string::npos);
+  EXPECT_NE(r.out.find("a gamma-contraction"), std::string::npos);
+  EXPECT_NE(r.out.find("sampled critic fixed point"), std::string::npos);
+}
+
+TEST_F(CliTest, HelpExplainsEveryOption) {
+  const RunResult top = Run("--help");
+  EXPECT_EQ(top.exit_status, 0);
+  EXPECT_NE(top.out.find("verify"), std::string::npos);
+  const RunResult r = Run("verify --help");
+  EXPECT_EQ(r.exit_status, 0);
+  for (const char* option : {"--mdp", "--garnet", "--toy", "--delay", "--policy", "--alpha", "--weights", "--json",
+                             "--memory-limit"})
+    EXPECT_NE(r.out.find(option), std::string::npos) << option;
+}
+
+struct BadInput {
+  const char* name;
+  std::string mdp_text;       // empty: use kGoodMdp
+  std::string policy_text;    // empty: --policy uniform
+  std::string extra;          // further options
+  std::string expect_in_message;
+};
+
+TEST_F(CliTest, BadInputIsRejectedWithOneLineAndStatus2) {
+  const std::string good = kGoodMdp;
+  auto replace = [&](const std::string& from, const std::string& to) {
+    std::string t = good;
+    const auto at = t.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    return t.replace(at, from.size(), to);
+  };
+  const std::vector<BadInput> cases = {
+      {"malformed", "{\"format\": \"bpql-mdp/1\",", "", "", "malformed JSON"},
+      {"wrong format", replace("bpql-mdp/1", "bpql-mdp/9"), "", "", "format"},
+      {"rewards rows", replace("[[1.0, 0.0], [0.0, 0.5]]", "[[1.0, 0.0]]"), "", "", "rewards"},
+      {"rewards width", replace("[0.0, 0.5]]", "[0.0]]"), "", "", "rewards[1]"},
+      {"not stochastic", replace("[0,1,1,1.0]", "[0,1,1,0.9]"), "", "", "s=0, a=1"},
+      {"negative", replace("[0,0,0,0.5],[0,0,1,0.5]", "[0,0,0,1.5],[0,0,1,-0.5]"), "", "", "transitions[1]"},
+      {"non-finite", replace("[1.0, 0.0], [0.0, 0.5]", "[1.0, 0.0], [0.0, 1e999]"), "", "", "1e999"},
+      {"state range", replace("[1,0,0,1.0]", "[1,0,7,1.0]"), "", "", "transitions[3]"},
+      {"gamma one", replace("0.9", "1.0"), "", "", "discount"},
+      {"gamma zero", replace("0.9", "0"), "", "", "discount"},
+      {"policy delay", "", R"({"format":"bpql-policy/1","num_states":2,"num_actions":2,"delay":2,"probabilities":[]})",
+       "--delay 1", "delay"},
+      {"policy sizes", "", R"({"format":"bpql-policy/1","num_states":3,"num_actions":2,"delay":1,"probabilities":[]})",
+       "--delay 1", "num_states"},
+      {"policy rows", "",
+       R"({"format":"bpql-policy/1","num_states":2,"num_actions":2,"delay":1,"probabilities":[[0.5,0.5],[1,0],[0.2,0.8]]})",
+       "--delay 1", "probabilities"},
+      {"policy not stochastic", "",
+       R"({"format":"bpql-policy/1","num_states":2,"num_actions":2,"delay":1,"probabilities":[[0.5,0.5],[1,0],[0.2,0.7],[0,1]]})",
+       "--delay 1", "probabilities[2]"},
+      {"negative delay", "", "", "--delay -1", "delay"},
+      {"bad option value", "", "", "--alpha abc", "alpha"},
+      {"unknown option", "", "", "--frobnicate", "frobnicate"},
+      {"bad weights", "", "", "--delay 1 --weights " + Write("w.json", "[1, 2, -3, 4]"), "weights[2]"},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.name);
+    const std::string mdp = Write("bad.json", c.mdp_text.empty() ? good : c.mdp_text);
+    const std::string policy = c.policy_text.empty() ? "uniform" : Write("pol.json", c.policy_text);
+    const std::string out = (dir_ / "never.json").string();
+    const RunResult r = Run(fmt::format("verify --mdp {} --policy {} {} --json {}", mdp, policy, c.extra, out));
+    EXPECT_EQ(r.exit_status, 2) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_NE(r.err.find(c.expect_in_message), std::string::npos) << r.err;
+    EXPECT_TRUE(r.out.empty()) << r.out;
+    EXPECT_FALSE(fs::exists(out));
+  }
+  // The file name appears in messages about file content.
+  const std::string mdp = Write("named.json", replace("[0,1,1,1.0]", "[0,1,1,0.9]"));
+  EXPECT_NE(Run("verify --mdp " + mdp).err.find("named.json"), std::string::npos);
+  const RunResult missing = Run("verify --mdp " + (dir_ / "absent.json").string());
+  EXPECT_EQ(missing.exit_status, 2);
+  EXPECT_NE(missing.err.find("absent.json"), std::string::npos);
+}
+
+TEST_F(CliTest, OversizedRequestsAreRefusedUpFrontWithTheEstimate) {
+  const RunResult overflow = Run("verify --garnet 50,3,5 --delay 30");
+  EXPECT_EQ(overflow.exit_status, 2);
+  EXPECT_NE(overflow.err.find("index limit"), std::string::npos) << overflow.err;
+  const RunResult memory = Run("verify --garnet 50,3,5 --delay 8 --memory-limit 64M");
+  EXPECT_EQ(memory.exit_status, 2);
+  EXPECT_NE(memory.err.find("needs about"), std::string::npos) << memory.err;
+  EXPECT_EQ(std::count(memory.err.begin(), memory.err.end(), '\n'), 1);
+}
+
+}  // namespace
+}  // namespace bpql

@@ -1,0 +1,64 @@
+#include "bpql/mdp_io.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "bpql/policy.hpp"
+#include "test_util.hpp"
+
+namespace bpql {
+namespace {
+
+TEST(MdpIoTest, MdpRoundTripIsExact) {
+  FiniteMdp mdp, back;
+  ASSERT_TRUE(MakeGarnet(6, 3, 3, 5, 0.95, &mdp).ok());
+  ASSERT_TRUE(ParseMdp(nlohmann::json::parse(MdpToJson(mdp).dump()), "mem", &back).ok());
+  EXPECT_EQ(back.discount, mdp.discount);
+  for (int a = 0; a < 3; ++a) EXPECT_EQ((Eigen::MatrixXd(back.P(a)) - Eigen::MatrixXd(mdp.P(a))).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_EQ((back.rewards - mdp.rewards).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_EQ((back.initial - mdp.initial).cwiseAbs().maxCoeff(), 0.0);
+}
+
+TEST(MdpIoTest, DuplicateTransitionEntriesAddUp) {
+  const auto doc = nlohmann::json::parse(R"({"format":"bpql-mdp/1","num_states":2,"num_actions":1,"discount":0.5,
+    "transitions":[[0,0,1,0.25],[0,0,1,0.75],[1,0,0,1]],"rewards":[[0],[1]]})");
+  FiniteMdp mdp;
+  ASSERT_TRUE(ParseMdp(doc, "dup", &mdp).ok());
+  EXPECT_DOUBLE_EQ(mdp.P(0).coeff(0, 1), 1.0);
+  EXPECT_DOUBLE_EQ(mdp.initial[0], 0.5);  // default uniform
+}
+
+TEST(MdpIoTest, PolicyRoundTripAndAtomicWrite) {
+  AugmentedSpace space;
+  ASSERT_TRUE(AugmentedSpace::Create(3, 2, 2, &space).ok());
+  const RowMatrix policy = SoftmaxPolicy(space, 3, 0.7);
+  const auto path = (std::filesystem::temp_directory_path() / "bpql_policy_roundtrip.json").string();
+  ASSERT_TRUE(WriteFileAtomically(path, PolicyToJson(space, policy).dump()).ok());
+  RowMatrix back;
+  ASSERT_TRUE(ReadPolicyFile(path, space, &back).ok());
+  EXPECT_EQ((back - policy).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_FALSE(std::filesystem::exists(path + ".tmp." + std::to_string(::getpid())));
+  std::filesystem::remove(path);
+}
+
+TEST(MdpIoTest, LiftedPolicyIsBeliefWeighted) {
+  FiniteMdp mdp;
+  ASSERT_TRUE(MakeToyMdp("ring", 0.9, &mdp).ok());
+  AugmentedSpace space, plain;
+  ASSERT_TRUE(AugmentedSpace::Create(6, 2, 3, &space).ok());
+  ASSERT_TRUE(AugmentedSpace::Create(6, 2, 0, &plain).ok());
+  const RowMatrix state_policy = SoftmaxPolicy(plain, 9, 1.0);
+  const RowMatrix belief = BeliefMatrix(mdp, space);
+  const RowMatrix lifted = LiftPolicy(belief, state_policy);
+  EXPECT_TRUE(ValidatePolicy(lifted, space, "lifted").ok());
+  for (std::int64_t i = 0; i < space.size(); i += 5)
+    for (int a = 0; a < 2; ++a) {
+      double expected = 0.0;
+      for (int s = 0; s < 6; ++s) expected += belief(i, s) * state_policy(s, a);
+      EXPECT_NEAR(lifted(i, a), expected, testing::Tolerance(1e-15));
+    }
+}
+
+}  // namespace
+}  // namespace bpql

@@ -1,0 +1,39 @@
+// Test helpers: a tolerance scaled by BPQL_TEST_TOLERANCE_SCALE (loosen on exotic platforms
+// without editing tests), and small matrix comparisons.
+#pragma once
+
+#include <Eigen/Dense>
+#include <cmath>
+#include <cstdlib>
+#include <string>
+
+namespace bpql::testing {
+
+/// `base` times the factor in BPQL_TEST_TOLERANCE_SCALE (default 1).
+inline double Tolerance(double base) {
+  static const double scale = [] {
+    const char* text = std::getenv("BPQL_TEST_TOLERANCE_SCALE");
+    const double v = text ? std::atof(text) : 1.0;
+    return v > 0 ? v : 1.0;
+  }();
+  return base * scale;
+}
+
+/// Largest absolute entrywise difference, NaN-aware: NaN must meet NaN.
+template <typename A, typename B>
+double MaxAbsDifference(const A& a, const B& b) {
+  if (a.rows() != b.rows() || a.cols() != b.cols()) return INFINITY;
+  double worst = 0.0;
+  for (Eigen::Index i = 0; i < a.rows(); ++i)
+    for (Eigen::Index k = 0; k < a.cols(); ++k) {
+      const double x = a(i, k), y = b(i, k);
+      if (std::isnan(x) || std::isnan(y)) {
+        if (std::isnan(x) != std::isnan(y)) return INFINITY;
+        continue;
+      }
+      worst = std::max(worst, std::abs(x - y));
+    }
+  return worst;
+}
+
+}  // namespace bpql::testing
