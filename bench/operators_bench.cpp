@@ -1,0 +1,146 @@
+// Augmented operators: matrix-free against the explicit sparse matrices (the baseline kept
+// beside each), over a grid of (n, m, d, branching). Items are augmented states processed.
+//   build/bpql_bench --benchmark_filter=Operator
+#include <benchmark/benchmark.h>
+
+#include <map>
+#include <memory>
+#include <tuple>
+
+#include "bpql/matrix_free.hpp"
+#include "bpql/policy.hpp"
+
+namespace {
+
+using namespace bpql;
+
+struct Problem {
+  FiniteMdp mdp;
+  AugmentedSpace space;
+  RowMatrix policy;
+  std::unique_ptr<AugmentedOperators> ops;
+  SparseRowMatrix chain, belief_sparse;  // explicit baselines
+  Eigen::VectorXd x, v;
+};
+
+Problem& GetProblem(int n, int m, int d, int b, bool explicit_matrices) {
+  static std::map<std::tuple<int, int, int, int, bool>, std::unique_ptr<Problem>> cache;
+  auto& slot = cache[{n, m, d, b, explicit_matrices}];
+  if (!slot) {
+    slot = std::make_unique<Problem>();
+    Problem& p = *slot;
+    if (!MakeGarnet(n, m, b, 1, 0.9, &p.mdp).ok() || !AugmentedSpace::Create(n, m, d, &p.space).ok()) std::abort();
+    p.policy = SoftmaxPolicy(p.space, 2, 1.0);
+    p.ops = std::make_unique<AugmentedOperators>(p.mdp, p.space, p.policy);
+    if (explicit_matrices) {
+      p.chain = AugmentedChain(p.mdp, p.space, p.policy);
+      p.belief_sparse = BeliefMatrix(p.mdp, p.space).sparseView();
+    }
+    p.x = Eigen::VectorXd::Random(p.space.size());
+    p.v = Eigen::VectorXd::Random(n);
+  }
+  return *slot;
+}
+
+void Report(benchmark::State& state, const Problem& p, double bytes_per_item) {
+  state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * p.space.size());
+  state.SetBytesProcessed(static_cast<int64_t>(static_cast<double>(state.iterations()) * p.space.size() * bytes_per_item));
+  state.counters["j"] = static_cast<double>(p.space.size());
+}
+
+// Arguments: n, m, d, branching.
+void OperatorChainMatrixFree(benchmark::State& state) {
+  auto& p = GetProblem(state.range(0), state.range(1), state.range(2), state.range(3), false);
+  Eigen::VectorXd out(p.space.size());
+  for (auto _ : state) {
+    p.ops->ApplyChain(p.x, &out);
+    benchmark::DoNotOptimize(out.data());
+  }
+  // Reads the policy row (m doubles), writes one double; gathers hit the same m-blocks.
+  Report(state, p, 8.0 * (state.range(1) + 2));
+}
+void OperatorChainExplicit(benchmark::State& state) {
+  auto& p = GetProblem(state.range(0), state.range(1), state.range(2), state.range(3), true);
+  Eigen::VectorXd out(p.space.size());
+  for (auto _ : state) {
+    out.noalias() = p.chain * p.x;
+    benchmark::DoNotOptimize(out.data());
+  }
+  Report(state, p, 12.0 * state.range(1) * state.range(3) + 16.0);
+}
+void OperatorChainTransposeMatrixFree(benchmark::State& state) {
+  auto& p = GetProblem(state.range(0), state.range(1), state.range(2), state.range(3), false);
+  Eigen::VectorXd out(p.space.size());
+  for (auto _ : state) {
+    p.ops->ApplyChainTranspose(p.x, &out);
+    benchmark::DoNotOptimize(out.data());
+  }
+  Report(state, p, 8.0 * (state.range(1) + 2));
+}
+void OperatorChainTransposeExplicit(benchmark::State& state) {
+  auto& p = GetProblem(state.range(0), state.range(1), state.range(2), state.range(3), true);
+  Eigen::VectorXd out(p.space.size());
+  for (auto _ : state) {
+    out.noalias() = p.chain.transpose() * p.x;
+    benchmark::DoNotOptimize(out.data());
+  }
+  Report(state, p, 12.0 * state.range(1) * state.range(3) + 16.0);
+}
+void OperatorBeliefMatrixFree(benchmark::State& state) {
+  auto& p = GetProblem(state.range(0), state.range(1), state.range(2), state.range(3), false);
+  Eigen::VectorXd out(p.space.size());
+  for (auto _ : state) {
+    p.ops->ApplyBelief(p.v, &out);
+    benchmark::DoNotOptimize(out.data());
+  }
+  Report(state, p, 24.0);
+}
+void OperatorBeliefExplicit(benchmark::State& state) {
+  auto& p = GetProblem(state.range(0), state.range(1), state.range(2), state.range(3), true);
+  Eigen::VectorXd out(p.space.size());
+  for (auto _ : state) {
+    out.noalias() = p.belief_sparse * p.v;
+    benchmark::DoNotOptimize(out.data());
+  }
+  Report(state, p, 12.0 * p.belief_sparse.nonZeros() / static_cast<double>(p.space.size()) + 8.0);
+}
+void OperatorBeliefTransposeMatrixFree(benchmark::State& state) {
+  auto& p = GetProblem(state.range(0), state.range(1), state.range(2), state.range(3), false);
+  Eigen::VectorXd out;
+  for (auto _ : state) {
+    p.ops->ApplyBeliefTranspose(p.x, &out);
+    benchmark::DoNotOptimize(out.data());
+  }
+  Report(state, p, 24.0);
+}
+void OperatorBeliefTransposeExplicit(benchmark::State& state) {
+  auto& p = GetProblem(state.range(0), state.range(1), state.range(2), state.range(3), true);
+  Eigen::VectorXd out;
+  for (auto _ : state) {
+    out.noalias() = p.belief_sparse.transpose() * p.x;
+    benchmark::DoNotOptimize(out.data());
+  }
+  Report(state, p, 12.0 * p.belief_sparse.nonZeros() / static_cast<double>(p.space.size()) + 8.0);
+}
+
+void Grid(benchmark::internal::Benchmark* b) {
+  b->ArgNames({"n", "m", "d", "b"});
+  b->Args({50, 3, 4, 5});   // j = 4,050
+  b->Args({50, 3, 6, 5});   // j = 36,450
+  b->Args({50, 3, 8, 5});   // j = 328,050
+  b->Args({20, 2, 12, 3});  // j = 81,920
+  b->Unit(benchmark::kMicrosecond);
+}
+
+BENCHMARK(OperatorChainMatrixFree)->Apply(Grid);
+BENCHMARK(OperatorChainExplicit)->Apply(Grid);
+BENCHMARK(OperatorChainTransposeMatrixFree)->Apply(Grid);
+BENCHMARK(OperatorChainTransposeExplicit)->Apply(Grid);
+BENCHMARK(OperatorBeliefMatrixFree)->Apply(Grid);
+BENCHMARK(OperatorBeliefExplicit)->Apply(Grid);
+BENCHMARK(OperatorBeliefTransposeMatrixFree)->Apply(Grid);
+BENCHMARK(OperatorBeliefTransposeExplicit)->Apply(Grid);
+
+}  // namespace
+
+BENCHMARK_MAIN();

@@ -1,0 +1,46 @@
+// Matrix-free operators of the augmented MDP: B, Bᵀ, P̄_π, P̄_πᵀ and BᵀDB applied without
+// forming B (j x n) or P̄_π (j x j).
+//
+// They use the structure of X x A^d: the belief of (s, a_1..a_d) is e_s P_{a_1} ... P_{a_d},
+// so B v is a tree of suffix products P_{a_k} ... P_{a_d} v and Bᵀx a tree of prefix
+// sums; the augmented transition only shifts the action window, so a row of P̄_π touches
+// m contiguous entries per successor state. Each application costs O(j b) (P̄_π: O(j b m))
+// and O(j) memory, with the loops over augmented states split across threads (OpenMP).
+#pragma once
+
+#include <Eigen/Dense>
+#include <vector>
+
+#include "bpql/augmented.hpp"
+
+namespace bpql {
+
+class AugmentedOperators {
+ public:
+  /// Keeps references to `mdp` and `policy` (j x m); both must outlive the object.
+  /// Requires delay >= 1 (for d = 0 the explicit matrices are as small as the MDP).
+  AugmentedOperators(const FiniteMdp& mdp, const AugmentedSpace& space, const RowMatrix& policy);
+
+  const AugmentedSpace& space() const { return space_; }
+
+  /// out = B v (v: n, out: j).
+  void ApplyBelief(const Eigen::VectorXd& v, Eigen::VectorXd* out) const;
+  /// out = Bᵀ x (x: j, out: n).
+  void ApplyBeliefTranspose(const Eigen::VectorXd& x, Eigen::VectorXd* out) const;
+  /// out = P̄_π v (both j).
+  void ApplyChain(const Eigen::VectorXd& v, Eigen::VectorXd* out) const;
+  /// out = P̄_πᵀ x (both j).
+  void ApplyChainTranspose(const Eigen::VectorXd& x, Eigen::VectorXd* out) const;
+  /// BᵀDB (n x n) for weights w (j), streaming belief rows in blocks through a GEMM.
+  Eigen::MatrixXd BeliefGram(const Eigen::VectorXd& weights) const;
+
+ private:
+  const FiniteMdp& mdp_;
+  AugmentedSpace space_;
+  const RowMatrix& policy_;
+  std::vector<SparseRowMatrix> transposed_;  // P_aᵀ, so columns of P_a read as rows
+  // Work buffers for the suffix/prefix trees (sized j and j/m), reused across calls.
+  mutable Eigen::VectorXd tree_a_, tree_b_;
+};
+
+}  // namespace bpql

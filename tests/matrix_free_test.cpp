@@ -1,0 +1,72 @@
+#include "bpql/matrix_free.hpp"
+
+#include <gtest/gtest.h>
+
+#include "bpql/policy.hpp"
+#include "random_cases.hpp"
+#include "test_util.hpp"
+
+namespace bpql {
+namespace {
+
+using testing::Tolerance;
+
+TEST(AugmentedOperatorsTest, AgreeWithTheExplicitMatrices) {
+  int checked = 0;
+  for (const auto& c : testing::MakeRandomCases(60, 5000, std::int64_t{1} << 40, 31)) {
+    if (c.delay == 0) continue;
+    ++checked;
+    const auto b = testing::BuildCase(c);
+    SCOPED_TRACE(c.Describe());
+    const RowMatrix belief = BeliefMatrix(b.mdp, b.space);
+    const SparseRowMatrix chain = AugmentedChain(b.mdp, b.space, b.policy);
+    const AugmentedOperators ops(b.mdp, b.space, b.policy);
+    Rng rng(c.seed);
+    Eigen::VectorXd v(c.n), x(b.space.size()), y(b.space.size()), out;
+    for (auto& e : v) e = rng.Normal();
+    for (auto& e : x) e = rng.Normal();
+    for (auto& e : y) e = rng.Uniform();
+    const double tol = Tolerance(1e-12);
+    ops.ApplyBelief(v, &out);
+    EXPECT_LE((out - belief * v).cwiseAbs().maxCoeff(), tol * (1 + v.cwiseAbs().sum()));
+    ops.ApplyBeliefTranspose(x, &out);
+    EXPECT_LE((out - belief.transpose() * x).cwiseAbs().maxCoeff(), tol * (1 + x.cwiseAbs().sum()));
+    ops.ApplyChain(x, &out);
+    EXPECT_LE((out - chain * x).cwiseAbs().maxCoeff(), tol * (1 + x.cwiseAbs().maxCoeff()));
+    ops.ApplyChainTranspose(x, &out);
+    EXPECT_LE((out - chain.transpose() * x).cwiseAbs().maxCoeff(), tol * (1 + x.cwiseAbs().sum()));
+    const Eigen::MatrixXd gram = ops.BeliefGram(y);
+    const Eigen::MatrixXd expected = belief.transpose() * y.asDiagonal() * belief;
+    EXPECT_LE((gram - expected).cwiseAbs().maxCoeff(), tol * (1 + y.sum()));
+  }
+  EXPECT_GE(checked, 30);
+}
+
+TEST(AugmentedOperatorsTest, ChainTransposeIsTheAdjointOfChain) {
+  // <P̄ᵀx, y> = <x, P̄ y> without any explicit matrix, at a size where forming P̄ is avoided.
+  FiniteMdp mdp;
+  ASSERT_TRUE(MakeGarnet(20, 3, 4, 5, 0.9, &mdp).ok());
+  AugmentedSpace space;
+  ASSERT_TRUE(AugmentedSpace::Create(20, 3, 6, &space).ok());
+  const RowMatrix policy = SoftmaxPolicy(space, 2, 1.0);
+  const AugmentedOperators ops(mdp, space, policy);
+  Rng rng(3);
+  Eigen::VectorXd x(space.size()), y(space.size()), px, pty, v(20), bv, btx;
+  for (auto& e : x) e = rng.Normal();
+  for (auto& e : y) e = rng.Normal();
+  for (auto& e : v) e = rng.Normal();
+  ops.ApplyChain(y, &px);
+  ops.ApplyChainTranspose(x, &pty);
+  EXPECT_NEAR(pty.dot(y), x.dot(px), Tolerance(1e-9) * x.norm() * y.norm());
+  ops.ApplyBelief(v, &bv);
+  ops.ApplyBeliefTranspose(x, &btx);
+  EXPECT_NEAR(btx.dot(v), x.dot(bv), Tolerance(1e-9) * x.norm() * v.norm());
+  // B 1 = 1 and P̄ 1 = 1: stochastic rows.
+  ops.ApplyBelief(Eigen::VectorXd::Ones(20), &bv);
+  EXPECT_LE((bv.array() - 1.0).abs().maxCoeff(), Tolerance(1e-12));
+  ops.ApplyChain(Eigen::VectorXd::Ones(space.size()), &px);
+  EXPECT_LE((px.array() - 1.0).abs().maxCoeff(), Tolerance(1e-12));
+}
+
+}  // namespace
+}  // namespace bpql
