@@ -23,7 +23,9 @@ struct Problem {
   Eigen::VectorXd x, v;
 };
 
-Problem& GetProblem(int n, int m, int d, int b, bool explicit_matrices) {
+Problem& GetProblem(const benchmark::State& state, bool explicit_matrices) {
+  const int n = static_cast<int>(state.range(0)), m = static_cast<int>(state.range(1));
+  const int d = static_cast<int>(state.range(2)), b = static_cast<int>(state.range(3));
   static std::map<std::tuple<int, int, int, int, bool>, std::unique_ptr<Problem>> cache;
   auto& slot = cache[{n, m, d, b, explicit_matrices}];
   if (!slot) {
@@ -43,51 +45,52 @@ Problem& GetProblem(int n, int m, int d, int b, bool explicit_matrices) {
 }
 
 void Report(benchmark::State& state, const Problem& p, double bytes_per_item) {
-  state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * p.space.size());
-  state.SetBytesProcessed(static_cast<int64_t>(static_cast<double>(state.iterations()) * p.space.size() * bytes_per_item));
+  const double items = static_cast<double>(state.iterations()) * static_cast<double>(p.space.size());
+  state.SetItemsProcessed(static_cast<int64_t>(items));
+  state.SetBytesProcessed(static_cast<int64_t>(items * bytes_per_item));
   state.counters["j"] = static_cast<double>(p.space.size());
 }
 
 // Arguments: n, m, d, branching.
 void OperatorChainMatrixFree(benchmark::State& state) {
-  auto& p = GetProblem(state.range(0), state.range(1), state.range(2), state.range(3), false);
+  auto& p = GetProblem(state, false);
   Eigen::VectorXd out(p.space.size());
   for (auto _ : state) {
     p.ops->ApplyChain(p.x, &out);
     benchmark::DoNotOptimize(out.data());
   }
   // Reads the policy row (m doubles), writes one double; gathers hit the same m-blocks.
-  Report(state, p, 8.0 * (state.range(1) + 2));
+  Report(state, p, 8.0 * static_cast<double>(state.range(1) + 2));
 }
 void OperatorChainExplicit(benchmark::State& state) {
-  auto& p = GetProblem(state.range(0), state.range(1), state.range(2), state.range(3), true);
+  auto& p = GetProblem(state, true);
   Eigen::VectorXd out(p.space.size());
   for (auto _ : state) {
     out.noalias() = p.chain * p.x;
     benchmark::DoNotOptimize(out.data());
   }
-  Report(state, p, 12.0 * state.range(1) * state.range(3) + 16.0);
+  Report(state, p, 12.0 * static_cast<double>(state.range(1) * state.range(3)) + 16.0);
 }
 void OperatorChainTransposeMatrixFree(benchmark::State& state) {
-  auto& p = GetProblem(state.range(0), state.range(1), state.range(2), state.range(3), false);
+  auto& p = GetProblem(state, false);
   Eigen::VectorXd out(p.space.size());
   for (auto _ : state) {
     p.ops->ApplyChainTranspose(p.x, &out);
     benchmark::DoNotOptimize(out.data());
   }
-  Report(state, p, 8.0 * (state.range(1) + 2));
+  Report(state, p, 8.0 * static_cast<double>(state.range(1) + 2));
 }
 void OperatorChainTransposeExplicit(benchmark::State& state) {
-  auto& p = GetProblem(state.range(0), state.range(1), state.range(2), state.range(3), true);
+  auto& p = GetProblem(state, true);
   Eigen::VectorXd out(p.space.size());
   for (auto _ : state) {
     out.noalias() = p.chain.transpose() * p.x;
     benchmark::DoNotOptimize(out.data());
   }
-  Report(state, p, 12.0 * state.range(1) * state.range(3) + 16.0);
+  Report(state, p, 12.0 * static_cast<double>(state.range(1) * state.range(3)) + 16.0);
 }
 void OperatorBeliefMatrixFree(benchmark::State& state) {
-  auto& p = GetProblem(state.range(0), state.range(1), state.range(2), state.range(3), false);
+  auto& p = GetProblem(state, false);
   Eigen::VectorXd out(p.space.size());
   for (auto _ : state) {
     p.ops->ApplyBelief(p.v, &out);
@@ -96,16 +99,16 @@ void OperatorBeliefMatrixFree(benchmark::State& state) {
   Report(state, p, 24.0);
 }
 void OperatorBeliefExplicit(benchmark::State& state) {
-  auto& p = GetProblem(state.range(0), state.range(1), state.range(2), state.range(3), true);
+  auto& p = GetProblem(state, true);
   Eigen::VectorXd out(p.space.size());
   for (auto _ : state) {
     out.noalias() = p.belief_sparse * p.v;
     benchmark::DoNotOptimize(out.data());
   }
-  Report(state, p, 12.0 * p.belief_sparse.nonZeros() / static_cast<double>(p.space.size()) + 8.0);
+  Report(state, p, 12.0 * static_cast<double>(p.belief_sparse.nonZeros()) / static_cast<double>(p.space.size()) + 8.0);
 }
 void OperatorBeliefTransposeMatrixFree(benchmark::State& state) {
-  auto& p = GetProblem(state.range(0), state.range(1), state.range(2), state.range(3), false);
+  auto& p = GetProblem(state, false);
   Eigen::VectorXd out;
   for (auto _ : state) {
     p.ops->ApplyBeliefTranspose(p.x, &out);
@@ -114,13 +117,13 @@ void OperatorBeliefTransposeMatrixFree(benchmark::State& state) {
   Report(state, p, 24.0);
 }
 void OperatorBeliefTransposeExplicit(benchmark::State& state) {
-  auto& p = GetProblem(state.range(0), state.range(1), state.range(2), state.range(3), true);
+  auto& p = GetProblem(state, true);
   Eigen::VectorXd out;
   for (auto _ : state) {
     out.noalias() = p.belief_sparse.transpose() * p.x;
     benchmark::DoNotOptimize(out.data());
   }
-  Report(state, p, 12.0 * p.belief_sparse.nonZeros() / static_cast<double>(p.space.size()) + 8.0);
+  Report(state, p, 12.0 * static_cast<double>(p.belief_sparse.nonZeros()) / static_cast<double>(p.space.size()) + 8.0);
 }
 
 void Grid(benchmark::internal::Benchmark* b) {
