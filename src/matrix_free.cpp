@@ -27,7 +27,7 @@ void AugmentedOperators::ApplyBelief(const Eigen::VectorXd& v, Eigen::VectorXd* 
   std::copy(v.data(), v.data() + n, current);
   std::int64_t count = 1;  // m^L
   for (int level = 1; level <= d; ++level) {
-#pragma omp parallel for collapse(2) schedule(static)
+#pragma omp parallel for collapse(2) schedule(static) if (count * n > 4096)
     for (int a = 0; a < m; ++a)
       for (std::int64_t sigma = 0; sigma < count; ++sigma) {
         const SparseRowMatrix& p = mdp_.P(a);
@@ -44,10 +44,15 @@ void AugmentedOperators::ApplyBelief(const Eigen::VectorXd& v, Eigen::VectorXd* 
   }
   out->resize(space_.size());
   double* o = out->data();
-  // (B v)(s, w) = u_w(s): transpose the window-major tree into the state-major index.
-#pragma omp parallel for schedule(static)
-  for (int s = 0; s < n; ++s)
-    for (std::int64_t w = 0; w < windows; ++w) o[s * windows + w] = current[w * n + s];
+  // (B v)(s, w) = u_w(s): transpose the window-major tree into the state-major index, in
+  // tiles of windows so that both sides stay in cache.
+  constexpr std::int64_t kTile = 64;
+#pragma omp parallel for schedule(static) if (windows > 4096)
+  for (std::int64_t w0 = 0; w0 < windows; w0 += kTile) {
+    const std::int64_t w1 = std::min(windows, w0 + kTile);
+    for (int s = 0; s < n; ++s)
+      for (std::int64_t w = w0; w < w1; ++w) o[s * windows + w] = current[w * n + s];
+  }
 }
 
 void AugmentedOperators::ApplyBeliefTranspose(const Eigen::VectorXd& x, Eigen::VectorXd* out) const {
@@ -55,16 +60,20 @@ void AugmentedOperators::ApplyBeliefTranspose(const Eigen::VectorXd& x, Eigen::V
   const std::int64_t windows = space_.num_windows();
   double* current = tree_a_.data();
   double* next = tree_b_.data();
-  // Window-major copy y_w(s) = x(s, w).
-#pragma omp parallel for schedule(static)
-  for (std::int64_t w = 0; w < windows; ++w)
-    for (int s = 0; s < n; ++s) current[w * n + s] = x[s * windows + w];
+  // Window-major copy y_w(s) = x(s, w), tiled as in ApplyBelief.
+  constexpr std::int64_t kTile = 64;
+#pragma omp parallel for schedule(static) if (windows > 4096)
+  for (std::int64_t w0 = 0; w0 < windows; w0 += kTile) {
+    const std::int64_t w1 = std::min(windows, w0 + kTile);
+    for (int s = 0; s < n; ++s)
+      for (std::int64_t w = w0; w < w1; ++w) current[w * n + s] = x[s * windows + w];
+  }
   // Bᵀx = sum_w y_wᵀ P_{a_1} ... P_{a_d}: fold the oldest action first,
   // z_rest = sum_{a} y_{(a, rest)}ᵀ P_a, until one row vector is left.
   std::int64_t count = windows;
   for (int level = d; level >= 1; --level) {
     const std::int64_t rest_count = count / m;
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (rest_count * n > 4096)
     for (std::int64_t rest = 0; rest < rest_count; ++rest) {
       double* o = next + rest * n;
       std::fill(o, o + n, 0.0);
@@ -85,82 +94,122 @@ void AugmentedOperators::ApplyBeliefTranspose(const Eigen::VectorXd& x, Eigen::V
   std::copy(current, current + n, out->data());
 }
 
+namespace {
+
+// Windows per tile of the chain operators: the tile's slice of every state block
+// (n x kChainTile x m doubles) stays in cache while all (s, a_1) pairs use it.
+constexpr std::int64_t kChainTile = 512;
+
+}  // namespace
+
 void AugmentedOperators::ApplyChain(const Eigen::VectorXd& v, Eigen::VectorXd* out) const {
-  const int m = space_.num_actions();
+  const int n = space_.num_states(), m = space_.num_actions();
   const std::int64_t j = space_.size(), windows = space_.num_windows(), lead = windows / m;
   out->resize(j);
   const double* pi = policy_.data();
   const double* in = v.data();
   double* o = out->data();
-#pragma omp parallel for schedule(static)
-  for (std::int64_t i = 0; i < j; ++i) {
-    const int s = static_cast<int>(i / windows);
-    const std::int64_t w = i % windows;
-    const SparseRowMatrix& p = mdp_.P(static_cast<int>(w / lead));
-    const std::int64_t base = (w % lead) * m;  // successors (s', base + a) for a = 0..m-1 are contiguous
-    const double* row_pi = pi + i * m;
-    double acc = 0.0;
-    for (SparseRowMatrix::InnerIterator it(p, s); it; ++it) {
-      const double* target = in + it.col() * windows + base;
-      double dot = 0.0;
-      for (int a = 0; a < m; ++a) dot += row_pi[a] * target[a];
-      acc += it.value() * dot;
+  // Rows (s, a_1, rest) share the successor list of P_{a_1}(s, ·), and their successors
+  // (s', rest * m + a) sweep the block of s' contiguously as (rest, a) runs: mix the
+  // successor slices (AXPYs), then take m-term dot products with the policy rows. Tiles of
+  // rest keep the successor slices in cache across all (s, a_1).
+  const std::int64_t tiles = (lead + kChainTile - 1) / kChainTile;
+#pragma omp parallel if (j > 4096)
+  {
+    std::vector<double> mixed(static_cast<std::size_t>(kChainTile * m));
+#pragma omp for schedule(static)
+    for (std::int64_t tile = 0; tile < tiles; ++tile) {
+      const std::int64_t r0 = tile * kChainTile, r1 = std::min(lead, r0 + kChainTile);
+      const std::int64_t len = (r1 - r0) * m;
+      double* mix = mixed.data();
+      for (int s = 0; s < n; ++s)
+        for (int a1 = 0; a1 < m; ++a1) {
+          std::fill(mix, mix + len, 0.0);
+          for (SparseRowMatrix::InnerIterator it(mdp_.P(a1), s); it; ++it) {
+            const double prob = it.value();
+            const double* target = in + it.col() * windows + r0 * m;
+#pragma omp simd
+            for (std::int64_t f = 0; f < len; ++f) mix[f] += prob * target[f];
+          }
+          const std::int64_t first = s * windows + a1 * lead + r0;
+          const double* prow = pi + first * m;
+          double* orow = o + first;
+          for (std::int64_t r = 0; r < r1 - r0; ++r) {
+            double dot = 0.0;
+            for (int a = 0; a < m; ++a) dot += prow[r * m + a] * mix[r * m + a];
+            orow[r] = dot;
+          }
+        }
     }
-    o[i] = acc;
   }
 }
 
 void AugmentedOperators::ApplyChainTranspose(const Eigen::VectorXd& x, Eigen::VectorXd* out) const {
-  const int m = space_.num_actions();
+  const int n = space_.num_states(), m = space_.num_actions();
   const std::int64_t j = space_.size(), windows = space_.num_windows(), lead = windows / m;
   out->resize(j);
   const double* pi = policy_.data();
   const double* in = x.data();
   double* o = out->data();
-  // Gather: target (s', rest * m + a) is reached from (s, a_1 * lead + rest) under action a,
-  // with probability π̄(a | source) P_{a_1}(s, s').
-#pragma omp parallel for schedule(static)
-  for (std::int64_t t = 0; t < j; ++t) {
-    const int s2 = static_cast<int>(t / windows);
-    const std::int64_t w2 = t % windows;
-    const int a = static_cast<int>(w2 % m);
-    const std::int64_t rest = w2 / m;
-    double acc = 0.0;
-    for (int a1 = 0; a1 < m; ++a1) {
-      const std::int64_t source_window = a1 * lead + rest;
-      for (SparseRowMatrix::InnerIterator it(transposed_[a1], s2); it; ++it) {
-        const std::int64_t source = it.col() * windows + source_window;
-        acc += in[source] * pi[source * m + a] * it.value();
+  // Source (s, a_1, rest) sends x π̄(a|·) to (s', rest * m + a): for fixed (s, a_1) the
+  // flows of a tile of rest form one contiguous run, landing contiguously in the block of
+  // s'. Per tile, the flows of all (s, a_1) are formed once (in cache) and then summed
+  // into each target block.
+  const std::int64_t tiles = (lead + kChainTile - 1) / kChainTile;
+#pragma omp parallel if (j > 4096)
+  {
+    std::vector<double> flows(static_cast<std::size_t>(n) * m * kChainTile * m);
+#pragma omp for schedule(static)
+    for (std::int64_t tile = 0; tile < tiles; ++tile) {
+      const std::int64_t r0 = tile * kChainTile, r1 = std::min(lead, r0 + kChainTile);
+      const std::int64_t len = (r1 - r0) * m;
+      for (int s = 0; s < n; ++s)
+        for (int a1 = 0; a1 < m; ++a1) {
+          const std::int64_t first = s * windows + a1 * lead + r0;
+          double* f = flows.data() + (s * m + a1) * kChainTile * m;
+          for (std::int64_t r = 0; r < r1 - r0; ++r)
+            for (int a = 0; a < m; ++a) f[r * m + a] = in[first + r] * pi[(first + r) * m + a];
+        }
+      for (int s2 = 0; s2 < n; ++s2) {
+        double* oblock = o + s2 * windows + r0 * m;
+        std::fill(oblock, oblock + len, 0.0);
+        for (int a1 = 0; a1 < m; ++a1)
+          for (SparseRowMatrix::InnerIterator it(transposed_[a1], s2); it; ++it) {
+            const double prob = it.value();
+            const double* f = flows.data() + (it.col() * m + a1) * kChainTile * m;
+#pragma omp simd
+            for (std::int64_t k = 0; k < len; ++k) oblock[k] += prob * f[k];
+          }
       }
     }
-    o[t] = acc;
   }
 }
 
-Eigen::MatrixXd AugmentedOperators::BeliefGram(const Eigen::VectorXd& weights) const {
-  const int n = space_.num_states(), d = space_.delay(), m = space_.num_actions();
-  const std::int64_t windows = space_.num_windows();
+int MaxThreads() { return omp_get_max_threads(); }
+
+void ForEachBeliefBlock(const FiniteMdp& mdp, const AugmentedSpace& space, const BeliefBlockVisitor& visit,
+                        int* threads) {
+  const int n = space.num_states(), d = space.delay(), m = space.num_actions();
+  const std::int64_t windows = space.num_windows();
   constexpr int kBlock = 256;
-  const int threads = omp_get_max_threads();
-  std::vector<Eigen::MatrixXd> partial(threads, Eigen::MatrixXd::Zero(n, n));
+  if (threads) *threads = omp_get_max_threads();
 #pragma omp parallel
   {
     const int tid = omp_get_thread_num();
     RowMatrix block(kBlock, n);
-    Eigen::VectorXd block_weights(kBlock);
     std::vector<Eigen::VectorXd> level(d + 1, Eigen::VectorXd::Zero(n));
     std::vector<int> digits(d, 0);
 #pragma omp for schedule(dynamic)
     for (int s = 0; s < n; ++s) {
-      // Depth-first over windows: level[k] = e_s P_{a_1} ... P_{a_k}, recomputed from the
-      // most significant changed digit only.
+      // level[k] = e_s P_{a_1} ... P_{a_k}, recomputed from the most significant changed digit.
       std::fill(digits.begin(), digits.end(), 0);
       level[0].setZero();
       level[0][s] = 1.0;
       int first_changed = 0, filled = 0;
+      std::int64_t first = space.Index(s, 0);
       for (std::int64_t w = 0; w < windows; ++w) {
         for (int k = first_changed; k < d; ++k) {
-          const SparseRowMatrix& p = mdp_.P(digits[k]);
+          const SparseRowMatrix& p = mdp.P(digits[k]);
           Eigen::VectorXd& nxt = level[k + 1];
           nxt.setZero();
           for (int x = 0; x < n; ++x) {
@@ -170,23 +219,69 @@ Eigen::MatrixXd AugmentedOperators::BeliefGram(const Eigen::VectorXd& weights) c
           }
         }
         block.row(filled) = level[d].transpose();
-        block_weights[filled] = weights[s * windows + w];
         if (++filled == kBlock) {
-          partial[tid].noalias() += block.transpose() * block_weights.asDiagonal() * block;
+          visit(tid, first, block, filled);
+          first += filled;
           filled = 0;
         }
         int k = d - 1;
         while (k >= 0 && ++digits[k] == m) digits[k--] = 0;
         first_changed = k < 0 ? 0 : k;
       }
-      if (filled > 0)
-        partial[tid].noalias() += block.topRows(filled).transpose() * block_weights.head(filled).asDiagonal() *
-                                  block.topRows(filled);
+      if (filled > 0) visit(tid, first, block, filled);
     }
   }
+}
+
+Eigen::MatrixXd AugmentedOperators::BeliefGram(const Eigen::VectorXd& weights) const {
+  const int n = space_.num_states();
+  std::vector<Eigen::MatrixXd> partial(omp_get_max_threads(), Eigen::MatrixXd::Zero(n, n));
+  ForEachBeliefBlock(mdp_, space_, [&](int tid, std::int64_t first, const RowMatrix& rows, int count) {
+    const auto b = rows.topRows(count);
+    partial[tid].noalias() += b.transpose() * weights.segment(first, count).asDiagonal() * b;
+  });
   Eigen::MatrixXd gram = Eigen::MatrixXd::Zero(n, n);
   for (const auto& p : partial) gram += p;
   return 0.5 * (gram + gram.transpose());
+}
+
+void AugmentedOperators::ApplyBelief(const Eigen::MatrixXd& v, RowMatrix* out) const {
+  // Column by column: the one-column tree is tighter than a k-interleaved one (measured).
+  out->resize(space_.size(), v.cols());
+  Eigen::VectorXd column;
+  for (Eigen::Index c = 0; c < v.cols(); ++c) {
+    ApplyBelief(Eigen::VectorXd(v.col(c)), &column);
+    out->col(c) = column;
+  }
+}
+
+void AugmentedOperators::ApplyBeliefTranspose(const RowMatrix& x, Eigen::MatrixXd* out) const {
+  out->resize(space_.num_states(), x.cols());
+  Eigen::VectorXd column, result;
+  for (Eigen::Index c = 0; c < x.cols(); ++c) {
+    column = x.col(c);
+    ApplyBeliefTranspose(column, &result);
+    out->col(c) = result;
+  }
+}
+
+void AugmentedOperators::ApplyActionTransition(int action, const Eigen::VectorXd& v, Eigen::VectorXd* out) const {
+  const int n = space_.num_states(), m = space_.num_actions();
+  const std::int64_t j = space_.size(), windows = space_.num_windows(), lead = windows / m;
+  out->resize(j);
+  const double* in = v.data();
+  double* o = out->data();
+#pragma omp parallel for collapse(2) schedule(dynamic) if (j > 4096)
+  for (int s = 0; s < n; ++s)
+    for (int a1 = 0; a1 < m; ++a1) {
+      double* orow = o + s * windows + a1 * lead;
+      std::fill(orow, orow + lead, 0.0);
+      for (SparseRowMatrix::InnerIterator it(mdp_.P(a1), s); it; ++it) {
+        const double prob = it.value();
+        const double* target = in + it.col() * windows + action;
+        for (std::int64_t rest = 0; rest < lead; ++rest) orow[rest] += prob * target[rest * m];
+      }
+    }
 }
 
 }  // namespace bpql

@@ -11,7 +11,6 @@ namespace bpql {
 Status SolveBetaQSampled(const FiniteMdp& mdp, const AugmentedSpace& space, const RowMatrix& policy,
                          const Eigen::VectorXd& stationary, double alpha, SampledBetaQ* result) {
   const int n = space.num_states(), m = space.num_actions(), d = space.delay();
-  const double gamma = mdp.discount;
   const Eigen::VectorXd entropy = PolicyEntropy(policy);
   // accumulated[a](s, a') = E[1{s_t = s, a_t = a} π̄(a'|s̄_{t+1})]
   // entropy_next[a](s)    = E[1{s_t = s, a_t = a} H(s̄_{t+1})]
@@ -60,6 +59,16 @@ Status SolveBetaQSampled(const FiniteMdp& mdp, const AugmentedSpace& space, cons
       }
     }
   }
+  return SolveBetaQSampledFromStatistics(mdp, d == 0, weight, accumulated, entropy_next, policy, alpha, result);
+}
+
+Status SolveBetaQSampledFromStatistics(const FiniteMdp& mdp, bool delay_zero, const Eigen::MatrixXd& weight,
+                                       const std::vector<Eigen::MatrixXd>& accumulated,
+                                       const Eigen::MatrixXd& entropy_next, const RowMatrix& policy, double alpha,
+                                       SampledBetaQ* result) {
+  const int n = mdp.num_states, m = mdp.num_actions;
+  const double gamma = mdp.discount;
+  const bool d0 = delay_zero;
   // Pairs with c(s, a) > 0 form a closed system (stationarity).
   SampledBetaQ out;
   out.weight = weight;
@@ -85,7 +94,7 @@ Status SolveBetaQSampled(const FiniteMdp& mdp, const AugmentedSpace& space, cons
     for (SparseRowMatrix::InnerIterator it(mdp.P(a), s); it; ++it) {
       const int s2 = static_cast<int>(it.col());
       for (int a2 = 0; a2 < m; ++a2) {
-        const double kernel = d == 0 ? it.value() * policy(s2, a2) : accumulated[a](s, a2) * it.value() / c;
+        const double kernel = d0 ? it.value() * policy(s2, a2) : accumulated[a](s, a2) * it.value() / c;
         if (kernel == 0.0) continue;
         const int col = pair_index[a2 * n + s2];
         if (col < 0)

@@ -29,12 +29,13 @@ const char* SolveMethodName(SolveMethod method) {
   return "?";
 }
 
-ChainClasses AnalyzeChainClasses(const SparseRowMatrix& chain) {
-  const int j = static_cast<int>(chain.rows());
-  const int* outer = chain.outerIndexPtr();
-  const int* inner = chain.innerIndexPtr();
-  const double* value = chain.valuePtr();
-  // Iterative Tarjan: explicit stack of (node, next edge position).
+namespace {
+
+// Tarjan's strongly connected components over an implicit graph: Degree(v) edges per node,
+// Neighbor(v, k) the k-th successor or -1 for an edge of probability zero. Iterative (an
+// explicit stack of (node, next edge)), O(edges) time, 4 ints + 1 byte per node.
+template <typename Degree, typename Neighbor>
+ChainClasses AnalyzeClasses(int j, const Degree& degree, const Neighbor& neighbor) {
   std::vector<int> index(j, -1), low(j, 0), component(j, -1);
   std::vector<char> on_stack(j, 0);
   std::vector<int> scc_stack;
@@ -42,21 +43,20 @@ ChainClasses AnalyzeChainClasses(const SparseRowMatrix& chain) {
   int next_index = 0, num_components = 0;
   for (int root = 0; root < j; ++root) {
     if (index[root] >= 0) continue;
-    call_stack.emplace_back(root, outer[root]);
+    call_stack.emplace_back(root, 0);
     index[root] = low[root] = next_index++;
     scc_stack.push_back(root);
     on_stack[root] = 1;
     while (!call_stack.empty()) {
       auto& [v, edge] = call_stack.back();
-      if (edge < outer[v + 1]) {
-        const int e = edge++;
-        if (value[e] == 0.0) continue;  // explicit zeros are not edges
-        const int w = inner[e];
+      if (edge < degree(v)) {
+        const int w = neighbor(v, edge++);
+        if (w < 0) continue;
         if (index[w] < 0) {
           index[w] = low[w] = next_index++;
           scc_stack.push_back(w);
           on_stack[w] = 1;
-          call_stack.emplace_back(w, outer[w]);
+          call_stack.emplace_back(w, 0);
         } else if (on_stack[w]) {
           low[v] = std::min(low[v], index[w]);
         }
@@ -79,9 +79,13 @@ ChainClasses AnalyzeChainClasses(const SparseRowMatrix& chain) {
   }
   // A component is closed when no edge leaves it.
   std::vector<char> leaks(num_components, 0);
-  for (int v = 0; v < j; ++v)
-    for (int e = outer[v]; e < outer[v + 1]; ++e)
-      if (value[e] != 0.0 && component[inner[e]] != component[v]) leaks[component[v]] = 1;
+  for (int v = 0; v < j; ++v) {
+    const int deg = degree(v);
+    for (int e = 0; e < deg; ++e) {
+      const int w = neighbor(v, e);
+      if (w >= 0 && component[w] != component[v]) leaks[component[v]] = 1;
+    }
+  }
   std::vector<int> closed_id(num_components, -1);
   ChainClasses classes;
   classes.closed_class_of.assign(j, -1);
@@ -100,6 +104,58 @@ ChainClasses AnalyzeChainClasses(const SparseRowMatrix& chain) {
     ++classes.closed_class_sizes[closed_id[c]];
   }
   return classes;
+}
+
+}  // namespace
+
+ChainClasses AnalyzeChainClasses(const SparseRowMatrix& chain) {
+  const int* outer = chain.outerIndexPtr();
+  const int* inner = chain.innerIndexPtr();
+  const double* value = chain.valuePtr();
+  return AnalyzeClasses(
+      static_cast<int>(chain.rows()), [&](int v) { return outer[v + 1] - outer[v]; },
+      [&](int v, int k) { return value[outer[v] + k] != 0.0 ? inner[outer[v] + k] : -1; });
+}
+
+ChainClasses AnalyzeAugmentedChainClasses(const FiniteMdp& mdp, const AugmentedSpace& space, const RowMatrix& policy) {
+  const int m = space.num_actions();
+  if ((policy.array() > 0.0).all()) {
+    // With every action possible everywhere, the pending actions are free and the observed
+    // state moves along the union graph of the P_a: (s, w) and (s', w') communicate iff s and
+    // s' do there. So the classes are those of the n-state union graph, lifted to windows.
+    SparseRowMatrix any = mdp.P(0);
+    for (int a = 1; a < m; ++a) any += mdp.P(a);
+    const ChainClasses small = AnalyzeChainClasses(any);
+    ChainClasses classes;
+    classes.closed_class_sizes.assign(small.closed_class_sizes.size(), 0);
+    classes.closed_class_of.resize(static_cast<std::size_t>(space.size()));
+    for (std::int64_t i = 0; i < space.size(); ++i) {
+      const int c = small.closed_class_of[space.StateOf(i)];
+      classes.closed_class_of[i] = c;
+      if (c < 0) {
+        ++classes.num_transient;
+        if (classes.transient_examples.size() < 8) classes.transient_examples.push_back(i);
+      } else {
+        ++classes.closed_class_sizes[c];
+      }
+    }
+    return classes;
+  }
+  return AnalyzeClasses(
+      static_cast<int>(space.size()),
+      [&](int v) {
+        const SparseRowMatrix& p = mdp.P(space.EffectiveAction(space.WindowOf(v), 0));
+        const int s = space.StateOf(v);
+        return (p.outerIndexPtr()[s + 1] - p.outerIndexPtr()[s]) * m;
+      },
+      [&](int v, int k) {
+        const int a = k % m;
+        const std::int64_t w = space.WindowOf(v);
+        const SparseRowMatrix& p = mdp.P(space.EffectiveAction(w, a));
+        const int e = p.outerIndexPtr()[space.StateOf(v)] + k / m;
+        if (policy(v, a) == 0.0 || p.valuePtr()[e] == 0.0) return -1;
+        return static_cast<int>(space.Index(p.innerIndexPtr()[e], space.NextWindow(w, a)));
+      });
 }
 
 namespace {

@@ -40,8 +40,25 @@ nlohmann::json NumberOrNull(double v) { return std::isfinite(v) ? nlohmann::json
 
 }  // namespace
 
-MemoryEstimate EstimateVerifyMemory(const FiniteMdp& mdp, const AugmentedSpace& space) {
+VerifyEngine ChooseVerifyEngine(const AugmentedSpace& space, const VerifyOptions& options) {
+  if (options.engine != VerifyEngine::kAuto) return options.engine;
+  return space.delay() >= 1 && space.size() > options.explicit_limit ? VerifyEngine::kMatrixFree
+                                                                      : VerifyEngine::kExplicit;
+}
+
+MemoryEstimate EstimateVerifyMemory(const FiniteMdp& mdp, const AugmentedSpace& space, VerifyEngine engine) {
   const double j = static_cast<double>(space.size());
+  if (engine == VerifyEngine::kMatrixFree) {
+    // j-vectors: policy, R̄, Q̄, the k-column trees and the beta-Q work (m each, 6m in all),
+    // ρ, V̄, R̄soft, H, the Krylov work (8) and operator buffers: 17; Tarjan: 17 bytes.
+    const double m = space.num_actions();
+    const double vectors = 6.0 * m + 17.0;
+    MemoryEstimate e;
+    e.bytes = static_cast<std::uint64_t>(j * (8.0 * vectors + 17.0));
+    e.breakdown = fmt::format("matrix-free, j = {} augmented states: {:.0f} vectors of j doubles and the class analysis",
+                              space.size(), vectors);
+    return e;
+  }
   const double n = space.num_states(), m = space.num_actions();
   const double b = std::max(1, mdp.MaxBranching());
   const double nnz = j * m * b;
@@ -65,7 +82,9 @@ Status RunVerify(const FiniteMdp& mdp, const RowMatrix& policy, const VerifyOpti
   const auto start = std::chrono::steady_clock::now();
   VerifyResult out;
   BPQL_RETURN_IF_ERROR(AugmentedSpace::Create(mdp.num_states, mdp.num_actions, options.delay, &out.space));
-  BPQL_RETURN_IF_ERROR(EstimateVerifyMemory(mdp, out.space).Check(options.memory_limit_bytes));
+  const VerifyEngine engine = ChooseVerifyEngine(out.space, options);
+  if (engine == VerifyEngine::kMatrixFree) return RunVerifyMatrixFree(mdp, policy, options, result);
+  BPQL_RETURN_IF_ERROR(EstimateVerifyMemory(mdp, out.space, engine).Check(options.memory_limit_bytes));
   BPQL_RETURN_IF_ERROR(ValidatePolicy(policy, out.space, "policy"));
   if (!(options.alpha >= 0.0) || !std::isfinite(options.alpha))
     return Status::InvalidArgument(fmt::format("--alpha: {} must be finite and >= 0", options.alpha));
@@ -148,6 +167,13 @@ nlohmann::json VerifyResultToJson(const FiniteMdp& mdp, const VerifyResult& r) {
   doc["q_residual_w_norm"] = r.q_residual_w_norm;
   doc["beta_q_sampled_weight"] = MatrixJson(r.beta_q_sampled.weight);
   doc["diagnostics"] = {
+      {"engine", r.engine},
+      {"modulus_exact", r.modulus_exact},
+      {"modulus_power_iterations", r.modulus_iterations},
+      {"modulus_last_relative_change", r.modulus_change},
+      {"seconds_modulus", r.seconds_modulus},
+      {"krylov_iterations", {{"stationary", r.krylov_iterations_stationary}, {"values", r.krylov_iterations_values},
+                             {"beta_q_projected", r.krylov_iterations_beta_q}}},
       {"stationary_method", SolveMethodName(r.stationary.method_used)},
       {"stationary_residual_l1", r.stationary.residual_l1},
       {"closed_classes", r.stationary.classes.num_closed_classes()},
@@ -174,8 +200,9 @@ std::string VerifyReport(const FiniteMdp& mdp, const VerifyResult& r) {
   o += fmt::format("BPQL exact verifier: {}\n", mdp.name.empty() ? "(unnamed MDP)" : mdp.name);
   o += fmt::format("  states n = {}, actions m = {}, delay d = {}, augmented states j = n*m^d = {}\n", sp.num_states(),
                    sp.num_actions(), sp.delay(), sp.size());
-  o += fmt::format("  discount gamma = {}, temperature alpha = {}, projection weights: {}\n\n", r.gamma, r.alpha,
+  o += fmt::format("  discount gamma = {}, temperature alpha = {}, projection weights: {}\n", r.gamma, r.alpha,
                    r.weight_source);
+  o += fmt::format("  engine: {}\n\n", r.engine);
   const auto& st = r.stationary;
   o += "Stationary distribution of the augmented chain\n";
   o += fmt::format("  method: {}, residual ||rho P - rho||_1 = {:.2e}\n", SolveMethodName(st.method_used), st.residual_l1);
@@ -198,6 +225,9 @@ std::string VerifyReport(const FiniteMdp& mdp, const VerifyResult& r) {
   o += fmt::format("\nBelief projection: Gram B'DB rank {} of {}, condition {:.3g}\n", r.gram.rank, sp.num_states(),
                    r.gram.condition);
   const auto& c = r.contraction;
+  if (!r.modulus_exact)
+    o += fmt::format("  (power method, {} iterations, last relative change {:.1e}: a lower bound; {:.3f} s)\n",
+                     r.modulus_iterations, r.modulus_change, r.seconds_modulus);
   o += fmt::format("  ||Pi_W gamma P-bar||_W = {} (gamma = {}): {}\n",
                    c.bounded ? fmt::format("{:.12g}", c.modulus) : std::string("unbounded"), r.gamma,
                    c.bounded && c.modulus <= r.gamma * (1 + 1e-10) ? "a gamma-contraction" : "NOT a gamma-contraction");

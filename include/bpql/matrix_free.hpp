@@ -9,6 +9,7 @@
 #pragma once
 
 #include <Eigen/Dense>
+#include <functional>
 #include <vector>
 
 #include "bpql/augmented.hpp"
@@ -34,6 +35,13 @@ class AugmentedOperators {
   /// BᵀDB (n x n) for weights w (j), streaming belief rows in blocks through a GEMM.
   Eigen::MatrixXd BeliefGram(const Eigen::VectorXd& weights) const;
 
+  /// out = B V for k columns at once (V: n x k, out: j x k).
+  void ApplyBelief(const Eigen::MatrixXd& v, RowMatrix* out) const;
+  /// out = Bᵀ X for k columns at once (X: j x k, out: n x k).
+  void ApplyBeliefTranspose(const RowMatrix& x, Eigen::MatrixXd* out) const;
+  /// out = P̄_a v: the augmented transition of the single action a.
+  void ApplyActionTransition(int action, const Eigen::VectorXd& v, Eigen::VectorXd* out) const;
+
  private:
   const FiniteMdp& mdp_;
   AugmentedSpace space_;
@@ -42,5 +50,15 @@ class AugmentedOperators {
   // Work buffers for the suffix/prefix trees (sized j and j/m), reused across calls.
   mutable Eigen::VectorXd tree_a_, tree_b_;
 };
+
+/// Calls visit(thread, first, rows, count) for consecutive blocks of belief rows
+/// b(s̄) = e_s P_{a_1} ... P_{a_d}, rows first..first+count-1 of B in index order, each block
+/// within one observed state s. Blocks are generated depth-first (each prefix product once,
+/// O(j n b) in all) on every thread; `visit` must only touch its thread's accumulators.
+/// `threads` receives the number of threads that may call `visit`.
+using BeliefBlockVisitor = std::function<void(int thread, std::int64_t first, const RowMatrix& rows, int count)>;
+void ForEachBeliefBlock(const FiniteMdp& mdp, const AugmentedSpace& space, const BeliefBlockVisitor& visit,
+                        int* threads = nullptr);
+int MaxThreads();
 
 }  // namespace bpql

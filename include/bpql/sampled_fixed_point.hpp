@@ -9,6 +9,8 @@
 // a square), so both are computed.
 #pragma once
 
+#include <vector>
+
 #include "bpql/augmented.hpp"
 
 namespace bpql {
@@ -26,5 +28,14 @@ struct SampledBetaQ {
 /// `stationary` must be the stationary law of the augmented chain under `policy`.
 Status SolveBetaQSampled(const FiniteMdp& mdp, const AugmentedSpace& space, const RowMatrix& policy,
                          const Eigen::VectorXd& stationary, double alpha, SampledBetaQ* result);
+
+/// The final step shared by the explicit and the matrix-free paths: given the stationary
+/// statistics weight(s, a) = c(s, a), accumulated[a](s, a') = E[1{s_t=s, a_t=a} π̄(a'|s̄_{t+1})]
+/// and entropy_next(s, a) = E[1{s_t=s, a_t=a} H(s̄_{t+1})], solves the linear system on the
+/// defined pairs. With delay_zero the successor's policy row is policy(s_{t+1}, ·) itself.
+Status SolveBetaQSampledFromStatistics(const FiniteMdp& mdp, bool delay_zero, const Eigen::MatrixXd& weight,
+                                       const std::vector<Eigen::MatrixXd>& accumulated,
+                                       const Eigen::MatrixXd& entropy_next, const RowMatrix& policy, double alpha,
+                                       SampledBetaQ* result);
 
 }  // namespace bpql

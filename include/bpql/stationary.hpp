@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "bpql/augmented.hpp"
 #include "bpql/mdp.hpp"
 #include "bpql/status.hpp"
 
@@ -23,6 +24,9 @@ struct ChainClasses {
 
 /// Strongly connected components (Tarjan, iterative, O(nnz)) and which of them are closed.
 ChainClasses AnalyzeChainClasses(const SparseRowMatrix& chain);
+/// The same for P̄_π without forming it: successors are generated from the MDP's P_a and
+/// the window shift (d >= 1; for d = 0 the successor law sums over actions, form P̄_π).
+ChainClasses AnalyzeAugmentedChainClasses(const FiniteMdp& mdp, const AugmentedSpace& space, const RowMatrix& policy);
 
 enum class SolveMethod { kAuto, kDirect, kIterative };
 const char* SolveMethodName(SolveMethod method);

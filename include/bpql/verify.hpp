@@ -14,6 +14,11 @@ namespace bpql {
 
 enum class WeightKind { kStationary, kUniform, kFile };
 
+/// kExplicit forms B (j x n) and P̄_π (sparse j x j) and is the reference; kMatrixFree uses
+/// AugmentedOperators, Krylov solves and streamed beliefs (O(j) memory, for large j, d >= 1).
+/// kAuto picks kMatrixFree above `explicit_limit` augmented states.
+enum class VerifyEngine { kAuto, kExplicit, kMatrixFree };
+
 struct VerifyOptions {
   int delay = 0;
   double alpha = 0.0;
@@ -24,6 +29,12 @@ struct VerifyOptions {
   LinearSolveOptions solve;
   ProjectedIterationOptions iteration;
   std::uint64_t memory_limit_bytes = 0;  // 0: the machine's available memory
+  VerifyEngine engine = VerifyEngine::kAuto;
+  std::int64_t explicit_limit = 20000;
+  double krylov_tolerance = 1e-10;       // matrix-free: relative residual of every Krylov solve
+  int krylov_max_iterations = 2000;
+  int modulus_iterations = 50;           // matrix-free: power-method cap for ||Π_W γP̄||_W
+  double modulus_tolerance = 1e-9;       // matrix-free: stop when the estimate changes less (relative)
 };
 
 struct VerifyResult {
@@ -42,11 +53,26 @@ struct VerifyResult {
   double residual_w_norm = 0.0;       // ||V̄ - B V_β||_W, equation (11)
   double projection_w_error = 0.0;    // ||V̄ - Π_W V̄||_W
   double q_residual_w_norm = 0.0;     // ||Q̄ - B Q_β||_{W π̄}, equation (12) with Q_β projected
-  double seconds_total = 0.0, seconds_sampled = 0.0;
+  double seconds_total = 0.0, seconds_sampled = 0.0, seconds_modulus = 0.0;
+  std::string engine = "explicit";
+  bool modulus_exact = true;      // false: power-method estimate (a lower bound)
+  int modulus_iterations = 0;
+  double modulus_change = 0.0;    // last relative change of the power-method estimate
+  int krylov_iterations_stationary = 0, krylov_iterations_values = 0, krylov_iterations_beta_q = 0;
 };
 
-/// Estimate of the memory the explicit verifier needs for this request.
-MemoryEstimate EstimateVerifyMemory(const FiniteMdp& mdp, const AugmentedSpace& space);
+/// Which engine RunVerify uses for this request.
+VerifyEngine ChooseVerifyEngine(const AugmentedSpace& space, const VerifyOptions& options);
+/// Estimate of the memory the verifier needs for this request with that engine.
+MemoryEstimate EstimateVerifyMemory(const FiniteMdp& mdp, const AugmentedSpace& space,
+                                    VerifyEngine engine = VerifyEngine::kExplicit);
+
+/// The matrix-free engine (RunVerify calls it; exposed for tests and benchmarks).
+/// The projected iterations are run in their exact n-dimensional form (for V) or replaced by
+/// a Krylov solve of the same fixed point (for Q); the W-norm modulus is a power-method
+/// estimate; everything else is as in the explicit engine.
+Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const VerifyOptions& options,
+                           VerifyResult* result);
 
 /// Computes everything. `policy` is π̄ on `space` (ValidatePolicy must hold).
 /// Refuses (ResourceExhausted) before allocating when the estimate exceeds the memory limit.

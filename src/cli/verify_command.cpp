@@ -35,7 +35,8 @@ SolveMethod ParseMethod(const std::string& text, bool* ok) {
 
 int RunVerify(const std::vector<std::string>& argv) {
   ProblemArgs problem;
-  std::string weights = "stationary", json_path, method = "auto", memory_limit, write_mdp, write_policy;
+  std::string weights = "stationary", json_path, method = "auto", memory_limit, write_mdp, write_policy,
+              engine = "auto";
   double alpha = 0.0;
   VerifyOptions options;
   bool quiet = false, help = false;
@@ -54,6 +55,15 @@ int RunVerify(const std::vector<std::string>& argv) {
        "linear solves: auto (sparse LU up to --direct-limit augmented states, iterative beyond), direct, iterative")
       ("direct-limit", po::value(&options.solve.direct_limit)->default_value(options.solve.direct_limit),
        "largest j solved by sparse LU under --method auto")
+      ("engine", po::value(&engine)->default_value("auto"),
+       "explicit (forms B and P-bar; the reference), matrix-free (O(j) memory, Krylov solves, streamed "
+       "beliefs, power-method modulus), or auto (matrix-free above --explicit-limit augmented states)")
+      ("explicit-limit", po::value(&options.explicit_limit)->default_value(options.explicit_limit),
+       "largest j run by the explicit engine under --engine auto")
+      ("krylov-tolerance", po::value(&options.krylov_tolerance)->default_value(options.krylov_tolerance, "1e-10"),
+       "matrix-free engine: relative residual of every Krylov solve")
+      ("modulus-iterations", po::value(&options.modulus_iterations)->default_value(options.modulus_iterations),
+       "matrix-free engine: power-method cap for the W-norm modulus (stops earlier at a relative change of 1e-9)")
       ("tolerance", po::value(&options.iteration.tolerance)->default_value(options.iteration.tolerance, "1e-12"),
        "error tolerance of the projected iterations: stop when the step times gamma/(1-gamma) is below it (relative to the iterate)")
       ("max-iterations", po::value(&options.iteration.max_iterations)->default_value(options.iteration.max_iterations),
@@ -85,8 +95,16 @@ int RunVerify(const std::vector<std::string>& argv) {
   if (Status st = AugmentedSpace::Create(mdp.num_states, mdp.num_actions, problem.delay, &space); !st.ok()) return Fail(st);
   if (!memory_limit.empty())
     if (Status st = ParseByteSize(memory_limit, "--memory-limit", &options.memory_limit_bytes); !st.ok()) return Fail(st);
+  if (engine == "explicit") options.engine = VerifyEngine::kExplicit;
+  else if (engine == "matrix-free") options.engine = VerifyEngine::kMatrixFree;
+  else if (engine != "auto")
+    return Fail(Status::InvalidArgument(fmt::format("--engine: '{}' is not auto, explicit or matrix-free", engine)));
+  if (options.engine == VerifyEngine::kMatrixFree && problem.delay < 1)
+    return Fail(Status::InvalidArgument("--engine matrix-free: needs --delay >= 1"));
   // Refuse oversized requests before building the policy (itself j x m).
-  if (Status st = EstimateVerifyMemory(mdp, space).Check(options.memory_limit_bytes); !st.ok()) return Fail(st);
+  if (Status st = EstimateVerifyMemory(mdp, space, ChooseVerifyEngine(space, options)).Check(options.memory_limit_bytes);
+      !st.ok())
+    return Fail(st);
   bool method_ok;
   options.solve.method = ParseMethod(method, &method_ok);
   options.stationary.method = options.solve.method;
