@@ -19,6 +19,8 @@ struct Command {
 };
 
 int RunVerify(const std::vector<std::string>& args);
+int RunLearn(const std::vector<std::string>& args);
+int RunSweep(const std::vector<std::string>& args);
 
 /// The table of subcommands, in the order `bpql --help` lists them.
 const std::vector<Command>& Commands();

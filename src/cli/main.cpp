@@ -10,6 +10,8 @@ namespace bpql::cli {
 const std::vector<Command>& Commands() {
   static const std::vector<Command> commands = {
       {"verify", "exact tabular quantities of a CDMDP and checks of the paper's theory", RunVerify},
+      {"learn", "tabular BPQL or a baseline in the CDMDP simulator, against the exact answers", RunLearn},
+      {"sweep", "every learner's return against the delay, beside the exact optimum", RunSweep},
   };
   return commands;
 }

@@ -1,0 +1,237 @@
+// bpql learn: run one tabular learner in the CDMDP simulator and compare what it learned
+// with the exact answers (both beta Q fixed points in evaluation mode, the optimal
+// augmented return otherwise).
+#include <boost/program_options.hpp>
+#include <fmt/format.h>
+
+#include <cstdio>
+#include <iostream>
+#include <sstream>
+
+#include "bpql/mdp_io.hpp"
+#include "bpql/policy.hpp"
+#include "bpql/policy_iteration.hpp"
+#include "bpql/simulator.hpp"
+#include "bpql/tabular_learners.hpp"
+#include "bpql/verify.hpp"
+#include "commands.hpp"
+#include "learn_options.hpp"
+#include "problem_options.hpp"
+
+namespace po = boost::program_options;
+
+namespace bpql::cli {
+
+namespace {
+
+int Fail(const Status& status) {
+  std::fprintf(stderr, "bpql learn: %s\n", status.message().c_str());
+  const bool bad_input = status.code() == StatusCode::kInvalidArgument || status.code() == StatusCode::kResourceExhausted;
+  return bad_input ? kExitBadInput : kExitFailure;
+}
+
+struct Distances {
+  double max_sampled = 0, w_sampled = 0, max_projected = 0, w_projected = 0;
+};
+
+}  // namespace
+
+int RunLearn(const std::vector<std::string>& argv) {
+  ProblemArgs problem;
+  LearnArgs learn;
+  std::string algo = "bpql", json_path, curve_path, write_policy;
+  std::int64_t curve_points = 100;
+  bool quiet = false, help = false;
+  po::options_description desc(
+      "bpql learn: run a tabular learner (BPQL or a baseline) in the CDMDP simulator and compare it\n"
+      "with the exact answers. With --policy (evaluation mode) the policy is fixed and only the critic\n"
+      "learns: for bpql the learned Q_beta is shown beside beta_q_sampled and beta_q_projected.\n\n"
+      "usage: bpql learn [OPTIONS]\n\noptions");
+  AddProblemOptions(desc, problem, "ring", 2, "");
+  AddLearnOptions(desc, learn);
+  desc.add_options()
+      ("algo", po::value(&algo)->default_value(algo), "bpql, augmented, normal or model-based")
+      ("json", po::value(&json_path)->value_name("OUT"), "write the bpql-learn/1 result to OUT (atomically)")
+      ("curve", po::value(&curve_path)->value_name("CSV"),
+       "write a learning curve: evaluation mode, W-weighted distances to the fixed points; otherwise, the "
+       "policy's exact return")
+      ("curve-points", po::value(&curve_points)->default_value(curve_points), "rows of the curve")
+      ("write-policy", po::value(&write_policy)->value_name("FILE"), "write the final augmented policy (bpql-policy/1)")
+      ("quiet", po::bool_switch(&quiet), "no report on stdout")
+      ("help,h", po::bool_switch(&help), "show this help");
+  po::variables_map vm;
+  try {
+    po::store(po::command_line_parser(argv).options(desc).run(), vm);
+    po::notify(vm);
+  } catch (const po::error& e) {
+    std::fprintf(stderr, "bpql learn: %s (bpql learn --help lists the options)\n", e.what());
+    return kExitBadInput;
+  }
+  if (help) {
+    std::cout << desc
+              << "\n--seed seeds the run (learner and simulator) and the Garnet generator.\n"
+                 "--policy takes the specs of bpql verify (FILE, uniform, softmax:SEED:TEMP, ...) over the total delay.\n"
+                 "Exit status: 0 success, 2 bad input, 1 a failure while running.\n";
+    return kExitOk;
+  }
+  problem.discount_given = vm.count("discount") > 0;
+  if (problem.mdp_file.empty() && problem.garnet.empty() && problem.toy.empty()) problem.toy = "ring";
+
+  LearnerOptions lo;
+  if (Status st = ParseLearnerKind(algo, &lo.kind); !st.ok()) return Fail(st);
+  if (curve_points <= 0) return Fail(Status::InvalidArgument("--curve-points: must be positive"));
+  FiniteMdp mdp;
+  if (Status st = LoadProblemMdp(problem, &mdp); !st.ok()) return Fail(st);
+  TrainingOptions to;
+  if (Status st = BuildLearnOptions(learn, problem.delay, mdp.num_actions, &lo, &to.simulator); !st.ok()) return Fail(st);
+  const int d = to.simulator.total_delay();
+  AugmentedSpace space;
+  if (Status st = AugmentedSpace::Create(mdp.num_states, mdp.num_actions, d, &space); !st.ok()) return Fail(st);
+  if (Status st = EstimateVerifyMemory(mdp, space).Check(0); !st.ok()) return Fail(st);
+  const bool evaluation = !problem.policy.empty();
+  if (evaluation) {
+    if (learn.auto_alpha) return Fail(Status::InvalidArgument("--auto-alpha: not with --policy (evaluation keeps alpha fixed)"));
+    lo.evaluation_mode = true;
+    if (Status st = LoadProblemPolicy(problem, mdp, space, &lo.fixed_policy); !st.ok()) return Fail(st);
+  }
+  lo.seed = problem.seed;
+  to.simulator.seed = problem.seed + 1;
+  to.steps = learn.steps;
+  std::unique_ptr<TabularLearner> learner;
+  if (Status st = MakeLearner(mdp, space, lo, &learner); !st.ok()) return Fail(st);
+
+  // Exact references.
+  const RowMatrix belief = BeliefMatrix(mdp, space);
+  const Eigen::VectorXd law = InitialAugmentedLaw(mdp, space, to.simulator.filler_action);
+  VerifyResult exact;
+  if (evaluation) {
+    VerifyOptions vo;
+    vo.delay = d;
+    vo.alpha = learn.alpha;
+    if (Status st = bpql::RunVerify(mdp, lo.fixed_policy, vo, &exact); !st.ok()) return Fail(st);
+  }
+  OptimalAugmented optimal;
+  if (Status st = OptimalAugmentedPolicy(mdp, space, 0.0, {}, &optimal); !st.ok()) return Fail(st);
+  const double optimal_return = law.dot(optimal.values);
+
+  const bool bpql_eval = evaluation && lo.kind == LearnerKind::kBpql;
+  auto distances = [&](const BpqlLearner& b) {
+    Distances out;
+    const Eigen::MatrixXd& sampled = exact.beta_q_sampled.q;
+    const Eigen::MatrixXd& projected = exact.beta_q_projected.direct;
+    const Eigen::VectorXd& rho = exact.weights;
+    out.max_sampled = MaxAbsDifference(b.beta_q(), sampled);
+    out.max_projected = MaxAbsDifference(b.beta_q(), projected);
+    out.w_sampled = BetaQWDistance(belief, rho, lo.fixed_policy, b.beta_q(), sampled);
+    out.w_projected = BetaQWDistance(belief, rho, lo.fixed_policy, b.beta_q(), projected);
+    return out;
+  };
+  std::ostringstream curve;
+  if (bpql_eval) {
+    curve << "step,w_distance_sampled,w_distance_projected,max_abs_sampled,max_abs_projected\n";
+  } else if (evaluation) {
+    curve << "step,max_abs_augmented_q\n";
+  } else {
+    curve << "step,return,alpha\n";
+  }
+  to.report_every = std::max<std::int64_t>(1, learn.steps / curve_points);
+  to.on_report = [&](std::int64_t step, const TabularLearner& l) -> Status {
+    if (curve_path.empty()) return Status::Ok();
+    if (bpql_eval) {
+      const Distances dist = distances(static_cast<const BpqlLearner&>(l));
+      curve << fmt::format("{},{:.17g},{:.17g},{:.17g},{:.17g}\n", step, dist.w_sampled, dist.w_projected,
+                           dist.max_sampled, dist.max_projected);
+    } else if (evaluation) {
+      const RowMatrix& q = static_cast<const AugmentedLearner&>(l).augmented_q();
+      curve << fmt::format("{},{:.17g}\n", step, (q - exact.augmented.q).cwiseAbs().maxCoeff());
+    } else {
+      double value = 0.0;
+      BPQL_RETURN_IF_ERROR(ExactReturn(mdp, space, l.AugmentedPolicy(), 0.0, law, &value));
+      curve << fmt::format("{},{:.17g},{:.17g}\n", step, value, l.alpha());
+    }
+    return Status::Ok();
+  };
+  if (Status st = Train(mdp, to, learner.get()); !st.ok()) return Fail(st);
+
+  const RowMatrix final_policy = learner->AugmentedPolicy();
+  double final_return = 0.0, uniform_return = 0.0;
+  if (Status st = ExactReturn(mdp, space, final_policy, 0.0, law, &final_return); !st.ok()) return Fail(st);
+  if (Status st = ExactReturn(mdp, space, UniformPolicy(space), 0.0, law, &uniform_return); !st.ok()) return Fail(st);
+
+  nlohmann::json doc;
+  doc["format"] = "bpql-learn/1";
+  doc["mdp_name"] = mdp.name;
+  doc["num_states"] = mdp.num_states;
+  doc["num_actions"] = mdp.num_actions;
+  doc["observation_delay"] = to.simulator.observation_delay;
+  doc["action_delay"] = to.simulator.action_delay;
+  doc["delay"] = d;
+  doc["discount"] = mdp.discount;
+  doc["algo"] = LearnerKindName(lo.kind);
+  doc["evaluation_mode"] = evaluation;
+  doc["steps"] = learn.steps;
+  doc["seed"] = problem.seed;
+  doc["updates"] = learner->updates();
+  doc["alpha"] = learn.alpha;
+  doc["final_alpha"] = learner->alpha();
+  doc["return"] = final_return;
+  doc["optimal_return"] = optimal_return;
+  doc["uniform_return"] = uniform_return;
+  std::string report = fmt::format(
+      "bpql learn: {} on {} (n = {}, m = {}, gamma = {}), delay d = {} (observation {}, action {}), {} steps, seed {}\n",
+      LearnerKindName(lo.kind), mdp.name, mdp.num_states, mdp.num_actions, mdp.discount, d,
+      to.simulator.observation_delay, to.simulator.action_delay, learn.steps, problem.seed);
+  if (lo.kind == LearnerKind::kBpql) {
+    const auto& b = static_cast<const BpqlLearner&>(*learner);
+    Eigen::MatrixXd q = b.beta_q();
+    for (Eigen::Index s = 0; s < q.rows(); ++s)
+      for (Eigen::Index a = 0; a < q.cols(); ++a)
+        if (b.visits()(s, a) == 0) q(s, a) = std::nan("");  // never visited: null
+    doc["beta_q"] = MatrixToJson(q);
+    doc["visits"] = MatrixToJson(b.visits().cast<double>());
+    if (bpql_eval) {
+      const Distances dist = distances(b);
+      const Eigen::MatrixXd& sampled = exact.beta_q_sampled.q;
+      const Eigen::MatrixXd& projected = exact.beta_q_projected.direct;
+      const double gap_max = MaxAbsDifference(sampled, projected);
+      const double gap_w = BetaQWDistance(belief, exact.weights, lo.fixed_policy, sampled, projected);
+      doc["beta_q_sampled"] = MatrixToJson(sampled);
+      doc["beta_q_projected"] = MatrixToJson(projected);
+      doc["distance_to_sampled"] = {{"w", dist.w_sampled}, {"max_abs", dist.max_sampled}};
+      doc["distance_to_projected"] = {{"w", dist.w_projected}, {"max_abs", dist.max_projected}};
+      doc["fixed_point_gap"] = {{"w", gap_w}, {"max_abs", gap_max}};
+      report += fmt::format("evaluation mode: policy {} fixed, alpha = {}; learned Q_beta against the exact fixed points\n",
+                            problem.policy, learn.alpha);
+      report += fmt::format("  {:>3} {:>3} {:>10} {:>14} {:>16} {:>8}\n", "s", "a", "learned", "beta_q_sampled",
+                            "beta_q_projected", "visits");
+      for (Eigen::Index s = 0; s < q.rows(); ++s)
+        for (Eigen::Index a = 0; a < q.cols(); ++a)
+          report += fmt::format("  {:>3} {:>3} {:>10.5f} {:>14.5f} {:>16.5f} {:>8}\n", s, a, q(s, a), sampled(s, a),
+                                projected(s, a), b.visits()(s, a));
+      report += fmt::format("  distance to beta_q_sampled:   W {:.3g}   max |.| {:.3g}\n", dist.w_sampled, dist.max_sampled);
+      report += fmt::format("  distance to beta_q_projected: W {:.3g}   max |.| {:.3g}\n", dist.w_projected,
+                            dist.max_projected);
+      report += fmt::format("  gap between the fixed points: W {:.3g}   max |.| {:.3g}\n", gap_w, gap_max);
+      report += "  (W: ||B dQ|| weighted by rho(s_bar) pi(a|s_bar); unvisited pairs count with their initial 0)\n";
+    }
+  } else if (lo.kind == LearnerKind::kAugmented && evaluation) {
+    const RowMatrix& q = static_cast<const AugmentedLearner&>(*learner).augmented_q();
+    const double err = (q - exact.augmented.q).cwiseAbs().maxCoeff();
+    doc["max_abs_augmented_q_error"] = err;
+    report += fmt::format("evaluation mode: max |learned Q_bar - exact Q_bar| = {:.3g}\n", err);
+  }
+  if (!evaluation)
+    report += fmt::format("exact return (alpha = 0) of the final policy {:.6f}; optimal augmented {:.6f}; uniform {:.6f}; final alpha {:.4g}\n",
+                          final_return, optimal_return, uniform_return, learner->alpha());
+  if (!json_path.empty())
+    if (Status st = WriteFileAtomically(json_path, doc.dump(1) + "\n"); !st.ok()) return Fail(st);
+  if (!curve_path.empty())
+    if (Status st = WriteFileAtomically(curve_path, curve.str()); !st.ok()) return Fail(st);
+  if (!write_policy.empty())
+    if (Status st = WriteFileAtomically(write_policy, PolicyToJson(space, final_policy).dump(1) + "\n"); !st.ok())
+      return Fail(st);
+  if (!quiet) std::fputs(report.c_str(), stdout);
+  return kExitOk;
+}
+
+}  // namespace bpql::cli

@@ -1,0 +1,74 @@
+#include "learn_options.hpp"
+
+#include <fmt/format.h>
+
+#include <charconv>
+#include <cmath>
+
+namespace po = boost::program_options;
+
+namespace bpql::cli {
+
+void AddLearnOptions(po::options_description& desc, LearnArgs& a) {
+  desc.add_options()
+      ("action-delay", po::value(&a.action_delay)->default_value(a.action_delay),
+       "action delay d_a >= 0; the agent's total delay is d = --delay + --action-delay")
+      ("steps", po::value(&a.steps)->default_value(a.steps), "simulator steps")
+      ("alpha", po::value(&a.alpha)->default_value(a.alpha), "temperature alpha >= 0 (the start when --auto-alpha)")
+      ("auto-alpha", po::bool_switch(&a.auto_alpha), "tune alpha towards --target-entropy (SAC)")
+      ("target-entropy", po::value(&a.target_entropy)->value_name("H"), "target entropy (default 0.5 log m)")
+      ("alpha-rate", po::value(&a.alpha_rate)->default_value(a.alpha_rate), "step of the log-alpha update")
+      ("step-scale", po::value(&a.step_scale)->default_value(a.step_scale),
+       "critic step size scale * (offset/(offset+N))^exponent, N the entry's update count")
+      ("step-offset", po::value(&a.step_offset)->default_value(a.step_offset), "see --step-scale")
+      ("step-exponent", po::value(&a.step_exponent)->default_value(a.step_exponent), "see --step-scale (in (1/2, 1])")
+      ("policy-rate", po::value(&a.policy_rate)->default_value(a.policy_rate),
+       "bpql: rate of the running mean of Q_beta(s_t, .) behind the policy (equation (25))")
+      ("horizon", po::value(&a.horizon)->default_value(a.horizon), "episode length; 0: one continuing stream")
+      ("filler", po::value(&a.filler)->default_value(a.filler),
+       "actions before the first informed choice: uniform or an action index ('No-Op')")
+      ("counted-model", po::bool_switch(&a.counted_model), "model-based: predict with transition counts, not the known model");
+}
+
+Status BuildLearnOptions(const LearnArgs& a, int observation_delay, int num_actions, LearnerOptions* learner,
+                         SimulatorOptions* simulator) {
+  if (a.action_delay < 0) return Status::InvalidArgument(fmt::format("--action-delay: {} is negative", a.action_delay));
+  if (observation_delay < 0) return Status::InvalidArgument(fmt::format("--delay: {} is negative", observation_delay));
+  if (a.steps < 0) return Status::InvalidArgument(fmt::format("--steps: {} is negative", a.steps));
+  if (a.horizon < 0) return Status::InvalidArgument(fmt::format("--horizon: {} is negative", a.horizon));
+  int filler = -1;
+  if (a.filler != "uniform") {
+    const char* end = a.filler.data() + a.filler.size();
+    auto [ptr, ec] = std::from_chars(a.filler.data(), end, filler);
+    if (ec != std::errc() || ptr != end || filler < 0 || filler >= num_actions)
+      return Status::InvalidArgument(
+          fmt::format("--filler: '{}' is not uniform or an action 0..{}", a.filler, num_actions - 1));
+  }
+  simulator->observation_delay = observation_delay;
+  simulator->action_delay = a.action_delay;
+  simulator->horizon = a.horizon;
+  simulator->filler_action = filler;
+  learner->temperature.alpha = a.alpha;
+  learner->temperature.automatic = a.auto_alpha;
+  learner->temperature.target_entropy = a.target_entropy;
+  learner->temperature.rate = a.alpha_rate;
+  learner->critic_step = {a.step_scale, a.step_offset, a.step_exponent};
+  learner->policy_rate = a.policy_rate;
+  learner->counted_model = a.counted_model;
+  return Status::Ok();
+}
+
+nlohmann::json MatrixToJson(const Eigen::MatrixXd& x) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (Eigen::Index i = 0; i < x.rows(); ++i) {
+    nlohmann::json row = nlohmann::json::array();
+    for (Eigen::Index k = 0; k < x.cols(); ++k) {
+      if (std::isfinite(x(i, k))) row.push_back(x(i, k));
+      else row.push_back(nullptr);
+    }
+    rows.push_back(std::move(row));
+  }
+  return rows;
+}
+
+}  // namespace bpql::cli

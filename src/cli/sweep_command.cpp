@@ -1,0 +1,255 @@
+// bpql sweep: every learner's final true return against the delay, over several seeds,
+// beside the exact optimum and exact BPQL policy iteration: the paper's Table 1 on problems
+// whose truth is known. Writes a table, a CSV and (with gnuplot) a PNG.
+#include <boost/program_options.hpp>
+#include <fmt/format.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <iostream>
+#include <sstream>
+
+#include "bpql/mdp_io.hpp"
+#include "bpql/policy.hpp"
+#include "bpql/policy_iteration.hpp"
+#include "bpql/simulator.hpp"
+#include "bpql/tabular_learners.hpp"
+#include "bpql/verify.hpp"
+#include "commands.hpp"
+#include "learn_options.hpp"
+#include "problem_options.hpp"
+
+namespace po = boost::program_options;
+
+namespace bpql::cli {
+
+namespace {
+
+int Fail(const Status& status) {
+  std::fprintf(stderr, "bpql sweep: %s\n", status.message().c_str());
+  const bool bad_input = status.code() == StatusCode::kInvalidArgument || status.code() == StatusCode::kResourceExhausted;
+  return bad_input ? kExitBadInput : kExitFailure;
+}
+
+struct Summary {
+  double mean = 0, std = 0, min = 0, max = 0;
+  int runs = 0;
+};
+
+Summary Summarise(const std::vector<double>& x) {
+  Summary s;
+  s.runs = static_cast<int>(x.size());
+  if (x.empty()) return s;
+  s.min = s.max = x[0];
+  for (double v : x) {
+    s.mean += v;
+    s.min = std::min(s.min, v);
+    s.max = std::max(s.max, v);
+  }
+  s.mean /= static_cast<double>(x.size());
+  for (double v : x) s.std += (v - s.mean) * (v - s.mean);
+  // Sample standard deviation (n - 1), as the paper's ± over seeds.
+  s.std = x.size() > 1 ? std::sqrt(s.std / static_cast<double>(x.size() - 1)) : 0.0;
+  return s;
+}
+
+std::vector<std::string> SplitList(const std::string& text) {
+  std::vector<std::string> out;
+  std::stringstream in(text);
+  std::string part;
+  while (std::getline(in, part, ',')) out.push_back(part);
+  return out;
+}
+
+std::string Quote(const std::string& path) {
+  std::string out = "'";
+  for (char c : path) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return out + "'";
+}
+
+}  // namespace
+
+int RunSweep(const std::vector<std::string>& argv) {
+  ProblemArgs problem;
+  LearnArgs learn;
+  std::string algos_text = "bpql,augmented,normal,model-based", csv_path, plot_path;
+  int max_delay = 4, seeds = 3;
+  double pi_alpha = 0.05;
+  bool quiet = false, help = false;
+  po::options_description desc(
+      "bpql sweep: over observation delays 0..D and several seeds, every learner's final exact return\n"
+      "(mean +- std over seeds) beside the optimal augmented return and exact BPQL policy iteration.\n\n"
+      "usage: bpql sweep [OPTIONS]\n\noptions");
+  AddProblemOptions(desc, problem, "ring", 0, "");
+  AddLearnOptions(desc, learn);
+  desc.add_options()
+      ("max-delay", po::value(&max_delay)->default_value(max_delay), "largest observation delay D (the sweep is 0..D)")
+      ("seeds", po::value(&seeds)->default_value(seeds), "runs per (algorithm, delay), seeded 0..K-1")
+      ("algos", po::value(&algos_text)->default_value(algos_text), "comma-separated learners")
+      ("pi-alpha", po::value(&pi_alpha)->default_value(pi_alpha), "temperature of the exact BPQL policy iteration columns")
+      ("csv", po::value(&csv_path)->value_name("OUT"), "write the results as CSV")
+      ("plot", po::value(&plot_path)->value_name("PNG"), "plot return against delay with gnuplot")
+      ("quiet", po::bool_switch(&quiet), "no table on stdout")
+      ("help,h", po::bool_switch(&help), "show this help");
+  po::variables_map vm;
+  try {
+    po::store(po::command_line_parser(argv).options(desc).run(), vm);
+    po::notify(vm);
+  } catch (const po::error& e) {
+    std::fprintf(stderr, "bpql sweep: %s (bpql sweep --help lists the options)\n", e.what());
+    return kExitBadInput;
+  }
+  if (help) {
+    std::cout << desc
+              << "\nReturns are exact (alpha = 0 evaluation of the final augmented policy from the law of the first\n"
+                 "augmented state). --seed seeds the Garnet generator; run k uses seed k. --delay and --policy are\n"
+                 "not used. Exit status: 0 success, 2 bad input, 1 a failure while running.\n";
+    return kExitOk;
+  }
+  if (vm.count("delay") && !vm["delay"].defaulted()) return Fail(Status::InvalidArgument("--delay: not used by sweep (see --max-delay)"));
+  if (!problem.policy.empty()) return Fail(Status::InvalidArgument("--policy: not used by sweep"));
+  if (max_delay < 0 || max_delay > 12) return Fail(Status::InvalidArgument(fmt::format("--max-delay: {} is not in 0..12", max_delay)));
+  if (seeds <= 0) return Fail(Status::InvalidArgument(fmt::format("--seeds: {} must be positive", seeds)));
+  if (!(pi_alpha > 0.0) || !std::isfinite(pi_alpha)) return Fail(Status::InvalidArgument("--pi-alpha: must be positive"));
+  std::vector<LearnerKind> kinds;
+  for (const std::string& name : SplitList(algos_text)) {
+    LearnerKind k;
+    if (Status st = ParseLearnerKind(name, &k); !st.ok())
+      return Fail(Status::InvalidArgument(fmt::format("--algos: '{}' is not bpql, augmented, normal or model-based", name)));
+    kinds.push_back(k);
+  }
+  if (kinds.empty()) return Fail(Status::InvalidArgument("--algos: empty list"));
+  problem.discount_given = vm.count("discount") > 0;
+  if (problem.mdp_file.empty() && problem.garnet.empty() && problem.toy.empty()) problem.toy = "ring";
+  FiniteMdp mdp;
+  if (Status st = LoadProblemMdp(problem, &mdp); !st.ok()) return Fail(st);
+  LearnerOptions base;
+  SimulatorOptions sim;
+  if (Status st = BuildLearnOptions(learn, 0, mdp.num_actions, &base, &sim); !st.ok()) return Fail(st);
+  // Refuse the largest augmented space up front rather than after hours of smaller ones.
+  {
+    AugmentedSpace largest;
+    if (Status st = AugmentedSpace::Create(mdp.num_states, mdp.num_actions, max_delay + learn.action_delay, &largest); !st.ok())
+      return Fail(st);
+    if (Status st = EstimateVerifyMemory(mdp, largest).Check(0); !st.ok()) return Fail(st);
+  }
+
+  // columns: optimal, uniform, bpql-pi-sampled, bpql-pi-projected, then the learners.
+  std::vector<std::string> names = {"optimal", "uniform", "bpql-pi-sampled", "bpql-pi-projected"};
+  for (LearnerKind k : kinds) names.push_back(LearnerKindName(k));
+  std::vector<std::vector<Summary>> table;  // [delay][column]
+  for (int delay = 0; delay <= max_delay; ++delay) {
+    const int d = delay + learn.action_delay;
+    AugmentedSpace space;
+    if (Status st = AugmentedSpace::Create(mdp.num_states, mdp.num_actions, d, &space); !st.ok()) return Fail(st);
+    const Eigen::VectorXd law = InitialAugmentedLaw(mdp, space, sim.filler_action);
+    std::vector<Summary> row;
+    OptimalAugmented optimal;
+    if (Status st = OptimalAugmentedPolicy(mdp, space, 0.0, {}, &optimal); !st.ok()) return Fail(st);
+    row.push_back(Summarise({law.dot(optimal.values)}));
+    double uniform = 0.0;
+    if (Status st = ExactReturn(mdp, space, UniformPolicy(space), 0.0, law, &uniform); !st.ok()) return Fail(st);
+    row.push_back(Summarise({uniform}));
+    for (BetaCritic critic : {BetaCritic::kSampled, BetaCritic::kProjected}) {
+      BpqlPolicyIterationOptions pio;
+      pio.critic = critic;
+      pio.alpha = pi_alpha;
+      pio.initial_law = law;
+      pio.max_iterations = 100;
+      BpqlPolicyIterationResult pir;
+      if (Status st = BpqlPolicyIteration(mdp, space, pio, &pir); !st.ok()) return Fail(st);
+      double value = 0.0;
+      if (Status st = ExactReturn(mdp, space, pir.policy, 0.0, law, &value); !st.ok()) return Fail(st);
+      row.push_back(Summarise({value}));
+    }
+    for (LearnerKind kind : kinds) {
+      std::vector<double> returns;
+      for (int seed = 0; seed < seeds; ++seed) {
+        LearnerOptions lo = base;
+        lo.kind = kind;
+        lo.seed = static_cast<std::uint64_t>(seed);
+        TrainingOptions to;
+        to.steps = learn.steps;
+        to.simulator = sim;
+        to.simulator.observation_delay = delay;
+        to.simulator.seed = static_cast<std::uint64_t>(seed) + 1;
+        std::unique_ptr<TabularLearner> learner;
+        if (Status st = MakeLearner(mdp, space, lo, &learner); !st.ok()) return Fail(st);
+        if (Status st = Train(mdp, to, learner.get()); !st.ok()) return Fail(st);
+        double value = 0.0;
+        if (Status st = ExactReturn(mdp, space, learner->AugmentedPolicy(), 0.0, law, &value); !st.ok()) return Fail(st);
+        returns.push_back(value);
+      }
+      row.push_back(Summarise(returns));
+    }
+    table.push_back(row);
+    if (!quiet) std::fprintf(stderr, "bpql sweep: delay %d done\n", delay);
+  }
+
+  std::string text = fmt::format(
+      "bpql sweep: {} (n = {}, m = {}, gamma = {}), action delay {}, {} steps x {} seeds, alpha {}{}\n"
+      "exact return (alpha = 0) of the final policy, mean +- std over seeds\n",
+      mdp.name, mdp.num_states, mdp.num_actions, mdp.discount, learn.action_delay, learn.steps, seeds, learn.alpha,
+      learn.auto_alpha ? " (auto)" : "");
+  text += fmt::format("{:>5}", "d");
+  for (const auto& name : names) text += fmt::format(" {:>19}", name);
+  text += "\n";
+  std::ostringstream csv;
+  csv << "delay,total_delay,algorithm,mean,std,min,max,runs\n";
+  for (int delay = 0; delay <= max_delay; ++delay) {
+    text += fmt::format("{:>5}", delay);
+    for (std::size_t c = 0; c < names.size(); ++c) {
+      const Summary& s = table[static_cast<std::size_t>(delay)][c];
+      text += s.runs > 1 ? fmt::format(" {:>10.4f} ± {:<6.4f}", s.mean, s.std) : fmt::format(" {:>10.4f}        ", s.mean);
+      csv << fmt::format("{},{},{},{:.17g},{:.17g},{:.17g},{:.17g},{}\n", delay, delay + learn.action_delay, names[c],
+                         s.mean, s.std, s.min, s.max, s.runs);
+    }
+    text += "\n";
+  }
+  if (!csv_path.empty())
+    if (Status st = WriteFileAtomically(csv_path, csv.str()); !st.ok()) return Fail(st);
+  if (!plot_path.empty()) {
+    // gnuplot reads a whitespace table: delay, then mean and std of each column.
+    const std::string data_path = plot_path + ".dat", script_path = plot_path + ".gp";
+    std::ostringstream data;
+    data << "# delay";
+    for (const auto& name : names) data << " " << name << "_mean " << name << "_std";
+    data << "\n";
+    for (int delay = 0; delay <= max_delay; ++delay) {
+      data << delay;
+      for (const Summary& s : table[static_cast<std::size_t>(delay)]) data << fmt::format(" {:.10g} {:.10g}", s.mean, s.std);
+      data << "\n";
+    }
+    if (Status st = WriteFileAtomically(data_path, data.str()); !st.ok()) return Fail(st);
+    std::ostringstream gp;
+    gp << "set terminal pngcairo size 900,560 font 'sans,10'\n"
+       << "set output '" << plot_path << "'\n"
+       << "set title \"" << mdp.name << ": exact return of the learned policy against the delay (" << learn.steps
+       << " steps, " << seeds << " seeds)\"\n"
+       << "set xlabel 'observation delay d'\nset ylabel 'discounted return'\nset key outside right\nset grid\n"
+       << "set xtics 1\nset xrange [-0.3:" << max_delay + 0.3 << "]\n";
+    gp << "plot ";
+    for (std::size_t c = 0; c < names.size(); ++c) {
+      const std::size_t mean_col = 2 + 2 * c, std_col = 3 + 2 * c;
+      if (c > 0) gp << ", \\\n     ";
+      if (c < 4) {
+        gp << "'" << data_path << "' using 1:" << mean_col << " with linespoints dt " << (c == 0 ? 1 : 2) << " lw 2 title '"
+           << names[c] << "'";
+      } else {
+        gp << "'" << data_path << "' using 1:" << mean_col << ":" << std_col << " with yerrorlines lw 2 title '" << names[c]
+           << "'";
+      }
+    }
+    gp << "\n";
+    if (Status st = WriteFileAtomically(script_path, gp.str()); !st.ok()) return Fail(st);
+    const std::string command = "gnuplot " + Quote(script_path);
+    if (std::system(command.c_str()) != 0)
+      return Fail(Status::IoError(fmt::format("--plot: gnuplot failed on {} (is gnuplot installed?)", script_path)));
+  }
+  if (!quiet) std::fputs(text.c_str(), stdout);
+  return kExitOk;
+}
+
+}  // namespace bpql::cli
