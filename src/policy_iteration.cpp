@@ -27,6 +27,32 @@ Status ExactReturn(const FiniteMdp& mdp, const AugmentedSpace& space, const RowM
   return Status::Ok();
 }
 
+double FillerReturn(const FiniteMdp& mdp, int delay, int filler_action) {
+  const int n = mdp.num_states, m = mdp.num_actions;
+  Eigen::VectorXd law = mdp.initial, next(n);
+  double total = 0.0, discount = 1.0;
+  for (int k = 0; k < delay; ++k) {
+    next.setZero();
+    for (int a = 0; a < m; ++a) {
+      const double f = filler_action < 0 ? 1.0 / m : (a == filler_action ? 1.0 : 0.0);
+      if (f == 0.0) continue;
+      total += discount * f * law.dot(mdp.rewards.col(a));
+      next += f * (mdp.P(a).transpose() * law);
+    }
+    law.swap(next);
+    discount *= mdp.discount;
+  }
+  return total;
+}
+
+Status ReturnFromStart(const FiniteMdp& mdp, const AugmentedSpace& space, const RowMatrix& policy, double alpha,
+                       int filler_action, double* value) {
+  double j = 0.0;
+  BPQL_RETURN_IF_ERROR(ExactReturn(mdp, space, policy, alpha, InitialAugmentedLaw(mdp, space, filler_action), &j));
+  *value = FillerReturn(mdp, space.delay(), filler_action) + std::pow(mdp.discount, space.delay()) * j;
+  return Status::Ok();
+}
+
 namespace {
 
 // Row-wise softmax(z/α), or uniform over the maximisers when α = 0.

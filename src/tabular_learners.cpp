@@ -366,6 +366,10 @@ Status MakeLearner(const FiniteMdp& mdp, const AugmentedSpace& space, const Lear
         s.exponent));
   if (!(options.policy_rate > 0.0 && options.policy_rate <= 1.0))
     return Status::InvalidArgument(fmt::format("policy rate {} is not in (0, 1]", options.policy_rate));
+  if (!(options.exploration >= 0.0 && options.exploration <= 1.0))
+    return Status::InvalidArgument(fmt::format("--exploration: {} is not in [0, 1]", options.exploration));
+  if (options.evaluation_mode && options.exploration > 0.0)
+    return Status::InvalidArgument("--exploration: evaluation mode acts with the fixed policy only");
   if (options.evaluation_mode) {
     if (options.kind != LearnerKind::kBpql && options.kind != LearnerKind::kAugmented)
       return Status::InvalidArgument(fmt::format("--policy: evaluation mode is for bpql and augmented, not {}",

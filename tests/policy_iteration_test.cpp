@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "bpql/policy.hpp"
 #include "bpql/simulator.hpp"
 
@@ -80,6 +82,35 @@ TEST(PolicyIterationTest, ReachesSoftOptimumWithoutDelay) {
       OptimalAugmented best;
       ASSERT_TRUE(OptimalAugmentedPolicy(mdp, space, 0.1, {}, &best).ok());
       EXPECT_LT((r.policy - best.policy).cwiseAbs().maxCoeff(), 1e-6) << name;
+    }
+  }
+}
+
+// Returns from the CDMDP's first step: with uniform fillers the uniform policy's does not
+// depend on the delay (it never looks at its input), and the optimum can only lose with a longer delay (an
+// agent with delay d+1 can be simulated by one with delay d that ignores its newest
+// observation). Tolerance 1e-9; fillers uniform and 'No-Op'.
+TEST(PolicyIterationTest, ReturnFromStartIsComparableAcrossDelays) {
+  for (const std::string name : {"two-state", "ring", "gridworld"}) {
+    const FiniteMdp mdp = Toy(name);
+    for (int filler : {-1, 0}) {
+      double uniform0 = 0.0, previous_optimum = INFINITY;
+      for (int d = 0; d <= 3; ++d) {
+        AugmentedSpace space;
+        ASSERT_TRUE(AugmentedSpace::Create(mdp.num_states, mdp.num_actions, d, &space).ok());
+        double uniform = 0.0, optimum = 0.0;
+        ASSERT_TRUE(ReturnFromStart(mdp, space, UniformPolicy(space), 0.0, filler, &uniform).ok());
+        if (d == 0) uniform0 = uniform;
+        if (filler < 0) {  // with a 'No-Op' filler the first d actions are not uniform
+          EXPECT_NEAR(uniform, uniform0, 1e-9) << name << " d=" << d;
+        }
+        OptimalAugmented best;
+        ASSERT_TRUE(OptimalAugmentedPolicy(mdp, space, 0.0, {}, &best).ok());
+        ASSERT_TRUE(ReturnFromStart(mdp, space, best.policy, 0.0, filler, &optimum).ok());
+        EXPECT_LE(optimum, previous_optimum + 1e-9) << name << " d=" << d;
+        EXPECT_GT(optimum, uniform);
+        previous_optimum = optimum;
+      }
     }
   }
 }

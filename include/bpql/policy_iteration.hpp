@@ -18,6 +18,17 @@ namespace bpql {
 Status ExactReturn(const FiniteMdp& mdp, const AugmentedSpace& space, const RowMatrix& policy, double alpha,
                    const Eigen::VectorXd& initial_law, double* value);
 
+/// The expected discounted reward of the d filler steps before the first informed choice,
+///   E[ sum_{k<d} γ^k R(x_k, u_k) ],  x_0 ~ initial law, u_k the fillers (uniform when
+/// filler_action = -1, else that action). The same for every policy.
+double FillerReturn(const FiniteMdp& mdp, int delay, int filler_action);
+
+/// The true discounted return of the CDMDP from its first step under π̄:
+///   FillerReturn + γ^d J(π̄)   (J of ExactReturn with α; α = 0 gives the plain return).
+/// Unlike J alone it is comparable across delays: a longer delay can only lose reward.
+Status ReturnFromStart(const FiniteMdp& mdp, const AugmentedSpace& space, const RowMatrix& policy, double alpha,
+                       int filler_action, double* value);
+
 struct ValueIterationOptions {
   double tolerance = 1e-11;  // stop when ||V_{k+1} - V_k||_∞ γ/(1-γ) <= tolerance
   int max_iterations = 1000000;

@@ -60,6 +60,11 @@ struct LearnerOptions {
   /// the critic.
   bool evaluation_mode = false;
   RowMatrix fixed_policy;
+  /// Behaviour exploration: with probability ε act uniformly instead of sampling π̄ (the
+  /// learned and reported policy stay π̄). Soft targets make the critics off-policy, so this
+  /// only widens what the samples cover; it keeps greedy-looking small-α softmax policies
+  /// from locking in on an early estimate.
+  double exploration = 0.0;
   /// Model-based: predict with transition counts (true) or the known model (false).
   bool counted_model = false;
   std::uint64_t seed = 0;
@@ -89,7 +94,12 @@ class TabularLearner {
   double SoftValue(const double* q, const double* p, const double* log_p) const;
   /// Automatic temperature step at a state whose policy has log-probabilities log_p.
   void TuneTemperature(const double* p, const double* log_p);
-  int Sample(const double* p) { return rng_.Categorical(p, m_); }
+  /// Draws the behaviour action: uniform with probability ε, otherwise from p.
+  int Sample(const double* p) {
+    if (options_.exploration > 0.0 && rng_.Uniform() < options_.exploration)
+      return static_cast<int>(rng_.UniformInt(static_cast<std::uint64_t>(m_)));
+    return rng_.Categorical(p, m_);
+  }
 
   const FiniteMdp& mdp_;
   AugmentedSpace space_;

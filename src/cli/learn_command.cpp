@@ -4,6 +4,7 @@
 #include <boost/program_options.hpp>
 #include <fmt/format.h>
 
+#include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <sstream>
@@ -48,7 +49,7 @@ int RunLearn(const std::vector<std::string>& argv) {
       "learns: for bpql the learned Q_beta is shown beside beta_q_sampled and beta_q_projected.\n\n"
       "usage: bpql learn [OPTIONS]\n\noptions");
   AddProblemOptions(desc, problem, "ring", 2, "");
-  AddLearnOptions(desc, learn);
+  AddLearnOptions(desc, learn, 0.0);
   desc.add_options()
       ("algo", po::value(&algo)->default_value(algo), "bpql, augmented, normal or model-based")
       ("json", po::value(&json_path)->value_name("OUT"), "write the bpql-learn/1 result to OUT (atomically)")
@@ -112,7 +113,9 @@ int RunLearn(const std::vector<std::string>& argv) {
   }
   OptimalAugmented optimal;
   if (Status st = OptimalAugmentedPolicy(mdp, space, 0.0, {}, &optimal); !st.ok()) return Fail(st);
-  const double optimal_return = law.dot(optimal.values);
+  // Returns from the CDMDP's first step: the filler steps, then γ^d times the augmented value.
+  const double filler = FillerReturn(mdp, d, to.simulator.filler_action), scale = std::pow(mdp.discount, d);
+  const double optimal_return = filler + scale * law.dot(optimal.values);
 
   const bool bpql_eval = evaluation && lo.kind == LearnerKind::kBpql;
   auto distances = [&](const BpqlLearner& b) {
@@ -147,7 +150,7 @@ int RunLearn(const std::vector<std::string>& argv) {
     } else {
       double value = 0.0;
       BPQL_RETURN_IF_ERROR(ExactReturn(mdp, space, l.AugmentedPolicy(), 0.0, law, &value));
-      curve << fmt::format("{},{:.17g},{:.17g}\n", step, value, l.alpha());
+      curve << fmt::format("{},{:.17g},{:.17g}\n", step, filler + scale * value, l.alpha());
     }
     return Status::Ok();
   };
@@ -157,6 +160,8 @@ int RunLearn(const std::vector<std::string>& argv) {
   double final_return = 0.0, uniform_return = 0.0;
   if (Status st = ExactReturn(mdp, space, final_policy, 0.0, law, &final_return); !st.ok()) return Fail(st);
   if (Status st = ExactReturn(mdp, space, UniformPolicy(space), 0.0, law, &uniform_return); !st.ok()) return Fail(st);
+  final_return = filler + scale * final_return;
+  uniform_return = filler + scale * uniform_return;
 
   nlohmann::json doc;
   doc["format"] = "bpql-learn/1";
@@ -221,7 +226,7 @@ int RunLearn(const std::vector<std::string>& argv) {
     report += fmt::format("evaluation mode: max |learned Q_bar - exact Q_bar| = {:.3g}\n", err);
   }
   if (!evaluation)
-    report += fmt::format("exact return (alpha = 0) of the final policy {:.6f}; optimal augmented {:.6f}; uniform {:.6f}; final alpha {:.4g}\n",
+    report += fmt::format("exact return from the first step (alpha = 0): final policy {:.6f}; optimal augmented {:.6f}; uniform {:.6f}; final alpha {:.4g}\n",
                           final_return, optimal_return, uniform_return, learner->alpha());
   if (!json_path.empty())
     if (Status st = WriteFileAtomically(json_path, doc.dump(1) + "\n"); !st.ok()) return Fail(st);

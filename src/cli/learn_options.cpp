@@ -9,7 +9,8 @@ namespace po = boost::program_options;
 
 namespace bpql::cli {
 
-void AddLearnOptions(po::options_description& desc, LearnArgs& a) {
+void AddLearnOptions(po::options_description& desc, LearnArgs& a, double default_exploration) {
+  a.exploration = default_exploration;
   desc.add_options()
       ("action-delay", po::value(&a.action_delay)->default_value(a.action_delay),
        "action delay d_a >= 0; the agent's total delay is d = --delay + --action-delay")
@@ -27,6 +28,8 @@ void AddLearnOptions(po::options_description& desc, LearnArgs& a) {
       ("horizon", po::value(&a.horizon)->default_value(a.horizon), "episode length; 0: one continuing stream")
       ("filler", po::value(&a.filler)->default_value(a.filler),
        "actions before the first informed choice: uniform or an action index ('No-Op')")
+      ("exploration", po::value(&a.exploration)->default_value(a.exploration),
+       "behaviour: act uniformly with this probability (the reported policy is the learned one)")
       ("counted-model", po::bool_switch(&a.counted_model), "model-based: predict with transition counts, not the known model");
 }
 
@@ -55,6 +58,7 @@ Status BuildLearnOptions(const LearnArgs& a, int observation_delay, int num_acti
   learner->critic_step = {a.step_scale, a.step_offset, a.step_exponent};
   learner->policy_rate = a.policy_rate;
   learner->counted_model = a.counted_model;
+  learner->exploration = a.exploration;
   return Status::Ok();
 }
 

@@ -21,12 +21,13 @@ struct LearnArgs {
   std::int64_t horizon = 0;
   std::string filler = "uniform";
   bool counted_model = false;
+  double exploration = 0.0;
 };
 
 /// Adds --action-delay, --steps, --alpha, --auto-alpha, --target-entropy, --alpha-rate,
 /// --step-scale, --step-offset, --step-exponent, --policy-rate, --horizon, --filler,
-/// --counted-model.
-void AddLearnOptions(boost::program_options::options_description& desc, LearnArgs& args);
+/// --counted-model, --exploration (default `default_exploration`).
+void AddLearnOptions(boost::program_options::options_description& desc, LearnArgs& args, double default_exploration);
 
 /// Fills the learner's and simulator's options (not kind, seed, evaluation policy) and
 /// checks the simulator ones; the learner's are checked by MakeLearner.

@@ -83,7 +83,7 @@ int RunSweep(const std::vector<std::string>& argv) {
       "(mean +- std over seeds) beside the optimal augmented return and exact BPQL policy iteration.\n\n"
       "usage: bpql sweep [OPTIONS]\n\noptions");
   AddProblemOptions(desc, problem, "ring", 0, "");
-  AddLearnOptions(desc, learn);
+  AddLearnOptions(desc, learn, 0.1);
   desc.add_options()
       ("max-delay", po::value(&max_delay)->default_value(max_delay), "largest observation delay D (the sweep is 0..D)")
       ("seeds", po::value(&seeds)->default_value(seeds), "runs per (algorithm, delay), seeded 0..K-1")
@@ -103,8 +103,8 @@ int RunSweep(const std::vector<std::string>& argv) {
   }
   if (help) {
     std::cout << desc
-              << "\nReturns are exact (alpha = 0 evaluation of the final augmented policy from the law of the first\n"
-                 "augmented state). --seed seeds the Garnet generator; run k uses seed k. --delay and --policy are\n"
+              << "\nReturns are exact: the discounted return from the CDMDP's first step (the d filler steps, then\n"
+                 "the alpha = 0 value of the final augmented policy from the law of the first augmented state). --seed seeds the Garnet generator; run k uses seed k. --delay and --policy are\n"
                  "not used. Exit status: 0 success, 2 bad input, 1 a failure while running.\n";
     return kExitOk;
   }
@@ -145,13 +145,16 @@ int RunSweep(const std::vector<std::string>& argv) {
     AugmentedSpace space;
     if (Status st = AugmentedSpace::Create(mdp.num_states, mdp.num_actions, d, &space); !st.ok()) return Fail(st);
     const Eigen::VectorXd law = InitialAugmentedLaw(mdp, space, sim.filler_action);
+    // Returns from the CDMDP's first step (the filler steps included), comparable across d.
+    const double filler = FillerReturn(mdp, d, sim.filler_action), scale = std::pow(mdp.discount, d);
+    auto from_start = [&](double j) { return filler + scale * j; };
     std::vector<Summary> row;
     OptimalAugmented optimal;
     if (Status st = OptimalAugmentedPolicy(mdp, space, 0.0, {}, &optimal); !st.ok()) return Fail(st);
-    row.push_back(Summarise({law.dot(optimal.values)}));
+    row.push_back(Summarise({from_start(law.dot(optimal.values))}));
     double uniform = 0.0;
     if (Status st = ExactReturn(mdp, space, UniformPolicy(space), 0.0, law, &uniform); !st.ok()) return Fail(st);
-    row.push_back(Summarise({uniform}));
+    row.push_back(Summarise({from_start(uniform)}));
     for (BetaCritic critic : {BetaCritic::kSampled, BetaCritic::kProjected}) {
       BpqlPolicyIterationOptions pio;
       pio.critic = critic;
@@ -162,7 +165,7 @@ int RunSweep(const std::vector<std::string>& argv) {
       if (Status st = BpqlPolicyIteration(mdp, space, pio, &pir); !st.ok()) return Fail(st);
       double value = 0.0;
       if (Status st = ExactReturn(mdp, space, pir.policy, 0.0, law, &value); !st.ok()) return Fail(st);
-      row.push_back(Summarise({value}));
+      row.push_back(Summarise({from_start(value)}));
     }
     for (LearnerKind kind : kinds) {
       std::vector<double> returns;
@@ -180,7 +183,7 @@ int RunSweep(const std::vector<std::string>& argv) {
         if (Status st = Train(mdp, to, learner.get()); !st.ok()) return Fail(st);
         double value = 0.0;
         if (Status st = ExactReturn(mdp, space, learner->AugmentedPolicy(), 0.0, law, &value); !st.ok()) return Fail(st);
-        returns.push_back(value);
+        returns.push_back(from_start(value));
       }
       row.push_back(Summarise(returns));
     }
@@ -189,10 +192,11 @@ int RunSweep(const std::vector<std::string>& argv) {
   }
 
   std::string text = fmt::format(
-      "bpql sweep: {} (n = {}, m = {}, gamma = {}), action delay {}, {} steps x {} seeds, alpha {}{}\n"
-      "exact return (alpha = 0) of the final policy, mean +- std over seeds\n",
+      "bpql sweep: {} (n = {}, m = {}, gamma = {}), action delay {}, {} steps x {} seeds, alpha {}{}, exploration {}\n"
+      "exact discounted return from the first step (alpha = 0) of the final policy, mean +- std over seeds; bpql-pi-*: exact BPQL policy iteration "
+      "(alpha {})\n",
       mdp.name, mdp.num_states, mdp.num_actions, mdp.discount, learn.action_delay, learn.steps, seeds, learn.alpha,
-      learn.auto_alpha ? " (auto)" : "");
+      learn.auto_alpha ? " (auto)" : "", learn.exploration, pi_alpha);
   text += fmt::format("{:>5}", "d");
   for (const auto& name : names) text += fmt::format(" {:>19}", name);
   text += "\n";
