@@ -124,6 +124,50 @@ TEST(TabularLearnersTest, ModelBasedPredictsModeOfBelief) {
   }
 }
 
+// With counted transitions the prediction approaches the known model's: after 200 000 steps
+// on a Garnet (6 states, 2 actions, 3 successors, d = 3) the counted prediction's true belief
+// probability is within 0.05 of the mode's for every augmented state.
+TEST(TabularLearnersTest, CountedModelPredictionApproachesKnownModel) {
+  FiniteMdp mdp;
+  ASSERT_TRUE(MakeGarnet(6, 2, 3, 5, 0.9, &mdp).ok());
+  AugmentedSpace space;
+  ASSERT_TRUE(AugmentedSpace::Create(6, 2, 3, &space).ok());
+  LearnerOptions lo;
+  lo.kind = LearnerKind::kModelBased;
+  lo.counted_model = true;
+  lo.temperature.alpha = 0.5;
+  lo.exploration = 0.5;
+  ModelBasedLearner learner(mdp, space, lo);
+  TrainingOptions to;
+  to.steps = 200000;
+  to.simulator.observation_delay = 3;
+  ASSERT_TRUE(Train(mdp, to, &learner).ok());
+  const RowMatrix belief = BeliefMatrix(mdp, space);
+  for (std::int64_t i = 0; i < space.size(); ++i)
+    EXPECT_GE(belief(i, learner.PredictState(i)), belief.row(i).maxCoeff() - 0.05) << space.Describe(i);
+}
+
+// Episodic training resets at each horizon: H - d - d_o tuples per episode, none across a reset.
+TEST(TabularLearnersTest, EpisodicTrainingUpdatesOncePerTuple) {
+  FiniteMdp mdp;
+  ASSERT_TRUE(MakeToyMdp("ring", 0.9, &mdp).ok());
+  AugmentedSpace space;
+  ASSERT_TRUE(AugmentedSpace::Create(6, 2, 3, &space).ok());
+  for (LearnerKind kind : {LearnerKind::kBpql, LearnerKind::kAugmented, LearnerKind::kModelBased}) {
+    LearnerOptions lo;
+    lo.kind = kind;
+    std::unique_ptr<TabularLearner> learner;
+    ASSERT_TRUE(MakeLearner(mdp, space, lo, &learner).ok());
+    TrainingOptions to;
+    to.steps = 1000;
+    to.simulator.observation_delay = 2;
+    to.simulator.action_delay = 1;
+    to.simulator.horizon = 50;
+    ASSERT_TRUE(Train(mdp, to, learner.get()).ok());
+    EXPECT_EQ(learner->updates(), 20 * (50 - 3 - 2)) << LearnerKindName(kind);
+  }
+}
+
 // Learning mode, exact returns (α = 0 evaluation) on two-state with d = 2: every learner
 // ends no better than the optimum (1e-9), and BPQL and the model-based learner (known
 // model) end clearly better than the uniform policy they start from (by more than 30% of

@@ -41,7 +41,8 @@ namespace bpql {
 struct SimulatorOptions {
   int observation_delay = 0;  // d_o >= 0
   int action_delay = 0;       // d_a >= 0
-  /// Episode length in steps; 0 means one continuing, never-reset stream.
+  /// Episode length in steps; 0 means one continuing, never-reset stream. The horizon is a
+  /// time limit, not a terminal state: the tuples carry no 'done' flag to stop bootstrapping.
   std::int64_t horizon = 0;
   /// Filler actions: -1 draws each uniformly, otherwise this 'No-Op' action.
   int filler_action = -1;

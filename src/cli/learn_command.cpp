@@ -228,6 +228,24 @@ int RunLearn(const std::vector<std::string>& argv) {
   if (!evaluation)
     report += fmt::format("exact return from the first step (alpha = 0): final policy {:.6f}; optimal augmented {:.6f}; uniform {:.6f}; final alpha {:.4g}\n",
                           final_return, optimal_return, uniform_return, learner->alpha());
+  if (!evaluation && lo.kind == LearnerKind::kBpql && learner->alpha() > 0.0) {
+    // What the same improvement reaches with an exact critic, at the final temperature.
+    for (BetaCritic critic : {BetaCritic::kSampled, BetaCritic::kProjected}) {
+      BpqlPolicyIterationOptions pio;
+      pio.critic = critic;
+      pio.alpha = learner->alpha();
+      pio.initial_law = law;
+      pio.max_iterations = 100;
+      BpqlPolicyIterationResult pir;
+      if (Status st = BpqlPolicyIteration(mdp, space, pio, &pir); !st.ok()) return Fail(st);
+      double value = 0.0;
+      if (Status st = ExactReturn(mdp, space, pir.policy, 0.0, law, &value); !st.ok()) return Fail(st);
+      value = filler + scale * value;
+      doc[fmt::format("bpql_pi_{}_return", BetaCriticName(critic))] = value;
+      report += fmt::format("exact BPQL policy iteration with the {} critic (alpha {:.4g}): return {:.6f} after {} iterations\n",
+                            BetaCriticName(critic), pio.alpha, value, pir.iterations);
+    }
+  }
   if (!json_path.empty())
     if (Status st = WriteFileAtomically(json_path, doc.dump(1) + "\n"); !st.ok()) return Fail(st);
   if (!curve_path.empty())
