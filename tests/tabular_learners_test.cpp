@@ -124,6 +124,35 @@ TEST(TabularLearnersTest, ModelBasedPredictsModeOfBelief) {
   }
 }
 
+// Without delay the normal, augmented and model-based learners are all plain soft
+// Q-learning; with uniform exploration (ε = 0.3) they converge off-policy to the soft-optimal
+// Q* of the MDP (two-state, α = 0.1, 1 000 000 steps, tolerance 0.05 on every entry;
+// measured 0.0083, the same for the three, which are one algorithm at d = 0).
+TEST(TabularLearnersTest, NoDelayLearnersReachSoftOptimalQ) {
+  FiniteMdp mdp;
+  ASSERT_TRUE(MakeToyMdp("two-state", 0.9, &mdp).ok());
+  AugmentedSpace space;
+  ASSERT_TRUE(AugmentedSpace::Create(2, 2, 0, &space).ok());
+  OptimalAugmented best;
+  ASSERT_TRUE(OptimalAugmentedPolicy(mdp, space, 0.1, {}, &best).ok());
+  for (LearnerKind kind : {LearnerKind::kNormal, LearnerKind::kAugmented, LearnerKind::kModelBased}) {
+    LearnerOptions lo;
+    lo.kind = kind;
+    lo.temperature.alpha = 0.1;
+    lo.exploration = 0.3;
+    std::unique_ptr<TabularLearner> learner;
+    ASSERT_TRUE(MakeLearner(mdp, space, lo, &learner).ok());
+    TrainingOptions to;
+    to.steps = 1000000;
+    ASSERT_TRUE(Train(mdp, to, learner.get()).ok());
+    Eigen::MatrixXd q;
+    if (kind == LearnerKind::kNormal) q = static_cast<const NormalLearner&>(*learner).q();
+    if (kind == LearnerKind::kAugmented) q = static_cast<const AugmentedLearner&>(*learner).augmented_q();
+    if (kind == LearnerKind::kModelBased) q = static_cast<const ModelBasedLearner&>(*learner).q();
+    EXPECT_LT((q - Eigen::MatrixXd(best.q)).cwiseAbs().maxCoeff(), 0.05) << LearnerKindName(kind);
+  }
+}
+
 // With counted transitions the prediction approaches the known model's: after 200 000 steps
 // on a Garnet (6 states, 2 actions, 3 successors, d = 3) the counted prediction's true belief
 // probability is within 0.05 of the mode's for every augmented state.
