@@ -77,15 +77,18 @@ int RunSweep(const std::vector<std::string>& argv) {
   std::string algos_text = "bpql,augmented,normal,model-based", csv_path, plot_path;
   int max_delay = 4, seeds = 3;
   double pi_alpha = 0.05;
+  std::string delay_kind = "observation";
   bool quiet = false, help = false;
   po::options_description desc(
-      "bpql sweep: over observation delays 0..D and several seeds, every learner's final exact return\n"
+      "bpql sweep: over delays 0..D (observation or action) and several seeds, every learner's final exact return\n"
       "(mean +- std over seeds) beside the optimal augmented return and exact BPQL policy iteration.\n\n"
       "usage: bpql sweep [OPTIONS]\n\noptions");
   AddProblemOptions(desc, problem, "ring", 0, "");
   AddLearnOptions(desc, learn, 0.1);
   desc.add_options()
-      ("max-delay", po::value(&max_delay)->default_value(max_delay), "largest observation delay D (the sweep is 0..D)")
+      ("max-delay", po::value(&max_delay)->default_value(max_delay), "largest swept delay D (the sweep is 0..D)")
+      ("delay-kind", po::value(&delay_kind)->default_value(delay_kind),
+       "which delay is swept: observation (plus a fixed --action-delay) or action (no observation delay)")
       ("seeds", po::value(&seeds)->default_value(seeds), "runs per (algorithm, delay), seeded 0..K-1")
       ("algos", po::value(&algos_text)->default_value(algos_text), "comma-separated learners")
       ("pi-alpha", po::value(&pi_alpha)->default_value(pi_alpha), "temperature of the exact BPQL policy iteration columns")
@@ -111,6 +114,11 @@ int RunSweep(const std::vector<std::string>& argv) {
   if (vm.count("delay") && !vm["delay"].defaulted()) return Fail(Status::InvalidArgument("--delay: not used by sweep (see --max-delay)"));
   if (!problem.policy.empty()) return Fail(Status::InvalidArgument("--policy: not used by sweep"));
   if (max_delay < 0 || max_delay > 12) return Fail(Status::InvalidArgument(fmt::format("--max-delay: {} is not in 0..12", max_delay)));
+  if (delay_kind != "observation" && delay_kind != "action")
+    return Fail(Status::InvalidArgument(fmt::format("--delay-kind: '{}' is not observation or action", delay_kind)));
+  const bool sweep_action = delay_kind == "action";
+  if (sweep_action && learn.action_delay != 0)
+    return Fail(Status::InvalidArgument("--action-delay: not with --delay-kind action (the swept delay is the action delay)"));
   if (seeds <= 0) return Fail(Status::InvalidArgument(fmt::format("--seeds: {} must be positive", seeds)));
   if (!(pi_alpha > 0.0) || !std::isfinite(pi_alpha)) return Fail(Status::InvalidArgument("--pi-alpha: must be positive"));
   std::vector<LearnerKind> kinds;
@@ -176,7 +184,8 @@ int RunSweep(const std::vector<std::string>& argv) {
         TrainingOptions to;
         to.steps = learn.steps;
         to.simulator = sim;
-        to.simulator.observation_delay = delay;
+        to.simulator.observation_delay = sweep_action ? 0 : delay;
+        to.simulator.action_delay = sweep_action ? delay : learn.action_delay;
         to.simulator.seed = static_cast<std::uint64_t>(seed) + 1;
         std::unique_ptr<TabularLearner> learner;
         if (Status st = MakeLearner(mdp, space, lo, &learner); !st.ok()) return Fail(st);
@@ -192,10 +201,12 @@ int RunSweep(const std::vector<std::string>& argv) {
   }
 
   std::string text = fmt::format(
-      "bpql sweep: {} (n = {}, m = {}, gamma = {}), action delay {}, {} steps x {} seeds, alpha {}{}, exploration {}\n"
+      "bpql sweep: {} (n = {}, m = {}, gamma = {}), swept: {} delay d{}, {} steps x {} seeds, alpha {}{}, exploration {}\n"
       "exact discounted return from the first step (alpha = 0) of the final policy, mean +- std over seeds; bpql-pi-*: exact BPQL policy iteration "
       "(alpha {})\n",
-      mdp.name, mdp.num_states, mdp.num_actions, mdp.discount, learn.action_delay, learn.steps, seeds, learn.alpha,
+      mdp.name, mdp.num_states, mdp.num_actions, mdp.discount, delay_kind,
+      learn.action_delay > 0 ? fmt::format(" (+ action delay {})", learn.action_delay) : std::string(), learn.steps, seeds,
+      learn.alpha,
       learn.auto_alpha ? " (auto)" : "", learn.exploration, pi_alpha);
   text += fmt::format("{:>5}", "d");
   for (const auto& name : names) text += fmt::format(" {:>19}", name);
@@ -232,7 +243,7 @@ int RunSweep(const std::vector<std::string>& argv) {
        << "set output '" << plot_path << "'\n"
        << "set title \"" << mdp.name << ": exact return of the learned policy against the delay (" << learn.steps
        << " steps, " << seeds << " seeds)\"\n"
-       << "set xlabel 'observation delay d'\nset ylabel 'discounted return'\nset key outside right\nset grid\n"
+       << "set xlabel '" << delay_kind << " delay d'\nset ylabel 'discounted return'\nset key outside right\nset grid\n"
        << "set xtics 1\nset xrange [-0.3:" << max_delay + 0.3 << "]\n";
     gp << "plot ";
     for (std::size_t c = 0; c < names.size(); ++c) {
