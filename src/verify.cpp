@@ -166,7 +166,10 @@ nlohmann::json VerifyResultToJson(const FiniteMdp& mdp, const VerifyResult& r) {
   doc["beta_values_least_squares"] = VectorJson(r.beta_values_least_squares);
   doc["q_residual_w_norm"] = r.q_residual_w_norm;
   doc["beta_q_sampled_weight"] = MatrixJson(r.beta_q_sampled.weight);
+  nlohmann::json phases = nlohmann::json::object();
+  for (const auto& [name, seconds] : r.phase_seconds) phases[name] = seconds;
   doc["diagnostics"] = {
+      {"seconds_by_phase", phases},
       {"engine", r.engine},
       {"modulus_exact", r.modulus_exact},
       {"modulus_power_iterations", r.modulus_iterations},

@@ -29,10 +29,12 @@ double Seconds(std::chrono::steady_clock::time_point since) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
 }
 
-// Per-phase timings on stderr when BPQL_VERIFY_TIMING is set (for profiling at scale).
-void Phase(const char* name, std::chrono::steady_clock::time_point* since) {
+// Records the time of a phase (and prints it when BPQL_VERIFY_TIMING is set).
+void Phase(const char* name, std::chrono::steady_clock::time_point* since, VerifyResult* result) {
   static const bool enabled = std::getenv("BPQL_VERIFY_TIMING") != nullptr;
-  if (enabled) std::fprintf(stderr, "  [phase] %-28s %8.3f s\n", name, Seconds(*since));
+  const double seconds = Seconds(*since);
+  result->phase_seconds.emplace_back(name, seconds);
+  if (enabled) std::fprintf(stderr, "  [phase] %-28s %8.3f s\n", name, seconds);
   *since = std::chrono::steady_clock::now();
 }
 
@@ -102,9 +104,9 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
   out.alpha = alpha;
   auto phase = std::chrono::steady_clock::now();
   const AugmentedOperators ops(mdp, space, policy);
-  Phase("operators", &phase);
+  Phase("operators", &phase, &out);
   BPQL_RETURN_IF_ERROR(MatrixFreeStationary(ops, mdp, policy, options, &out.stationary, &out.krylov_iterations_stationary));
-  Phase("stationary (classes + Krylov)", &phase);
+  Phase("stationary (classes + Krylov)", &phase, &out);
   switch (options.weight_kind) {
     case WeightKind::kStationary: out.weights = out.stationary.distribution; break;
     case WeightKind::kUniform: out.weights = Eigen::VectorXd::Constant(j, 1.0 / static_cast<double>(j)); break;
@@ -140,7 +142,7 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
   }
   Eigen::MatrixXd gram = Eigen::MatrixXd::Zero(n, n);
   for (int a = 0; a < m; ++a) gram += gram_a[a];
-  Phase("belief stream (R-bar, Gram)", &phase);
+  Phase("belief stream (R-bar, Gram)", &phase, &out);
   out.gram = PseudoInverse(gram);
   const Eigen::MatrixXd& g_pinv = out.gram.inverse;
 
@@ -168,7 +170,7 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
     }
   }
 
-  Phase("augmented values (Krylov)", &phase);
+  Phase("augmented values (Krylov)", &phase, &out);
   // Beta values: M = G⁺ sum_a G_a P_a, c = G⁺(sum_a G_a R(:, a) + α Bᵀ(w ∘ H)).
   Eigen::VectorXd bt;
   ops.ApplyBeliefTranspose(Eigen::VectorXd(w.cwiseProduct(entropy)), &bt);
@@ -205,7 +207,7 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
   ops.ApplyBeliefTranspose(Eigen::VectorXd(w.cwiseProduct(ev.values)), &tmp);
   out.beta_values_least_squares = g_pinv * tmp;
 
-  Phase("beta values", &phase);
+  Phase("beta values", &phase, &out);
   // Beta Q-values (projected): BiCGSTAB on the nm-dimensional fixed point, matrix-free.
   {
     std::vector<SymmetricPseudoInverse> ga_pinv;
@@ -257,7 +259,7 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
     out.beta_q_projected.max_difference = (backup - out.beta_q_projected.direct).cwiseAbs().maxCoeff();
   }
 
-  Phase("beta Q projected (Krylov)", &phase);
+  Phase("beta Q projected (Krylov)", &phase, &out);
   // Beta Q-values (sampled) from statistics over s̄_{t+1}: partial beliefs of delay d - 1.
   {
     const auto sampled_start = std::chrono::steady_clock::now();
@@ -299,7 +301,7 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
     out.seconds_sampled = Seconds(sampled_start);
   }
 
-  Phase("beta Q sampled", &phase);
+  Phase("beta Q sampled", &phase, &out);
   // Contraction: exact spectral radius from M; the W-norm by the power method on A*A,
   // A = Π_W γP̄_π, A* its W-adjoint D⁻¹AᵀD (on the support of w).
   {
@@ -342,7 +344,7 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
     out.seconds_modulus = Seconds(modulus_start);
   }
 
-  Phase("contraction (power method)", &phase);
+  Phase("contraction (power method)", &phase, &out);
   // Residuals of equations (11) and (12) and the projection error.
   {
     Eigen::VectorXd fitted, projected;
@@ -361,7 +363,7 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
       }
     out.q_residual_w_norm = std::sqrt(q_sq);
   }
-  Phase("residuals", &phase);
+  Phase("residuals", &phase, &out);
   out.seconds_total = Seconds(start);
   *result = std::move(out);
   return Status::Ok();
