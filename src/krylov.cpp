@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 
 namespace bpql {
@@ -55,6 +56,72 @@ Status BiCgStab(const LinearOperator& apply, const Eigen::VectorXd& b, double to
   report->relative_residual = (b - t).norm() / b_norm;
   if (!(report->relative_residual <= tolerance))
     return Status::NotConverged(fmt::format("BiCGSTAB reached a relative residual of {:.3g} after {} iterations (asked {:g})",
+                                            report->relative_residual, report->iterations, tolerance));
+  return Status::Ok();
+}
+
+Status Gmres(const LinearOperator& apply, const Eigen::VectorXd& b, double tolerance, int max_iterations,
+             Eigen::VectorXd* x, KrylovReport* report) {
+  const Eigen::Index size = b.size();
+  if (x->size() != size) x->setZero(size);
+  *report = {};
+  const double b_norm = b.norm();
+  if (b_norm == 0.0) {
+    x->setZero();
+    return Status::Ok();
+  }
+  Eigen::VectorXd ax;
+  apply(*x, &ax);
+  Eigen::VectorXd r = b - ax;
+  double beta = r.norm();
+  const int k_max = static_cast<int>(std::min<Eigen::Index>(max_iterations, size));
+  Eigen::MatrixXd basis(size, k_max + 1);
+  Eigen::MatrixXd hessenberg = Eigen::MatrixXd::Zero(k_max + 1, k_max);
+  Eigen::VectorXd cs = Eigen::VectorXd::Zero(k_max), sn = Eigen::VectorXd::Zero(k_max);
+  Eigen::VectorXd g = Eigen::VectorXd::Zero(k_max + 1);
+  if (beta > tolerance * b_norm) {
+    basis.col(0) = r / beta;
+    g[0] = beta;
+    int k = 0;
+    Eigen::VectorXd w;
+    for (; k < k_max; ++k) {
+      apply(basis.col(k), &w);
+      // Modified Gram-Schmidt, twice for orthogonality in finite precision.
+      for (int pass = 0; pass < 2; ++pass)
+        for (int i = 0; i <= k; ++i) {
+          const double h = basis.col(i).dot(w);
+          hessenberg(i, k) += h;
+          w -= h * basis.col(i);
+        }
+      hessenberg(k + 1, k) = w.norm();
+      if (hessenberg(k + 1, k) > 0.0) basis.col(k + 1) = w / hessenberg(k + 1, k);
+      // Apply the previous Givens rotations, then a new one to zero H(k+1, k).
+      for (int i = 0; i < k; ++i) {
+        const double t = cs[i] * hessenberg(i, k) + sn[i] * hessenberg(i + 1, k);
+        hessenberg(i + 1, k) = -sn[i] * hessenberg(i, k) + cs[i] * hessenberg(i + 1, k);
+        hessenberg(i, k) = t;
+      }
+      const double denom = std::hypot(hessenberg(k, k), hessenberg(k + 1, k));
+      cs[k] = hessenberg(k, k) / denom;
+      sn[k] = hessenberg(k + 1, k) / denom;
+      hessenberg(k, k) = denom;
+      hessenberg(k + 1, k) = 0.0;
+      g[k + 1] = -sn[k] * g[k];
+      g[k] = cs[k] * g[k];
+      report->iterations = k + 1;
+      if (std::abs(g[k + 1]) <= tolerance * b_norm || hessenberg(k, k) == 0.0) {
+        ++k;
+        break;
+      }
+    }
+    const Eigen::VectorXd y =
+        hessenberg.topLeftCorner(k, k).triangularView<Eigen::Upper>().solve(g.head(k));
+    *x += basis.leftCols(k) * y;
+  }
+  apply(*x, &ax);
+  report->relative_residual = (b - ax).norm() / b_norm;
+  if (!(report->relative_residual <= 10.0 * tolerance))
+    return Status::NotConverged(fmt::format("GMRES reached a relative residual of {:.3g} after {} iterations (asked {:g})",
                                             report->relative_residual, report->iterations, tolerance));
   return Status::Ok();
 }

@@ -241,10 +241,16 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
       project(q, Eigen::VectorXd::Zero(j), &f);
       *y = x - gamma * Eigen::Map<const Eigen::VectorXd>(f.data(), n * m);
     };
-    Eigen::VectorXd solution = Eigen::Map<const Eigen::VectorXd>(rhs_q.data(), n * m);
+    // Start from the one-step look-ahead of the beta values, Q(:, a) = R(:, a) + γ P_a V_β:
+    // close to the fixed point, and free. GMRES (one product per iteration) on this small
+    // system whose every product is expensive.
+    Eigen::MatrixXd q_start(n, m);
+    for (int a = 0; a < m; ++a) q_start.col(a) = mdp.rewards.col(a) + gamma * (mdp.P(a) * bv.direct);
+    Eigen::VectorXd solution = Eigen::Map<const Eigen::VectorXd>(q_start.data(), n * m);
     KrylovReport report;
-    const Eigen::VectorXd rhs_vec = solution;
-    BPQL_RETURN_IF_ERROR(BiCgStab(apply, rhs_vec, options.krylov_tolerance, options.krylov_max_iterations, &solution, &report));
+    const Eigen::VectorXd rhs_vec = Eigen::Map<const Eigen::VectorXd>(rhs_q.data(), n * m);
+    BPQL_RETURN_IF_ERROR(Gmres(apply, rhs_vec, options.krylov_tolerance, std::min(n * m, options.krylov_max_iterations),
+                               &solution, &report));
     out.krylov_iterations_beta_q = report.iterations;
     out.beta_q_projected.direct = Eigen::Map<const Eigen::MatrixXd>(solution.data(), n, m);
     // One application of the projected operator: its fixed-point residual stands in for the

@@ -22,4 +22,10 @@ struct KrylovReport {
 Status BiCgStab(const LinearOperator& apply, const Eigen::VectorXd& b, double tolerance, int max_iterations,
                 Eigen::VectorXd* x, KrylovReport* report);
 
+/// Full (unrestarted) GMRES for small systems whose operator is expensive: one application
+/// per iteration, Krylov basis of max_iterations vectors of b's size. Solves A x = b to
+/// relative residual `tolerance` from *x (zero if empty).
+Status Gmres(const LinearOperator& apply, const Eigen::VectorXd& b, double tolerance, int max_iterations,
+             Eigen::VectorXd* x, KrylovReport* report);
+
 }  // namespace bpql
