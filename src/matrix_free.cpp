@@ -144,6 +144,33 @@ void AugmentedOperators::ApplyChain(const Eigen::VectorXd& v, Eigen::VectorXd* o
   }
 }
 
+void AugmentedOperators::ApplyAllActionTransitions(const Eigen::VectorXd& v, RowMatrix* out) const {
+  const int n = space_.num_states(), m = space_.num_actions();
+  const std::int64_t j = space_.size(), windows = space_.num_windows(), lead = windows / m;
+  out->resize(j, m);
+  const double* in = v.data();
+  double* o = out->data();
+  // As ApplyChain without the policy: (P̄_a v)(s, a_1, rest) = sum_s' P_{a_1}(s, s') v(s', rest m + a)
+  // is entry (rest, a) of the mixed successor slices, and row-major j x m is that layout.
+  const std::int64_t tiles = (lead + kChainTile - 1) / kChainTile;
+#pragma omp parallel for schedule(static) if (j > 4096)
+  for (std::int64_t tile = 0; tile < tiles; ++tile) {
+    const std::int64_t r0 = tile * kChainTile, r1 = std::min(lead, r0 + kChainTile);
+    const std::int64_t len = (r1 - r0) * m;
+    for (int s = 0; s < n; ++s)
+      for (int a1 = 0; a1 < m; ++a1) {
+        double* mix = o + (s * windows + a1 * lead + r0) * m;
+        std::fill(mix, mix + len, 0.0);
+        for (SparseRowMatrix::InnerIterator it(mdp_.P(a1), s); it; ++it) {
+          const double prob = it.value();
+          const double* target = in + it.col() * windows + r0 * m;
+#pragma omp simd
+          for (std::int64_t f = 0; f < len; ++f) mix[f] += prob * target[f];
+        }
+      }
+  }
+}
+
 void AugmentedOperators::ApplyChainTranspose(const Eigen::VectorXd& x, Eigen::VectorXd* out) const {
   const int n = space_.num_states(), m = space_.num_actions();
   const std::int64_t j = space_.size(), windows = space_.num_windows(), lead = windows / m;
@@ -245,20 +272,128 @@ Eigen::MatrixXd AugmentedOperators::BeliefGram(const Eigen::VectorXd& weights) c
   return 0.5 * (gram + gram.transpose());
 }
 
+namespace {
+
+// The belief trees for K columns at once: node layout [node][state][K], so one pass over
+// each sparse row serves K columns (the row iteration, not the arithmetic, is the cost).
+template <int K>
+void BeliefTreeColumns(const FiniteMdp& mdp, const AugmentedSpace& space, const Eigen::MatrixXd& v,
+                       std::vector<double>& current, std::vector<double>& next, RowMatrix* out) {
+  const int n = space.num_states(), m = space.num_actions(), d = space.delay();
+  const std::int64_t windows = space.num_windows();
+  for (int s = 0; s < n; ++s)
+    for (int c = 0; c < K; ++c) current[s * K + c] = v(s, c);
+  std::int64_t count = 1;
+  for (int level = 1; level <= d; ++level) {
+#pragma omp parallel for collapse(2) schedule(static) if (count * n > 4096)
+    for (int a = 0; a < m; ++a)
+      for (std::int64_t sigma = 0; sigma < count; ++sigma) {
+        const SparseRowMatrix& p = mdp.P(a);
+        const double* in = current.data() + sigma * n * K;
+        double* o = next.data() + (a * count + sigma) * n * K;
+        for (int s = 0; s < n; ++s) {
+          double acc[K] = {};
+          for (SparseRowMatrix::InnerIterator it(p, s); it; ++it) {
+            const double* is = in + it.col() * K;
+            for (int c = 0; c < K; ++c) acc[c] += it.value() * is[c];
+          }
+          for (int c = 0; c < K; ++c) o[s * K + c] = acc[c];
+        }
+      }
+    current.swap(next);
+    count *= m;
+  }
+  out->resize(space.size(), K);
+  double* o = out->data();
+  constexpr std::int64_t kTile = 64;
+#pragma omp parallel for schedule(static) if (windows > 4096)
+  for (std::int64_t w0 = 0; w0 < windows; w0 += kTile) {
+    const std::int64_t w1 = std::min(windows, w0 + kTile);
+    for (int s = 0; s < n; ++s)
+      for (std::int64_t w = w0; w < w1; ++w)
+        for (int c = 0; c < K; ++c) o[(s * windows + w) * K + c] = current[(w * n + s) * K + c];
+  }
+}
+
+template <int K>
+void BeliefTransposeTreeColumns(const std::vector<SparseRowMatrix>& transposed, const AugmentedSpace& space,
+                                const RowMatrix& x, std::vector<double>& current, std::vector<double>& next,
+                                Eigen::MatrixXd* out) {
+  const int n = space.num_states(), m = space.num_actions(), d = space.delay();
+  const std::int64_t windows = space.num_windows();
+  const double* xs = x.data();
+  constexpr std::int64_t kTile = 64;
+#pragma omp parallel for schedule(static) if (windows > 4096)
+  for (std::int64_t w0 = 0; w0 < windows; w0 += kTile) {
+    const std::int64_t w1 = std::min(windows, w0 + kTile);
+    for (int s = 0; s < n; ++s)
+      for (std::int64_t w = w0; w < w1; ++w)
+        for (int c = 0; c < K; ++c) current[(w * n + s) * K + c] = xs[(s * windows + w) * K + c];
+  }
+  std::int64_t count = windows;
+  for (int level = d; level >= 1; --level) {
+    const std::int64_t rest_count = count / m;
+#pragma omp parallel for schedule(static) if (rest_count * n > 4096)
+    for (std::int64_t rest = 0; rest < rest_count; ++rest) {
+      double* o = next.data() + rest * n * K;
+      for (int s2 = 0; s2 < n; ++s2) {
+        double acc[K] = {};
+        for (int a = 0; a < m; ++a) {
+          const double* in = current.data() + (a * rest_count + rest) * n * K;
+          for (SparseRowMatrix::InnerIterator it(transposed[a], s2); it; ++it) {
+            const double* is = in + it.col() * K;
+            for (int c = 0; c < K; ++c) acc[c] += is[c] * it.value();
+          }
+        }
+        for (int c = 0; c < K; ++c) o[s2 * K + c] = acc[c];
+      }
+    }
+    current.swap(next);
+    count = rest_count;
+  }
+  out->resize(n, K);
+  for (int s = 0; s < n; ++s)
+    for (int c = 0; c < K; ++c) (*out)(s, c) = current[s * K + c];
+}
+
+}  // namespace
+
 void AugmentedOperators::ApplyBelief(const Eigen::MatrixXd& v, RowMatrix* out) const {
-  // Column by column: the one-column tree is tighter than a k-interleaved one (measured).
-  out->resize(space_.size(), v.cols());
+  const Eigen::Index k = v.cols();
+  const std::size_t size = static_cast<std::size_t>(space_.size()) * static_cast<std::size_t>(k);
+  if (k >= 2 && k <= 4) {
+    // Buffers grow once and are reused: allocating j*k doubles per call costs page faults.
+    if (multi_a_.size() < size) multi_a_.resize(size);
+    if (multi_b_.size() < size) multi_b_.resize(size);
+    switch (k) {
+      case 2: BeliefTreeColumns<2>(mdp_, space_, v, multi_a_, multi_b_, out); return;
+      case 3: BeliefTreeColumns<3>(mdp_, space_, v, multi_a_, multi_b_, out); return;
+      default: BeliefTreeColumns<4>(mdp_, space_, v, multi_a_, multi_b_, out); return;
+    }
+  }
+  out->resize(space_.size(), k);
   Eigen::VectorXd column;
-  for (Eigen::Index c = 0; c < v.cols(); ++c) {
+  for (Eigen::Index c = 0; c < k; ++c) {
     ApplyBelief(Eigen::VectorXd(v.col(c)), &column);
     out->col(c) = column;
   }
 }
 
 void AugmentedOperators::ApplyBeliefTranspose(const RowMatrix& x, Eigen::MatrixXd* out) const {
-  out->resize(space_.num_states(), x.cols());
+  const Eigen::Index k = x.cols();
+  const std::size_t size = static_cast<std::size_t>(space_.size()) * static_cast<std::size_t>(k);
+  if (k >= 2 && k <= 4) {
+    if (multi_a_.size() < size) multi_a_.resize(size);
+    if (multi_b_.size() < size) multi_b_.resize(size);
+    switch (k) {
+      case 2: BeliefTransposeTreeColumns<2>(transposed_, space_, x, multi_a_, multi_b_, out); return;
+      case 3: BeliefTransposeTreeColumns<3>(transposed_, space_, x, multi_a_, multi_b_, out); return;
+      default: BeliefTransposeTreeColumns<4>(transposed_, space_, x, multi_a_, multi_b_, out); return;
+    }
+  }
+  out->resize(space_.num_states(), k);
   Eigen::VectorXd column, result;
-  for (Eigen::Index c = 0; c < x.cols(); ++c) {
+  for (Eigen::Index c = 0; c < k; ++c) {
     column = x.col(c);
     ApplyBeliefTranspose(column, &result);
     out->col(c) = result;

@@ -215,17 +215,15 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
       ga_pinv.push_back(PseudoInverse(gram_a[a]));
       out.beta_q_projected.gram_ranks.push_back(ga_pinv.back().rank);
     }
-    RowMatrix bq(j, m), weighted(j, m);
+    RowMatrix bq(j, m), weighted(j, m), moved_all(j, m);
     Eigen::VectorXd value(j), next_value(j);
     Eigen::MatrixXd projected;
     // F(Q)(:, a) = G_a⁺ Bᵀ D_a P̄_a (sum_a' π̄_a' ∘ B Q(:, a') + x0), the linear part plus x0's.
     auto project = [&](const Eigen::MatrixXd& q, const Eigen::VectorXd& offset, Eigen::MatrixXd* f) {
       ops.ApplyBelief(q, &bq);
       value = bq.cwiseProduct(policy).rowwise().sum() + offset;
-      for (int a = 0; a < m; ++a) {
-        ops.ApplyActionTransition(a, value, &next_value);
-        weighted.col(a) = w.cwiseProduct(policy.col(a)).cwiseProduct(next_value);
-      }
+      ops.ApplyAllActionTransitions(value, &moved_all);
+      weighted = moved_all.cwiseProduct(policy).array().colwise() * w.array();
       ops.ApplyBeliefTranspose(weighted, &projected);
       f->resize(n, m);
       for (int a = 0; a < m; ++a) f->col(a) = ga_pinv[a].inverse * projected.col(a);

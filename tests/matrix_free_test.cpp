@@ -35,6 +35,25 @@ TEST(AugmentedOperatorsTest, AgreeWithTheExplicitMatrices) {
     EXPECT_LE((out - chain * x).cwiseAbs().maxCoeff(), tol * (1 + x.cwiseAbs().maxCoeff()));
     ops.ApplyChainTranspose(x, &out);
     EXPECT_LE((out - chain.transpose() * x).cwiseAbs().maxCoeff(), tol * (1 + x.cwiseAbs().sum()));
+    RowMatrix all, single;
+    ops.ApplyAllActionTransitions(x, &all);
+    for (int a = 0; a < c.m; ++a) {
+      ApplyAugmentedActionTransition(b.mdp, b.space, a, RowMatrix(x), &single);
+      EXPECT_LE((all.col(a) - single.col(0)).cwiseAbs().maxCoeff(), tol * (1 + x.cwiseAbs().maxCoeff()));
+      Eigen::VectorXd one;
+      ops.ApplyActionTransition(a, x, &one);
+      EXPECT_LE((one - single.col(0)).cwiseAbs().maxCoeff(), tol * (1 + x.cwiseAbs().maxCoeff()));
+    }
+    for (int k = 1; k <= 5; ++k) {  // the k-column trees (specialised for 2..4) against column by column
+      const Eigen::MatrixXd vk = Eigen::MatrixXd::Random(c.n, k);
+      const RowMatrix xk = RowMatrix::Random(b.space.size(), k);
+      RowMatrix bk;
+      Eigen::MatrixXd btk;
+      ops.ApplyBelief(vk, &bk);
+      ops.ApplyBeliefTranspose(xk, &btk);
+      EXPECT_LE((bk - belief * vk).cwiseAbs().maxCoeff(), tol * (1 + vk.cwiseAbs().sum()));
+      EXPECT_LE((btk - belief.transpose() * xk).cwiseAbs().maxCoeff(), tol * (1 + xk.cwiseAbs().sum()));
+    }
     const Eigen::MatrixXd gram = ops.BeliefGram(y);
     const Eigen::MatrixXd expected = belief.transpose() * y.asDiagonal() * belief;
     EXPECT_LE((gram - expected).cwiseAbs().maxCoeff(), tol * (1 + y.sum()));

@@ -41,6 +41,8 @@ class AugmentedOperators {
   void ApplyBeliefTranspose(const RowMatrix& x, Eigen::MatrixXd* out) const;
   /// out = P̄_a v: the augmented transition of the single action a.
   void ApplyActionTransition(int action, const Eigen::VectorXd& v, Eigen::VectorXd* out) const;
+  /// out(:, a) = P̄_a v for every action at once (out: j x m), one pass over v.
+  void ApplyAllActionTransitions(const Eigen::VectorXd& v, RowMatrix* out) const;
 
  private:
   const FiniteMdp& mdp_;
@@ -49,6 +51,7 @@ class AugmentedOperators {
   std::vector<SparseRowMatrix> transposed_;  // P_aᵀ, so columns of P_a read as rows
   // Work buffers for the suffix/prefix trees (sized j and j/m), reused across calls.
   mutable Eigen::VectorXd tree_a_, tree_b_;
+  mutable std::vector<double> multi_a_, multi_b_;  // k-column trees
 };
 
 /// Calls visit(thread, first, rows, count) for consecutive blocks of belief rows
