@@ -29,12 +29,13 @@ double Seconds(std::chrono::steady_clock::time_point since) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
 }
 
-// Records the time of a phase (and prints it when BPQL_VERIFY_TIMING is set).
-void Phase(const char* name, std::chrono::steady_clock::time_point* since, VerifyResult* result) {
+// Records the time of a phase, and prints it on stderr as progress when asked (or when
+// BPQL_VERIFY_TIMING is set).
+void Phase(const char* name, std::chrono::steady_clock::time_point* since, VerifyResult* result, bool progress) {
   static const bool enabled = std::getenv("BPQL_VERIFY_TIMING") != nullptr;
   const double seconds = Seconds(*since);
   result->phase_seconds.emplace_back(name, seconds);
-  if (enabled) std::fprintf(stderr, "  [phase] %-28s %8.3f s\n", name, seconds);
+  if (enabled || progress) std::fprintf(stderr, "bpql verify: %-30s done in %8.3f s\n", name, seconds);
   *since = std::chrono::steady_clock::now();
 }
 
@@ -104,9 +105,9 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
   out.alpha = alpha;
   auto phase = std::chrono::steady_clock::now();
   const AugmentedOperators ops(mdp, space, policy);
-  Phase("operators", &phase, &out);
+  Phase("operators", &phase, &out, options.progress);
   BPQL_RETURN_IF_ERROR(MatrixFreeStationary(ops, mdp, policy, options, &out.stationary, &out.krylov_iterations_stationary));
-  Phase("stationary (classes + Krylov)", &phase, &out);
+  Phase("stationary (classes + Krylov)", &phase, &out, options.progress);
   switch (options.weight_kind) {
     case WeightKind::kStationary: out.weights = out.stationary.distribution; break;
     case WeightKind::kUniform: out.weights = Eigen::VectorXd::Constant(j, 1.0 / static_cast<double>(j)); break;
@@ -142,7 +143,7 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
   }
   Eigen::MatrixXd gram = Eigen::MatrixXd::Zero(n, n);
   for (int a = 0; a < m; ++a) gram += gram_a[a];
-  Phase("belief stream (R-bar, Gram)", &phase, &out);
+  Phase("belief stream (R-bar, Gram)", &phase, &out, options.progress);
   out.gram = PseudoInverse(gram);
   const Eigen::MatrixXd& g_pinv = out.gram.inverse;
 
@@ -170,7 +171,7 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
     }
   }
 
-  Phase("augmented values (Krylov)", &phase, &out);
+  Phase("augmented values (Krylov)", &phase, &out, options.progress);
   // Beta values: M = G⁺ sum_a G_a P_a, c = G⁺(sum_a G_a R(:, a) + α Bᵀ(w ∘ H)).
   Eigen::VectorXd bt;
   ops.ApplyBeliefTranspose(Eigen::VectorXd(w.cwiseProduct(entropy)), &bt);
@@ -207,7 +208,7 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
   ops.ApplyBeliefTranspose(Eigen::VectorXd(w.cwiseProduct(ev.values)), &tmp);
   out.beta_values_least_squares = g_pinv * tmp;
 
-  Phase("beta values", &phase, &out);
+  Phase("beta values", &phase, &out, options.progress);
   // Beta Q-values (projected): BiCGSTAB on the nm-dimensional fixed point, matrix-free.
   {
     std::vector<SymmetricPseudoInverse> ga_pinv;
@@ -263,7 +264,7 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
     out.beta_q_projected.max_difference = (backup - out.beta_q_projected.direct).cwiseAbs().maxCoeff();
   }
 
-  Phase("beta Q projected (Krylov)", &phase, &out);
+  Phase("beta Q projected (Krylov)", &phase, &out, options.progress);
   // Beta Q-values (sampled) from statistics over s̄_{t+1}: partial beliefs of delay d - 1.
   {
     const auto sampled_start = std::chrono::steady_clock::now();
@@ -305,7 +306,7 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
     out.seconds_sampled = Seconds(sampled_start);
   }
 
-  Phase("beta Q sampled", &phase, &out);
+  Phase("beta Q sampled", &phase, &out, options.progress);
   // Contraction: exact spectral radius from M; the W-norm by the power method on A*A,
   // A = Π_W γP̄_π, A* its W-adjoint D⁻¹AᵀD (on the support of w).
   {
@@ -348,7 +349,7 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
     out.seconds_modulus = Seconds(modulus_start);
   }
 
-  Phase("contraction (power method)", &phase, &out);
+  Phase("contraction (power method)", &phase, &out, options.progress);
   // Residuals of equations (11) and (12) and the projection error.
   {
     Eigen::VectorXd fitted, projected;
@@ -367,7 +368,7 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
       }
     out.q_residual_w_norm = std::sqrt(q_sq);
   }
-  Phase("residuals", &phase, &out);
+  Phase("residuals", &phase, &out, options.progress);
   out.seconds_total = Seconds(start);
   *result = std::move(out);
   return Status::Ok();

@@ -37,6 +37,7 @@ struct VerifyOptions {
   int krylov_max_iterations = 2000;
   int modulus_iterations = 50;           // matrix-free: power-method cap for ||Π_W γP̄||_W
   double modulus_tolerance = 1e-9;       // matrix-free: stop when the estimate changes less (relative)
+  bool progress = false;                 // matrix-free: one line on stderr as each phase ends
 };
 
 struct VerifyResult {

@@ -2,6 +2,8 @@
 #include <boost/program_options.hpp>
 #include <fmt/format.h>
 
+#include <unistd.h>
+
 #include <cstdio>
 #include <iostream>
 
@@ -36,7 +38,7 @@ SolveMethod ParseMethod(const std::string& text, bool* ok) {
 int RunVerify(const std::vector<std::string>& argv) {
   ProblemArgs problem;
   std::string weights = "stationary", json_path, method = "auto", memory_limit, write_mdp, write_policy,
-              engine = "auto";
+              engine = "auto", progress = "auto";
   double alpha = 0.0;
   VerifyOptions options;
   bool quiet = false, help = false;
@@ -72,6 +74,8 @@ int RunVerify(const std::vector<std::string>& argv) {
        "refuse requests estimated above SIZE (e.g. 8G); default: the machine's available memory")
       ("write-mdp", po::value(&write_mdp)->value_name("FILE"), "also write the MDP as bpql-mdp/1")
       ("write-policy", po::value(&write_policy)->value_name("FILE"), "also write the augmented policy as bpql-policy/1")
+      ("progress", po::value<std::string>(&progress)->default_value("auto"),
+       "phase-by-phase progress on stderr: yes, no, or auto (yes for a terminal and j >= 10^6)")
       ("quiet", po::bool_switch(&quiet), "no report on stdout")
       ("help,h", po::bool_switch(&help), "show this help");
   po::variables_map vm;
@@ -112,6 +116,9 @@ int RunVerify(const std::vector<std::string>& argv) {
   if (!method_ok) return Fail(Status::InvalidArgument(fmt::format("--method: '{}' is not auto, direct or iterative", method)));
   if (!(options.iteration.tolerance > 0.0))
     return Fail(Status::InvalidArgument("--tolerance: must be positive"));
+  if (progress != "yes" && progress != "no" && progress != "auto")
+    return Fail(Status::InvalidArgument(fmt::format("--progress: '{}' is not yes, no or auto", progress)));
+  options.progress = progress == "yes" || (progress == "auto" && space.size() >= 1000000 && ::isatty(2));
   RowMatrix policy;
   if (Status st = LoadProblemPolicy(problem, mdp, space, &policy); !st.ok()) return Fail(st);
   options.delay = problem.delay;
