@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -34,6 +35,20 @@ Status ReadJsonFile(const std::string& path, json* doc) {
 }
 
 Status WriteFileAtomically(const std::string& path, const std::string& text) {
+  // "-" is standard output; an existing special file (/dev/null, a pipe) is written in
+  // place, since renaming over it would replace the device with a regular file.
+  if (path == "-") {
+    std::fwrite(text.data(), 1, text.size(), stdout);
+    return std::fflush(stdout) == 0 ? Status::Ok() : Status::IoError("standard output: write failed");
+  }
+  std::error_code ec;
+  const auto status = std::filesystem::status(path, ec);
+  if (!ec && std::filesystem::exists(status) && !std::filesystem::is_regular_file(status)) {
+    std::ofstream out(path, std::ios::binary);
+    out << text;
+    out.flush();
+    return out ? Status::Ok() : Status::IoError(fmt::format("{}: write failed", path));
+  }
   const std::string tmp = fmt::format("{}.tmp.{}", path, ::getpid());
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);

@@ -42,6 +42,11 @@ TEST(MdpIoTest, PolicyRoundTripAndAtomicWrite) {
   std::filesystem::remove(path);
 }
 
+TEST(MdpIoTest, AtomicWriteLeavesSpecialFilesInPlace) {
+  ASSERT_TRUE(WriteFileAtomically("/dev/null", "{}").ok());
+  EXPECT_TRUE(std::filesystem::is_character_file("/dev/null"));
+}
+
 TEST(MdpIoTest, LiftedPolicyIsBeliefWeighted) {
   FiniteMdp mdp;
   ASSERT_TRUE(MakeToyMdp("ring", 0.9, &mdp).ok());

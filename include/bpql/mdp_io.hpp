@@ -30,7 +30,8 @@ Status ReadWeightsFile(const std::string& path, std::int64_t size, Eigen::Vector
 /// Reads and parses a JSON file; errors name the file (and line/column for syntax errors).
 Status ReadJsonFile(const std::string& path, nlohmann::json* doc);
 /// Writes `text` to `path` through a temporary file in the same folder and a rename, so a
-/// reader never sees half a file.
+/// reader never sees half a file. "-" writes to standard output; an existing special file
+/// (a device or a pipe) is written in place.
 Status WriteFileAtomically(const std::string& path, const std::string& text);
 
 }  // namespace bpql
