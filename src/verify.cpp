@@ -49,14 +49,14 @@ VerifyEngine ChooseVerifyEngine(const AugmentedSpace& space, const VerifyOptions
 MemoryEstimate EstimateVerifyMemory(const FiniteMdp& mdp, const AugmentedSpace& space, VerifyEngine engine) {
   const double j = static_cast<double>(space.size());
   if (engine == VerifyEngine::kMatrixFree) {
-    // j-vectors: policy, R̄, Q̄, the k-column trees and the beta-Q work (m each, 6m in all),
-    // ρ, V̄, R̄soft, H, the Krylov work (8) and operator buffers: 17; Tarjan: 17 bytes.
+    // Bytes per augmented state at the peak (the projected beta-Q solve): j x m arrays for the
+    // policy, R̄, Q̄, one work array and the k-column trees (2m), j-vectors for ρ, the weights,
+    // H, R̄soft, V̄, V_Q, the two one-column trees and the class labels (4 bytes).
     const double m = space.num_actions();
-    const double vectors = 6.0 * m + 17.0;
+    const double per_state = 8.0 * (6.0 * m + 8.0) + 4.0;
     MemoryEstimate e;
-    e.bytes = static_cast<std::uint64_t>(j * (8.0 * vectors + 17.0));
-    e.breakdown = fmt::format("matrix-free, j = {} augmented states: {:.0f} vectors of j doubles and the class analysis",
-                              space.size(), vectors);
+    e.bytes = static_cast<std::uint64_t>(j * per_state);
+    e.breakdown = fmt::format("matrix-free, j = {} augmented states at {:.0f} bytes each", space.size(), per_state);
     return e;
   }
   const double n = space.num_states(), m = space.num_actions();

@@ -170,6 +170,7 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
       ev.q.col(a) = rewards.col(a) + gamma * pv;
     }
   }
+  rewards.resize(0, 0);  // R̄ is not needed past Q̄: free it before the largest work arrays
 
   Phase("augmented values (Krylov)", &phase, &out, options.progress);
   // Beta values: M = G⁺ sum_a G_a P_a, c = G⁺(sum_a G_a R(:, a) + α Bᵀ(w ∘ H)).
@@ -216,16 +217,19 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
       ga_pinv.push_back(PseudoInverse(gram_a[a]));
       out.beta_q_projected.gram_ranks.push_back(ga_pinv.back().rank);
     }
-    RowMatrix bq(j, m), weighted(j, m), moved_all(j, m);
-    Eigen::VectorXd value(j), next_value(j);
+    // One j x m work array serves B Q, then P̄_a V_Q, then the weighted targets (memory
+    // bounds the largest d, so no second or third copy).
+    RowMatrix work(j, m);
+    Eigen::VectorXd value(j);
     Eigen::MatrixXd projected;
     // F(Q)(:, a) = G_a⁺ Bᵀ D_a P̄_a (sum_a' π̄_a' ∘ B Q(:, a') + x0), the linear part plus x0's.
     auto project = [&](const Eigen::MatrixXd& q, const Eigen::VectorXd& offset, Eigen::MatrixXd* f) {
-      ops.ApplyBelief(q, &bq);
-      value = bq.cwiseProduct(policy).rowwise().sum() + offset;
-      ops.ApplyAllActionTransitions(value, &moved_all);
-      weighted = moved_all.cwiseProduct(policy).array().colwise() * w.array();
-      ops.ApplyBeliefTranspose(weighted, &projected);
+      ops.ApplyBelief(q, &work);
+      value = work.cwiseProduct(policy).rowwise().sum() + offset;
+      ops.ApplyAllActionTransitions(value, &work);
+      work.array() *= policy.array();
+      work.array().colwise() *= w.array();
+      ops.ApplyBeliefTranspose(work, &projected);
       f->resize(n, m);
       for (int a = 0; a < m; ++a) f->col(a) = ga_pinv[a].inverse * projected.col(a);
     };
@@ -314,26 +318,24 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
     out.contraction.gamma = gamma;
     out.contraction.spectral_radius = gamma * eig.eigenvalues().cwiseAbs().maxCoeff();
     const auto modulus_start = std::chrono::steady_clock::now();
-    Eigen::VectorXd x(j), y(j), coeff(n), bx;
+    // Three j-vectors in all: memory bounds the largest d.
+    Eigen::VectorXd x(j), y(j), scratch(j), coeff(n), bx;
     Rng rng(12345);
     for (auto& e : x) e = rng.Uniform(0.5, 1.5);
-    const Eigen::VectorXd inv_w = (w.array() > 0.0).select(w.cwiseInverse(), 0.0);
     auto w_norm = [&](const Eigen::VectorXd& v) { return std::sqrt(std::max(0.0, v.dot(w.cwiseProduct(v)))); };
-    auto project_w = [&](const Eigen::VectorXd& v, Eigen::VectorXd* o) {  // Π_W v
-      ops.ApplyBeliefTranspose(Eigen::VectorXd(w.cwiseProduct(v)), &bx);
-      coeff = g_pinv * bx;
-      ops.ApplyBelief(coeff, o);
-    };
     double estimate = 0.0;
     x /= w_norm(x);
     for (int k = 1; k <= options.modulus_iterations; ++k) {
-      ops.ApplyChain(x, &y);      // γP̄ x
-      project_w(y, &y);           // A x / γ
+      ops.ApplyChain(x, &y);  // P̄ x
+      scratch = w.cwiseProduct(y);
+      ops.ApplyBeliefTranspose(scratch, &bx);
+      coeff = g_pinv * bx;
+      ops.ApplyBelief(coeff, &y);  // Π_W P̄ x = A x / γ
       const double ax = w_norm(y);
       // A*(Ax) = γ D⁻¹ P̄ᵀ D Π_W (Ax); Π_W is W-self-adjoint and idempotent, so Π_W(Ax) = Ax.
-      Eigen::VectorXd dy = w.cwiseProduct(y), back;
-      ops.ApplyChainTranspose(dy, &back);
-      x = inv_w.cwiseProduct(back);
+      scratch = w.cwiseProduct(y);
+      ops.ApplyChainTranspose(scratch, &x);
+      for (std::int64_t i = 0; i < j; ++i) x[i] = w[i] > 0.0 ? x[i] / w[i] : 0.0;
       const double next_estimate = gamma * ax;
       out.modulus_change = estimate > 0 ? std::abs(next_estimate - estimate) / next_estimate : 1.0;
       estimate = next_estimate;
