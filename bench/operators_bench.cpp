@@ -126,6 +126,39 @@ void OperatorBeliefTransposeExplicit(benchmark::State& state) {
   Report(state, p, 12.0 * static_cast<double>(p.belief_sparse.nonZeros()) / static_cast<double>(p.space.size()) + 8.0);
 }
 
+// This machine's streaming bandwidth (a STREAM-style triad a = b + s c over 3 x 64 MiB), the
+// yardstick for the operators' bytes per second.
+void MemoryBandwidthTriad(benchmark::State& state) {
+  const std::size_t size = std::size_t{8} << 20;  // 8 Mi doubles = 64 MiB per array
+  Eigen::VectorXd a = Eigen::VectorXd::Zero(size), b = Eigen::VectorXd::Random(size), c = Eigen::VectorXd::Random(size);
+  for (auto _ : state) {
+    a.noalias() = b + 0.5 * c;
+    benchmark::DoNotOptimize(a.data());
+    benchmark::ClobberMemory();
+  }
+  state.SetBytesProcessed(static_cast<int64_t>(state.iterations()) * static_cast<int64_t>(size) * 24);
+}
+BENCHMARK(MemoryBandwidthTriad)->Unit(benchmark::kMillisecond);
+
+void OperatorBeliefGramMatrixFree(benchmark::State& state) {
+  auto& p = GetProblem(state, false);
+  const Eigen::VectorXd w = Eigen::VectorXd::Constant(p.space.size(), 1.0 / static_cast<double>(p.space.size()));
+  for (auto _ : state) {
+    Eigen::MatrixXd g = p.ops->BeliefGram(w);
+    benchmark::DoNotOptimize(g.data());
+  }
+  Report(state, p, 8.0);
+}
+void OperatorAllActionsMatrixFree(benchmark::State& state) {
+  auto& p = GetProblem(state, false);
+  RowMatrix out;
+  for (auto _ : state) {
+    p.ops->ApplyAllActionTransitions(p.x, &out);
+    benchmark::DoNotOptimize(out.data());
+  }
+  Report(state, p, 8.0 * static_cast<double>(state.range(1) + 1));
+}
+
 void Grid(benchmark::internal::Benchmark* b) {
   b->ArgNames({"n", "m", "d", "b"});
   b->Args({50, 3, 4, 5});   // j = 4,050
@@ -143,6 +176,8 @@ BENCHMARK(OperatorBeliefMatrixFree)->Apply(Grid);
 BENCHMARK(OperatorBeliefExplicit)->Apply(Grid);
 BENCHMARK(OperatorBeliefTransposeMatrixFree)->Apply(Grid);
 BENCHMARK(OperatorBeliefTransposeExplicit)->Apply(Grid);
+BENCHMARK(OperatorBeliefGramMatrixFree)->Apply(Grid);
+BENCHMARK(OperatorAllActionsMatrixFree)->Apply(Grid);
 
 }  // namespace
 
