@@ -1,0 +1,123 @@
+// Multilayer perceptron on Eigen (single precision) with the pieces an actor-critic needs:
+// batched forward and backward passes, orthogonal initialisation, Adam, Polyak averaging and
+// binary save/load.
+//
+// Layout: a batch is a matrix with one column per sample (features x batch), so every layer
+// is one matrix product W * X. All parameters of a network live in one contiguous vector
+// (per layer: W column-major, then b), so optimisers and target updates are plain vector
+// operations and a gradient vector has the same layout as the parameters.
+//
+// No allocation happens in Forward/Backward once a cache of the right batch size exists;
+// call ConfigureAllocator() once per process so that Eigen's matrix-product workspaces
+// (which it takes from malloc) come from the heap instead of fresh mmap'd pages.
+#pragma once
+
+#include <iosfwd>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "bpql/random.hpp"
+#include "bpql/status.hpp"
+
+namespace bpql::deep {
+
+using Matrix = Eigen::MatrixXf;
+using Vector = Eigen::VectorXf;
+using RowVector = Eigen::RowVectorXf;
+
+/// Keeps freed memory inside the process (no mmap per large temporary, no trimming), so that
+/// repeated updates touch no new pages. Idempotent; call once before training or benchmarking.
+void ConfigureAllocator();
+
+/// Activations of one forward pass of one network for a fixed batch size, kept for backward.
+class MlpCache {
+ public:
+  MlpCache() = default;
+  /// Batch size this cache was made for.
+  int batch() const { return acts_.empty() ? 0 : static_cast<int>(acts_[0].cols()); }
+  /// Network output of the last Forward (output_dim x batch).
+  const Matrix& output() const { return acts_.back(); }
+
+ private:
+  friend class Mlp;
+  std::vector<Matrix> acts_;    // acts_[0] input copy, acts_[l+1] output of layer l (ReLU'd if hidden)
+  std::vector<Matrix> deltas_;  // deltas_[l]: dLoss/d(pre-activation of layer l)
+};
+
+/// Fully connected network: ReLU on hidden layers, linear output layer.
+class Mlp {
+ public:
+  Mlp() = default;
+  /// `sizes` = {input, hidden..., output}; needs at least two entries, all positive.
+  explicit Mlp(std::vector<int> sizes);
+
+  /// Orthogonal weights (rows or columns orthonormal, times the gain), zero biases. Hidden
+  /// layers get `hidden_gain` (sqrt(2) suits ReLU), the output layer `output_gain`.
+  void InitOrthogonal(Rng& rng, float hidden_gain, float output_gain);
+
+  int input_dim() const { return sizes_.front(); }
+  int output_dim() const { return sizes_.back(); }
+  int num_layers() const { return static_cast<int>(sizes_.size()) - 1; }
+  const std::vector<int>& sizes() const { return sizes_; }
+  /// Multiply-adds of one forward pass per sample (sum of in*out over layers).
+  long MacsPerSample() const;
+
+  /// A cache for batches of `batch` columns (allocates; do it once, outside hot loops).
+  MlpCache MakeCache(int batch) const;
+
+  /// Runs the network on `input` (input_dim x cache.batch()); result in cache.output().
+  void Forward(const Eigen::Ref<const Matrix>& input, MlpCache& cache) const;
+
+  /// Backpropagates dLoss/dOutput (`d_output`, output_dim x batch) through the activations of
+  /// the last Forward with this cache. Writes (overwrites) the parameter gradient into `grad`
+  /// (size num_params()) unless null, and dLoss/dInput into `d_input` (input_dim x batch,
+  /// already sized) unless null.
+  void Backward(MlpCache& cache, const Eigen::Ref<const Matrix>& d_output, Vector* grad,
+                Matrix* d_input) const;
+
+  /// All parameters in one vector (layout described at the top of this header).
+  Vector& params() { return params_; }
+  const Vector& params() const { return params_; }
+  int num_params() const { return static_cast<int>(params_.size()); }
+
+  /// Target-network update: this <- polyak * this + (1 - polyak) * online (same shapes).
+  void PolyakUpdate(const Mlp& online, float polyak);
+
+  /// Weight matrix and bias of layer l as views into params().
+  Eigen::Map<const Matrix> W(int l) const;
+  Eigen::Map<const Vector> b(int l) const;
+
+  /// Writes sizes and parameters in a small binary format ("BPQLMLP1").
+  Status Save(std::ostream& out) const;
+  /// Reads what Save wrote; fails with a message when the file is not such a network.
+  Status Load(std::istream& in);
+  Status SaveFile(const std::string& path) const;
+  Status LoadFile(const std::string& path);
+
+ private:
+  std::vector<int> sizes_;
+  std::vector<int> offsets_;  // offset of W_l in params_; b_l follows it
+  Vector params_;
+};
+
+/// Adam (Kingma and Ba), with PyTorch's bias-correction formula.
+class Adam {
+ public:
+  Adam() = default;
+  /// Optimiser state for `n` parameters.
+  explicit Adam(int n, float lr = 3e-4f, float beta1 = 0.9f, float beta2 = 0.999f, float eps = 1e-8f);
+  /// One step on `params` along `grad` (same size as n). Allocation-free.
+  void Step(Vector& params, const Vector& grad);
+  long steps() const { return t_; }
+  Status Save(std::ostream& out) const;
+  Status Load(std::istream& in);
+
+ private:
+  float lr_ = 3e-4f, beta1_ = 0.9f, beta2_ = 0.999f, eps_ = 1e-8f;
+  long t_ = 0;
+  Vector m_, v_;
+};
+
+}  // namespace bpql::deep

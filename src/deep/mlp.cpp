@@ -1,0 +1,210 @@
+#include "bpql/deep/mlp.hpp"
+
+#include <malloc.h>
+
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <istream>
+#include <ostream>
+
+#include <Eigen/QR>
+
+namespace bpql::deep {
+
+void ConfigureAllocator() {
+  // Eigen's GEMM takes blocking workspaces above 128 KiB from malloc; glibc would serve each
+  // from mmap and give it back on free, so every product would fault in fresh pages.
+  mallopt(M_MMAP_THRESHOLD, 1 << 30);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+}
+
+Mlp::Mlp(std::vector<int> sizes) : sizes_(std::move(sizes)) {
+  int offset = 0;
+  for (int l = 0; l + 1 < static_cast<int>(sizes_.size()); ++l) {
+    offsets_.push_back(offset);
+    offset += sizes_[l + 1] * sizes_[l] + sizes_[l + 1];
+  }
+  params_ = Vector::Zero(offset);
+}
+
+long Mlp::MacsPerSample() const {
+  long macs = 0;
+  for (int l = 0; l < num_layers(); ++l) macs += static_cast<long>(sizes_[l]) * sizes_[l + 1];
+  return macs;
+}
+
+Eigen::Map<const Matrix> Mlp::W(int l) const {
+  return {params_.data() + offsets_[l], sizes_[l + 1], sizes_[l]};
+}
+Eigen::Map<const Vector> Mlp::b(int l) const {
+  return {params_.data() + offsets_[l] + sizes_[l + 1] * sizes_[l], sizes_[l + 1]};
+}
+
+void Mlp::InitOrthogonal(Rng& rng, float hidden_gain, float output_gain) {
+  for (int l = 0; l < num_layers(); ++l) {
+    const int rows = sizes_[l + 1], cols = sizes_[l];
+    // Orthonormalise a Gaussian matrix of the taller shape, then fix the signs through R's
+    // diagonal so the result is Haar-distributed.
+    const int tall = std::max(rows, cols), wide = std::min(rows, cols);
+    Eigen::MatrixXd g(tall, wide);
+    for (int j = 0; j < wide; ++j)
+      for (int i = 0; i < tall; ++i) g(i, j) = rng.Normal();
+    Eigen::HouseholderQR<Eigen::MatrixXd> qr(g);
+    Eigen::MatrixXd q = qr.householderQ() * Eigen::MatrixXd::Identity(tall, wide);
+    const Eigen::MatrixXd r = qr.matrixQR();
+    for (int j = 0; j < wide; ++j)
+      if (r(j, j) < 0) q.col(j) = -q.col(j);
+    const float gain = (l + 1 == num_layers()) ? output_gain : hidden_gain;
+    Eigen::Map<Matrix> w(params_.data() + offsets_[l], rows, cols);
+    if (rows >= cols)
+      w = (gain * q).cast<float>();
+    else
+      w = (gain * q.transpose()).cast<float>();
+    Eigen::Map<Vector>(params_.data() + offsets_[l] + rows * cols, rows).setZero();
+  }
+}
+
+MlpCache Mlp::MakeCache(int batch) const {
+  MlpCache cache;
+  for (int s : sizes_) cache.acts_.emplace_back(Matrix::Zero(s, batch));
+  for (int l = 0; l < num_layers(); ++l) cache.deltas_.emplace_back(Matrix::Zero(sizes_[l + 1], batch));
+  return cache;
+}
+
+void Mlp::Forward(const Eigen::Ref<const Matrix>& input, MlpCache& cache) const {
+  cache.acts_[0] = input;
+  const int last = num_layers() - 1;
+  for (int l = 0; l <= last; ++l) {
+    Matrix& out = cache.acts_[l + 1];
+    out.noalias() = W(l) * cache.acts_[l];
+    out.colwise() += b(l);
+    if (l < last) out = out.cwiseMax(0.0f);
+  }
+}
+
+void Mlp::Backward(MlpCache& cache, const Eigen::Ref<const Matrix>& d_output, Vector* grad,
+                   Matrix* d_input) const {
+  const int last = num_layers() - 1;
+  cache.deltas_[last] = d_output;
+  for (int l = last; l >= 0; --l) {
+    const Matrix& delta = cache.deltas_[l];
+    if (grad != nullptr) {
+      const int rows = sizes_[l + 1], cols = sizes_[l];
+      Eigen::Map<Matrix> gw(grad->data() + offsets_[l], rows, cols);
+      Eigen::Map<Vector> gb(grad->data() + offsets_[l] + rows * cols, rows);
+      gw.noalias() = delta * cache.acts_[l].transpose();
+      gb.noalias() = delta.rowwise().sum();
+    }
+    if (l > 0) {
+      Matrix& below = cache.deltas_[l - 1];
+      below.noalias() = W(l).transpose() * delta;
+      below.array() *= (cache.acts_[l].array() > 0.0f).cast<float>();
+    } else if (d_input != nullptr) {
+      d_input->noalias() = W(0).transpose() * delta;
+    }
+  }
+}
+
+void Mlp::PolyakUpdate(const Mlp& online, float polyak) {
+  params_ = polyak * params_ + (1.0f - polyak) * online.params_;
+}
+
+namespace {
+constexpr char kMlpMagic[8] = {'B', 'P', 'Q', 'L', 'M', 'L', 'P', '1'};
+constexpr char kAdamMagic[8] = {'B', 'P', 'Q', 'L', 'A', 'D', 'M', '1'};
+
+template <typename T>
+void WriteRaw(std::ostream& out, const T* data, std::size_t n) {
+  out.write(reinterpret_cast<const char*>(data), static_cast<std::streamsize>(n * sizeof(T)));
+}
+template <typename T>
+bool ReadRaw(std::istream& in, T* data, std::size_t n) {
+  in.read(reinterpret_cast<char*>(data), static_cast<std::streamsize>(n * sizeof(T)));
+  return static_cast<bool>(in);
+}
+}  // namespace
+
+Status Mlp::Save(std::ostream& out) const {
+  WriteRaw(out, kMlpMagic, 8);
+  const std::int32_t n = static_cast<std::int32_t>(sizes_.size());
+  WriteRaw(out, &n, 1);
+  for (int s : sizes_) {
+    const std::int32_t v = s;
+    WriteRaw(out, &v, 1);
+  }
+  WriteRaw(out, params_.data(), static_cast<std::size_t>(params_.size()));
+  return out ? Status::Ok() : Status::IoError("network: write failed");
+}
+
+Status Mlp::Load(std::istream& in) {
+  char magic[8];
+  if (!ReadRaw(in, magic, 8) || std::memcmp(magic, kMlpMagic, 8) != 0)
+    return Status::InvalidArgument("network: not a BPQLMLP1 file");
+  std::int32_t n = 0;
+  if (!ReadRaw(in, &n, 1) || n < 2 || n > 64) return Status::InvalidArgument("network: bad layer count");
+  std::vector<int> sizes(static_cast<std::size_t>(n));
+  for (auto& s : sizes) {
+    std::int32_t v = 0;
+    if (!ReadRaw(in, &v, 1) || v <= 0 || v > (1 << 20))
+      return Status::InvalidArgument("network: bad layer size");
+    s = v;
+  }
+  Mlp loaded(sizes);
+  if (!ReadRaw(in, loaded.params_.data(), static_cast<std::size_t>(loaded.params_.size())))
+    return Status::InvalidArgument("network: file ends before the parameters do");
+  *this = std::move(loaded);
+  return Status::Ok();
+}
+
+Status Mlp::SaveFile(const std::string& path) const {
+  std::ofstream out(path, std::ios::binary);
+  if (!out) return Status::IoError(path + ": cannot open for writing");
+  return Save(out);
+}
+
+Status Mlp::LoadFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Status::IoError(path + ": cannot open");
+  Status s = Load(in);
+  return s.ok() ? s : Status(s.code(), path + ": " + s.message());
+}
+
+Adam::Adam(int n, float lr, float beta1, float beta2, float eps)
+    : lr_(lr), beta1_(beta1), beta2_(beta2), eps_(eps), m_(Vector::Zero(n)), v_(Vector::Zero(n)) {}
+
+void Adam::Step(Vector& params, const Vector& grad) {
+  ++t_;
+  const float bc1 = 1.0f - std::pow(beta1_, static_cast<float>(t_));
+  const float bc2 = 1.0f - std::pow(beta2_, static_cast<float>(t_));
+  m_ = beta1_ * m_ + (1.0f - beta1_) * grad;
+  v_ = beta2_ * v_ + (1.0f - beta2_) * grad.cwiseAbs2();
+  const float step = lr_ / bc1;
+  const float inv_sqrt_bc2 = 1.0f / std::sqrt(bc2);
+  params.array() -= step * m_.array() / (v_.array().sqrt() * inv_sqrt_bc2 + eps_);
+}
+
+Status Adam::Save(std::ostream& out) const {
+  WriteRaw(out, kAdamMagic, 8);
+  const std::int64_t t = t_, n = m_.size();
+  WriteRaw(out, &t, 1);
+  WriteRaw(out, &n, 1);
+  WriteRaw(out, m_.data(), static_cast<std::size_t>(n));
+  WriteRaw(out, v_.data(), static_cast<std::size_t>(n));
+  return out ? Status::Ok() : Status::IoError("optimiser: write failed");
+}
+
+Status Adam::Load(std::istream& in) {
+  char magic[8];
+  if (!ReadRaw(in, magic, 8) || std::memcmp(magic, kAdamMagic, 8) != 0)
+    return Status::InvalidArgument("optimiser: not a BPQLADM1 record");
+  std::int64_t t = 0, n = 0;
+  if (!ReadRaw(in, &t, 1) || !ReadRaw(in, &n, 1) || n != m_.size())
+    return Status::InvalidArgument("optimiser: size does not match the network");
+  t_ = static_cast<long>(t);
+  if (!ReadRaw(in, m_.data(), static_cast<std::size_t>(n)) || !ReadRaw(in, v_.data(), static_cast<std::size_t>(n)))
+    return Status::InvalidArgument("optimiser: record is truncated");
+  return Status::Ok();
+}
+
+}  // namespace bpql::deep

@@ -1,0 +1,174 @@
+#include "bpql/deep/mlp.hpp"
+
+#include <sys/resource.h>
+
+#include <cmath>
+#include <sstream>
+
+#include <gtest/gtest.h>
+
+namespace bpql::deep {
+namespace {
+
+Matrix RandomMatrix(int rows, int cols, Rng& rng) {
+  Matrix m(rows, cols);
+  for (int j = 0; j < cols; ++j)
+    for (int i = 0; i < rows; ++i) m(i, j) = static_cast<float>(rng.Normal());
+  return m;
+}
+
+// Loss = sum(C .* output); dLoss/dOutput = C.
+double Loss(const Mlp& net, const Matrix& x, const Matrix& c) {
+  MlpCache cache = net.MakeCache(static_cast<int>(x.cols()));
+  net.Forward(x, cache);
+  return (cache.output().cast<double>().array() * c.cast<double>().array()).sum();
+}
+
+// Central differences in float with step 1e-3 on a loss of order 1: truncation and rounding
+// errors are both below 1e-3, ReLU kinks are crossed with negligible probability.
+TEST(MlpTest, BackwardMatchesFiniteDifferences) {
+  Rng rng(7);
+  Mlp net({5, 16, 12, 3});
+  net.InitOrthogonal(rng, std::sqrt(2.0f), 1.0f);
+  for (int i = 0; i < net.num_params(); ++i) net.params()[i] += 0.1f * static_cast<float>(rng.Normal());
+  const int batch = 4;
+  const Matrix x = RandomMatrix(5, batch, rng);
+  const Matrix c = RandomMatrix(3, batch, rng);
+  MlpCache cache = net.MakeCache(batch);
+  net.Forward(x, cache);
+  Vector grad(net.num_params());
+  Matrix d_input(5, batch);
+  net.Backward(cache, c, &grad, &d_input);
+
+  const float h = 1e-3f;
+  double worst = 0.0;
+  for (int i = 0; i < net.num_params(); ++i) {
+    const float saved = net.params()[i];
+    net.params()[i] = saved + h;
+    const double up = Loss(net, x, c);
+    net.params()[i] = saved - h;
+    const double down = Loss(net, x, c);
+    net.params()[i] = saved;
+    worst = std::max(worst, std::abs((up - down) / (2 * h) - grad[i]));
+  }
+  EXPECT_LT(worst, 5e-3) << "parameter gradient";
+  worst = 0.0;
+  for (int j = 0; j < batch; ++j)
+    for (int i = 0; i < 5; ++i) {
+      Matrix xp = x, xm = x;
+      xp(i, j) += h;
+      xm(i, j) -= h;
+      worst = std::max(worst, std::abs((Loss(net, xp, c) - Loss(net, xm, c)) / (2 * h) - d_input(i, j)));
+    }
+  EXPECT_LT(worst, 5e-3) << "input gradient";
+}
+
+TEST(MlpTest, BatchedForwardEqualsPerSampleForward) {
+  Rng rng(3);
+  Mlp net({4, 8, 2});
+  net.InitOrthogonal(rng, 1.4f, 1.0f);
+  const Matrix x = RandomMatrix(4, 6, rng);
+  MlpCache batch_cache = net.MakeCache(6), one = net.MakeCache(1);
+  net.Forward(x, batch_cache);
+  for (int j = 0; j < 6; ++j) {
+    net.Forward(x.col(j), one);
+    EXPECT_LT((one.output() - batch_cache.output().col(j)).norm(), 1e-6f);
+  }
+}
+
+TEST(MlpTest, OrthogonalInitHasOrthonormalRowsOrColumnsTimesGain) {
+  Rng rng(11);
+  Mlp net({6, 10, 3});
+  net.InitOrthogonal(rng, 2.0f, 0.5f);
+  const Eigen::MatrixXf w0 = net.W(0);  // 10 x 6: orthogonal columns
+  EXPECT_LT((w0.transpose() * w0 - 4.0f * Eigen::MatrixXf::Identity(6, 6)).norm(), 1e-4f);
+  const Eigen::MatrixXf w1 = net.W(1);  // 3 x 10: orthogonal rows
+  EXPECT_LT((w1 * w1.transpose() - 0.25f * Eigen::MatrixXf::Identity(3, 3)).norm(), 1e-4f);
+  EXPECT_EQ(net.b(0).norm(), 0.0f);
+}
+
+TEST(MlpTest, SaveLoadRoundTripsAndRejectsGarbage) {
+  Rng rng(5);
+  Mlp net({3, 7, 2});
+  net.InitOrthogonal(rng, 1.0f, 1.0f);
+  std::stringstream buffer;
+  ASSERT_TRUE(net.Save(buffer).ok());
+  Mlp loaded;
+  ASSERT_TRUE(loaded.Load(buffer).ok());
+  EXPECT_EQ(loaded.sizes(), net.sizes());
+  EXPECT_EQ((loaded.params() - net.params()).norm(), 0.0f);
+
+  std::stringstream garbage("not a network at all");
+  EXPECT_FALSE(loaded.Load(garbage).ok());
+  std::stringstream again;
+  ASSERT_TRUE(net.Save(again).ok());
+  std::stringstream cut(again.str().substr(0, again.str().size() - 4));
+  const Status s = loaded.Load(cut);
+  EXPECT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("ends"), std::string::npos) << s.message();
+}
+
+TEST(MlpTest, PolyakUpdateIsConvexCombination) {
+  Rng rng(1);
+  Mlp online({2, 3, 1}), target({2, 3, 1});
+  online.InitOrthogonal(rng, 1.0f, 1.0f);
+  target.InitOrthogonal(rng, 1.0f, 1.0f);
+  const Vector before = target.params();
+  target.PolyakUpdate(online, 0.995f);
+  EXPECT_LT((target.params() - (0.995f * before + 0.005f * online.params())).norm(), 1e-6f);
+}
+
+TEST(MlpTest, AdamFirstStepIsLearningRateTimesSignAndMinimisesQuadratic) {
+  Vector p(3);
+  p << 1.0f, -2.0f, 0.5f;
+  Vector g(3);
+  g << 4.0f, -0.1f, 1e-3f;
+  Adam adam(3, 0.01f);
+  const Vector before = p;
+  adam.Step(p, g);
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(before[i] - p[i], 0.01f * (g[i] > 0 ? 1 : -1), 1e-4f);
+  // Minimise 0.5 * ||p - t||^2.
+  Vector t(3);
+  t << 0.3f, 0.7f, -1.0f;
+  Adam fresh(3, 0.05f);
+  for (int k = 0; k < 2000; ++k) {
+    const Vector grad = p - t;
+    fresh.Step(p, grad);
+  }
+  EXPECT_LT((p - t).norm(), 1e-2f);
+}
+
+long MinorFaults() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_minflt;
+}
+
+// The allocation-free contract: after a warm-up pass, repeated 256x256 forward/backward passes
+// (whose GEMM workspaces exceed glibc's default mmap threshold) touch no new pages.
+TEST(MlpTest, RepeatedPassesTouchNoNewPages) {
+  ConfigureAllocator();
+  Rng rng(2);
+  Mlp net({71, 256, 256, 12});
+  net.InitOrthogonal(rng, std::sqrt(2.0f), 1.0f);
+  const Matrix x = RandomMatrix(71, 256, rng), d = RandomMatrix(12, 256, rng);
+  MlpCache cache = net.MakeCache(256);
+  Vector grad(net.num_params());
+  Matrix d_input(71, 256);
+  Adam adam(net.num_params());
+  for (int k = 0; k < 3; ++k) {
+    net.Forward(x, cache);
+    net.Backward(cache, d, &grad, &d_input);
+    adam.Step(net.params(), grad);
+  }
+  const long before = MinorFaults();
+  for (int k = 0; k < 30; ++k) {
+    net.Forward(x, cache);
+    net.Backward(cache, d, &grad, &d_input);
+    adam.Step(net.params(), grad);
+  }
+  EXPECT_LE(MinorFaults() - before, 4);
+}
+
+}  // namespace
+}  // namespace bpql::deep
