@@ -1,0 +1,138 @@
+#include "bpql/deep/agent.hpp"
+
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include <gtest/gtest.h>
+
+namespace bpql::deep {
+namespace {
+
+AgentConfig SmallConfig(Algorithm algorithm, int obs_dim, int act_dim, int delay) {
+  AgentConfig c;
+  c.algorithm = algorithm;
+  c.obs_dim = obs_dim;
+  c.act_dim = act_dim;
+  c.delay = delay;
+  c.hidden = {32, 32};
+  c.model_hidden = {32, 32};
+  c.batch_size = 64;
+  c.replay_capacity = 5000;
+  c.lr = 1e-3f;
+  return c;
+}
+
+// A one-step task (every transition terminal) with reward -(a - 0.5)^2 for a unit action a:
+// the soft-optimal policy's mean action tends to 0.5 as the temperature falls.
+TEST(AgentTest, SacLearnsTheOptimalActionOfAOneStepTask) {
+  Rng rng(3);
+  std::unique_ptr<Agent> agent;
+  ASSERT_TRUE(MakeAgent(SmallConfig(Algorithm::kSac, 2, 1, 0), rng, &agent).ok());
+  TemporaryBuffer buffer(2, 1, 0);
+  for (int i = 0; i < 2000; ++i) {
+    const double s[2] = {rng.Uniform(-1, 1), rng.Uniform(-1, 1)};
+    const float fs[2] = {static_cast<float>(s[0]), static_cast<float>(s[1])};
+    const float a = static_cast<float>(rng.Uniform(-1, 1));
+    ExpandedTransition t;
+    t.augmented_state = fs;
+    t.state = fs;
+    t.action = &a;
+    t.reward = -(a - 0.5f) * (a - 0.5f);
+    t.next_augmented_state = fs;
+    t.next_state = fs;
+    t.terminated = true;
+    AgentStep step;
+    step.tuple = &t;
+    agent->Observe(step);
+  }
+  UpdateStats first, last;
+  for (int k = 0; k < 1500; ++k) {
+    last = agent->Update(rng);
+    if (k == 0) first = last;
+  }
+  EXPECT_LT(last.critic_loss, first.critic_loss);
+  EXPECT_LT(last.alpha, first.alpha);  // entropy above -|A| = -1 drives alpha down
+  for (int i = 0; i < 5; ++i) {
+    const double s[2] = {rng.Uniform(-1, 1), rng.Uniform(-1, 1)};
+    buffer.Reset(s, nullptr);
+    float a = 0.0f;
+    agent->Act(buffer, true, rng, &a);
+    EXPECT_NEAR(a, 0.5f, 0.12f);
+  }
+}
+
+TEST(AgentTest, SaveLoadRestoresTheSamePolicy) {
+  Rng rng(1), other(2);
+  std::unique_ptr<Agent> a, b;
+  const AgentConfig c = SmallConfig(Algorithm::kBpql, 3, 1, 2);
+  ASSERT_TRUE(MakeAgent(c, rng, &a).ok());
+  ASSERT_TRUE(MakeAgent(c, other, &b).ok());
+  const auto dir = std::filesystem::temp_directory_path() / ("bpql_agent_test_" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  ASSERT_TRUE(a->Save(dir.string()).ok());
+  ASSERT_TRUE(b->Load(dir.string()).ok());
+  TemporaryBuffer buffer(3, 1, 2);
+  const double y0[3] = {0.3, -0.2, 1.0};
+  const float noop = 0.25f;
+  buffer.Reset(y0, &noop);
+  float x = 0, y = 0;
+  a->Act(buffer, true, rng, &x);
+  b->Act(buffer, true, rng, &y);
+  EXPECT_EQ(x, y);
+  // A differently shaped agent refuses the files.
+  std::unique_ptr<Agent> wrong;
+  ASSERT_TRUE(MakeAgent(SmallConfig(Algorithm::kBpql, 3, 1, 4), rng, &wrong).ok());
+  const Status s = wrong->Load(dir.string());
+  EXPECT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("actor.bin"), std::string::npos) << s.message();
+  std::filesystem::remove_all(dir);
+}
+
+TEST(AgentTest, ConfigurationErrorsAreReported) {
+  Rng rng(0);
+  std::unique_ptr<Agent> agent;
+  EXPECT_FALSE(MakeAgent(SmallConfig(Algorithm::kSac, 3, 1, 2), rng, &agent).ok());
+  EXPECT_FALSE(MakeAgent(SmallConfig(Algorithm::kBpql, 0, 1, 2), rng, &agent).ok());
+  Algorithm algo;
+  EXPECT_TRUE(ParseAlgorithm("augmented-sac", &algo).ok());
+  EXPECT_EQ(algo, Algorithm::kAugmentedSac);
+  EXPECT_EQ(AlgorithmName(algo), "augmented-sac");
+  EXPECT_FALSE(ParseAlgorithm("td3", &algo).ok());
+}
+
+long MinorFaults() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_minflt;
+}
+
+// Every agent's update is allocation-free: after warm-up, updates of the paper-sized
+// networks touch no new pages.
+TEST(AgentTest, UpdatesTouchNoNewPagesForEveryAlgorithm) {
+  ConfigureAllocator();
+  for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kNormalSac,
+                         Algorithm::kDelayedSac}) {
+    Rng rng(5);
+    AgentConfig c = SmallConfig(algo, 17, 6, 9);
+    c.hidden = {256, 256};
+    c.model_hidden = {256, 256};
+    c.batch_size = 256;
+    c.replay_capacity = 512;
+    std::unique_ptr<Agent> agent;
+    ASSERT_TRUE(MakeAgent(c, rng, &agent).ok());
+    std::vector<float> aug(17 + 54, 0.1f), s(17, 0.2f), act(6, 0.0f);
+    ExpandedTransition t{aug.data(), s.data(), act.data(), 1.0f, aug.data(), s.data(), false};
+    AgentStep step{s.data(), act.data(), 1.0f, s.data(), false, &t};
+    for (int i = 0; i < 300; ++i) agent->Observe(step);
+    for (int k = 0; k < 3; ++k) agent->Update(rng);
+    const long before = MinorFaults();
+    for (int k = 0; k < 10; ++k) agent->Update(rng);
+    EXPECT_LE(MinorFaults() - before, 4) << AlgorithmName(algo);
+  }
+}
+
+}  // namespace
+}  // namespace bpql::deep
