@@ -10,6 +10,7 @@ namespace bpql::cli {
 const std::vector<Command>& Commands() {
   static const std::vector<Command> commands = {
       {"verify", "exact tabular quantities of a CDMDP and checks of the paper's theory", RunVerify},
+      {"train", "train a deep agent (BPQL and baselines) in a delayed environment", RunTrain},
   };
   return commands;
 }

@@ -1,0 +1,58 @@
+// The training protocol: an agent interacting with a delayed environment, random warm-up
+// actions, one gradient step per environment step, periodic evaluation with the mean action,
+// and a run folder with the configuration, the evaluation curve, the losses and checkpoints.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "bpql/deep/agent.hpp"
+#include "bpql/deep/env.hpp"
+
+namespace bpql::deep {
+
+/// Everything a training run depends on. Same configuration, same results.
+struct TrainConfig {
+  std::string env = "pendulum";
+  int obs_delay = 0;
+  int action_delay = 0;
+  long steps = 100000;         // agent steps (the blind no-op steps of each reset are extra)
+  std::uint64_t seed = 0;
+  long warmup_steps = 10000;   // uniformly random actions before the policy acts
+  long update_after = 1000;    // no gradient steps before this many agent steps
+  int update_every = 1;        // every k steps, k gradient steps
+  long eval_every = 5000;      // evaluate after every this many steps (0: never)
+  int eval_episodes = 10;      // episodes per evaluation, mean action
+  long log_every = 1000;       // losses.csv row every this many steps
+  double actuator_noise = 0.0; // std of Gaussian actuator noise (continuous tasks)
+  AgentConfig agent;           // hyperparameters; dimensions and delay are filled in by Train
+  std::string run_dir;         // where to write config.json, eval.csv, losses.csv, checkpoint/
+  bool progress = false;       // a progress line on stderr, about once a second
+};
+
+/// One evaluation: returns of eval_episodes episodes after `step` agent steps.
+struct EvalPoint {
+  long step = 0;
+  double mean = 0, std = 0, min = 0, max = 0;
+};
+
+struct TrainResult {
+  std::vector<EvalPoint> evals;
+  long updates = 0;
+  double seconds = 0.0;
+  double steps_per_second = 0.0;
+};
+
+/// Checks `config` for values Train cannot run with; the message names the option.
+Status ValidateTrainConfig(const TrainConfig& config);
+
+/// Runs the protocol above. Writes the run folder when config.run_dir is not empty (creating
+/// it; existing files are overwritten).
+Status Train(const TrainConfig& config, TrainResult* result);
+
+/// Returns of a uniformly random policy in the same delayed task and on the same evaluation
+/// episodes as Train's evaluations (the baseline a learner must beat).
+Status EvaluateRandomPolicy(const TrainConfig& config, EvalPoint* point);
+
+}  // namespace bpql::deep

@@ -1,0 +1,124 @@
+// bpql train: runs one training protocol (bpql_core's deep::Train) from command-line options.
+#include <cstdio>
+#include <sstream>
+
+#include <boost/program_options.hpp>
+
+#include "bpql/deep/trainer.hpp"
+#include "commands.hpp"
+
+namespace bpql::cli {
+
+namespace po = boost::program_options;
+
+namespace {
+
+bool ParseHidden(const std::string& text, std::vector<int>* sizes) {
+  sizes->clear();
+  std::stringstream in(text);
+  std::string item;
+  while (std::getline(in, item, ',')) {
+    try {
+      std::size_t used = 0;
+      const int v = std::stoi(item, &used);
+      if (used != item.size() || v <= 0) return false;
+      sizes->push_back(v);
+    } catch (...) {
+      return false;
+    }
+  }
+  return !sizes->empty();
+}
+
+}  // namespace
+
+int RunTrain(const std::vector<std::string>& args) {
+  deep::TrainConfig c;
+  std::string algo = "bpql", hidden = "256,256", model_hidden = "256,256";
+  po::options_description desc(
+      "bpql train: learn a policy in a delayed environment and write a run folder\n"
+      "(config.json, eval.csv with step,mean,std,min,max, losses.csv, checkpoint/)\n\noptions");
+  // clang-format off
+  desc.add_options()
+      ("help,h", "print this help")
+      ("env", po::value(&c.env)->default_value(c.env), "task: pendulum, mountaincar (cartpole is discrete: not yet)")
+      ("algo", po::value(&algo)->default_value(algo), "agent: bpql, augmented-sac, normal-sac, delayed-sac, sac (sac needs zero delay)")
+      ("obs-delay", po::value(&c.obs_delay)->default_value(c.obs_delay), "observation (and reward, done) delay in steps")
+      ("action-delay", po::value(&c.action_delay)->default_value(c.action_delay), "action delay in steps; the agent's delay is the sum of both")
+      ("steps", po::value(&c.steps)->default_value(c.steps), "agent steps to train for")
+      ("seed", po::value(&c.seed)->default_value(c.seed), "seed of everything random (same seed, same curve)")
+      ("warmup", po::value(&c.warmup_steps)->default_value(c.warmup_steps), "first steps with uniformly random actions")
+      ("update-after", po::value(&c.update_after)->default_value(c.update_after), "no gradient steps before this step")
+      ("update-every", po::value(&c.update_every)->default_value(c.update_every), "every k steps do k gradient steps")
+      ("eval-every", po::value(&c.eval_every)->default_value(c.eval_every), "evaluate every this many steps (0: at the end only)")
+      ("eval-episodes", po::value(&c.eval_episodes)->default_value(c.eval_episodes), "episodes per evaluation (mean action)")
+      ("log-every", po::value(&c.log_every)->default_value(c.log_every), "a losses.csv row every this many steps")
+      ("actuator-noise", po::value(&c.actuator_noise)->default_value(c.actuator_noise), "std of Gaussian noise added to actions")
+      ("hidden", po::value(&hidden)->default_value(hidden), "hidden layer sizes of actor and critics, comma separated")
+      ("model-hidden", po::value(&model_hidden)->default_value(model_hidden), "hidden layer sizes of delayed-sac's forward model")
+      ("batch", po::value(&c.agent.batch_size)->default_value(c.agent.batch_size), "minibatch size")
+      ("lr", po::value(&c.agent.lr)->default_value(c.agent.lr), "Adam learning rate of actor, critics, temperature")
+      ("gamma", po::value(&c.agent.gamma)->default_value(c.agent.gamma), "discount factor")
+      ("polyak", po::value(&c.agent.polyak)->default_value(c.agent.polyak), "target smoothing coefficient (target <- p target + (1-p) online)")
+      ("replay", po::value(&c.agent.replay_capacity)->default_value(c.agent.replay_capacity), "replay memory capacity")
+      ("alpha", po::value(&c.agent.initial_alpha)->default_value(c.agent.initial_alpha), "initial temperature (tuned towards entropy -|A|)")
+      ("out", po::value(&c.run_dir), "run folder to write (required)")
+      ("quiet", "no progress line");
+  // clang-format on
+  po::variables_map vm;
+  try {
+    std::vector<std::string> argv(args);
+    po::store(po::command_line_parser(argv).options(desc).run(), vm);
+    po::notify(vm);
+  } catch (const po::error& e) {
+    std::fprintf(stderr, "bpql train: %s\n", e.what());
+    return kExitBadInput;
+  }
+  if (vm.count("help")) {
+    std::ostringstream text;
+    text << desc;
+    std::printf("%s", text.str().c_str());
+    return kExitOk;
+  }
+  if (c.run_dir.empty()) {
+    std::fprintf(stderr, "bpql train: --out is required (the run folder to write)\n");
+    return kExitBadInput;
+  }
+  Status s = deep::ParseAlgorithm(algo, &c.agent.algorithm);
+  if (!s.ok()) {
+    std::fprintf(stderr, "bpql train: --algo: %s\n", s.message().c_str());
+    return kExitBadInput;
+  }
+  if (!ParseHidden(hidden, &c.agent.hidden)) {
+    std::fprintf(stderr, "bpql train: --hidden '%s' is not a list of positive sizes\n", hidden.c_str());
+    return kExitBadInput;
+  }
+  if (!ParseHidden(model_hidden, &c.agent.model_hidden)) {
+    std::fprintf(stderr, "bpql train: --model-hidden '%s' is not a list of positive sizes\n", model_hidden.c_str());
+    return kExitBadInput;
+  }
+  if (c.agent.batch_size <= 0 || c.agent.replay_capacity <= 0 || !(c.agent.lr > 0) || !(c.agent.initial_alpha > 0) ||
+      !(c.agent.gamma >= 0 && c.agent.gamma <= 1) || !(c.agent.polyak >= 0 && c.agent.polyak <= 1)) {
+    std::fprintf(stderr, "bpql train: --batch, --replay, --lr, --alpha must be positive, --gamma and --polyak in [0, 1]\n");
+    return kExitBadInput;
+  }
+  c.progress = !vm.count("quiet");
+  s = deep::ValidateTrainConfig(c);
+  if (!s.ok()) {
+    std::fprintf(stderr, "bpql train: %s\n", s.message().c_str());
+    return kExitBadInput;
+  }
+  deep::TrainResult result;
+  s = deep::Train(c, &result);
+  if (!s.ok()) {
+    std::fprintf(stderr, "bpql train: %s\n", s.message().c_str());
+    return s.code() == StatusCode::kInvalidArgument ? kExitBadInput : kExitFailure;
+  }
+  const deep::EvalPoint& last = result.evals.back();
+  std::printf("%s %s d=%d: final eval %.1f +- %.1f over %d episodes; %ld steps in %.1f s (%.0f steps/s, %ld updates)\n",
+              algo.c_str(), c.env.c_str(), c.obs_delay + c.action_delay, last.mean, last.std, c.eval_episodes, c.steps,
+              result.seconds, result.steps_per_second, result.updates);
+  return kExitOk;
+}
+
+}  // namespace bpql::cli

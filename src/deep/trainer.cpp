@@ -1,0 +1,266 @@
+#include "bpql/deep/trainer.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "bpql/deep/delay.hpp"
+#include "bpql/deep/policy.hpp"
+
+namespace bpql::deep {
+
+namespace {
+
+constexpr std::uint64_t kEvalSeedOffset = 0x00e7a1000000ULL;
+
+std::uint64_t EpisodeSeed(std::uint64_t seed, long episode) {
+  return seed * 1000003ULL + static_cast<std::uint64_t>(episode);
+}
+
+EvalPoint Summarise(long step, const std::vector<double>& returns) {
+  EvalPoint p;
+  p.step = step;
+  double sum = 0.0;
+  for (double r : returns) sum += r;
+  p.mean = sum / static_cast<double>(returns.size());
+  double ss = 0.0;
+  for (double r : returns) ss += (r - p.mean) * (r - p.mean);
+  p.std = std::sqrt(ss / static_cast<double>(returns.size()));
+  p.min = *std::min_element(returns.begin(), returns.end());
+  p.max = *std::max_element(returns.begin(), returns.end());
+  return p;
+}
+
+// Runs eval episodes with `choose(buffer, action)` picking unit actions.
+template <typename Chooser>
+Status RunEvaluation(const TrainConfig& config, long step, Chooser choose, EvalPoint* point) {
+  std::unique_ptr<Environment> env;
+  BPQL_RETURN_IF_ERROR(MakeEnvironment(config.env, config.actuator_noise, config.seed + kEvalSeedOffset, &env));
+  DelayedEnvironment delayed(env.get(), config.obs_delay, config.action_delay);
+  const ActionScaling scaling = ActionScaling::FromBounds(env->action_low(), env->action_high());
+  const int d = delayed.delay(), a_dim = env->action_dim();
+  TemporaryBuffer buffer(env->observation_dim(), a_dim, d);
+  std::vector<float> noop(static_cast<std::size_t>(a_dim)), action(noop.size());
+  std::vector<double> env_action(noop.size());
+  scaling.ToUnit(env->NoOpAction().data(), noop.data());
+  std::vector<double> returns;
+  for (int e = 0; e < config.eval_episodes; ++e) {
+    buffer.Reset(delayed.Reset(EpisodeSeed(config.seed + kEvalSeedOffset, e)), noop.data());
+    DelayedFeedback f;
+    do {
+      choose(buffer, action.data());
+      scaling.ToEnv(action.data(), env_action.data());
+      f = delayed.Step(env_action.data());
+      buffer.Push(action.data(), f.observation, f.reward, f.terminated);
+    } while (!f.done());
+    returns.push_back(delayed.true_return());
+  }
+  *point = Summarise(step, returns);
+  return Status::Ok();
+}
+
+nlohmann::json ConfigJson(const TrainConfig& c) {
+  nlohmann::json j;
+  j["env"] = c.env;
+  j["algo"] = AlgorithmName(c.agent.algorithm);
+  j["obs_delay"] = c.obs_delay;
+  j["action_delay"] = c.action_delay;
+  j["steps"] = c.steps;
+  j["seed"] = c.seed;
+  j["warmup_steps"] = c.warmup_steps;
+  j["update_after"] = c.update_after;
+  j["update_every"] = c.update_every;
+  j["eval_every"] = c.eval_every;
+  j["eval_episodes"] = c.eval_episodes;
+  j["log_every"] = c.log_every;
+  j["actuator_noise"] = c.actuator_noise;
+  j["hidden"] = c.agent.hidden;
+  j["model_hidden"] = c.agent.model_hidden;
+  j["gamma"] = c.agent.gamma;
+  j["lr"] = c.agent.lr;
+  j["polyak"] = c.agent.polyak;
+  j["batch_size"] = c.agent.batch_size;
+  j["replay_capacity"] = c.agent.replay_capacity;
+  j["initial_alpha"] = c.agent.initial_alpha;
+  return j;
+}
+
+}  // namespace
+
+Status ValidateTrainConfig(const TrainConfig& c) {
+  if (c.obs_delay < 0) return Status::InvalidArgument("--obs-delay must be >= 0");
+  if (c.action_delay < 0) return Status::InvalidArgument("--action-delay must be >= 0");
+  if (c.steps <= 0) return Status::InvalidArgument("--steps must be positive");
+  if (c.warmup_steps < 0) return Status::InvalidArgument("--warmup must be >= 0");
+  if (c.update_after < 0) return Status::InvalidArgument("--update-after must be >= 0");
+  if (c.update_every <= 0) return Status::InvalidArgument("--update-every must be positive");
+  if (c.eval_every < 0) return Status::InvalidArgument("--eval-every must be >= 0");
+  if (c.eval_episodes <= 0) return Status::InvalidArgument("--eval-episodes must be positive");
+  if (c.log_every <= 0) return Status::InvalidArgument("--log-every must be positive");
+  if (c.agent.algorithm == Algorithm::kSac && c.obs_delay + c.action_delay != 0)
+    return Status::InvalidArgument("--algo sac is the undelayed reference: it needs --obs-delay 0 --action-delay 0");
+  std::unique_ptr<Environment> env;
+  BPQL_RETURN_IF_ERROR(MakeEnvironment(c.env, c.actuator_noise, 0, &env));
+  if (env->discrete())
+    return Status::InvalidArgument("--env " + c.env + " is discrete; the continuous agents need a continuous task");
+  return Status::Ok();
+}
+
+Status EvaluateRandomPolicy(const TrainConfig& config, EvalPoint* point) {
+  BPQL_RETURN_IF_ERROR(ValidateTrainConfig(config));
+  Rng rng(config.seed ^ 0xa11ce);
+  std::unique_ptr<Environment> probe;
+  BPQL_RETURN_IF_ERROR(MakeEnvironment(config.env, 0.0, 0, &probe));
+  const int a_dim = probe->action_dim();
+  return RunEvaluation(
+      config, 0,
+      [&](const TemporaryBuffer&, float* action) {
+        for (int i = 0; i < a_dim; ++i) action[i] = static_cast<float>(rng.Uniform(-1.0, 1.0));
+      },
+      point);
+}
+
+Status Train(const TrainConfig& config, TrainResult* result) {
+  BPQL_RETURN_IF_ERROR(ValidateTrainConfig(config));
+  ConfigureAllocator();
+  *result = TrainResult();
+  std::unique_ptr<Environment> env;
+  BPQL_RETURN_IF_ERROR(MakeEnvironment(config.env, config.actuator_noise, config.seed ^ 0x4015e, &env));
+  DelayedEnvironment delayed(env.get(), config.obs_delay, config.action_delay);
+  const int obs_dim = env->observation_dim(), a_dim = env->action_dim(), d = delayed.delay();
+  const ActionScaling scaling = ActionScaling::FromBounds(env->action_low(), env->action_high());
+
+  AgentConfig ac = config.agent;
+  ac.obs_dim = obs_dim;
+  ac.act_dim = a_dim;
+  ac.delay = d;
+  ac.log_scale_sum = static_cast<float>(scaling.LogScaleSum());
+  ac.replay_capacity = std::min(ac.replay_capacity, config.steps);
+  Rng init_rng(config.seed), act_rng(config.seed ^ 0xac7), update_rng(config.seed ^ 0x0bda7e);
+  std::unique_ptr<Agent> agent;
+  BPQL_RETURN_IF_ERROR(MakeAgent(ac, init_rng, &agent));
+
+  std::ofstream eval_csv, loss_csv;
+  const std::filesystem::path dir(config.run_dir);
+  if (!config.run_dir.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(dir / "checkpoint", ec);
+    if (ec) return Status::IoError(config.run_dir + ": cannot create run folder: " + ec.message());
+    std::ofstream cfg(dir / "config.json");
+    cfg << ConfigJson(config).dump(2) << "\n";
+    eval_csv.open(dir / "eval.csv");
+    loss_csv.open(dir / "losses.csv");
+    if (!cfg || !eval_csv || !loss_csv) return Status::IoError(config.run_dir + ": cannot write run files");
+    eval_csv << "step,mean,std,min,max\n";
+    loss_csv << "step,critic_loss,actor_loss,alpha,entropy,model_loss,episodes,train_return\n";
+  }
+
+  TemporaryBuffer buffer(obs_dim, a_dim, d);
+  std::vector<float> noop(static_cast<std::size_t>(a_dim)), action(noop.size());
+  std::vector<float> observed(static_cast<std::size_t>(obs_dim)), next_observed(observed.size());
+  std::vector<double> env_action(noop.size());
+  scaling.ToUnit(env->NoOpAction().data(), noop.data());
+  long episode = 0;
+  buffer.Reset(delayed.Reset(EpisodeSeed(config.seed, episode)), noop.data());
+
+  UpdateStats sum;
+  long stat_count = 0, episodes_in_log = 0;
+  double returns_in_log = 0.0;
+  double last_eval = std::nan("");
+  const auto start = std::chrono::steady_clock::now();
+  auto last_progress = start;
+
+  auto evaluate = [&](long step) -> Status {
+    EvalPoint p;
+    Rng eval_rng(0);
+    BPQL_RETURN_IF_ERROR(RunEvaluation(
+        config, step, [&](const TemporaryBuffer& b, float* a) { agent->Act(b, true, eval_rng, a); }, &p));
+    result->evals.push_back(p);
+    last_eval = p.mean;
+    if (eval_csv.is_open()) {
+      eval_csv << fmt::format("{},{:.6g},{:.6g},{:.6g},{:.6g}\n", p.step, p.mean, p.std, p.min, p.max);
+      eval_csv.flush();
+      BPQL_RETURN_IF_ERROR(agent->Save((dir / "checkpoint").string()));
+    }
+    return Status::Ok();
+  };
+
+  for (long step = 1; step <= config.steps; ++step) {
+    if (step <= config.warmup_steps) {
+      for (int i = 0; i < a_dim; ++i) action[i] = static_cast<float>(act_rng.Uniform(-1.0, 1.0));
+    } else {
+      agent->Act(buffer, false, act_rng, action.data());
+    }
+    std::copy(buffer.latest_state(), buffer.latest_state() + obs_dim, observed.begin());
+    scaling.ToEnv(action.data(), env_action.data());
+    const DelayedFeedback f = delayed.Step(env_action.data());
+    for (int i = 0; i < obs_dim; ++i) next_observed[i] = static_cast<float>(f.observation[i]);
+    const bool formed = buffer.Push(action.data(), f.observation, f.reward, f.terminated);
+    AgentStep s;
+    s.observed_state = observed.data();
+    s.action = action.data();
+    s.reward = static_cast<float>(f.reward);
+    s.next_observed_state = next_observed.data();
+    s.terminated = f.terminated;
+    s.tuple = formed ? &buffer.transition() : nullptr;
+    agent->Observe(s);
+    if (f.done()) {
+      returns_in_log += delayed.true_return();
+      ++episodes_in_log;
+      ++episode;
+      buffer.Reset(delayed.Reset(EpisodeSeed(config.seed, episode)), noop.data());
+    }
+
+    if (step >= config.update_after && step % config.update_every == 0 && agent->replay_size() > 0) {
+      for (int k = 0; k < config.update_every; ++k) {
+        const UpdateStats u = agent->Update(update_rng);
+        sum.critic_loss += u.critic_loss;
+        sum.actor_loss += u.actor_loss;
+        sum.alpha += u.alpha;
+        sum.entropy += u.entropy;
+        sum.model_loss += u.model_loss;
+        ++stat_count;
+        ++result->updates;
+      }
+    }
+    if (step % config.log_every == 0 && loss_csv.is_open()) {
+      const float n = stat_count > 0 ? static_cast<float>(stat_count) : 1.0f;
+      loss_csv << fmt::format("{},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{},{:.6g}\n", step, sum.critic_loss / n,
+                              sum.actor_loss / n, sum.alpha / n, sum.entropy / n, sum.model_loss / n,
+                              episodes_in_log,
+                              episodes_in_log > 0 ? returns_in_log / static_cast<double>(episodes_in_log)
+                                                  : std::nan(""));
+      loss_csv.flush();
+      sum = UpdateStats();
+      stat_count = 0;
+      episodes_in_log = 0;
+      returns_in_log = 0.0;
+    }
+    if (config.eval_every > 0 && step % config.eval_every == 0) BPQL_RETURN_IF_ERROR(evaluate(step));
+    if (config.progress) {
+      const auto now = std::chrono::steady_clock::now();
+      if (now - last_progress >= std::chrono::seconds(1) || step == config.steps) {
+        last_progress = now;
+        const double secs = std::chrono::duration<double>(now - start).count();
+        std::fprintf(stderr, "\r[%s %s d=%d] step %ld/%ld (%3.0f%%)  %.0f steps/s  last eval %s   ",
+                     AlgorithmName(ac.algorithm).c_str(), config.env.c_str(), d, step, config.steps,
+                     100.0 * static_cast<double>(step) / static_cast<double>(config.steps),
+                     static_cast<double>(step) / std::max(secs, 1e-9),
+                     std::isnan(last_eval) ? "-" : fmt::format("{:.1f}", last_eval).c_str());
+        if (step == config.steps) std::fprintf(stderr, "\n");
+      }
+    }
+  }
+  if (config.eval_every == 0 || config.steps % config.eval_every != 0) BPQL_RETURN_IF_ERROR(evaluate(config.steps));
+  result->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  result->steps_per_second = static_cast<double>(config.steps) / std::max(result->seconds, 1e-9);
+  return Status::Ok();
+}
+
+}  // namespace bpql::deep
