@@ -1,0 +1,62 @@
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+
+namespace {
+
+struct CliRun {
+  int status;
+  std::string output;
+};
+
+CliRun Cli(const std::string& args) {
+  const std::string command = std::string(BPQL_CLI_PATH) + " " + args + " 2>&1";
+  CliRun r{0, ""};
+  FILE* pipe = popen(command.c_str(), "r");
+  char buffer[4096];
+  while (std::fgets(buffer, sizeof buffer, pipe) != nullptr) r.output += buffer;
+  const int raw = pclose(pipe);
+  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+  return r;
+}
+
+TEST(TrainCommandTest, WritesRunFolderAndReportsFinalEvaluation) {
+  const auto dir = std::filesystem::temp_directory_path() / ("bpql_cli_train_" + std::to_string(getpid()));
+  const CliRun r = Cli("train --env pendulum --algo bpql --obs-delay 2 --action-delay 1 --steps 300 --warmup 100 "
+                    "--update-after 100 --eval-every 150 --eval-episodes 1 --hidden 8 --batch 16 --quiet --out " +
+                    dir.string());
+  EXPECT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("final eval"), std::string::npos) << r.output;
+  EXPECT_TRUE(std::filesystem::exists(dir / "eval.csv"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "config.json"));
+  std::filesystem::remove_all(dir);
+}
+
+TEST(TrainCommandTest, BadInputExitsWithTwoAndNamesTheOption) {
+  CliRun r = Cli("train --algo ppo --out /tmp/x");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("--algo"), std::string::npos) << r.output;
+  r = Cli("train --steps 10");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("--out"), std::string::npos) << r.output;
+  r = Cli("train --hidden 64,x --out /tmp/x");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("--hidden"), std::string::npos) << r.output;
+  r = Cli("train --env hopper --out /tmp/x");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("hopper"), std::string::npos) << r.output;
+  r = Cli("train --obs-delay three --out /tmp/x");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("obs-delay"), std::string::npos) << r.output;
+  r = Cli("train --help");
+  EXPECT_EQ(r.status, 0);
+  EXPECT_NE(r.output.find("--action-delay"), std::string::npos);
+}
+
+}  // namespace

@@ -1,0 +1,121 @@
+#include "bpql/deep/trainer.hpp"
+
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+namespace bpql::deep {
+namespace {
+
+TrainConfig SmallPendulum(Algorithm algo, int obs_delay, long steps) {
+  TrainConfig c;
+  c.env = "pendulum";
+  c.agent.algorithm = algo;
+  c.obs_delay = obs_delay;
+  c.steps = steps;
+  c.seed = 0;
+  c.warmup_steps = 1000;
+  c.update_after = 1000;
+  c.eval_every = 0;
+  c.eval_episodes = 10;
+  c.agent.hidden = {64, 64};
+  c.agent.model_hidden = {64, 64};
+  return c;
+}
+
+// The CI learning check. BPQL on Pendulum-v1 with an observation delay of 3 steps, seed 0,
+// 12,000 agent steps (1,000 random warm-up steps, then one update per step), actor and beta
+// critic of 64x64 (Table 3's 256x256 learns as well but 10x slower), evaluated over 10
+// episodes with the mean action. A uniformly random policy scores about -1200 on the same
+// episodes; trained BPQL reaches about -150 (seeds 0-4 at 12-15k steps: -136 to -180), so
+// the threshold -400 leaves a wide margin. About 10 s on one core.
+TEST(TrainerTest, BpqlOnPendulumWithObservationDelay3BeatsRandomClearly) {
+  const TrainConfig c = SmallPendulum(Algorithm::kBpql, 3, 12000);
+  EvalPoint random;
+  ASSERT_TRUE(EvaluateRandomPolicy(c, &random).ok());
+  EXPECT_LT(random.mean, -900.0);
+  TrainResult result;
+  ASSERT_TRUE(Train(c, &result).ok());
+  ASSERT_EQ(result.evals.size(), 1u);
+  EXPECT_GT(result.evals[0].mean, -400.0) << "random policy: " << random.mean;
+  EXPECT_GT(result.evals[0].mean, random.mean + 600.0);
+  EXPECT_EQ(result.updates, 12000 - 1000 + 1);
+}
+
+// Same seed, same curve; every agent runs through the whole protocol.
+TEST(TrainerTest, EveryAlgorithmRunsAndIsReproducible) {
+  for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kNormalSac,
+                         Algorithm::kDelayedSac, Algorithm::kSac}) {
+    TrainConfig c = SmallPendulum(algo, algo == Algorithm::kSac ? 0 : 2, 600);
+    c.action_delay = algo == Algorithm::kSac ? 0 : 1;
+    c.warmup_steps = 200;
+    c.update_after = 200;
+    c.eval_every = 300;
+    c.eval_episodes = 2;
+    c.agent.hidden = {16, 16};
+    c.agent.model_hidden = {16, 16};
+    c.agent.batch_size = 32;
+    TrainResult a, b;
+    ASSERT_TRUE(Train(c, &a).ok()) << AlgorithmName(algo);
+    ASSERT_TRUE(Train(c, &b).ok());
+    ASSERT_EQ(a.evals.size(), 2u);
+    for (std::size_t i = 0; i < a.evals.size(); ++i) {
+      EXPECT_EQ(a.evals[i].mean, b.evals[i].mean) << AlgorithmName(algo);
+      EXPECT_EQ(a.evals[i].min, b.evals[i].min);
+    }
+    c.seed = 1;
+    TrainResult other;
+    ASSERT_TRUE(Train(c, &other).ok());
+    EXPECT_NE(other.evals.back().mean, a.evals.back().mean) << AlgorithmName(algo);
+  }
+}
+
+TEST(TrainerTest, RunFolderHoldsConfigCurveLossesAndCheckpoint) {
+  TrainConfig c = SmallPendulum(Algorithm::kBpql, 3, 400);
+  c.warmup_steps = 100;
+  c.update_after = 100;
+  c.eval_every = 200;
+  c.eval_episodes = 2;
+  c.log_every = 100;
+  c.agent.hidden = {8};
+  c.agent.batch_size = 16;
+  const auto dir = std::filesystem::temp_directory_path() / ("bpql_trainer_test_" + std::to_string(getpid()));
+  c.run_dir = dir.string();
+  TrainResult r;
+  ASSERT_TRUE(Train(c, &r).ok());
+  std::ifstream eval(dir / "eval.csv");
+  std::string line;
+  std::getline(eval, line);
+  EXPECT_EQ(line, "step,mean,std,min,max");
+  int rows = 0;
+  while (std::getline(eval, line)) ++rows;
+  EXPECT_EQ(rows, 2);
+  std::ifstream losses(dir / "losses.csv");
+  rows = -1;
+  while (std::getline(losses, line)) ++rows;
+  EXPECT_EQ(rows, 4);
+  EXPECT_TRUE(std::filesystem::exists(dir / "config.json"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "checkpoint" / "actor.bin"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "checkpoint" / "optimizer.bin"));
+  std::filesystem::remove_all(dir);
+}
+
+TEST(TrainerTest, InvalidConfigurationsNameTheOption) {
+  TrainConfig c = SmallPendulum(Algorithm::kSac, 3, 100);
+  Status s = ValidateTrainConfig(c);
+  EXPECT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("sac"), std::string::npos);
+  c = SmallPendulum(Algorithm::kBpql, -1, 100);
+  s = ValidateTrainConfig(c);
+  EXPECT_NE(s.message().find("--obs-delay"), std::string::npos);
+  c = SmallPendulum(Algorithm::kBpql, 1, 100);
+  c.env = "cartpole";
+  EXPECT_FALSE(ValidateTrainConfig(c).ok());
+}
+
+}  // namespace
+}  // namespace bpql::deep
