@@ -20,6 +20,7 @@ struct Command {
 
 int RunVerify(const std::vector<std::string>& args);
 int RunTrain(const std::vector<std::string>& args);
+int RunPlot(const std::vector<std::string>& args);
 
 /// The table of subcommands, in the order `bpql --help` lists them.
 const std::vector<Command>& Commands();

@@ -11,6 +11,7 @@ const std::vector<Command>& Commands() {
   static const std::vector<Command> commands = {
       {"verify", "exact tabular quantities of a CDMDP and checks of the paper's theory", RunVerify},
       {"train", "train a deep agent (BPQL and baselines) in a delayed environment", RunTrain},
+      {"plot", "learning curves of training runs on one PNG (gnuplot)", RunPlot},
   };
   return commands;
 }

@@ -1,0 +1,123 @@
+// bpql plot: learning curves (evaluation mean, shaded +- std) of several run folders on one PNG,
+// drawn by gnuplot.
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <boost/program_options.hpp>
+
+#include "commands.hpp"
+
+namespace bpql::cli {
+
+namespace po = boost::program_options;
+
+namespace {
+
+struct Curve {
+  std::string label;
+  std::vector<std::vector<double>> rows;  // step, mean, std, min, max
+};
+
+// Reads DIR/eval.csv; returns an empty message on success.
+std::string ReadCurve(const std::string& dir, Curve* curve) {
+  const std::string path = (std::filesystem::path(dir) / "eval.csv").string();
+  std::ifstream in(path);
+  if (!in) return path + ": cannot open (not a run folder?)";
+  std::string line;
+  if (!std::getline(in, line) || line.rfind("step,mean,std", 0) != 0) return path + ": not an evaluation CSV";
+  int number = 1;
+  while (std::getline(in, line)) {
+    ++number;
+    if (line.empty()) continue;
+    std::vector<double> row;
+    std::stringstream fields(line);
+    std::string f;
+    while (std::getline(fields, f, ',')) {
+      try {
+        row.push_back(std::stod(f));
+      } catch (...) {
+        return path + ": line " + std::to_string(number) + ": '" + f + "' is not a number";
+      }
+    }
+    if (row.size() != 5) return path + ": line " + std::to_string(number) + ": expected 5 fields";
+    curve->rows.push_back(row);
+  }
+  if (curve->rows.empty()) return path + ": no evaluations yet";
+  curve->label = std::filesystem::path(dir).filename().string();
+  if (curve->label.empty()) curve->label = std::filesystem::path(dir).parent_path().filename().string();
+  return "";
+}
+
+}  // namespace
+
+int RunPlot(const std::vector<std::string>& args) {
+  std::string out = "curves.png", title = "evaluation return";
+  std::vector<std::string> dirs;
+  po::options_description desc(
+      "bpql plot: draw the learning curves (evaluation mean +- std against steps) of run folders\n"
+      "written by bpql train on one PNG (needs gnuplot)\n\nusage: bpql plot [--out FILE] DIR...\n\noptions");
+  desc.add_options()("help,h", "print this help")("out", po::value(&out)->default_value(out), "PNG file to write")(
+      "title", po::value(&title)->default_value(title), "plot title")("runs", po::value(&dirs), "run folders");
+  po::positional_options_description positional;
+  positional.add("runs", -1);
+  po::variables_map vm;
+  try {
+    po::store(po::command_line_parser(args).options(desc).positional(positional).run(), vm);
+    po::notify(vm);
+  } catch (const po::error& e) {
+    std::fprintf(stderr, "bpql plot: %s\n", e.what());
+    return kExitBadInput;
+  }
+  if (vm.count("help")) {
+    std::ostringstream text;
+    text << desc;
+    std::printf("%s", text.str().c_str());
+    return kExitOk;
+  }
+  if (dirs.empty()) {
+    std::fprintf(stderr, "bpql plot: name at least one run folder\n");
+    return kExitBadInput;
+  }
+  std::vector<Curve> curves(dirs.size());
+  for (std::size_t i = 0; i < dirs.size(); ++i) {
+    const std::string error = ReadCurve(dirs[i], &curves[i]);
+    if (!error.empty()) {
+      std::fprintf(stderr, "bpql plot: %s\n", error.c_str());
+      return kExitBadInput;
+    }
+  }
+  std::ostringstream script;
+  script << "set terminal pngcairo size 1000,600 noenhanced\nset output '" << out << "'\n"
+         << "set title '" << title << "'\nset xlabel 'agent steps'\nset ylabel 'return'\n"
+         << "set key outside right\nset grid\nset style fill transparent solid 0.15 noborder\n";
+  script << "plot ";
+  for (std::size_t i = 0; i < curves.size(); ++i) {
+    if (i > 0) script << ", ";
+    script << "'-' using 1:($2-$3):($2+$3) with filledcurves lc " << i + 1 << " notitle, "
+           << "'-' using 1:2 with linespoints lc " << i + 1 << " pt 7 ps 0.5 title '" << curves[i].label << "'";
+  }
+  script << "\n";
+  for (const Curve& c : curves)
+    for (int copy = 0; copy < 2; ++copy) {
+      for (const auto& r : c.rows) script << r[0] << " " << r[1] << " " << r[2] << "\n";
+      script << "e\n";
+    }
+  FILE* gnuplot = popen("gnuplot 2>&1", "w");
+  if (gnuplot == nullptr) {
+    std::fprintf(stderr, "bpql plot: cannot start gnuplot\n");
+    return kExitFailure;
+  }
+  const std::string text = script.str();
+  std::fwrite(text.data(), 1, text.size(), gnuplot);
+  const int status = pclose(gnuplot);
+  if (status != 0 || !std::filesystem::exists(out)) {
+    std::fprintf(stderr, "bpql plot: gnuplot failed to write %s\n", out.c_str());
+    return kExitFailure;
+  }
+  std::printf("wrote %s (%zu runs)\n", out.c_str(), curves.size());
+  return kExitOk;
+}
+
+}  // namespace bpql::cli
