@@ -1,5 +1,7 @@
 #include "bpql/deep/agent.hpp"
 
+#include "discrete_agent.hpp"
+
 #include <cmath>
 #include <fstream>
 
@@ -342,7 +344,12 @@ Status MakeAgent(const AgentConfig& config, Rng& rng, std::unique_ptr<Agent>* ag
   for (int h : config.hidden)
     if (h <= 0) return Status::InvalidArgument("hidden layer sizes must be positive");
   if (!(config.initial_alpha > 0)) return Status::InvalidArgument("initial alpha must be positive");
-  *agent = std::make_unique<SacAgent>(config, rng);
+  if (config.discrete) {
+    if (config.act_dim < 2) return Status::InvalidArgument("a discrete agent needs at least 2 actions");
+    *agent = MakeDiscreteSacAgent(config, rng);
+  } else {
+    *agent = std::make_unique<SacAgent>(config, rng);
+  }
   return Status::Ok();
 }
 

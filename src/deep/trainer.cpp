@@ -19,6 +19,51 @@ namespace {
 
 constexpr std::uint64_t kEvalSeedOffset = 0x00e7a1000000ULL;
 
+// Between the agent's action vectors (unit box, or one-hot for discrete tasks) and the
+// environment's actions.
+class ActionCodec {
+ public:
+  explicit ActionCodec(const Environment& env)
+      : discrete_(env.discrete()),
+        width_(env.discrete() ? env.num_actions() : env.action_dim()),
+        scaling_(ActionScaling::FromBounds(env.action_low(), env.action_high())),
+        noop_(env.NoOpAction()) {}
+  int width() const { return width_; }
+  bool discrete() const { return discrete_; }
+  float log_scale_sum() const { return static_cast<float>(scaling_.LogScaleSum()); }
+  void ToEnv(const float* agent, double* env) const {
+    if (!discrete_) {
+      scaling_.ToEnv(agent, env);
+      return;
+    }
+    int best = 0;
+    for (int i = 1; i < width_; ++i)
+      if (agent[i] > agent[best]) best = i;
+    env[0] = best;
+  }
+  void NoOp(float* agent) const {
+    if (!discrete_) {
+      scaling_.ToUnit(noop_.data(), agent);
+      return;
+    }
+    for (int i = 0; i < width_; ++i) agent[i] = i == static_cast<int>(noop_[0]) ? 1.0f : 0.0f;
+  }
+  void Random(Rng& rng, float* agent) const {
+    if (!discrete_) {
+      for (int i = 0; i < width_; ++i) agent[i] = static_cast<float>(rng.Uniform(-1.0, 1.0));
+      return;
+    }
+    const int pick = static_cast<int>(rng.UniformInt(static_cast<std::uint64_t>(width_)));
+    for (int i = 0; i < width_; ++i) agent[i] = i == pick ? 1.0f : 0.0f;
+  }
+
+ private:
+  bool discrete_;
+  int width_;
+  ActionScaling scaling_;
+  std::vector<double> noop_;
+};
+
 std::uint64_t EpisodeSeed(std::uint64_t seed, long episode) {
   return seed * 1000003ULL + static_cast<std::uint64_t>(episode);
 }
@@ -43,19 +88,19 @@ Status RunEvaluation(const TrainConfig& config, long step, Chooser choose, EvalP
   std::unique_ptr<Environment> env;
   BPQL_RETURN_IF_ERROR(MakeEnvironment(config.env, config.actuator_noise, config.seed + kEvalSeedOffset, &env));
   DelayedEnvironment delayed(env.get(), config.obs_delay, config.action_delay);
-  const ActionScaling scaling = ActionScaling::FromBounds(env->action_low(), env->action_high());
-  const int d = delayed.delay(), a_dim = env->action_dim();
+  const ActionCodec codec(*env);
+  const int d = delayed.delay(), a_dim = codec.width();
   TemporaryBuffer buffer(env->observation_dim(), a_dim, d);
   std::vector<float> noop(static_cast<std::size_t>(a_dim)), action(noop.size());
-  std::vector<double> env_action(noop.size());
-  scaling.ToUnit(env->NoOpAction().data(), noop.data());
+  std::vector<double> env_action(static_cast<std::size_t>(env->action_dim()));
+  codec.NoOp(noop.data());
   std::vector<double> returns;
   for (int e = 0; e < config.eval_episodes; ++e) {
     buffer.Reset(delayed.Reset(EpisodeSeed(config.seed + kEvalSeedOffset, e)), noop.data());
     DelayedFeedback f;
     do {
       choose(buffer, action.data());
-      scaling.ToEnv(action.data(), env_action.data());
+      codec.ToEnv(action.data(), env_action.data());
       f = delayed.Step(env_action.data());
       buffer.Push(action.data(), f.observation, f.reward, f.terminated);
     } while (!f.done());
@@ -106,9 +151,8 @@ Status ValidateTrainConfig(const TrainConfig& c) {
   if (c.agent.algorithm == Algorithm::kSac && c.obs_delay + c.action_delay != 0)
     return Status::InvalidArgument("--algo sac is the undelayed reference: it needs --obs-delay 0 --action-delay 0");
   std::unique_ptr<Environment> env;
-  BPQL_RETURN_IF_ERROR(MakeEnvironment(c.env, c.actuator_noise, 0, &env));
-  if (env->discrete())
-    return Status::InvalidArgument("--env " + c.env + " is discrete; the continuous agents need a continuous task");
+  Status s = MakeEnvironment(c.env, c.actuator_noise, 0, &env);
+  if (!s.ok()) return Status::InvalidArgument("--env: " + s.message());
   return Status::Ok();
 }
 
@@ -117,13 +161,9 @@ Status EvaluateRandomPolicy(const TrainConfig& config, EvalPoint* point) {
   Rng rng(config.seed ^ 0xa11ce);
   std::unique_ptr<Environment> probe;
   BPQL_RETURN_IF_ERROR(MakeEnvironment(config.env, 0.0, 0, &probe));
-  const int a_dim = probe->action_dim();
+  const ActionCodec codec(*probe);
   return RunEvaluation(
-      config, 0,
-      [&](const TemporaryBuffer&, float* action) {
-        for (int i = 0; i < a_dim; ++i) action[i] = static_cast<float>(rng.Uniform(-1.0, 1.0));
-      },
-      point);
+      config, 0, [&](const TemporaryBuffer&, float* action) { codec.Random(rng, action); }, point);
 }
 
 Status Train(const TrainConfig& config, TrainResult* result) {
@@ -133,14 +173,15 @@ Status Train(const TrainConfig& config, TrainResult* result) {
   std::unique_ptr<Environment> env;
   BPQL_RETURN_IF_ERROR(MakeEnvironment(config.env, config.actuator_noise, config.seed ^ 0x4015e, &env));
   DelayedEnvironment delayed(env.get(), config.obs_delay, config.action_delay);
-  const int obs_dim = env->observation_dim(), a_dim = env->action_dim(), d = delayed.delay();
-  const ActionScaling scaling = ActionScaling::FromBounds(env->action_low(), env->action_high());
+  const ActionCodec codec(*env);
+  const int obs_dim = env->observation_dim(), a_dim = codec.width(), d = delayed.delay();
 
   AgentConfig ac = config.agent;
   ac.obs_dim = obs_dim;
   ac.act_dim = a_dim;
   ac.delay = d;
-  ac.log_scale_sum = static_cast<float>(scaling.LogScaleSum());
+  ac.discrete = codec.discrete();
+  ac.log_scale_sum = codec.log_scale_sum();
   ac.replay_capacity = std::min(ac.replay_capacity, config.steps);
   Rng init_rng(config.seed), act_rng(config.seed ^ 0xac7), update_rng(config.seed ^ 0x0bda7e);
   std::unique_ptr<Agent> agent;
@@ -164,8 +205,8 @@ Status Train(const TrainConfig& config, TrainResult* result) {
   TemporaryBuffer buffer(obs_dim, a_dim, d);
   std::vector<float> noop(static_cast<std::size_t>(a_dim)), action(noop.size());
   std::vector<float> observed(static_cast<std::size_t>(obs_dim)), next_observed(observed.size());
-  std::vector<double> env_action(noop.size());
-  scaling.ToUnit(env->NoOpAction().data(), noop.data());
+  std::vector<double> env_action(static_cast<std::size_t>(env->action_dim()));
+  codec.NoOp(noop.data());
   long episode = 0;
   buffer.Reset(delayed.Reset(EpisodeSeed(config.seed, episode)), noop.data());
 
@@ -193,12 +234,12 @@ Status Train(const TrainConfig& config, TrainResult* result) {
 
   for (long step = 1; step <= config.steps; ++step) {
     if (step <= config.warmup_steps) {
-      for (int i = 0; i < a_dim; ++i) action[i] = static_cast<float>(act_rng.Uniform(-1.0, 1.0));
+      codec.Random(act_rng, action.data());
     } else {
       agent->Act(buffer, false, act_rng, action.data());
     }
     std::copy(buffer.latest_state(), buffer.latest_state() + obs_dim, observed.begin());
-    scaling.ToEnv(action.data(), env_action.data());
+    codec.ToEnv(action.data(), env_action.data());
     const DelayedFeedback f = delayed.Step(env_action.data());
     for (int i = 0; i < obs_dim; ++i) next_observed[i] = static_cast<float>(f.observation[i]);
     const bool formed = buffer.Push(action.data(), f.observation, f.reward, f.terminated);

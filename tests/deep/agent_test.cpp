@@ -136,3 +136,67 @@ TEST(AgentTest, UpdatesTouchNoNewPagesForEveryAlgorithm) {
 
 }  // namespace
 }  // namespace bpql::deep
+
+namespace bpql::deep {
+namespace {
+
+// A one-step task with 3 actions paying 0, 1 and 0.3 (terminal): discrete SAC's greedy
+// action becomes arm 1, and its Q-values approach the payoffs.
+TEST(DiscreteAgentTest, DiscreteSacFindsTheBestArmOfAOneStepTask) {
+  Rng rng(9);
+  AgentConfig c = SmallConfig(Algorithm::kSac, 2, 3, 0);
+  c.discrete = true;
+  std::unique_ptr<Agent> agent;
+  ASSERT_TRUE(MakeAgent(c, rng, &agent).ok());
+  const float payoff[3] = {0.0f, 1.0f, 0.3f};
+  for (int i = 0; i < 1500; ++i) {
+    const float s[2] = {static_cast<float>(rng.Uniform(-1, 1)), static_cast<float>(rng.Uniform(-1, 1))};
+    const int arm = static_cast<int>(rng.UniformInt(3));
+    float a[3] = {0, 0, 0};
+    a[arm] = 1.0f;
+    ExpandedTransition t{s, s, a, payoff[arm], s, s, true};
+    AgentStep step;
+    step.tuple = &t;
+    agent->Observe(step);
+  }
+  UpdateStats first, last;
+  for (int k = 0; k < 1000; ++k) {
+    last = agent->Update(rng);
+    if (k == 0) first = last;
+  }
+  EXPECT_LT(last.critic_loss, 0.1f * first.critic_loss);
+  TemporaryBuffer buffer(2, 3, 0);
+  for (int i = 0; i < 5; ++i) {
+    const double s[2] = {rng.Uniform(-1, 1), rng.Uniform(-1, 1)};
+    buffer.Reset(s, nullptr);
+    float a[3];
+    agent->Act(buffer, true, rng, a);
+    EXPECT_EQ(a[1], 1.0f);
+    EXPECT_EQ(a[0] + a[1] + a[2], 1.0f);
+  }
+}
+
+TEST(DiscreteAgentTest, DiscreteUpdatesTouchNoNewPages) {
+  ConfigureAllocator();
+  for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kDelayedSac}) {
+    Rng rng(5);
+    AgentConfig c = SmallConfig(algo, 4, 2, 15);
+    c.discrete = true;
+    c.hidden = {256, 256};
+    c.batch_size = 256;
+    c.replay_capacity = 512;
+    std::unique_ptr<Agent> agent;
+    ASSERT_TRUE(MakeAgent(c, rng, &agent).ok());
+    std::vector<float> aug(4 + 30, 0.1f), s(4, 0.2f), act = {1.0f, 0.0f};
+    ExpandedTransition t{aug.data(), s.data(), act.data(), 1.0f, aug.data(), s.data(), false};
+    AgentStep step{s.data(), act.data(), 1.0f, s.data(), false, &t};
+    for (int i = 0; i < 300; ++i) agent->Observe(step);
+    for (int k = 0; k < 3; ++k) agent->Update(rng);
+    const long before = MinorFaults();
+    for (int k = 0; k < 10; ++k) agent->Update(rng);
+    EXPECT_LE(MinorFaults() - before, 4) << AlgorithmName(algo);
+  }
+}
+
+}  // namespace
+}  // namespace bpql::deep

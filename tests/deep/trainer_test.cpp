@@ -69,9 +69,33 @@ TEST(TrainerTest, EveryAlgorithmRunsAndIsReproducible) {
     }
     c.seed = 1;
     TrainResult other;
+    if (algo == Algorithm::kSac) {
+      // The discrete variant through the same protocol.
+      TrainConfig d = c;
+      d.env = "cartpole";
+      d.seed = 0;
+      TrainResult x, y;
+      ASSERT_TRUE(Train(d, &x).ok());
+      ASSERT_TRUE(Train(d, &y).ok());
+      EXPECT_EQ(x.evals.back().mean, y.evals.back().mean);
+    }
     ASSERT_TRUE(Train(c, &other).ok());
     EXPECT_NE(other.evals.back().mean, a.evals.back().mean) << AlgorithmName(algo);
   }
+}
+
+// Discrete BPQL on CartPole-v1 with an observation delay of 3 (seed 0, 64x64, 6,000 steps
+// with 1,000 random warm-up steps): random play lasts about 22 steps; the learner keeps the
+// pole up for over 100 on average (seeds 0-2 reach 190, 162, 188 at this budget).
+TEST(TrainerTest, DiscreteBpqlOnCartPoleWithDelay3LearnsToBalance) {
+  TrainConfig c = SmallPendulum(Algorithm::kBpql, 3, 6000);
+  c.env = "cartpole";
+  EvalPoint random;
+  ASSERT_TRUE(EvaluateRandomPolicy(c, &random).ok());
+  EXPECT_LT(random.mean, 40.0);
+  TrainResult result;
+  ASSERT_TRUE(Train(c, &result).ok());
+  EXPECT_GT(result.evals.back().mean, 100.0) << "random policy: " << random.mean;
 }
 
 TEST(TrainerTest, RunFolderHoldsConfigCurveLossesAndCheckpoint) {
@@ -114,7 +138,9 @@ TEST(TrainerTest, InvalidConfigurationsNameTheOption) {
   EXPECT_NE(s.message().find("--obs-delay"), std::string::npos);
   c = SmallPendulum(Algorithm::kBpql, 1, 100);
   c.env = "cartpole";
-  EXPECT_FALSE(ValidateTrainConfig(c).ok());
+  c.actuator_noise = 0.1;  // a continuous-actuator option on a discrete task
+  s = ValidateTrainConfig(c);
+  EXPECT_NE(s.message().find("--env"), std::string::npos) << s.message();
 }
 
 }  // namespace

@@ -16,6 +16,11 @@
 //
 // Actions are handled in unit coordinates t in (-1, 1)^A throughout (critic inputs, augmented
 // states, replay); the trainer rescales them to the environment's bounds.
+//
+// Discrete variant (config.discrete, the paper's Appendix F.3): the actor outputs logits of a
+// softmax policy over K actions, the critics output K action values of their state, actions
+// are one-hot K-vectors (in augmented states too), and the expectations over actions in the
+// soft target, the actor loss and the entropy are computed exactly instead of sampled.
 #pragma once
 
 #include <limits>
@@ -39,7 +44,8 @@ std::string AlgorithmName(Algorithm algorithm);
 struct AgentConfig {
   Algorithm algorithm = Algorithm::kBpql;
   int obs_dim = 0;
-  int act_dim = 0;
+  int act_dim = 0;        // continuous: action components; discrete: number of actions K
+  bool discrete = false;  // discrete SAC (Christodoulou 2019): actions are one-hot K-vectors
   int delay = 0;  // total delay d = observation delay + action delay
   std::vector<int> hidden = {256, 256};        // actor and critic hidden layers
   std::vector<int> model_hidden = {256, 256};  // delayed-sac forward model
@@ -49,7 +55,7 @@ struct AgentConfig {
   int batch_size = 256;
   long replay_capacity = 1000000;
   float initial_alpha = 1.0f;
-  /// Target entropy; NaN means -act_dim.
+  /// Target entropy; NaN means -act_dim (continuous) or 0.5 log K (discrete).
   float target_entropy = std::numeric_limits<float>::quiet_NaN();
   /// Sum of log action scales (ActionScaling::LogScaleSum()), for the exact log-prob.
   float log_scale_sum = 0.0f;
