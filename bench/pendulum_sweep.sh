@@ -6,7 +6,7 @@ set -euo pipefail
 build=${1:-build}
 out=${2:-runs/pendulum}
 mkdir -p "$out"
-common=(--env pendulum --steps 20000 --warmup 1000 --update-after 1000 --eval-every 2000 --eval-episodes 10 --hidden 64,64 --model-hidden 64,64 --quiet)
+common=(--env pendulum --steps 20000 --warmup 1000 --update-after 1000 --update-every 1 --eval-every 2000 --eval-episodes 10 --hidden 64,64 --model-hidden 64,64 --quiet)
 for seed in 0 1 2; do
   "$build/bpql" train --algo sac --seed "$seed" "${common[@]}" --out "$out/sac-d0-s$seed"
   for d in 3 6 9; do

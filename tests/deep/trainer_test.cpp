@@ -20,6 +20,7 @@ TrainConfig SmallPendulum(Algorithm algo, int obs_delay, long steps) {
   c.seed = 0;
   c.warmup_steps = 1000;
   c.update_after = 1000;
+  c.update_every = 1;
   c.eval_every = 0;
   c.eval_episodes = 10;
   c.agent.hidden = {64, 64};

@@ -21,9 +21,9 @@ struct TrainConfig {
   std::uint64_t seed = 0;
   long warmup_steps = 10000;   // uniformly random actions before the policy acts
   long update_after = 1000;    // no gradient steps before this many agent steps
-  int update_every = 1;        // every k steps, k gradient steps
+  int update_every = 50;       // every k steps, k gradient steps (official code: 50)
   long eval_every = 5000;      // evaluate after every this many steps (0: never)
-  int eval_episodes = 10;      // episodes per evaluation, mean action
+  int eval_episodes = 5;       // episodes per evaluation, mean action (official code: 5)
   long log_every = 1000;       // losses.csv row every this many steps
   double actuator_noise = 0.0; // std of Gaussian actuator noise (continuous tasks)
   AgentConfig agent;           // hyperparameters; dimensions and delay are filled in by Train
