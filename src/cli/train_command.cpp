@@ -62,7 +62,8 @@ int RunTrain(const std::vector<std::string>& args) {
       ("polyak", po::value(&c.agent.polyak)->default_value(c.agent.polyak), "target smoothing coefficient (target <- p target + (1-p) online)")
       ("replay", po::value(&c.agent.replay_capacity)->default_value(c.agent.replay_capacity), "replay memory capacity")
       ("alpha", po::value(&c.agent.initial_alpha)->default_value(c.agent.initial_alpha), "initial temperature (tuned towards entropy -|A|)")
-      ("out", po::value(&c.run_dir), "run folder to write (required)")
+      ("out", po::value(&c.run_dir), "run folder to write (required unless --resume)")
+      ("resume", po::value<std::string>(), "continue the run in this folder exactly, up to --steps in total (its other options come from its config.json)")
       ("quiet", "no progress line");
   // clang-format on
   po::variables_map vm;
@@ -78,6 +79,20 @@ int RunTrain(const std::vector<std::string>& args) {
     std::ostringstream text;
     text << desc;
     std::printf("%s", text.str().c_str());
+    return kExitOk;
+  }
+  if (vm.count("resume")) {
+    const std::string dir = vm["resume"].as<std::string>();
+    deep::TrainResult result;
+    const long steps = vm["steps"].defaulted() ? 0 : c.steps;
+    const Status r = deep::ResumeTraining(dir, steps, !vm.count("quiet"), &result);
+    if (!r.ok()) {
+      std::fprintf(stderr, "bpql train: --resume: %s\n", r.message().c_str());
+      return r.code() == StatusCode::kInvalidArgument ? kExitBadInput : kExitFailure;
+    }
+    const deep::EvalPoint& last = result.evals.back();
+    std::printf("resumed %s: final eval %.1f +- %.1f at step %ld; %.1f s (%.0f steps/s, %ld updates in total)\n",
+                dir.c_str(), last.mean, last.std, last.step, result.seconds, result.steps_per_second, result.updates);
     return kExitOk;
   }
   if (c.run_dir.empty()) {

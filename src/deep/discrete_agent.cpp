@@ -275,6 +275,9 @@ class DiscreteSacAgent final : public Agent {
     return in ? Status::Ok() : Status::InvalidArgument(path + ": truncated");
   }
 
+  Status SaveReplay(const std::string& path) const override { return replay_.Save(path); }
+  Status LoadReplay(const std::string& path) override { return replay_.Load(path); }
+
   double FlopsPerUpdate() const override {
     const double ma = static_cast<double>(actor_.MacsPerSample());
     const double mq = static_cast<double>(q1_.MacsPerSample());

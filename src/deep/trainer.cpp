@@ -4,6 +4,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <type_traits>
 #include <filesystem>
 #include <fstream>
 
@@ -166,7 +168,73 @@ Status EvaluateRandomPolicy(const TrainConfig& config, EvalPoint* point) {
       config, 0, [&](const TemporaryBuffer&, float* action) { codec.Random(rng, action); }, point);
 }
 
-Status Train(const TrainConfig& config, TrainResult* result) {
+namespace {
+
+static_assert(std::is_trivially_copyable_v<Rng>, "Rng state is saved by its bytes");
+
+std::string RngToHex(const Rng& rng) {
+  unsigned char bytes[sizeof(Rng)];
+  std::memcpy(bytes, &rng, sizeof(Rng));
+  std::string hex;
+  for (unsigned char b : bytes) hex += fmt::format("{:02x}", b);
+  return hex;
+}
+
+bool RngFromHex(const std::string& hex, Rng* rng) {
+  if (hex.size() != 2 * sizeof(Rng)) return false;
+  unsigned char bytes[sizeof(Rng)];
+  for (std::size_t i = 0; i < sizeof(Rng); ++i) bytes[i] = static_cast<unsigned char>(std::stoi(hex.substr(2 * i, 2), nullptr, 16));
+  std::memcpy(static_cast<void*>(rng), bytes, sizeof(Rng));
+  return true;
+}
+
+Status ConfigFromJson(const nlohmann::json& j, TrainConfig* c) {
+  try {
+    c->env = j.at("env").get<std::string>();
+    BPQL_RETURN_IF_ERROR(ParseAlgorithm(j.at("algo").get<std::string>(), &c->agent.algorithm));
+    c->obs_delay = j.at("obs_delay");
+    c->action_delay = j.at("action_delay");
+    c->steps = j.at("steps");
+    c->seed = j.at("seed");
+    c->warmup_steps = j.at("warmup_steps");
+    c->update_after = j.at("update_after");
+    c->update_every = j.at("update_every");
+    c->eval_every = j.at("eval_every");
+    c->eval_episodes = j.at("eval_episodes");
+    c->log_every = j.at("log_every");
+    c->actuator_noise = j.at("actuator_noise");
+    c->agent.hidden = j.at("hidden").get<std::vector<int>>();
+    c->agent.model_hidden = j.at("model_hidden").get<std::vector<int>>();
+    c->agent.gamma = j.at("gamma");
+    c->agent.lr = j.at("lr");
+    c->agent.polyak = j.at("polyak");
+    c->agent.batch_size = j.at("batch_size");
+    c->agent.replay_capacity = j.at("replay_capacity");
+    c->agent.initial_alpha = j.at("initial_alpha");
+  } catch (const nlohmann::json::exception& e) {
+    return Status::InvalidArgument(std::string("config.json: ") + e.what());
+  }
+  return Status::Ok();
+}
+
+// Keeps the lines of a CSV whose first field (a step) is <= `last_step`, plus the header.
+Status TruncateCsv(const std::filesystem::path& path, long last_step) {
+  std::ifstream in(path);
+  if (!in) return Status::IoError(path.string() + ": cannot open");
+  std::string line, kept;
+  bool header = true;
+  while (std::getline(in, line)) {
+    if (header || (!line.empty() && std::stol(line.substr(0, line.find(','))) <= last_step)) kept += line + "\n";
+    header = false;
+  }
+  in.close();
+  std::ofstream out(path, std::ios::trunc);
+  out << kept;
+  return out ? Status::Ok() : Status::IoError(path.string() + ": cannot write");
+}
+
+// The training loop, started fresh or from a resume point.
+Status RunTraining(const TrainConfig& config, bool resume, TrainResult* result) {
   BPQL_RETURN_IF_ERROR(ValidateTrainConfig(config));
   ConfigureAllocator();
   *result = TrainResult();
@@ -182,16 +250,57 @@ Status Train(const TrainConfig& config, TrainResult* result) {
   ac.delay = d;
   ac.discrete = codec.discrete();
   ac.log_scale_sum = codec.log_scale_sum();
-  ac.replay_capacity = std::min(ac.replay_capacity, config.steps);
   Rng init_rng(config.seed), act_rng(config.seed ^ 0xac7), update_rng(config.seed ^ 0x0bda7e);
   std::unique_ptr<Agent> agent;
   BPQL_RETURN_IF_ERROR(MakeAgent(ac, init_rng, &agent));
 
+  UpdateStats sum;
+  long stat_count = 0, episodes_in_log = 0, episode = 0, first_step = 1;
+  double returns_in_log = 0.0;
+  double last_eval = std::nan("");
+
   std::ofstream eval_csv, loss_csv;
   const std::filesystem::path dir(config.run_dir);
-  if (!config.run_dir.empty()) {
+  if (resume) {
+    const std::filesystem::path point = dir / "resume";
+    std::ifstream state_file(point / "state.json");
+    if (!state_file) return Status::InvalidArgument(config.run_dir + ": no resume point (resume/state.json)");
+    nlohmann::json st;
+    try {
+      state_file >> st;
+      first_step = st.at("step").get<long>() + 1;
+      episode = st.at("episode");
+      result->updates = st.at("updates");
+      if (!RngFromHex(st.at("act_rng"), &act_rng) || !RngFromHex(st.at("update_rng"), &update_rng))
+        return Status::InvalidArgument(config.run_dir + "/resume/state.json: bad generator state");
+      const auto sums = st.at("sum").get<std::vector<float>>();
+      sum = {sums.at(0), sums.at(1), sums.at(2), sums.at(3), sums.at(4)};
+      stat_count = st.at("stat_count");
+      episodes_in_log = st.at("episodes_in_log");
+      returns_in_log = st.at("returns_in_log");
+      last_eval = st.at("last_eval").is_null() ? std::nan("") : st.at("last_eval").get<double>();
+      for (const auto& e : st.at("evals"))
+        result->evals.push_back({e.at(0).get<long>(), e.at(1), e.at(2), e.at(3), e.at(4)});
+    } catch (const std::exception& e) {
+      return Status::InvalidArgument(config.run_dir + "/resume/state.json: " + e.what());
+    }
+    if (first_step - 1 > config.steps)
+      return Status::InvalidArgument(fmt::format("--steps {} is before the resume point at step {}", config.steps,
+                                                 first_step - 1));
+    BPQL_RETURN_IF_ERROR(agent->Load((point / "agent").string()));
+    BPQL_RETURN_IF_ERROR(agent->LoadReplay((point / "replay.bin").string()));
+    BPQL_RETURN_IF_ERROR(TruncateCsv(dir / "eval.csv", first_step - 1));
+    BPQL_RETURN_IF_ERROR(TruncateCsv(dir / "losses.csv", first_step - 1));
+    std::ofstream cfg(dir / "config.json");
+    cfg << ConfigJson(config).dump(2) << "\n";
+    eval_csv.open(dir / "eval.csv", std::ios::app);
+    loss_csv.open(dir / "losses.csv", std::ios::app);
+    if (!cfg || !eval_csv || !loss_csv) return Status::IoError(config.run_dir + ": cannot write run files");
+  } else if (!config.run_dir.empty()) {
     std::error_code ec;
     std::filesystem::create_directories(dir / "checkpoint", ec);
+    std::filesystem::remove_all(dir / "resume", ec);
+    std::filesystem::create_directories(dir / "resume", ec);
     if (ec) return Status::IoError(config.run_dir + ": cannot create run folder: " + ec.message());
     std::ofstream cfg(dir / "config.json");
     cfg << ConfigJson(config).dump(2) << "\n";
@@ -207,15 +316,11 @@ Status Train(const TrainConfig& config, TrainResult* result) {
   std::vector<float> observed(static_cast<std::size_t>(obs_dim)), next_observed(observed.size());
   std::vector<double> env_action(static_cast<std::size_t>(env->action_dim()));
   codec.NoOp(noop.data());
-  long episode = 0;
   buffer.Reset(delayed.Reset(EpisodeSeed(config.seed, episode)), noop.data());
 
-  UpdateStats sum;
-  long stat_count = 0, episodes_in_log = 0;
-  double returns_in_log = 0.0;
-  double last_eval = std::nan("");
   const auto start = std::chrono::steady_clock::now();
   auto last_progress = start;
+  bool resume_point_due = false;
 
   auto evaluate = [&](long step) -> Status {
     EvalPoint p;
@@ -228,11 +333,45 @@ Status Train(const TrainConfig& config, TrainResult* result) {
       eval_csv << fmt::format("{},{:.6g},{:.6g},{:.6g},{:.6g}\n", p.step, p.mean, p.std, p.min, p.max);
       eval_csv.flush();
       BPQL_RETURN_IF_ERROR(agent->Save((dir / "checkpoint").string()));
+      resume_point_due = true;
     }
     return Status::Ok();
   };
 
-  for (long step = 1; step <= config.steps; ++step) {
+  // Everything the loop needs to continue from an episode boundary, written atomically.
+  auto write_resume_point = [&](long step) -> Status {
+    const std::filesystem::path tmp = dir / "resume.tmp", point = dir / "resume";
+    std::error_code ec;
+    std::filesystem::remove_all(tmp, ec);
+    std::filesystem::create_directories(tmp / "agent", ec);
+    if (ec) return Status::IoError((tmp).string() + ": " + ec.message());
+    BPQL_RETURN_IF_ERROR(agent->Save((tmp / "agent").string()));
+    BPQL_RETURN_IF_ERROR(agent->SaveReplay((tmp / "replay.bin").string()));
+    nlohmann::json st;
+    st["step"] = step;
+    st["episode"] = episode;
+    st["updates"] = result->updates;
+    st["act_rng"] = RngToHex(act_rng);
+    st["update_rng"] = RngToHex(update_rng);
+    st["sum"] = {sum.critic_loss, sum.actor_loss, sum.alpha, sum.entropy, sum.model_loss};
+    st["stat_count"] = stat_count;
+    st["episodes_in_log"] = episodes_in_log;
+    st["returns_in_log"] = returns_in_log;
+    st["last_eval"] = std::isnan(last_eval) ? nlohmann::json(nullptr) : nlohmann::json(last_eval);
+    nlohmann::json evals = nlohmann::json::array();
+    for (const auto& e : result->evals) evals.push_back({e.step, e.mean, e.std, e.min, e.max});
+    st["evals"] = evals;
+    std::ofstream out(tmp / "state.json");
+    out << st.dump() << "\n";
+    out.close();
+    if (!out) return Status::IoError((tmp / "state.json").string() + ": write failed");
+    std::filesystem::remove_all(point, ec);
+    std::filesystem::rename(tmp, point, ec);
+    if (ec) return Status::IoError(point.string() + ": " + ec.message());
+    return Status::Ok();
+  };
+
+  for (long step = first_step; step <= config.steps; ++step) {
     if (step <= config.warmup_steps) {
       codec.Random(act_rng, action.data());
     } else {
@@ -251,7 +390,8 @@ Status Train(const TrainConfig& config, TrainResult* result) {
     s.terminated = f.terminated;
     s.tuple = formed ? &buffer.transition() : nullptr;
     agent->Observe(s);
-    if (f.done()) {
+    const bool episode_ended = f.done();
+    if (episode_ended) {
       returns_in_log += delayed.true_return();
       ++episodes_in_log;
       ++episode;
@@ -284,6 +424,12 @@ Status Train(const TrainConfig& config, TrainResult* result) {
       returns_in_log = 0.0;
     }
     if (config.eval_every > 0 && step % config.eval_every == 0) BPQL_RETURN_IF_ERROR(evaluate(step));
+    // A resume point at the first episode boundary after an evaluation (not at the very end:
+    // there the final evaluation follows and a resume re-runs from the previous point).
+    if (episode_ended && resume_point_due && step < config.steps) {
+      BPQL_RETURN_IF_ERROR(write_resume_point(step));
+      resume_point_due = false;
+    }
     if (config.progress) {
       const auto now = std::chrono::steady_clock::now();
       if (now - last_progress >= std::chrono::seconds(1) || step == config.steps) {
@@ -292,7 +438,7 @@ Status Train(const TrainConfig& config, TrainResult* result) {
         std::fprintf(stderr, "\r[%s %s d=%d] step %ld/%ld (%3.0f%%)  %.0f steps/s  last eval %s   ",
                      AlgorithmName(ac.algorithm).c_str(), config.env.c_str(), d, step, config.steps,
                      100.0 * static_cast<double>(step) / static_cast<double>(config.steps),
-                     static_cast<double>(step) / std::max(secs, 1e-9),
+                     static_cast<double>(step - first_step + 1) / std::max(secs, 1e-9),
                      std::isnan(last_eval) ? "-" : fmt::format("{:.1f}", last_eval).c_str());
         if (step == config.steps) std::fprintf(stderr, "\n");
       }
@@ -300,8 +446,31 @@ Status Train(const TrainConfig& config, TrainResult* result) {
   }
   if (config.eval_every == 0 || config.steps % config.eval_every != 0) BPQL_RETURN_IF_ERROR(evaluate(config.steps));
   result->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  result->steps_per_second = static_cast<double>(config.steps) / std::max(result->seconds, 1e-9);
+  result->steps_per_second =
+      static_cast<double>(config.steps - first_step + 1) / std::max(result->seconds, 1e-9);
   return Status::Ok();
+}
+
+}  // namespace
+
+Status Train(const TrainConfig& config, TrainResult* result) { return RunTraining(config, false, result); }
+
+Status ResumeTraining(const std::string& run_dir, long steps, bool progress, TrainResult* result) {
+  const std::string path = (std::filesystem::path(run_dir) / "config.json").string();
+  std::ifstream in(path);
+  if (!in) return Status::InvalidArgument(path + ": cannot open (not a run folder?)");
+  nlohmann::json j;
+  try {
+    in >> j;
+  } catch (const nlohmann::json::exception& e) {
+    return Status::InvalidArgument(path + ": " + e.what());
+  }
+  TrainConfig config;
+  BPQL_RETURN_IF_ERROR(ConfigFromJson(j, &config));
+  if (steps > 0) config.steps = steps;
+  config.run_dir = run_dir;
+  config.progress = progress;
+  return RunTraining(config, true, result);
 }
 
 }  // namespace bpql::deep

@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 
 #include <gtest/gtest.h>
 
@@ -127,6 +128,50 @@ TEST(TrainerTest, RunFolderHoldsConfigCurveLossesAndCheckpoint) {
   EXPECT_TRUE(std::filesystem::exists(dir / "checkpoint" / "actor.bin"));
   EXPECT_TRUE(std::filesystem::exists(dir / "checkpoint" / "optimizer.bin"));
   std::filesystem::remove_all(dir);
+}
+
+std::string ReadFile(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+// An interrupted run continued with ResumeTraining writes the same curve and losses as an
+// uninterrupted run of the same length, for the continuous and the discrete agents.
+TEST(TrainerTest, ResumeContinuesARunExactly) {
+  for (const char* env : {"pendulum", "cartpole"}) {
+    TrainConfig c = SmallPendulum(Algorithm::kBpql, 2, 1200);
+    c.env = env;
+    c.action_delay = 1;
+    c.warmup_steps = 250;
+    c.update_after = 250;
+    c.update_every = 2;
+    c.eval_every = 300;
+    c.eval_episodes = 2;
+    c.log_every = 100;
+    c.agent.hidden = {16, 16};
+    c.agent.batch_size = 32;
+    c.agent.replay_capacity = 100000;
+    const auto base = std::filesystem::temp_directory_path() / ("bpql_resume_" + std::to_string(getpid()) + env);
+    c.run_dir = (base / "straight").string();
+    TrainResult straight, first, resumed;
+    ASSERT_TRUE(Train(c, &straight).ok());
+    c.run_dir = (base / "interrupted").string();
+    c.steps = 700;
+    ASSERT_TRUE(Train(c, &first).ok());
+    ASSERT_TRUE(std::filesystem::exists(base / "interrupted" / "resume" / "state.json")) << env;
+    const Status s = ResumeTraining(c.run_dir, 1200, false, &resumed);
+    ASSERT_TRUE(s.ok()) << s.message();
+    EXPECT_EQ(ReadFile(base / "straight" / "eval.csv"), ReadFile(base / "interrupted" / "eval.csv")) << env;
+    EXPECT_EQ(ReadFile(base / "straight" / "losses.csv"), ReadFile(base / "interrupted" / "losses.csv")) << env;
+    EXPECT_EQ(ReadFile(base / "straight" / "config.json"), ReadFile(base / "interrupted" / "config.json"));
+    EXPECT_EQ(ReadFile(base / "straight" / "checkpoint" / "actor.bin"),
+              ReadFile(base / "interrupted" / "checkpoint" / "actor.bin"));
+    ASSERT_EQ(resumed.evals.size(), straight.evals.size());
+    EXPECT_EQ(resumed.evals.back().mean, straight.evals.back().mean);
+    EXPECT_EQ(resumed.updates, straight.updates);
+    EXPECT_FALSE(ResumeTraining((base / "nowhere").string(), 0, false, &resumed).ok());
+    std::filesystem::remove_all(base);
+  }
 }
 
 TEST(TrainerTest, InvalidConfigurationsNameTheOption) {

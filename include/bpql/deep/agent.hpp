@@ -100,6 +100,9 @@ class Agent {
   virtual Status Save(const std::string& dir) const = 0;
   /// Reads what Save wrote for an agent of the same configuration.
   virtual Status Load(const std::string& dir) = 0;
+  /// The replay memory's entries, for resuming a run exactly.
+  virtual Status SaveReplay(const std::string& path) const = 0;
+  virtual Status LoadReplay(const std::string& path) = 0;
   /// FLOPs of one Update (2 per multiply-add of the matrix products), for benchmarks.
   virtual double FlopsPerUpdate() const = 0;
 };

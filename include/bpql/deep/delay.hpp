@@ -24,6 +24,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "bpql/deep/env.hpp"
@@ -155,6 +156,11 @@ class ReplayMemory {
   /// Fills `batch` (made by MakeBatch) with uniformly drawn entries, with replacement.
   /// Precondition: size() > 0.
   void Sample(Rng& rng, Batch* batch) const;
+
+  /// Writes the stored entries (binary) so that Load restores the memory exactly.
+  Status Save(const std::string& path) const;
+  /// Reads what Save wrote for a memory of the same dimensions and capacity.
+  Status Load(const std::string& path);
 
  private:
   int actor_dim_, critic_dim_, act_dim_;

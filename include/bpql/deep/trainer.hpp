@@ -51,6 +51,13 @@ Status ValidateTrainConfig(const TrainConfig& config);
 /// it; existing files are overwritten).
 Status Train(const TrainConfig& config, TrainResult* result);
 
+/// Continues the run in `run_dir` (written by Train) from its latest resume point up to
+/// `steps` agent steps in total (0: the steps in its config.json; other settings always come
+/// from config.json). Resume points are taken at the first episode boundary after each
+/// evaluation (run_dir/resume/); the steps after it are run again, deterministically, so the
+/// run folder ends up identical to that of an uninterrupted run of the same length.
+Status ResumeTraining(const std::string& run_dir, long steps, bool progress, TrainResult* result);
+
 /// Returns of a uniformly random policy in the same delayed task and on the same evaluation
 /// episodes as Train's evaluations (the baseline a learner must beat).
 Status EvaluateRandomPolicy(const TrainConfig& config, EvalPoint* point);
