@@ -2,13 +2,14 @@
 // HalfCheetah-sized states (obs 17, act 6) with d = 9 (augmented state 17 + 54 = 71).
 // Reports updates/s and GFLOP/s (2 FLOPs per multiply-add of the matrix products).
 //
-//   build/bpql_bench --benchmark_filter=DeepUpdate
+//   build/bpql_bench --benchmark_filter=DeepUpdate   (/1: one thread, /2: two threads)
 #include <benchmark/benchmark.h>
 
 #include <memory>
 #include <vector>
 
 #include "bpql/deep/agent.hpp"
+#include "bpql/deep/parallel.hpp"
 
 namespace {
 
@@ -16,6 +17,7 @@ using namespace bpql::deep;
 
 void DeepUpdate(benchmark::State& state, Algorithm algorithm) {
   ConfigureAllocator();
+  SetMlpThreads(static_cast<int>(state.range(0)));
   AgentConfig c;
   c.algorithm = algorithm;
   c.obs_dim = 17;
@@ -50,10 +52,16 @@ void DeepUpdate(benchmark::State& state, Algorithm algorithm) {
   state.counters["GFLOP/update"] = flops * 1e-9;
   state.counters["GFLOP/s"] =
       benchmark::Counter(flops * 1e-9 * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  SetMlpThreads(1);
 }
 
-BENCHMARK_CAPTURE(DeepUpdate, bpql, Algorithm::kBpql)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_CAPTURE(DeepUpdate, augmented_sac, Algorithm::kAugmentedSac)->Unit(benchmark::kMillisecond)->UseRealTime();
+// Argument: threads for the matrix products (1 or 2).
+BENCHMARK_CAPTURE(DeepUpdate, bpql, Algorithm::kBpql)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(DeepUpdate, augmented_sac, Algorithm::kAugmentedSac)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 

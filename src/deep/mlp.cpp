@@ -1,5 +1,7 @@
 #include "bpql/deep/mlp.hpp"
 
+#include "bpql/deep/parallel.hpp"
+
 #include <malloc.h>
 
 #include <cmath>
@@ -72,14 +74,37 @@ MlpCache Mlp::MakeCache(int batch) const {
   return cache;
 }
 
+namespace {
+// Rows [begin, end) of part `part` when `rows` are split in two (all in part 1 when the
+// product is too small to be worth splitting or one thread is on).
+struct RowRange {
+  int begin, count;
+};
+RowRange Half(int rows, int part) {
+  if (MlpThreads() < 2 || rows < 64) return part == 0 ? RowRange{0, 0} : RowRange{0, rows};
+  const int h = (rows / 2 + 15) / 16 * 16;  // keep the split on a 16-float boundary
+  return part == 0 ? RowRange{0, h} : RowRange{h, rows - h};
+}
+}  // namespace
+
 void Mlp::Forward(const Eigen::Ref<const Matrix>& input, MlpCache& cache) const {
   cache.acts_[0] = input;
   const int last = num_layers() - 1;
   for (int l = 0; l <= last; ++l) {
     Matrix& out = cache.acts_[l + 1];
-    out.noalias() = W(l) * cache.acts_[l];
-    out.colwise() += b(l);
-    if (l < last) out = out.cwiseMax(0.0f);
+    const Matrix& in = cache.acts_[l];
+    const auto w = W(l);
+    const auto bias = b(l);
+    const bool hidden = l < last;
+    auto part = [&](int p) {
+      const RowRange r = Half(sizes_[l + 1], p);
+      if (r.count == 0) return;
+      auto o = out.middleRows(r.begin, r.count);
+      o.noalias() = w.middleRows(r.begin, r.count) * in;
+      o.colwise() += bias.segment(r.begin, r.count);
+      if (hidden) o = o.cwiseMax(0.0f);
+    };
+    RunInTwoParts(part);
   }
 }
 
@@ -89,20 +114,33 @@ void Mlp::Backward(MlpCache& cache, const Eigen::Ref<const Matrix>& d_output, Ve
   cache.deltas_[last] = d_output;
   for (int l = last; l >= 0; --l) {
     const Matrix& delta = cache.deltas_[l];
-    if (grad != nullptr) {
-      const int rows = sizes_[l + 1], cols = sizes_[l];
-      Eigen::Map<Matrix> gw(grad->data() + offsets_[l], rows, cols);
-      Eigen::Map<Vector> gb(grad->data() + offsets_[l] + rows * cols, rows);
-      gw.noalias() = delta * cache.acts_[l].transpose();
-      gb.noalias() = delta.rowwise().sum();
-    }
-    if (l > 0) {
-      Matrix& below = cache.deltas_[l - 1];
-      below.noalias() = W(l).transpose() * delta;
-      below.array() *= (cache.acts_[l].array() > 0.0f).cast<float>();
-    } else if (d_input != nullptr) {
-      d_input->noalias() = W(0).transpose() * delta;
-    }
+    const int rows = sizes_[l + 1], cols = sizes_[l];
+    const auto w = W(l);
+    Matrix* below = l > 0 ? &cache.deltas_[l - 1] : d_input;
+    const Matrix* mask = l > 0 ? &cache.acts_[l] : nullptr;
+    // Part p computes its half of the rows of dW (and db) and its half of the rows of the
+    // gradient below; the two halves write disjoint memory.
+    auto part = [&](int p) {
+      if (grad != nullptr) {
+        const RowRange r = Half(rows, p);
+        if (r.count > 0) {
+          Eigen::Map<Matrix> gw(grad->data() + offsets_[l], rows, cols);
+          Eigen::Map<Vector> gb(grad->data() + offsets_[l] + rows * cols, rows);
+          gw.middleRows(r.begin, r.count).noalias() =
+              delta.middleRows(r.begin, r.count) * cache.acts_[l].transpose();
+          gb.segment(r.begin, r.count).noalias() = delta.middleRows(r.begin, r.count).rowwise().sum();
+        }
+      }
+      if (below != nullptr) {
+        const RowRange c = Half(cols, p);
+        if (c.count > 0) {
+          auto bl = below->middleRows(c.begin, c.count);
+          bl.noalias() = w.middleCols(c.begin, c.count).transpose() * delta;
+          if (mask != nullptr) bl.array() *= (mask->middleRows(c.begin, c.count).array() > 0.0f).cast<float>();
+        }
+      }
+    };
+    RunInTwoParts(part);
   }
 }
 

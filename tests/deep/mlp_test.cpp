@@ -172,3 +172,31 @@ TEST(MlpTest, RepeatedPassesTouchNoNewPages) {
 
 }  // namespace
 }  // namespace bpql::deep
+
+#include "bpql/deep/parallel.hpp"
+
+namespace bpql::deep {
+namespace {
+
+// Two threads split each product by output rows: the same results up to rounding.
+TEST(MlpTest, TwoThreadProductsAgreeWithOneThread) {
+  Rng rng(8);
+  Mlp net({71, 256, 256, 12});
+  net.InitOrthogonal(rng, std::sqrt(2.0f), 1.0f);
+  const Matrix x = RandomMatrix(71, 256, rng), d = RandomMatrix(12, 256, rng);
+  MlpCache one = net.MakeCache(256), two = net.MakeCache(256);
+  Vector g1(net.num_params()), g2(net.num_params());
+  Matrix dx1(71, 256), dx2(71, 256);
+  net.Forward(x, one);
+  net.Backward(one, d, &g1, &dx1);
+  SetMlpThreads(2);
+  net.Forward(x, two);
+  net.Backward(two, d, &g2, &dx2);
+  SetMlpThreads(1);
+  EXPECT_LT((one.output() - two.output()).norm(), 1e-5f * one.output().norm());
+  EXPECT_LT((g1 - g2).norm(), 1e-5f * g1.norm());
+  EXPECT_LT((dx1 - dx2).norm(), 1e-5f * dx1.norm());
+}
+
+}  // namespace
+}  // namespace bpql::deep
