@@ -4,6 +4,7 @@
 
 #include <boost/program_options.hpp>
 
+#include "bpql/deep/parallel.hpp"
 #include "bpql/deep/trainer.hpp"
 #include "commands.hpp"
 
@@ -64,6 +65,7 @@ int RunTrain(const std::vector<std::string>& args) {
       ("alpha", po::value(&c.agent.initial_alpha)->default_value(c.agent.initial_alpha), "initial temperature (tuned towards entropy -|A|)")
       ("out", po::value(&c.run_dir), "run folder to write (required unless --resume)")
       ("resume", po::value<std::string>(), "continue the run in this folder exactly, up to --steps in total (its other options come from its config.json)")
+      ("threads", po::value<int>()->default_value(1), "threads for the network products: 1 or 2")
       ("quiet", "no progress line");
   // clang-format on
   po::variables_map vm;
@@ -81,6 +83,12 @@ int RunTrain(const std::vector<std::string>& args) {
     std::printf("%s", text.str().c_str());
     return kExitOk;
   }
+  const int threads = vm["threads"].as<int>();
+  if (threads != 1 && threads != 2) {
+    std::fprintf(stderr, "bpql train: --threads must be 1 or 2\n");
+    return kExitBadInput;
+  }
+  deep::SetMlpThreads(threads);
   if (vm.count("resume")) {
     const std::string dir = vm["resume"].as<std::string>();
     deep::TrainResult result;

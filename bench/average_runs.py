@@ -1,0 +1,34 @@
+#!/usr/bin/env python3
+"""Averages the eval.csv of several runs (e.g. seeds) into one run folder for `bpql plot`.
+
+    python3 bench/average_runs.py OUT_DIR RUN_DIR...
+
+OUT_DIR/eval.csv gets, per step present in all runs: the mean over runs of the evaluation
+means, their standard deviation across runs, and the min and max of the run means.
+"""
+import csv
+import os
+import statistics
+import sys
+
+
+def main():
+    if len(sys.argv) < 3:
+        sys.exit("usage: average_runs.py OUT_DIR RUN_DIR...")
+    out, runs = sys.argv[1], sys.argv[2:]
+    curves = []
+    for run in runs:
+        with open(os.path.join(run, "eval.csv")) as f:
+            curves.append({int(r["step"]): float(r["mean"]) for r in csv.DictReader(f)})
+    steps = sorted(set.intersection(*(set(c) for c in curves)))
+    os.makedirs(out, exist_ok=True)
+    with open(os.path.join(out, "eval.csv"), "w") as f:
+        f.write("step,mean,std,min,max\n")
+        for s in steps:
+            v = [c[s] for c in curves]
+            sd = statistics.pstdev(v) if len(v) > 1 else 0.0
+            f.write(f"{s},{statistics.mean(v):.6g},{sd:.6g},{min(v):.6g},{max(v):.6g}\n")
+
+
+if __name__ == "__main__":
+    main()

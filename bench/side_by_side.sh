@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# One BPQL update (batch 256, 256x256, obs 17, act 6, d = 9): this library against the same
+# update in PyTorch, in one run, with the ratio. Needs python3-torch (Debian).
+#   bash bench/side_by_side.sh [BUILD_DIR] [THREADS]
+set -euo pipefail
+build=${1:-build}
+threads=${2:-2}
+ours=$("$build/bpql_bench" --benchmark_filter="DeepUpdate/bpql/$threads/" --benchmark_min_time=5 \
+        --benchmark_format=json 2>/dev/null |
+      python3 -c 'import json,sys; b=json.load(sys.stdin)["benchmarks"][0]; print(f"{b[\"updates/s\"]:.1f}")')
+echo "bpql (C++, Eigen) threads=$threads: $ours updates/s"
+torch_line=$(python3 "$(dirname "$0")/bpql_update_torch.py" --threads "$threads" --seconds 10)
+echo "$torch_line"
+theirs=$(echo "$torch_line" | sed -E 's/.*: ([0-9.]+) updates\/s/\1/')
+python3 -c "print(f'ratio C++ / PyTorch: {$ours / $theirs:.2f}x')"
