@@ -71,6 +71,7 @@ MlpCache Mlp::MakeCache(int batch) const {
   MlpCache cache;
   for (int s : sizes_) cache.acts_.emplace_back(Matrix::Zero(s, batch));
   for (int l = 0; l < num_layers(); ++l) cache.deltas_.emplace_back(Matrix::Zero(sizes_[l + 1], batch));
+  cache.ones_ = Vector::Ones(batch);
   return cache;
 }
 
@@ -128,7 +129,7 @@ void Mlp::Backward(MlpCache& cache, const Eigen::Ref<const Matrix>& d_output, Ve
           Eigen::Map<Vector> gb(grad->data() + offsets_[l] + rows * cols, rows);
           gw.middleRows(r.begin, r.count).noalias() =
               delta.middleRows(r.begin, r.count) * cache.acts_[l].transpose();
-          gb.segment(r.begin, r.count).noalias() = delta.middleRows(r.begin, r.count).rowwise().sum();
+          gb.segment(r.begin, r.count).noalias() = delta.middleRows(r.begin, r.count) * cache.ones_;
         }
       }
       if (below != nullptr) {

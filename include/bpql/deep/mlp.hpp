@@ -44,6 +44,7 @@ class MlpCache {
   friend class Mlp;
   std::vector<Matrix> acts_;    // acts_[0] input copy, acts_[l+1] output of layer l (ReLU'd if hidden)
   std::vector<Matrix> deltas_;  // deltas_[l]: dLoss/d(pre-activation of layer l)
+  Vector ones_;                 // batch ones: bias gradients as one matrix-vector product
 };
 
 /// Fully connected network: ReLU on hidden layers, linear output layer.
