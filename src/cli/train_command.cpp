@@ -35,7 +35,7 @@ bool ParseHidden(const std::string& text, std::vector<int>* sizes) {
 
 int RunTrain(const std::vector<std::string>& args) {
   deep::TrainConfig c;
-  std::string algo = "bpql", hidden = "256,256", model_hidden = "256,256";
+  std::string algo = "bpql", hidden = "256,256", model_hidden = "256,256", start_actions = "noop";
   po::options_description desc(
       "bpql train: learn a policy in a delayed environment and write a run folder\n"
       "(config.json, eval.csv with step,mean,std,min,max, losses.csv, checkpoint/)\n\noptions");
@@ -55,6 +55,7 @@ int RunTrain(const std::vector<std::string>& args) {
       ("eval-episodes", po::value(&c.eval_episodes)->default_value(c.eval_episodes), "episodes per evaluation (mean action)")
       ("log-every", po::value(&c.log_every)->default_value(c.log_every), "a losses.csv row every this many steps")
       ("actuator-noise", po::value(&c.actuator_noise)->default_value(c.actuator_noise), "std of Gaussian noise added to actions")
+      ("start-actions", po::value(&start_actions)->default_value(start_actions), "the first d actions of an episode: noop or random (Algorithm 1 allows both)")
       ("hidden", po::value(&hidden)->default_value(hidden), "hidden layer sizes of actor and critics, comma separated")
       ("model-hidden", po::value(&model_hidden)->default_value(model_hidden), "hidden layer sizes of delayed-sac's forward model")
       ("batch", po::value(&c.agent.batch_size)->default_value(c.agent.batch_size), "minibatch size")
@@ -107,6 +108,11 @@ int RunTrain(const std::vector<std::string>& args) {
     std::fprintf(stderr, "bpql train: --out is required (the run folder to write)\n");
     return kExitBadInput;
   }
+  if (start_actions != "noop" && start_actions != "random") {
+    std::fprintf(stderr, "bpql train: --start-actions must be noop or random, not '%s'\n", start_actions.c_str());
+    return kExitBadInput;
+  }
+  c.random_start_actions = start_actions == "random";
   Status s = deep::ParseAlgorithm(algo, &c.agent.algorithm);
   if (!s.ok()) {
     std::fprintf(stderr, "bpql train: --algo: %s\n", s.message().c_str());

@@ -46,16 +46,20 @@ void DelayedEnvironment::Apply(const double* agent_action) {
   inner_done_ = r.terminated || r.truncated;
 }
 
-const double* DelayedEnvironment::Reset(std::uint64_t seed) {
+const double* DelayedEnvironment::Reset(std::uint64_t seed, const double* start_actions) {
   inner_done_ = false;
   inner_steps_ = 0;
   true_return_ = 0.0;
   action_head_ = 0;
-  for (int i = 0; i < act_delay_; ++i) std::copy(noop_.begin(), noop_.end(), action_pipe_.begin() + i * act_dim_);
+  for (int i = 0; i < act_delay_; ++i) {
+    const double* c = start_actions != nullptr ? start_actions + i * act_dim_ : noop_.data();
+    std::copy(c, c + act_dim_, action_pipe_.begin() + i * act_dim_);
+  }
   packet_head_ = 0;
   packet_count_ = 1;
   inner_->Reset(seed, packet_obs_.data());
-  for (int i = 0; i < obs_delay_; ++i) Apply(noop_.data());  // blind no-op steps
+  for (int i = 0; i < obs_delay_; ++i)  // blind steps
+    Apply(start_actions != nullptr ? start_actions + (act_delay_ + i) * act_dim_ : noop_.data());
   // Deliver y_0.
   std::copy(packet_obs_.begin(), packet_obs_.begin() + obs_dim_, delivered_obs_.begin());
   packet_head_ = (packet_head_ + 1) % packet_slots_;
@@ -110,6 +114,14 @@ void TemporaryBuffer::Reset(const double* first_observation, const float* noop_a
     std::copy(noop_action, noop_action + act_dim_, actions_.data() + (k % action_slots_) * act_dim_);
   num_actions_ = delay_;
   // s̄_d = (y_0, c_0, ..., c_{d-1}).
+  BuildAugmented(delay_, current_.data());
+}
+
+void TemporaryBuffer::ResetWithStartActions(const double* first_observation, const float* start_actions) {
+  Reset(first_observation, start_actions);  // c_0 for now; the rest below
+  for (int k = 0; k < delay_; ++k)
+    std::copy(start_actions + k * act_dim_, start_actions + (k + 1) * act_dim_,
+              actions_.data() + (k % action_slots_) * act_dim_);
   BuildAugmented(delay_, current_.data());
 }
 

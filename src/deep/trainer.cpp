@@ -70,6 +70,39 @@ std::uint64_t EpisodeSeed(std::uint64_t seed, long episode) {
   return seed * 1000003ULL + static_cast<std::uint64_t>(episode);
 }
 
+// Starts episodes of a delayed task with the first d actions either no-ops or uniformly
+// random (drawn from the episode's seed, so starts stay reproducible and need no saved state).
+class EpisodeStarter {
+ public:
+  EpisodeStarter(const ActionCodec& codec, int delay, int env_action_dim, bool random)
+      : codec_(codec),
+        delay_(delay),
+        env_dim_(env_action_dim),
+        random_(random),
+        agent_(static_cast<std::size_t>(std::max(1, delay * codec.width()))),
+        env_(static_cast<std::size_t>(std::max(1, delay * env_action_dim))) {}
+  void Start(std::uint64_t seed, DelayedEnvironment& delayed, TemporaryBuffer& buffer, const float* noop) {
+    if (!random_ || delay_ == 0) {
+      buffer.Reset(delayed.Reset(seed), noop);
+      return;
+    }
+    Rng rng(seed ^ 0x57a47ULL);
+    for (int k = 0; k < delay_; ++k) {
+      float* a = agent_.data() + k * codec_.width();
+      codec_.Random(rng, a);
+      codec_.ToEnv(a, env_.data() + k * env_dim_);
+    }
+    buffer.ResetWithStartActions(delayed.Reset(seed, env_.data()), agent_.data());
+  }
+
+ private:
+  const ActionCodec& codec_;
+  int delay_, env_dim_;
+  bool random_;
+  std::vector<float> agent_;
+  std::vector<double> env_;
+};
+
 EvalPoint Summarise(long step, const std::vector<double>& returns) {
   EvalPoint p;
   p.step = step;
@@ -96,9 +129,10 @@ Status RunEvaluation(const TrainConfig& config, long step, Chooser choose, EvalP
   std::vector<float> noop(static_cast<std::size_t>(a_dim)), action(noop.size());
   std::vector<double> env_action(static_cast<std::size_t>(env->action_dim()));
   codec.NoOp(noop.data());
+  EpisodeStarter starter(codec, d, env->action_dim(), config.random_start_actions);
   std::vector<double> returns;
   for (int e = 0; e < config.eval_episodes; ++e) {
-    buffer.Reset(delayed.Reset(EpisodeSeed(config.seed + kEvalSeedOffset, e)), noop.data());
+    starter.Start(EpisodeSeed(config.seed + kEvalSeedOffset, e), delayed, buffer, noop.data());
     DelayedFeedback f;
     do {
       choose(buffer, action.data());
@@ -127,6 +161,7 @@ nlohmann::json ConfigJson(const TrainConfig& c) {
   j["eval_episodes"] = c.eval_episodes;
   j["log_every"] = c.log_every;
   j["actuator_noise"] = c.actuator_noise;
+  j["start_actions"] = c.random_start_actions ? "random" : "noop";
   j["hidden"] = c.agent.hidden;
   j["model_hidden"] = c.agent.model_hidden;
   j["gamma"] = c.agent.gamma;
@@ -203,6 +238,7 @@ Status ConfigFromJson(const nlohmann::json& j, TrainConfig* c) {
     c->eval_episodes = j.at("eval_episodes");
     c->log_every = j.at("log_every");
     c->actuator_noise = j.at("actuator_noise");
+    c->random_start_actions = j.value("start_actions", std::string("noop")) == "random";
     c->agent.hidden = j.at("hidden").get<std::vector<int>>();
     c->agent.model_hidden = j.at("model_hidden").get<std::vector<int>>();
     c->agent.gamma = j.at("gamma");
@@ -316,7 +352,8 @@ Status RunTraining(const TrainConfig& config, bool resume, TrainResult* result) 
   std::vector<float> observed(static_cast<std::size_t>(obs_dim)), next_observed(observed.size());
   std::vector<double> env_action(static_cast<std::size_t>(env->action_dim()));
   codec.NoOp(noop.data());
-  buffer.Reset(delayed.Reset(EpisodeSeed(config.seed, episode)), noop.data());
+  EpisodeStarter starter(codec, d, env->action_dim(), config.random_start_actions);
+  starter.Start(EpisodeSeed(config.seed, episode), delayed, buffer, noop.data());
 
   const auto start = std::chrono::steady_clock::now();
   auto last_progress = start;
@@ -395,7 +432,7 @@ Status RunTraining(const TrainConfig& config, bool resume, TrainResult* result) 
       returns_in_log += delayed.true_return();
       ++episodes_in_log;
       ++episode;
-      buffer.Reset(delayed.Reset(EpisodeSeed(config.seed, episode)), noop.data());
+      starter.Start(EpisodeSeed(config.seed, episode), delayed, buffer, noop.data());
     }
 
     if (step >= config.update_after && step % config.update_every == 0 && agent->replay_size() > 0) {

@@ -167,6 +167,24 @@ TEST(DelayTest, LateTerminationIsFlaggedOnTheLastTuple) {
   EXPECT_EQ(env.applied.size(), 12u);
 }
 
+// Random (here: numbered) start actions replace the no-ops in the pipe and the blind steps,
+// in order, and appear in the first augmented state.
+TEST(DelayTest, StartActionsReplaceTheNoOpsInOrder) {
+  LedgerEnv env(0, 50);
+  DelayedEnvironment delayed(&env, 2, 3);
+  TemporaryBuffer buffer(2, 1, 5);
+  const double start[5] = {101, 102, 103, 104, 105};
+  const float start_f[5] = {101, 102, 103, 104, 105};
+  buffer.ResetWithStartActions(delayed.Reset(0, start), start_f);
+  for (int i = 0; i < 5; ++i) EXPECT_EQ(buffer.augmented_state()[2 + i], start_f[i]);
+  ASSERT_EQ(env.applied.size(), 2u);  // the two blind steps ran c_0, c_1 (from the pipe)
+  for (int k = 0; k < 10; ++k) {
+    const double a = 1.0 + k;
+    delayed.Step(&a);
+  }
+  for (int m = 0; m < 12; ++m) EXPECT_EQ(env.applied[m], m < 5 ? 101.0 + m : m - 4.0) << m;
+}
+
 TEST(DelayTest, WrapperIsReusableAcrossEpisodes) {
   LedgerEnv env(0, 10);
   DelayedEnvironment delayed(&env, 3, 2);

@@ -55,7 +55,10 @@ class DelayedEnvironment {
 
   /// Starts an episode: resets the true environment with `seed`, queues d_a no-ops in the
   /// action pipe, takes the d_o blind no-op steps, and returns y_0 (valid until next call).
-  const double* Reset(std::uint64_t seed);
+  /// With `start_actions` (d * action_dim values) the first d actions c_0..c_{d-1} are those
+  /// instead of no-ops (Algorithm 1 allows random ones: a task like CartPole falls during d
+  /// steps of a constant push).
+  const double* Reset(std::uint64_t seed, const double* start_actions = nullptr);
   /// Sends the agent's next action (action_dim values) and returns the feedback that arrives.
   /// Precondition: the previous feedback was not done().
   DelayedFeedback Step(const double* action);
@@ -104,8 +107,10 @@ class TemporaryBuffer {
   int augmented_dim() const { return obs_dim_ + delay_ * act_dim_; }
   int delay() const { return delay_; }
 
-  /// Starts an episode with y_0 and the d no-op actions c_0..c_{d-1}.
+  /// Starts an episode with y_0 and the d no-op actions c_0..c_{d-1} (all `noop_action`).
   void Reset(const double* first_observation, const float* noop_action);
+  /// Starts an episode with y_0 and the given first actions (d * act_dim values, c_0 first).
+  void ResetWithStartActions(const double* first_observation, const float* start_actions);
   /// The current augmented state s̄_j = (y_{j-d}, c_{j-d}, ..., c_{j-1}), oldest action first.
   const float* augmented_state() const { return current_.data(); }
   /// The latest observed state y_{j-d} (the first obs_dim values of augmented_state()).

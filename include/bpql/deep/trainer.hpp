@@ -26,6 +26,7 @@ struct TrainConfig {
   int eval_episodes = 5;       // episodes per evaluation, mean action (official code: 5)
   long log_every = 1000;       // losses.csv row every this many steps
   double actuator_noise = 0.0; // std of Gaussian actuator noise (continuous tasks)
+  bool random_start_actions = false;  // first d actions of an episode random, not no-ops
   AgentConfig agent;           // hyperparameters; dimensions and delay are filled in by Train
   std::string run_dir;         // where to write config.json, eval.csv, losses.csv, checkpoint/
   bool progress = false;       // a progress line on stderr, about once a second
