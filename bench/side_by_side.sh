@@ -11,7 +11,7 @@ build=${1:-build}
 threads=${2:-2}
 ours=$("$build/bpql_bench" --benchmark_filter="DeepUpdate/bpql/$threads/" --benchmark_min_time=5 \
         --benchmark_format=json 2>/dev/null |
-      /usr/bin/python3 -c 'import json,sys; b=json.load(sys.stdin)["benchmarks"][0]; print(f"{b[\"updates/s\"]:.1f}")')
+      /usr/bin/python3 -c 'import json,sys; b=json.load(sys.stdin)["benchmarks"][0]; print("%.1f" % b["updates/s"])')
 echo "bpql (C++, Eigen) threads=$threads: $ours updates/s"
 torch_line=$(LD_LIBRARY_PATH="${OPENBLAS_DIR:-}${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" \
   OPENBLAS_CORETYPE="${OPENBLAS_CORETYPE:-SkylakeX}" OPENBLAS_NUM_THREADS="$threads" \
