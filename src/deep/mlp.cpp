@@ -101,8 +101,10 @@ void Mlp::Forward(const Eigen::Ref<const Matrix>& input, MlpCache& cache) const 
       const RowRange r = Half(sizes_[l + 1], p);
       if (r.count == 0) return;
       auto o = out.middleRows(r.begin, r.count);
-      o.noalias() = w.middleRows(r.begin, r.count) * in;
-      o.colwise() += bias.segment(r.begin, r.count);
+      // Start from the bias and accumulate the product into it: Eigen then skips zeroing the
+      // destination, and the bias needs no pass of its own.
+      o.colwise() = bias.segment(r.begin, r.count);
+      o.noalias() += w.middleRows(r.begin, r.count) * in;
       if (hidden) o = o.cwiseMax(0.0f);
     };
     RunInTwoParts(part);
