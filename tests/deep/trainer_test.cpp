@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -32,8 +33,8 @@ TrainConfig SmallPendulum(Algorithm algo, int obs_delay, long steps) {
 // The CI learning check. BPQL on Pendulum-v1 with an observation delay of 3 steps, seed 0,
 // 12,000 agent steps (1,000 random warm-up steps, then one update per step), actor and beta
 // critic of 64x64 (Table 3's 256x256 learns as well but 10x slower), evaluated over 10
-// episodes with the mean action. A uniformly random policy scores about -1200 on the same
-// episodes; trained BPQL reaches about -150 (seeds 0-4 at 12-15k steps: -136 to -180), so
+// episodes with the mean action. A uniformly random policy scores -1380 on the same
+// episodes; trained BPQL reaches -179 (seeds 0-4 at 12k steps: -179, -174, -175, -135, -160), so
 // the threshold -400 leaves a wide margin. About 10 s on one core.
 TEST(TrainerTest, BpqlOnPendulumWithObservationDelay3BeatsRandomClearly) {
   const TrainConfig c = SmallPendulum(Algorithm::kBpql, 3, 12000);
@@ -46,6 +47,7 @@ TEST(TrainerTest, BpqlOnPendulumWithObservationDelay3BeatsRandomClearly) {
   EXPECT_GT(result.evals[0].mean, -400.0) << "random policy: " << random.mean;
   EXPECT_GT(result.evals[0].mean, random.mean + 600.0);
   EXPECT_EQ(result.updates, 12000 - 1000 + 1);
+  std::printf("pendulum d=3: random policy %.1f, BPQL after 12k steps %.1f\n", random.mean, result.evals[0].mean);
 }
 
 // Same seed, same curve; every agent runs through the whole protocol.
@@ -87,8 +89,8 @@ TEST(TrainerTest, EveryAlgorithmRunsAndIsReproducible) {
 }
 
 // Discrete BPQL on CartPole-v1 with an observation delay of 3 (seed 0, 64x64, 6,000 steps
-// with 1,000 random warm-up steps): random play lasts about 22 steps; the learner keeps the
-// pole up for over 100 on average (seeds 0-2 reach 190, 162, 188 at this budget).
+// with 1,000 random warm-up steps): random play lasts about 14 steps; the learner keeps the
+// pole up for over 100 on average (seeds 0-2 reach 192, 144, 200 at this budget).
 TEST(TrainerTest, DiscreteBpqlOnCartPoleWithDelay3LearnsToBalance) {
   TrainConfig c = SmallPendulum(Algorithm::kBpql, 3, 6000);
   c.env = "cartpole";
@@ -98,6 +100,7 @@ TEST(TrainerTest, DiscreteBpqlOnCartPoleWithDelay3LearnsToBalance) {
   TrainResult result;
   ASSERT_TRUE(Train(c, &result).ok());
   EXPECT_GT(result.evals.back().mean, 100.0) << "random policy: " << random.mean;
+  std::printf("cartpole d=3: random policy %.1f, BPQL after 6k steps %.1f\n", random.mean, result.evals.back().mean);
 }
 
 TEST(TrainerTest, RunFolderHoldsConfigCurveLossesAndCheckpoint) {
