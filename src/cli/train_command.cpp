@@ -38,7 +38,8 @@ int RunTrain(const std::vector<std::string>& args) {
   std::string algo = "bpql", hidden = "256,256", model_hidden = "256,256", start_actions = "noop";
   po::options_description desc(
       "bpql train: learn a policy in a delayed environment and write a run folder\n"
-      "(config.json, eval.csv with step,mean,std,min,max, losses.csv, checkpoint/)\n\noptions");
+      "(config.json, eval.csv with step,mean,std,min,max, losses.csv, checkpoint/, resume/)\n"
+      "defaults: the paper's Table 3 and the official code's protocol\n\noptions");
   // clang-format off
   desc.add_options()
       ("help,h", "print this help")
@@ -59,9 +60,9 @@ int RunTrain(const std::vector<std::string>& args) {
       ("hidden", po::value(&hidden)->default_value(hidden), "hidden layer sizes of actor and critics, comma separated")
       ("model-hidden", po::value(&model_hidden)->default_value(model_hidden), "hidden layer sizes of delayed-sac's forward model")
       ("batch", po::value(&c.agent.batch_size)->default_value(c.agent.batch_size), "minibatch size")
-      ("lr", po::value(&c.agent.lr)->default_value(c.agent.lr), "Adam learning rate of actor, critics, temperature")
-      ("gamma", po::value(&c.agent.gamma)->default_value(c.agent.gamma), "discount factor")
-      ("polyak", po::value(&c.agent.polyak)->default_value(c.agent.polyak), "target smoothing coefficient (target <- p target + (1-p) online)")
+      ("lr", po::value(&c.agent.lr)->default_value(c.agent.lr, "0.0003"), "Adam learning rate of actor, critics, temperature")
+      ("gamma", po::value(&c.agent.gamma)->default_value(c.agent.gamma, "0.99"), "discount factor")
+      ("polyak", po::value(&c.agent.polyak)->default_value(c.agent.polyak, "0.995"), "target smoothing coefficient (target <- p target + (1-p) online)")
       ("replay", po::value(&c.agent.replay_capacity)->default_value(c.agent.replay_capacity), "replay memory capacity")
       ("alpha", po::value(&c.agent.initial_alpha)->default_value(c.agent.initial_alpha), "initial temperature (tuned towards entropy -|A|)")
       ("out", po::value(&c.run_dir), "run folder to write (required unless --resume)")
