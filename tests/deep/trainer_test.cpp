@@ -103,6 +103,35 @@ TEST(TrainerTest, DiscreteBpqlOnCartPoleWithDelay3LearnsToBalance) {
   std::printf("cartpole d=3: random policy %.1f, BPQL after 6k steps %.1f\n", random.mean, result.evals.back().mean);
 }
 
+// MountainCarContinuous with an action delay, and Pendulum with actuator noise: the protocol
+// runs, and noise changes the outcome reproducibly.
+TEST(TrainerTest, MountainCarAndActuatorNoiseRunReproducibly) {
+  TrainConfig c = SmallPendulum(Algorithm::kBpql, 0, 1200);
+  c.env = "mountaincar";
+  c.action_delay = 2;
+  c.warmup_steps = 200;
+  c.update_after = 200;
+  c.eval_episodes = 1;
+  c.agent.hidden = {16, 16};
+  c.agent.batch_size = 32;
+  TrainResult r;
+  ASSERT_TRUE(Train(c, &r).ok());
+  EXPECT_LE(r.evals.back().max, 100.0);  // at most the goal bonus minus action costs
+  TrainConfig n = SmallPendulum(Algorithm::kBpql, 1, 400);
+  n.warmup_steps = 100;
+  n.update_after = 100;
+  n.eval_episodes = 2;
+  n.agent.hidden = {16, 16};
+  n.agent.batch_size = 32;
+  TrainResult clean, noisy1, noisy2;
+  ASSERT_TRUE(Train(n, &clean).ok());
+  n.actuator_noise = 0.5;
+  ASSERT_TRUE(Train(n, &noisy1).ok());
+  ASSERT_TRUE(Train(n, &noisy2).ok());
+  EXPECT_EQ(noisy1.evals.back().mean, noisy2.evals.back().mean);
+  EXPECT_NE(noisy1.evals.back().mean, clean.evals.back().mean);
+}
+
 TEST(TrainerTest, RunFolderHoldsConfigCurveLossesAndCheckpoint) {
   TrainConfig c = SmallPendulum(Algorithm::kBpql, 3, 400);
   c.warmup_steps = 100;
