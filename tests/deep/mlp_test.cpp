@@ -192,6 +192,18 @@ TEST(MlpTest, TwoThreadProductsAgreeWithOneThread) {
   SetMlpThreads(2);
   net.Forward(x, two);
   net.Backward(two, d, &g2, &dx2);
+  // Still allocation-free with the worker thread (its malloc arena included).
+  ConfigureAllocator();
+  for (int k = 0; k < 3; ++k) {
+    net.Forward(x, two);
+    net.Backward(two, d, &g2, &dx2);
+  }
+  const long before = MinorFaults();
+  for (int k = 0; k < 20; ++k) {
+    net.Forward(x, two);
+    net.Backward(two, d, &g2, &dx2);
+  }
+  EXPECT_LE(MinorFaults() - before, 4);
   SetMlpThreads(1);
   EXPECT_LT((one.output() - two.output()).norm(), 1e-5f * one.output().norm());
   EXPECT_LT((g1 - g2).norm(), 1e-5f * g1.norm());
