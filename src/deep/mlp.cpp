@@ -107,7 +107,10 @@ void Mlp::Forward(const Eigen::Ref<const Matrix>& input, MlpCache& cache) const 
       o.noalias() += w.middleRows(r.begin, r.count) * in;
       if (hidden) o = o.cwiseMax(0.0f);
     };
-    RunInTwoParts(part);
+    if (Half(sizes_[l + 1], 0).count > 0)
+      RunInTwoParts(part);
+    else
+      part(1);  // too small to split: no hand-off to the worker
   }
 }
 
@@ -143,7 +146,11 @@ void Mlp::Backward(MlpCache& cache, const Eigen::Ref<const Matrix>& d_output, Ve
         }
       }
     };
-    RunInTwoParts(part);
+    if (Half(rows, 0).count > 0 || Half(cols, 0).count > 0) {
+      RunInTwoParts(part);
+    } else {
+      part(1);
+    }
   }
 }
 
