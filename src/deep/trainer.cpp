@@ -260,7 +260,15 @@ Status TruncateCsv(const std::filesystem::path& path, long last_step) {
   std::string line, kept;
   bool header = true;
   while (std::getline(in, line)) {
-    if (header || (!line.empty() && std::stol(line.substr(0, line.find(','))) <= last_step)) kept += line + "\n";
+    bool keep = header;
+    if (!header && !line.empty()) {
+      try {
+        keep = std::stol(line.substr(0, line.find(','))) <= last_step;
+      } catch (const std::exception&) {
+        return Status::InvalidArgument(path.string() + ": line '" + line + "' does not start with a step");
+      }
+    }
+    if (keep) kept += line + "\n";
     header = false;
   }
   in.close();
