@@ -1,6 +1,7 @@
 #include "bpql/deep/parallel.hpp"
 
 #include <atomic>
+#include <Eigen/Core>
 #include <thread>
 
 namespace bpql::deep {
@@ -65,6 +66,9 @@ Worker& TheWorker() {
 }  // namespace
 
 void SetMlpThreads(int threads) {
+  // Our split is the only parallelism: when the library is compiled with OpenMP, Eigen would
+  // otherwise parallelise each product on its own as well.
+  Eigen::setNbThreads(1);
   g_threads = threads >= 2 ? 2 : 1;
   if (g_threads == 2) TheWorker();
 }

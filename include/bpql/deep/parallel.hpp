@@ -8,7 +8,9 @@
 
 namespace bpql::deep {
 
-/// 1 (default) or 2 threads for Mlp products. Call it outside updates.
+/// 1 (default) or 2 threads for Mlp products. Call it outside updates. It also sets Eigen's
+/// own thread count to 1 (which matters only when compiled with OpenMP), so that this split
+/// is the only parallelism.
 void SetMlpThreads(int threads);
 /// The current setting.
 int MlpThreads();
