@@ -1,5 +1,6 @@
 #include "bpql/deep/agent.hpp"
 
+#include "bpql/deep/parallel.hpp"
 #include "discrete_agent.hpp"
 
 #include <cmath>
@@ -347,6 +348,9 @@ Status MakeAgent(const AgentConfig& config, Rng& rng, std::unique_ptr<Agent>* ag
   for (int h : config.hidden)
     if (h <= 0) return Status::InvalidArgument("hidden layer sizes must be positive");
   if (!(config.initial_alpha > 0)) return Status::InvalidArgument("initial alpha must be positive");
+  // Small products: Eigen's own OpenMP parallelism (when compiled with it) costs more than it
+  // gains here, especially on a shared machine; SetMlpThreads(2) is the way to use two cores.
+  SetMlpThreads(MlpThreads());
   if (config.discrete) {
     if (config.act_dim < 2) return Status::InvalidArgument("a discrete agent needs at least 2 actions");
     *agent = MakeDiscreteSacAgent(config, rng);

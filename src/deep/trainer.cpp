@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bpql/deep/delay.hpp"
+#include "bpql/deep/parallel.hpp"
 #include "bpql/deep/policy.hpp"
 
 namespace bpql::deep {
@@ -281,6 +282,7 @@ Status TruncateCsv(const std::filesystem::path& path, long last_step) {
 Status RunTraining(const TrainConfig& config, bool resume, TrainResult* result) {
   BPQL_RETURN_IF_ERROR(ValidateTrainConfig(config));
   ConfigureAllocator();
+  SetMlpThreads(MlpThreads());  // keeps our setting and turns Eigen's OpenMP products off
   *result = TrainResult();
   std::unique_ptr<Environment> env;
   BPQL_RETURN_IF_ERROR(MakeEnvironment(config.env, config.actuator_noise, config.seed ^ 0x4015e, &env));

@@ -109,6 +109,7 @@ class Agent {
 
 /// Builds the agent for `config`, initialising networks from `rng`. Fails with a message
 /// when the configuration is inconsistent (e.g. sac with a delay, empty dimensions).
+/// Side effect: sets Eigen's thread count to 1 (see SetMlpThreads in parallel.hpp).
 Status MakeAgent(const AgentConfig& config, Rng& rng, std::unique_ptr<Agent>* agent);
 
 }  // namespace bpql::deep
