@@ -15,8 +15,9 @@
 namespace bpql::deep {
 
 void ConfigureAllocator() {
-  // Eigen's GEMM takes blocking workspaces above 128 KiB from malloc; glibc would serve each
-  // from mmap and give it back on free, so every product would fault in fresh pages.
+  // Eigen's GEMM takes blocking workspaces above 128 KiB from malloc on every product. glibc's
+  // dynamic mmap threshold normally recycles them after the first free; pinning both
+  // thresholds keeps it so (no mmap per temporary, no trimming of the heap top) regardless.
   mallopt(M_MMAP_THRESHOLD, 1 << 30);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
 }

@@ -145,7 +145,7 @@ long MinorFaults() {
 }
 
 // The allocation-free contract: after a warm-up pass, repeated 256x256 forward/backward passes
-// (whose GEMM workspaces exceed glibc's default mmap threshold) touch no new pages.
+// (whose GEMM workspaces exceed glibc's initial mmap threshold) touch no new pages.
 TEST(MlpTest, RepeatedPassesTouchNoNewPages) {
   ConfigureAllocator();
   Rng rng(2);

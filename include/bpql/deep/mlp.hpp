@@ -9,7 +9,7 @@
 //
 // No allocation happens in Forward/Backward once a cache of the right batch size exists;
 // call ConfigureAllocator() once per process so that Eigen's matrix-product workspaces
-// (which it takes from malloc) come from the heap instead of fresh mmap'd pages.
+// (which it takes from malloc) are sure to come from the heap, not from fresh mmap'd pages.
 #pragma once
 
 #include <iosfwd>
