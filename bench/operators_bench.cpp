@@ -181,4 +181,3 @@ BENCHMARK(OperatorAllActionsMatrixFree)->Apply(Grid);
 
 }  // namespace
 
-BENCHMARK_MAIN();

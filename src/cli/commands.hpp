@@ -21,6 +21,8 @@ struct Command {
 int RunVerify(const std::vector<std::string>& args);
 int RunLearn(const std::vector<std::string>& args);
 int RunSweep(const std::vector<std::string>& args);
+int RunTrain(const std::vector<std::string>& args);
+int RunPlot(const std::vector<std::string>& args);
 
 /// The table of subcommands, in the order `bpql --help` lists them.
 const std::vector<Command>& Commands();

@@ -12,6 +12,8 @@ const std::vector<Command>& Commands() {
       {"verify", "exact tabular quantities of a CDMDP and checks of the paper's theory", RunVerify},
       {"learn", "tabular BPQL or a baseline in the CDMDP simulator, against the exact answers", RunLearn},
       {"sweep", "every learner's return against the delay, beside the exact optimum", RunSweep},
+      {"train", "train a deep agent (BPQL and baselines) in a delayed environment", RunTrain},
+      {"plot", "learning curves of training runs on one PNG (gnuplot)", RunPlot},
   };
   return commands;
 }

@@ -1,0 +1,225 @@
+#include "bpql/deep/trainer.hpp"
+
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+
+#include <gtest/gtest.h>
+
+namespace bpql::deep {
+namespace {
+
+TrainConfig SmallPendulum(Algorithm algo, int obs_delay, long steps) {
+  TrainConfig c;
+  c.env = "pendulum";
+  c.agent.algorithm = algo;
+  c.obs_delay = obs_delay;
+  c.steps = steps;
+  c.seed = 0;
+  c.warmup_steps = 1000;
+  c.update_after = 1000;
+  c.update_every = 1;
+  c.eval_every = 0;
+  c.eval_episodes = 10;
+  c.agent.hidden = {64, 64};
+  c.agent.model_hidden = {64, 64};
+  return c;
+}
+
+// The CI learning check. BPQL on Pendulum-v1 with an observation delay of 3 steps, seed 0,
+// 12,000 agent steps (1,000 random warm-up steps, then one update per step), actor and beta
+// critic of 64x64 (Table 3's 256x256 learns as well but 10x slower), evaluated over 10
+// episodes with the mean action. A uniformly random policy scores -1380 on the same
+// episodes; trained BPQL reaches -179 (seeds 0-4 at 12k steps: -179, -174, -175, -135, -160), so
+// the threshold -400 leaves a wide margin. About 10 s on one core.
+TEST(TrainerTest, BpqlOnPendulumWithObservationDelay3BeatsRandomClearly) {
+  const TrainConfig c = SmallPendulum(Algorithm::kBpql, 3, 12000);
+  EvalPoint random;
+  ASSERT_TRUE(EvaluateRandomPolicy(c, &random).ok());
+  EXPECT_LT(random.mean, -900.0);
+  TrainResult result;
+  ASSERT_TRUE(Train(c, &result).ok());
+  ASSERT_EQ(result.evals.size(), 1u);
+  EXPECT_GT(result.evals[0].mean, -400.0) << "random policy: " << random.mean;
+  EXPECT_GT(result.evals[0].mean, random.mean + 600.0);
+  EXPECT_EQ(result.updates, 12000 - 1000 + 1);
+  std::printf("pendulum d=3: random policy %.1f, BPQL after 12k steps %.1f\n", random.mean, result.evals[0].mean);
+}
+
+// Same seed, same curve; every agent runs through the whole protocol.
+TEST(TrainerTest, EveryAlgorithmRunsAndIsReproducible) {
+  for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kNormalSac,
+                         Algorithm::kDelayedSac, Algorithm::kSac}) {
+    TrainConfig c = SmallPendulum(algo, algo == Algorithm::kSac ? 0 : 2, 600);
+    c.action_delay = algo == Algorithm::kSac ? 0 : 1;
+    c.warmup_steps = 200;
+    c.update_after = 200;
+    c.eval_every = 300;
+    c.eval_episodes = 2;
+    c.agent.hidden = {16, 16};
+    c.agent.model_hidden = {16, 16};
+    c.agent.batch_size = 32;
+    TrainResult a, b;
+    ASSERT_TRUE(Train(c, &a).ok()) << AlgorithmName(algo);
+    ASSERT_TRUE(Train(c, &b).ok());
+    ASSERT_EQ(a.evals.size(), 2u);
+    for (std::size_t i = 0; i < a.evals.size(); ++i) {
+      EXPECT_EQ(a.evals[i].mean, b.evals[i].mean) << AlgorithmName(algo);
+      EXPECT_EQ(a.evals[i].min, b.evals[i].min);
+    }
+    c.seed = 1;
+    TrainResult other;
+    if (algo == Algorithm::kSac) {
+      // The discrete variant through the same protocol.
+      TrainConfig d = c;
+      d.env = "cartpole";
+      d.seed = 0;
+      TrainResult x, y;
+      ASSERT_TRUE(Train(d, &x).ok());
+      ASSERT_TRUE(Train(d, &y).ok());
+      EXPECT_EQ(x.evals.back().mean, y.evals.back().mean);
+    }
+    ASSERT_TRUE(Train(c, &other).ok());
+    EXPECT_NE(other.evals.back().mean, a.evals.back().mean) << AlgorithmName(algo);
+  }
+}
+
+// Discrete BPQL on CartPole-v1 with an observation delay of 3 (seed 0, 64x64, 6,000 steps
+// with 1,000 random warm-up steps): random play lasts about 14 steps; the learner keeps the
+// pole up for over 100 on average (seeds 0-2 reach 192, 144, 200 at this budget).
+TEST(TrainerTest, DiscreteBpqlOnCartPoleWithDelay3LearnsToBalance) {
+  TrainConfig c = SmallPendulum(Algorithm::kBpql, 3, 6000);
+  c.env = "cartpole";
+  EvalPoint random;
+  ASSERT_TRUE(EvaluateRandomPolicy(c, &random).ok());
+  EXPECT_LT(random.mean, 40.0);
+  TrainResult result;
+  ASSERT_TRUE(Train(c, &result).ok());
+  EXPECT_GT(result.evals.back().mean, 100.0) << "random policy: " << random.mean;
+  std::printf("cartpole d=3: random policy %.1f, BPQL after 6k steps %.1f\n", random.mean, result.evals.back().mean);
+}
+
+// MountainCarContinuous with an action delay, and Pendulum with actuator noise: the protocol
+// runs, and noise changes the outcome reproducibly.
+TEST(TrainerTest, MountainCarAndActuatorNoiseRunReproducibly) {
+  TrainConfig c = SmallPendulum(Algorithm::kBpql, 0, 1200);
+  c.env = "mountaincar";
+  c.action_delay = 2;
+  c.warmup_steps = 200;
+  c.update_after = 200;
+  c.eval_episodes = 1;
+  c.agent.hidden = {16, 16};
+  c.agent.batch_size = 32;
+  TrainResult r;
+  ASSERT_TRUE(Train(c, &r).ok());
+  EXPECT_LE(r.evals.back().max, 100.0);  // at most the goal bonus minus action costs
+  TrainConfig n = SmallPendulum(Algorithm::kBpql, 1, 400);
+  n.warmup_steps = 100;
+  n.update_after = 100;
+  n.eval_episodes = 2;
+  n.agent.hidden = {16, 16};
+  n.agent.batch_size = 32;
+  TrainResult clean, noisy1, noisy2;
+  ASSERT_TRUE(Train(n, &clean).ok());
+  n.actuator_noise = 0.5;
+  ASSERT_TRUE(Train(n, &noisy1).ok());
+  ASSERT_TRUE(Train(n, &noisy2).ok());
+  EXPECT_EQ(noisy1.evals.back().mean, noisy2.evals.back().mean);
+  EXPECT_NE(noisy1.evals.back().mean, clean.evals.back().mean);
+}
+
+TEST(TrainerTest, RunFolderHoldsConfigCurveLossesAndCheckpoint) {
+  TrainConfig c = SmallPendulum(Algorithm::kBpql, 3, 400);
+  c.warmup_steps = 100;
+  c.update_after = 100;
+  c.eval_every = 200;
+  c.eval_episodes = 2;
+  c.log_every = 100;
+  c.agent.hidden = {8};
+  c.agent.batch_size = 16;
+  const auto dir = std::filesystem::temp_directory_path() / ("bpql_trainer_test_" + std::to_string(getpid()));
+  c.run_dir = dir.string();
+  TrainResult r;
+  ASSERT_TRUE(Train(c, &r).ok());
+  std::ifstream eval(dir / "eval.csv");
+  std::string line;
+  std::getline(eval, line);
+  EXPECT_EQ(line, "step,mean,std,min,max");
+  int rows = 0;
+  while (std::getline(eval, line)) ++rows;
+  EXPECT_EQ(rows, 2);
+  std::ifstream losses(dir / "losses.csv");
+  rows = -1;
+  while (std::getline(losses, line)) ++rows;
+  EXPECT_EQ(rows, 4);
+  EXPECT_TRUE(std::filesystem::exists(dir / "config.json"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "checkpoint" / "actor.bin"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "checkpoint" / "optimizer.bin"));
+  std::filesystem::remove_all(dir);
+}
+
+std::string ReadFile(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+// An interrupted run continued with ResumeTraining writes the same curve and losses as an
+// uninterrupted run of the same length, for the continuous and the discrete agents.
+TEST(TrainerTest, ResumeContinuesARunExactly) {
+  for (const char* env : {"pendulum", "cartpole"}) {
+    TrainConfig c = SmallPendulum(Algorithm::kBpql, 2, 1200);
+    c.env = env;
+    c.action_delay = 1;
+    c.warmup_steps = 250;
+    c.update_after = 250;
+    c.update_every = 2;
+    c.eval_every = 300;
+    c.eval_episodes = 2;
+    c.log_every = 100;
+    c.agent.hidden = {16, 16};
+    c.agent.batch_size = 32;
+    c.agent.replay_capacity = 100000;
+    const auto base = std::filesystem::temp_directory_path() / ("bpql_resume_" + std::to_string(getpid()) + env);
+    c.run_dir = (base / "straight").string();
+    TrainResult straight, first, resumed;
+    ASSERT_TRUE(Train(c, &straight).ok());
+    c.run_dir = (base / "interrupted").string();
+    c.steps = 700;
+    ASSERT_TRUE(Train(c, &first).ok());
+    ASSERT_TRUE(std::filesystem::exists(base / "interrupted" / "resume" / "state.json")) << env;
+    const Status s = ResumeTraining(c.run_dir, 1200, false, &resumed);
+    ASSERT_TRUE(s.ok()) << s.message();
+    EXPECT_EQ(ReadFile(base / "straight" / "eval.csv"), ReadFile(base / "interrupted" / "eval.csv")) << env;
+    EXPECT_EQ(ReadFile(base / "straight" / "losses.csv"), ReadFile(base / "interrupted" / "losses.csv")) << env;
+    EXPECT_EQ(ReadFile(base / "straight" / "config.json"), ReadFile(base / "interrupted" / "config.json"));
+    EXPECT_EQ(ReadFile(base / "straight" / "checkpoint" / "actor.bin"),
+              ReadFile(base / "interrupted" / "checkpoint" / "actor.bin"));
+    ASSERT_EQ(resumed.evals.size(), straight.evals.size());
+    EXPECT_EQ(resumed.evals.back().mean, straight.evals.back().mean);
+    EXPECT_EQ(resumed.updates, straight.updates);
+    EXPECT_FALSE(ResumeTraining((base / "nowhere").string(), 0, false, &resumed).ok());
+    std::filesystem::remove_all(base);
+  }
+}
+
+TEST(TrainerTest, InvalidConfigurationsNameTheOption) {
+  TrainConfig c = SmallPendulum(Algorithm::kSac, 3, 100);
+  Status s = ValidateTrainConfig(c);
+  EXPECT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("sac"), std::string::npos);
+  c = SmallPendulum(Algorithm::kBpql, -1, 100);
+  s = ValidateTrainConfig(c);
+  EXPECT_NE(s.message().find("--obs-delay"), std::string::npos);
+  c = SmallPendulum(Algorithm::kBpql, 1, 100);
+  c.env = "cartpole";
+  c.actuator_noise = 0.1;  // a continuous-actuator option on a discrete task
+  s = ValidateTrainConfig(c);
+  EXPECT_NE(s.message().find("--env"), std::string::npos) << s.message();
+}
+
+}  // namespace
+}  // namespace bpql::deep
