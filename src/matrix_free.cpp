@@ -13,85 +13,6 @@ AugmentedOperators::AugmentedOperators(const FiniteMdp& mdp, const AugmentedSpac
     t.makeCompressed();
     transposed_.push_back(std::move(t));
   }
-  tree_a_.resize(space.size());
-  tree_b_.resize(space.size());
-}
-
-void AugmentedOperators::ApplyBelief(const Eigen::VectorXd& v, Eigen::VectorXd* out) const {
-  const int n = space_.num_states(), m = space_.num_actions(), d = space_.delay();
-  const std::int64_t windows = space_.num_windows();
-  // Level L holds u_σ = P_{σ_1} ... P_{σ_L} v for every suffix σ of length L, stored σ-major
-  // (σ in base m, first action most significant), n entries each.
-  double* current = tree_a_.data();
-  double* next = tree_b_.data();
-  std::copy(v.data(), v.data() + n, current);
-  std::int64_t count = 1;  // m^L
-  for (int level = 1; level <= d; ++level) {
-#pragma omp parallel for collapse(2) schedule(static) if (count * n > 4096)
-    for (int a = 0; a < m; ++a)
-      for (std::int64_t sigma = 0; sigma < count; ++sigma) {
-        const SparseRowMatrix& p = mdp_.P(a);
-        const double* in = current + sigma * n;
-        double* o = next + (a * count + sigma) * n;  // prepend a: most significant digit
-        for (int s = 0; s < n; ++s) {
-          double acc = 0.0;
-          for (SparseRowMatrix::InnerIterator it(p, s); it; ++it) acc += it.value() * in[it.col()];
-          o[s] = acc;
-        }
-      }
-    std::swap(current, next);
-    count *= m;
-  }
-  out->resize(space_.size());
-  double* o = out->data();
-  // (B v)(s, w) = u_w(s): transpose the window-major tree into the state-major index, in
-  // tiles of windows so that both sides stay in cache.
-  constexpr std::int64_t kTile = 64;
-#pragma omp parallel for schedule(static) if (windows > 4096)
-  for (std::int64_t w0 = 0; w0 < windows; w0 += kTile) {
-    const std::int64_t w1 = std::min(windows, w0 + kTile);
-    for (int s = 0; s < n; ++s)
-      for (std::int64_t w = w0; w < w1; ++w) o[s * windows + w] = current[w * n + s];
-  }
-}
-
-void AugmentedOperators::ApplyBeliefTranspose(const Eigen::VectorXd& x, Eigen::VectorXd* out) const {
-  const int n = space_.num_states(), m = space_.num_actions(), d = space_.delay();
-  const std::int64_t windows = space_.num_windows();
-  double* current = tree_a_.data();
-  double* next = tree_b_.data();
-  // Window-major copy y_w(s) = x(s, w), tiled as in ApplyBelief.
-  constexpr std::int64_t kTile = 64;
-#pragma omp parallel for schedule(static) if (windows > 4096)
-  for (std::int64_t w0 = 0; w0 < windows; w0 += kTile) {
-    const std::int64_t w1 = std::min(windows, w0 + kTile);
-    for (int s = 0; s < n; ++s)
-      for (std::int64_t w = w0; w < w1; ++w) current[w * n + s] = x[s * windows + w];
-  }
-  // Bᵀx = sum_w y_wᵀ P_{a_1} ... P_{a_d}: fold the oldest action first,
-  // z_rest = sum_{a} y_{(a, rest)}ᵀ P_a, until one row vector is left.
-  std::int64_t count = windows;
-  for (int level = d; level >= 1; --level) {
-    const std::int64_t rest_count = count / m;
-#pragma omp parallel for schedule(static) if (rest_count * n > 4096)
-    for (std::int64_t rest = 0; rest < rest_count; ++rest) {
-      double* o = next + rest * n;
-      std::fill(o, o + n, 0.0);
-      for (int a = 0; a < m; ++a) {
-        const double* in = current + (a * rest_count + rest) * n;
-        const SparseRowMatrix& pt = transposed_[a];  // row s' of P_aᵀ lists the s with P_a(s, s') > 0
-        for (int s2 = 0; s2 < n; ++s2) {
-          double acc = 0.0;
-          for (SparseRowMatrix::InnerIterator it(pt, s2); it; ++it) acc += in[it.col()] * it.value();
-          o[s2] += acc;
-        }
-      }
-    }
-    std::swap(current, next);
-    count = rest_count;
-  }
-  out->resize(n);
-  std::copy(current, current + n, out->data());
 }
 
 namespace {
@@ -274,23 +195,25 @@ Eigen::MatrixXd AugmentedOperators::BeliefGram(const Eigen::VectorXd& weights) c
 
 namespace {
 
-// The belief trees for K columns at once: node layout [node][state][K], so one pass over
-// each sparse row serves K columns (the row iteration, not the arithmetic, is the cost).
+// The belief trees for K columns at once. Node σ of level L holds P_{σ_1} ... P_{σ_L} v for
+// the K columns, laid out [node][state][K], so one pass over each sparse row serves all K
+// columns (the row iteration, not the arithmetic, is the cost). Input v(s, c) =
+// v[s + c * v_stride]; output row-major j x K.
 template <int K>
-void BeliefTreeColumns(const FiniteMdp& mdp, const AugmentedSpace& space, const Eigen::MatrixXd& v,
-                       std::vector<double>& current, std::vector<double>& next, RowMatrix* out) {
+void BeliefTree(const FiniteMdp& mdp, const AugmentedSpace& space, const double* v, Eigen::Index v_stride,
+                std::vector<double>& current, std::vector<double>& next, double* out) {
   const int n = space.num_states(), m = space.num_actions(), d = space.delay();
   const std::int64_t windows = space.num_windows();
   for (int s = 0; s < n; ++s)
-    for (int c = 0; c < K; ++c) current[s * K + c] = v(s, c);
-  std::int64_t count = 1;
+    for (int c = 0; c < K; ++c) current[s * K + c] = v[s + c * v_stride];
+  std::int64_t count = 1;  // m^level
   for (int level = 1; level <= d; ++level) {
 #pragma omp parallel for collapse(2) schedule(static) if (count * n > 4096)
     for (int a = 0; a < m; ++a)
       for (std::int64_t sigma = 0; sigma < count; ++sigma) {
         const SparseRowMatrix& p = mdp.P(a);
         const double* in = current.data() + sigma * n * K;
-        double* o = next.data() + (a * count + sigma) * n * K;
+        double* o = next.data() + (a * count + sigma) * n * K;  // prepend a: most significant digit
         for (int s = 0; s < n; ++s) {
           double acc[K] = {};
           for (SparseRowMatrix::InnerIterator it(p, s); it; ++it) {
@@ -303,32 +226,33 @@ void BeliefTreeColumns(const FiniteMdp& mdp, const AugmentedSpace& space, const 
     current.swap(next);
     count *= m;
   }
-  out->resize(space.size(), K);
-  double* o = out->data();
+  // (B v)(s, w) = u_w(s): transpose the window-major tree into the state-major index, in
+  // tiles of windows so that both sides stay in cache.
   constexpr std::int64_t kTile = 64;
 #pragma omp parallel for schedule(static) if (windows > 4096)
   for (std::int64_t w0 = 0; w0 < windows; w0 += kTile) {
     const std::int64_t w1 = std::min(windows, w0 + kTile);
     for (int s = 0; s < n; ++s)
       for (std::int64_t w = w0; w < w1; ++w)
-        for (int c = 0; c < K; ++c) o[(s * windows + w) * K + c] = current[(w * n + s) * K + c];
+        for (int c = 0; c < K; ++c) out[(s * windows + w) * K + c] = current[(w * n + s) * K + c];
   }
 }
 
+// Bᵀx = sum_w y_wᵀ P_{a_1} ... P_{a_d}: fold the oldest action first,
+// z_rest = sum_a y_{(a, rest)}ᵀ P_a, until one row vector per column is left.
+// Input row-major j x K; output out(s, c) = out[s + c * n].
 template <int K>
-void BeliefTransposeTreeColumns(const std::vector<SparseRowMatrix>& transposed, const AugmentedSpace& space,
-                                const RowMatrix& x, std::vector<double>& current, std::vector<double>& next,
-                                Eigen::MatrixXd* out) {
+void BeliefTransposeTree(const std::vector<SparseRowMatrix>& transposed, const AugmentedSpace& space,
+                         const double* x, std::vector<double>& current, std::vector<double>& next, double* out) {
   const int n = space.num_states(), m = space.num_actions(), d = space.delay();
   const std::int64_t windows = space.num_windows();
-  const double* xs = x.data();
   constexpr std::int64_t kTile = 64;
 #pragma omp parallel for schedule(static) if (windows > 4096)
   for (std::int64_t w0 = 0; w0 < windows; w0 += kTile) {
     const std::int64_t w1 = std::min(windows, w0 + kTile);
     for (int s = 0; s < n; ++s)
       for (std::int64_t w = w0; w < w1; ++w)
-        for (int c = 0; c < K; ++c) current[(w * n + s) * K + c] = xs[(s * windows + w) * K + c];
+        for (int c = 0; c < K; ++c) current[(w * n + s) * K + c] = x[(s * windows + w) * K + c];
   }
   std::int64_t count = windows;
   for (int level = d; level >= 1; --level) {
@@ -340,6 +264,7 @@ void BeliefTransposeTreeColumns(const std::vector<SparseRowMatrix>& transposed, 
         double acc[K] = {};
         for (int a = 0; a < m; ++a) {
           const double* in = current.data() + (a * rest_count + rest) * n * K;
+          // Row s' of P_aᵀ lists the s with P_a(s, s') > 0.
           for (SparseRowMatrix::InnerIterator it(transposed[a], s2); it; ++it) {
             const double* is = in + it.col() * K;
             for (int c = 0; c < K; ++c) acc[c] += is[c] * it.value();
@@ -351,27 +276,42 @@ void BeliefTransposeTreeColumns(const std::vector<SparseRowMatrix>& transposed, 
     current.swap(next);
     count = rest_count;
   }
-  out->resize(n, K);
   for (int s = 0; s < n; ++s)
-    for (int c = 0; c < K; ++c) (*out)(s, c) = current[s * K + c];
+    for (int c = 0; c < K; ++c) out[s + c * n] = current[s * K + c];
 }
 
 }  // namespace
 
+void AugmentedOperators::EnsureTreeBuffers(std::size_t size) const {
+  // Buffers grow once and are reused: allocating j*k doubles per call costs page faults.
+  if (tree_a_.size() < size) tree_a_.resize(size);
+  if (tree_b_.size() < size) tree_b_.resize(size);
+}
+
+void AugmentedOperators::ApplyBelief(const Eigen::VectorXd& v, Eigen::VectorXd* out) const {
+  out->resize(space_.size());
+  EnsureTreeBuffers(static_cast<std::size_t>(space_.size()));
+  BeliefTree<1>(mdp_, space_, v.data(), v.size(), tree_a_, tree_b_, out->data());
+}
+
+void AugmentedOperators::ApplyBeliefTranspose(const Eigen::VectorXd& x, Eigen::VectorXd* out) const {
+  out->resize(space_.num_states());
+  EnsureTreeBuffers(static_cast<std::size_t>(space_.size()));
+  BeliefTransposeTree<1>(transposed_, space_, x.data(), tree_a_, tree_b_, out->data());
+}
+
 void AugmentedOperators::ApplyBelief(const Eigen::MatrixXd& v, RowMatrix* out) const {
   const Eigen::Index k = v.cols();
-  const std::size_t size = static_cast<std::size_t>(space_.size()) * static_cast<std::size_t>(k);
-  if (k >= 2 && k <= 4) {
-    // Buffers grow once and are reused: allocating j*k doubles per call costs page faults.
-    if (multi_a_.size() < size) multi_a_.resize(size);
-    if (multi_b_.size() < size) multi_b_.resize(size);
-    switch (k) {
-      case 2: BeliefTreeColumns<2>(mdp_, space_, v, multi_a_, multi_b_, out); return;
-      case 3: BeliefTreeColumns<3>(mdp_, space_, v, multi_a_, multi_b_, out); return;
-      default: BeliefTreeColumns<4>(mdp_, space_, v, multi_a_, multi_b_, out); return;
-    }
-  }
   out->resize(space_.size(), k);
+  EnsureTreeBuffers(static_cast<std::size_t>(space_.size() * k));
+  const Eigen::Index stride = v.rows();
+  switch (k) {
+    case 1: BeliefTree<1>(mdp_, space_, v.data(), stride, tree_a_, tree_b_, out->data()); return;
+    case 2: BeliefTree<2>(mdp_, space_, v.data(), stride, tree_a_, tree_b_, out->data()); return;
+    case 3: BeliefTree<3>(mdp_, space_, v.data(), stride, tree_a_, tree_b_, out->data()); return;
+    case 4: BeliefTree<4>(mdp_, space_, v.data(), stride, tree_a_, tree_b_, out->data()); return;
+    default: break;
+  }
   Eigen::VectorXd column;
   for (Eigen::Index c = 0; c < k; ++c) {
     ApplyBelief(Eigen::VectorXd(v.col(c)), &column);
@@ -381,17 +321,15 @@ void AugmentedOperators::ApplyBelief(const Eigen::MatrixXd& v, RowMatrix* out) c
 
 void AugmentedOperators::ApplyBeliefTranspose(const RowMatrix& x, Eigen::MatrixXd* out) const {
   const Eigen::Index k = x.cols();
-  const std::size_t size = static_cast<std::size_t>(space_.size()) * static_cast<std::size_t>(k);
-  if (k >= 2 && k <= 4) {
-    if (multi_a_.size() < size) multi_a_.resize(size);
-    if (multi_b_.size() < size) multi_b_.resize(size);
-    switch (k) {
-      case 2: BeliefTransposeTreeColumns<2>(transposed_, space_, x, multi_a_, multi_b_, out); return;
-      case 3: BeliefTransposeTreeColumns<3>(transposed_, space_, x, multi_a_, multi_b_, out); return;
-      default: BeliefTransposeTreeColumns<4>(transposed_, space_, x, multi_a_, multi_b_, out); return;
-    }
-  }
   out->resize(space_.num_states(), k);
+  EnsureTreeBuffers(static_cast<std::size_t>(space_.size() * k));
+  switch (k) {
+    case 1: BeliefTransposeTree<1>(transposed_, space_, x.data(), tree_a_, tree_b_, out->data()); return;
+    case 2: BeliefTransposeTree<2>(transposed_, space_, x.data(), tree_a_, tree_b_, out->data()); return;
+    case 3: BeliefTransposeTree<3>(transposed_, space_, x.data(), tree_a_, tree_b_, out->data()); return;
+    case 4: BeliefTransposeTree<4>(transposed_, space_, x.data(), tree_a_, tree_b_, out->data()); return;
+    default: break;
+  }
   Eigen::VectorXd column, result;
   for (Eigen::Index c = 0; c < k; ++c) {
     column = x.col(c);

@@ -49,9 +49,9 @@ class AugmentedOperators {
   AugmentedSpace space_;
   const RowMatrix& policy_;
   std::vector<SparseRowMatrix> transposed_;  // P_aᵀ, so columns of P_a read as rows
-  // Work buffers for the suffix/prefix trees (sized j and j/m), reused across calls.
-  mutable Eigen::VectorXd tree_a_, tree_b_;
-  mutable std::vector<double> multi_a_, multi_b_;  // k-column trees
+  // Work buffers of the belief trees (j k doubles for k columns), grown once and reused.
+  void EnsureTreeBuffers(std::size_t size) const;
+  mutable std::vector<double> tree_a_, tree_b_;
 };
 
 /// Calls visit(thread, first, rows, count) for consecutive blocks of belief rows
