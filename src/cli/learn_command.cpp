@@ -16,6 +16,7 @@
 #include "bpql/tabular_learners.hpp"
 #include "bpql/verify.hpp"
 #include "commands.hpp"
+#include "parse_options.hpp"
 #include "learn_options.hpp"
 #include "problem_options.hpp"
 
@@ -61,13 +62,7 @@ int RunLearn(const std::vector<std::string>& argv) {
       ("quiet", po::bool_switch(&quiet), "no report on stdout")
       ("help,h", po::bool_switch(&help), "show this help");
   po::variables_map vm;
-  try {
-    po::store(po::command_line_parser(argv).options(desc).run(), vm);
-    po::notify(vm);
-  } catch (const po::error& e) {
-    std::fprintf(stderr, "bpql learn: %s (bpql learn --help lists the options)\n", e.what());
-    return kExitBadInput;
-  }
+  if (!ParseCommandLine("learn", desc, argv, &vm)) return kExitBadInput;
   if (help) {
     std::cout << desc
               << "\n--seed seeds the run (learner and simulator) and the Garnet generator.\n"

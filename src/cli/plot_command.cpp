@@ -8,6 +8,7 @@
 #include <boost/program_options.hpp>
 
 #include "commands.hpp"
+#include "parse_options.hpp"
 
 namespace bpql::cli {
 
@@ -63,13 +64,7 @@ int RunPlot(const std::vector<std::string>& args) {
   po::positional_options_description positional;
   positional.add("runs", -1);
   po::variables_map vm;
-  try {
-    po::store(po::command_line_parser(args).options(desc).positional(positional).run(), vm);
-    po::notify(vm);
-  } catch (const po::error& e) {
-    std::fprintf(stderr, "bpql plot: %s\n", e.what());
-    return kExitBadInput;
-  }
+  if (!ParseCommandLine("plot", desc, args, &vm, &positional)) return kExitBadInput;
   if (vm.count("help")) {
     std::ostringstream text;
     text << desc;

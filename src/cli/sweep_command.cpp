@@ -18,6 +18,7 @@
 #include "bpql/tabular_learners.hpp"
 #include "bpql/verify.hpp"
 #include "commands.hpp"
+#include "parse_options.hpp"
 #include "learn_options.hpp"
 #include "problem_options.hpp"
 
@@ -97,13 +98,7 @@ int RunSweep(const std::vector<std::string>& argv) {
       ("quiet", po::bool_switch(&quiet), "no table on stdout")
       ("help,h", po::bool_switch(&help), "show this help");
   po::variables_map vm;
-  try {
-    po::store(po::command_line_parser(argv).options(desc).run(), vm);
-    po::notify(vm);
-  } catch (const po::error& e) {
-    std::fprintf(stderr, "bpql sweep: %s (bpql sweep --help lists the options)\n", e.what());
-    return kExitBadInput;
-  }
+  if (!ParseCommandLine("sweep", desc, argv, &vm)) return kExitBadInput;
   if (help) {
     std::cout << desc
               << "\nReturns are exact: the discounted return from the CDMDP's first step (the d filler steps, then\n"

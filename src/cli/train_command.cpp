@@ -7,6 +7,7 @@
 #include "bpql/deep/parallel.hpp"
 #include "bpql/deep/trainer.hpp"
 #include "commands.hpp"
+#include "parse_options.hpp"
 
 namespace bpql::cli {
 
@@ -71,14 +72,7 @@ int RunTrain(const std::vector<std::string>& args) {
       ("quiet", "no progress line");
   // clang-format on
   po::variables_map vm;
-  try {
-    std::vector<std::string> argv(args);
-    po::store(po::command_line_parser(argv).options(desc).run(), vm);
-    po::notify(vm);
-  } catch (const po::error& e) {
-    std::fprintf(stderr, "bpql train: %s\n", e.what());
-    return kExitBadInput;
-  }
+  if (!ParseCommandLine("train", desc, args, &vm)) return kExitBadInput;
   if (vm.count("help")) {
     std::ostringstream text;
     text << desc;

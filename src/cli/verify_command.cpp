@@ -10,6 +10,7 @@
 #include "bpql/mdp_io.hpp"
 #include "bpql/verify.hpp"
 #include "commands.hpp"
+#include "parse_options.hpp"
 #include "problem_options.hpp"
 
 namespace po = boost::program_options;
@@ -79,13 +80,7 @@ int RunVerify(const std::vector<std::string>& argv) {
       ("quiet", po::bool_switch(&quiet), "no report on stdout")
       ("help,h", po::bool_switch(&help), "show this help");
   po::variables_map vm;
-  try {
-    po::store(po::command_line_parser(argv).options(desc).run(), vm);
-    po::notify(vm);
-  } catch (const po::error& e) {
-    std::fprintf(stderr, "bpql verify: %s (bpql verify --help lists the options)\n", e.what());
-    return kExitBadInput;
-  }
+  if (!ParseCommandLine("verify", desc, argv, &vm)) return kExitBadInput;
   if (help) {
     std::cout << desc << "\nExit status: 0 success, 2 bad input or a request refused up front, 1 a numerical failure.\n";
     return kExitOk;

@@ -1,0 +1,24 @@
+#include "parse_options.hpp"
+
+#include <cstdio>
+
+namespace po = boost::program_options;
+
+namespace bpql::cli {
+
+bool ParseCommandLine(const char* name, const po::options_description& desc, const std::vector<std::string>& args,
+                      po::variables_map* vm, const po::positional_options_description* positional) {
+  try {
+    po::command_line_parser parser(args);
+    parser.options(desc);
+    if (positional != nullptr) parser.positional(*positional);
+    po::store(parser.run(), *vm);
+    po::notify(*vm);
+  } catch (const po::error& e) {
+    std::fprintf(stderr, "bpql %s: %s (bpql %s --help lists the options)\n", name, e.what(), name);
+    return false;
+  }
+  return true;
+}
+
+}  // namespace bpql::cli

@@ -1,0 +1,17 @@
+// Command-line parsing shared by the subcommands.
+#pragma once
+
+#include <boost/program_options.hpp>
+#include <string>
+#include <vector>
+
+namespace bpql::cli {
+
+/// Parses `args` against `desc` (and `positional`, if given) into `vm`. On a parse error
+/// prints the one-line message "bpql NAME: what (bpql NAME --help lists the options)" on
+/// stderr and returns false; the caller then exits with status 2.
+bool ParseCommandLine(const char* name, const boost::program_options::options_description& desc,
+                      const std::vector<std::string>& args, boost::program_options::variables_map* vm,
+                      const boost::program_options::positional_options_description* positional = nullptr);
+
+}  // namespace bpql::cli
