@@ -38,7 +38,7 @@ void AugmentedOperators::ApplyChain(const Eigen::VectorXd& v, Eigen::VectorXd* o
 #pragma omp parallel if (j > 4096)
   {
     std::vector<double> mixed(static_cast<std::size_t>(kChainTile * m));
-#pragma omp for schedule(static)
+#pragma omp for schedule(dynamic)
     for (std::int64_t tile = 0; tile < tiles; ++tile) {
       const std::int64_t r0 = tile * kChainTile, r1 = std::min(lead, r0 + kChainTile);
       const std::int64_t len = (r1 - r0) * m;
@@ -74,7 +74,7 @@ void AugmentedOperators::ApplyAllActionTransitions(const Eigen::VectorXd& v, Row
   // As ApplyChain without the policy: (P̄_a v)(s, a_1, rest) = sum_s' P_{a_1}(s, s') v(s', rest m + a)
   // is entry (rest, a) of the mixed successor slices, and row-major j x m is that layout.
   const std::int64_t tiles = (lead + kChainTile - 1) / kChainTile;
-#pragma omp parallel for schedule(static) if (j > 4096)
+#pragma omp parallel for schedule(dynamic) if (j > 4096)
   for (std::int64_t tile = 0; tile < tiles; ++tile) {
     const std::int64_t r0 = tile * kChainTile, r1 = std::min(lead, r0 + kChainTile);
     const std::int64_t len = (r1 - r0) * m;
@@ -107,7 +107,7 @@ void AugmentedOperators::ApplyChainTranspose(const Eigen::VectorXd& x, Eigen::Ve
 #pragma omp parallel if (j > 4096)
   {
     std::vector<double> flows(static_cast<std::size_t>(n) * m * kChainTile * m);
-#pragma omp for schedule(static)
+#pragma omp for schedule(dynamic)
     for (std::int64_t tile = 0; tile < tiles; ++tile) {
       const std::int64_t r0 = tile * kChainTile, r1 = std::min(lead, r0 + kChainTile);
       const std::int64_t len = (r1 - r0) * m;
@@ -208,7 +208,7 @@ void BeliefTree(const FiniteMdp& mdp, const AugmentedSpace& space, const double*
     for (int c = 0; c < K; ++c) current[s * K + c] = v[s + c * v_stride];
   std::int64_t count = 1;  // m^level
   for (int level = 1; level <= d; ++level) {
-#pragma omp parallel for collapse(2) schedule(static) if (count * n > 4096)
+#pragma omp parallel for collapse(2) schedule(dynamic, 16) if (count * n > 4096)
     for (int a = 0; a < m; ++a)
       for (std::int64_t sigma = 0; sigma < count; ++sigma) {
         const SparseRowMatrix& p = mdp.P(a);
@@ -229,7 +229,7 @@ void BeliefTree(const FiniteMdp& mdp, const AugmentedSpace& space, const double*
   // (B v)(s, w) = u_w(s): transpose the window-major tree into the state-major index, in
   // tiles of windows so that both sides stay in cache.
   constexpr std::int64_t kTile = 64;
-#pragma omp parallel for schedule(static) if (windows > 4096)
+#pragma omp parallel for schedule(dynamic, 16) if (windows > 4096)
   for (std::int64_t w0 = 0; w0 < windows; w0 += kTile) {
     const std::int64_t w1 = std::min(windows, w0 + kTile);
     for (int s = 0; s < n; ++s)
@@ -247,7 +247,7 @@ void BeliefTransposeTree(const std::vector<SparseRowMatrix>& transposed, const A
   const int n = space.num_states(), m = space.num_actions(), d = space.delay();
   const std::int64_t windows = space.num_windows();
   constexpr std::int64_t kTile = 64;
-#pragma omp parallel for schedule(static) if (windows > 4096)
+#pragma omp parallel for schedule(dynamic, 16) if (windows > 4096)
   for (std::int64_t w0 = 0; w0 < windows; w0 += kTile) {
     const std::int64_t w1 = std::min(windows, w0 + kTile);
     for (int s = 0; s < n; ++s)
@@ -257,7 +257,7 @@ void BeliefTransposeTree(const std::vector<SparseRowMatrix>& transposed, const A
   std::int64_t count = windows;
   for (int level = d; level >= 1; --level) {
     const std::int64_t rest_count = count / m;
-#pragma omp parallel for schedule(static) if (rest_count * n > 4096)
+#pragma omp parallel for schedule(dynamic, 16) if (rest_count * n > 4096)
     for (std::int64_t rest = 0; rest < rest_count; ++rest) {
       double* o = next.data() + rest * n * K;
       for (int s2 = 0; s2 < n; ++s2) {
