@@ -15,7 +15,7 @@ import subprocess
 import sys
 import tempfile
 
-SAME = ("stationary (classes + Krylov)", "belief stream (R-bar, Gram)", "augmented values (Krylov)", "beta values")
+SAME = ("stationary (classes + Krylov)", "belief stream (R-bar, Gram)", "beta values", "augmented values (Krylov)")
 
 
 def timed(cmd, timeout):

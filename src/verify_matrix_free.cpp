@@ -147,32 +147,6 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
   out.gram = PseudoInverse(gram);
   const Eigen::MatrixXd& g_pinv = out.gram.inverse;
 
-  // Exact augmented evaluation by BiCGSTAB on (I - γP̄_π)V̄ = R̄soft.
-  AugmentedEvaluation& ev = out.augmented;
-  ev.method_used = SolveMethod::kIterative;
-  ev.soft_reward = SoftPolicyReward(rewards, policy, alpha);
-  {
-    const LinearOperator apply = [&](const Eigen::VectorXd& x, Eigen::VectorXd* y) {
-      ops.ApplyChain(x, y);
-      *y = x - gamma * *y;
-    };
-    KrylovReport report;
-    ev.values = ev.soft_reward;  // a good start: the one-step reward
-    BPQL_RETURN_IF_ERROR(BiCgStab(apply, ev.soft_reward, options.krylov_tolerance, options.krylov_max_iterations,
-                                  &ev.values, &report));
-    ev.iterations = out.krylov_iterations_values = report.iterations;
-    Eigen::VectorXd pv;
-    ops.ApplyChain(ev.values, &pv);
-    ev.bellman_residual = (ev.values - ev.soft_reward - gamma * pv).lpNorm<Eigen::Infinity>();
-    ev.q.resize(j, m);
-    for (int a = 0; a < m; ++a) {
-      ops.ApplyActionTransition(a, ev.values, &pv);
-      ev.q.col(a) = rewards.col(a) + gamma * pv;
-    }
-  }
-  rewards.resize(0, 0);  // R̄ is not needed past Q̄: free it before the largest work arrays
-
-  Phase("augmented values (Krylov)", &phase, &out, options.progress);
   // Beta values: M = G⁺ sum_a G_a P_a, c = G⁺(sum_a G_a R(:, a) + α Bᵀ(w ∘ H)).
   Eigen::VectorXd bt;
   ops.ApplyBeliefTranspose(Eigen::VectorXd(w.cwiseProduct(entropy)), &bt);
@@ -205,11 +179,39 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
     }
     bv.max_difference = (bv.direct - bv.iterated).lpNorm<Eigen::Infinity>();
   }
+  Phase("beta values", &phase, &out, options.progress);
+  // Exact augmented evaluation by BiCGSTAB on (I - γP̄_π)V̄ = R̄soft.
+  AugmentedEvaluation& ev = out.augmented;
+  ev.method_used = SolveMethod::kIterative;
+  ev.soft_reward = SoftPolicyReward(rewards, policy, alpha);
+  {
+    const LinearOperator apply = [&](const Eigen::VectorXd& x, Eigen::VectorXd* y) {
+      ops.ApplyChain(x, y);
+      *y = x - gamma * *y;
+    };
+    KrylovReport report;
+    // Start from the belief projection B V_β: it is within ||V̄ - BV_β||_W of the answer,
+    // which saves a third of the iterations over starting from R̄soft.
+    ops.ApplyBelief(bv.direct, &ev.values);
+    BPQL_RETURN_IF_ERROR(BiCgStab(apply, ev.soft_reward, options.krylov_tolerance, options.krylov_max_iterations,
+                                  &ev.values, &report));
+    ev.iterations = out.krylov_iterations_values = report.iterations;
+    Eigen::VectorXd pv;
+    ops.ApplyChain(ev.values, &pv);
+    ev.bellman_residual = (ev.values - ev.soft_reward - gamma * pv).lpNorm<Eigen::Infinity>();
+    ev.q.resize(j, m);
+    for (int a = 0; a < m; ++a) {
+      ops.ApplyActionTransition(a, ev.values, &pv);
+      ev.q.col(a) = rewards.col(a) + gamma * pv;
+    }
+  }
+  rewards.resize(0, 0);  // R̄ is not needed past Q̄: free it before the largest work arrays
+
+  Phase("augmented values (Krylov)", &phase, &out, options.progress);
   Eigen::VectorXd tmp;
   ops.ApplyBeliefTranspose(Eigen::VectorXd(w.cwiseProduct(ev.values)), &tmp);
   out.beta_values_least_squares = g_pinv * tmp;
 
-  Phase("beta values", &phase, &out, options.progress);
   // Beta Q-values (projected): BiCGSTAB on the nm-dimensional fixed point, matrix-free.
   {
     std::vector<SymmetricPseudoInverse> ga_pinv;
