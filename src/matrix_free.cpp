@@ -141,6 +141,8 @@ void ForEachBeliefBlock(const FiniteMdp& mdp, const AugmentedSpace& space, const
   const std::int64_t windows = space.num_windows();
   constexpr int kBlock = 256;
   if (threads) *threads = omp_get_max_threads();
+  std::vector<SparseRowMatrix> transposed;
+  for (const auto& p : mdp.transitions) transposed.emplace_back(p.transpose());
 #pragma omp parallel
   {
     const int tid = omp_get_thread_num();
@@ -157,16 +159,18 @@ void ForEachBeliefBlock(const FiniteMdp& mdp, const AugmentedSpace& space, const
       std::int64_t first = space.Index(s, 0);
       for (std::int64_t w = 0; w < windows; ++w) {
         for (int k = first_changed; k < d; ++k) {
-          const SparseRowMatrix& p = mdp.P(digits[k]);
-          Eigen::VectorXd& nxt = level[k + 1];
-          nxt.setZero();
-          for (int x = 0; x < n; ++x) {
-            const double px = level[k][x];
-            if (px == 0.0) continue;
-            for (SparseRowMatrix::InnerIterator it(p, x); it; ++it) nxt[it.col()] += px * it.value();
+          // Gather form, next[s'] = sum_x prev[x] P_a(x, s') over the rows of P_aᵀ: each entry
+          // written once, no scatter.
+          const SparseRowMatrix& pt = transposed[digits[k]];
+          const double* prev = level[k].data();
+          double* nxt = k + 1 == d ? block.row(filled).data() : level[k + 1].data();
+          for (int s2 = 0; s2 < n; ++s2) {
+            double acc = 0.0;
+            for (SparseRowMatrix::InnerIterator it(pt, s2); it; ++it) acc += prev[it.col()] * it.value();
+            nxt[s2] = acc;
           }
         }
-        block.row(filled) = level[d].transpose();
+        if (d == 0) block.row(filled) = level[0].transpose();
         if (++filled == kBlock) {
           visit(tid, first, block, filled);
           first += filled;
