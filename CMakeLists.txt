@@ -19,6 +19,18 @@ find_package(nlohmann_json 3.10 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(Boost 1.74 REQUIRED COMPONENTS program_options)
 find_package(Threads REQUIRED)
+find_package(mujoco REQUIRED)  # Debian 12: libmujoco-dev (MuJoCo 2.2)
+# Debian's package lists /usr/include/libqhull_r/ as an include directory of mujoco::mujoco
+# without depending on libqhull-dev (MuJoCo's public headers do not need it): keep only the
+# directories that exist.
+get_target_property(BPQL_MUJOCO_INCLUDES mujoco::mujoco INTERFACE_INCLUDE_DIRECTORIES)
+set(BPQL_MUJOCO_EXISTING_INCLUDES "")
+foreach(dir IN LISTS BPQL_MUJOCO_INCLUDES)
+  if(EXISTS "${dir}")
+    list(APPEND BPQL_MUJOCO_EXISTING_INCLUDES "${dir}")
+  endif()
+endforeach()
+set_target_properties(mujoco::mujoco PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${BPQL_MUJOCO_EXISTING_INCLUDES}")
 
 # SuiteSparse (UMFPACK) has no CMake package on Debian 12: find it by hand.
 find_path(UMFPACK_INCLUDE_DIR umfpack.h PATH_SUFFIXES suitesparse REQUIRED)
@@ -36,7 +48,7 @@ add_library(bpql_core STATIC ${BPQL_LIBRARY_SOURCES})
 target_include_directories(bpql_core PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_include_directories(bpql_core SYSTEM PUBLIC ${UMFPACK_INCLUDE_DIR})
 target_link_libraries(bpql_core PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json fmt::fmt
-  ${UMFPACK_LIBRARY} ${AMD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY} Threads::Threads)
+  ${UMFPACK_LIBRARY} ${AMD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY} Threads::Threads mujoco::mujoco)
 target_compile_options(bpql_core PRIVATE ${BPQL_WARNINGS})
 if(BPQL_NATIVE)
   target_compile_options(bpql_core PUBLIC -march=native)

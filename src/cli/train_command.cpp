@@ -43,7 +43,8 @@ int RunTrain(const std::vector<std::string>& args) {
   // clang-format off
   desc.add_options()
       ("help,h", "print this help")
-      ("env", po::value(&c.env)->default_value(c.env), "task: pendulum, mountaincar (continuous), cartpole (discrete: discrete SAC agents)")
+      ("env", po::value(&c.env)->default_value(c.env), "task: pendulum, mountaincar (continuous), cartpole (discrete: discrete SAC agents); MuJoCo: InvertedPendulum, HalfCheetah, Hopper, Walker2d, Swimmer, Reacher")
+      ("model", po::value(&c.model_file), "MuJoCo tasks: load this MJCF file instead of the built-in model (e.g. Gymnasium's asset)")
       ("algo", po::value(&algo)->default_value(algo), "agent: bpql, augmented-sac, normal-sac, delayed-sac, sac (sac needs zero delay)")
       ("obs-delay", po::value(&c.obs_delay)->default_value(c.obs_delay), "observation (and reward, done) delay in steps")
       ("action-delay", po::value(&c.action_delay)->default_value(c.action_delay), "action delay in steps; the agent's delay is the sum of both")

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <numbers>
 
+#include "bpql/deep/mujoco_env.hpp"
+
 namespace bpql::deep {
 
 namespace {
@@ -111,19 +113,39 @@ StepResult ActuatorNoise::Step(const double* action, double* obs) {
   return inner_->Step(noisy_.data(), obs);
 }
 
-std::vector<std::string> EnvironmentNames() { return {"pendulum", "mountaincar", "cartpole"}; }
+std::vector<std::string> EnvironmentNames() {
+  std::vector<std::string> names = {"pendulum", "mountaincar", "cartpole"};
+  for (const std::string& n : MujocoTaskNames()) names.push_back(n);
+  return names;
+}
 
 Status MakeEnvironment(const std::string& name, double actuator_noise, std::uint64_t noise_seed,
                        std::unique_ptr<Environment>* env) {
+  return MakeEnvironment(name, "", actuator_noise, noise_seed, env);
+}
+
+Status MakeEnvironment(const std::string& name, const std::string& model_file, double actuator_noise,
+                       std::uint64_t noise_seed, std::unique_ptr<Environment>* env) {
   std::unique_ptr<Environment> made;
+  MujocoTask task;
+  const bool mujoco = ParseMujocoTask(name, &task);
+  if (!model_file.empty() && !mujoco)
+    return Status::InvalidArgument("a model file applies to the MuJoCo tasks only, not to '" + name + "'");
   if (name == "pendulum")
     made = std::make_unique<Pendulum>();
   else if (name == "mountaincar")
     made = std::make_unique<MountainCarContinuous>();
   else if (name == "cartpole")
     made = std::make_unique<CartPole>();
-  else
-    return Status::InvalidArgument("unknown environment '" + name + "' (pendulum, mountaincar, cartpole)");
+  else if (mujoco) {
+    std::unique_ptr<MujocoEnvironment> m;
+    BPQL_RETURN_IF_ERROR(MujocoEnvironment::Create(task, model_file, &m));
+    made = std::move(m);
+  } else {
+    std::string all;
+    for (const std::string& n : EnvironmentNames()) all += (all.empty() ? "" : ", ") + n;
+    return Status::InvalidArgument("unknown environment '" + name + "' (" + all + ")");
+  }
   if (actuator_noise < 0) return Status::InvalidArgument("actuator noise must be >= 0");
   if (actuator_noise > 0) {
     if (made->discrete()) return Status::InvalidArgument("actuator noise needs a continuous task, not '" + name + "'");

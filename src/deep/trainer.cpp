@@ -121,7 +121,7 @@ EvalPoint Summarise(long step, const std::vector<double>& returns) {
 template <typename Chooser>
 Status RunEvaluation(const TrainConfig& config, long step, Chooser choose, EvalPoint* point) {
   std::unique_ptr<Environment> env;
-  BPQL_RETURN_IF_ERROR(MakeEnvironment(config.env, config.actuator_noise, config.seed + kEvalSeedOffset, &env));
+  BPQL_RETURN_IF_ERROR(MakeEnvironment(config.env, config.model_file, config.actuator_noise, config.seed + kEvalSeedOffset, &env));
   DelayedEnvironment delayed(env.get(), config.obs_delay, config.action_delay);
   const ActionCodec codec(*env);
   const int d = delayed.delay(), a_dim = codec.width();
@@ -149,6 +149,7 @@ Status RunEvaluation(const TrainConfig& config, long step, Chooser choose, EvalP
 nlohmann::json ConfigJson(const TrainConfig& c) {
   nlohmann::json j;
   j["env"] = c.env;
+  j["model"] = c.model_file;
   j["algo"] = AlgorithmName(c.agent.algorithm);
   j["obs_delay"] = c.obs_delay;
   j["action_delay"] = c.action_delay;
@@ -188,7 +189,7 @@ Status ValidateTrainConfig(const TrainConfig& c) {
   if (c.agent.algorithm == Algorithm::kSac && c.obs_delay + c.action_delay != 0)
     return Status::InvalidArgument("--algo sac is the undelayed reference: it needs --obs-delay 0 --action-delay 0");
   std::unique_ptr<Environment> env;
-  Status s = MakeEnvironment(c.env, c.actuator_noise, 0, &env);
+  Status s = MakeEnvironment(c.env, c.model_file, c.actuator_noise, 0, &env);
   if (!s.ok()) return Status::InvalidArgument("--env: " + s.message());
   return Status::Ok();
 }
@@ -197,7 +198,7 @@ Status EvaluateRandomPolicy(const TrainConfig& config, EvalPoint* point) {
   BPQL_RETURN_IF_ERROR(ValidateTrainConfig(config));
   Rng rng(config.seed ^ 0xa11ce);
   std::unique_ptr<Environment> probe;
-  BPQL_RETURN_IF_ERROR(MakeEnvironment(config.env, 0.0, 0, &probe));
+  BPQL_RETURN_IF_ERROR(MakeEnvironment(config.env, config.model_file, 0.0, 0, &probe));
   const ActionCodec codec(*probe);
   return RunEvaluation(
       config, 0, [&](const TemporaryBuffer&, float* action) { codec.Random(rng, action); }, point);
@@ -226,6 +227,7 @@ bool RngFromHex(const std::string& hex, Rng* rng) {
 Status ConfigFromJson(const nlohmann::json& j, TrainConfig* c) {
   try {
     c->env = j.at("env").get<std::string>();
+    c->model_file = j.value("model", std::string());
     BPQL_RETURN_IF_ERROR(ParseAlgorithm(j.at("algo").get<std::string>(), &c->agent.algorithm));
     c->obs_delay = j.at("obs_delay");
     c->action_delay = j.at("action_delay");
@@ -275,7 +277,7 @@ Status RunTraining(const TrainConfig& config, bool resume, TrainResult* result) 
   ConfigureAllocator();
   *result = TrainResult();
   std::unique_ptr<Environment> env;
-  BPQL_RETURN_IF_ERROR(MakeEnvironment(config.env, config.actuator_noise, config.seed ^ 0x4015e, &env));
+  BPQL_RETURN_IF_ERROR(MakeEnvironment(config.env, config.model_file, config.actuator_noise, config.seed ^ 0x4015e, &env));
   DelayedEnvironment delayed(env.get(), config.obs_delay, config.action_delay);
   const ActionCodec codec(*env);
   const int obs_dim = env->observation_dim(), a_dim = codec.width(), d = delayed.delay();

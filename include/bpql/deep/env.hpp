@@ -148,10 +148,15 @@ class ActuatorNoise final : public Environment {
 /// Names accepted by MakeEnvironment.
 std::vector<std::string> EnvironmentNames();
 
-/// Builds the task called `name` ("pendulum", "mountaincar", "cartpole"), wrapped in
+/// Builds the task called `name` ("pendulum", "mountaincar", "cartpole", or a MuJoCo task:
+/// "InvertedPendulum", "HalfCheetah", "Hopper", "Walker2d", "Swimmer", "Reacher"), wrapped in
 /// ActuatorNoise when actuator_noise > 0 (continuous tasks only). Fails with a message
 /// naming the task when it is unknown or the noise does not apply.
 Status MakeEnvironment(const std::string& name, double actuator_noise, std::uint64_t noise_seed,
                        std::unique_ptr<Environment>* env);
+/// The same, with the MuJoCo task's model loaded from the MJCF file `model_file` (empty: the
+/// project's built-in model; non-empty for a non-MuJoCo task is an error).
+Status MakeEnvironment(const std::string& name, const std::string& model_file, double actuator_noise,
+                       std::uint64_t noise_seed, std::unique_ptr<Environment>* env);
 
 }  // namespace bpql::deep

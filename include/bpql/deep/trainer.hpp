@@ -15,6 +15,7 @@ namespace bpql::deep {
 /// Everything a training run depends on. Same configuration, same results.
 struct TrainConfig {
   std::string env = "pendulum";
+  std::string model_file;      // MuJoCo tasks: an MJCF file instead of the built-in model
   int obs_delay = 0;
   int action_delay = 0;
   long steps = 100000;         // agent steps (the blind no-op steps of each reset are extra)
