@@ -314,5 +314,36 @@ TEST(MujocoEnvTest, BadOrUnfittingModelsGiveOneLineErrorsNamingTheFile) {
   std::filesystem::remove_all(dir);
 }
 
+// The CI learning check on MuJoCo. BPQL on InvertedPendulum with an observation delay of 3,
+// seed 0, 5,000 agent steps (1,000 random warm-up steps, then one update per step), 64x64
+// networks, 10 evaluation episodes with the mean action. A uniformly random policy keeps the
+// pole up for 9.5 steps on the same delayed episodes (the 3 no-op steps included); BPQL reaches 78 (seeds 0-2 at 4,000 steps: 86,
+// 88, 101; at 10,000: 92, 90, 95), so the thresholds leave a wide margin. About 5 s on one core.
+TEST(MujocoEnvTest, BpqlOnInvertedPendulumWithDelay3ImprovesOverRandom) {
+  TrainConfig c;
+  c.env = "InvertedPendulum";
+  c.agent.algorithm = Algorithm::kBpql;
+  c.obs_delay = 3;
+  c.steps = 5000;
+  c.seed = 0;
+  c.warmup_steps = 1000;
+  c.update_after = 1000;
+  c.update_every = 1;
+  c.eval_every = 0;
+  c.eval_episodes = 10;
+  c.agent.hidden = {64, 64};
+  EvalPoint random;
+  ASSERT_TRUE(EvaluateRandomPolicy(c, &random).ok());
+  EXPECT_LT(random.mean, 15.0);
+  TrainResult result;
+  const Status s = Train(c, &result);
+  ASSERT_TRUE(s.ok()) << s.message();
+  ASSERT_EQ(result.evals.size(), 1u);
+  EXPECT_GT(result.evals[0].mean, 40.0) << "random policy: " << random.mean;
+  EXPECT_GT(result.evals[0].mean, 4.0 * random.mean);
+  std::printf("InvertedPendulum d=3: random policy %.1f, BPQL after 5k steps %.1f (%.1f s)\n", random.mean,
+              result.evals[0].mean, result.seconds);
+}
+
 }  // namespace
 }  // namespace bpql::deep

@@ -38,6 +38,23 @@ TEST(TrainCommandTest, WritesRunFolderAndReportsFinalEvaluation) {
   std::filesystem::remove_all(dir);
 }
 
+TEST(TrainCommandTest, MujocoTasksTrainWithDelayAndModelFilesAreChecked) {
+  const auto dir = std::filesystem::temp_directory_path() / ("bpql_cli_mujoco_" + std::to_string(getpid()));
+  CliRun r = Cli("train --env HalfCheetah --algo augmented-sac --obs-delay 2 --action-delay 1 --steps 200 --warmup 100 "
+                 "--update-after 100 --eval-every 0 --eval-episodes 1 --hidden 8 --batch 16 --actuator-noise 0.1 --quiet "
+                 "--out " + dir.string());
+  EXPECT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("HalfCheetah d=3: final eval"), std::string::npos) << r.output;
+  std::filesystem::remove_all(dir);
+  r = Cli("train --env Hopper --model " + (std::filesystem::path(BPQL_SOURCE_DIR) / "CMakeLists.txt").string() +
+          " --out " + dir.string());
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("CMakeLists.txt: MuJoCo cannot load the model"), std::string::npos) << r.output;
+  r = Cli("train --env pendulum --model x.xml --out " + dir.string());
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir));
+}
+
 TEST(TrainCommandTest, BadInputExitsWithTwoAndNamesTheOption) {
   CliRun r = Cli("train --algo ppo --out /tmp/x");
   EXPECT_EQ(r.status, 2);
