@@ -1,5 +1,5 @@
-// Environments for the deep trainer: an interface that every task (built-in or, later,
-// MuJoCo) implements, and three classic-control tasks that follow Gymnasium's definitions of
+// Environments for the deep trainer: an interface that every task (built-in or MuJoCo, see
+// mujoco_env.hpp) implements, and three classic-control tasks that follow Gymnasium's definitions of
 // dynamics, reward, termination and time limit: Pendulum-v1, MountainCarContinuous-v0 and
 // CartPole-v1.
 //
