@@ -7,8 +7,11 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <sstream>
+#include <vector>
 
+#include "bpql/json_stream.hpp"
 #include "bpql/policy.hpp"
 
 namespace bpql {
@@ -35,27 +38,37 @@ Status ReadJsonFile(const std::string& path, json* doc) {
 }
 
 Status WriteFileAtomically(const std::string& path, const std::string& text) {
+  return WriteFileAtomically(path, [&text](std::ostream& out) { out.write(text.data(), static_cast<std::streamsize>(text.size())); });
+}
+
+Status WriteFileAtomically(const std::string& path, const std::function<void(std::ostream&)>& write) {
   // "-" is standard output; an existing special file (/dev/null, a pipe) is written in
   // place, since renaming over it would replace the device with a regular file.
   if (path == "-") {
-    std::fwrite(text.data(), 1, text.size(), stdout);
-    return std::fflush(stdout) == 0 ? Status::Ok() : Status::IoError("standard output: write failed");
+    std::cout.flush();
+    write(std::cout);
+    std::cout.flush();
+    return std::cout ? Status::Ok() : Status::IoError("standard output: write failed");
   }
   std::error_code ec;
   const auto status = std::filesystem::status(path, ec);
   if (!ec && std::filesystem::exists(status) && !std::filesystem::is_regular_file(status)) {
     std::ofstream out(path, std::ios::binary);
-    out << text;
+    write(out);
     out.flush();
     return out ? Status::Ok() : Status::IoError(fmt::format("{}: write failed", path));
   }
   const std::string tmp = fmt::format("{}.tmp.{}", path, ::getpid());
   {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    std::ofstream out;
+    std::vector<char> buffer(1 << 20);  // fewer write calls for documents of hundreds of MB
+    out.rdbuf()->pubsetbuf(buffer.data(), static_cast<std::streamsize>(buffer.size()));
+    out.open(tmp, std::ios::binary | std::ios::trunc);
     if (!out) return Status::IoError(fmt::format("{}: cannot be written", path));
-    out << text;
+    write(out);
     out.flush();
     if (!out) {
+      out.close();
       std::remove(tmp.c_str());
       return Status::IoError(fmt::format("{}: write failed", path));
     }
@@ -237,6 +250,17 @@ json PolicyToJson(const AugmentedSpace& space, const RowMatrix& policy) {
   }
   doc["probabilities"] = std::move(rows);
   return doc;
+}
+
+Status WritePolicyFile(const std::string& path, const AugmentedSpace& space, const RowMatrix& policy) {
+  json head;
+  head["format"] = "bpql-policy/1";
+  head["num_states"] = space.num_states();
+  head["num_actions"] = space.num_actions();
+  head["delay"] = space.delay();
+  return WriteFileAtomically(path, [&](std::ostream& out) {
+    WriteJsonObject(out, head, {{"probabilities", [&policy](std::ostream& o) { WriteJsonRows(o, policy); }}});
+  });
 }
 
 Status ReadWeightsFile(const std::string& path, std::int64_t size, Eigen::VectorXd* weights) {

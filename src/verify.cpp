@@ -5,6 +5,8 @@
 #include <chrono>
 #include <cmath>
 
+#include "bpql/json_stream.hpp"
+#include "bpql/mdp_io.hpp"
 #include "bpql/policy.hpp"
 
 namespace bpql {
@@ -138,7 +140,10 @@ Status RunVerify(const FiniteMdp& mdp, const RowMatrix& policy, const VerifyOpti
   return Status::Ok();
 }
 
-nlohmann::json VerifyResultToJson(const FiniteMdp& mdp, const VerifyResult& r) {
+namespace {
+
+// Every key of the document but its arrays.
+nlohmann::json VerifyScalarsJson(const FiniteMdp& mdp, const VerifyResult& r) {
   nlohmann::json doc;
   doc["format"] = "bpql-verify/1";
   doc["mdp_name"] = mdp.name;
@@ -149,13 +154,7 @@ nlohmann::json VerifyResultToJson(const FiniteMdp& mdp, const VerifyResult& r) {
   doc["alpha"] = r.alpha;
   doc["augmented_states"] = r.space.size();
   doc["weights"] = r.weight_source;
-  doc["stationary"] = VectorJson(r.stationary.distribution);
   doc["irreducible"] = r.stationary.irreducible;
-  doc["augmented_values"] = VectorJson(r.augmented.values);
-  doc["augmented_q"] = MatrixJson(r.augmented.q);
-  doc["beta_values"] = VectorJson(r.beta_values.direct);
-  doc["beta_q_projected"] = MatrixJson(r.beta_q_projected.direct);
-  doc["beta_q_sampled"] = MatrixJson(r.beta_q_sampled.q);
   doc["residual_w_norm"] = r.residual_w_norm;
   doc["projection_w_error"] = r.projection_w_error;
   doc["contraction"] = {{"gamma", r.gamma},
@@ -163,9 +162,7 @@ nlohmann::json VerifyResultToJson(const FiniteMdp& mdp, const VerifyResult& r) {
                         {"spectral_radius", r.contraction.spectral_radius},
                         {"bounded", r.contraction.bounded}};
   // Additions beyond the contract's minimum.
-  doc["beta_values_least_squares"] = VectorJson(r.beta_values_least_squares);
   doc["q_residual_w_norm"] = r.q_residual_w_norm;
-  doc["beta_q_sampled_weight"] = MatrixJson(r.beta_q_sampled.weight);
   nlohmann::json phases = nlohmann::json::object();
   for (const auto& [name, seconds] : r.phase_seconds) phases[name] = seconds;
   doc["diagnostics"] = {
@@ -195,6 +192,41 @@ nlohmann::json VerifyResultToJson(const FiniteMdp& mdp, const VerifyResult& r) {
       {"seconds_total", r.seconds_total},
       {"seconds_beta_q_sampled", r.seconds_sampled}};
   return doc;
+}
+
+// The arrays of the document, in the order they are written.
+std::vector<JsonMemberWriter> VerifyArrayWriters(const VerifyResult& r) {
+  const auto numbers = [](const Eigen::VectorXd& v) { return [&v](std::ostream& o) { WriteJsonNumbers(o, v); }; };
+  const auto rows = [](const auto& x) { return [&x](std::ostream& o) { WriteJsonRows(o, x); }; };
+  return {{"beta_values", numbers(r.beta_values.direct)},
+          {"beta_values_least_squares", numbers(r.beta_values_least_squares)},
+          {"beta_q_projected", rows(r.beta_q_projected.direct)},
+          {"beta_q_sampled", rows(r.beta_q_sampled.q)},
+          {"beta_q_sampled_weight", rows(r.beta_q_sampled.weight)},
+          {"stationary", numbers(r.stationary.distribution)},
+          {"augmented_values", numbers(r.augmented.values)},
+          {"augmented_q", rows(r.augmented.q)}};
+}
+
+}  // namespace
+
+nlohmann::json VerifyResultToJson(const FiniteMdp& mdp, const VerifyResult& r) {
+  nlohmann::json doc = VerifyScalarsJson(mdp, r);
+  doc["stationary"] = VectorJson(r.stationary.distribution);
+  doc["augmented_values"] = VectorJson(r.augmented.values);
+  doc["augmented_q"] = MatrixJson(r.augmented.q);
+  doc["beta_values"] = VectorJson(r.beta_values.direct);
+  doc["beta_q_projected"] = MatrixJson(r.beta_q_projected.direct);
+  doc["beta_q_sampled"] = MatrixJson(r.beta_q_sampled.q);
+  doc["beta_values_least_squares"] = VectorJson(r.beta_values_least_squares);
+  doc["beta_q_sampled_weight"] = MatrixJson(r.beta_q_sampled.weight);
+  return doc;
+}
+
+Status WriteVerifyResultFile(const std::string& path, const FiniteMdp& mdp, const VerifyResult& r) {
+  const nlohmann::json head = VerifyScalarsJson(mdp, r);
+  const std::vector<JsonMemberWriter> tail = VerifyArrayWriters(r);
+  return WriteFileAtomically(path, [&](std::ostream& out) { WriteJsonObject(out, head, tail); });
 }
 
 std::string VerifyReport(const FiniteMdp& mdp, const VerifyResult& r) {

@@ -42,6 +42,32 @@ TEST(MdpIoTest, PolicyRoundTripAndAtomicWrite) {
   std::filesystem::remove(path);
 }
 
+TEST(MdpIoTest, StreamedPolicyFileReadsBackExactly) {
+  for (int delay : {0, 1, 3}) {
+    AugmentedSpace space;
+    ASSERT_TRUE(AugmentedSpace::Create(4, 3, delay, &space).ok());
+    const RowMatrix policy = SoftmaxPolicy(space, 11 + delay, 0.3);
+    const auto path = (std::filesystem::temp_directory_path() / "bpql_policy_streamed.json").string();
+    ASSERT_TRUE(WritePolicyFile(path, space, policy).ok());
+    RowMatrix back;
+    const Status st = ReadPolicyFile(path, space, &back);
+    ASSERT_TRUE(st.ok()) << st.message();
+    EXPECT_EQ((back - policy).cwiseAbs().maxCoeff(), 0.0) << "delay " << delay;
+    nlohmann::json doc;
+    ASSERT_TRUE(ReadJsonFile(path, &doc).ok());
+    EXPECT_EQ(doc, PolicyToJson(space, policy)) << "delay " << delay;
+    std::filesystem::remove(path);
+  }
+}
+
+TEST(MdpIoTest, FailedStreamedWriteLeavesNoFile) {
+  const auto path = (std::filesystem::temp_directory_path() / "no_such_folder_bpql" / "out.json").string();
+  const Status st = WriteFileAtomically(path, [](std::ostream& out) { out << "{}"; });
+  EXPECT_FALSE(st.ok());
+  EXPECT_NE(st.message().find(path), std::string::npos) << st.message();
+  EXPECT_FALSE(std::filesystem::exists(path));
+}
+
 TEST(MdpIoTest, AtomicWriteLeavesSpecialFilesInPlace) {
   ASSERT_TRUE(WriteFileAtomically("/dev/null", "{}").ok());
   EXPECT_TRUE(std::filesystem::is_character_file("/dev/null"));

@@ -4,6 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
+
+#include "bpql/mdp_io.hpp"
 #include "bpql/policy.hpp"
 #include "dense_reference.hpp"
 #include "random_cases.hpp"
@@ -164,6 +167,32 @@ TEST(VerifyPropertyTest, UniformWeightsCanBreakTheContraction) {
     worst = std::max(worst, r.contraction.modulus / 0.9);
   }
   EXPECT_GT(worst, 1.0 + 1e-6);
+}
+
+TEST(VerifyTest, StreamedResultFileIsTheSameDocument) {
+  // Both engines, and a case with undefined (NaN → null) sampled beta Q-values.
+  for (VerifyEngine engine : {VerifyEngine::kExplicit, VerifyEngine::kMatrixFree}) {
+    testing::BuiltCase b;
+    ASSERT_TRUE(MakeGarnet(6, 3, 2, 5, 0.9, &b.mdp).ok());
+    ASSERT_TRUE(AugmentedSpace::Create(6, 3, 2, &b.space).ok());
+    b.policy = SoftmaxPolicy(b.space, 5, 1.0);
+    b.policy.col(2).setZero();  // action 2 never taken: its sampled beta Q is undefined
+    for (Eigen::Index i = 0; i < b.policy.rows(); ++i) b.policy.row(i) /= b.policy.row(i).sum();
+    VerifyOptions options;
+    options.delay = 2;
+    options.alpha = 0.2;
+    options.engine = engine;
+    VerifyResult r;
+    const Status st = RunVerify(b.mdp, b.policy, options, &r);
+    ASSERT_TRUE(st.ok()) << st.message();
+    ASSERT_TRUE(r.beta_q_sampled.q.array().isNaN().any());
+    const auto path = (std::filesystem::temp_directory_path() / "bpql_verify_streamed.json").string();
+    ASSERT_TRUE(WriteVerifyResultFile(path, b.mdp, r).ok());
+    nlohmann::json doc;
+    ASSERT_TRUE(ReadJsonFile(path, &doc).ok());
+    EXPECT_EQ(doc, VerifyResultToJson(b.mdp, r)) << r.engine;
+    std::filesystem::remove(path);
+  }
 }
 
 TEST(VerifyTest, RefusesRequestsThatDoNotFitInMemory) {

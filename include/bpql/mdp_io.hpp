@@ -4,6 +4,8 @@
 #pragma once
 
 #include <nlohmann/json.hpp>
+#include <functional>
+#include <ostream>
 #include <string>
 
 #include "bpql/augmented.hpp"
@@ -33,5 +35,10 @@ Status ReadJsonFile(const std::string& path, nlohmann::json* doc);
 /// reader never sees half a file. "-" writes to standard output; an existing special file
 /// (a device or a pipe) is written in place.
 Status WriteFileAtomically(const std::string& path, const std::string& text);
+/// As above, with the contents written by `write` into a buffered stream, so a large
+/// document never has to exist in memory as one string.
+Status WriteFileAtomically(const std::string& path, const std::function<void(std::ostream&)>& write);
+/// Writes a bpql-policy/1 file (as PolicyToJson, streamed) atomically.
+Status WritePolicyFile(const std::string& path, const AugmentedSpace& space, const RowMatrix& policy);
 
 }  // namespace bpql

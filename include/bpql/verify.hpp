@@ -82,8 +82,11 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
 /// Refuses (ResourceExhausted) before allocating when the estimate exceeds the memory limit.
 Status RunVerify(const FiniteMdp& mdp, const RowMatrix& policy, const VerifyOptions& options, VerifyResult* result);
 
-/// The bpql-verify/1 document.
+/// The bpql-verify/1 document, as a tree (convenient for small problems and for tests).
 nlohmann::json VerifyResultToJson(const FiniteMdp& mdp, const VerifyResult& result);
+/// Writes the same document to `path` atomically, streaming the arrays: at j ≈ 3·10^6 this is
+/// a few times faster than dumping VerifyResultToJson and needs no memory beyond the result.
+Status WriteVerifyResultFile(const std::string& path, const FiniteMdp& mdp, const VerifyResult& result);
 /// A readable report for a terminal.
 std::string VerifyReport(const FiniteMdp& mdp, const VerifyResult& result);
 

@@ -246,7 +246,7 @@ int RunLearn(const std::vector<std::string>& argv) {
   if (!curve_path.empty())
     if (Status st = WriteFileAtomically(curve_path, curve.str()); !st.ok()) return Fail(st);
   if (!write_policy.empty())
-    if (Status st = WriteFileAtomically(write_policy, PolicyToJson(space, final_policy).dump(1) + "\n"); !st.ok())
+    if (Status st = WritePolicyFile(write_policy, space, final_policy); !st.ok())
       return Fail(st);
   if (!quiet) std::fputs(report.c_str(), stdout);
   return kExitOk;

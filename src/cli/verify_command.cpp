@@ -130,11 +130,11 @@ int RunVerify(const std::vector<std::string>& argv) {
   VerifyResult result;
   if (Status st = bpql::RunVerify(mdp, policy, options, &result); !st.ok()) return Fail(st);
   if (!json_path.empty())
-    if (Status st = WriteFileAtomically(json_path, VerifyResultToJson(mdp, result).dump(1) + "\n"); !st.ok()) return Fail(st);
+    if (Status st = WriteVerifyResultFile(json_path, mdp, result); !st.ok()) return Fail(st);
   if (!write_mdp.empty())
     if (Status st = WriteFileAtomically(write_mdp, MdpToJson(mdp).dump(1) + "\n"); !st.ok()) return Fail(st);
   if (!write_policy.empty())
-    if (Status st = WriteFileAtomically(write_policy, PolicyToJson(space, policy).dump(1) + "\n"); !st.ok()) return Fail(st);
+    if (Status st = WritePolicyFile(write_policy, space, policy); !st.ok()) return Fail(st);
   if (!quiet) std::fputs(VerifyReport(mdp, result).c_str(), stdout);
   return kExitOk;
 }
