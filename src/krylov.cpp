@@ -7,6 +7,26 @@
 
 namespace bpql {
 
+namespace {
+
+// BiCGSTAB's vector work, fused into five passes per iteration and shared by the threads
+// (at j ≈ 3·10^6 the eleven separate single-threaded Eigen passes cost as much as the two
+// operator products). Static schedules keep the reductions reproducible for a fixed number
+// of threads.
+constexpr Eigen::Index kParallelSize = 1 << 15;
+
+double Dot(const Eigen::VectorXd& x, const Eigen::VectorXd& y) {
+  const Eigen::Index size = x.size();
+  const double* a = x.data();
+  const double* b = y.data();
+  double sum = 0.0;
+#pragma omp parallel for simd schedule(static) reduction(+ : sum) if (size > kParallelSize)
+  for (Eigen::Index i = 0; i < size; ++i) sum += a[i] * b[i];
+  return sum;
+}
+
+}  // namespace
+
 Status BiCgStab(const LinearOperator& apply, const Eigen::VectorXd& b, double tolerance, int max_iterations,
                 Eigen::VectorXd* x, KrylovReport* report) {
   const Eigen::Index size = b.size();
@@ -18,38 +38,75 @@ Status BiCgStab(const LinearOperator& apply, const Eigen::VectorXd& b, double to
     return Status::Ok();
   }
   Eigen::VectorXd r(size), r0(size), p(size), v(size), s(size), t(size);
+  double* const xd = x->data();
+  double* const rd = r.data();
+  double* const r0d = r0.data();
+  double* const pd = p.data();
+  double* const sd = s.data();
+  const double* const bd = b.data();
+  // v and t are the operator's outputs: re-read their data after each product, in case it
+  // reallocated them.
+  const double* vd = v.data();
+  const double* td = t.data();
+  const bool parallel = size > kParallelSize;
   const double target = tolerance * b_norm;
   // The recurrence residual drifts from the true one b - Ax; when it claims convergence
   // (or breaks down) the true residual is recomputed and the method restarted from x.
   constexpr int kRestarts = 8;
   for (int restart = 0; restart <= kRestarts && report->iterations < max_iterations; ++restart) {
     apply(*x, &t);
-    r = b - t;
-    if (r.norm() <= target) break;
-    r0 = r;
-    p.setZero();
-    v.setZero();
-    double rho = 1.0, alpha = 1.0, omega = 1.0;
+    td = t.data();
+    double rr = 0.0;
+#pragma omp parallel for simd schedule(static) reduction(+ : rr) if (parallel)
+    for (Eigen::Index i = 0; i < size; ++i) {
+      rd[i] = bd[i] - td[i];
+      r0d[i] = rd[i];
+      pd[i] = 0.0;
+      v[i] = 0.0;
+      rr += rd[i] * rd[i];
+    }
+    if (std::sqrt(rr) <= target) break;
+    double rho = 1.0, alpha = 1.0, omega = 1.0, rho_new = rr;  // r0 = r: r0·r = r·r
     while (report->iterations < max_iterations) {
       ++report->iterations;
-      const double rho_new = r0.dot(r);
       if (rho_new == 0.0 || omega == 0.0) break;
       const double beta = (rho_new / rho) * (alpha / omega);
       rho = rho_new;
-      p = r + beta * (p - omega * v);
+#pragma omp parallel for simd schedule(static) if (parallel)
+      for (Eigen::Index i = 0; i < size; ++i) pd[i] = rd[i] + beta * (pd[i] - omega * vd[i]);
       apply(p, &v);
-      alpha = rho / r0.dot(v);
-      s = r - alpha * v;
-      if (s.norm() <= target) {
-        *x += alpha * p;
+      vd = v.data();
+      alpha = rho / Dot(r0, v);
+      double ss = 0.0;
+#pragma omp parallel for simd schedule(static) reduction(+ : ss) if (parallel)
+      for (Eigen::Index i = 0; i < size; ++i) {
+        sd[i] = rd[i] - alpha * vd[i];
+        ss += sd[i] * sd[i];
+      }
+      if (std::sqrt(ss) <= target) {
+#pragma omp parallel for simd schedule(static) if (parallel)
+        for (Eigen::Index i = 0; i < size; ++i) xd[i] += alpha * pd[i];
         break;
       }
       apply(s, &t);
-      const double tt = t.squaredNorm();
-      omega = tt > 0.0 ? t.dot(s) / tt : 0.0;
-      *x += alpha * p + omega * s;
-      r = s - omega * t;
-      if (r.norm() <= target) break;
+      td = t.data();
+      double tt = 0.0, ts = 0.0;
+#pragma omp parallel for simd schedule(static) reduction(+ : tt, ts) if (parallel)
+      for (Eigen::Index i = 0; i < size; ++i) {
+        tt += td[i] * td[i];
+        ts += td[i] * sd[i];
+      }
+      omega = tt > 0.0 ? ts / tt : 0.0;
+      double r_sq = 0.0, r0r = 0.0;
+#pragma omp parallel for simd schedule(static) reduction(+ : r_sq, r0r) if (parallel)
+      for (Eigen::Index i = 0; i < size; ++i) {
+        xd[i] += alpha * pd[i] + omega * sd[i];
+        rd[i] = sd[i] - omega * td[i];
+        r_sq += rd[i] * rd[i];
+        r0r += r0d[i] * rd[i];
+      }
+      rho_new = r0r;
+      if (std::sqrt(r_sq) <= target) break;
     }
   }
   apply(*x, &t);

@@ -51,8 +51,12 @@ Status MatrixFreeStationary(const AugmentedOperators& ops, const FiniteMdp& mdp,
   if (out->classes.num_closed_classes() == 1) {
     const LinearOperator apply = [&](const Eigen::VectorXd& x, Eigen::VectorXd* y) {
       ops.ApplyChainTranspose(x, y);
-      *y = x - *y;
-      y->array() += x.sum() / j;
+      const double shift = x.sum() / j;
+      double* yd = y->data();
+      const double* xd = x.data();
+      const std::int64_t size = space.size();
+#pragma omp parallel for simd schedule(static)
+      for (std::int64_t i = 0; i < size; ++i) yd[i] = xd[i] - yd[i] + shift;
     };
     const Eigen::VectorXd rhs = Eigen::VectorXd::Constant(space.size(), 1.0 / j);
     KrylovReport report;
@@ -187,7 +191,10 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
   {
     const LinearOperator apply = [&](const Eigen::VectorXd& x, Eigen::VectorXd* y) {
       ops.ApplyChain(x, y);
-      *y = x - gamma * *y;
+      double* yd = y->data();
+      const double* xd = x.data();
+#pragma omp parallel for simd schedule(static)
+      for (std::int64_t i = 0; i < j; ++i) yd[i] = xd[i] - gamma * yd[i];
     };
     KrylovReport report;
     // Start from the belief projection B V_β: it is within ||V̄ - BV_β||_W of the answer,
@@ -224,26 +231,39 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
     RowMatrix work(j, m);
     Eigen::VectorXd value(j);
     Eigen::MatrixXd projected;
-    // F(Q)(:, a) = G_a⁺ Bᵀ D_a P̄_a (sum_a' π̄_a' ∘ B Q(:, a') + x0), the linear part plus x0's.
-    auto project = [&](const Eigen::MatrixXd& q, const Eigen::VectorXd& offset, Eigen::MatrixXd* f) {
+    // F(Q)(:, a) = G_a⁺ Bᵀ D_a P̄_a (sum_a' π̄_a' ∘ B Q(:, a') + c H), the linear part plus c H's.
+    // The elementwise passes are fused and threaded: each is a pass over j x m numbers.
+    auto project = [&](const Eigen::MatrixXd& q, double entropy_scale, Eigen::MatrixXd* f) {
       ops.ApplyBelief(q, &work);
-      value = work.cwiseProduct(policy).rowwise().sum() + offset;
+      double* wk = work.data();
+      const double* pi = policy.data();
+      double* val = value.data();
+      const double* h = entropy.data();
+      const double* wt = w.data();
+#pragma omp parallel for schedule(static)
+      for (std::int64_t i = 0; i < j; ++i) {
+        double sum = entropy_scale * h[i];
+        for (int a = 0; a < m; ++a) sum += wk[i * m + a] * pi[i * m + a];
+        val[i] = sum;
+      }
       ops.ApplyAllActionTransitions(value, &work);
-      work.array() *= policy.array();
-      work.array().colwise() *= w.array();
+      wk = work.data();
+#pragma omp parallel for schedule(static)
+      for (std::int64_t i = 0; i < j; ++i)
+        for (int a = 0; a < m; ++a) wk[i * m + a] *= pi[i * m + a] * wt[i];
       ops.ApplyBeliefTranspose(work, &projected);
       f->resize(n, m);
       for (int a = 0; a < m; ++a) f->col(a) = ga_pinv[a].inverse * projected.col(a);
     };
     // Right-hand side: G_a⁺(G_a R(:, a) + γ Bᵀ D_a P̄_a (α H)).
     Eigen::MatrixXd rhs_q, zero_q = Eigen::MatrixXd::Zero(n, m);
-    project(zero_q, alpha * entropy, &rhs_q);
+    project(zero_q, alpha, &rhs_q);
     rhs_q *= gamma;
     for (int a = 0; a < m; ++a) rhs_q.col(a) += ga_pinv[a].inverse * (gram_a[a] * mdp.rewards.col(a));
     const LinearOperator apply = [&](const Eigen::VectorXd& x, Eigen::VectorXd* y) {
       const Eigen::Map<const Eigen::MatrixXd> q(x.data(), n, m);
       Eigen::MatrixXd f;
-      project(q, Eigen::VectorXd::Zero(j), &f);
+      project(q, 0.0, &f);
       *y = x - gamma * Eigen::Map<const Eigen::VectorXd>(f.data(), n * m);
     };
     // Start from the one-step look-ahead of the beta values, Q(:, a) = R(:, a) + γ P_a V_β:
@@ -261,7 +281,7 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
     // One application of the projected operator: its fixed-point residual stands in for the
     // iteration-versus-direct difference of the explicit engine.
     Eigen::MatrixXd f;
-    project(out.beta_q_projected.direct, alpha * entropy, &f);
+    project(out.beta_q_projected.direct, alpha, &f);
     Eigen::MatrixXd backup = gamma * f;
     for (int a = 0; a < m; ++a) backup.col(a) += ga_pinv[a].inverse * (gram_a[a] * mdp.rewards.col(a));
     out.beta_q_projected.iterated = backup;
