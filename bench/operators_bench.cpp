@@ -168,16 +168,24 @@ void Grid(benchmark::internal::Benchmark* b) {
   b->Unit(benchmark::kMicrosecond);
 }
 
-BENCHMARK(OperatorChainMatrixFree)->Apply(Grid);
+// The matrix-free operators also at j = 2,952,450, where the work arrays (24 MB a vector,
+// 71 MB for π̄) no longer fit in the last-level cache; the explicit matrices would take
+// gigabytes and minutes to build there.
+void GridWithOutOfCache(benchmark::internal::Benchmark* b) {
+  Grid(b);
+  b->Args({50, 3, 10, 5});  // j = 2,952,450
+}
+
+BENCHMARK(OperatorChainMatrixFree)->Apply(GridWithOutOfCache);
 BENCHMARK(OperatorChainExplicit)->Apply(Grid);
-BENCHMARK(OperatorChainTransposeMatrixFree)->Apply(Grid);
+BENCHMARK(OperatorChainTransposeMatrixFree)->Apply(GridWithOutOfCache);
 BENCHMARK(OperatorChainTransposeExplicit)->Apply(Grid);
-BENCHMARK(OperatorBeliefMatrixFree)->Apply(Grid);
+BENCHMARK(OperatorBeliefMatrixFree)->Apply(GridWithOutOfCache);
 BENCHMARK(OperatorBeliefExplicit)->Apply(Grid);
-BENCHMARK(OperatorBeliefTransposeMatrixFree)->Apply(Grid);
+BENCHMARK(OperatorBeliefTransposeMatrixFree)->Apply(GridWithOutOfCache);
 BENCHMARK(OperatorBeliefTransposeExplicit)->Apply(Grid);
 BENCHMARK(OperatorBeliefGramMatrixFree)->Apply(Grid);
-BENCHMARK(OperatorAllActionsMatrixFree)->Apply(Grid);
+BENCHMARK(OperatorAllActionsMatrixFree)->Apply(GridWithOutOfCache);
 
 }  // namespace
 

@@ -82,6 +82,7 @@ class SacAgent final : public Agent {
     const int b = c.batch_size, a = c.act_dim;
     replay_.MakeBatch(b, &batch_);
     actor_cache_ = actor_.MakeCache(b);
+    next_actor_cache_ = actor_.MakeCache(b);
     q1_cache_ = q1_.MakeCache(b);
     q2_cache_ = q2_.MakeCache(b);
     q1_target_cache_ = q1_target_.MakeCache(b);
@@ -89,6 +90,7 @@ class SacAgent final : public Agent {
     actor_one_ = actor_.MakeCache(1);
     critic_in_ = Matrix::Zero(critic_dim_ + a, b);
     noise_ = Matrix::Zero(a, b);
+    next_noise_ = Matrix::Zero(a, b);
     t_ = Matrix::Zero(a, b);
     log_prob_ = RowVector::Zero(b);
     target_ = RowVector::Zero(b);
@@ -172,13 +174,20 @@ class SacAgent final : public Agent {
     stats.alpha = alpha;
 
     // Soft target: y = r + gamma (1 - done) (min_i Q_i^tar(s', a') - alpha log pi(a'|s̄')).
+    // Both actor passes see the actor before this update's step, so they run side by side;
+    // the noise is drawn in the order of the passes, as it always was.
+    FillNormal(rng, &next_noise_);
     FillNormal(rng, &noise_);
-    actor_.Forward(next_actor_state, actor_cache_);
-    SampleSquashedGaussian(actor_cache_.output(), noise_, c_.log_scale_sum, &t_, &log_prob_);
+    Twin([&](int i) {
+      if (i == 0) actor_.Forward(next_actor_state, next_actor_cache_);
+      else actor_.Forward(actor_state, actor_cache_);
+    });
+    SampleSquashedGaussian(next_actor_cache_.output(), next_noise_, c_.log_scale_sum, &t_, &log_prob_);
     critic_in_.topRows(critic_dim_) = next_critic_state;
     critic_in_.bottomRows(a) = t_;
-    q1_target_.Forward(critic_in_, q1_target_cache_);
-    q2_target_.Forward(critic_in_, q2_target_cache_);
+    // The twin critics are independent until their minimum: with two threads each runs on
+    // its own thread, whole (no product is split), so the result is the same as on one.
+    Twin([&](int i) { target_critic(i).Forward(critic_in_, target_cache(i)); });
     target_ = batch_.reward.array() +
               c_.gamma * batch_.not_terminated.array() *
                   (q1_target_cache_.output().row(0).array().min(q2_target_cache_.output().row(0).array()) -
@@ -187,23 +196,18 @@ class SacAgent final : public Agent {
     // Critic step on 0.5 (Q_i(s, a) - y)^2.
     critic_in_.topRows(critic_dim_) = critic_state;
     critic_in_.bottomRows(a) = batch_.action;
-    q1_.Forward(critic_in_, q1_cache_);
-    q2_.Forward(critic_in_, q2_cache_);
-    d_q1_.row(0) = (q1_cache_.output().row(0) - target_) * inv_b;
-    d_q2_.row(0) = (q2_cache_.output().row(0) - target_) * inv_b;
+    Twin([&](int i) {
+      critic(i).Forward(critic_in_, critic_cache(i));
+      critic_delta(i).row(0) = (critic_cache(i).output().row(0) - target_) * inv_b;
+      critic(i).Backward(critic_cache(i), critic_delta(i), &critic_grad(i), nullptr);
+      critic_adam(i).Step(critic(i).params(), critic_grad(i));
+    });
     stats.critic_loss = 0.25f * static_cast<float>(c_.batch_size) * (d_q1_.squaredNorm() + d_q2_.squaredNorm());
-    q1_.Backward(q1_cache_, d_q1_, &g_q1_, nullptr);
-    q2_.Backward(q2_cache_, d_q2_, &g_q2_, nullptr);
-    adam_q1_.Step(q1_.params(), g_q1_);
-    adam_q2_.Step(q2_.params(), g_q2_);
 
     // Actor step on alpha log pi(a|s̄) - min_i Q_i(s, a), a reparameterised.
-    FillNormal(rng, &noise_);
-    actor_.Forward(actor_state, actor_cache_);
     SampleSquashedGaussian(actor_cache_.output(), noise_, c_.log_scale_sum, &t_, &log_prob_);
     critic_in_.bottomRows(a) = t_;
-    q1_.Forward(critic_in_, q1_cache_);
-    q2_.Forward(critic_in_, q2_cache_);
+    Twin([&](int i) { critic(i).Forward(critic_in_, critic_cache(i)); });
     float min_q_sum = 0.0f;
     for (int b = 0; b < c_.batch_size; ++b) {
       const float v1 = q1_cache_.output()(0, b), v2 = q2_cache_.output()(0, b);
@@ -212,8 +216,7 @@ class SacAgent final : public Agent {
       d_q2_(0, b) = first ? 0.0f : -inv_b;
       min_q_sum += first ? v1 : v2;
     }
-    q1_.Backward(q1_cache_, d_q1_, nullptr, &d_in1_);
-    q2_.Backward(q2_cache_, d_q2_, nullptr, &d_in2_);
+    Twin([&](int i) { critic(i).Backward(critic_cache(i), critic_delta(i), nullptr, i == 0 ? &d_in1_ : &d_in2_); });
     d_t_ = d_in1_.bottomRows(a) + d_in2_.bottomRows(a);
     d_log_prob_.setConstant(alpha * inv_b);
     SquashedGaussianBackward(actor_cache_.output(), noise_, t_, d_t_, d_log_prob_, &d_actor_out_);
@@ -229,8 +232,7 @@ class SacAgent final : public Agent {
 
     if (c_.algorithm == Algorithm::kDelayedSac) stats.model_loss = ModelStep();
 
-    q1_target_.PolyakUpdate(q1_, c_.polyak);
-    q2_target_.PolyakUpdate(q2_, c_.polyak);
+    Twin([&](int i) { target_critic(i).PolyakUpdate(critic(i), c_.polyak); });
     return stats;
   }
 
@@ -304,6 +306,20 @@ class SacAgent final : public Agent {
   }
   bool replay_has_actor() const { return UsesAugmentedActor(); }
   bool replay_has_critic() const { return c_.algorithm != Algorithm::kAugmentedSac; }
+  // Twin critic i (0 or 1) and what belongs to it.
+  Mlp& critic(int i) { return i == 0 ? q1_ : q2_; }
+  Mlp& target_critic(int i) { return i == 0 ? q1_target_ : q2_target_; }
+  MlpCache& critic_cache(int i) { return i == 0 ? q1_cache_ : q2_cache_; }
+  MlpCache& target_cache(int i) { return i == 0 ? q1_target_cache_ : q2_target_cache_; }
+  Matrix& critic_delta(int i) { return i == 0 ? d_q1_ : d_q2_; }
+  Vector& critic_grad(int i) { return i == 0 ? g_q1_ : g_q2_; }
+  Adam& critic_adam(int i) { return i == 0 ? adam_q1_ : adam_q2_; }
+  // Runs f(0) and f(1), on the two threads when SetMlpThreads(2) is on.
+  template <typename F>
+  static void Twin(F&& f) {
+    auto part = [&f](int i) { f(i); };
+    RunInTwoParts(part);
+  }
 
   // One step of the forward model on 0.5 ||model(y, c) - (y' - y)||^2 over true transitions.
   float ModelStep() {
@@ -327,9 +343,9 @@ class SacAgent final : public Agent {
   Mlp actor_, q1_, q2_, q1_target_, q2_target_, model_;
   Adam adam_actor_, adam_q1_, adam_q2_, adam_alpha_, adam_model_;
   Vector g_actor_, g_q1_, g_q2_, g_model_, log_alpha_, g_log_alpha_;
-  MlpCache actor_cache_, q1_cache_, q2_cache_, q1_target_cache_, q2_target_cache_, actor_one_, model_cache_,
+  MlpCache actor_cache_, next_actor_cache_, q1_cache_, q2_cache_, q1_target_cache_, q2_target_cache_, actor_one_, model_cache_,
       model_one_;
-  Matrix critic_in_, noise_, t_, d_q1_, d_q2_, d_in1_, d_in2_, d_t_, d_actor_out_, act_in_, noise_one_, t_one_;
+  Matrix critic_in_, noise_, next_noise_, t_, d_q1_, d_q2_, d_in1_, d_in2_, d_t_, d_actor_out_, act_in_, noise_one_, t_one_;
   Matrix model_in_, model_d_, predict_in_;
   RowVector log_prob_, target_, d_log_prob_, log_prob_one_;
 };

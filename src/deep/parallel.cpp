@@ -8,6 +8,10 @@ namespace bpql::deep {
 
 namespace {
 
+// True on a thread while it runs a part: nested parts (a twin critic's products) then run
+// on that thread alone, which also keeps the worker from being asked to wait for itself.
+thread_local bool t_inside_part = false;
+
 // A worker that spins briefly for new work (products come back to back within an update),
 // then sleeps on the atomic until notified.
 class Worker {
@@ -24,7 +28,9 @@ class Worker {
     done_.store(false, std::memory_order_relaxed);
     generation_.fetch_add(1, std::memory_order_release);
     generation_.notify_one();
+    t_inside_part = true;
     part.call(part.object, 1);
+    t_inside_part = false;
     // Spin briefly (the halves take about the same time), then sleep: on a loaded machine the
     // worker may be descheduled, and spinning would only take its core away.
     for (int spin = 0; spin < 20000; ++spin)
@@ -44,6 +50,7 @@ class Worker {
       }
       seen = now;
       if (stop_.load()) return;
+      t_inside_part = true;  // the worker only ever runs parts
       job_.call(job_.object, 0);
       done_.store(true, std::memory_order_release);
       done_.notify_one();
@@ -73,10 +80,10 @@ void SetMlpThreads(int threads) {
   if (g_threads == 2) TheWorker();
 }
 
-int MlpThreads() { return g_threads; }
+int MlpThreads() { return t_inside_part ? 1 : g_threads; }
 
 void RunInTwoParts(PartFunction part) {
-  if (g_threads == 2) {
+  if (g_threads == 2 && !t_inside_part) {
     TheWorker().Run(part);
   } else {
     part.call(part.object, 0);

@@ -8,6 +8,8 @@
 
 #include <gtest/gtest.h>
 
+#include "bpql/deep/parallel.hpp"
+
 namespace bpql::deep {
 namespace {
 
@@ -131,6 +133,43 @@ TEST(AgentTest, UpdatesTouchNoNewPagesForEveryAlgorithm) {
     const long before = MinorFaults();
     for (int k = 0; k < 10; ++k) agent->Update(rng);
     EXPECT_LE(MinorFaults() - before, 4) << AlgorithmName(algo);
+  }
+}
+
+// With two threads the twin critics and the two actor passes run side by side, and the
+// actor's products are split by rows: the same updates up to float rounding, for every agent.
+TEST(AgentTest, TwoThreadUpdatesMatchOneThread) {
+  for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kNormalSac,
+                         Algorithm::kDelayedSac}) {
+    std::vector<UpdateStats> runs[2];
+    for (int threads : {1, 2}) {
+      SetMlpThreads(threads);
+      Rng rng(21);
+      AgentConfig c = SmallConfig(algo, 5, 2, 3);
+      c.hidden = {128, 128};  // wide enough that the actor's products are split
+      c.batch_size = 128;
+      std::unique_ptr<Agent> agent;
+      ASSERT_TRUE(MakeAgent(c, rng, &agent).ok());
+      Rng data(3);
+      std::vector<float> aug(5 + 6), s(5), act(2), aug2(5 + 6), s2(5);
+      for (int i = 0; i < 400; ++i) {
+        for (auto* v : {&aug, &aug2, &s, &s2}) for (float& x : *v) x = static_cast<float>(data.Normal());
+        for (float& x : act) x = static_cast<float>(data.Uniform(-1, 1));
+        ExpandedTransition t{aug.data(), s.data(), act.data(), static_cast<float>(data.Normal()), aug2.data(),
+                             s2.data(), i % 50 == 49};
+        AgentStep step{s.data(), act.data(), t.reward, s2.data(), t.terminated, &t};
+        agent->Observe(step);
+      }
+      for (int k = 0; k < 5; ++k) runs[threads - 1].push_back(agent->Update(rng));
+    }
+    SetMlpThreads(1);
+    for (int k = 0; k < 5; ++k) {
+      const UpdateStats &a = runs[0][k], &b = runs[1][k];
+      EXPECT_NEAR(a.critic_loss, b.critic_loss, 1e-4f * (1.0f + std::abs(a.critic_loss))) << AlgorithmName(algo);
+      EXPECT_NEAR(a.actor_loss, b.actor_loss, 1e-4f * (1.0f + std::abs(a.actor_loss))) << AlgorithmName(algo);
+      EXPECT_NEAR(a.alpha, b.alpha, 1e-6f) << AlgorithmName(algo);
+      EXPECT_NEAR(a.model_loss, b.model_loss, 1e-4f * (1.0f + std::abs(a.model_loss))) << AlgorithmName(algo);
+    }
   }
 }
 
