@@ -69,7 +69,7 @@ int RunTrain(const std::vector<std::string>& args) {
       ("alpha", po::value(&c.agent.initial_alpha)->default_value(c.agent.initial_alpha), "initial temperature (tuned towards entropy -|A|)")
       ("out", po::value(&c.run_dir), "run folder to write (required unless --resume)")
       ("resume", po::value<std::string>(), "continue the run in this folder exactly, up to --steps in total (its other options come from its config.json)")
-      ("threads", po::value<int>()->default_value(1), "threads for the network products: 1 or 2")
+      ("threads", po::value<int>()->default_value(1), "threads inside each update: 1 or 2 (the twin critics side by side)")
       ("quiet", "no progress line");
   // clang-format on
   po::variables_map vm;
