@@ -54,7 +54,7 @@ void Report(benchmark::State& state, const Problem& p, double bytes_per_item) {
 // Arguments: n, m, d, branching.
 void OperatorChainMatrixFree(benchmark::State& state) {
   auto& p = GetProblem(state, false);
-  Eigen::VectorXd out(p.space.size());
+  Eigen::VectorXd out = Eigen::VectorXd::Zero(p.space.size());  // touched before timing
   for (auto _ : state) {
     p.ops->ApplyChain(p.x, &out);
     benchmark::DoNotOptimize(out.data());
@@ -64,7 +64,7 @@ void OperatorChainMatrixFree(benchmark::State& state) {
 }
 void OperatorChainExplicit(benchmark::State& state) {
   auto& p = GetProblem(state, true);
-  Eigen::VectorXd out(p.space.size());
+  Eigen::VectorXd out = Eigen::VectorXd::Zero(p.space.size());  // touched before timing
   for (auto _ : state) {
     out.noalias() = p.chain * p.x;
     benchmark::DoNotOptimize(out.data());
@@ -73,7 +73,7 @@ void OperatorChainExplicit(benchmark::State& state) {
 }
 void OperatorChainTransposeMatrixFree(benchmark::State& state) {
   auto& p = GetProblem(state, false);
-  Eigen::VectorXd out(p.space.size());
+  Eigen::VectorXd out = Eigen::VectorXd::Zero(p.space.size());  // touched before timing
   for (auto _ : state) {
     p.ops->ApplyChainTranspose(p.x, &out);
     benchmark::DoNotOptimize(out.data());
@@ -82,7 +82,7 @@ void OperatorChainTransposeMatrixFree(benchmark::State& state) {
 }
 void OperatorChainTransposeExplicit(benchmark::State& state) {
   auto& p = GetProblem(state, true);
-  Eigen::VectorXd out(p.space.size());
+  Eigen::VectorXd out = Eigen::VectorXd::Zero(p.space.size());  // touched before timing
   for (auto _ : state) {
     out.noalias() = p.chain.transpose() * p.x;
     benchmark::DoNotOptimize(out.data());
@@ -91,7 +91,7 @@ void OperatorChainTransposeExplicit(benchmark::State& state) {
 }
 void OperatorBeliefMatrixFree(benchmark::State& state) {
   auto& p = GetProblem(state, false);
-  Eigen::VectorXd out(p.space.size());
+  Eigen::VectorXd out = Eigen::VectorXd::Zero(p.space.size());  // touched before timing
   for (auto _ : state) {
     p.ops->ApplyBelief(p.v, &out);
     benchmark::DoNotOptimize(out.data());
@@ -100,7 +100,7 @@ void OperatorBeliefMatrixFree(benchmark::State& state) {
 }
 void OperatorBeliefExplicit(benchmark::State& state) {
   auto& p = GetProblem(state, true);
-  Eigen::VectorXd out(p.space.size());
+  Eigen::VectorXd out = Eigen::VectorXd::Zero(p.space.size());  // touched before timing
   for (auto _ : state) {
     out.noalias() = p.belief_sparse * p.v;
     benchmark::DoNotOptimize(out.data());
@@ -151,7 +151,7 @@ void OperatorBeliefGramMatrixFree(benchmark::State& state) {
 }
 void OperatorAllActionsMatrixFree(benchmark::State& state) {
   auto& p = GetProblem(state, false);
-  RowMatrix out;
+  RowMatrix out = RowMatrix::Zero(p.space.size(), state.range(1));  // touched before timing
   for (auto _ : state) {
     p.ops->ApplyAllActionTransitions(p.x, &out);
     benchmark::DoNotOptimize(out.data());

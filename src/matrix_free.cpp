@@ -106,7 +106,10 @@ void AugmentedOperators::ApplyChainTranspose(const Eigen::VectorXd& x, Eigen::Ve
   const std::int64_t tiles = (lead + kChainTile - 1) / kChainTile;
 #pragma omp parallel if (j > 4096)
   {
-    std::vector<double> flows(static_cast<std::size_t>(n) * m * kChainTile * m);
+    // n m² kChainTile doubles (1.8 MB for n = 50, m = 3): kept per thread across calls, since
+    // a fresh buffer of this size is mapped anew by glibc and costs ~450 page faults a call.
+    thread_local std::vector<double> flows;
+    flows.resize(static_cast<std::size_t>(n) * m * kChainTile * m);
 #pragma omp for schedule(dynamic)
     for (std::int64_t tile = 0; tile < tiles; ++tile) {
       const std::int64_t r0 = tile * kChainTile, r1 = std::min(lead, r0 + kChainTile);
