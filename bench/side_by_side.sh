@@ -5,17 +5,31 @@
 # a folder holding OpenBLAS's libblas.so.3 (e.g. unpacked from libopenblas0-pthread with
 # `apt-get download` and `dpkg -x`, leaving the system's BLAS alternative alone). OpenBLAS
 # 0.3.21 picks its AVX2 kernels on this processor; OPENBLAS_CORETYPE=SkylakeX selects AVX-512.
-#   OPENBLAS_DIR=... bash bench/side_by_side.sh [BUILD_DIR] [THREADS]
+#
+# PyTorch is measured in every split of at most THREADS threads between its own intra-op
+# threads and OpenBLAS's (with both at 2 the four threads fight over two cores), and the ratio
+# is taken against its best. Rounds alternate the two tools, since this VM's speed drifts.
+#   OPENBLAS_DIR=... bash bench/side_by_side.sh [BUILD_DIR] [THREADS] [ROUNDS]
 set -euo pipefail
 build=${1:-build}
 threads=${2:-2}
-ours=$("$build/bpql_bench" --benchmark_filter="DeepUpdate/bpql/$threads/" --benchmark_min_time=5 \
-        --benchmark_format=json 2>/dev/null |
-      /usr/bin/python3 -c 'import json,sys; b=json.load(sys.stdin)["benchmarks"][0]; print("%.1f" % b["updates/s"])')
-echo "bpql (C++, Eigen) threads=$threads: $ours updates/s"
-torch_line=$(LD_LIBRARY_PATH="${OPENBLAS_DIR:-}${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" \
-  OPENBLAS_CORETYPE="${OPENBLAS_CORETYPE:-SkylakeX}" OPENBLAS_NUM_THREADS="$threads" \
-  /usr/bin/python3 "$(dirname "$0")/bpql_update_torch.py" --threads "$threads" --seconds 10)
-echo "$torch_line"
-theirs=$(echo "$torch_line" | sed -E 's/.*: ([0-9.]+) updates\/s/\1/')
-/usr/bin/python3 -c "print(f'ratio C++ / PyTorch: {$ours / $theirs:.2f}x')"
+rounds=${3:-1}
+if [ "$threads" -ge 2 ]; then splits="1:1 1:2 2:1 2:2"; else splits="1:1"; fi
+for round in $(seq "$rounds"); do
+  ours=$("$build/bpql_bench" --benchmark_filter="DeepUpdate/bpql/$threads/" --benchmark_min_time=5 \
+          --benchmark_format=json 2>/dev/null |
+        /usr/bin/python3 -c 'import json,sys; b=json.load(sys.stdin)["benchmarks"][0]; print("%.1f" % b["updates/s"])')
+  echo "round $round: bpql (C++, Eigen) threads=$threads: $ours updates/s"
+  best=0
+  for split in $splits; do
+    torch_threads=${split%:*}
+    blas_threads=${split#*:}
+    line=$(LD_LIBRARY_PATH="${OPENBLAS_DIR:-}${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" \
+      OPENBLAS_CORETYPE="${OPENBLAS_CORETYPE:-SkylakeX}" OPENBLAS_NUM_THREADS="$blas_threads" \
+      /usr/bin/python3 "$(dirname "$0")/bpql_update_torch.py" --threads "$torch_threads" --seconds 10)
+    rate=$(echo "$line" | sed -E 's/.*: ([0-9.]+) updates\/s/\1/')
+    echo "round $round: pytorch intra-op threads=$torch_threads, OpenBLAS threads=$blas_threads: $rate updates/s"
+    best=$(/usr/bin/python3 -c "print(max($best, $rate))")
+  done
+  /usr/bin/python3 -c "print(f'round $round: ratio C++ ($threads threads) / best PyTorch: {$ours / $best:.2f}x')"
+done
