@@ -1,10 +1,9 @@
 // bpql: command-line front end. Thin: parsing and printing here, all work in bpql_core.
-#include <malloc.h>
-
 #include <cstdio>
 #include <string>
 #include <vector>
 
+#include "bpql/allocation.hpp"
 #include "commands.hpp"
 
 namespace bpql::cli {
@@ -34,11 +33,8 @@ void PrintUsage(std::FILE* out) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  // Keep freed work arrays (up to 1 GiB each) in the heap for the next phase. glibc would
-  // otherwise map each large vector afresh and touch every 4 KiB page again, at about 9 µs a
-  // fault here: a quarter of `bpql verify`'s time at d = 10.
-  mallopt(M_MMAP_THRESHOLD, 1 << 30);
-  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  // Freed work arrays stay in the heap for the next phase (see allocation.hpp).
+  bpql::KeepFreedMemoryInHeap();
   if (argc < 2) {
     PrintUsage(stderr);
     return bpql::cli::kExitBadInput;

@@ -1,8 +1,7 @@
 #include "bpql/deep/mlp.hpp"
 
+#include "bpql/allocation.hpp"
 #include "bpql/deep/parallel.hpp"
-
-#include <malloc.h>
 
 #include <cmath>
 #include <cstring>
@@ -18,8 +17,7 @@ void ConfigureAllocator() {
   // Eigen's GEMM takes blocking workspaces above 128 KiB from malloc on every product. glibc's
   // dynamic mmap threshold normally recycles them after the first free; pinning both
   // thresholds keeps it so (no mmap per temporary, no trimming of the heap top) regardless.
-  mallopt(M_MMAP_THRESHOLD, 1 << 30);
-  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  KeepFreedMemoryInHeap();
 }
 
 Mlp::Mlp(std::vector<int> sizes) : sizes_(std::move(sizes)) {
