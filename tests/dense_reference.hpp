@@ -128,6 +128,10 @@ inline DenseReference ComputeDenseReference(const FiniteMdp& mdp, int d, const E
   r.projection = r.belief * gram_pinv * r.belief.transpose() * dmat;
   const Eigen::MatrixXd lstd = r.belief.transpose() * dmat * (r.belief - gamma * r.chain * r.belief);
   r.beta_values = lstd.colPivHouseholderQr().solve(r.belief.transpose() * dmat * soft_reward);
+  // With transient states the Gram matrix can be singular, and LSTD's solutions then differ by
+  // null(G) (directions B z that vanish wherever ρ > 0). The contract's V_β is the iteration
+  // from 0 with G⁺, which stays in range(G): the component G⁺G V of any solution V.
+  r.beta_values = gram_pinv * (gram * r.beta_values);
   // W-norm of Π_W γP̄ and spectral radius, from the j x j matrices.
   const Eigen::VectorXd root = r.stationary.cwiseSqrt();
   const Eigen::MatrixXd op = gamma * r.projection * r.chain;
@@ -156,6 +160,13 @@ inline DenseReference ComputeDenseReference(const FiniteMdp& mdp, int d, const E
     const Eigen::MatrixXd a_mat = phi.transpose() * xi.asDiagonal() * (phi - gamma * next_phi);
     const Eigen::VectorXd theta = a_mat.colPivHouseholderQr().solve(phi.transpose() * xi.asDiagonal() * target_const);
     r.beta_q_projected = Eigen::Map<const Eigen::MatrixXd>(theta.data(), n, m);
+    // As for V_β: the features' Gram is block diagonal, G_a = Bᵀ diag(ρ π̄_a) B, and the
+    // contract's Q_β(:, a) is the component in range(G_a).
+    for (int a = 0; a < m; ++a) {
+      const Eigen::MatrixXd g_a = r.belief.transpose() * (r.stationary.cwiseProduct(policy.col(a))).asDiagonal() * r.belief;
+      const Eigen::MatrixXd g_a_pinv = g_a.completeOrthogonalDecomposition().pseudoInverse();
+      r.beta_q_projected.col(a) = g_a_pinv * (g_a * r.beta_q_projected.col(a));
+    }
   }
   // beta_q_sampled from the hidden-window chain h = (s_{t-d}, ..., s_t; a_{t-d}, ..., a_{t-1}).
   {

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
+
 #include <filesystem>
 
 #include "bpql/mdp_io.hpp"
@@ -39,11 +41,27 @@ TEST_P(DenseReferenceTest, EveryContractQuantityMatchesTo1e8) {
   const auto ref = testing::ComputeDenseReference(built.mdp, c.delay, Eigen::MatrixXd(built.policy), c.alpha);
   const double tol = Tolerance(1e-8);
   SCOPED_TRACE(c.Describe());
-  if (!r.stationary.irreducible) GTEST_SKIP() << "reducible chain: the dense reference assumes one closed class";
-  EXPECT_LE(MaxAbsDifference(r.stationary.distribution, ref.stationary), tol);
   EXPECT_LE(MaxAbsDifference(BeliefMatrix(built.mdp, built.space), ref.belief), tol);
   EXPECT_LE(MaxAbsDifference(r.augmented.values, ref.values), tol);
   EXPECT_LE(MaxAbsDifference(r.augmented.q, ref.q), tol);
+  const Eigen::VectorXd& rho = r.stationary.distribution;
+  if (r.stationary.classes.num_closed_classes() > 1) {
+    // Several closed classes: ρ is not unique (the verifier's is the limit from the uniform
+    // law, the dense reference's least squares picks another), and neither is anything
+    // weighted by it. Check what is determined: the chain really has several stationary
+    // laws, and ρ is one of them for the independently built dense chain.
+    EXPECT_FALSE(r.stationary.irreducible);
+    const Eigen::VectorXcd eigenvalues = Eigen::EigenSolver<Eigen::MatrixXd>(ref.chain, false).eigenvalues();
+    int unit = 0;
+    for (Eigen::Index i = 0; i < eigenvalues.size(); ++i) unit += std::abs(eigenvalues[i] - 1.0) < 1e-8 ? 1 : 0;
+    EXPECT_EQ(unit, r.stationary.classes.num_closed_classes());
+    EXPECT_LE((ref.chain.transpose() * rho - rho).lpNorm<1>(), tol);
+    EXPECT_NEAR(rho.sum(), 1.0, tol);
+    EXPECT_GE(rho.minCoeff(), 0.0);
+    return;
+  }
+  // One closed class (transient states, if any, have ρ = 0): ρ is unique.
+  EXPECT_LE(MaxAbsDifference(rho, ref.stationary), tol);
   EXPECT_LE(MaxAbsDifference(r.beta_values.direct, ref.beta_values), tol);
   EXPECT_LE(MaxAbsDifference(r.beta_q_projected.direct, ref.beta_q_projected), tol);
   EXPECT_LE(MaxAbsDifference(r.beta_q_sampled.q, ref.beta_q_sampled), tol);
