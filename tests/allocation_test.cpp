@@ -2,7 +2,8 @@
 #include "bpql/allocation.hpp"
 
 #include <gtest/gtest.h>
-#include <sys/resource.h>
+
+#include "test_util.hpp"
 
 #include <cstring>
 #include <memory>
@@ -10,11 +11,7 @@
 namespace bpql {
 namespace {
 
-long MinorFaults() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  return usage.ru_minflt;
-}
+using bpql::testing::MinorFaults;
 
 TEST(AllocationTest, FreedLargeArraysAreReusedWithoutNewPageFaults) {
   KeepFreedMemoryInHeap();

@@ -1,8 +1,10 @@
 // Test helpers: a tolerance scaled by BPQL_TEST_TOLERANCE_SCALE (loosen on exotic platforms
-// without editing tests), and small matrix comparisons.
+// without editing tests), small matrix comparisons, and the process's page-fault count.
 #pragma once
 
 #include <Eigen/Dense>
+#include <sys/resource.h>
+
 #include <cmath>
 #include <cstdlib>
 #include <string>
@@ -34,6 +36,13 @@ double MaxAbsDifference(const A& a, const B& b) {
       worst = std::max(worst, std::abs(x - y));
     }
   return worst;
+}
+
+/// Minor page faults of this process so far: allocation-free code adds none.
+inline long MinorFaults() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_minflt;
 }
 
 }  // namespace bpql::testing

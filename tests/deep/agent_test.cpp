@@ -1,12 +1,13 @@
 #include "bpql/deep/agent.hpp"
 
-#include <sys/resource.h>
 #include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
 
 #include <gtest/gtest.h>
+
+#include "test_util.hpp"
 
 #include "bpql/deep/parallel.hpp"
 
@@ -105,11 +106,7 @@ TEST(AgentTest, ConfigurationErrorsAreReported) {
   EXPECT_FALSE(ParseAlgorithm("td3", &algo).ok());
 }
 
-long MinorFaults() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  return usage.ru_minflt;
-}
+using bpql::testing::MinorFaults;
 
 // Every agent's update is allocation-free: after warm-up, updates of the paper-sized
 // networks touch no new pages.

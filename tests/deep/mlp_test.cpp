@@ -1,11 +1,12 @@
 #include "bpql/deep/mlp.hpp"
 
-#include <sys/resource.h>
 
 #include <cmath>
 #include <sstream>
 
 #include <gtest/gtest.h>
+
+#include "test_util.hpp"
 
 namespace bpql::deep {
 namespace {
@@ -138,11 +139,7 @@ TEST(MlpTest, AdamFirstStepIsLearningRateTimesSignAndMinimisesQuadratic) {
   EXPECT_LT((p - t).norm(), 1e-2f);
 }
 
-long MinorFaults() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  return usage.ru_minflt;
-}
+using bpql::testing::MinorFaults;
 
 // The allocation-free contract: after a warm-up pass, repeated 256x256 forward/backward passes
 // (whose GEMM workspaces exceed glibc's initial mmap threshold) touch no new pages.
