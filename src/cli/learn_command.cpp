@@ -26,11 +26,7 @@ namespace bpql::cli {
 
 namespace {
 
-int Fail(const Status& status) {
-  std::fprintf(stderr, "bpql learn: %s\n", status.message().c_str());
-  const bool bad_input = status.code() == StatusCode::kInvalidArgument || status.code() == StatusCode::kResourceExhausted;
-  return bad_input ? kExitBadInput : kExitFailure;
-}
+int Fail(const Status& status) { return ReportFailure("learn", status); }
 
 struct Distances {
   double max_sampled = 0, w_sampled = 0, max_projected = 0, w_projected = 0;

@@ -1,5 +1,7 @@
 #include "parse_options.hpp"
 
+#include "commands.hpp"
+
 #include <cstdio>
 
 namespace po = boost::program_options;
@@ -19,6 +21,12 @@ bool ParseCommandLine(const char* name, const po::options_description& desc, con
     return false;
   }
   return true;
+}
+
+int ReportFailure(const char* name, const Status& status) {
+  std::fprintf(stderr, "bpql %s: %s\n", name, status.message().c_str());
+  const bool bad_input = status.code() == StatusCode::kInvalidArgument || status.code() == StatusCode::kResourceExhausted;
+  return bad_input ? kExitBadInput : kExitFailure;
 }
 
 }  // namespace bpql::cli

@@ -5,7 +5,13 @@
 #include <string>
 #include <vector>
 
+#include "bpql/status.hpp"
+
 namespace bpql::cli {
+
+/// Prints "bpql NAME: message" on stderr and returns the exit status for `status`: 2 for bad
+/// input or a refused request (InvalidArgument, ResourceExhausted), 1 for any other failure.
+int ReportFailure(const char* name, const Status& status);
 
 /// Parses `args` against `desc` (and `positional`, if given) into `vm`. On a parse error
 /// prints the one-line message "bpql NAME: what (bpql NAME --help lists the options)" on

@@ -28,11 +28,7 @@ namespace bpql::cli {
 
 namespace {
 
-int Fail(const Status& status) {
-  std::fprintf(stderr, "bpql sweep: %s\n", status.message().c_str());
-  const bool bad_input = status.code() == StatusCode::kInvalidArgument || status.code() == StatusCode::kResourceExhausted;
-  return bad_input ? kExitBadInput : kExitFailure;
-}
+int Fail(const Status& status) { return ReportFailure("sweep", status); }
 
 struct Summary {
   double mean = 0, std = 0, min = 0, max = 0;

@@ -19,11 +19,7 @@ namespace bpql::cli {
 
 namespace {
 
-int Fail(const Status& status) {
-  std::fprintf(stderr, "bpql verify: %s\n", status.message().c_str());
-  const bool bad_input = status.code() == StatusCode::kInvalidArgument || status.code() == StatusCode::kResourceExhausted;
-  return bad_input ? kExitBadInput : kExitFailure;
-}
+int Fail(const Status& status) { return ReportFailure("verify", status); }
 
 SolveMethod ParseMethod(const std::string& text, bool* ok) {
   *ok = true;
