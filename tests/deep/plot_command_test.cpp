@@ -1,4 +1,3 @@
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cstdio>
@@ -8,23 +7,12 @@
 
 #include <gtest/gtest.h>
 
+#include "cli_run.hpp"
+
 namespace {
 
-struct CliRun {
-  int status;
-  std::string output;
-};
-
-CliRun Cli(const std::string& args) {
-  const std::string command = std::string(BPQL_CLI_PATH) + " " + args + " 2>&1";
-  CliRun r{0, ""};
-  FILE* pipe = popen(command.c_str(), "r");
-  char buffer[4096];
-  while (std::fgets(buffer, sizeof buffer, pipe) != nullptr) r.output += buffer;
-  const int raw = pclose(pipe);
-  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-  return r;
-}
+using bpql::testing::Cli;
+using bpql::testing::CliRun;
 
 TEST(PlotCommandTest, DrawsCurvesOfRunFoldersAsPng) {
   const auto base = std::filesystem::temp_directory_path() / ("bpql_cli_plot_" + std::to_string(getpid()));
