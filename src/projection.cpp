@@ -52,15 +52,9 @@ double BeliefProjection::WNorm(const Eigen::VectorXd& x) const {
   return std::sqrt(std::max(0.0, x.dot(weights_->cwiseProduct(x))));
 }
 
-namespace {
-
-// For a gamma-contraction the distance to the fixed point is at most change * γ / (1 - γ),
-// so stopping there makes `tolerance` a bound on the error rather than on the step.
-bool Converged(double change, double scale, double tolerance, double gamma) {
+bool ProjectedIterationConverged(double change, double scale, double tolerance, double gamma) {
   return change * gamma / (1.0 - gamma) <= tolerance * (1.0 + scale);
 }
-
-}  // namespace
 
 Status SolveBetaValues(const BeliefProjection& projection, const SparseRowMatrix& chain, double gamma,
                        const Eigen::VectorXd& soft_reward, const ProjectedIterationOptions& options,
@@ -92,7 +86,7 @@ Status SolveBetaValues(const BeliefProjection& projection, const SparseRowMatrix
       out.iterated.swap(next);
       out.iterations = k;
       if (!std::isfinite(change)) break;
-      if (Converged(change, scale, options.tolerance, gamma)) {
+      if (ProjectedIterationConverged(change, scale, options.tolerance, gamma)) {
         out.converged = true;
         break;
       }
@@ -162,7 +156,7 @@ Status SolveBetaQProjected(const FiniteMdp& mdp, const AugmentedSpace& space, co
       out.iterated.swap(next);
       out.iterations = k;
       if (!std::isfinite(change)) break;
-      if (Converged(change, scale, options.tolerance, gamma)) {
+      if (ProjectedIterationConverged(change, scale, options.tolerance, gamma)) {
         out.converged = true;
         break;
       }

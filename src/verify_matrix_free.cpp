@@ -176,7 +176,7 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
       bv.iterated.swap(next);
       bv.iterations = k;
       if (!std::isfinite(change)) break;
-      if (change * gamma / (1.0 - gamma) <= options.iteration.tolerance * (1.0 + scale)) {
+      if (ProjectedIterationConverged(change, scale, options.iteration.tolerance, gamma)) {
         bv.converged = true;
         break;
       }

@@ -50,6 +50,11 @@ struct ProjectedIterationOptions {
   bool run_iteration = true;  // the direct solve always runs
 };
 
+/// The stopping rule of the projected iterations: for a γ-contraction the distance to the
+/// fixed point is at most change·γ/(1−γ), so `tolerance` bounds the error, not the step.
+/// `change` = ||x_{k+1} − x_k||_∞, `scale` = ||x_k||_∞.
+bool ProjectedIterationConverged(double change, double scale, double tolerance, double gamma);
+
 struct BetaValues {
   Eigen::VectorXd direct;    // solution of (I - γ M) V = c, M = G⁺BᵀD P̄_π B, c = G⁺BᵀD R̄soft
   Eigen::VectorXd iterated;  // V ← G⁺BᵀD (R̄soft + γ P̄_π B V) from V = 0, operator applied each step
