@@ -25,18 +25,23 @@ double Dot(const Eigen::VectorXd& x, const Eigen::VectorXd& y) {
   return sum;
 }
 
+// Common start of both solvers: x sized to b (zero if it was not), a fresh report, and ||b||;
+// for b = 0 the answer is x = 0, set here.
+double StartSolve(const Eigen::VectorXd& b, Eigen::VectorXd* x, KrylovReport* report) {
+  if (x->size() != b.size()) x->setZero(b.size());
+  *report = {};
+  const double b_norm = b.norm();
+  if (b_norm == 0.0) x->setZero();
+  return b_norm;
+}
+
 }  // namespace
 
 Status BiCgStab(const LinearOperator& apply, const Eigen::VectorXd& b, double tolerance, int max_iterations,
                 Eigen::VectorXd* x, KrylovReport* report) {
   const Eigen::Index size = b.size();
-  if (x->size() != size) x->setZero(size);
-  const double b_norm = b.norm();
-  *report = {};
-  if (b_norm == 0.0) {
-    x->setZero();
-    return Status::Ok();
-  }
+  const double b_norm = StartSolve(b, x, report);
+  if (b_norm == 0.0) return Status::Ok();
   Eigen::VectorXd r(size), r0(size), p(size), v(size), s(size), t(size);
   double* const xd = x->data();
   double* const rd = r.data();
@@ -120,13 +125,8 @@ Status BiCgStab(const LinearOperator& apply, const Eigen::VectorXd& b, double to
 Status Gmres(const LinearOperator& apply, const Eigen::VectorXd& b, double tolerance, int max_iterations,
              Eigen::VectorXd* x, KrylovReport* report) {
   const Eigen::Index size = b.size();
-  if (x->size() != size) x->setZero(size);
-  *report = {};
-  const double b_norm = b.norm();
-  if (b_norm == 0.0) {
-    x->setZero();
-    return Status::Ok();
-  }
+  const double b_norm = StartSolve(b, x, report);
+  if (b_norm == 0.0) return Status::Ok();
   Eigen::VectorXd ax;
   apply(*x, &ax);
   Eigen::VectorXd r = b - ax;
