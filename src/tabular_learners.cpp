@@ -56,6 +56,17 @@ TabularLearner::TabularLearner(const FiniteMdp& mdp, const AugmentedSpace& space
                                                                      : options.temperature.target_entropy;
 }
 
+void TabularLearner::AugmentedPolicyRow(const RowMatrix& learned, std::int64_t s_bar, double* p, double* log_p) const {
+  if (options_.evaluation_mode) {
+    for (int a = 0; a < m_; ++a) {
+      p[a] = options_.fixed_policy(s_bar, a);
+      log_p[a] = log_fixed_(s_bar, a);
+    }
+    return;
+  }
+  Softmax(&learned(s_bar, 0), p, log_p);
+}
+
 void TabularLearner::Softmax(const double* v, double* p, double* log_p) const {
   double top = v[0];
   for (int a = 1; a < m_; ++a) top = std::max(top, v[a]);
@@ -120,19 +131,8 @@ BpqlLearner::BpqlLearner(const FiniteMdp& mdp, const AugmentedSpace& space, cons
   }
 }
 
-void BpqlLearner::PolicyRow(std::int64_t s_bar, double* p, double* log_p) const {
-  if (options_.evaluation_mode) {
-    for (int a = 0; a < m_; ++a) {
-      p[a] = options_.fixed_policy(s_bar, a);
-      log_p[a] = log_fixed_(s_bar, a);
-    }
-    return;
-  }
-  Softmax(&mean_q_(s_bar, 0), p, log_p);
-}
-
 int BpqlLearner::Act(std::int64_t augmented_state) {
-  PolicyRow(augmented_state, p_.data(), log_p_.data());
+  AugmentedPolicyRow(mean_q_, augmented_state, p_.data(), log_p_.data());
   return Sample(p_.data());
 }
 
@@ -140,7 +140,7 @@ void BpqlLearner::Learn(const StepOutcome& outcome) {
   if (!outcome.has_transition) return;
   const DelayedTransition& tr = outcome.transition;
   // Equation (24): the successor's soft value under π̄(·|s̄_{t+1}) with Q_β at s_{t+1}.
-  PolicyRow(tr.next_augmented_state, p_.data(), log_p_.data());
+  AugmentedPolicyRow(mean_q_, tr.next_augmented_state, p_.data(), log_p_.data());
   for (int a = 0; a < m_; ++a) v_[static_cast<std::size_t>(a)] = q_(tr.next_state, a);
   const double target = tr.reward + gamma_ * SoftValue(v_.data(), p_.data(), log_p_.data());
   std::int64_t& visits = visits_(tr.state, tr.action);
@@ -152,7 +152,7 @@ void BpqlLearner::Learn(const StepOutcome& outcome) {
   const double eta = options_.policy_rate;
   for (int a = 0; a < m_; ++a) mean_q_(tr.augmented_state, a) += eta * (q_(tr.state, a) - mean_q_(tr.augmented_state, a));
   if (options_.temperature.automatic) {
-    PolicyRow(tr.augmented_state, p_.data(), log_p_.data());
+    AugmentedPolicyRow(mean_q_, tr.augmented_state, p_.data(), log_p_.data());
     TuneTemperature(p_.data(), log_p_.data());
   }
 }
@@ -175,33 +175,22 @@ AugmentedLearner::AugmentedLearner(const FiniteMdp& mdp, const AugmentedSpace& s
   if (options_.evaluation_mode) log_fixed_ = LogPolicy(options_.fixed_policy);
 }
 
-void AugmentedLearner::PolicyRow(std::int64_t s_bar, double* p, double* log_p) const {
-  if (options_.evaluation_mode) {
-    for (int a = 0; a < m_; ++a) {
-      p[a] = options_.fixed_policy(s_bar, a);
-      log_p[a] = log_fixed_(s_bar, a);
-    }
-    return;
-  }
-  Softmax(&q_(s_bar, 0), p, log_p);
-}
-
 int AugmentedLearner::Act(std::int64_t augmented_state) {
-  PolicyRow(augmented_state, p_.data(), log_p_.data());
+  AugmentedPolicyRow(q_, augmented_state, p_.data(), log_p_.data());
   return Sample(p_.data());
 }
 
 void AugmentedLearner::Learn(const StepOutcome& outcome) {
   if (!outcome.has_transition) return;
   const DelayedTransition& tr = outcome.transition;
-  PolicyRow(tr.next_augmented_state, p_.data(), log_p_.data());
+  AugmentedPolicyRow(q_, tr.next_augmented_state, p_.data(), log_p_.data());
   const double target = tr.reward + gamma_ * SoftValue(&q_(tr.next_augmented_state, 0), p_.data(), log_p_.data());
   std::int64_t& visits = visits_(tr.augmented_state, tr.action);
   q_(tr.augmented_state, tr.action) += options_.critic_step(visits) * (target - q_(tr.augmented_state, tr.action));
   ++visits;
   ++updates_;
   if (options_.temperature.automatic && !options_.evaluation_mode) {
-    PolicyRow(tr.augmented_state, p_.data(), log_p_.data());
+    AugmentedPolicyRow(q_, tr.augmented_state, p_.data(), log_p_.data());
     TuneTemperature(p_.data(), log_p_.data());
   }
 }

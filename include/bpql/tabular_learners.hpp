@@ -94,6 +94,9 @@ class TabularLearner {
   double SoftValue(const double* q, const double* p, const double* log_p) const;
   /// Automatic temperature step at a state whose policy has log-probabilities log_p.
   void TuneTemperature(const double* p, const double* log_p);
+  /// π̄(·|s̄) and its logarithm for the learners on augmented states: the fixed policy in
+  /// evaluation mode (from log_fixed_), otherwise softmax(learned(s̄, ·)/α).
+  void AugmentedPolicyRow(const RowMatrix& learned, std::int64_t s_bar, double* p, double* log_p) const;
   /// Draws the behaviour action: uniform with probability ε, otherwise from p.
   int Sample(const double* p) {
     if (options_.exploration > 0.0 && rng_.Uniform() < options_.exploration)
@@ -111,6 +114,7 @@ class TabularLearner {
   std::int64_t updates_ = 0;
   Rng rng_;
   mutable std::vector<double> p_, log_p_, v_;  // scratch of size m
+  RowMatrix log_fixed_;  // log π̄ of the fixed policy, set by learners that evaluate one
 };
 
 /// Tabular BPQL. The beta critic Q_β (n x m) is trained on Algorithm 1's tuples with the
@@ -133,11 +137,9 @@ class BpqlLearner : public TabularLearner {
   const Eigen::Matrix<std::int64_t, Eigen::Dynamic, Eigen::Dynamic>& visits() const { return visits_; }
 
  private:
-  void PolicyRow(std::int64_t s_bar, double* p, double* log_p) const;
   Eigen::MatrixXd q_;
   Eigen::Matrix<std::int64_t, Eigen::Dynamic, Eigen::Dynamic> visits_;
   RowMatrix mean_q_;  // M (j x m)
-  RowMatrix log_fixed_;
 };
 
 /// Augmented soft Q-learning: a table Q̄ (j x m) trained on (s̄_t, a_t, r_t, s̄_{t+1}) with
@@ -152,10 +154,8 @@ class AugmentedLearner : public TabularLearner {
   const RowMatrix& augmented_q() const { return q_; }
 
  private:
-  void PolicyRow(std::int64_t s_bar, double* p, double* log_p) const;
   RowMatrix q_;
   Eigen::Matrix<std::int64_t, Eigen::Dynamic, Eigen::Dynamic> visits_;
-  RowMatrix log_fixed_;
 };
 
 /// "Normal" learning that ignores the delay: soft Q-learning on Q(o, a) (n x m) over the
