@@ -1,7 +1,8 @@
 #include "discrete_agent.hpp"
 
 #include <cmath>
-#include <fstream>
+
+#include "agent_state.hpp"
 
 namespace bpql::deep {
 
@@ -230,49 +231,27 @@ class DiscreteSacAgent final : public Agent {
   }
 
   Status Save(const std::string& dir) const override {
-    BPQL_RETURN_IF_ERROR(actor_.SaveFile(dir + "/actor.bin"));
-    BPQL_RETURN_IF_ERROR(q1_.SaveFile(dir + "/critic1.bin"));
-    BPQL_RETURN_IF_ERROR(q2_.SaveFile(dir + "/critic2.bin"));
-    BPQL_RETURN_IF_ERROR(q1_target_.SaveFile(dir + "/critic1_target.bin"));
-    BPQL_RETURN_IF_ERROR(q2_target_.SaveFile(dir + "/critic2_target.bin"));
-    if (c_.algorithm == Algorithm::kDelayedSac) BPQL_RETURN_IF_ERROR(model_.SaveFile(dir + "/model.bin"));
-    const std::string path = dir + "/optimizer.bin";
-    std::ofstream out(path, std::ios::binary);
-    if (!out) return Status::IoError(path + ": cannot open for writing");
-    BPQL_RETURN_IF_ERROR(adam_actor_.Save(out));
-    BPQL_RETURN_IF_ERROR(adam_q1_.Save(out));
-    BPQL_RETURN_IF_ERROR(adam_q2_.Save(out));
-    BPQL_RETURN_IF_ERROR(adam_alpha_.Save(out));
-    if (c_.algorithm == Algorithm::kDelayedSac) BPQL_RETURN_IF_ERROR(adam_model_.Save(out));
-    out.write(reinterpret_cast<const char*>(log_alpha_.data()), sizeof(float));
-    return out ? Status::Ok() : Status::IoError(path + ": write failed");
+    std::vector<std::pair<std::string, const Mlp*>> networks = {
+        {"actor.bin", &actor_}, {"critic1.bin", &q1_}, {"critic2.bin", &q2_},
+        {"critic1_target.bin", &q1_target_}, {"critic2_target.bin", &q2_target_}};
+    std::vector<const Adam*> optimizers = {&adam_actor_, &adam_q1_, &adam_q2_, &adam_alpha_};
+    if (c_.algorithm == Algorithm::kDelayedSac) {
+      networks.emplace_back("model.bin", &model_);
+      optimizers.push_back(&adam_model_);
+    }
+    return SaveAgentState(dir, networks, optimizers, log_alpha_);
   }
 
   Status Load(const std::string& dir) override {
-    auto load = [&](Mlp& net, const std::string& name) -> Status {
-      Mlp loaded;
-      BPQL_RETURN_IF_ERROR(loaded.LoadFile(dir + "/" + name));
-      if (loaded.sizes() != net.sizes())
-        return Status::InvalidArgument(dir + "/" + name + ": layer sizes do not match this agent");
-      net = std::move(loaded);
-      return Status::Ok();
-    };
-    BPQL_RETURN_IF_ERROR(load(actor_, "actor.bin"));
-    BPQL_RETURN_IF_ERROR(load(q1_, "critic1.bin"));
-    BPQL_RETURN_IF_ERROR(load(q2_, "critic2.bin"));
-    BPQL_RETURN_IF_ERROR(load(q1_target_, "critic1_target.bin"));
-    BPQL_RETURN_IF_ERROR(load(q2_target_, "critic2_target.bin"));
-    if (c_.algorithm == Algorithm::kDelayedSac) BPQL_RETURN_IF_ERROR(load(model_, "model.bin"));
-    const std::string path = dir + "/optimizer.bin";
-    std::ifstream in(path, std::ios::binary);
-    if (!in) return Status::IoError(path + ": cannot open");
-    BPQL_RETURN_IF_ERROR(adam_actor_.Load(in));
-    BPQL_RETURN_IF_ERROR(adam_q1_.Load(in));
-    BPQL_RETURN_IF_ERROR(adam_q2_.Load(in));
-    BPQL_RETURN_IF_ERROR(adam_alpha_.Load(in));
-    if (c_.algorithm == Algorithm::kDelayedSac) BPQL_RETURN_IF_ERROR(adam_model_.Load(in));
-    in.read(reinterpret_cast<char*>(log_alpha_.data()), sizeof(float));
-    return in ? Status::Ok() : Status::InvalidArgument(path + ": truncated");
+    std::vector<std::pair<std::string, Mlp*>> networks = {
+        {"actor.bin", &actor_}, {"critic1.bin", &q1_}, {"critic2.bin", &q2_},
+        {"critic1_target.bin", &q1_target_}, {"critic2_target.bin", &q2_target_}};
+    std::vector<Adam*> optimizers = {&adam_actor_, &adam_q1_, &adam_q2_, &adam_alpha_};
+    if (c_.algorithm == Algorithm::kDelayedSac) {
+      networks.emplace_back("model.bin", &model_);
+      optimizers.push_back(&adam_model_);
+    }
+    return LoadAgentState(dir, networks, optimizers, &log_alpha_);
   }
 
   Status SaveReplay(const std::string& path) const override { return replay_.Save(path); }
