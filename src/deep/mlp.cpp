@@ -1,6 +1,7 @@
 #include "bpql/deep/mlp.hpp"
 
 #include "bpql/allocation.hpp"
+#include "bpql/deep/gemm.hpp"
 #include "bpql/deep/parallel.hpp"
 
 #include <cmath>
@@ -80,6 +81,10 @@ namespace {
 struct RowRange {
   int begin, count;
 };
+// The packed AVX-512 kernel pays off from 16 output rows on (it computes 32 at a time);
+// thinner products (an output layer of 1 to 12 units) stay with Eigen's matrix-vector code.
+bool UseGemm(int rows) { return GemmAvailable() && rows >= 16; }
+
 RowRange Half(int rows, int part) {
   if (MlpThreads() < 2 || rows < 64) return part == 0 ? RowRange{0, 0} : RowRange{0, rows};
   const int h = (rows / 2 + 15) / 16 * 16;  // keep the split on a 16-float boundary
@@ -99,6 +104,23 @@ void Mlp::Forward(const Eigen::Ref<const Matrix>& input, MlpCache& cache) const 
     auto part = [&](int p) {
       const RowRange r = Half(sizes_[l + 1], p);
       if (r.count == 0) return;
+      if (UseGemm(r.count)) {
+        // out = act(W in + b) in one pass over the output.
+        GemmArgs g;
+        g.m = r.count;
+        g.n = static_cast<int>(in.cols());
+        g.k = static_cast<int>(in.rows());
+        g.a = w.data() + r.begin;
+        g.lda = sizes_[l + 1];
+        g.b = in.data();
+        g.ldb = static_cast<int>(in.rows());
+        g.c = out.data() + r.begin;
+        g.ldc = static_cast<int>(out.rows());
+        g.bias = bias.data() + r.begin;
+        g.relu = hidden;
+        Gemm(g);
+        return;
+      }
       auto o = out.middleRows(r.begin, r.count);
       // Start from the bias and accumulate the product into it: Eigen then skips zeroing the
       // destination, and the bias needs no pass of its own.
@@ -131,14 +153,50 @@ void Mlp::Backward(MlpCache& cache, const Eigen::Ref<const Matrix>& d_output, Ve
         if (r.count > 0) {
           Eigen::Map<Matrix> gw(grad->data() + offsets_[l], rows, cols);
           Eigen::Map<Vector> gb(grad->data() + offsets_[l] + rows * cols, rows);
-          gw.middleRows(r.begin, r.count).noalias() =
-              delta.middleRows(r.begin, r.count) * cache.acts_[l].transpose();
+          const Matrix& x = cache.acts_[l];
+          if (UseGemm(r.count)) {
+            // dW = delta x^T: the inner dimension is the batch.
+            GemmArgs g;
+            g.m = r.count;
+            g.n = cols;
+            g.k = static_cast<int>(x.cols());
+            g.a = delta.data() + r.begin;
+            g.lda = rows;
+            g.b = x.data();
+            g.ldb = cols;
+            g.b_trans = true;
+            g.c = gw.data() + r.begin;
+            g.ldc = rows;
+            Gemm(g);
+          } else {
+            gw.middleRows(r.begin, r.count).noalias() = delta.middleRows(r.begin, r.count) * x.transpose();
+          }
           gb.segment(r.begin, r.count).noalias() = delta.middleRows(r.begin, r.count) * cache.ones_;
         }
       }
       if (below != nullptr) {
         const RowRange c = Half(cols, p);
         if (c.count > 0) {
+          if (UseGemm(c.count)) {
+            // below = (W^T delta), zeroed where the layer's ReLU was off.
+            GemmArgs g;
+            g.m = c.count;
+            g.n = static_cast<int>(delta.cols());
+            g.k = rows;
+            g.a = w.data() + static_cast<std::size_t>(c.begin) * rows;
+            g.lda = rows;
+            g.a_trans = true;
+            g.b = delta.data();
+            g.ldb = rows;
+            g.c = below->data() + c.begin;
+            g.ldc = static_cast<int>(below->rows());
+            if (mask != nullptr) {
+              g.mask = mask->data() + c.begin;
+              g.ldmask = static_cast<int>(mask->rows());
+            }
+            Gemm(g);
+            return;
+          }
           auto bl = below->middleRows(c.begin, c.count);
           bl.noalias() = w.middleCols(c.begin, c.count).transpose() * delta;
           if (mask != nullptr) bl.array() *= (mask->middleRows(c.begin, c.count).array() > 0.0f).cast<float>();

@@ -1,0 +1,43 @@
+// Single-precision matrix product for the MLP's three shapes of product, with the layer's
+// bias, ReLU and ReLU-derivative mask fused into the product instead of separate passes.
+//
+// Why not Eigen's GEMM: for the 256-wide products of an actor-critic update it reaches about
+// 60 % of the FMA peak of an AVX-512 core, and the bias, ReLU and mask cost three more passes
+// over the output. This kernel packs both operands into cache-sized panels (preallocated per
+// thread, so no allocation once the largest product has run) and keeps a 32 x 12 block of C in
+// registers. Built only where the compiler targets AVX-512F; elsewhere GemmAvailable() is
+// false and callers keep using Eigen.
+#pragma once
+
+namespace bpql::deep {
+
+/// Operands and options of C = op(A) * op(B) (+ bias) for column-major storage.
+struct GemmArgs {
+  int m = 0, n = 0, k = 0;  // C is m x n, the inner dimension is k
+  // A(i, p) = a_trans ? a[p + i * lda] : a[i + p * lda]
+  const float* a = nullptr;
+  int lda = 0;
+  bool a_trans = false;
+  // B(p, j) = b_trans ? b[j + p * ldb] : b[p + j * ldb]
+  const float* b = nullptr;
+  int ldb = 0;
+  bool b_trans = false;
+  float* c = nullptr;  // C(i, j) = c[i + j * ldc], overwritten
+  int ldc = 0;
+  const float* bias = nullptr;  // when set, C(i, j) starts from bias[i] instead of 0
+  bool relu = false;            // C = max(C, 0) at the end
+  const float* mask = nullptr;  // when set, C(i, j) = 0 where mask[i + j * ldmask] <= 0
+  int ldmask = 0;
+};
+
+/// True when this build has the AVX-512 kernel (otherwise Gemm must not be called).
+bool GemmAvailable();
+
+/// C = op(A) op(B), then bias, ReLU and mask as set in `args`. Requires m, n >= 1, k >= 0
+/// (k = 0 gives the bias or zeros) and leading dimensions large enough for the strides
+/// described above; C must not overlap A, B or the mask. Allocation-free once the thread has
+/// run a product at least as large in each blocked dimension. Thread-safe: each thread packs
+/// into its own buffers.
+void Gemm(const GemmArgs& args);
+
+}  // namespace bpql::deep

@@ -1,0 +1,265 @@
+#include "bpql/deep/gemm.hpp"
+
+#if defined(__AVX512F__)
+#include <immintrin.h>
+
+#include <algorithm>
+#include <cstdlib>
+#include <cstring>
+#include <memory>
+#endif
+
+namespace bpql::deep {
+
+#if !defined(__AVX512F__)
+
+bool GemmAvailable() { return false; }
+void Gemm(const GemmArgs&) { std::abort(); }
+
+#else
+
+bool GemmAvailable() { return true; }
+
+namespace {
+
+// Register block: 32 rows of C (two zmm registers) by 12 columns = 24 accumulators, plus
+// two for A and one broadcast of B, within the 32 zmm registers.
+constexpr int kMr = 32;
+constexpr int kNr = 12;
+// Cache blocks: a packed A block (kMc x kKc, 256 KiB) stays in L2, a packed B micro-panel
+// (kKc x kNr, 12 KiB) in L1, the packed B block (kKc x kNc) in L2/L3.
+constexpr int kKc = 256;
+constexpr int kMc = 256;
+constexpr int kNc = 516;  // a multiple of kNr
+
+// A buffer that only grows, 64-byte aligned; one per thread and operand.
+class PackBuffer {
+ public:
+  float* Get(std::size_t floats) {
+    if (floats > size_) {
+      const std::size_t bytes = (floats * sizeof(float) + 63) / 64 * 64;
+      data_.reset(static_cast<float*>(std::aligned_alloc(64, bytes)));
+      size_ = bytes / sizeof(float);
+    }
+    return data_.get();
+  }
+
+ private:
+  struct Free {
+    void operator()(float* p) const { std::free(p); }
+  };
+  std::unique_ptr<float, Free> data_;
+  std::size_t size_ = 0;
+};
+
+thread_local PackBuffer t_pack_a, t_pack_b;
+
+__mmask16 RowMask(int rows) { return rows >= 16 ? __mmask16(0xFFFF) : rows <= 0 ? __mmask16(0) : __mmask16((1u << rows) - 1); }
+
+// Transposes a 16 x 16 block held as 16 rows: afterwards v[x] holds what was column x.
+inline void Transpose16(__m512 v[16]) {
+  __m512 t[16];
+  for (int i = 0; i < 8; ++i) {
+    t[2 * i] = _mm512_unpacklo_ps(v[2 * i], v[2 * i + 1]);
+    t[2 * i + 1] = _mm512_unpackhi_ps(v[2 * i], v[2 * i + 1]);
+  }
+  for (int i = 0; i < 4; ++i) {
+    v[4 * i] = _mm512_shuffle_ps(t[4 * i], t[4 * i + 2], _MM_SHUFFLE(1, 0, 1, 0));
+    v[4 * i + 1] = _mm512_shuffle_ps(t[4 * i], t[4 * i + 2], _MM_SHUFFLE(3, 2, 3, 2));
+    v[4 * i + 2] = _mm512_shuffle_ps(t[4 * i + 1], t[4 * i + 3], _MM_SHUFFLE(1, 0, 1, 0));
+    v[4 * i + 3] = _mm512_shuffle_ps(t[4 * i + 1], t[4 * i + 3], _MM_SHUFFLE(3, 2, 3, 2));
+  }
+  for (int i = 0; i < 2; ++i)
+    for (int q = 0; q < 4; ++q) {
+      t[8 * i + q] = _mm512_shuffle_f32x4(v[8 * i + q], v[8 * i + 4 + q], 0x88);
+      t[8 * i + 4 + q] = _mm512_shuffle_f32x4(v[8 * i + q], v[8 * i + 4 + q], 0xdd);
+    }
+  for (int q = 0; q < 8; ++q) {
+    v[q] = _mm512_shuffle_f32x4(t[q], t[8 + q], 0x88);
+    v[8 + q] = _mm512_shuffle_f32x4(t[q], t[8 + q], 0xdd);
+  }
+}
+
+// Packs rows [i0, i0 + mc) and inner indices [p0, p0 + kc) of A into panels of kMr rows:
+// panel r holds A(i0 + r*kMr + i, p0 + p) at [r*kMr*kc + p*kMr + i], zero-padded past m.
+void PackA(const GemmArgs& g, int i0, int mc, int p0, int kc, float* dst) {
+  for (int r = 0; r < mc; r += kMr) {
+    const int rows = std::min(kMr, mc - r);
+    float* panel = dst + static_cast<std::size_t>(r) * kc;
+    if (!g.a_trans) {
+      const __mmask16 m0 = RowMask(rows), m1 = RowMask(rows - 16);
+      const float* src = g.a + (i0 + r) + static_cast<std::size_t>(p0) * g.lda;
+      for (int p = 0; p < kc; ++p, src += g.lda) {
+        _mm512_store_ps(panel + p * kMr, _mm512_maskz_loadu_ps(m0, src));
+        _mm512_store_ps(panel + p * kMr + 16, _mm512_maskz_loadu_ps(m1, src + 16));
+      }
+    } else {
+      // A(i, p) = a[p + i*lda]: rows are contiguous in p; transpose 16 x 16 blocks.
+      for (int h = 0; h < kMr; h += 16) {
+        const int block_rows = rows - h;
+        const float* src = g.a + p0 + static_cast<std::size_t>(i0 + r + h) * g.lda;
+        for (int p = 0; p < kc; p += 16) {
+          const int steps = std::min(16, kc - p);
+          const __mmask16 load = RowMask(steps);
+          __m512 v[16];
+          for (int q = 0; q < 16; ++q)
+            v[q] = q < block_rows ? _mm512_maskz_loadu_ps(load, src + static_cast<std::size_t>(q) * g.lda + p)
+                                  : _mm512_setzero_ps();
+          Transpose16(v);
+          for (int x = 0; x < steps; ++x) _mm512_store_ps(panel + (p + x) * kMr + h, v[x]);
+        }
+      }
+    }
+  }
+}
+
+// Packs inner indices [p0, p0 + kc) and columns [j0, j0 + nc) of B into panels of kNr
+// columns: panel s holds B(p0 + p, j0 + s*kNr + j) at [s*kNr*kc + p*kNr + j], zero-padded.
+void PackB(const GemmArgs& g, int p0, int kc, int j0, int nc, float* dst) {
+  for (int s = 0; s < nc; s += kNr) {
+    const int cols = std::min(kNr, nc - s);
+    float* panel = dst + static_cast<std::size_t>(s) * kc;
+    if (g.b_trans) {
+      // B(p, j) = b[j + p*ldb]: a row of the panel is contiguous.
+      const __mmask16 load = RowMask(cols), store = RowMask(kNr);
+      const float* src = g.b + (j0 + s) + static_cast<std::size_t>(p0) * g.ldb;
+      for (int p = 0; p < kc; ++p, src += g.ldb)
+        _mm512_mask_storeu_ps(panel + p * kNr, store, _mm512_maskz_loadu_ps(load, src));
+    } else {
+      // B(p, j) = b[p + j*ldb]: columns are contiguous in p; transpose 16 x 16 blocks (the
+      // last four of the 16 columns are padding) and keep kNr of each row.
+      const __mmask16 store = RowMask(kNr);
+      const float* src = g.b + p0 + static_cast<std::size_t>(j0 + s) * g.ldb;
+      for (int p = 0; p < kc; p += 16) {
+        const int steps = std::min(16, kc - p);
+        const __mmask16 load = RowMask(steps);
+        __m512 v[16];
+        for (int q = 0; q < 16; ++q)
+          v[q] = q < cols ? _mm512_maskz_loadu_ps(load, src + static_cast<std::size_t>(q) * g.ldb + p)
+                          : _mm512_setzero_ps();
+        Transpose16(v);
+        for (int x = 0; x < steps; ++x) _mm512_mask_storeu_ps(panel + (p + x) * kNr, store, v[x]);
+      }
+    }
+  }
+}
+
+// What the micro-kernel does with its block of C beyond the product.
+struct Tile {
+  float* c;
+  int rows, cols;          // valid part of the kMr x kNr block
+  bool accumulate;         // add to C (a later inner block) instead of starting afresh
+  const float* bias;       // start from bias rows when not accumulating (may be null)
+  bool finish;             // last inner block: apply ReLU / mask
+  const float* mask;       // mask block, same layout as C (may be null)
+};
+
+// C block (kMr x kNr) from kc packed inner steps.
+inline void MicroKernel(int kc, const float* __restrict ap, const float* __restrict bp, const Tile& t, int ldc,
+                        bool relu, int ldmask) {
+  const __mmask16 m0 = RowMask(t.rows), m1 = RowMask(t.rows - 16);
+  __m512 c0[kNr], c1[kNr];
+  if (t.accumulate) {
+#pragma GCC unroll 12
+    for (int j = 0; j < kNr; ++j) {
+      if (j < t.cols) {
+        c0[j] = _mm512_maskz_loadu_ps(m0, t.c + j * ldc);
+        c1[j] = _mm512_maskz_loadu_ps(m1, t.c + j * ldc + 16);
+      } else {
+        c0[j] = c1[j] = _mm512_setzero_ps();
+      }
+    }
+  } else {
+    const __m512 b0 = t.bias != nullptr ? _mm512_maskz_loadu_ps(m0, t.bias) : _mm512_setzero_ps();
+    const __m512 b1 = t.bias != nullptr ? _mm512_maskz_loadu_ps(m1, t.bias + 16) : _mm512_setzero_ps();
+#pragma GCC unroll 12
+    for (int j = 0; j < kNr; ++j) {
+      c0[j] = b0;
+      c1[j] = b1;
+    }
+  }
+#pragma GCC unroll 2
+  for (int p = 0; p < kc; ++p) {
+    const __m512 a0 = _mm512_load_ps(ap);
+    const __m512 a1 = _mm512_load_ps(ap + 16);
+#pragma GCC unroll 12
+    for (int j = 0; j < kNr; ++j) {
+      const __m512 bj = _mm512_set1_ps(bp[j]);
+      c0[j] = _mm512_fmadd_ps(a0, bj, c0[j]);
+      c1[j] = _mm512_fmadd_ps(a1, bj, c1[j]);
+    }
+    ap += kMr;
+    bp += kNr;
+  }
+  const __m512 zero = _mm512_setzero_ps();
+#pragma GCC unroll 12
+  for (int j = 0; j < kNr; ++j) {
+    if (j >= t.cols) break;
+    __m512 v0 = c0[j], v1 = c1[j];
+    if (t.finish) {
+      if (relu) {
+        v0 = _mm512_max_ps(v0, zero);
+        v1 = _mm512_max_ps(v1, zero);
+      }
+      if (t.mask != nullptr) {
+        const float* mk = t.mask + j * ldmask;
+        v0 = _mm512_maskz_mov_ps(_mm512_cmp_ps_mask(_mm512_maskz_loadu_ps(m0, mk), zero, _CMP_GT_OQ), v0);
+        v1 = _mm512_maskz_mov_ps(_mm512_cmp_ps_mask(_mm512_maskz_loadu_ps(m1, mk + 16), zero, _CMP_GT_OQ), v1);
+      }
+    }
+    _mm512_mask_storeu_ps(t.c + j * ldc, m0, v0);
+    _mm512_mask_storeu_ps(t.c + j * ldc + 16, m1, v1);
+  }
+}
+
+}  // namespace
+
+void Gemm(const GemmArgs& g) {
+  if (g.m <= 0 || g.n <= 0) return;
+  if (g.k == 0) {
+    // No inner dimension: C is the bias (or zero), then ReLU and mask.
+    for (int j = 0; j < g.n; ++j)
+      for (int i = 0; i < g.m; ++i) {
+        float v = g.bias != nullptr ? g.bias[i] : 0.0f;
+        if (g.relu) v = std::max(v, 0.0f);
+        if (g.mask != nullptr && !(g.mask[i + static_cast<std::size_t>(j) * g.ldmask] > 0.0f)) v = 0.0f;
+        g.c[i + static_cast<std::size_t>(j) * g.ldc] = v;
+      }
+    return;
+  }
+  const int kc_max = std::min(kKc, g.k);
+  const int mc_max = (std::min(kMc, g.m) + kMr - 1) / kMr * kMr;
+  const int nc_max = (std::min(kNc, g.n) + kNr - 1) / kNr * kNr;
+  float* pack_a = t_pack_a.Get(static_cast<std::size_t>(mc_max) * kc_max);
+  float* pack_b = t_pack_b.Get(static_cast<std::size_t>(nc_max) * kc_max);
+  for (int j0 = 0; j0 < g.n; j0 += kNc) {
+    const int nc = std::min(kNc, g.n - j0);
+    for (int p0 = 0; p0 < g.k; p0 += kKc) {
+      const int kc = std::min(kKc, g.k - p0);
+      PackB(g, p0, kc, j0, nc, pack_b);
+      for (int i0 = 0; i0 < g.m; i0 += kMc) {
+        const int mc = std::min(kMc, g.m - i0);
+        PackA(g, i0, mc, p0, kc, pack_a);
+        for (int s = 0; s < nc; s += kNr) {
+          const float* bp = pack_b + static_cast<std::size_t>(s) * kc;
+          for (int r = 0; r < mc; r += kMr) {
+            const int i = i0 + r, j = j0 + s;
+            Tile t;
+            t.c = g.c + i + static_cast<std::size_t>(j) * g.ldc;
+            t.rows = std::min(kMr, mc - r);
+            t.cols = std::min(kNr, nc - s);
+            t.accumulate = p0 > 0;
+            t.bias = g.bias != nullptr ? g.bias + i : nullptr;
+            t.finish = p0 + kc == g.k;
+            t.mask = g.mask != nullptr ? g.mask + i + static_cast<std::size_t>(j) * g.ldmask : nullptr;
+            MicroKernel(kc, pack_a + static_cast<std::size_t>(r) * kc, bp, t, g.ldc, g.relu, g.ldmask);
+          }
+        }
+      }
+    }
+  }
+}
+
+#endif
+
+}  // namespace bpql::deep
