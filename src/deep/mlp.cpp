@@ -282,11 +282,26 @@ void Adam::Step(Vector& params, const Vector& grad) {
   ++t_;
   const float bc1 = 1.0f - std::pow(beta1_, static_cast<float>(t_));
   const float bc2 = 1.0f - std::pow(beta2_, static_cast<float>(t_));
-  m_ = beta1_ * m_ + (1.0f - beta1_) * grad;
-  v_ = beta2_ * v_ + (1.0f - beta2_) * grad.cwiseAbs2();
   const float step = lr_ / bc1;
   const float inv_sqrt_bc2 = 1.0f / std::sqrt(bc2);
-  params.array() -= step * m_.array() / (v_.array().sqrt() * inv_sqrt_bc2 + eps_);
+  // Entry-wise, so any split gives the same result; with two threads each takes half (the
+  // step streams five vectors, so both cores' caches and load ports help).
+  const Eigen::Index n = params.size();
+  const bool split = MlpThreads() >= 2 && n >= 8192;
+  const Eigen::Index half = split ? (n / 2 + 15) / 16 * 16 : 0;
+  auto part = [&](int p) {
+    const Eigen::Index begin = p == 0 ? 0 : half, count = p == 0 ? half : n - half;
+    if (count == 0) return;
+    auto m = m_.segment(begin, count), v = v_.segment(begin, count);
+    const auto g = grad.segment(begin, count);
+    m = beta1_ * m + (1.0f - beta1_) * g;
+    v = beta2_ * v + (1.0f - beta2_) * g.cwiseAbs2();
+    params.segment(begin, count).array() -= step * m.array() / (v.array().sqrt() * inv_sqrt_bc2 + eps_);
+  };
+  if (split)
+    RunInTwoParts(part);
+  else
+    part(1);
 }
 
 Status Adam::Save(std::ostream& out) const {

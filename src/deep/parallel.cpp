@@ -1,6 +1,7 @@
 #include "bpql/deep/parallel.hpp"
 
 #include <atomic>
+#include <chrono>
 #include <Eigen/Core>
 #include <thread>
 
@@ -12,8 +13,25 @@ namespace {
 // on that thread alone, which also keeps the worker from being asked to wait for itself.
 thread_local bool t_inside_part = false;
 
-// A worker that spins briefly for new work (products come back to back within an update),
-// then sleeps on the atomic until notified.
+// Spins on `ready` for up to kSpin (checking the clock every 64 polls), then returns whether
+// it became true. An update's serial stretches (sampling, noise, the squashed-Gaussian
+// passes) last up to a few hundred microseconds: a thread that slept through one pays a
+// futex wake-up, tens of microseconds on this VM, every time.
+constexpr auto kSpin = std::chrono::microseconds(300);
+template <typename Ready>
+bool SpinUntil(Ready ready) {
+  const auto start = std::chrono::steady_clock::now();
+  for (;;) {
+    for (int i = 0; i < 64; ++i) {
+      if (ready()) return true;
+      __builtin_ia32_pause();
+    }
+    if (std::chrono::steady_clock::now() - start > kSpin) return ready();
+  }
+}
+
+// A worker that spins for new work (products come back to back within an update), then
+// sleeps on the atomic until notified.
 class Worker {
  public:
   Worker() : thread_([this] { Loop(); }) {}
@@ -33,8 +51,7 @@ class Worker {
     t_inside_part = false;
     // Spin briefly (the halves take about the same time), then sleep: on a loaded machine the
     // worker may be descheduled, and spinning would only take its core away.
-    for (int spin = 0; spin < 20000; ++spin)
-      if (done_.load(std::memory_order_acquire)) return;
+    if (SpinUntil([this] { return done_.load(std::memory_order_acquire); })) return;
     while (!done_.load(std::memory_order_acquire)) done_.wait(false, std::memory_order_acquire);
   }
 
@@ -42,8 +59,8 @@ class Worker {
   void Loop() {
     unsigned seen = 0;
     for (;;) {
-      unsigned now = generation_.load(std::memory_order_acquire);
-      for (int spin = 0; now == seen && spin < 20000; ++spin) now = generation_.load(std::memory_order_acquire);
+      SpinUntil([this, seen] { return generation_.load(std::memory_order_acquire) != seen; });
+      const unsigned now = generation_.load(std::memory_order_acquire);
       if (now == seen) {
         generation_.wait(seen, std::memory_order_acquire);
         continue;

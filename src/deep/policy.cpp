@@ -1,8 +1,15 @@
+// GCC 12 warns inside its own AVX-512 intrinsics header (the deliberate `__Y = __Y` of
+// _mm512_undefined_epi32) once Eigen's vectorised sin/cos is inlined into FillNormal. The
+// warning is located in that header, so it is silenced for the included headers only.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
 #include "bpql/deep/policy.hpp"
 
 #include <algorithm>
+#include <cstdint>
 #include <cmath>
 #include <numbers>
+#pragma GCC diagnostic pop
 
 namespace bpql::deep {
 
@@ -80,8 +87,31 @@ void SquashedGaussianBackward(const Matrix& actor_out, const Matrix& noise, cons
 }
 
 void FillNormal(Rng& rng, Matrix* m) {
-  float* p = m->data();
-  for (Eigen::Index i = 0; i < m->size(); ++i) p[i] = static_cast<float>(rng.Normal());
+  // Box-Muller in float, vectorised by Eigen: the rng only supplies the uniforms (serially,
+  // so the stream is the same on any thread count); log, sqrt, sin and cos run on whole
+  // arrays. A 24-bit u1 in (0, 1) bounds |x| by 5.9, a tail of probability 4e-9.
+  const Eigen::Index n = m->size(), pairs = (n + 1) / 2;
+  thread_local Eigen::ArrayXf u1, u2, r, theta;
+  if (u1.size() < pairs) {
+    u1.resize(pairs);
+    u2.resize(pairs);
+    r.resize(pairs);
+    theta.resize(pairs);
+  }
+  for (Eigen::Index i = 0; i < pairs; ++i) {
+    const std::uint64_t bits = rng.Next();
+    // Two 24-bit uniforms from one draw; u1 at the centre of its cell, never 0.
+    u1[i] = (static_cast<float>(bits >> 40) + 0.5f) * 0x1.0p-24f;
+    u2[i] = static_cast<float>((bits >> 16) & 0xFFFFFF) * 0x1.0p-24f;
+  }
+  auto head = [pairs](Eigen::ArrayXf& a) { return a.head(pairs); };
+  head(r) = (-2.0f * head(u1).log()).sqrt();
+  head(theta) = (2.0f * std::numbers::pi_v<float>)*head(u2);
+  // The cosine halves of the pairs fill the first half of m, the sine halves the second.
+  const Eigen::Index even = n / 2;
+  Eigen::Map<Eigen::ArrayXf>(m->data(), even) = r.head(even) * theta.head(even).cos();
+  Eigen::Map<Eigen::ArrayXf>(m->data() + even, even) = r.head(even) * theta.head(even).sin();
+  if (n % 2 == 1) m->data()[n - 1] = r[even] * std::cos(theta[even]);
 }
 
 }  // namespace bpql::deep

@@ -61,6 +61,38 @@ TEST(PolicyTest, LogProbIsStableForSaturatedActions) {
   EXPECT_NEAR(lp[0], exact, 1e-3 * std::abs(exact));
 }
 
+// FillNormal's draws have the standard normal's moments and tails. 400,000 draws (odd-sized
+// matrices, so the unpaired last entry is covered too): the standard errors are 0.0016 for the
+// mean, 0.0022 for the variance, 0.016 for the fourth moment and 3.4e-4 for P(|x| > 1.96);
+// each bound is about five of them.
+TEST(PolicyTest, FillNormalHasStandardNormalMoments) {
+  Rng rng(11);
+  Matrix m(7, 57143);  // 400,001 entries
+  double sum = 0, sum2 = 0, sum4 = 0;
+  long beyond = 0;
+  FillNormal(rng, &m);
+  const double n = static_cast<double>(m.size());
+  for (Eigen::Index i = 0; i < m.size(); ++i) {
+    const double x = m.data()[i];
+    ASSERT_TRUE(std::isfinite(x));
+    sum += x;
+    sum2 += x * x;
+    sum4 += x * x * x * x;
+    beyond += std::abs(x) > 1.959964 ? 1 : 0;
+  }
+  EXPECT_NEAR(sum / n, 0.0, 0.008);
+  EXPECT_NEAR(sum2 / n, 1.0, 0.011);
+  EXPECT_NEAR(sum4 / n, 3.0, 0.075);
+  EXPECT_NEAR(static_cast<double>(beyond) / n, 0.05, 0.0017);
+  // Two fills from one stream differ (the stream advances), and a reseeded stream repeats.
+  Matrix again(7, 57143), first(7, 57143);
+  FillNormal(rng, &again);
+  EXPECT_GT((again - m).cwiseAbs().maxCoeff(), 1.0f);
+  Rng replay(11);
+  FillNormal(replay, &first);
+  EXPECT_EQ(first, m);
+}
+
 // L = sum(C .* t) + sum(w .* log_prob) with the noise fixed; backward against central
 // differences on the actor outputs (float, step 1e-3, tolerance 2e-3).
 TEST(PolicyTest, BackwardMatchesFiniteDifferences) {
