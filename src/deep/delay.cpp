@@ -1,4 +1,5 @@
 #include "bpql/deep/delay.hpp"
+#include "bpql/deep/parallel.hpp"
 
 #include <algorithm>
 #include <cstring>
@@ -187,24 +188,48 @@ void ReplayMemory::MakeBatch(int n, Batch* batch) const {
   batch->next_critic_state.resize(critic_dim_, n);
   batch->reward.resize(n);
   batch->not_terminated.resize(n);
+  batch->drawn.resize(static_cast<std::size_t>(n));
 }
 
 void ReplayMemory::Sample(Rng& rng, Batch* batch) const {
   const Eigen::Index n = batch->action.cols();
-  for (Eigen::Index b = 0; b < n; ++b) {
-    const Eigen::Index i = static_cast<Eigen::Index>(rng.UniformInt(static_cast<std::uint64_t>(size_)));
-    if (actor_dim_ > 0) {
-      batch->actor_state.col(b) = actor_.col(i);
-      batch->next_actor_state.col(b) = next_actor_.col(i);
+  // The draws come first, serially (the stream is the same on any thread count); the copies
+  // are random reads across the whole memory, so two threads take half the columns each and
+  // each prefetches a few entries ahead.
+  for (Eigen::Index b = 0; b < n; ++b)
+    batch->drawn[static_cast<std::size_t>(b)] = static_cast<long>(rng.UniformInt(static_cast<std::uint64_t>(size_)));
+  const Eigen::Index half = MlpThreads() >= 2 ? n / 2 : 0;
+  auto part = [&](int p) {
+    const Eigen::Index begin = p == 0 ? 0 : half, end = p == 0 ? half : n;
+    constexpr Eigen::Index kAhead = 4;
+    auto prefetch = [this](Eigen::Index i) {
+      auto column = [i](const Matrix& m) {
+        for (Eigen::Index r = 0; r < m.rows(); r += 16) __builtin_prefetch(m.data() + i * m.rows() + r);
+      };
+      column(actor_);
+      column(next_actor_);
+      column(critic_);
+      column(next_critic_);
+      column(action_);
+    };
+    for (Eigen::Index b = begin; b < std::min(end, begin + kAhead); ++b) prefetch(batch->drawn[static_cast<std::size_t>(b)]);
+    for (Eigen::Index b = begin; b < end; ++b) {
+      if (b + kAhead < end) prefetch(batch->drawn[static_cast<std::size_t>(b + kAhead)]);
+      const Eigen::Index i = batch->drawn[static_cast<std::size_t>(b)];
+      if (actor_dim_ > 0) {
+        batch->actor_state.col(b) = actor_.col(i);
+        batch->next_actor_state.col(b) = next_actor_.col(i);
+      }
+      if (critic_dim_ > 0) {
+        batch->critic_state.col(b) = critic_.col(i);
+        batch->next_critic_state.col(b) = next_critic_.col(i);
+      }
+      batch->action.col(b) = action_.col(i);
+      batch->reward[b] = reward_[i];
+      batch->not_terminated[b] = not_terminated_[i];
     }
-    if (critic_dim_ > 0) {
-      batch->critic_state.col(b) = critic_.col(i);
-      batch->next_critic_state.col(b) = next_critic_.col(i);
-    }
-    batch->action.col(b) = action_.col(i);
-    batch->reward[b] = reward_[i];
-    batch->not_terminated[b] = not_terminated_[i];
-  }
+  };
+  RunInTwoParts(part);
 }
 
 namespace {

@@ -36,31 +36,24 @@ void ActionScaling::ToUnit(const double* env, float* unit) const {
   for (std::size_t i = 0; i < scale.size(); ++i) unit[i] = static_cast<float>((env[i] - offset[i]) / scale[i]);
 }
 
-namespace {
-// log(1 - tanh(u)^2) without cancellation for large |u|.
-inline float LogOneMinusTanhSquared(float u) {
-  const float x = -2.0f * u;
-  const float softplus = x > 20.0f ? x : std::log1p(std::exp(x));
-  return 2.0f * (std::numbers::ln2_v<float> - u - softplus);
-}
-}  // namespace
-
 void SampleSquashedGaussian(const Matrix& actor_out, const Matrix& noise, float log_scale_sum, Matrix* t,
                             RowVector* log_prob) {
+  // Whole-array expressions (Eigen vectorises exp, tanh and log1p); the two scratch arrays
+  // are per thread and allocated once per shape.
   const Eigen::Index a_dim = noise.rows(), batch = noise.cols();
   const float half_log_2pi = 0.5f * std::log(2.0f * std::numbers::pi_v<float>);
-  for (Eigen::Index b = 0; b < batch; ++b) {
-    float lp = -log_scale_sum;
-    for (Eigen::Index i = 0; i < a_dim; ++i) {
-      const float mu = actor_out(i, b);
-      const float log_std = std::clamp(actor_out(a_dim + i, b), kLogStdMin, kLogStdMax);
-      const float eps = noise(i, b);
-      const float u = mu + std::exp(log_std) * eps;
-      (*t)(i, b) = std::tanh(u);
-      lp += -0.5f * eps * eps - log_std - half_log_2pi - LogOneMinusTanhSquared(u);
-    }
-    (*log_prob)[b] = lp;
-  }
+  thread_local Eigen::ArrayXXf log_std, u;
+  log_std.resize(a_dim, batch);
+  u.resize(a_dim, batch);
+  const auto eps = noise.array();
+  log_std = actor_out.bottomRows(a_dim).array().max(kLogStdMin).min(kLogStdMax);
+  u = actor_out.topRows(a_dim).array() + log_std.exp() * eps;
+  t->array() = u.tanh();
+  // log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2u)), with softplus(x) = max(x, 0) +
+  // log1p(exp(-|x|)) free of overflow and cancellation for large |u|.
+  log_std = -0.5f * eps.square() - log_std - half_log_2pi -
+            2.0f * (std::numbers::ln2_v<float> - u - ((-2.0f * u).max(0.0f) + (-2.0f * u.abs()).exp().log1p()));
+  log_prob->array() = log_std.colwise().sum() - log_scale_sum;
 }
 
 void MeanSquashedAction(const Matrix& actor_out, Matrix* t) {
@@ -70,20 +63,17 @@ void MeanSquashedAction(const Matrix& actor_out, Matrix* t) {
 
 void SquashedGaussianBackward(const Matrix& actor_out, const Matrix& noise, const Matrix& t, const Matrix& d_t,
                               const RowVector& d_log_prob, Matrix* d_actor_out) {
-  const Eigen::Index a_dim = noise.rows(), batch = noise.cols();
-  for (Eigen::Index b = 0; b < batch; ++b) {
-    const float w = d_log_prob[b];
-    for (Eigen::Index i = 0; i < a_dim; ++i) {
-      const float raw = actor_out(a_dim + i, b);
-      const float log_std = std::clamp(raw, kLogStdMin, kLogStdMax);
-      const float ti = t(i, b);
-      // d log_prob / du = 2 tanh(u); d t / du = 1 - tanh(u)^2; u = mu + exp(log_std) * eps.
-      const float d_u = w * 2.0f * ti + d_t(i, b) * (1.0f - ti * ti);
-      (*d_actor_out)(i, b) = d_u;
-      const bool clamped = raw < kLogStdMin || raw > kLogStdMax;
-      (*d_actor_out)(a_dim + i, b) = clamped ? 0.0f : -w + d_u * std::exp(log_std) * noise(i, b);
-    }
-  }
+  const Eigen::Index a_dim = noise.rows();
+  const auto raw = actor_out.bottomRows(a_dim).array();
+  const auto ti = t.array();
+  const auto w = d_log_prob.array();
+  // d log_prob / du = 2 tanh(u); d t / du = 1 - tanh(u)^2; u = mu + exp(log_std) * eps.
+  auto d_u = d_actor_out->topRows(a_dim).array();
+  d_u = (2.0f * ti).rowwise() * w + d_t.array() * (1.0f - ti.square());
+  // d / d log_std = -w + d_u exp(log_std) eps, and 0 where the clamp is active.
+  const auto clamped = raw < kLogStdMin || raw > kLogStdMax;
+  d_actor_out->bottomRows(a_dim).array() =
+      clamped.select(0.0f, (d_u * raw.max(kLogStdMin).min(kLogStdMax).exp() * noise.array()).rowwise() - w);
 }
 
 void FillNormal(Rng& rng, Matrix* m) {

@@ -1,5 +1,6 @@
 #include "bpql/deep/policy.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -59,6 +60,44 @@ TEST(PolicyTest, LogProbIsStableForSaturatedActions) {
                        (2.0 * (std::numbers::ln2 - u - std::log1p(std::exp(-2.0 * u))));
   EXPECT_TRUE(std::isfinite(lp[0]));
   EXPECT_NEAR(lp[0], exact, 1e-3 * std::abs(exact));
+}
+
+// Far in the tails (|u| up to 40, both clamps of log_std active) the log-probability stays
+// finite and equals the same formula in double precision with log1p(-tanh^2) replaced by its
+// exact asymptote; the gradient through a clamped log_std is zero.
+TEST(PolicyTest, ExtremeActionsKeepExactLogProbAndClampedGradient) {
+  const int a_dim = 2, batch = 4;
+  Matrix out(2 * a_dim, batch), noise(a_dim, batch), t(a_dim, batch), d_out(2 * a_dim, batch);
+  RowVector lp(batch), w = RowVector::Constant(batch, 0.7f);
+  const float mus[4] = {-40.0f, -9.0f, 9.0f, 40.0f};
+  for (int b = 0; b < batch; ++b) {
+    out(0, b) = mus[b];
+    out(1, b) = 0.1f * static_cast<float>(b);
+    out(2, b) = -25.0f;  // below kLogStdMin
+    out(3, b) = 5.0f;    // above kLogStdMax
+    noise(0, b) = 0.3f;
+    noise(1, b) = -1.2f;
+  }
+  SampleSquashedGaussian(out, noise, 0.0f, &t, &lp);
+  for (int b = 0; b < batch; ++b) {
+    double want = 0.0;
+    for (int i = 0; i < a_dim; ++i) {
+      const double ls = std::clamp(static_cast<double>(out(a_dim + i, b)), double(kLogStdMin), double(kLogStdMax));
+      const double eps = noise(i, b), u = out(i, b) + std::exp(ls) * eps;
+      // log(1 - tanh(u)^2) = log 4 - 2|u| - 2 log1p(exp(-2|u|)), exact for every u.
+      const double log_1mt2 = std::log(4.0) - 2.0 * std::abs(u) - 2.0 * std::log1p(std::exp(-2.0 * std::abs(u)));
+      want += -0.5 * eps * eps - ls - 0.5 * std::log(2.0 * std::numbers::pi) - log_1mt2;
+    }
+    ASSERT_TRUE(std::isfinite(lp[b]));
+    EXPECT_NEAR(lp[b], want, 1e-5 * std::max(1.0, std::abs(want))) << b;
+  }
+  Matrix d_t = Matrix::Ones(a_dim, batch);
+  SquashedGaussianBackward(out, noise, t, d_t, w, &d_out);
+  for (int b = 0; b < batch; ++b)
+    for (int i = 0; i < a_dim; ++i) {
+      EXPECT_EQ(d_out(a_dim + i, b), 0.0f) << "clamped log_std must get no gradient";
+      EXPECT_TRUE(std::isfinite(d_out(i, b)));
+    }
 }
 
 // FillNormal's draws have the standard normal's moments and tails. 400,000 draws (odd-sized

@@ -155,6 +155,7 @@ class ReplayMemory {
   struct Batch {
     Matrix actor_state, critic_state, action, next_actor_state, next_critic_state;
     RowVector reward, not_terminated;
+    std::vector<long> drawn;  // the entries the last Sample drew, in column order
   };
   /// Sizes `batch` for `n` samples (allocates; once).
   void MakeBatch(int n, Batch* batch) const;
