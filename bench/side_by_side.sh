@@ -19,7 +19,7 @@ for round in $(seq "$rounds"); do
   ours=$("$build/bpql_bench" --benchmark_filter="DeepUpdate/bpql/$threads/" --benchmark_min_time=5 \
           --benchmark_format=json 2>/dev/null |
         /usr/bin/python3 -c 'import json,sys; b=json.load(sys.stdin)["benchmarks"][0]; print("%.1f" % b["updates/s"])')
-  echo "round $round: bpql (C++, Eigen) threads=$threads: $ours updates/s"
+  echo "round $round: bpql (C++) threads=$threads: $ours updates/s"
   best=0
   for split in $splits; do
     torch_threads=${split%:*}

@@ -154,9 +154,12 @@ struct Tile {
   const float* mask;       // mask block, same layout as C (may be null)
 };
 
-// C block (kMr x kNr) from kc packed inner steps.
-inline void MicroKernel(int kc, const float* __restrict ap, const float* __restrict bp, const Tile& t, int ldc,
-                        bool relu, int ldmask) {
+// C block (kMr x kNr) from kc inner steps of packed A. B is packed (B(p, j) = bp[p*kNr + j])
+// or, with kDirectB, read in place from kNr full columns (B(p, j) = bp[p + j*ldb]): the
+// transposing pack of a column-major B costs more than its columns being 12 streams.
+template <bool kDirectB>
+inline void MicroKernel(int kc, const float* __restrict ap, const float* __restrict bp, int ldb, const Tile& t,
+                        int ldc, bool relu, int ldmask) {
   const __mmask16 m0 = RowMask(t.rows), m1 = RowMask(t.rows - 16);
   __m512 c0[kNr], c1[kNr];
   if (t.accumulate) {
@@ -178,18 +181,46 @@ inline void MicroKernel(int kc, const float* __restrict ap, const float* __restr
       c1[j] = b1;
     }
   }
+  if constexpr (kDirectB) {
+    // Columns j = 3q + r are addressed as base q plus r*ldb, so that four base pointers and
+    // one stride register cover all twelve (x86 scales an index by 4 or 8 bytes).
+    const float* b0 = bp;
+    const float* b3 = bp + 3 * static_cast<std::size_t>(ldb);
+    const float* b6 = bp + 6 * static_cast<std::size_t>(ldb);
+    const float* b9 = bp + 9 * static_cast<std::size_t>(ldb);
+    const std::size_t l1 = static_cast<std::size_t>(ldb), l2 = 2 * l1;
 #pragma GCC unroll 2
-  for (int p = 0; p < kc; ++p) {
-    const __m512 a0 = _mm512_load_ps(ap);
-    const __m512 a1 = _mm512_load_ps(ap + 16);
+    for (int p = 0; p < kc; ++p) {
+      const __m512 a0 = _mm512_load_ps(ap);
+      const __m512 a1 = _mm512_load_ps(ap + 16);
+      const float* base[4] = {b0, b3, b6, b9};
 #pragma GCC unroll 12
-    for (int j = 0; j < kNr; ++j) {
-      const __m512 bj = _mm512_set1_ps(bp[j]);
-      c0[j] = _mm512_fmadd_ps(a0, bj, c0[j]);
-      c1[j] = _mm512_fmadd_ps(a1, bj, c1[j]);
+      for (int j = 0; j < kNr; ++j) {
+        const float* q = base[j / 3];
+        const __m512 bj = _mm512_set1_ps(j % 3 == 0 ? q[0] : j % 3 == 1 ? q[l1] : q[l2]);
+        c0[j] = _mm512_fmadd_ps(a0, bj, c0[j]);
+        c1[j] = _mm512_fmadd_ps(a1, bj, c1[j]);
+      }
+      ap += kMr;
+      ++b0;
+      ++b3;
+      ++b6;
+      ++b9;
     }
-    ap += kMr;
-    bp += kNr;
+  } else {
+#pragma GCC unroll 2
+    for (int p = 0; p < kc; ++p) {
+      const __m512 a0 = _mm512_load_ps(ap);
+      const __m512 a1 = _mm512_load_ps(ap + 16);
+#pragma GCC unroll 12
+      for (int j = 0; j < kNr; ++j) {
+        const __m512 bj = _mm512_set1_ps(bp[j]);
+        c0[j] = _mm512_fmadd_ps(a0, bj, c0[j]);
+        c1[j] = _mm512_fmadd_ps(a1, bj, c1[j]);
+      }
+      ap += kMr;
+      bp += kNr;
+    }
   }
   const __m512 zero = _mm512_setzero_ps();
 #pragma GCC unroll 12
@@ -236,7 +267,15 @@ void Gemm(const GemmArgs& g) {
     const int nc = std::min(kNc, g.n - j0);
     for (int p0 = 0; p0 < g.k; p0 += kKc) {
       const int kc = std::min(kKc, g.k - p0);
-      PackB(g, p0, kc, j0, nc, pack_b);
+      // A column-major B is read in place, except for a last panel of fewer than kNr columns
+      // (packed with zero padding, so the kernel never reads past the matrix).
+      const bool direct_b = !g.b_trans;
+      if (!direct_b) {
+        PackB(g, p0, kc, j0, nc, pack_b);
+      } else if (nc % kNr != 0) {
+        const int full = nc / kNr * kNr;
+        PackB(g, p0, kc, j0 + full, nc - full, pack_b + static_cast<std::size_t>(full) * kc);
+      }
       for (int i0 = 0; i0 < g.m; i0 += kMc) {
         const int mc = std::min(kMc, g.m - i0);
         PackA(g, i0, mc, p0, kc, pack_a);
@@ -252,7 +291,11 @@ void Gemm(const GemmArgs& g) {
             t.bias = g.bias != nullptr ? g.bias + i : nullptr;
             t.finish = p0 + kc == g.k;
             t.mask = g.mask != nullptr ? g.mask + i + static_cast<std::size_t>(j) * g.ldmask : nullptr;
-            MicroKernel(kc, pack_a + static_cast<std::size_t>(r) * kc, bp, t, g.ldc, g.relu, g.ldmask);
+            if (direct_b && t.cols == kNr)
+              MicroKernel<true>(kc, pack_a + static_cast<std::size_t>(r) * kc,
+                                g.b + p0 + static_cast<std::size_t>(j) * g.ldb, g.ldb, t, g.ldc, g.relu, g.ldmask);
+            else
+              MicroKernel<false>(kc, pack_a + static_cast<std::size_t>(r) * kc, bp, 0, t, g.ldc, g.relu, g.ldmask);
           }
         }
       }

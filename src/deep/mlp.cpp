@@ -76,19 +76,26 @@ MlpCache Mlp::MakeCache(int batch) const {
 }
 
 namespace {
-// Rows [begin, end) of part `part` when `rows` are split in two (all in part 1 when the
-// product is too small to be worth splitting or one thread is on).
+// The packed AVX-512 kernel computes 32 rows at a time; measured against Eigen it still wins
+// at 12 rows (an actor's output layer: 63 against 53 GFLOP/s) but loses tenfold at one row (a
+// critic's output, a matrix-vector product that Eigen does well).
+bool UseGemm(int rows) { return GemmAvailable() && rows >= 8; }
+
+// Rows [begin, begin + count) of part `part` when `rows` are split in two (all in part 1
+// when the product is too small to be worth splitting or one thread is on).
 struct RowRange {
   int begin, count;
 };
-// The packed AVX-512 kernel pays off from 16 output rows on (it computes 32 at a time);
-// thinner products (an output layer of 1 to 12 units) stay with Eigen's matrix-vector code.
-bool UseGemm(int rows) { return GemmAvailable() && rows >= 16; }
-
-RowRange Half(int rows, int part) {
-  if (MlpThreads() < 2 || rows < 64) return part == 0 ? RowRange{0, 0} : RowRange{0, rows};
+// Both halves, decided by the calling thread: inside a part MlpThreads() is 1, so the split
+// must be settled before the parts start.
+struct Halves {
+  RowRange part[2];
+  bool split() const { return part[0].count > 0; }
+};
+Halves Split(int rows) {
+  if (MlpThreads() < 2 || rows < 64) return {{{0, 0}, {0, rows}}};
   const int h = (rows / 2 + 15) / 16 * 16;  // keep the split on a 16-float boundary
-  return part == 0 ? RowRange{0, h} : RowRange{h, rows - h};
+  return {{{0, h}, {h, rows - h}}};
 }
 }  // namespace
 
@@ -101,8 +108,9 @@ void Mlp::Forward(const Eigen::Ref<const Matrix>& input, MlpCache& cache) const 
     const auto w = W(l);
     const auto bias = b(l);
     const bool hidden = l < last;
+    const Halves halves = Split(sizes_[l + 1]);
     auto part = [&](int p) {
-      const RowRange r = Half(sizes_[l + 1], p);
+      const RowRange r = halves.part[p];
       if (r.count == 0) return;
       if (UseGemm(r.count)) {
         // out = act(W in + b) in one pass over the output.
@@ -128,7 +136,7 @@ void Mlp::Forward(const Eigen::Ref<const Matrix>& input, MlpCache& cache) const 
       o.noalias() += w.middleRows(r.begin, r.count) * in;
       if (hidden) o = o.cwiseMax(0.0f);
     };
-    if (Half(sizes_[l + 1], 0).count > 0)
+    if (halves.split())
       RunInTwoParts(part);
     else
       part(1);  // too small to split: no hand-off to the worker
@@ -145,12 +153,17 @@ void Mlp::Backward(MlpCache& cache, const Eigen::Ref<const Matrix>& d_output, Ve
     const auto w = W(l);
     Matrix* below = l > 0 ? &cache.deltas_[l - 1] : d_input;
     const Matrix* mask = l > 0 ? &cache.acts_[l] : nullptr;
-    // Part p computes its half of the rows of dW (and db) and its half of the rows of the
-    // gradient below; the two halves write disjoint memory.
+    // Part p computes its half of dW (and of db) and its half of the rows of the gradient
+    // below; the halves write disjoint memory. dW is split by rows, or by columns when it
+    // has too few rows to split (a thin output layer), so neither thread idles.
+    const Halves row_halves = Split(rows), col_halves = Split(cols);
+    const bool dw_by_rows = row_halves.split();
+    const Halves dw_col_halves = dw_by_rows || grad == nullptr ? Halves{{{0, 0}, {0, cols}}} : Split(cols);
     auto part = [&](int p) {
       if (grad != nullptr) {
-        const RowRange r = Half(rows, p);
-        if (r.count > 0) {
+        const RowRange r = dw_by_rows ? row_halves.part[p] : RowRange{0, p == 1 || dw_col_halves.split() ? rows : 0};
+        const RowRange c = dw_by_rows ? RowRange{0, cols} : dw_col_halves.part[p];
+        if (r.count > 0 && c.count > 0) {
           Eigen::Map<Matrix> gw(grad->data() + offsets_[l], rows, cols);
           Eigen::Map<Vector> gb(grad->data() + offsets_[l] + rows * cols, rows);
           const Matrix& x = cache.acts_[l];
@@ -158,24 +171,26 @@ void Mlp::Backward(MlpCache& cache, const Eigen::Ref<const Matrix>& d_output, Ve
             // dW = delta x^T: the inner dimension is the batch.
             GemmArgs g;
             g.m = r.count;
-            g.n = cols;
+            g.n = c.count;
             g.k = static_cast<int>(x.cols());
             g.a = delta.data() + r.begin;
             g.lda = rows;
-            g.b = x.data();
+            g.b = x.data() + c.begin;
             g.ldb = cols;
             g.b_trans = true;
-            g.c = gw.data() + r.begin;
+            g.c = gw.data() + r.begin + static_cast<std::size_t>(c.begin) * rows;
             g.ldc = rows;
             Gemm(g);
           } else {
-            gw.middleRows(r.begin, r.count).noalias() = delta.middleRows(r.begin, r.count) * x.transpose();
+            gw.block(r.begin, c.begin, r.count, c.count).noalias() =
+                delta.middleRows(r.begin, r.count) * x.middleRows(c.begin, c.count).transpose();
           }
-          gb.segment(r.begin, r.count).noalias() = delta.middleRows(r.begin, r.count) * cache.ones_;
+          // db once per row: by the part holding the first columns.
+          if (c.begin == 0) gb.segment(r.begin, r.count).noalias() = delta.middleRows(r.begin, r.count) * cache.ones_;
         }
       }
       if (below != nullptr) {
-        const RowRange c = Half(cols, p);
+        const RowRange c = col_halves.part[p];
         if (c.count > 0) {
           if (UseGemm(c.count)) {
             // below = (W^T delta), zeroed where the layer's ReLU was off.
@@ -203,7 +218,7 @@ void Mlp::Backward(MlpCache& cache, const Eigen::Ref<const Matrix>& d_output, Ve
         }
       }
     };
-    if (Half(rows, 0).count > 0 || Half(cols, 0).count > 0) {
+    if (row_halves.split() || col_halves.split() || dw_col_halves.split()) {
       RunInTwoParts(part);
     } else {
       part(1);
