@@ -15,10 +15,17 @@ namespace bpql::deep {
 
 bool GemmAvailable() { return false; }
 void Gemm(const GemmArgs&) { std::abort(); }
+long GemmMultiplyAddsOnThisThread() { return 0; }
 
 #else
 
 bool GemmAvailable() { return true; }
+
+namespace {
+thread_local long t_multiply_adds = 0;
+}  // namespace
+
+long GemmMultiplyAddsOnThisThread() { return t_multiply_adds; }
 
 namespace {
 
@@ -247,6 +254,7 @@ inline void MicroKernel(int kc, const float* __restrict ap, const float* __restr
 
 void Gemm(const GemmArgs& g) {
   if (g.m <= 0 || g.n <= 0) return;
+  t_multiply_adds += static_cast<long>(g.m) * g.n * g.k;
   if (g.k == 0) {
     // No inner dimension: C is the bias (or zero), then ReLU and mask.
     for (int j = 0; j < g.n; ++j)

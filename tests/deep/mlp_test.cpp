@@ -170,6 +170,7 @@ TEST(MlpTest, RepeatedPassesTouchNoNewPages) {
 }  // namespace
 }  // namespace bpql::deep
 
+#include "bpql/deep/gemm.hpp"
 #include "bpql/deep/parallel.hpp"
 
 namespace bpql::deep {
@@ -205,6 +206,41 @@ TEST(MlpTest, TwoThreadProductsAgreeWithOneThread) {
   EXPECT_LT((one.output() - two.output()).norm(), 1e-5f * one.output().norm());
   EXPECT_LT((g1 - g2).norm(), 1e-5f * g1.norm());
   EXPECT_LT((dx1 - dx2).norm(), 1e-5f * dx1.norm());
+}
+
+// With two threads the worker really takes its half of the products: of one forward and one
+// backward pass of a 71-256-256-12 network (batch 256) it must do at least 40 % of the
+// multiply-adds that go through the packed kernel, and the caller no more than 60 %.
+// (A split decided inside the parts once ran every product whole on the caller.)
+TEST(MlpTest, TwoThreadsShareTheProducts) {
+  if (!GemmAvailable()) GTEST_SKIP() << "built without the AVX-512 kernel";
+  Rng rng(9);
+  Mlp net({71, 256, 256, 12});
+  net.InitOrthogonal(rng, std::sqrt(2.0f), 1.0f);
+  const Matrix x = RandomMatrix(71, 256, rng), d = RandomMatrix(12, 256, rng);
+  MlpCache cache = net.MakeCache(256);
+  Vector g(net.num_params());
+  Matrix dx(71, 256);
+  SetMlpThreads(2);
+  long worker[2] = {0, 0};
+  auto read_worker = [&worker](int slot) {
+    auto part = [&worker, slot](int p) {
+      if (p == 0) worker[slot] = GemmMultiplyAddsOnThisThread();
+    };
+    RunInTwoParts(part);
+  };
+  read_worker(0);
+  const long caller_before = GemmMultiplyAddsOnThisThread();
+  net.Forward(x, cache);
+  net.Backward(cache, d, &g, &dx);
+  const long caller = GemmMultiplyAddsOnThisThread() - caller_before;
+  read_worker(1);
+  SetMlpThreads(1);
+  const double on_worker = static_cast<double>(worker[1] - worker[0]);
+  const double total = on_worker + static_cast<double>(caller);
+  ASSERT_GT(total, 0.0);
+  EXPECT_GE(on_worker / total, 0.40) << "worker " << on_worker << " of " << total;
+  EXPECT_LE(static_cast<double>(caller) / total, 0.60);
 }
 
 }  // namespace

@@ -40,4 +40,8 @@ bool GemmAvailable();
 /// into its own buffers.
 void Gemm(const GemmArgs& args);
 
+/// Multiply-adds (m n k summed over calls) that Gemm has done on the calling thread: shows
+/// how a two-way split shares a product's work between the threads.
+long GemmMultiplyAddsOnThisThread();
+
 }  // namespace bpql::deep
