@@ -201,7 +201,7 @@ void ReplayMemory::Sample(Rng& rng, Batch* batch) const {
   const Eigen::Index half = MlpThreads() >= 2 ? n / 2 : 0;
   auto part = [&](int p) {
     const Eigen::Index begin = p == 0 ? 0 : half, end = p == 0 ? half : n;
-    constexpr Eigen::Index kAhead = 4;
+    constexpr Eigen::Index kAhead = 12;
     auto prefetch = [this](Eigen::Index i) {
       auto column = [i](const Matrix& m) {
         for (Eigen::Index r = 0; r < m.rows(); r += 16) __builtin_prefetch(m.data() + i * m.rows() + r);

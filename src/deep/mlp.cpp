@@ -4,6 +4,7 @@
 #include "bpql/deep/gemm.hpp"
 #include "bpql/deep/parallel.hpp"
 
+#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -83,9 +84,7 @@ bool UseGemm(int rows) { return GemmAvailable() && rows >= 8; }
 
 // Rows [begin, begin + count) of part `part` when `rows` are split in two (all in part 1
 // when the product is too small to be worth splitting or one thread is on).
-struct RowRange {
-  int begin, count;
-};
+using RowRange = Mlp::Range;
 // Both halves, decided by the calling thread: inside a part MlpThreads() is 1, so the split
 // must be settled before the parts start.
 struct Halves {
@@ -143,16 +142,105 @@ void Mlp::Forward(const Eigen::Ref<const Matrix>& input, MlpCache& cache) const 
   }
 }
 
+void Mlp::WeightGradient(int l, const MlpCache& cache, Range r, Range c, Vector* grad) const {
+  if (r.count <= 0 || c.count <= 0) return;
+  const int rows = sizes_[l + 1], cols = sizes_[l];
+  const Matrix& delta = cache.deltas_[l];
+  const Matrix& x = cache.acts_[l];
+  Eigen::Map<Matrix> gw(grad->data() + offsets_[l], rows, cols);
+  Eigen::Map<Vector> gb(grad->data() + offsets_[l] + rows * cols, rows);
+  if (UseGemm(r.count)) {
+    // dW = delta x^T: the inner dimension is the batch.
+    GemmArgs g;
+    g.m = r.count;
+    g.n = c.count;
+    g.k = static_cast<int>(x.cols());
+    g.a = delta.data() + r.begin;
+    g.lda = rows;
+    g.b = x.data() + c.begin;
+    g.ldb = cols;
+    g.b_trans = true;
+    g.c = gw.data() + r.begin + static_cast<std::size_t>(c.begin) * rows;
+    g.ldc = rows;
+    Gemm(g);
+  } else {
+    gw.block(r.begin, c.begin, r.count, c.count).noalias() =
+        delta.middleRows(r.begin, r.count) * x.middleRows(c.begin, c.count).transpose();
+  }
+  // db once per row: by whoever holds the first columns.
+  if (c.begin == 0) gb.segment(r.begin, r.count).noalias() = delta.middleRows(r.begin, r.count) * cache.ones_;
+}
+
+void Mlp::InputGradient(int l, const MlpCache& cache, Range c, Matrix* below) const {
+  if (c.count <= 0) return;
+  const int rows = sizes_[l + 1];
+  const Matrix& delta = cache.deltas_[l];
+  const Matrix* mask = l > 0 ? &cache.acts_[l] : nullptr;
+  const auto w = W(l);
+  if (UseGemm(c.count)) {
+    // below = (W^T delta), zeroed where the layer's ReLU was off.
+    GemmArgs g;
+    g.m = c.count;
+    g.n = static_cast<int>(delta.cols());
+    g.k = rows;
+    g.a = w.data() + static_cast<std::size_t>(c.begin) * rows;
+    g.lda = rows;
+    g.a_trans = true;
+    g.b = delta.data();
+    g.ldb = rows;
+    g.c = below->data() + c.begin;
+    g.ldc = static_cast<int>(below->rows());
+    if (mask != nullptr) {
+      g.mask = mask->data() + c.begin;
+      g.ldmask = static_cast<int>(mask->rows());
+    }
+    Gemm(g);
+    return;
+  }
+  auto bl = below->middleRows(c.begin, c.count);
+  bl.noalias() = w.middleCols(c.begin, c.count).transpose() * delta;
+  if (mask != nullptr) bl.array() *= (mask->middleRows(c.begin, c.count).array() > 0.0f).cast<float>();
+}
+
 void Mlp::Backward(MlpCache& cache, const Eigen::Ref<const Matrix>& d_output, Vector* grad,
                    Matrix* d_input) const {
   const int last = num_layers() - 1;
   cache.deltas_[last] = d_output;
+  auto below_of = [&](int l) { return l > 0 ? &cache.deltas_[l - 1] : d_input; };
+  if (grad != nullptr && last >= 1 && MlpThreads() >= 2) {
+    // Two threads, whole products: the caller runs the chain of deltas (each needs the one
+    // before), the worker each layer's dW as soon as its delta is published; the first
+    // layer's dW, left when the chain ends, is shared by rows. No product is split in two
+    // (no operand packed twice) and only one hand-off is needed for the whole pass.
+    std::atomic<int> ready{last};  // deltas_[l] is final for every l >= ready
+    const Halves first = Split(sizes_[1]);
+    const RowRange first_worker = first.split() ? first.part[0] : RowRange{0, sizes_[1]};
+    const RowRange first_caller = first.split() ? first.part[1] : RowRange{0, 0};
+    const RowRange all_cols{0, sizes_[0]};
+    auto part = [&](int p) {
+      if (p == 1) {
+        for (int l = last; l >= 1; --l) {
+          InputGradient(l, cache, RowRange{0, sizes_[l]}, below_of(l));
+          ready.store(l - 1, std::memory_order_release);
+        }
+        if (d_input != nullptr) InputGradient(0, cache, all_cols, d_input);
+        WeightGradient(0, cache, first_caller, all_cols, grad);
+      } else {
+        for (int l = last; l >= 0; --l) {
+          while (ready.load(std::memory_order_acquire) > l) __builtin_ia32_pause();
+          if (l > 0)
+            WeightGradient(l, cache, RowRange{0, sizes_[l + 1]}, RowRange{0, sizes_[l]}, grad);
+          else
+            WeightGradient(0, cache, first_worker, all_cols, grad);
+        }
+      }
+    };
+    RunInTwoParts(part);
+    return;
+  }
   for (int l = last; l >= 0; --l) {
-    const Matrix& delta = cache.deltas_[l];
     const int rows = sizes_[l + 1], cols = sizes_[l];
-    const auto w = W(l);
-    Matrix* below = l > 0 ? &cache.deltas_[l - 1] : d_input;
-    const Matrix* mask = l > 0 ? &cache.acts_[l] : nullptr;
+    Matrix* below = below_of(l);
     // Part p computes its half of dW (and of db) and its half of the rows of the gradient
     // below; the halves write disjoint memory. dW is split by rows, or by columns when it
     // has too few rows to split (a thin output layer), so neither thread idles.
@@ -163,60 +251,9 @@ void Mlp::Backward(MlpCache& cache, const Eigen::Ref<const Matrix>& d_output, Ve
       if (grad != nullptr) {
         const RowRange r = dw_by_rows ? row_halves.part[p] : RowRange{0, p == 1 || dw_col_halves.split() ? rows : 0};
         const RowRange c = dw_by_rows ? RowRange{0, cols} : dw_col_halves.part[p];
-        if (r.count > 0 && c.count > 0) {
-          Eigen::Map<Matrix> gw(grad->data() + offsets_[l], rows, cols);
-          Eigen::Map<Vector> gb(grad->data() + offsets_[l] + rows * cols, rows);
-          const Matrix& x = cache.acts_[l];
-          if (UseGemm(r.count)) {
-            // dW = delta x^T: the inner dimension is the batch.
-            GemmArgs g;
-            g.m = r.count;
-            g.n = c.count;
-            g.k = static_cast<int>(x.cols());
-            g.a = delta.data() + r.begin;
-            g.lda = rows;
-            g.b = x.data() + c.begin;
-            g.ldb = cols;
-            g.b_trans = true;
-            g.c = gw.data() + r.begin + static_cast<std::size_t>(c.begin) * rows;
-            g.ldc = rows;
-            Gemm(g);
-          } else {
-            gw.block(r.begin, c.begin, r.count, c.count).noalias() =
-                delta.middleRows(r.begin, r.count) * x.middleRows(c.begin, c.count).transpose();
-          }
-          // db once per row: by the part holding the first columns.
-          if (c.begin == 0) gb.segment(r.begin, r.count).noalias() = delta.middleRows(r.begin, r.count) * cache.ones_;
-        }
+        WeightGradient(l, cache, r, c, grad);
       }
-      if (below != nullptr) {
-        const RowRange c = col_halves.part[p];
-        if (c.count > 0) {
-          if (UseGemm(c.count)) {
-            // below = (W^T delta), zeroed where the layer's ReLU was off.
-            GemmArgs g;
-            g.m = c.count;
-            g.n = static_cast<int>(delta.cols());
-            g.k = rows;
-            g.a = w.data() + static_cast<std::size_t>(c.begin) * rows;
-            g.lda = rows;
-            g.a_trans = true;
-            g.b = delta.data();
-            g.ldb = rows;
-            g.c = below->data() + c.begin;
-            g.ldc = static_cast<int>(below->rows());
-            if (mask != nullptr) {
-              g.mask = mask->data() + c.begin;
-              g.ldmask = static_cast<int>(mask->rows());
-            }
-            Gemm(g);
-            return;
-          }
-          auto bl = below->middleRows(c.begin, c.count);
-          bl.noalias() = w.middleCols(c.begin, c.count).transpose() * delta;
-          if (mask != nullptr) bl.array() *= (mask->middleRows(c.begin, c.count).array() > 0.0f).cast<float>();
-        }
-      }
+      if (below != nullptr) InputGradient(l, cache, col_halves.part[p], below);
     };
     if (row_halves.split() || col_halves.split() || dw_col_halves.split()) {
       RunInTwoParts(part);

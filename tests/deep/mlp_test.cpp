@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <sstream>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -176,36 +177,46 @@ TEST(MlpTest, RepeatedPassesTouchNoNewPages) {
 namespace bpql::deep {
 namespace {
 
-// Two threads split each product by output rows: the same results up to rounding.
+// Two threads (forward: products split by rows; backward: the delta chain on the caller and
+// the weight gradients on the worker): the same results up to rounding, for networks of one
+// to four layers, thin and wide.
 TEST(MlpTest, TwoThreadProductsAgreeWithOneThread) {
-  Rng rng(8);
-  Mlp net({71, 256, 256, 12});
-  net.InitOrthogonal(rng, std::sqrt(2.0f), 1.0f);
-  const Matrix x = RandomMatrix(71, 256, rng), d = RandomMatrix(12, 256, rng);
-  MlpCache one = net.MakeCache(256), two = net.MakeCache(256);
-  Vector g1(net.num_params()), g2(net.num_params());
-  Matrix dx1(71, 256), dx2(71, 256);
-  net.Forward(x, one);
-  net.Backward(one, d, &g1, &dx1);
-  SetMlpThreads(2);
-  net.Forward(x, two);
-  net.Backward(two, d, &g2, &dx2);
-  // Still allocation-free with the worker thread (its malloc arena included).
-  ConfigureAllocator();
-  for (int k = 0; k < 3; ++k) {
+  const std::vector<std::vector<int>> shapes = {
+      {71, 256, 256, 12}, {23, 300}, {40, 96, 12}, {64, 128, 70, 128, 1}};
+  for (const auto& sizes : shapes) {
+    Rng rng(8);
+    Mlp net(sizes);
+    net.InitOrthogonal(rng, std::sqrt(2.0f), 1.0f);
+    const int in = sizes.front(), out = sizes.back();
+    const Matrix x = RandomMatrix(in, 256, rng), d = RandomMatrix(out, 256, rng);
+    MlpCache one = net.MakeCache(256), two = net.MakeCache(256);
+    Vector g1(net.num_params()), g2(net.num_params());
+    Matrix dx1(in, 256), dx2(in, 256);
+    net.Forward(x, one);
+    net.Backward(one, d, &g1, &dx1);
+    SetMlpThreads(2);
     net.Forward(x, two);
     net.Backward(two, d, &g2, &dx2);
+    // Compared after the first pass: a fresh cache holds zero deltas, so a weight gradient
+    // taken before its delta was published would show here.
+    EXPECT_LT((one.output() - two.output()).norm(), 1e-5f * one.output().norm()) << sizes.size() << " layers";
+    EXPECT_LT((g1 - g2).norm(), 1e-5f * g1.norm()) << sizes.size();
+    EXPECT_LT((dx1 - dx2).norm(), 1e-5f * dx1.norm()) << sizes.size();
+    // Still allocation-free with the worker thread (its malloc arena included).
+    ConfigureAllocator();
+    for (int k = 0; k < 3; ++k) {
+      net.Forward(x, two);
+      net.Backward(two, d, &g2, &dx2);
+    }
+    const long before = MinorFaults();
+    for (int k = 0; k < 20; ++k) {
+      net.Forward(x, two);
+      net.Backward(two, d, &g2, &dx2);
+    }
+    EXPECT_LE(MinorFaults() - before, 4);
+    SetMlpThreads(1);
+    EXPECT_LT((g1 - g2).norm(), 1e-5f * g1.norm()) << sizes.size() << " layers, repeated";
   }
-  const long before = MinorFaults();
-  for (int k = 0; k < 20; ++k) {
-    net.Forward(x, two);
-    net.Backward(two, d, &g2, &dx2);
-  }
-  EXPECT_LE(MinorFaults() - before, 4);
-  SetMlpThreads(1);
-  EXPECT_LT((one.output() - two.output()).norm(), 1e-5f * one.output().norm());
-  EXPECT_LT((g1 - g2).norm(), 1e-5f * g1.norm());
-  EXPECT_LT((dx1 - dx2).norm(), 1e-5f * dx1.norm());
 }
 
 // With two threads the worker really takes its half of the products: of one forward and one

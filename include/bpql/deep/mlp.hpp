@@ -97,7 +97,17 @@ class Mlp {
   Status SaveFile(const std::string& path) const;
   Status LoadFile(const std::string& path);
 
+  /// Indices [begin, begin + count) of the rows or columns of one product.
+  struct Range {
+    int begin = 0, count = 0;
+  };
+
  private:
+  // Backward pieces: dW and db of layer l on rows r and columns c of dW (db when c starts
+  // at 0); rows c of the gradient below layer l (ReLU mask applied for hidden layers).
+  void WeightGradient(int l, const MlpCache& cache, Range r, Range c, Vector* grad) const;
+  void InputGradient(int l, const MlpCache& cache, Range c, Matrix* below) const;
+
   std::vector<int> sizes_;
   std::vector<int> offsets_;  // offset of W_l in params_; b_l follows it
   Vector params_;
