@@ -63,5 +63,37 @@ BENCHMARK_CAPTURE(DeepUpdate, augmented_sac, Algorithm::kAugmentedSac)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
+// The single-precision FMA peak of one core as this machine delivers it now: twelve
+// independent 512-bit FMA chains in registers, nothing loaded. The share of the peak that an
+// update reaches is its GFLOP/s over this (times the threads), measured in the same run.
+void FmaPeak(benchmark::State& state) {
+#if defined(__AVX512F__)
+  const long chunk = 1 << 20;
+  for (auto _ : state) {
+    __asm__ volatile(
+        "vxorps %%zmm0, %%zmm0, %%zmm0\n"
+        "mov %0, %%rcx\n"
+        "1:\n"
+        "vfmadd231ps %%zmm30, %%zmm31, %%zmm0\n vfmadd231ps %%zmm30, %%zmm31, %%zmm1\n"
+        "vfmadd231ps %%zmm30, %%zmm31, %%zmm2\n vfmadd231ps %%zmm30, %%zmm31, %%zmm3\n"
+        "vfmadd231ps %%zmm30, %%zmm31, %%zmm4\n vfmadd231ps %%zmm30, %%zmm31, %%zmm5\n"
+        "vfmadd231ps %%zmm30, %%zmm31, %%zmm6\n vfmadd231ps %%zmm30, %%zmm31, %%zmm7\n"
+        "vfmadd231ps %%zmm30, %%zmm31, %%zmm8\n vfmadd231ps %%zmm30, %%zmm31, %%zmm9\n"
+        "vfmadd231ps %%zmm30, %%zmm31, %%zmm10\n vfmadd231ps %%zmm30, %%zmm31, %%zmm11\n"
+        "dec %%rcx\n"
+        "jnz 1b\n"
+        :
+        : "r"(chunk)
+        : "rcx", "xmm0", "xmm1", "xmm2", "xmm3", "xmm4", "xmm5", "xmm6", "xmm7", "xmm8", "xmm9", "xmm10", "xmm11",
+          "cc");
+  }
+  state.counters["GFLOP/s"] = benchmark::Counter(static_cast<double>(state.iterations()) * chunk * 12 * 32 * 1e-9,
+                                                 benchmark::Counter::kIsRate);
+#else
+  state.SkipWithError("built without AVX-512");
+#endif
+}
+BENCHMARK(FmaPeak)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 }  // namespace
 

@@ -9,6 +9,7 @@
 # PyTorch is measured in every split of at most THREADS threads between its own intra-op
 # threads and OpenBLAS's (with both at 2 the four threads fight over two cores), and the ratio
 # is taken against its best. Rounds alternate the two tools, since this VM's speed drifts.
+# Each round also measures one core's FMA peak (benchmark FmaPeak) for the share of the peak.
 #   OPENBLAS_DIR=... bash bench/side_by_side.sh [BUILD_DIR] [THREADS] [ROUNDS]
 set -euo pipefail
 build=${1:-build}
@@ -16,10 +17,14 @@ threads=${2:-2}
 rounds=${3:-1}
 if [ "$threads" -ge 2 ]; then splits="1:1 1:2 2:1 2:2"; else splits="1:1"; fi
 for round in $(seq "$rounds"); do
-  ours=$("$build/bpql_bench" --benchmark_filter="DeepUpdate/bpql/$threads/" --benchmark_min_time=5 \
-          --benchmark_format=json 2>/dev/null |
-        /usr/bin/python3 -c 'import json,sys; b=json.load(sys.stdin)["benchmarks"][0]; print("%.1f" % b["updates/s"])')
-  echo "round $round: bpql (C++) threads=$threads: $ours updates/s"
+  read -r ours gflops peak < <("$build/bpql_bench" --benchmark_filter="DeepUpdate/bpql/$threads/|FmaPeak" \
+          --benchmark_min_time=5 --benchmark_format=json 2>/dev/null |
+        /usr/bin/python3 -c 'import json,sys
+b={x["name"].split("/")[0]:x for x in json.load(sys.stdin)["benchmarks"]}
+print("%.1f %.1f %.1f" % (b["DeepUpdate"]["updates/s"], b["DeepUpdate"]["GFLOP/s"], b["FmaPeak"]["GFLOP/s"]))')
+  share=$(/usr/bin/python3 -c "print(f'{100 * $gflops / ($peak * $threads):.0f}')")
+  echo "round $round: bpql (C++) threads=$threads: $ours updates/s, $gflops GFLOP/s," \
+       "$share % of $threads x the measured FMA peak ($peak GFLOP/s per core)"
   best=0
   for split in $splits; do
     torch_threads=${split%:*}
