@@ -1,7 +1,13 @@
 #include "bpql/deep/gemm.hpp"
 
 #if defined(__AVX512F__)
+// GCC 12 warns inside its own intrinsics header (the deliberate `__Y = __Y` of its
+// _mm512_undefined_* helpers) when some inlining choices expose it; the warning is located in
+// that header, so it is silenced there only.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
 #include <immintrin.h>
+#pragma GCC diagnostic pop
 
 #include <algorithm>
 #include <cstdlib>
@@ -87,6 +93,19 @@ inline void Transpose16(__m512 v[16]) {
   }
 }
 
+// Reads a block of up to 16 x 16: rows q < rows (row q at src + q*ld, `steps` contiguous
+// floats; missing rows and columns read as 0), and writes its transpose: column x of the
+// block becomes dst[x*stride ...], keeping the lanes in `keep`.
+void TransposeBlockInto(const float* src, std::size_t ld, int rows, int steps, float* dst, int stride,
+                        __mmask16 keep) {
+  const __mmask16 load = RowMask(steps);
+  __m512 v[16];
+  for (int q = 0; q < 16; ++q)
+    v[q] = q < rows ? _mm512_maskz_loadu_ps(load, src + static_cast<std::size_t>(q) * ld) : _mm512_setzero_ps();
+  Transpose16(v);
+  for (int x = 0; x < steps; ++x) _mm512_mask_storeu_ps(dst + x * stride, keep, v[x]);
+}
+
 // Packs rows [i0, i0 + mc) and inner indices [p0, p0 + kc) of A into panels of kMr rows:
 // panel r holds A(i0 + r*kMr + i, p0 + p) at [r*kMr*kc + p*kMr + i], zero-padded past m.
 void PackA(const GemmArgs& g, int i0, int mc, int p0, int kc, float* dst) {
@@ -103,18 +122,10 @@ void PackA(const GemmArgs& g, int i0, int mc, int p0, int kc, float* dst) {
     } else {
       // A(i, p) = a[p + i*lda]: rows are contiguous in p; transpose 16 x 16 blocks.
       for (int h = 0; h < kMr; h += 16) {
-        const int block_rows = rows - h;
         const float* src = g.a + p0 + static_cast<std::size_t>(i0 + r + h) * g.lda;
-        for (int p = 0; p < kc; p += 16) {
-          const int steps = std::min(16, kc - p);
-          const __mmask16 load = RowMask(steps);
-          __m512 v[16];
-          for (int q = 0; q < 16; ++q)
-            v[q] = q < block_rows ? _mm512_maskz_loadu_ps(load, src + static_cast<std::size_t>(q) * g.lda + p)
-                                  : _mm512_setzero_ps();
-          Transpose16(v);
-          for (int x = 0; x < steps; ++x) _mm512_store_ps(panel + (p + x) * kMr + h, v[x]);
-        }
+        for (int p = 0; p < kc; p += 16)
+          TransposeBlockInto(src + p, static_cast<std::size_t>(g.lda), rows - h, std::min(16, kc - p),
+                             panel + p * kMr + h, kMr, RowMask(16));
       }
     }
   }
@@ -135,18 +146,10 @@ void PackB(const GemmArgs& g, int p0, int kc, int j0, int nc, float* dst) {
     } else {
       // B(p, j) = b[p + j*ldb]: columns are contiguous in p; transpose 16 x 16 blocks (the
       // last four of the 16 columns are padding) and keep kNr of each row.
-      const __mmask16 store = RowMask(kNr);
       const float* src = g.b + p0 + static_cast<std::size_t>(j0 + s) * g.ldb;
-      for (int p = 0; p < kc; p += 16) {
-        const int steps = std::min(16, kc - p);
-        const __mmask16 load = RowMask(steps);
-        __m512 v[16];
-        for (int q = 0; q < 16; ++q)
-          v[q] = q < cols ? _mm512_maskz_loadu_ps(load, src + static_cast<std::size_t>(q) * g.ldb + p)
-                          : _mm512_setzero_ps();
-        Transpose16(v);
-        for (int x = 0; x < steps; ++x) _mm512_mask_storeu_ps(panel + (p + x) * kNr, store, v[x]);
-      }
+      for (int p = 0; p < kc; p += 16)
+        TransposeBlockInto(src + p, static_cast<std::size_t>(g.ldb), cols, std::min(16, kc - p), panel + p * kNr,
+                           kNr, RowMask(kNr));
     }
   }
 }
