@@ -11,7 +11,6 @@
 
 #include <algorithm>
 #include <cstdlib>
-#include <cstring>
 #include <memory>
 #endif
 
@@ -239,8 +238,10 @@ inline void MicroKernel(int kc, const float* __restrict ap, const float* __restr
     __m512 v0 = c0[j], v1 = c1[j];
     if (t.finish) {
       if (relu) {
-        v0 = _mm512_max_ps(v0, zero);
-        v1 = _mm512_max_ps(v1, zero);
+        // max_ps returns its second operand when either is NaN: zero first, so that a NaN
+        // pre-activation stays NaN (a diverging run must show it) instead of becoming 0.
+        v0 = _mm512_max_ps(zero, v0);
+        v1 = _mm512_max_ps(zero, v1);
       }
       if (t.mask != nullptr) {
         const float* mk = t.mask + j * ldmask;

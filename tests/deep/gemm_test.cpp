@@ -85,6 +85,37 @@ TEST_P(GemmTest, MatchesDoubleReference) {
   }
 }
 
+// A NaN in the input reaches the output through the fused ReLU (it must not be clipped to 0,
+// which would hide a diverging run), and only in the columns it feeds.
+TEST(GemmNanTest, ReluPropagatesNan) {
+  if (!GemmAvailable()) GTEST_SKIP() << "built without AVX-512";
+  const int m = 40, n = 14, k = 9;
+  std::vector<float> a(static_cast<std::size_t>(m) * k, 0.5f), b(static_cast<std::size_t>(k) * n, -1.0f),
+      bias(static_cast<std::size_t>(m), 0.0f), c(static_cast<std::size_t>(m) * n, 0.0f);
+  b[3 + 5 * k] = std::nanf("");  // B(3, 5): column 5 of C becomes NaN
+  GemmArgs g;
+  g.m = m;
+  g.n = n;
+  g.k = k;
+  g.a = a.data();
+  g.lda = m;
+  g.b = b.data();
+  g.ldb = k;
+  g.c = c.data();
+  g.ldc = m;
+  g.bias = bias.data();
+  g.relu = true;
+  Gemm(g);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < m; ++i) {
+      const float v = c[i + static_cast<std::size_t>(j) * m];
+      if (j == 5)
+        EXPECT_TRUE(std::isnan(v)) << i;
+      else
+        EXPECT_EQ(v, 0.0f) << i << "," << j;  // 0.5 * 9 * (-1) < 0, clipped by the ReLU
+    }
+}
+
 INSTANTIATE_TEST_SUITE_P(
     Shapes, GemmTest,
     ::testing::Combine(::testing::Values(Shape{1, 1, 1}, Shape{16, 12, 1}, Shape{17, 13, 15}, Shape{31, 11, 17},
