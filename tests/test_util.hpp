@@ -38,6 +38,9 @@ double MaxAbsDifference(const A& a, const B& b) {
   return worst;
 }
 
+/// Calls to malloc, calloc and realloc by any thread of this process so far (tests/malloc_count.cpp).
+long MallocCalls();
+
 /// Minor page faults of this process so far: allocation-free code adds none.
 inline long MinorFaults() {
   rusage usage{};

@@ -38,13 +38,14 @@ void ActionScaling::ToUnit(const double* env, float* unit) const {
 
 void SampleSquashedGaussian(const Matrix& actor_out, const Matrix& noise, float log_scale_sum, Matrix* t,
                             RowVector* log_prob) {
-  // Whole-array expressions (Eigen vectorises exp, tanh and log1p); the two scratch arrays
-  // are per thread and allocated once per shape.
+  // Whole-array expressions (Eigen vectorises exp, tanh and log1p). The scratch is per thread
+  // and only grows: acting (batch 1) and updating (batch 256) alternate in training, and a
+  // resize per call would allocate every step.
   const Eigen::Index a_dim = noise.rows(), batch = noise.cols();
   const float half_log_2pi = 0.5f * std::log(2.0f * std::numbers::pi_v<float>);
-  thread_local Eigen::ArrayXXf log_std, u;
-  log_std.resize(a_dim, batch);
-  u.resize(a_dim, batch);
+  thread_local Eigen::ArrayXf scratch;
+  if (scratch.size() < 2 * a_dim * batch) scratch.resize(2 * a_dim * batch);
+  Eigen::Map<Eigen::ArrayXXf> log_std(scratch.data(), a_dim, batch), u(scratch.data() + a_dim * batch, a_dim, batch);
   const auto eps = noise.array();
   log_std = actor_out.bottomRows(a_dim).array().max(kLogStdMin).min(kLogStdMax);
   u = actor_out.topRows(a_dim).array() + log_std.exp() * eps;

@@ -133,6 +133,45 @@ TEST(AgentTest, UpdatesTouchNoNewPagesForEveryAlgorithm) {
   }
 }
 
+// Training alternates acting (batch 1) and updating (batch 256): after a warm-up neither
+// calls malloc at all, on one thread or two, for every agent (the kernel's packing buffers,
+// the noise and squashed-Gaussian scratch only grow; the worker thread allocates nothing).
+TEST(AgentTest, ActingAndUpdatingCallNoMalloc) {
+  using bpql::testing::MallocCalls;
+  for (int threads : {1, 2}) {
+    SetMlpThreads(threads);
+    for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kNormalSac,
+                           Algorithm::kDelayedSac}) {
+      Rng rng(5);
+      AgentConfig c = SmallConfig(algo, 17, 6, 9);
+      c.hidden = {256, 256};
+      c.model_hidden = {256, 256};
+      c.batch_size = 256;
+      c.replay_capacity = 512;
+      std::unique_ptr<Agent> agent;
+      ASSERT_TRUE(MakeAgent(c, rng, &agent).ok());
+      std::vector<float> aug(17 + 54, 0.1f), s(17, 0.2f), act(6, 0.0f);
+      ExpandedTransition t{aug.data(), s.data(), act.data(), 1.0f, aug.data(), s.data(), false};
+      AgentStep step{s.data(), act.data(), 1.0f, s.data(), false, &t};
+      TemporaryBuffer buffer(17, 6, 9);
+      std::vector<double> first(17, 0.3);
+      std::vector<float> noop(6, 0.0f), chosen(6);
+      buffer.Reset(first.data(), noop.data());
+      for (int i = 0; i < 300; ++i) agent->Observe(step);
+      auto one_step = [&] {
+        agent->Act(buffer, false, rng, chosen.data());
+        agent->Observe(step);
+        agent->Update(rng);
+      };
+      for (int k = 0; k < 3; ++k) one_step();
+      const long before = MallocCalls();
+      for (int k = 0; k < 10; ++k) one_step();
+      EXPECT_EQ(MallocCalls() - before, 0) << AlgorithmName(algo) << ", threads " << threads;
+    }
+  }
+  SetMlpThreads(1);
+}
+
 // With two threads the twin critics and the two actor passes run side by side, and the
 // actor's products are split by rows: the same updates up to float rounding, for every agent.
 TEST(AgentTest, TwoThreadUpdatesMatchOneThread) {
