@@ -80,7 +80,9 @@ namespace {
 // The packed AVX-512 kernel computes 32 rows at a time; measured against Eigen it still wins
 // at 12 rows (an actor's output layer: 63 against 53 GFLOP/s) but loses tenfold at one row (a
 // critic's output, a matrix-vector product that Eigen does well).
-bool UseGemm(int rows) { return GemmAvailable() && rows >= 8; }
+// A single sample (acting) is a matrix-vector product too: packing W would double its memory
+// traffic, so batches below 8 columns also stay with Eigen.
+bool UseGemm(int rows, Eigen::Index batch) { return GemmAvailable() && rows >= 8 && batch >= 8; }
 
 // Rows [begin, begin + count) of part `part` when `rows` are split in two (all in part 1
 // when the product is too small to be worth splitting or one thread is on).
@@ -111,7 +113,7 @@ void Mlp::Forward(const Eigen::Ref<const Matrix>& input, MlpCache& cache) const 
     auto part = [&](int p) {
       const RowRange r = halves.part[p];
       if (r.count == 0) return;
-      if (UseGemm(r.count)) {
+      if (UseGemm(r.count, in.cols())) {
         // out = act(W in + b) in one pass over the output.
         GemmArgs g;
         g.m = r.count;
@@ -149,7 +151,7 @@ void Mlp::WeightGradient(int l, const MlpCache& cache, Range r, Range c, Vector*
   const Matrix& x = cache.acts_[l];
   Eigen::Map<Matrix> gw(grad->data() + offsets_[l], rows, cols);
   Eigen::Map<Vector> gb(grad->data() + offsets_[l] + rows * cols, rows);
-  if (UseGemm(r.count)) {
+  if (UseGemm(r.count, x.cols())) {
     // dW = delta x^T: the inner dimension is the batch.
     GemmArgs g;
     g.m = r.count;
@@ -177,7 +179,7 @@ void Mlp::InputGradient(int l, const MlpCache& cache, Range c, Matrix* below) co
   const Matrix& delta = cache.deltas_[l];
   const Matrix* mask = l > 0 ? &cache.acts_[l] : nullptr;
   const auto w = W(l);
-  if (UseGemm(c.count)) {
+  if (UseGemm(c.count, delta.cols())) {
     // below = (W^T delta), zeroed where the layer's ReLU was off.
     GemmArgs g;
     g.m = c.count;
