@@ -108,27 +108,49 @@ TEST(AgentTest, ConfigurationErrorsAreReported) {
 
 using bpql::testing::MinorFaults;
 
+// An agent of the paper's sizes (HalfCheetah-sized states, d = 9, 256x256, batch 256) with 300
+// identical tuples in its replay memory, and what it needs to act.
+struct PaperSizedAgent {
+  explicit PaperSizedAgent(Algorithm algo) : rng(5) {
+    AgentConfig c = SmallConfig(algo, 17, 6, 9);
+    c.hidden = {256, 256};
+    c.model_hidden = {256, 256};
+    c.batch_size = 256;
+    c.replay_capacity = 512;
+    ok = MakeAgent(c, rng, &agent).ok();
+    if (!ok) return;
+    buffer.Reset(first.data(), noop.data());
+    for (int i = 0; i < 300; ++i) agent->Observe(step);
+  }
+  // One training step: act on the buffer's augmented state, store a tuple, update.
+  void ActObserveUpdate() {
+    agent->Act(buffer, false, rng, chosen.data());
+    agent->Observe(step);
+    agent->Update(rng);
+  }
+
+  Rng rng;
+  bool ok = false;
+  std::unique_ptr<Agent> agent;
+  std::vector<float> aug = std::vector<float>(17 + 54, 0.1f), s = std::vector<float>(17, 0.2f),
+                     act = std::vector<float>(6, 0.0f), noop = std::vector<float>(6, 0.0f), chosen = std::vector<float>(6);
+  std::vector<double> first = std::vector<double>(17, 0.3);
+  ExpandedTransition t{aug.data(), s.data(), act.data(), 1.0f, aug.data(), s.data(), false};
+  AgentStep step{s.data(), act.data(), 1.0f, s.data(), false, &t};
+  TemporaryBuffer buffer{17, 6, 9};
+};
+
 // Every agent's update is allocation-free: after warm-up, updates of the paper-sized
 // networks touch no new pages.
 TEST(AgentTest, UpdatesTouchNoNewPagesForEveryAlgorithm) {
   ConfigureAllocator();
   for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kNormalSac,
                          Algorithm::kDelayedSac}) {
-    Rng rng(5);
-    AgentConfig c = SmallConfig(algo, 17, 6, 9);
-    c.hidden = {256, 256};
-    c.model_hidden = {256, 256};
-    c.batch_size = 256;
-    c.replay_capacity = 512;
-    std::unique_ptr<Agent> agent;
-    ASSERT_TRUE(MakeAgent(c, rng, &agent).ok());
-    std::vector<float> aug(17 + 54, 0.1f), s(17, 0.2f), act(6, 0.0f);
-    ExpandedTransition t{aug.data(), s.data(), act.data(), 1.0f, aug.data(), s.data(), false};
-    AgentStep step{s.data(), act.data(), 1.0f, s.data(), false, &t};
-    for (int i = 0; i < 300; ++i) agent->Observe(step);
-    for (int k = 0; k < 3; ++k) agent->Update(rng);
+    PaperSizedAgent a(algo);
+    ASSERT_TRUE(a.ok);
+    for (int k = 0; k < 3; ++k) a.agent->Update(a.rng);
     const long before = MinorFaults();
-    for (int k = 0; k < 10; ++k) agent->Update(rng);
+    for (int k = 0; k < 10; ++k) a.agent->Update(a.rng);
     EXPECT_LE(MinorFaults() - before, 4) << AlgorithmName(algo);
   }
 }
@@ -142,30 +164,11 @@ TEST(AgentTest, ActingAndUpdatingCallNoMalloc) {
     SetMlpThreads(threads);
     for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kNormalSac,
                            Algorithm::kDelayedSac}) {
-      Rng rng(5);
-      AgentConfig c = SmallConfig(algo, 17, 6, 9);
-      c.hidden = {256, 256};
-      c.model_hidden = {256, 256};
-      c.batch_size = 256;
-      c.replay_capacity = 512;
-      std::unique_ptr<Agent> agent;
-      ASSERT_TRUE(MakeAgent(c, rng, &agent).ok());
-      std::vector<float> aug(17 + 54, 0.1f), s(17, 0.2f), act(6, 0.0f);
-      ExpandedTransition t{aug.data(), s.data(), act.data(), 1.0f, aug.data(), s.data(), false};
-      AgentStep step{s.data(), act.data(), 1.0f, s.data(), false, &t};
-      TemporaryBuffer buffer(17, 6, 9);
-      std::vector<double> first(17, 0.3);
-      std::vector<float> noop(6, 0.0f), chosen(6);
-      buffer.Reset(first.data(), noop.data());
-      for (int i = 0; i < 300; ++i) agent->Observe(step);
-      auto one_step = [&] {
-        agent->Act(buffer, false, rng, chosen.data());
-        agent->Observe(step);
-        agent->Update(rng);
-      };
-      for (int k = 0; k < 3; ++k) one_step();
+      PaperSizedAgent a(algo);
+      ASSERT_TRUE(a.ok);
+      for (int k = 0; k < 3; ++k) a.ActObserveUpdate();
       const long before = MallocCalls();
-      for (int k = 0; k < 10; ++k) one_step();
+      for (int k = 0; k < 10; ++k) a.ActObserveUpdate();
       EXPECT_EQ(MallocCalls() - before, 0) << AlgorithmName(algo) << ", threads " << threads;
     }
   }

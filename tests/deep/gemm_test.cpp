@@ -23,6 +23,24 @@ struct Shape {
 // terms' magnitudes (plus one rounding of the bias); allow three times that.
 double Bound(int k) { return testing::Tolerance(2e-7 * (k + 1)); }
 
+// The operands of C = op(A) op(B), no epilogue.
+GemmArgs Product(int m, int n, int k, const float* a, int lda, bool a_trans, const float* b, int ldb, bool b_trans,
+                 float* c, int ldc) {
+  GemmArgs g;
+  g.m = m;
+  g.n = n;
+  g.k = k;
+  g.a = a;
+  g.lda = lda;
+  g.a_trans = a_trans;
+  g.b = b;
+  g.ldb = ldb;
+  g.b_trans = b_trans;
+  g.c = c;
+  g.ldc = ldc;
+  return g;
+}
+
 class GemmTest : public ::testing::TestWithParam<std::tuple<Shape, bool, bool>> {};
 
 TEST_P(GemmTest, MatchesDoubleReference) {
@@ -45,18 +63,7 @@ TEST_P(GemmTest, MatchesDoubleReference) {
   for (int epilogue = 0; epilogue < 3; ++epilogue) {  // plain, bias + ReLU, mask
     const float sentinel = 12345.0f;  // C's padding rows must stay untouched
     std::vector<float> c(static_cast<std::size_t>(ldc) * n, sentinel);
-    GemmArgs g;
-    g.m = m;
-    g.n = n;
-    g.k = k;
-    g.a = a.data();
-    g.lda = lda;
-    g.a_trans = a_trans;
-    g.b = b.data();
-    g.ldb = ldb;
-    g.b_trans = b_trans;
-    g.c = c.data();
-    g.ldc = ldc;
+    GemmArgs g = Product(m, n, k, a.data(), lda, a_trans, b.data(), ldb, b_trans, c.data(), ldc);
     if (epilogue == 1) {
       g.bias = bias.data();
       g.relu = true;
@@ -93,16 +100,7 @@ TEST(GemmNanTest, ReluPropagatesNan) {
   std::vector<float> a(static_cast<std::size_t>(m) * k, 0.5f), b(static_cast<std::size_t>(k) * n, -1.0f),
       bias(static_cast<std::size_t>(m), 0.0f), c(static_cast<std::size_t>(m) * n, 0.0f);
   b[3 + 5 * k] = std::nanf("");  // B(3, 5): column 5 of C becomes NaN
-  GemmArgs g;
-  g.m = m;
-  g.n = n;
-  g.k = k;
-  g.a = a.data();
-  g.lda = m;
-  g.b = b.data();
-  g.ldb = k;
-  g.c = c.data();
-  g.ldc = m;
+  GemmArgs g = Product(m, n, k, a.data(), m, false, b.data(), k, false, c.data(), m);
   g.bias = bias.data();
   g.relu = true;
   Gemm(g);
