@@ -236,29 +236,9 @@ class SacAgent final : public Agent {
     return stats;
   }
 
-  Status Save(const std::string& dir) const override {
-    std::vector<std::pair<std::string, const Mlp*>> networks = {
-        {"actor.bin", &actor_}, {"critic1.bin", &q1_}, {"critic2.bin", &q2_},
-        {"critic1_target.bin", &q1_target_}, {"critic2_target.bin", &q2_target_}};
-    std::vector<const Adam*> optimizers = {&adam_actor_, &adam_q1_, &adam_q2_, &adam_alpha_};
-    if (c_.algorithm == Algorithm::kDelayedSac) {
-      networks.emplace_back("model.bin", &model_);
-      optimizers.push_back(&adam_model_);
-    }
-    return SaveAgentState(dir, networks, optimizers, log_alpha_);
-  }
-
-  Status Load(const std::string& dir) override {
-    std::vector<std::pair<std::string, Mlp*>> networks = {
-        {"actor.bin", &actor_}, {"critic1.bin", &q1_}, {"critic2.bin", &q2_},
-        {"critic1_target.bin", &q1_target_}, {"critic2_target.bin", &q2_target_}};
-    std::vector<Adam*> optimizers = {&adam_actor_, &adam_q1_, &adam_q2_, &adam_alpha_};
-    if (c_.algorithm == Algorithm::kDelayedSac) {
-      networks.emplace_back("model.bin", &model_);
-      optimizers.push_back(&adam_model_);
-    }
-    return LoadAgentState(dir, networks, optimizers, &log_alpha_);
-  }
+  // Save only reads the parts; one list serves both directions.
+  Status Save(const std::string& dir) const override { return SaveAgentState(dir, const_cast<SacAgent*>(this)->Parts()); }
+  Status Load(const std::string& dir) override { return LoadAgentState(dir, Parts()); }
 
   Status SaveReplay(const std::string& path) const override { return replay_.Save(path); }
   Status LoadReplay(const std::string& path) override { return replay_.Load(path); }
@@ -279,6 +259,11 @@ class SacAgent final : public Agent {
   }
 
  private:
+  AgentParts Parts() {
+    const bool model = c_.algorithm == Algorithm::kDelayedSac;
+    return {&actor_,     &q1_,     &q2_,     &q1_target_,  &q2_target_, model ? &model_ : nullptr,
+            &adam_actor_, &adam_q1_, &adam_q2_, &adam_alpha_, model ? &adam_model_ : nullptr, &log_alpha_};
+  }
   bool UsesAugmentedActor() const {
     return c_.algorithm == Algorithm::kBpql || c_.algorithm == Algorithm::kAugmentedSac;
   }

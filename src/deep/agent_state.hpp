@@ -4,20 +4,26 @@
 #pragma once
 
 #include <string>
-#include <utility>
-#include <vector>
 
 #include "bpql/deep/mlp.hpp"
 
 namespace bpql::deep {
 
-/// Writes each network to dir/NAME and the Adam states and log α to dir/optimizer.bin.
-Status SaveAgentState(const std::string& dir, const std::vector<std::pair<std::string, const Mlp*>>& networks,
-                      const std::vector<const Adam*>& optimizers, const Vector& log_alpha);
+/// The parts of an actor-critic agent that a checkpoint holds; `model` and `adam_model` are
+/// null unless the agent is Delayed-SAC. The file names and their order are fixed in one
+/// place (agent_state.cpp), so every agent writes the same layout.
+struct AgentParts {
+  Mlp *actor, *q1, *q2, *q1_target, *q2_target, *model;
+  Adam *adam_actor, *adam_q1, *adam_q2, *adam_alpha, *adam_model;
+  Vector* log_alpha;
+};
 
-/// Reads what SaveAgentState wrote for the same lists; a network whose layer sizes differ
-/// from the agent's is refused (InvalidArgument naming the file), and nothing is replaced.
-Status LoadAgentState(const std::string& dir, const std::vector<std::pair<std::string, Mlp*>>& networks,
-                      const std::vector<Adam*>& optimizers, Vector* log_alpha);
+/// Writes each network to dir/NAME.bin and the Adam states and log α to dir/optimizer.bin.
+/// Only reads the parts.
+Status SaveAgentState(const std::string& dir, const AgentParts& parts);
+
+/// Reads what SaveAgentState wrote; a network whose layer sizes differ from the agent's is
+/// refused (InvalidArgument naming the file), and no network is replaced by a mismatched one.
+Status LoadAgentState(const std::string& dir, const AgentParts& parts);
 
 }  // namespace bpql::deep

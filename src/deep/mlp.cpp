@@ -229,7 +229,7 @@ void Mlp::Backward(MlpCache& cache, const Eigen::Ref<const Matrix>& d_output, Ve
         WeightGradient(0, cache, first_caller, all_cols, grad);
       } else {
         for (int l = last; l >= 0; --l) {
-          while (ready.load(std::memory_order_acquire) > l) __builtin_ia32_pause();
+          while (ready.load(std::memory_order_acquire) > l) CpuRelax();
           if (l > 0)
             WeightGradient(l, cache, RowRange{0, sizes_[l + 1]}, RowRange{0, sizes_[l]}, grad);
           else

@@ -24,7 +24,7 @@ bool SpinUntil(Ready ready) {
   for (;;) {
     for (int i = 0; i < 64; ++i) {
       if (ready()) return true;
-      __builtin_ia32_pause();
+      CpuRelax();
     }
     if (std::chrono::steady_clock::now() - start > kSpin) return ready();
   }

@@ -8,6 +8,14 @@
 
 namespace bpql::deep {
 
+/// One polite iteration of a spin-wait (x86 `pause`: lets the core's other work and the
+/// memory system breathe); a no-op elsewhere.
+inline void CpuRelax() {
+#if defined(__x86_64__) || defined(__i386__)
+  __builtin_ia32_pause();
+#endif
+}
+
 /// 1 (default) or 2 threads for Mlp products. Call it outside updates. It also sets Eigen's
 /// own thread count to 1 (which matters only when compiled with OpenMP), so that this split
 /// is the only parallelism.
