@@ -132,11 +132,23 @@ inline DenseReference ComputeDenseReference(const FiniteMdp& mdp, int d, const E
   // null(G) (directions B z that vanish wherever ρ > 0). The contract's V_β is the iteration
   // from 0 with G⁺, which stays in range(G): the component G⁺G V of any solution V.
   r.beta_values = gram_pinv * (gram * r.beta_values);
-  // W-norm of Π_W γP̄ and spectral radius, from the j x j matrices.
-  const Eigen::VectorXd root = r.stationary.cwiseSqrt();
+  // W-norm of Π_W γP̄ and spectral radius, from the j x j matrices. With transient states the
+  // W-norm is a seminorm: the operator norm is taken on the support S of ρ (entries at most
+  // 1e-14 of the largest count as 0, since a dense solve leaves rounding there), and it is
+  // infinite when the operator moves mass from outside S into S.
   const Eigen::MatrixXd op = gamma * r.projection * r.chain;
-  const Eigen::MatrixXd scaled = root.asDiagonal() * op * root.cwiseInverse().asDiagonal();
-  r.modulus = Eigen::JacobiSVD<Eigen::MatrixXd>(scaled).singularValues()[0];
+  std::vector<int> support, outside;
+  for (int i = 0; i < j; ++i)
+    (r.stationary[i] > 1e-14 * r.stationary.maxCoeff() ? support : outside).push_back(i);
+  const int ns = static_cast<int>(support.size());
+  Eigen::MatrixXd scaled(ns, ns);
+  double leak = 0.0;
+  for (int a = 0; a < ns; ++a) {
+    const double root_a = std::sqrt(r.stationary[support[a]]);
+    for (int b = 0; b < ns; ++b) scaled(a, b) = root_a * op(support[a], support[b]) / std::sqrt(r.stationary[support[b]]);
+    for (int o : outside) leak = std::max(leak, root_a * std::abs(op(support[a], o)));
+  }
+  r.modulus = leak > 1e-12 ? INFINITY : Eigen::JacobiSVD<Eigen::MatrixXd>(scaled).singularValues()[0];
   r.spectral_radius = Eigen::EigenSolver<Eigen::MatrixXd>(op, false).eigenvalues().cwiseAbs().maxCoeff();
   // beta_q_projected: LSTD over pair features φ(s̄, a) = b(s̄) ⊗ e_a with weights ρ π̄.
   {

@@ -1,5 +1,7 @@
 #include "bpql/deep/gemm.hpp"
 
+#include <cstdlib>
+
 #if defined(__AVX512F__)
 // GCC 12 warns inside its own intrinsics header (the deliberate `__Y = __Y` of its
 // _mm512_undefined_* helpers) when some inlining choices expose it; the warning is located in
@@ -10,7 +12,6 @@
 #pragma GCC diagnostic pop
 
 #include <algorithm>
-#include <cstdlib>
 #include <memory>
 #endif
 
