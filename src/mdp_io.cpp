@@ -19,12 +19,10 @@ namespace bpql {
 using nlohmann::json;
 
 Status ReadJsonFile(const std::string& path, json* doc) {
-  std::ifstream in(path);
-  if (!in) return Status::InvalidArgument(fmt::format("{}: cannot be read", path));
-  std::stringstream text;
-  text << in.rdbuf();
+  std::string text;
+  BPQL_RETURN_IF_ERROR(ReadRegularFile(path, &text));
   try {
-    *doc = json::parse(text.str());
+    *doc = json::parse(text);
   } catch (const json::exception& e) {
     // nlohmann's message: "[json.exception.parse_error.101] parse error at line 1, column 2: ..."
     // (out_of_range.406 for numbers such as 1e999 that overflow a double).
@@ -33,49 +31,6 @@ Status ReadJsonFile(const std::string& path, json* doc) {
     if (at != std::string::npos) at += 2;
     return Status::InvalidArgument(
         fmt::format("{}: malformed JSON: {}", path, at == std::string::npos ? what : what.substr(at)));
-  }
-  return Status::Ok();
-}
-
-Status WriteFileAtomically(const std::string& path, const std::string& text) {
-  return WriteFileAtomically(path, [&text](std::ostream& out) { out.write(text.data(), static_cast<std::streamsize>(text.size())); });
-}
-
-Status WriteFileAtomically(const std::string& path, const std::function<void(std::ostream&)>& write) {
-  // "-" is standard output; an existing special file (/dev/null, a pipe) is written in
-  // place, since renaming over it would replace the device with a regular file.
-  if (path == "-") {
-    std::cout.flush();
-    write(std::cout);
-    std::cout.flush();
-    return std::cout ? Status::Ok() : Status::IoError("standard output: write failed");
-  }
-  std::error_code ec;
-  const auto status = std::filesystem::status(path, ec);
-  if (!ec && std::filesystem::exists(status) && !std::filesystem::is_regular_file(status)) {
-    std::ofstream out(path, std::ios::binary);
-    write(out);
-    out.flush();
-    return out ? Status::Ok() : Status::IoError(fmt::format("{}: write failed", path));
-  }
-  const std::string tmp = fmt::format("{}.tmp.{}", path, ::getpid());
-  {
-    std::ofstream out;
-    std::vector<char> buffer(1 << 20);  // fewer write calls for documents of hundreds of MB
-    out.rdbuf()->pubsetbuf(buffer.data(), static_cast<std::streamsize>(buffer.size()));
-    out.open(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) return Status::IoError(fmt::format("{}: cannot be written", path));
-    write(out);
-    out.flush();
-    if (!out) {
-      out.close();
-      std::remove(tmp.c_str());
-      return Status::IoError(fmt::format("{}: write failed", path));
-    }
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    return Status::IoError(fmt::format("{}: cannot be replaced", path));
   }
   return Status::Ok();
 }

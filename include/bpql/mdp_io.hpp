@@ -9,6 +9,7 @@
 #include <string>
 
 #include "bpql/augmented.hpp"
+#include "bpql/file_io.hpp"
 #include "bpql/mdp.hpp"
 
 namespace bpql {
@@ -29,15 +30,9 @@ nlohmann::json PolicyToJson(const AugmentedSpace& space, const RowMatrix& policy
 /// or an object {"weights": [...]}. Not all zero. They are normalised to sum 1.
 Status ReadWeightsFile(const std::string& path, std::int64_t size, Eigen::VectorXd* weights);
 
-/// Reads and parses a JSON file; errors name the file (and line/column for syntax errors).
+/// Reads (ReadRegularFile) and parses a JSON file; errors name the file (and line/column for
+/// syntax errors).
 Status ReadJsonFile(const std::string& path, nlohmann::json* doc);
-/// Writes `text` to `path` through a temporary file in the same folder and a rename, so a
-/// reader never sees half a file. "-" writes to standard output; an existing special file
-/// (a device or a pipe) is written in place.
-Status WriteFileAtomically(const std::string& path, const std::string& text);
-/// As above, with the contents written by `write` into a buffered stream, so a large
-/// document never has to exist in memory as one string.
-Status WriteFileAtomically(const std::string& path, const std::function<void(std::ostream&)>& write);
 /// Writes a bpql-policy/1 file (as PolicyToJson, streamed) atomically.
 Status WritePolicyFile(const std::string& path, const AugmentedSpace& space, const RowMatrix& policy);
 

@@ -17,9 +17,10 @@ enum class StatusCode {
   kNotConverged,       // an iterative method stopped before reaching its tolerance
   kNumericalError,     // a factorisation or solve failed
   kIoError,            // a file could not be read or written
+  kNonFinite,          // a result (or a training loss) came out NaN or infinite: a failure, never a report
 };
 
-class Status {
+class [[nodiscard]] Status {
  public:
   Status() = default;
   Status(StatusCode code, std::string message) : code_(code), message_(std::move(message)) {}
@@ -30,6 +31,7 @@ class Status {
   static Status NotConverged(std::string m) { return {StatusCode::kNotConverged, std::move(m)}; }
   static Status NumericalError(std::string m) { return {StatusCode::kNumericalError, std::move(m)}; }
   static Status IoError(std::string m) { return {StatusCode::kIoError, std::move(m)}; }
+  static Status NonFinite(std::string m) { return {StatusCode::kNonFinite, std::move(m)}; }
 
   bool ok() const { return code_ == StatusCode::kOk; }
   StatusCode code() const { return code_; }

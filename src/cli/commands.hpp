@@ -1,6 +1,6 @@
 // Subcommands of the `bpql` executable. Each takes the arguments after its name and
 // returns the process exit status: 0 success, 2 bad input or a refused request, 1 a
-// failure while running.
+// failure while running, 3 a result that came out NaN or infinite.
 #pragma once
 
 #include <string>
@@ -11,6 +11,7 @@ namespace bpql::cli {
 inline constexpr int kExitOk = 0;
 inline constexpr int kExitFailure = 1;
 inline constexpr int kExitBadInput = 2;
+inline constexpr int kExitNonFinite = 3;
 
 struct Command {
   const char* name;

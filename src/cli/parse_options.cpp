@@ -26,7 +26,8 @@ bool ParseCommandLine(const char* name, const po::options_description& desc, con
 int ReportFailure(const char* name, const Status& status) {
   std::fprintf(stderr, "bpql %s: %s\n", name, status.message().c_str());
   const bool bad_input = status.code() == StatusCode::kInvalidArgument || status.code() == StatusCode::kResourceExhausted;
-  return bad_input ? kExitBadInput : kExitFailure;
+  if (bad_input) return kExitBadInput;
+  return status.code() == StatusCode::kNonFinite ? kExitNonFinite : kExitFailure;
 }
 
 }  // namespace bpql::cli

@@ -10,7 +10,8 @@
 namespace bpql::cli {
 
 /// Prints "bpql NAME: message" on stderr and returns the exit status for `status`: 2 for bad
-/// input or a refused request (InvalidArgument, ResourceExhausted), 1 for any other failure.
+/// input or a refused request (InvalidArgument, ResourceExhausted), 3 for a non-finite result
+/// (NonFinite), 1 for any other failure.
 int ReportFailure(const char* name, const Status& status);
 
 /// Parses `args` against `desc` (and `positional`, if given) into `vm`. On a parse error
