@@ -7,6 +7,7 @@
 
 #include <boost/program_options.hpp>
 
+#include "bpql/deep/run_files.hpp"
 #include "commands.hpp"
 #include "parse_options.hpp"
 
@@ -18,34 +19,13 @@ namespace {
 
 struct Curve {
   std::string label;
-  std::vector<std::vector<double>> rows;  // step, mean, std, min, max
+  std::vector<deep::EvalPoint> rows;
 };
 
 // Reads DIR/eval.csv; returns an empty message on success.
 std::string ReadCurve(const std::string& dir, Curve* curve) {
   const std::string path = (std::filesystem::path(dir) / "eval.csv").string();
-  std::ifstream in(path);
-  if (!in) return path + ": cannot open (not a run folder?)";
-  std::string line;
-  if (!std::getline(in, line) || line.rfind("step,mean,std", 0) != 0) return path + ": not an evaluation CSV";
-  int number = 1;
-  while (std::getline(in, line)) {
-    ++number;
-    if (line.empty()) continue;
-    std::vector<double> row;
-    std::stringstream fields(line);
-    std::string f;
-    while (std::getline(fields, f, ',')) {
-      try {
-        row.push_back(std::stod(f));
-      } catch (...) {
-        return path + ": line " + std::to_string(number) + ": '" + f + "' is not a number";
-      }
-    }
-    if (row.size() != 5) return path + ": line " + std::to_string(number) + ": expected 5 fields";
-    curve->rows.push_back(row);
-  }
-  if (curve->rows.empty()) return path + ": no evaluations yet";
+  if (Status st = deep::ReadEvalCsv(path, &curve->rows); !st.ok()) return st.message();
   curve->label = std::filesystem::path(dir).filename().string();
   if (curve->label.empty()) curve->label = std::filesystem::path(dir).parent_path().filename().string();
   return "";
@@ -96,7 +76,7 @@ int RunPlot(const std::vector<std::string>& args) {
   script << "\n";
   for (const Curve& c : curves)
     for (int copy = 0; copy < 2; ++copy) {
-      for (const auto& r : c.rows) script << r[0] << " " << r[1] << " " << r[2] << "\n";
+      for (const auto& r : c.rows) script << r.step << " " << r.mean << " " << r.std << "\n";
       script << "e\n";
     }
   FILE* gnuplot = popen("gnuplot 2>&1", "w");

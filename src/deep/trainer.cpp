@@ -15,6 +15,7 @@
 #include "bpql/deep/delay.hpp"
 #include "bpql/deep/parallel.hpp"
 #include "bpql/deep/policy.hpp"
+#include "bpql/deep/run_files.hpp"
 
 namespace bpql::deep {
 
@@ -147,34 +148,6 @@ Status RunEvaluation(const TrainConfig& config, long step, Chooser choose, EvalP
   return Status::Ok();
 }
 
-nlohmann::json ConfigJson(const TrainConfig& c) {
-  nlohmann::json j;
-  j["env"] = c.env;
-  j["model"] = c.model_file;
-  j["algo"] = AlgorithmName(c.agent.algorithm);
-  j["obs_delay"] = c.obs_delay;
-  j["action_delay"] = c.action_delay;
-  j["steps"] = c.steps;
-  j["seed"] = c.seed;
-  j["warmup_steps"] = c.warmup_steps;
-  j["update_after"] = c.update_after;
-  j["update_every"] = c.update_every;
-  j["eval_every"] = c.eval_every;
-  j["eval_episodes"] = c.eval_episodes;
-  j["log_every"] = c.log_every;
-  j["actuator_noise"] = c.actuator_noise;
-  j["start_actions"] = c.random_start_actions ? "random" : "noop";
-  j["hidden"] = c.agent.hidden;
-  j["model_hidden"] = c.agent.model_hidden;
-  j["gamma"] = c.agent.gamma;
-  j["lr"] = c.agent.lr;
-  j["polyak"] = c.agent.polyak;
-  j["batch_size"] = c.agent.batch_size;
-  j["replay_capacity"] = c.agent.replay_capacity;
-  j["initial_alpha"] = c.agent.initial_alpha;
-  return j;
-}
-
 }  // namespace
 
 Status ValidateTrainConfig(const TrainConfig& c) {
@@ -223,37 +196,6 @@ bool RngFromHex(const std::string& hex, Rng* rng) {
   for (std::size_t i = 0; i < sizeof(Rng); ++i) bytes[i] = static_cast<unsigned char>(std::stoi(hex.substr(2 * i, 2), nullptr, 16));
   std::memcpy(static_cast<void*>(rng), bytes, sizeof(Rng));
   return true;
-}
-
-Status ConfigFromJson(const nlohmann::json& j, TrainConfig* c) {
-  try {
-    c->env = j.at("env").get<std::string>();
-    c->model_file = j.value("model", std::string());
-    BPQL_RETURN_IF_ERROR(ParseAlgorithm(j.at("algo").get<std::string>(), &c->agent.algorithm));
-    c->obs_delay = j.at("obs_delay");
-    c->action_delay = j.at("action_delay");
-    c->steps = j.at("steps");
-    c->seed = j.at("seed");
-    c->warmup_steps = j.at("warmup_steps");
-    c->update_after = j.at("update_after");
-    c->update_every = j.at("update_every");
-    c->eval_every = j.at("eval_every");
-    c->eval_episodes = j.at("eval_episodes");
-    c->log_every = j.at("log_every");
-    c->actuator_noise = j.at("actuator_noise");
-    c->random_start_actions = j.value("start_actions", std::string("noop")) == "random";
-    c->agent.hidden = j.at("hidden").get<std::vector<int>>();
-    c->agent.model_hidden = j.at("model_hidden").get<std::vector<int>>();
-    c->agent.gamma = j.at("gamma");
-    c->agent.lr = j.at("lr");
-    c->agent.polyak = j.at("polyak");
-    c->agent.batch_size = j.at("batch_size");
-    c->agent.replay_capacity = j.at("replay_capacity");
-    c->agent.initial_alpha = j.at("initial_alpha");
-  } catch (const nlohmann::json::exception& e) {
-    return Status::InvalidArgument(std::string("config.json: ") + e.what());
-  }
-  return Status::Ok();
 }
 
 // Keeps the lines of a CSV whose first field (a step) is <= `last_step`, plus the header.
@@ -340,7 +282,7 @@ Status RunTraining(const TrainConfig& config, bool resume, TrainResult* result) 
     BPQL_RETURN_IF_ERROR(TruncateCsv(dir / "eval.csv", first_step - 1));
     BPQL_RETURN_IF_ERROR(TruncateCsv(dir / "losses.csv", first_step - 1));
     std::ofstream cfg(dir / "config.json");
-    cfg << ConfigJson(config).dump(2) << "\n";
+    cfg << TrainConfigToJson(config).dump(2) << "\n";
     eval_csv.open(dir / "eval.csv", std::ios::app);
     loss_csv.open(dir / "losses.csv", std::ios::app);
     if (!cfg || !eval_csv || !loss_csv) return Status::IoError(config.run_dir + ": cannot write run files");
@@ -351,7 +293,7 @@ Status RunTraining(const TrainConfig& config, bool resume, TrainResult* result) 
     std::filesystem::create_directories(dir / "resume", ec);
     if (ec) return Status::IoError(config.run_dir + ": cannot create run folder: " + ec.message());
     std::ofstream cfg(dir / "config.json");
-    cfg << ConfigJson(config).dump(2) << "\n";
+    cfg << TrainConfigToJson(config).dump(2) << "\n";
     eval_csv.open(dir / "eval.csv");
     loss_csv.open(dir / "losses.csv");
     if (!cfg || !eval_csv || !loss_csv) return Status::IoError(config.run_dir + ": cannot write run files");
@@ -505,17 +447,8 @@ Status RunTraining(const TrainConfig& config, bool resume, TrainResult* result) 
 Status Train(const TrainConfig& config, TrainResult* result) { return RunTraining(config, false, result); }
 
 Status ResumeTraining(const std::string& run_dir, long steps, bool progress, TrainResult* result) {
-  const std::string path = (std::filesystem::path(run_dir) / "config.json").string();
-  std::ifstream in(path);
-  if (!in) return Status::InvalidArgument(path + ": cannot open (not a run folder?)");
-  nlohmann::json j;
-  try {
-    in >> j;
-  } catch (const nlohmann::json::exception& e) {
-    return Status::InvalidArgument(path + ": " + e.what());
-  }
   TrainConfig config;
-  BPQL_RETURN_IF_ERROR(ConfigFromJson(j, &config));
+  BPQL_RETURN_IF_ERROR(ReadTrainConfigFile((std::filesystem::path(run_dir) / "config.json").string(), &config));
   if (steps > 0) config.steps = steps;
   config.run_dir = run_dir;
   config.progress = progress;
