@@ -166,73 +166,133 @@ Status WriteFileAtomically(const std::string& path, const std::string& text) {
 }
 
 Status WriteFileAtomically(const std::string& path, const std::function<void(std::ostream&)>& write) {
-  if (path == "-") {
-    std::cout.flush();
-    write(std::cout);
-    std::cout.flush();
-    return std::cout ? Status::Ok() : Status::IoError("standard output: write failed");
+  StagedOutputs out;
+  BPQL_RETURN_IF_ERROR(out.Stage(path, write));
+  return out.Commit();
+}
+
+StagedOutputs::~StagedOutputs() { Discard(); }
+
+void StagedOutputs::Discard() {
+  for (Entry& e : entries_) {
+    if (e.fd >= 0) ::close(e.fd);
+    if (!e.named_tmp.empty()) ::unlink(e.named_tmp.c_str());
   }
+  entries_.clear();
+}
+
+Status StagedOutputs::Stage(const std::string& path, const std::string& text) {
+  // The text is copied into the writer: it may be written only at Commit (standard output).
+  return Stage(path, [text](std::ostream& out) { out.write(text.data(), static_cast<std::streamsize>(text.size())); });
+}
+
+Status StagedOutputs::Stage(const std::string& path, const std::function<void(std::ostream&)>& write) {
   if (path.empty()) return Status::InvalidArgument("output file name is empty");
+  Entry e;
+  e.path = path;
   std::error_code ec;
   const auto status = std::filesystem::status(path, ec);
-  if (!ec && std::filesystem::is_directory(status)) return Status::IoError(fmt::format("{}: is a folder", path));
-  if (!ec && std::filesystem::exists(status) && !std::filesystem::is_regular_file(status)) {
-    const int fd = ::open(path.c_str(), O_WRONLY | O_CLOEXEC);
-    if (fd < 0) return Status::IoError(fmt::format("{}: cannot be written ({})", path, ErrnoText()));
-    FdBuf buf(fd);
-    std::ostream out(&buf);
-    write(out);
-    const bool ok = buf.Flush() && out.good();
-    const int err = buf.error();
-    ::close(fd);
-    if (!ok) return Status::IoError(fmt::format("{}: write failed ({})", path, err != 0 ? std::strerror(err) : "stream error"));
+  if (path != "-" && !ec && std::filesystem::is_directory(status)) return Status::IoError(fmt::format("{}: is a folder", path));
+  if (path == "-" || (!ec && std::filesystem::exists(status) && !std::filesystem::is_regular_file(status))) {
+    // Renaming over a device or a pipe would replace it by a regular file: written in place.
+    e.in_place = write;
+    entries_.push_back(std::move(e));
     return Status::Ok();
   }
   const std::string parent = ParentOf(path);
   // An unnamed file in the target's folder: nothing to clean up if the process dies.
-  std::string named_tmp;
-  int fd = ::open(parent.c_str(), O_TMPFILE | O_WRONLY | O_CLOEXEC, 0644);
-  if (fd < 0) {
-    named_tmp = fmt::format("{}.tmp.{}", path, ::getpid());
-    fd = ::open(named_tmp.c_str(), O_CREAT | O_TRUNC | O_WRONLY | O_CLOEXEC, 0644);
-    if (fd < 0) return Status::IoError(fmt::format("{}: cannot be written ({})", path, ErrnoText()));
+  e.fd = ::open(parent.c_str(), O_TMPFILE | O_WRONLY | O_CLOEXEC, 0644);
+  if (e.fd < 0) {
+    e.named_tmp = fmt::format("{}.tmp.{}.{}", path, ::getpid(), entries_.size());
+    e.fd = ::open(e.named_tmp.c_str(), O_CREAT | O_TRUNC | O_WRONLY | O_CLOEXEC, 0644);
+    if (e.fd < 0) return Status::IoError(fmt::format("{}: cannot be written ({})", path, ErrnoText()));
   } else {
-    // O_TMPFILE files get mode 0644 less nothing of the umask; apply it as open(2) would.
+    // open(2) applies the umask to O_TMPFILE's mode too, but linkat keeps the mode as is:
+    // set what a plain create would have given.
     const mode_t mask = ::umask(0);
     ::umask(mask);
-    ::fchmod(fd, 0666 & ~mask);
+    ::fchmod(e.fd, 0666 & ~mask);
   }
   auto fail = [&](const std::string& what) {
-    ::close(fd);
-    if (!named_tmp.empty()) ::unlink(named_tmp.c_str());
+    ::close(e.fd);
+    if (!e.named_tmp.empty()) ::unlink(e.named_tmp.c_str());
     return Status::IoError(fmt::format("{}: {}", path, what));
   };
   {
-    FdBuf buf(fd);
+    FdBuf buf(e.fd);
     std::ostream out(&buf);
     write(out);
     if (!buf.Flush() || !out.good())
       return fail(fmt::format("write failed ({})", buf.error() != 0 ? std::strerror(buf.error()) : "stream error"));
   }
-  if (::fsync(fd) != 0) return fail(fmt::format("sync failed ({})", ErrnoText()));
-  if (named_tmp.empty()) {
-    // Give the unnamed file a name beside the target, then rename it over the target.
-    named_tmp = fmt::format("{}.tmp.{}", path, ::getpid());
-    ::unlink(named_tmp.c_str());
-    const std::string proc = fmt::format("/proc/self/fd/{}", fd);
-    if (::linkat(AT_FDCWD, proc.c_str(), AT_FDCWD, named_tmp.c_str(), AT_SYMLINK_FOLLOW) != 0) {
+  if (::fsync(e.fd) != 0) return fail(fmt::format("sync failed ({})", ErrnoText()));
+  if (!e.named_tmp.empty()) {
+    ::close(e.fd);
+    e.fd = -1;
+  }
+  entries_.push_back(std::move(e));
+  return Status::Ok();
+}
+
+Status StagedOutputs::Commit() {
+  // In-place targets (standard output, devices) first: their writes are what can still fail
+  // (a full device), and nothing has been renamed into place yet when they do.
+  for (Entry& e : entries_) {
+    if (!e.in_place) continue;
+    if (e.path == "-") {
+      std::cout.flush();
+      e.in_place(std::cout);
+      std::cout.flush();
+      if (!std::cout) {
+        Discard();
+        return Status::IoError("standard output: write failed");
+      }
+      continue;
+    }
+    const int fd = ::open(e.path.c_str(), O_WRONLY | O_CLOEXEC);
+    if (fd < 0) {
       const std::string why = ErrnoText();
-      named_tmp.clear();
-      return fail(fmt::format("cannot be written ({})", why));
+      Discard();
+      return Status::IoError(fmt::format("{}: cannot be written ({})", e.path, why));
+    }
+    FdBuf buf(fd);
+    std::ostream out(&buf);
+    e.in_place(out);
+    const bool ok = buf.Flush() && out.good();
+    const int err = buf.error();
+    ::close(fd);
+    if (!ok) {
+      Discard();
+      return Status::IoError(fmt::format("{}: write failed ({})", e.path, err != 0 ? std::strerror(err) : "stream error"));
     }
   }
-  ::close(fd);
-  if (std::rename(named_tmp.c_str(), path.c_str()) != 0) {
-    const std::string why = ErrnoText();
-    ::unlink(named_tmp.c_str());
-    return Status::IoError(fmt::format("{}: cannot be replaced ({})", path, why));
+  Status result = Status::Ok();
+  for (Entry& e : entries_) {
+    if (e.in_place || !result.ok()) continue;
+    if (e.fd >= 0) {
+      // Give the unnamed file a name beside the target, then rename it over the target.
+      e.named_tmp = fmt::format("{}.tmp.{}", e.path, ::getpid());
+      ::unlink(e.named_tmp.c_str());
+      const std::string proc = fmt::format("/proc/self/fd/{}", e.fd);
+      const int rc = ::linkat(AT_FDCWD, proc.c_str(), AT_FDCWD, e.named_tmp.c_str(), AT_SYMLINK_FOLLOW);
+      const std::string why = rc != 0 ? ErrnoText() : std::string();
+      ::close(e.fd);
+      e.fd = -1;
+      if (rc != 0) {
+        e.named_tmp.clear();
+        result = Status::IoError(fmt::format("{}: cannot be written ({})", e.path, why));
+        continue;
+      }
+    }
+    if (std::rename(e.named_tmp.c_str(), e.path.c_str()) != 0) {
+      result = Status::IoError(fmt::format("{}: cannot be replaced ({})", e.path, ErrnoText()));
+      continue;
+    }
+    e.named_tmp.clear();
+    if (Status st = SyncPath(ParentOf(e.path)); !st.ok()) result = st;
   }
-  return SyncPath(parent);
+  Discard();
+  return result;
 }
 
 std::string PrintableText(std::string_view text) {

@@ -1,6 +1,7 @@
 #include "bpql/mdp.hpp"
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
 #include <fmt/format.h>
 
@@ -81,6 +82,18 @@ void SetTransitions(FiniteMdp& mdp, const std::vector<TransitionEntry>& entries)
   }
 }
 
+MemoryEstimate EstimateGarnetMemory(std::int64_t n, std::int64_t m, std::int64_t b) {
+  const double entries = static_cast<double>(n) * static_cast<double>(m) * static_cast<double>(b);
+  // The (s, a, s', p) list (24 bytes each) and the m compressed matrices built from it
+  // (12 bytes per entry, twice while SetTransitions converts, plus row starts), rewards.
+  const double bytes = entries * (24.0 + 2.0 * 12.0) + 8.0 * static_cast<double>(m) * static_cast<double>(n + 1) +
+                       8.0 * static_cast<double>(n) * static_cast<double>(m) + 8.0 * static_cast<double>(n);
+  MemoryEstimate e;
+  e.bytes = SaturatedBytes(bytes);
+  e.breakdown = fmt::format("generating Garnet({}, {}, {}): {:.4g} transition entries", n, m, b, entries);
+  return e;
+}
+
 Status MakeGarnet(int n, int m, int b, std::uint64_t seed, double discount, FiniteMdp* mdp) {
   const std::string source = fmt::format("garnet({},{},{})", n, m, b);
   if (n <= 0 || m <= 0) return Status::InvalidArgument(source + ": sizes must be positive");
@@ -94,21 +107,48 @@ Status MakeGarnet(int n, int m, int b, std::uint64_t seed, double discount, Fini
   out.discount = discount;
   std::vector<TransitionEntry> entries;
   entries.reserve(static_cast<std::size_t>(n) * m * b);
-  std::vector<int> pool(n);
+  // b distinct successors by a partial Fisher-Yates shuffle of 0..n-1. For b² < n it runs
+  // sparsely: only the positions the shuffle has swapped are kept (in `moved`), so each (s, a)
+  // costs O(b²) instead of the O(n) of resetting a full array, which made Garnet quadratic in
+  // n. Both forms draw the same numbers in the same order and choose the same successors.
+  const bool sparse = static_cast<std::int64_t>(b) * b < n;
+  std::vector<int> pool(sparse ? 0 : n);
+  std::vector<std::pair<int, int>> moved;  // (position, value now there), sorted by position
+  moved.reserve(2 * static_cast<std::size_t>(b));
+  std::vector<int> chosen(b);
+  auto value_at = [&moved](int position) {
+    const auto it = std::lower_bound(moved.begin(), moved.end(), std::make_pair(position, INT_MIN));
+    return it != moved.end() && it->first == position ? it->second : position;
+  };
+  auto set_at = [&moved](int position, int value) {
+    const auto it = std::lower_bound(moved.begin(), moved.end(), std::make_pair(position, INT_MIN));
+    if (it != moved.end() && it->first == position) it->second = value;
+    else moved.insert(it, {position, value});
+  };
   std::vector<double> cuts(b + 1);
   for (int s = 0; s < n; ++s) {
     for (int a = 0; a < m; ++a) {
-      // b distinct successors: a partial Fisher-Yates shuffle.
-      for (int i = 0; i < n; ++i) pool[i] = i;
-      for (int i = 0; i < b; ++i) {
-        const int k = i + static_cast<int>(rng.UniformInt(static_cast<std::uint64_t>(n - i)));
-        std::swap(pool[i], pool[k]);
+      if (sparse) {
+        moved.clear();
+        for (int i = 0; i < b; ++i) {
+          const int k = i + static_cast<int>(rng.UniformInt(static_cast<std::uint64_t>(n - i)));
+          const int at_i = value_at(i), at_k = value_at(k);
+          set_at(k, at_i);
+          chosen[i] = at_k;  // position i is never read again
+        }
+      } else {
+        for (int i = 0; i < n; ++i) pool[i] = i;
+        for (int i = 0; i < b; ++i) {
+          const int k = i + static_cast<int>(rng.UniformInt(static_cast<std::uint64_t>(n - i)));
+          std::swap(pool[i], pool[k]);
+          chosen[i] = pool[i];
+        }
       }
       cuts[0] = 0.0;
       cuts[b] = 1.0;
       for (int i = 1; i < b; ++i) cuts[i] = rng.Uniform();
       std::sort(cuts.begin() + 1, cuts.begin() + b);
-      for (int i = 0; i < b; ++i) entries.push_back({s, a, pool[i], cuts[i + 1] - cuts[i]});
+      for (int i = 0; i < b; ++i) entries.push_back({s, a, chosen[i], cuts[i + 1] - cuts[i]});
     }
   }
   SetTransitions(out, entries);

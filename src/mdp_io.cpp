@@ -76,8 +76,27 @@ Status ParseMdp(const json& doc, const std::string& source, FiniteMdp* mdp) {
   if (!(out.discount > 0.0 && out.discount < 1.0))
     return Status::InvalidArgument(fmt::format("{}: discount: {} is not in (0, 1)", source, out.discount));
   const int n = out.num_states, m = out.num_actions;
+  // The declared sizes are checked against what the document holds before anything is sized
+  // from them: a 300-byte file declaring 46341 states and actions must not allocate n·m.
+  if (!doc.contains("rewards") || !doc["rewards"].is_array() || doc["rewards"].size() != static_cast<std::size_t>(n))
+    return Status::InvalidArgument(fmt::format("{}: rewards: must be {} rows (num_states) of {} numbers (num_actions){}", source,
+                                               n, m,
+                                               doc.contains("rewards") && doc["rewards"].is_array()
+                                                   ? fmt::format(", has {} rows", doc["rewards"].size())
+                                                   : std::string()));
+  for (int s = 0; s < n; ++s) {
+    const json& row = doc["rewards"][s];
+    if (!row.is_array() || row.size() != static_cast<std::size_t>(m))
+      return Status::InvalidArgument(fmt::format("{}: rewards[{}]: must be {} numbers (num_actions)", source, s, m));
+  }
+  if (doc.contains("initial") && (!doc["initial"].is_array() || doc["initial"].size() != static_cast<std::size_t>(n)))
+    return Status::InvalidArgument(fmt::format("{}: initial: must be {} numbers (num_states)", source, n));
   if (!doc.contains("transitions") || !doc["transitions"].is_array())
     return Status::InvalidArgument(fmt::format("{}: transitions: must be an array of [s, a, s_next, p]", source));
+  // Every (s, a) row needs an entry, so fewer than n·m entries cannot be stochastic.
+  if (doc["transitions"].size() < static_cast<std::size_t>(n) * static_cast<std::size_t>(m))
+    return Status::InvalidArgument(fmt::format("{}: transitions: {} entries cannot give each of the {} x {} (s, a) rows a law",
+                                               source, doc["transitions"].size(), n, m));
   std::vector<TransitionEntry> entries;
   const json& t = doc["transitions"];
   entries.reserve(t.size());
@@ -100,20 +119,14 @@ Status ParseMdp(const json& doc, const std::string& source, FiniteMdp* mdp) {
     entries.push_back({static_cast<int>(s), static_cast<int>(a), static_cast<int>(s2), p});
   }
   SetTransitions(out, entries);
-  if (!doc.contains("rewards") || !doc["rewards"].is_array() || doc["rewards"].size() != static_cast<std::size_t>(n))
-    return Status::InvalidArgument(fmt::format("{}: rewards: must be {} rows of {} numbers", source, n, m));
   out.rewards.resize(n, m);
   for (int s = 0; s < n; ++s) {
     const json& row = doc["rewards"][s];
-    if (!row.is_array() || row.size() != static_cast<std::size_t>(m))
-      return Status::InvalidArgument(fmt::format("{}: rewards[{}]: must be {} numbers", source, s, m));
     for (int a = 0; a < m; ++a)
       BPQL_RETURN_IF_ERROR(GetNumber(row[a], source, fmt::format("rewards[{}][{}]", s, a), &out.rewards(s, a)));
   }
   if (doc.contains("initial")) {
     const json& init = doc["initial"];
-    if (!init.is_array() || init.size() != static_cast<std::size_t>(n))
-      return Status::InvalidArgument(fmt::format("{}: initial: must be {} numbers", source, n));
     out.initial.resize(n);
     for (int s = 0; s < n; ++s)
       BPQL_RETURN_IF_ERROR(GetNumber(init[s], source, fmt::format("initial[{}]", s), &out.initial[s]));
@@ -207,15 +220,23 @@ json PolicyToJson(const AugmentedSpace& space, const RowMatrix& policy) {
   return doc;
 }
 
-Status WritePolicyFile(const std::string& path, const AugmentedSpace& space, const RowMatrix& policy) {
+Status StagePolicyFile(StagedOutputs* outputs, const std::string& path, const AugmentedSpace& space,
+                       const RowMatrix& policy) {
   json head;
   head["format"] = "bpql-policy/1";
   head["num_states"] = space.num_states();
   head["num_actions"] = space.num_actions();
   head["delay"] = space.delay();
-  return WriteFileAtomically(path, [&](std::ostream& out) {
+  // The header by value, the policy by reference (the caller keeps it until Commit).
+  return outputs->Stage(path, [head, &policy](std::ostream& out) {
     WriteJsonObject(out, head, {{"probabilities", [&policy](std::ostream& o) { WriteJsonRows(o, policy); }}});
   });
+}
+
+Status WritePolicyFile(const std::string& path, const AugmentedSpace& space, const RowMatrix& policy) {
+  StagedOutputs outputs;
+  BPQL_RETURN_IF_ERROR(StagePolicyFile(&outputs, path, space, policy));
+  return outputs.Commit();
 }
 
 Status ReadWeightsFile(const std::string& path, std::int64_t size, Eigen::VectorXd* weights) {
@@ -231,9 +252,14 @@ Status ReadWeightsFile(const std::string& path, std::int64_t size, Eigen::Vector
     BPQL_RETURN_IF_ERROR(GetNumber((*arr)[i], path, fmt::format("weights[{}]", i), &w[i]));
     if (w[i] < 0.0) return Status::InvalidArgument(fmt::format("{}: weights[{}]: {} is negative", path, i, w[i]));
   }
+  // Scaled by the largest first, so weights near the largest double sum without overflow.
+  const double largest = w.maxCoeff();
+  if (!(largest > 0.0)) return Status::InvalidArgument(fmt::format("{}: weights: all zero", path));
+  w /= largest;
   const double total = w.sum();
-  if (!(total > 0.0)) return Status::InvalidArgument(fmt::format("{}: weights: all zero", path));
   *weights = w / total;
+  if (!weights->allFinite() || !(weights->maxCoeff() > 0.0))
+    return Status::InvalidArgument(fmt::format("{}: weights: cannot be normalised", path));
   return Status::Ok();
 }
 

@@ -347,12 +347,21 @@ Status MakeLearner(const FiniteMdp& mdp, const AugmentedSpace& space, const Lear
     return Status::InvalidArgument(fmt::format("--alpha: {} must be finite and >= 0", t.alpha));
   if (t.automatic && !(t.alpha > 0.0))
     return Status::InvalidArgument("--alpha: automatic tuning needs a starting alpha > 0");
-  if (t.automatic && !(t.rate > 0.0)) return Status::InvalidArgument("temperature rate must be positive");
-  const StepSizeSchedule& s = options.critic_step;
-  if (!(s.scale > 0.0 && s.scale <= 1.0) || !(s.offset > 0.0) || !(s.exponent > 0.0 && s.exponent <= 1.0))
+  if (t.automatic && !(t.rate > 0.0 && std::isfinite(t.rate)))
+    return Status::InvalidArgument(fmt::format("--alpha-rate: {} must be finite and positive", t.rate));
+  const double max_entropy = std::log(static_cast<double>(mdp.num_actions));
+  if (!std::isnan(t.target_entropy) && !(std::isfinite(t.target_entropy) && t.target_entropy < max_entropy))
     return Status::InvalidArgument(fmt::format(
-        "critic step size: need 0 < scale <= 1, offset > 0, 0 < exponent <= 1 (got {}, {}, {})", s.scale, s.offset,
-        s.exponent));
+        "--target-entropy: {} must be finite and below log m = {:.6g} (no policy over {} actions has more entropy)",
+        t.target_entropy, max_entropy, mdp.num_actions));
+  const StepSizeSchedule& s = options.critic_step;
+  // Robbins-Monro needs exponent in (1/2, 1]: the step sizes' sum diverges, their squares' converges.
+  if (!(s.scale > 0.0 && s.scale <= 1.0))
+    return Status::InvalidArgument(fmt::format("--step-scale: {} is not in (0, 1]", s.scale));
+  if (!(s.offset > 0.0 && std::isfinite(s.offset)))
+    return Status::InvalidArgument(fmt::format("--step-offset: {} must be finite and positive", s.offset));
+  if (!(s.exponent > 0.5 && s.exponent <= 1.0))
+    return Status::InvalidArgument(fmt::format("--step-exponent: {} is not in (1/2, 1]", s.exponent));
   if (!(options.policy_rate > 0.0 && options.policy_rate <= 1.0))
     return Status::InvalidArgument(fmt::format("policy rate {} is not in (0, 1]", options.policy_rate));
   if (!(options.exploration >= 0.0 && options.exploration <= 1.0))

@@ -1,6 +1,8 @@
 #include "bpql/verify.hpp"
+#include "bpql/file_io.hpp"
 
 #include <fmt/format.h>
+#include <omp.h>
 
 #include <chrono>
 #include <cmath>
@@ -49,20 +51,30 @@ VerifyEngine ChooseVerifyEngine(const AugmentedSpace& space, const VerifyOptions
 }
 
 MemoryEstimate EstimateVerifyMemory(const FiniteMdp& mdp, const AugmentedSpace& space, VerifyEngine engine) {
+  return EstimateVerifyMemory(mdp.MaxBranching(), space, engine);
+}
+
+MemoryEstimate EstimateVerifyMemory(int max_branching, const AugmentedSpace& space, VerifyEngine engine) {
   const double j = static_cast<double>(space.size());
+  const double n = space.num_states(), m = space.num_actions();
+  const double threads = std::max(1, omp_get_max_threads());
+  // Dense n x n work, alive together at the peak: the Gram matrix G and the m blocks G_a,
+  // their pseudo-inverses (G⁺, (G⁺)^½, the eigen-solver's vectors and workspace: 4 n² each),
+  // the LU of I - γ G⁺M and M itself, the modulus' eigen-solver (complex, 4 n²); the
+  // matrix-free belief stream adds one partial G_a per action and thread.
+  const double dense_nn = 8.0 * n * n * (5.0 + 5.0 * m + 3.0 + 4.0 + (engine == VerifyEngine::kMatrixFree ? threads * m : 0.0));
   if (engine == VerifyEngine::kMatrixFree) {
     // Bytes per augmented state at the peak (the projected beta-Q solve): j x m arrays for the
     // policy, R̄, Q̄, one work array and the k-column trees (2m), j-vectors for ρ, the weights,
     // H, R̄soft, V̄, V_Q, the two one-column trees and the class labels (4 bytes).
-    const double m = space.num_actions();
     const double per_state = 8.0 * (6.0 * m + 8.0) + 4.0;
     MemoryEstimate e;
-    e.bytes = static_cast<std::uint64_t>(j * per_state);
-    e.breakdown = fmt::format("matrix-free, j = {} augmented states at {:.0f} bytes each", space.size(), per_state);
+    e.bytes = SaturatedBytes(j * per_state + dense_nn);
+    e.breakdown = fmt::format("matrix-free, j = {} augmented states at {:.0f} bytes each, dense n x n work {}", space.size(),
+                              per_state, FormatBytes(SaturatedBytes(dense_nn)));
     return e;
   }
-  const double n = space.num_states(), m = space.num_actions();
-  const double b = std::max(1, mdp.MaxBranching());
+  const double b = std::max(1, max_branching);
   const double nnz = j * m * b;
   const double dense_jn = j * n * 8.0;
   const double belief = dense_jn;
@@ -71,21 +83,104 @@ MemoryEstimate EstimateVerifyMemory(const FiniteMdp& mdp, const AugmentedSpace& 
   const double work = 5.0 * dense_jn + m * dense_jn;      // P̄B, Y, DB, moved/πB and the m weighted solves
   const double lu = nnz * 16.0 * 30.0;                    // sparse LU with a 30x fill allowance
   MemoryEstimate e;
-  e.bytes = static_cast<std::uint64_t>(belief + chain + per_action + work + lu);
-  e.breakdown = fmt::format("j = {} augmented states: belief matrix {}, augmented chain {}, work arrays {}, sparse LU {}",
-                            space.size(), FormatBytes(static_cast<std::uint64_t>(belief)),
-                            FormatBytes(static_cast<std::uint64_t>(chain)),
-                            FormatBytes(static_cast<std::uint64_t>(per_action + work)),
-                            FormatBytes(static_cast<std::uint64_t>(lu)));
+  e.bytes = SaturatedBytes(belief + chain + per_action + work + lu + dense_nn);
+  e.breakdown = fmt::format(
+      "j = {} augmented states: belief matrix {}, augmented chain {}, work arrays {}, sparse LU {}, dense n x n work {}",
+      space.size(), FormatBytes(SaturatedBytes(belief)), FormatBytes(SaturatedBytes(chain)),
+      FormatBytes(SaturatedBytes(per_action + work)), FormatBytes(SaturatedBytes(lu)), FormatBytes(SaturatedBytes(dense_nn)));
   return e;
+}
+
+Status ValidateVerifyOptions(const VerifyOptions& o) {
+  auto unit_interval = [](double x) { return std::isfinite(x) && x > 0.0 && x < 1.0; };
+  if (o.delay < 0) return Status::InvalidArgument(fmt::format("--delay: {} is negative", o.delay));
+  if (!std::isfinite(o.alpha) || o.alpha < 0.0)
+    return Status::InvalidArgument(fmt::format("--alpha: {} must be finite and >= 0", o.alpha));
+  if (!unit_interval(o.iteration.tolerance))
+    return Status::InvalidArgument(fmt::format("--tolerance: {} is not in (0, 1)", o.iteration.tolerance));
+  if (o.iteration.max_iterations <= 0)
+    return Status::InvalidArgument(fmt::format("--max-iterations: {} must be positive", o.iteration.max_iterations));
+  if (!unit_interval(o.krylov_tolerance))
+    return Status::InvalidArgument(fmt::format("--krylov-tolerance: {} is not in (0, 1)", o.krylov_tolerance));
+  if (o.krylov_max_iterations <= 0)
+    return Status::InvalidArgument(fmt::format("Krylov iteration cap {} must be positive", o.krylov_max_iterations));
+  if (o.modulus_iterations <= 0)
+    return Status::InvalidArgument(fmt::format("--modulus-iterations: {} must be positive", o.modulus_iterations));
+  if (!unit_interval(o.modulus_tolerance))
+    return Status::InvalidArgument(fmt::format("modulus tolerance {} is not in (0, 1)", o.modulus_tolerance));
+  if (o.explicit_limit < 0)
+    return Status::InvalidArgument(fmt::format("--explicit-limit: {} is negative", o.explicit_limit));
+  if (o.solve.direct_limit < 0)
+    return Status::InvalidArgument(fmt::format("--direct-limit: {} is negative", o.solve.direct_limit));
+  if (o.stationary.direct_limit < 0)
+    return Status::InvalidArgument(fmt::format("--direct-limit: {} is negative", o.stationary.direct_limit));
+  return Status::Ok();
+}
+
+namespace {
+
+// NonFinite naming the first non-finite entry of `x`, if any.
+template <typename Matrix>
+Status FirstNonFinite(const Matrix& x, const char* name) {
+  for (Eigen::Index i = 0; i < x.rows(); ++i)
+    for (Eigen::Index k = 0; k < x.cols(); ++k)
+      if (!std::isfinite(x(i, k)))
+        return Status::NonFinite(x.cols() == 1 ? fmt::format("{}[{}] is {} (not finite)", name, i, x(i, k))
+                                               : fmt::format("{}[{}][{}] is {} (not finite)", name, i, k, x(i, k)));
+  return Status::Ok();
+}
+
+Status CheckScalar(double x, const char* name) {
+  return std::isfinite(x) ? Status::Ok() : Status::NonFinite(fmt::format("{} is {} (not finite)", name, x));
+}
+
+// Values are bounded by (max |R| + α log m) / (1 - γ): refuse before computing when that
+// bound overflows a double, rather than after producing infinities.
+Status CheckValueRange(const FiniteMdp& mdp, double alpha) {
+  const double reward_bound = mdp.rewards.size() > 0 ? mdp.rewards.cwiseAbs().maxCoeff() : 0.0;
+  const double bound = (reward_bound + alpha * std::log(static_cast<double>(mdp.num_actions))) / (1.0 - mdp.discount);
+  if (!(bound < 1e300))
+    return Status::NonFinite(fmt::format(
+        "values would overflow: (max |R| = {:.3g} + alpha log m = {:.3g}) / (1 - gamma = {:.3g}) is not a representable "
+        "magnitude; rescale the rewards or alpha",
+        reward_bound, alpha * std::log(static_cast<double>(mdp.num_actions)), 1.0 - mdp.discount));
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status CheckVerifyResultFinite(const VerifyResult& r) {
+  BPQL_RETURN_IF_ERROR(FirstNonFinite(r.stationary.distribution, "stationary"));
+  BPQL_RETURN_IF_ERROR(FirstNonFinite(r.weights, "weights"));
+  BPQL_RETURN_IF_ERROR(FirstNonFinite(r.augmented.values, "augmented_values"));
+  BPQL_RETURN_IF_ERROR(FirstNonFinite(r.augmented.q, "augmented_q"));
+  BPQL_RETURN_IF_ERROR(FirstNonFinite(r.beta_values.direct, "beta_values"));
+  BPQL_RETURN_IF_ERROR(FirstNonFinite(r.beta_q_projected.direct, "beta_q_projected"));
+  const SampledBetaQ& sq = r.beta_q_sampled;
+  for (Eigen::Index s = 0; s < sq.q.rows(); ++s)
+    for (Eigen::Index a = 0; a < sq.q.cols(); ++a)
+      if (sq.weight(s, a) > 0.0 && !std::isfinite(sq.q(s, a)))
+        return Status::NonFinite(fmt::format("beta_q_sampled[{}][{}] is {} (not finite) where its weight is {}", s, a,
+                                             sq.q(s, a), sq.weight(s, a)));
+  BPQL_RETURN_IF_ERROR(CheckScalar(r.residual_w_norm, "residual_w_norm"));
+  BPQL_RETURN_IF_ERROR(CheckScalar(r.projection_w_error, "projection_w_error"));
+  BPQL_RETURN_IF_ERROR(CheckScalar(r.contraction.spectral_radius, "contraction.spectral_radius"));
+  // An unbounded modulus (weights with zeros) is a finding, reported as such, not a failure.
+  if (r.contraction.bounded) BPQL_RETURN_IF_ERROR(CheckScalar(r.contraction.modulus, "contraction.modulus"));
+  return Status::Ok();
 }
 
 Status RunVerify(const FiniteMdp& mdp, const RowMatrix& policy, const VerifyOptions& options, VerifyResult* result) {
   const auto start = std::chrono::steady_clock::now();
   VerifyResult out;
+  BPQL_RETURN_IF_ERROR(ValidateVerifyOptions(options));
   BPQL_RETURN_IF_ERROR(AugmentedSpace::Create(mdp.num_states, mdp.num_actions, options.delay, &out.space));
+  BPQL_RETURN_IF_ERROR(CheckValueRange(mdp, options.alpha));
   const VerifyEngine engine = ChooseVerifyEngine(out.space, options);
-  if (engine == VerifyEngine::kMatrixFree) return RunVerifyMatrixFree(mdp, policy, options, result);
+  if (engine == VerifyEngine::kMatrixFree) {
+    BPQL_RETURN_IF_ERROR(RunVerifyMatrixFree(mdp, policy, options, result));
+    return CheckVerifyResultFinite(*result);
+  }
   BPQL_RETURN_IF_ERROR(EstimateVerifyMemory(mdp, out.space, engine).Check(options.memory_limit_bytes));
   BPQL_RETURN_IF_ERROR(ValidatePolicy(policy, out.space, "policy"));
   if (!(options.alpha >= 0.0) || !std::isfinite(options.alpha))
@@ -136,6 +231,7 @@ Status RunVerify(const FiniteMdp& mdp, const RowMatrix& policy, const VerifyOpti
       q_sq += out.weights[i] * policy(i, a) * q_residual(i, a) * q_residual(i, a);
   out.q_residual_w_norm = std::sqrt(q_sq);
   out.seconds_total = Seconds(start);
+  BPQL_RETURN_IF_ERROR(CheckVerifyResultFinite(out));
   *result = std::move(out);
   return Status::Ok();
 }
@@ -223,16 +319,24 @@ nlohmann::json VerifyResultToJson(const FiniteMdp& mdp, const VerifyResult& r) {
   return doc;
 }
 
+Status StageVerifyResult(StagedOutputs* outputs, const std::string& path, const FiniteMdp& mdp, const VerifyResult& r) {
+  BPQL_RETURN_IF_ERROR(CheckVerifyResultFinite(r));
+  // Captured by value: standard output is written only at Commit.
+  return outputs->Stage(path, [head = VerifyScalarsJson(mdp, r), tail = VerifyArrayWriters(r)](std::ostream& out) {
+    WriteJsonObject(out, head, tail);
+  });
+}
+
 Status WriteVerifyResultFile(const std::string& path, const FiniteMdp& mdp, const VerifyResult& r) {
-  const nlohmann::json head = VerifyScalarsJson(mdp, r);
-  const std::vector<JsonMemberWriter> tail = VerifyArrayWriters(r);
-  return WriteFileAtomically(path, [&](std::ostream& out) { WriteJsonObject(out, head, tail); });
+  StagedOutputs outputs;
+  BPQL_RETURN_IF_ERROR(StageVerifyResult(&outputs, path, mdp, r));
+  return outputs.Commit();
 }
 
 std::string VerifyReport(const FiniteMdp& mdp, const VerifyResult& r) {
   const AugmentedSpace& sp = r.space;
   std::string o;
-  o += fmt::format("BPQL exact verifier: {}\n", mdp.name.empty() ? "(unnamed MDP)" : mdp.name);
+  o += fmt::format("BPQL exact verifier: {}\n", mdp.name.empty() ? "(unnamed MDP)" : PrintableText(mdp.name));
   o += fmt::format("  states n = {}, actions m = {}, delay d = {}, augmented states j = n*m^d = {}\n", sp.num_states(),
                    sp.num_actions(), sp.delay(), sp.size());
   o += fmt::format("  discount gamma = {}, temperature alpha = {}, projection weights: {}\n", r.gamma, r.alpha,

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -113,6 +114,63 @@ TEST_F(LearnCliTest, SweepWritesCsvAndPlot) {
   char magic[4] = {};
   png.read(magic, 4);
   EXPECT_EQ(std::string(magic + 1, 3), "PNG");
+}
+
+// Nothing that a user writes (a path, an MDP's name) reaches gnuplot as code: a name built to
+// call gnuplot's system() is drawn as text, and the file it would create never appears.
+TEST_F(LearnCliTest, SweepPlotPassesNamesToGnuplotAsData) {
+  const std::string pwned = Path("PWNED");
+  const std::string mdp = Path("named.json");
+  std::ofstream(mdp) << R"({"format": "bpql-mdp/1", "name": "n\".system(\"touch )" << pwned
+                     << R"(\").\"", "num_states": 2, "num_actions": 2, "discount": 0.9,
+    "transitions": [[0,0,0,0.5],[0,0,1,0.5],[0,1,1,1.0],[1,0,0,1.0],[1,1,0,0.25],[1,1,1,0.75]],
+    "rewards": [[1.0, 0.0], [0.0, 0.5]]})";
+  // gnuplot runs in this process's working folder: a relative `touch PWNED` would land here.
+  const std::string quoted_png = Path("q'.system('touch PWNED').'.png");
+  const CliRun r = Bpql("sweep --mdp " + mdp + " --max-delay 1 --seeds 1 --steps 500 --algos bpql --plot \"" +
+                        quoted_png + "\" --quiet");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_FALSE(fs::exists(pwned));
+  EXPECT_FALSE(fs::exists("PWNED"));
+  EXPECT_TRUE(fs::exists(quoted_png));
+  // No side files beside the picture, no temporary left behind.
+  int files = 0;
+  for (const auto& entry : fs::directory_iterator(dir_)) files += entry.is_regular_file() ? 1 : 0;
+  EXPECT_EQ(files, 4) << "named.json, the picture, stdout.txt and stderr.txt only";
+}
+
+// Outputs are checked before the learning runs, and a sweep that fails leaves no output.
+TEST_F(LearnCliTest, SweepChecksItsOutputsFirst) {
+  CliRun r = Bpql("sweep --toy two-state --max-delay 1 --seeds 1 --steps 500 --csv " + Path("missing/x.csv"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("does not exist"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("delay 0 done"), std::string::npos) << "refused before any learning: " << r.err;
+  r = Bpql("sweep --toy two-state --max-delay 1 --seeds 1 --steps 500 --plot " + Path("p.gif"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find(".png, .svg or .pdf"), std::string::npos) << r.err;
+  // The CSV is staged with the picture: when the picture cannot be written neither appears.
+  fs::create_directories(Path("taken.png"));
+  r = Bpql("sweep --toy two-state --max-delay 0 --seeds 1 --steps 500 --algos bpql --csv " + Path("s.csv") + " --plot " +
+           Path("taken.png") + " --quiet");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_FALSE(fs::exists(Path("s.csv")));
+}
+
+// Options outside their documented range are refused before any work, naming the option.
+TEST_F(LearnCliTest, LearnOptionsOutsideTheirRangeAreRefused) {
+  const std::pair<const char*, const char*> cases[] = {
+      {"--step-exponent 0.3", "--step-exponent"},         {"--step-exponent 1.5", "--step-exponent"},
+      {"--step-exponent nan", "--step-exponent"},         {"--target-entropy nan", "--target-entropy"},
+      {"--target-entropy inf", "--target-entropy"},       {"--auto-alpha --target-entropy 5", "--target-entropy"},
+      {"--step-offset inf", "--step-offset"},             {"--auto-alpha --alpha-rate inf", "--alpha-rate"},
+      {"--alpha 1e400", "--alpha"},
+  };
+  for (const auto& [bad, option] : cases) {
+    const CliRun r = Bpql(std::string("learn --toy ring --delay 1 --steps 100 ") + bad);
+    EXPECT_EQ(r.status, 2) << bad << ": " << r.err;
+    EXPECT_NE(r.err.find(option), std::string::npos) << bad << ": " << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  }
 }
 
 }  // namespace

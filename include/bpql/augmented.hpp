@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "bpql/mdp.hpp"
+#include "bpql/memory.hpp"
 #include "bpql/status.hpp"
 
 namespace bpql {
@@ -59,17 +60,6 @@ class AugmentedSpace {
   std::int64_t windows_ = 1;  // m^d
   std::int64_t lead_ = 1;     // m^(d-1), the weight of a_1 (1 when d = 0)
 };
-
-/// Bytes that a request needs, estimated before allocation; `Check` refuses what exceeds
-/// `limit_bytes` (0: the machine's available memory) with the estimate in the message.
-struct MemoryEstimate {
-  std::uint64_t bytes = 0;
-  std::string breakdown;
-  Status Check(std::uint64_t limit_bytes) const;
-};
-/// The machine's available memory (MemAvailable), or 0 if unknown.
-std::uint64_t AvailableMemoryBytes();
-std::string FormatBytes(std::uint64_t bytes);
 
 /// The belief matrix B (j x n): row s̄ = (s, a_1..a_d) is e_s P_{a_1} ... P_{a_d}, the law of
 /// the unobserved current state. Built by extending prefixes one action at a time, so the

@@ -13,6 +13,7 @@
 #include <ostream>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "bpql/status.hpp"
 
@@ -44,6 +45,35 @@ std::uint64_t MaxInputBytes();
 /// As above, with the contents written by `write` into a buffered stream, so a large
 /// document never has to exist in memory as one string.
 [[nodiscard]] Status WriteFileAtomically(const std::string& path, const std::function<void(std::ostream&)>& write);
+
+/// Several outputs of one command, all or nothing: each is written to its temporary file and
+/// synced by Stage, and only Commit puts them in place (renames), so a command that fails
+/// after writing one output (its second output cannot be written, a later step fails) leaves
+/// every target as it was. Destroying it without Commit discards what was staged. Standard
+/// output ("-") and special files are written at Commit, in place.
+class StagedOutputs {
+ public:
+  StagedOutputs() = default;
+  StagedOutputs(const StagedOutputs&) = delete;
+  StagedOutputs& operator=(const StagedOutputs&) = delete;
+  ~StagedOutputs();
+  /// Writes the contents of `path` aside; IoError naming `path` on failure.
+  [[nodiscard]] Status Stage(const std::string& path, const std::function<void(std::ostream&)>& write);
+  [[nodiscard]] Status Stage(const std::string& path, const std::string& text);
+  /// Writes the in-place targets (standard output, devices), then renames every staged file
+  /// over its target (in the order staged) and syncs the folders: when an in-place write
+  /// fails, no target has been replaced yet.
+  [[nodiscard]] Status Commit();
+
+ private:
+  struct Entry {
+    std::string path, named_tmp;
+    int fd = -1;  // an unnamed O_TMPFILE file, still to be linked
+    std::function<void(std::ostream&)> in_place;  // "-" and special files: written at Commit
+  };
+  void Discard();
+  std::vector<Entry> entries_;
+};
 
 /// Flushes a file or a folder entry to disk (fsync); IoError naming the path on failure.
 [[nodiscard]] Status SyncPath(const std::filesystem::path& path);

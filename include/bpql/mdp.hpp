@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "bpql/memory.hpp"
 #include "bpql/status.hpp"
 
 namespace bpql {
@@ -48,9 +49,14 @@ struct TransitionEntry {
 };
 void SetTransitions(FiniteMdp& mdp, const std::vector<TransitionEntry>& entries);
 
+/// Memory that MakeGarnet(n, m, b) needs at its peak (its entry list, the m sparse matrices,
+/// rewards), to be checked before generating; saturates instead of overflowing.
+MemoryEstimate EstimateGarnetMemory(std::int64_t num_states, std::int64_t num_actions, std::int64_t branching);
+
 /// Garnet(n, m, b): every (s, a) moves to b distinct uniformly chosen states with
 /// probabilities from b-1 uniform cut points; rewards uniform in [0, 1); uniform initial
-/// law. The same (n, m, b, seed, gamma) always gives the same MDP.
+/// law. The same (n, m, b, seed, gamma) always gives the same MDP. Runs in O(n m b) time
+/// (O(n m b²) for b² < n), whatever n.
 Status MakeGarnet(int num_states, int num_actions, int branching, std::uint64_t seed,
                   double discount, FiniteMdp* mdp);
 

@@ -33,6 +33,10 @@ Status ReadWeightsFile(const std::string& path, std::int64_t size, Eigen::Vector
 /// Reads (ReadRegularFile) and parses a JSON file; errors name the file (and line/column for
 /// syntax errors).
 Status ReadJsonFile(const std::string& path, nlohmann::json* doc);
+/// Stages a bpql-policy/1 file (as PolicyToJson, streamed) in `outputs`; `policy` must stay
+/// alive until outputs->Commit().
+[[nodiscard]] Status StagePolicyFile(StagedOutputs* outputs, const std::string& path, const AugmentedSpace& space,
+                                     const RowMatrix& policy);
 /// Writes a bpql-policy/1 file (as PolicyToJson, streamed) atomically.
 Status WritePolicyFile(const std::string& path, const AugmentedSpace& space, const RowMatrix& policy);
 

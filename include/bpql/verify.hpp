@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "bpql/evaluation.hpp"
+#include "bpql/file_io.hpp"
 #include "bpql/projection.hpp"
 #include "bpql/sampled_fixed_point.hpp"
 #include "bpql/stationary.hpp"
@@ -67,9 +68,20 @@ struct VerifyResult {
 
 /// Which engine RunVerify uses for this request.
 VerifyEngine ChooseVerifyEngine(const AugmentedSpace& space, const VerifyOptions& options);
-/// Estimate of the memory the verifier needs for this request with that engine.
+/// Estimate of the memory the verifier needs for this request with that engine: every array
+/// that grows with j (per augmented state) and with n (the dense n x n Gram matrices, their
+/// pseudo-inverses, the per-action blocks and the per-thread partial sums of the belief
+/// stream), computed in double so that absurd sizes saturate rather than wrap.
 MemoryEstimate EstimateVerifyMemory(const FiniteMdp& mdp, const AugmentedSpace& space,
                                     VerifyEngine engine = VerifyEngine::kExplicit);
+/// The same from the MDP's largest branching factor alone (before the MDP exists).
+MemoryEstimate EstimateVerifyMemory(int max_branching, const AugmentedSpace& space,
+                                    VerifyEngine engine = VerifyEngine::kExplicit);
+
+/// Checks every option of a verify request for finiteness and its documented range
+/// (tolerances in (0, 1), iteration caps positive, alpha finite and >= 0, ...) before any
+/// work; the message names the option as the CLI spells it.
+[[nodiscard]] Status ValidateVerifyOptions(const VerifyOptions& options);
 
 /// The matrix-free engine (RunVerify calls it; exposed for tests and benchmarks).
 /// The projected iterations are run in their exact n-dimensional form (for V) or replaced by
@@ -86,7 +98,17 @@ Status RunVerify(const FiniteMdp& mdp, const RowMatrix& policy, const VerifyOpti
 nlohmann::json VerifyResultToJson(const FiniteMdp& mdp, const VerifyResult& result);
 /// Writes the same document to `path` atomically, streaming the arrays: at j ≈ 3·10^6 this is
 /// a few times faster than dumping VerifyResultToJson and needs no memory beyond the result.
-Status WriteVerifyResultFile(const std::string& path, const FiniteMdp& mdp, const VerifyResult& result);
+/// NonFinite (and nothing written) when a quantity that must be finite is not
+/// (CheckVerifyResultFinite).
+[[nodiscard]] Status WriteVerifyResultFile(const std::string& path, const FiniteMdp& mdp, const VerifyResult& result);
+/// The same, staged among other outputs; `result` must stay alive until outputs->Commit().
+[[nodiscard]] Status StageVerifyResult(StagedOutputs* outputs, const std::string& path, const FiniteMdp& mdp,
+                                       const VerifyResult& result);
+/// NonFinite naming the first quantity that is NaN or infinite where the contract has a
+/// number: ρ, the weights, V̄, Q̄, beta values, beta Q projected, the residuals and the
+/// contraction numbers. (beta_q_sampled is NaN by definition where its weight is zero, and
+/// is checked only where the weight is positive.) RunVerify calls it on every result.
+[[nodiscard]] Status CheckVerifyResultFinite(const VerifyResult& result);
 /// A readable report for a terminal.
 std::string VerifyReport(const FiniteMdp& mdp, const VerifyResult& result);
 

@@ -15,6 +15,7 @@
 #include "bpql/simulator.hpp"
 #include "bpql/tabular_learners.hpp"
 #include "bpql/verify.hpp"
+#include "bpql/file_io.hpp"
 #include "commands.hpp"
 #include "parse_options.hpp"
 #include "learn_options.hpp"
@@ -63,7 +64,7 @@ int RunLearn(const std::vector<std::string>& argv) {
     std::cout << desc
               << "\n--seed seeds the run (learner and simulator) and the Garnet generator.\n"
                  "--policy takes the specs of bpql verify (FILE, uniform, softmax:SEED:TEMP, ...) over the total delay.\n"
-                 "Exit status: 0 success, 2 bad input, 1 a failure while running.\n";
+                 "Exit status: 0 success, 2 bad input, 1 a failure while running, 3 a non-finite result.\n";
     return kExitOk;
   }
   problem.discount_given = vm.count("discount") > 0;
@@ -72,6 +73,11 @@ int RunLearn(const std::vector<std::string>& argv) {
   LearnerOptions lo;
   if (Status st = ParseLearnerKind(algo, &lo.kind); !st.ok()) return Fail(st);
   if (curve_points <= 0) return Fail(Status::InvalidArgument("--curve-points: must be positive"));
+  // Outputs are checked before the learning, not after it.
+  for (const auto& [path, option] : {std::pair{json_path, "--json"}, std::pair{curve_path, "--curve"},
+                                     std::pair{write_policy, "--write-policy"}})
+    if (vm.count(option + 2))
+      if (Status st = CheckWritableOutput(path, option); !st.ok()) return Fail(st);
   FiniteMdp mdp;
   if (Status st = LoadProblemMdp(problem, &mdp); !st.ok()) return Fail(st);
   TrainingOptions to;
@@ -175,7 +181,7 @@ int RunLearn(const std::vector<std::string>& argv) {
   doc["uniform_return"] = uniform_return;
   std::string report = fmt::format(
       "bpql learn: {} on {} (n = {}, m = {}, gamma = {}), delay d = {} (observation {}, action {}), {} steps, seed {}\n",
-      LearnerKindName(lo.kind), mdp.name, mdp.num_states, mdp.num_actions, mdp.discount, d,
+      LearnerKindName(lo.kind), PrintableText(mdp.name), mdp.num_states, mdp.num_actions, mdp.discount, d,
       to.simulator.observation_delay, to.simulator.action_delay, learn.steps, problem.seed);
   if (lo.kind == LearnerKind::kBpql) {
     const auto& b = static_cast<const BpqlLearner&>(*learner);
@@ -237,13 +243,18 @@ int RunLearn(const std::vector<std::string>& argv) {
                             BetaCriticName(critic), pio.alpha, value, pir.iterations);
     }
   }
+  // A learned return or temperature that is not finite is a failure, not a result.
+  for (const auto& [name, value] : {std::pair{"return", final_return}, std::pair{"optimal_return", optimal_return},
+                                    std::pair{"uniform_return", uniform_return}, std::pair{"final_alpha", learner->alpha()}})
+    if (!std::isfinite(value)) return Fail(Status::NonFinite(fmt::format("{} is {} (not finite)", name, value)));
+  StagedOutputs outputs;  // all of them, or none
   if (!json_path.empty())
-    if (Status st = WriteFileAtomically(json_path, doc.dump(1) + "\n"); !st.ok()) return Fail(st);
+    if (Status st = outputs.Stage(json_path, doc.dump(1) + "\n"); !st.ok()) return Fail(st);
   if (!curve_path.empty())
-    if (Status st = WriteFileAtomically(curve_path, curve.str()); !st.ok()) return Fail(st);
+    if (Status st = outputs.Stage(curve_path, curve.str()); !st.ok()) return Fail(st);
   if (!write_policy.empty())
-    if (Status st = WritePolicyFile(write_policy, space, final_policy); !st.ok())
-      return Fail(st);
+    if (Status st = StagePolicyFile(&outputs, write_policy, space, final_policy); !st.ok()) return Fail(st);
+  if (Status st = outputs.Commit(); !st.ok()) return Fail(st);
   if (!quiet) std::fputs(report.c_str(), stdout);
   return kExitOk;
 }

@@ -17,7 +17,8 @@ void AddLearnOptions(po::options_description& desc, LearnArgs& a, double default
       ("steps", po::value(&a.steps)->default_value(a.steps), "simulator steps")
       ("alpha", po::value(&a.alpha)->default_value(a.alpha), "temperature alpha >= 0 (the start when --auto-alpha)")
       ("auto-alpha", po::bool_switch(&a.auto_alpha), "tune alpha towards --target-entropy (SAC)")
-      ("target-entropy", po::value(&a.target_entropy)->value_name("H"), "target entropy (default 0.5 log m)")
+      ("target-entropy", po::value(&a.target_entropy)->value_name("H")->notifier([&a](double) { a.target_entropy_given = true; }),
+       "target entropy, finite and below log m (default 0.5 log m)")
       ("alpha-rate", po::value(&a.alpha_rate)->default_value(a.alpha_rate), "step of the log-alpha update")
       ("step-scale", po::value(&a.step_scale)->default_value(a.step_scale),
        "critic step size scale * (offset/(offset+N))^exponent, N the entry's update count")
@@ -39,6 +40,8 @@ Status BuildLearnOptions(const LearnArgs& a, int observation_delay, int num_acti
   if (observation_delay < 0) return Status::InvalidArgument(fmt::format("--delay: {} is negative", observation_delay));
   if (a.steps < 0) return Status::InvalidArgument(fmt::format("--steps: {} is negative", a.steps));
   if (a.horizon < 0) return Status::InvalidArgument(fmt::format("--horizon: {} is negative", a.horizon));
+  if (a.target_entropy_given && !std::isfinite(a.target_entropy))
+    return Status::InvalidArgument(fmt::format("--target-entropy: {} is not a finite number", a.target_entropy));
   int filler = -1;
   if (a.filler != "uniform") {
     const char* end = a.filler.data() + a.filler.size();

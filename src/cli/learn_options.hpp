@@ -15,6 +15,7 @@ struct LearnArgs {
   double alpha = 0.05;
   bool auto_alpha = false;
   double target_entropy = std::numeric_limits<double>::quiet_NaN();
+  bool target_entropy_given = false;  // a given NaN is refused, not read as "the default"
   double alpha_rate = 1e-3;
   double step_scale = 1.0, step_offset = 10.0, step_exponent = 0.85;
   double policy_rate = 0.05;

@@ -1,5 +1,6 @@
 #include "parse_options.hpp"
 
+#include "bpql/file_io.hpp"
 #include "commands.hpp"
 
 #include <cstdio>
@@ -24,7 +25,8 @@ bool ParseCommandLine(const char* name, const po::options_description& desc, con
 }
 
 int ReportFailure(const char* name, const Status& status) {
-  std::fprintf(stderr, "bpql %s: %s\n", name, status.message().c_str());
+  // Messages quote file names and file contents: never let them drive the terminal.
+  std::fprintf(stderr, "bpql %s: %s\n", name, PrintableText(status.message()).c_str());
   const bool bad_input = status.code() == StatusCode::kInvalidArgument || status.code() == StatusCode::kResourceExhausted;
   if (bad_input) return kExitBadInput;
   return status.code() == StatusCode::kNonFinite ? kExitNonFinite : kExitFailure;

@@ -1,5 +1,5 @@
-// bpql plot: learning curves (evaluation mean, shaded +- std) of several run folders on one PNG,
-// drawn by gnuplot.
+// bpql plot: learning curves (evaluation mean, shaded +- std) of several run folders on one
+// picture, drawn by gnuplot (gnuplot.hpp: no user text ever reaches it as code).
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -8,7 +8,9 @@
 #include <boost/program_options.hpp>
 
 #include "bpql/deep/run_files.hpp"
+#include "bpql/file_io.hpp"
 #include "commands.hpp"
+#include "gnuplot.hpp"
 #include "parse_options.hpp"
 
 namespace bpql::cli {
@@ -39,7 +41,7 @@ int RunPlot(const std::vector<std::string>& args) {
   po::options_description desc(
       "bpql plot: draw the learning curves (evaluation mean +- std against steps) of run folders\n"
       "written by bpql train on one PNG (needs gnuplot)\n\nusage: bpql plot [--out FILE] DIR...\n\noptions");
-  desc.add_options()("help,h", "print this help")("out", po::value(&out)->default_value(out), "PNG file to write")(
+  desc.add_options()("help,h", "print this help")("out", po::value(&out)->default_value(out), "picture to write: .png, .svg or .pdf (from the extension)")(
       "title", po::value(&title)->default_value(title), "plot title")("runs", po::value(&dirs), "run folders");
   po::positional_options_description positional;
   positional.add("runs", -1);
@@ -59,19 +61,27 @@ int RunPlot(const std::vector<std::string>& args) {
   for (std::size_t i = 0; i < dirs.size(); ++i) {
     const std::string error = ReadCurve(dirs[i], &curves[i]);
     if (!error.empty()) {
-      std::fprintf(stderr, "bpql plot: %s\n", error.c_str());
+      std::fprintf(stderr, "bpql plot: %s\n", PrintableText(error).c_str());
       return kExitBadInput;
     }
   }
+  std::string terminal;
+  if (Status st = GnuplotTerminalFor(out, "--out", &terminal); !st.ok()) return ReportFailure("plot", st);
+  if (Status st = CheckWritableOutput(out, "--out"); !st.ok()) return ReportFailure("plot", st);
+  // The script is constants and numbers only: the title and the labels are ARG2 and ARG3.
   std::ostringstream script;
-  script << "set terminal pngcairo size 1000,600 noenhanced\nset output '" << out << "'\n"
-         << "set title '" << title << "'\nset xlabel 'agent steps'\nset ylabel 'return'\n"
-         << "set key outside right\nset grid\nset style fill transparent solid 0.15 noborder\n";
+  script.precision(17);
+  script << "set terminal " << terminal << "\nset output OUTPUT\n"
+         << "set title ARG2\nset xlabel 'agent steps'\nset ylabel 'return'\n"
+         << "set key outside right\nset grid\nset style fill transparent solid 0.15 noborder\n"
+         << GnuplotSplitLabels(curves.size());
   script << "plot ";
+  std::vector<std::string> labels;
   for (std::size_t i = 0; i < curves.size(); ++i) {
     if (i > 0) script << ", ";
     script << "'-' using 1:($2-$3):($2+$3) with filledcurves lc " << i + 1 << " notitle, "
-           << "'-' using 1:2 with linespoints lc " << i + 1 << " pt 7 ps 0.5 title '" << curves[i].label << "'";
+           << "'-' using 1:2 with linespoints lc " << i + 1 << " pt 7 ps 0.5 title LABEL[" << i + 1 << "]";
+    labels.push_back(curves[i].label);
   }
   script << "\n";
   for (const Curve& c : curves)
@@ -79,19 +89,11 @@ int RunPlot(const std::vector<std::string>& args) {
       for (const auto& r : c.rows) script << r.step << " " << r.mean << " " << r.std << "\n";
       script << "e\n";
     }
-  FILE* gnuplot = popen("gnuplot 2>&1", "w");
-  if (gnuplot == nullptr) {
-    std::fprintf(stderr, "bpql plot: cannot start gnuplot\n");
-    return kExitFailure;
-  }
-  const std::string text = script.str();
-  std::fwrite(text.data(), 1, text.size(), gnuplot);
-  const int status = pclose(gnuplot);
-  if (status != 0 || !std::filesystem::exists(out)) {
-    std::fprintf(stderr, "bpql plot: gnuplot failed to write %s\n", out.c_str());
-    return kExitFailure;
-  }
-  std::printf("wrote %s (%zu runs)\n", out.c_str(), curves.size());
+  std::string picture;
+  if (Status st = RunGnuplot(script.str(), {PrintableText(title), JoinGnuplotLabels(labels)}, out, &picture); !st.ok())
+    return ReportFailure("plot", st);
+  if (Status st = WriteFileAtomically(out, picture); !st.ok()) return ReportFailure("plot", st);
+  std::printf("wrote %s (%zu runs)\n", PrintableText(out).c_str(), curves.size());
   return kExitOk;
 }
 

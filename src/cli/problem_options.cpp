@@ -75,6 +75,10 @@ Status LoadProblemMdp(const ProblemArgs& args, FiniteMdp* mdp) {
     if (parts.size() != 3 || !ParseNumber(parts[0], &n) || !ParseNumber(parts[1], &m) || !ParseNumber(parts[2], &b) ||
         n <= 0 || m <= 0 || b <= 0)
       return Status::InvalidArgument(fmt::format("--garnet: '{}' must be N,M,B with positive integers", args.garnet));
+    if (b > n)
+      return Status::InvalidArgument(fmt::format("--garnet: branching {} is more than the {} states", b, n));
+    BPQL_RETURN_IF_ERROR(EstimateGarnetMemory(n, m, b).Check(args.memory_limit_bytes));
+    if (args.check_request) BPQL_RETURN_IF_ERROR(args.check_request(n, m, b));
     return MakeGarnet(n, m, b, args.seed, args.discount, mdp);
   }
   return MakeToyMdp(args.toy, args.discount, mdp);

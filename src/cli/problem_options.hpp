@@ -3,6 +3,7 @@
 #pragma once
 
 #include <boost/program_options.hpp>
+#include <functional>
 #include <string>
 
 #include "bpql/augmented.hpp"
@@ -17,6 +18,11 @@ struct ProblemArgs {
   bool discount_given = false;
   int delay = 0;
   std::string policy = "uniform";
+  /// Checked against the Garnet generator's estimate before it runs (0: available memory).
+  std::uint64_t memory_limit_bytes = 0;
+  /// Called with a Garnet's (n, m, b) before it is generated, so that the command can refuse
+  /// a request that will not fit before spending time and memory on its MDP.
+  std::function<Status(int n, int m, int b)> check_request;
 };
 
 /// Adds --mdp, --garnet, --seed, --toy, --discount, --delay, --policy.

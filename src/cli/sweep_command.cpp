@@ -17,7 +17,9 @@
 #include "bpql/simulator.hpp"
 #include "bpql/tabular_learners.hpp"
 #include "bpql/verify.hpp"
+#include "bpql/file_io.hpp"
 #include "commands.hpp"
+#include "gnuplot.hpp"
 #include "parse_options.hpp"
 #include "learn_options.hpp"
 #include "problem_options.hpp"
@@ -60,12 +62,6 @@ std::vector<std::string> SplitList(const std::string& text) {
   return out;
 }
 
-std::string Quote(const std::string& path) {
-  std::string out = "'";
-  for (char c : path) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return out + "'";
-}
-
 }  // namespace
 
 int RunSweep(const std::vector<std::string>& argv) {
@@ -90,7 +86,7 @@ int RunSweep(const std::vector<std::string>& argv) {
       ("algos", po::value(&algos_text)->default_value(algos_text), "comma-separated learners")
       ("pi-alpha", po::value(&pi_alpha)->default_value(pi_alpha), "temperature of the exact BPQL policy iteration columns")
       ("csv", po::value(&csv_path)->value_name("OUT"), "write the results as CSV")
-      ("plot", po::value(&plot_path)->value_name("PNG"), "plot return against delay with gnuplot")
+      ("plot", po::value(&plot_path)->value_name("FILE"), "plot return against delay with gnuplot (.png, .svg or .pdf)")
       ("quiet", po::bool_switch(&quiet), "no table on stdout")
       ("help,h", po::bool_switch(&help), "show this help");
   po::variables_map vm;
@@ -120,6 +116,14 @@ int RunSweep(const std::vector<std::string>& argv) {
     kinds.push_back(k);
   }
   if (kinds.empty()) return Fail(Status::InvalidArgument("--algos: empty list"));
+  // Outputs are checked before hours of learning, not after.
+  if (!csv_path.empty())
+    if (Status st = CheckWritableOutput(csv_path, "--csv"); !st.ok()) return Fail(st);
+  if (!plot_path.empty()) {
+    std::string terminal;
+    if (Status st = GnuplotTerminalFor(plot_path, "--plot", &terminal); !st.ok()) return Fail(st);
+    if (Status st = CheckWritableOutput(plot_path, "--plot"); !st.ok()) return Fail(st);
+  }
   problem.discount_given = vm.count("discount") > 0;
   if (problem.mdp_file.empty() && problem.garnet.empty() && problem.toy.empty()) problem.toy = "ring";
   FiniteMdp mdp;
@@ -195,7 +199,7 @@ int RunSweep(const std::vector<std::string>& argv) {
       "bpql sweep: {} (n = {}, m = {}, gamma = {}), swept: {} delay d{}, {} steps x {} seeds, alpha {}{}, exploration {}\n"
       "exact discounted return from the first step (alpha = 0) of the final policy, mean +- std over seeds; bpql-pi-*: exact BPQL policy iteration "
       "(alpha {})\n",
-      mdp.name, mdp.num_states, mdp.num_actions, mdp.discount, delay_kind,
+      PrintableText(mdp.name), mdp.num_states, mdp.num_actions, mdp.discount, delay_kind,
       learn.action_delay > 0 ? fmt::format(" (+ action delay {})", learn.action_delay) : std::string(), learn.steps, seeds,
       learn.alpha,
       learn.auto_alpha ? " (auto)" : "", learn.exploration, pi_alpha);
@@ -214,46 +218,45 @@ int RunSweep(const std::vector<std::string>& argv) {
     }
     text += "\n";
   }
+  StagedOutputs outputs;  // the CSV and the picture appear together or not at all
   if (!csv_path.empty())
-    if (Status st = WriteFileAtomically(csv_path, csv.str()); !st.ok()) return Fail(st);
+    if (Status st = outputs.Stage(csv_path, csv.str()); !st.ok()) return Fail(st);
   if (!plot_path.empty()) {
-    // gnuplot reads a whitespace table: delay, then mean and std of each column.
-    const std::string data_path = plot_path + ".dat", script_path = plot_path + ".gp";
-    std::ostringstream data;
-    data << "# delay";
-    for (const auto& name : names) data << " " << name << "_mean " << name << "_std";
-    data << "\n";
-    for (int delay = 0; delay <= max_delay; ++delay) {
-      data << delay;
-      for (const Summary& s : table[static_cast<std::size_t>(delay)]) data << fmt::format(" {:.10g} {:.10g}", s.mean, s.std);
-      data << "\n";
-    }
-    if (Status st = WriteFileAtomically(data_path, data.str()); !st.ok()) return Fail(st);
+    // The script is constants and numbers only; the title (with the MDP's name) and the
+    // curve names travel as ARG2 and ARG3 (gnuplot.hpp).
+    std::string terminal;
+    if (Status st = GnuplotTerminalFor(plot_path, "--plot", &terminal); !st.ok()) return Fail(st);
     std::ostringstream gp;
-    gp << "set terminal pngcairo size 900,560 font 'sans,10'\n"
-       << "set output '" << plot_path << "'\n"
-       << "set title \"" << mdp.name << ": exact return of the learned policy against the delay (" << learn.steps
-       << " steps, " << seeds << " seeds)\"\n"
+    gp.precision(17);
+    gp << "set terminal " << terminal << "\nset output OUTPUT\nset title ARG2\n"
        << "set xlabel '" << delay_kind << " delay d'\nset ylabel 'discounted return'\nset key outside right\nset grid\n"
-       << "set xtics 1\nset xrange [-0.3:" << max_delay + 0.3 << "]\n";
+       << "set xtics 1\nset xrange [-0.3:" << max_delay + 0.3 << "]\n"
+       << GnuplotSplitLabels(names.size());
     gp << "plot ";
     for (std::size_t c = 0; c < names.size(); ++c) {
-      const std::size_t mean_col = 2 + 2 * c, std_col = 3 + 2 * c;
       if (c > 0) gp << ", \\\n     ";
       if (c < 4) {
-        gp << "'" << data_path << "' using 1:" << mean_col << " with linespoints dt " << (c == 0 ? 1 : 2) << " lw 2 title '"
-           << names[c] << "'";
+        gp << "'-' using 1:2 with linespoints dt " << (c == 0 ? 1 : 2) << " lw 2 title LABEL[" << c + 1 << "]";
       } else {
-        gp << "'" << data_path << "' using 1:" << mean_col << ":" << std_col << " with yerrorlines lw 2 title '" << names[c]
-           << "'";
+        gp << "'-' using 1:2:3 with yerrorlines lw 2 title LABEL[" << c + 1 << "]";
       }
     }
     gp << "\n";
-    if (Status st = WriteFileAtomically(script_path, gp.str()); !st.ok()) return Fail(st);
-    const std::string command = "gnuplot " + Quote(script_path);
-    if (std::system(command.c_str()) != 0)
-      return Fail(Status::IoError(fmt::format("--plot: gnuplot failed on {} (is gnuplot installed?)", script_path)));
+    for (std::size_t c = 0; c < names.size(); ++c) {
+      for (int delay = 0; delay <= max_delay; ++delay) {
+        const Summary& s = table[static_cast<std::size_t>(delay)][c];
+        gp << delay << " " << s.mean << " " << s.std << "\n";
+      }
+      gp << "e\n";
+    }
+    const std::string title = fmt::format("{}: exact return of the learned policy against the delay ({} steps, {} seeds)",
+                                          mdp.name, learn.steps, seeds);
+    std::string picture;
+    if (Status st = RunGnuplot(gp.str(), {PrintableText(title), JoinGnuplotLabels(names)}, plot_path, &picture); !st.ok())
+      return Fail(st);
+    if (Status st = outputs.Stage(plot_path, picture); !st.ok()) return Fail(st);
   }
+  if (Status st = outputs.Commit(); !st.ok()) return Fail(st);
   if (!quiet) std::fputs(text.c_str(), stdout);
   return kExitOk;
 }

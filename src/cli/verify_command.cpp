@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <iostream>
 
+#include "bpql/file_io.hpp"
 #include "bpql/mdp_io.hpp"
 #include "bpql/verify.hpp"
 #include "commands.hpp"
@@ -78,16 +79,12 @@ int RunVerify(const std::vector<std::string>& argv) {
   po::variables_map vm;
   if (!ParseCommandLine("verify", desc, argv, &vm)) return kExitBadInput;
   if (help) {
-    std::cout << desc << "\nExit status: 0 success, 2 bad input or a request refused up front, 1 a numerical failure.\n";
+    std::cout << desc << "\nExit status: 0 success, 2 bad input or a request refused up front, 1 a failure while running,\n3 a result that is not finite (NaN or infinite).\n";
     return kExitOk;
   }
   problem.discount_given = vm.count("discount") > 0;
   if (problem.mdp_file.empty() && problem.garnet.empty() && problem.toy.empty()) problem.toy = "two-state";
 
-  FiniteMdp mdp;
-  if (Status st = LoadProblemMdp(problem, &mdp); !st.ok()) return Fail(st);
-  AugmentedSpace space;
-  if (Status st = AugmentedSpace::Create(mdp.num_states, mdp.num_actions, problem.delay, &space); !st.ok()) return Fail(st);
   if (!memory_limit.empty())
     if (Status st = ParseByteSize(memory_limit, "--memory-limit", &options.memory_limit_bytes); !st.ok()) return Fail(st);
   if (engine == "explicit") options.engine = VerifyEngine::kExplicit;
@@ -96,6 +93,25 @@ int RunVerify(const std::vector<std::string>& argv) {
     return Fail(Status::InvalidArgument(fmt::format("--engine: '{}' is not auto, explicit or matrix-free", engine)));
   if (options.engine == VerifyEngine::kMatrixFree && problem.delay < 1)
     return Fail(Status::InvalidArgument("--engine matrix-free: needs --delay >= 1"));
+  options.delay = problem.delay;
+  options.alpha = alpha;
+  if (Status st = ValidateVerifyOptions(options); !st.ok()) return Fail(st);
+  // Outputs are checked before the work, not after it.
+  for (const auto& [path, option] : {std::pair{json_path, "--json"}, std::pair{write_mdp, "--write-mdp"},
+                                     std::pair{write_policy, "--write-policy"}})
+    if (vm.count(option + 2))
+      if (Status st = CheckWritableOutput(path, option); !st.ok()) return Fail(st);
+  // A Garnet is refused before it is generated when the request as a whole will not fit.
+  problem.memory_limit_bytes = options.memory_limit_bytes;
+  problem.check_request = [&](int n, int m, int b) {
+    AugmentedSpace space;
+    BPQL_RETURN_IF_ERROR(AugmentedSpace::Create(n, m, problem.delay, &space));
+    return EstimateVerifyMemory(b, space, ChooseVerifyEngine(space, options)).Check(options.memory_limit_bytes);
+  };
+  FiniteMdp mdp;
+  if (Status st = LoadProblemMdp(problem, &mdp); !st.ok()) return Fail(st);
+  AugmentedSpace space;
+  if (Status st = AugmentedSpace::Create(mdp.num_states, mdp.num_actions, problem.delay, &space); !st.ok()) return Fail(st);
   // Refuse oversized requests before building the policy (itself j x m).
   if (Status st = EstimateVerifyMemory(mdp, space, ChooseVerifyEngine(space, options)).Check(options.memory_limit_bytes);
       !st.ok())
@@ -105,15 +121,11 @@ int RunVerify(const std::vector<std::string>& argv) {
   options.stationary.method = options.solve.method;
   options.stationary.direct_limit = options.solve.direct_limit;
   if (!method_ok) return Fail(Status::InvalidArgument(fmt::format("--method: '{}' is not auto, direct or iterative", method)));
-  if (!(options.iteration.tolerance > 0.0))
-    return Fail(Status::InvalidArgument("--tolerance: must be positive"));
   if (progress != "yes" && progress != "no" && progress != "auto")
     return Fail(Status::InvalidArgument(fmt::format("--progress: '{}' is not yes, no or auto", progress)));
   options.progress = progress == "yes" || (progress == "auto" && space.size() >= 1000000 && ::isatty(2));
   RowMatrix policy;
   if (Status st = LoadProblemPolicy(problem, mdp, space, &policy); !st.ok()) return Fail(st);
-  options.delay = problem.delay;
-  options.alpha = alpha;
   options.weight_source = weights;
   if (weights == "stationary") {
     options.weight_kind = WeightKind::kStationary;
@@ -125,12 +137,16 @@ int RunVerify(const std::vector<std::string>& argv) {
   }
   VerifyResult result;
   if (Status st = bpql::RunVerify(mdp, policy, options, &result); !st.ok()) return Fail(st);
+  // All outputs appear together, or none does (a later one failing removes nothing, and
+  // nothing is renamed into place before every one has been written).
+  StagedOutputs outputs;
   if (!json_path.empty())
-    if (Status st = WriteVerifyResultFile(json_path, mdp, result); !st.ok()) return Fail(st);
+    if (Status st = StageVerifyResult(&outputs, json_path, mdp, result); !st.ok()) return Fail(st);
   if (!write_mdp.empty())
-    if (Status st = WriteFileAtomically(write_mdp, MdpToJson(mdp).dump(1) + "\n"); !st.ok()) return Fail(st);
+    if (Status st = outputs.Stage(write_mdp, MdpToJson(mdp).dump(1) + "\n"); !st.ok()) return Fail(st);
   if (!write_policy.empty())
-    if (Status st = WritePolicyFile(write_policy, space, policy); !st.ok()) return Fail(st);
+    if (Status st = StagePolicyFile(&outputs, write_policy, space, policy); !st.ok()) return Fail(st);
+  if (Status st = outputs.Commit(); !st.ok()) return Fail(st);
   if (!quiet) std::fputs(VerifyReport(mdp, result).c_str(), stdout);
   return kExitOk;
 }

@@ -1,8 +1,10 @@
 // `bpql verify` as a user runs it: the JSON result against the dense reference, and every
 // bad-input case of the contract rejected with one line, exit status 2 and no output file.
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -189,6 +191,151 @@ TEST_F(CliTest, OversizedRequestsAreRefusedUpFrontWithTheEstimate) {
   EXPECT_EQ(memory.exit_status, 2);
   EXPECT_NE(memory.err.find("needs about"), std::string::npos) << memory.err;
   EXPECT_EQ(std::count(memory.err.begin(), memory.err.end(), '\n'), 1);
+}
+
+// Declared sizes are checked against the document before anything is sized from them: a
+// 300-byte file declaring 46341 states and actions (n·m past 2^31) is refused at once, not
+// after allocating gigabytes, and so is 2^30.
+TEST_F(CliTest, DeclaredSizesAreCheckedBeforeAllocating) {
+  for (const char* size : {"46341", "1073741824"}) {
+    const std::string mdp = Write("big.json", fmt::format(R"({{"format": "bpql-mdp/1", "num_states": {0}, "num_actions": {0},
+      "discount": 0.9, "transitions": [[0,0,0,1.0]], "rewards": [[1.0]]}})", size));
+    const RunResult r = Run("verify --mdp " + mdp + " --delay 1");
+    EXPECT_EQ(r.exit_status, 2) << r.err;
+    EXPECT_NE(r.err.find("big.json: rewards"), std::string::npos) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  }
+  // Rows all there, but far too few transition entries for n·m rows.
+  const RunResult few = Run("verify --mdp " + Write("few.json", R"({"format": "bpql-mdp/1", "num_states": 2,
+      "num_actions": 2, "discount": 0.9, "transitions": [[0,0,0,1.0]], "rewards": [[1,1],[1,1]]})"));
+  EXPECT_EQ(few.exit_status, 2);
+  EXPECT_NE(few.err.find("few.json: transitions"), std::string::npos) << few.err;
+}
+
+// Every allocation that grows with n counts in the estimate: the matrix-free engine's dense
+// n x n work is what made --garnet 20000,2,30 --delay 1 grow past 12 GB under a 1 GB limit.
+// Large Garnets are refused before they are generated.
+TEST_F(CliTest, EstimatesCoverDenseWorkAndComeBeforeGeneration) {
+  RunResult r = Run("verify --garnet 20000,2,30 --delay 1 --memory-limit 1G");
+  EXPECT_EQ(r.exit_status, 2) << r.err;
+  EXPECT_NE(r.err.find("dense n x n work"), std::string::npos) << r.err;
+  r = Run("verify --garnet 400000,2,2 --delay 0 --memory-limit 1M");
+  EXPECT_EQ(r.exit_status, 2) << r.err;
+  EXPECT_NE(r.err.find("generating Garnet(400000, 2, 2)"), std::string::npos) << r.err;
+  r = Run("verify --garnet 100000000,2,2 --delay 1");
+  EXPECT_EQ(r.exit_status, 2) << r.err;
+  EXPECT_NE(r.err.find("needs about"), std::string::npos) << r.err;
+  r = Run("verify --garnet 5,2,6");
+  EXPECT_EQ(r.exit_status, 2) << r.err;
+}
+
+// Input files must be regular files: a device or a folder is named for what it is instead of
+// being read forever or reported as malformed JSON.
+TEST_F(CliTest, InputsMustBeRegularFiles) {
+  const std::string fifo = (dir_ / "fifo").string();
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  const std::pair<std::string, std::string> cases[] = {
+      {"/dev/zero", "is a character device"}, {"/dev/urandom", "is a character device"}, {dir_.string(), "is a folder"},
+      {fifo, "is a fifo"}};
+  for (const auto& [path, what] : cases) {
+    for (const char* option : {"--mdp", "--policy", "--weights"}) {
+      const std::string args = std::string(option) == "--mdp" ? std::string("--mdp ") + path
+                                                              : std::string("--toy two-state --delay 1 ") + option + " " + path;
+      const RunResult r = Run("verify " + args);
+      EXPECT_EQ(r.exit_status, 2) << args << ": " << r.err;
+      EXPECT_NE(r.err.find(path + ": " + what), std::string::npos) << args << ": " << r.err;
+    }
+  }
+  ::setenv("BPQL_MAX_INPUT_BYTES", "10", 1);
+  const RunResult big = Run("verify --mdp " + Write("m.json", kGoodMdp));
+  ::unsetenv("BPQL_MAX_INPUT_BYTES");
+  EXPECT_EQ(big.exit_status, 2);
+  EXPECT_NE(big.err.find("over the input limit"), std::string::npos) << big.err;
+}
+
+// A result that is not finite is a failure with its own status (3), never a report; weights
+// near the largest double are normalised without overflow.
+TEST_F(CliTest, NonFiniteResultsAreFailures) {
+  std::string huge = kGoodMdp;
+  huge.replace(huge.find("[[1.0, 0.0]"), 11, "[[-1e308, 0.0]");
+  const std::string out = (dir_ / "v.json").string();
+  RunResult r = Run("verify --mdp " + Write("huge.json", huge) + " --delay 1 --json " + out);
+  EXPECT_EQ(r.exit_status, 3) << r.err;
+  EXPECT_NE(r.err.find("overflow"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+  r = Run("verify --toy two-state --delay 1 --alpha 1e308 --json " + out);
+  EXPECT_EQ(r.exit_status, 3) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+  // 8 weights of 1e308 are uniform weights: same beta values, same contraction numbers.
+  std::string w = "[";
+  for (int i = 0; i < 8; ++i) w += i ? ",1e308" : "1e308";
+  const std::string weights = Write("w.json", w + "]");
+  const std::string uniform_out = (dir_ / "u.json").string();
+  r = Run("verify --toy two-state --delay 2 --quiet --weights " + weights + " --json " + out);
+  ASSERT_EQ(r.exit_status, 0) << r.err;
+  r = Run("verify --toy two-state --delay 2 --quiet --weights uniform --json " + uniform_out);
+  ASSERT_EQ(r.exit_status, 0) << r.err;
+  const json a = json::parse(ReadAll(out)), b = json::parse(ReadAll(uniform_out));
+  const double tol = testing::Tolerance(1e-12);
+  for (int s = 0; s < 2; ++s) EXPECT_NEAR(a["beta_values"][s].get<double>(), b["beta_values"][s].get<double>(), tol);
+  EXPECT_NEAR(a["contraction"]["spectral_radius"].get<double>(), b["contraction"]["spectral_radius"].get<double>(), tol);
+  EXPECT_GT(a["contraction"]["spectral_radius"].get<double>(), 0.0);
+}
+
+// Options outside their documented range, empty output names and stray words are refused
+// before any work with one line naming the option.
+TEST_F(CliTest, OptionsOutsideTheirRangeAreRefusedUpFront) {
+  const std::pair<const char*, const char*> cases[] = {
+      {"--max-iterations -5", "--max-iterations"},    {"--max-iterations 0", "--max-iterations"},
+      {"--krylov-tolerance nan", "--krylov-tolerance"}, {"--krylov-tolerance 2", "--krylov-tolerance"},
+      {"--tolerance 0", "--tolerance"},               {"--tolerance inf", "--tolerance"},
+      {"--modulus-iterations 0", "--modulus-iterations"}, {"--explicit-limit -1", "--explicit-limit"},
+      {"--direct-limit -1", "--direct-limit"},        {"--alpha nan", "--alpha"},
+      {"--alpha -1", "--alpha"},                      {"--json ''", "--json"},
+      {"--write-mdp ''", "--write-mdp"},              {"--delay -1", "--delay"},
+  };
+  for (const auto& [bad, option] : cases) {
+    const RunResult r = Run(std::string("verify --toy two-state --delay 1 ") + bad);
+    EXPECT_EQ(r.exit_status, 2) << bad << ": " << r.err;
+    EXPECT_NE(r.err.find(option), std::string::npos) << bad << ": " << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << bad << ": " << r.err;
+  }
+}
+
+// Outputs are checked before the computation and written all together after it: a command
+// that fails on its second output leaves the first one as it was, and no temporary file.
+TEST_F(CliTest, OutputsAreCheckedFirstAndAppearTogether) {
+  const std::string out = (dir_ / "v.json").string();
+  RunResult r = Run("verify --garnet 50,3,5 --delay 6 --json " + (dir_ / "nonexist" / "x.json").string());
+  EXPECT_EQ(r.exit_status, 2) << r.err;
+  EXPECT_NE(r.err.find("does not exist"), std::string::npos) << r.err;
+  r = Run("verify --toy two-state --delay 1 --json " + out + " --write-mdp " + dir_.string());
+  EXPECT_EQ(r.exit_status, 2) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+  // Standard output as a target, and a failure only at the last output: /dev/full accepts
+  // the open and fails the write, after the JSON has been staged.
+  Write("v.json", "old");
+  r = Run("verify --toy two-state --delay 1 --json " + out + " --write-policy /dev/full");
+  EXPECT_EQ(r.exit_status, 1) << r.err;
+  EXPECT_NE(r.err.find("/dev/full"), std::string::npos) << r.err;
+  EXPECT_EQ(ReadAll(out), "old") << "nothing is renamed into place before every output is written";
+  for (const auto& entry : fs::directory_iterator(dir_))
+    EXPECT_EQ(entry.path().filename().string().find(".tmp"), std::string::npos) << entry.path();
+  r = Run("verify --toy two-state --delay 1 --quiet --json -");
+  EXPECT_EQ(r.exit_status, 0) << r.err;
+  EXPECT_EQ(json::parse(r.out)["format"], "bpql-verify/1");
+}
+
+// Names from files are printed with control characters escaped: an MDP name cannot move the
+// cursor or recolour the terminal.
+TEST_F(CliTest, NamesArePrintedSanitised) {
+  std::string named = kGoodMdp;
+  named.replace(named.find("\"num_states\""), 0, R"("name": "red\u001b[31m\u0007 \u00e9", )");
+  const RunResult r = Run("verify --mdp " + Write("esc.json", named) + " --delay 1");
+  ASSERT_EQ(r.exit_status, 0) << r.err;
+  EXPECT_EQ(r.out.find('\x1b'), std::string::npos);
+  EXPECT_EQ(r.out.find('\x07'), std::string::npos);
+  EXPECT_NE(r.out.find("red\\x1b[31m\\x07 \xc3\xa9"), std::string::npos) << "UTF-8 letters stay as they are";
 }
 
 }  // namespace

@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -37,6 +38,96 @@ TEST(PlotCommandTest, DrawsCurvesOfRunFoldersAsPng) {
   EXPECT_EQ(bad.status, 2);
   EXPECT_NE(bad.output.find("missing"), std::string::npos) << bad.output;
   std::filesystem::remove_all(base);
+}
+
+// A folder that looks like a run: plot reads only its eval.csv.
+std::filesystem::path FakeRun(const std::filesystem::path& dir, const std::string& csv) {
+  std::filesystem::create_directories(dir);
+  std::ofstream(dir / "eval.csv") << csv;
+  return dir;
+}
+
+class PlotInputCommandTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    base_ = std::filesystem::temp_directory_path() /
+            ("bpql_plot_" + std::to_string(getpid()) + "_" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    std::filesystem::remove_all(base_);
+    std::filesystem::create_directories(base_);
+  }
+  void TearDown() override { std::filesystem::remove_all(base_); }
+  std::filesystem::path base_;
+  const std::string good_ = "step,mean,std,min,max\n100,-5,1,-6,-4\n200,-3,0.5,-4,-2\n";
+};
+
+// No folder name, title or output name reaches gnuplot as code: each of these would run
+// `touch PWNED` if it were pasted into the script.
+TEST_F(PlotInputCommandTest, NamesNeverReachGnuplotAsCode) {
+  const std::string pwned = (base_ / "PWNED").string();
+  const auto run = FakeRun(base_ / ("x'.system('touch " + pwned + "').'"), good_);
+  const auto run2 = FakeRun(base_ / ("y\".system(\"touch " + pwned + "\").\""), good_);
+  const std::string out = (base_ / "q'.system('touch PWNED').'.png").string();
+  const CliRun r = Cli("plot --out \"" + out + "\" --title 'a\nsystem(\"touch " + pwned + "\")' \"" + run.string() +
+                       "\" '" + run2.string() + "'");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(pwned));
+  EXPECT_FALSE(std::filesystem::exists("PWNED"));
+  EXPECT_TRUE(std::filesystem::exists(out));
+}
+
+// The format comes from the extension; anything else is refused before gnuplot runs.
+TEST_F(PlotInputCommandTest, FormatFollowsTheExtension) {
+  const auto run = FakeRun(base_ / "run", good_);
+  for (const char* ext : {"svg", "pdf", "PNG"}) {
+    const std::string out = (base_ / (std::string("c.") + ext)).string();
+    const CliRun r = Cli("plot --out " + out + " " + run.string());
+    ASSERT_EQ(r.status, 0) << ext << ": " << r.output;
+    std::ifstream in(out, std::ios::binary);
+    std::string head(5, '\0');
+    in.read(head.data(), 5);
+    const std::string kind = ext;
+    if (kind == "svg") {
+      EXPECT_NE(head.find('<'), std::string::npos) << head;
+    } else if (kind == "pdf") {
+      EXPECT_EQ(head, "%PDF-");
+    } else {
+      EXPECT_EQ(head.substr(1, 3), "PNG");
+    }
+  }
+  const CliRun txt = Cli("plot --out " + (base_ / "c.txt").string() + " " + run.string());
+  EXPECT_EQ(txt.status, 2);
+  EXPECT_NE(txt.output.find(".png, .svg or .pdf"), std::string::npos) << txt.output;
+}
+
+// A run cut while writing its last line, non-finite or out-of-order rows are refused with
+// the line named, and a plot that fails leaves no picture (not even an empty one).
+TEST_F(PlotInputCommandTest, BadCurvesAndFailedPlotsLeaveNothing) {
+  const std::string out = (base_ / "c.png").string();
+  const std::pair<std::string, std::string> cases[] = {
+      {"step,mean,std,min,max\n100,-5,1,-6,-4\n200,-3.2", "line 3: incomplete"},
+      {"step,mean,std,min,max\n100,nan,1,-6,-4\n", "line 2: field 2"},
+      {"step,mean,std,min,max\n100,-5,1,-6,-4,7\n", "line 2: field 5"},
+      {"step,mean,std,min,max\n200,-5,1,-6,-4\n100,-5,1,-6,-4\n", "line 3: step 100 does not follow step 200"},
+      {"step,mean,std,min,max\n", "no evaluations yet"},
+      {"time,value\n", "not an evaluation CSV"}};
+  int k = 0;
+  for (const auto& [csv, message] : cases) {
+    const auto run = FakeRun(base_ / ("bad" + std::to_string(k++)), csv);
+    const CliRun r = Cli("plot --out " + out + " " + run.string());
+    EXPECT_EQ(r.status, 2) << csv;
+    EXPECT_NE(r.output.find(message), std::string::npos) << r.output;
+    EXPECT_FALSE(std::filesystem::exists(out));
+  }
+  const auto run = FakeRun(base_ / "good", good_);
+  const CliRun proc = Cli("plot --out /proc/version.png " + run.string());
+  EXPECT_NE(proc.status, 0) << proc.output;
+  EXPECT_NE(proc.output.find("/proc/version.png"), std::string::npos) << proc.output;
+  // A folder where the picture should go: refused before gnuplot, nothing created.
+  std::filesystem::create_directories(base_ / "taken.png");
+  const CliRun taken = Cli("plot --out " + (base_ / "taken.png").string() + " " + run.string());
+  EXPECT_EQ(taken.status, 2) << taken.output;
+  for (const auto& e : std::filesystem::directory_iterator(base_))
+    EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
 }
 
 }  // namespace

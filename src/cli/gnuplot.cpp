@@ -1,0 +1,126 @@
+#include "gnuplot.hpp"
+
+#include <fcntl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <fmt/format.h>
+
+#include <cerrno>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+
+#include "bpql/file_io.hpp"
+
+namespace bpql::cli {
+
+namespace {
+
+constexpr char kLabelSeparator = '\x1f';  // ASCII unit separator: escaped by PrintableText
+
+// A private folder under TMPDIR (or /tmp), removed with everything in it on destruction.
+class TemporaryFolder {
+ public:
+  TemporaryFolder() {
+    const char* base = std::getenv("TMPDIR");
+    std::string pattern = std::string(base != nullptr && *base != '\0' ? base : "/tmp") + "/bpql-plot-XXXXXX";
+    if (::mkdtemp(pattern.data()) != nullptr) path_ = pattern;
+  }
+  ~TemporaryFolder() {
+    if (path_.empty()) return;
+    std::error_code ec;
+    std::filesystem::remove_all(path_, ec);
+  }
+  TemporaryFolder(const TemporaryFolder&) = delete;
+  TemporaryFolder& operator=(const TemporaryFolder&) = delete;
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+};
+
+std::string FirstLine(const std::string& text) {
+  std::size_t start = text.find_first_not_of(" \n");
+  if (start == std::string::npos) return "no message";
+  const std::size_t end = text.find('\n', start);
+  return PrintableText(text.substr(start, end == std::string::npos ? std::string::npos : end - start));
+}
+
+}  // namespace
+
+Status GnuplotTerminalFor(const std::string& path, const std::string& option, std::string* terminal) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (ext == ".png") *terminal = "pngcairo size 1000,600 noenhanced";
+  else if (ext == ".svg") *terminal = "svg size 1000,600 noenhanced";
+  else if (ext == ".pdf") *terminal = "pdfcairo size 10in,6in noenhanced";
+  else
+    return Status::InvalidArgument(fmt::format("{} {}: the extension must be .png, .svg or .pdf (it chooses the format)",
+                                               option, PrintableText(path)));
+  return Status::Ok();
+}
+
+std::string JoinGnuplotLabels(const std::vector<std::string>& labels) {
+  std::string joined;
+  for (const std::string& label : labels) {
+    joined += PrintableText(label);
+    joined += kLabelSeparator;
+  }
+  return joined;
+}
+
+std::string GnuplotSplitLabels(std::size_t count) {
+  return fmt::format(
+      "array LABEL[{}]\n"
+      "rest = ARG3\n"
+      "do for [i=1:{}] {{\n"
+      "  cut = strstrt(rest, \"\\037\")\n"
+      "  LABEL[i] = cut > 1 ? rest[1:cut-1] : \"\"\n"
+      "  rest = rest[cut+1:]\n"
+      "}}\n",
+      count, count);
+}
+
+Status RunGnuplot(const std::string& script, const std::vector<std::string>& args, const std::string& out_path,
+                  std::string* picture_bytes) {
+  if (args.size() > 8) return Status::InvalidArgument("gnuplot takes at most 8 string arguments besides the output");
+  TemporaryFolder tmp;
+  if (tmp.path().empty()) return Status::IoError(fmt::format("cannot create a temporary folder ({})", std::strerror(errno)));
+  const std::string script_path = tmp.path() + "/plot.gp", picture = tmp.path() + "/picture",
+                    log_path = tmp.path() + "/gnuplot.log";
+  BPQL_RETURN_IF_ERROR(WriteFileAtomically(script_path, "OUTPUT = ARG1\n" + script));
+  std::vector<std::string> argv_text = {"gnuplot", "-c", script_path, picture};
+  argv_text.insert(argv_text.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (std::string& a : argv_text) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  const pid_t pid = ::fork();
+  if (pid < 0) return Status::IoError(fmt::format("cannot start gnuplot ({})", std::strerror(errno)));
+  if (pid == 0) {
+    // Child: stdin from /dev/null, stdout and stderr into the log; no shell anywhere.
+    const int in = ::open("/dev/null", O_RDONLY);
+    const int log = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
+    if (in >= 0) ::dup2(in, 0);
+    if (log >= 0) {
+      ::dup2(log, 1);
+      ::dup2(log, 2);
+    }
+    ::execvp("gnuplot", argv.data());
+    _exit(127);
+  }
+  int raw = 0;
+  while (::waitpid(pid, &raw, 0) < 0 && errno == EINTR) {
+  }
+  std::string log;
+  (void)ReadRegularFile(log_path, std::uint64_t{1} << 20, &log);
+  if (WIFEXITED(raw) && WEXITSTATUS(raw) == 127)
+    return Status::IoError("gnuplot could not be started (is gnuplot installed? Debian: gnuplot-nox)");
+  if (!WIFEXITED(raw) || WEXITSTATUS(raw) != 0)
+    return Status::IoError(fmt::format("gnuplot failed on {}: {}", PrintableText(out_path), FirstLine(log)));
+  if (Status st = ReadRegularFile(picture, picture_bytes); !st.ok() || picture_bytes->empty())
+    return Status::IoError(fmt::format("gnuplot wrote no picture for {}: {}", PrintableText(out_path), FirstLine(log)));
+  return Status::Ok();
+}
+
+}  // namespace bpql::cli
