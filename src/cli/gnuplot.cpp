@@ -1,6 +1,7 @@
 #include "gnuplot.hpp"
 
 #include <fcntl.h>
+#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -12,6 +13,8 @@
 #include <filesystem>
 
 #include "bpql/file_io.hpp"
+
+extern char** environ;
 
 namespace bpql::cli {
 
@@ -95,20 +98,18 @@ Status RunGnuplot(const std::string& script, const std::vector<std::string>& arg
   std::vector<char*> argv;
   for (std::string& a : argv_text) argv.push_back(a.data());
   argv.push_back(nullptr);
-  const pid_t pid = ::fork();
-  if (pid < 0) return Status::IoError(fmt::format("cannot start gnuplot ({})", std::strerror(errno)));
-  if (pid == 0) {
-    // Child: stdin from /dev/null, stdout and stderr into the log; no shell anywhere.
-    const int in = ::open("/dev/null", O_RDONLY);
-    const int log = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
-    if (in >= 0) ::dup2(in, 0);
-    if (log >= 0) {
-      ::dup2(log, 1);
-      ::dup2(log, 2);
-    }
-    ::execvp("gnuplot", argv.data());
-    _exit(127);
-  }
+  // posix_spawnp, not a shell and not fork(): safe in a process that has started threads.
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, 0, "/dev/null", O_RDONLY, 0);
+  posix_spawn_file_actions_addopen(&actions, 1, log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
+  posix_spawn_file_actions_adddup2(&actions, 1, 2);
+  pid_t pid = -1;
+  const int spawned = ::posix_spawnp(&pid, "gnuplot", &actions, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  if (spawned != 0)
+    return Status::IoError(fmt::format("gnuplot could not be started ({}; is gnuplot installed? Debian: gnuplot-nox)",
+                                       std::strerror(spawned)));
   int raw = 0;
   while (::waitpid(pid, &raw, 0) < 0 && errno == EINTR) {
   }
