@@ -1,9 +1,12 @@
 // bpql: command-line front end. Thin: parsing and printing here, all work in bpql_core.
 #include <cstdio>
+#include <exception>
+#include <new>
 #include <string>
 #include <vector>
 
 #include "bpql/allocation.hpp"
+#include "bpql/file_io.hpp"
 #include "commands.hpp"
 
 namespace bpql::cli {
@@ -45,8 +48,22 @@ int main(int argc, char** argv) {
     return bpql::cli::kExitOk;
   }
   std::vector<std::string> args(argv + 2, argv + argc);
-  for (const auto& c : bpql::cli::Commands())
-    if (name == c.name) return c.run(args);
-  std::fprintf(stderr, "bpql: unknown command '%s' (bpql --help lists them)\n", name.c_str());
+  for (const auto& c : bpql::cli::Commands()) {
+    if (name != c.name) continue;
+    // The commands report failures as Status; whatever still escapes as an exception (an
+    // allocation that failed, a library's error) ends the run here with one line and status 1,
+    // never with std::terminate's abort (status 134).
+    try {
+      return c.run(args);
+    } catch (const std::bad_alloc&) {
+      std::fprintf(stderr, "bpql %s: out of memory\n", c.name);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "bpql %s: %s\n", c.name, bpql::PrintableText(e.what()).c_str());
+    } catch (...) {
+      std::fprintf(stderr, "bpql %s: unexpected error\n", c.name);
+    }
+    return bpql::cli::kExitFailure;
+  }
+  std::fprintf(stderr, "bpql: unknown command '%s' (bpql --help lists them)\n", bpql::PrintableText(name).c_str());
   return bpql::cli::kExitBadInput;
 }

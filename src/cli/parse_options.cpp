@@ -4,6 +4,8 @@
 
 #include <cstdio>
 
+#include "bpql/file_io.hpp"
+
 namespace po = boost::program_options;
 
 namespace bpql::cli {
@@ -14,10 +16,23 @@ bool ParseCommandLine(const char* name, const po::options_description& desc, con
     po::command_line_parser parser(args);
     parser.options(desc);
     if (positional != nullptr) parser.positional(*positional);
-    po::store(parser.run(), *vm);
+    const po::parsed_options parsed = parser.run();
+    // Without a positional description the parser keeps positional words as options with no
+    // name, which store() then drops without a word: a stray word (a typo, a value that lost
+    // its option) would pass silently. Refuse it, naming it.
+    if (positional == nullptr) {
+      for (const po::option& o : parsed.options)
+        if (o.position_key >= 0 || o.string_key.empty()) {
+          const std::string word = o.original_tokens.empty() ? std::string() : o.original_tokens.front();
+          std::fprintf(stderr, "bpql %s: unexpected argument '%s' (bpql %s takes options only; --help lists them)\n",
+                       name, PrintableText(word).c_str(), name);
+          return false;
+        }
+    }
+    po::store(parsed, *vm);
     po::notify(*vm);
   } catch (const po::error& e) {
-    std::fprintf(stderr, "bpql %s: %s (bpql %s --help lists the options)\n", name, e.what(), name);
+    std::fprintf(stderr, "bpql %s: %s (bpql %s --help lists the options)\n", name, PrintableText(e.what()).c_str(), name);
     return false;
   }
   return true;

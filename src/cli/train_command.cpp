@@ -1,13 +1,18 @@
 // bpql train: runs one training protocol (bpql_core's deep::Train) from command-line options.
 #include <cstdio>
+#include <filesystem>
 #include <sstream>
 
 #include <boost/program_options.hpp>
+#include <fmt/format.h>
 
 #include "bpql/deep/parallel.hpp"
+#include "bpql/deep/run_files.hpp"
 #include "bpql/deep/trainer.hpp"
+#include "bpql/file_io.hpp"
 #include "commands.hpp"
 #include "parse_options.hpp"
+#include "problem_options.hpp"
 
 namespace bpql::cli {
 
@@ -32,11 +37,66 @@ bool ParseHidden(const std::string& text, std::vector<int>* sizes) {
   return !sizes->empty();
 }
 
+// The options that are settings of a run, with their config.json keys: with --resume each
+// one given on the command line must equal the run's own value (the run's config.json is
+// what a resume follows; a different value would be ignored silently otherwise).
+struct SettingKey {
+  const char* option;
+  const char* json_key;
+};
+constexpr SettingKey kRunSettings[] = {
+    {"env", "env"},
+    {"model", "model"},
+    {"algo", "algo"},
+    {"obs-delay", "obs_delay"},
+    {"action-delay", "action_delay"},
+    {"seed", "seed"},
+    {"warmup", "warmup_steps"},
+    {"update-after", "update_after"},
+    {"update-every", "update_every"},
+    {"eval-every", "eval_every"},
+    {"eval-episodes", "eval_episodes"},
+    {"log-every", "log_every"},
+    {"actuator-noise", "actuator_noise"},
+    {"start-actions", "start_actions"},
+    {"hidden", "hidden"},
+    {"model-hidden", "model_hidden"},
+    {"batch", "batch_size"},
+    {"lr", "lr"},
+    {"gamma", "gamma"},
+    {"polyak", "polyak"},
+    {"replay", "replay_capacity"},
+    {"alpha", "initial_alpha"},
+};
+
+bool Given(const po::variables_map& vm, const char* option) { return vm.count(option) > 0 && !vm[option].defaulted(); }
+
+// Refuses the settings given with --resume that differ from the run's config.json.
+Status CheckResumeSettings(const po::variables_map& vm, const deep::TrainConfig& given, const std::string& dir,
+                           const std::string& config_path, const deep::TrainConfig& stored) {
+  const nlohmann::json mine = deep::TrainConfigToJson(given), theirs = deep::TrainConfigToJson(stored);
+  for (const SettingKey& k : kRunSettings) {
+    if (!Given(vm, k.option) || mine.at(k.json_key) == theirs.at(k.json_key)) continue;
+    return Status::InvalidArgument(fmt::format("--{} {} differs from the run's {} ({}); a resumed run keeps its settings "
+                                               "(only --steps, --threads, --quiet, --memory-limit may be given)",
+                                               k.option, mine.at(k.json_key).dump(), theirs.at(k.json_key).dump(),
+                                               config_path));
+  }
+  if (Given(vm, "out")) {
+    std::error_code e1, e2;
+    const auto out = std::filesystem::weakly_canonical(given.run_dir, e1), run = std::filesystem::weakly_canonical(dir, e2);
+    if (e1 || e2 || out != run)
+      return Status::InvalidArgument(fmt::format("--out {} is not the run folder {} (a resumed run writes to its own)",
+                                                 PrintableText(given.run_dir), PrintableText(dir)));
+  }
+  return Status::Ok();
+}
+
 }  // namespace
 
 int RunTrain(const std::vector<std::string>& args) {
   deep::TrainConfig c;
-  std::string algo = "bpql", hidden = "256,256", model_hidden = "256,256", start_actions = "noop";
+  std::string algo = "bpql", hidden = "256,256", model_hidden = "256,256", start_actions = "noop", memory_limit;
   po::options_description desc(
       "bpql train: learn a policy in a delayed environment and write a run folder\n"
       "(config.json, eval.csv with step,mean,std,min,max, losses.csv, checkpoint/, resume/)\n"
@@ -70,6 +130,7 @@ int RunTrain(const std::vector<std::string>& args) {
       ("out", po::value(&c.run_dir), "run folder to write (required unless --resume)")
       ("resume", po::value<std::string>(), "continue the run in this folder exactly, up to --steps in total (its other options come from its config.json)")
       ("threads", po::value<int>()->default_value(1), "threads inside each update: 1 or 2 (the twin critics side by side)")
+      ("memory-limit", po::value(&memory_limit)->value_name("SIZE"), "refuse runs whose memory estimate is above SIZE (e.g. 8G); default: the machine's available memory")
       ("quiet", "no progress line");
   // clang-format on
   po::variables_map vm;
@@ -85,60 +146,60 @@ int RunTrain(const std::vector<std::string>& args) {
     std::fprintf(stderr, "bpql train: --threads must be 1 or 2\n");
     return kExitBadInput;
   }
+  // Every setting is read and checked before anything else happens, with --resume too (there
+  // they are compared with the run's own).
+  if (!memory_limit.empty())
+    if (Status st = ParseByteSize(memory_limit, "--memory-limit", &c.memory_limit_bytes); !st.ok())
+      return ReportFailure("train", st);
+  if (start_actions != "noop" && start_actions != "random") {
+    std::fprintf(stderr, "bpql train: --start-actions must be noop or random, not '%s'\n", PrintableText(start_actions).c_str());
+    return kExitBadInput;
+  }
+  c.random_start_actions = start_actions == "random";
+  Status s = deep::ParseAlgorithm(algo, &c.agent.algorithm);
+  if (!s.ok()) {
+    std::fprintf(stderr, "bpql train: --algo: %s\n", PrintableText(s.message()).c_str());
+    return kExitBadInput;
+  }
+  if (!ParseHidden(hidden, &c.agent.hidden)) {
+    std::fprintf(stderr, "bpql train: --hidden '%s' is not a list of positive sizes\n", PrintableText(hidden).c_str());
+    return kExitBadInput;
+  }
+  if (!ParseHidden(model_hidden, &c.agent.model_hidden)) {
+    std::fprintf(stderr, "bpql train: --model-hidden '%s' is not a list of positive sizes\n", PrintableText(model_hidden).c_str());
+    return kExitBadInput;
+  }
   deep::SetMlpThreads(threads);
   if (vm.count("resume")) {
     const std::string dir = vm["resume"].as<std::string>();
+    const std::string config_path = (std::filesystem::path(dir) / "config.json").string();
+    deep::TrainConfig stored;
+    s = deep::ReadTrainConfigFile(config_path, &stored);
+    if (s.ok()) s = CheckResumeSettings(vm, c, dir, config_path, stored);
+    if (s.ok() && !memory_limit.empty()) {
+      stored.memory_limit_bytes = c.memory_limit_bytes;
+      s = deep::ValidateTrainConfig(stored);
+    }
     deep::TrainResult result;
     const long steps = vm["steps"].defaulted() ? 0 : c.steps;
-    const Status r = deep::ResumeTraining(dir, steps, !vm.count("quiet"), &result);
-    if (!r.ok()) {
-      std::fprintf(stderr, "bpql train: --resume: %s\n", r.message().c_str());
-      return r.code() == StatusCode::kInvalidArgument ? kExitBadInput : kExitFailure;
-    }
+    if (s.ok()) s = deep::ResumeTraining(dir, steps, !vm.count("quiet"), &result);
+    if (!s.ok()) return ReportFailure("train", Status(s.code(), "--resume: " + s.message()));
     const deep::EvalPoint& last = result.evals.back();
     std::printf("resumed %s: final eval %.1f +- %.1f at step %ld; %.1f s (%.0f steps/s, %ld updates in total)\n",
-                dir.c_str(), last.mean, last.std, last.step, result.seconds, result.steps_per_second, result.updates);
+                PrintableText(dir).c_str(), last.mean, last.std, last.step, result.seconds, result.steps_per_second,
+                result.updates);
     return kExitOk;
   }
   if (c.run_dir.empty()) {
     std::fprintf(stderr, "bpql train: --out is required (the run folder to write)\n");
     return kExitBadInput;
   }
-  if (start_actions != "noop" && start_actions != "random") {
-    std::fprintf(stderr, "bpql train: --start-actions must be noop or random, not '%s'\n", start_actions.c_str());
-    return kExitBadInput;
-  }
-  c.random_start_actions = start_actions == "random";
-  Status s = deep::ParseAlgorithm(algo, &c.agent.algorithm);
-  if (!s.ok()) {
-    std::fprintf(stderr, "bpql train: --algo: %s\n", s.message().c_str());
-    return kExitBadInput;
-  }
-  if (!ParseHidden(hidden, &c.agent.hidden)) {
-    std::fprintf(stderr, "bpql train: --hidden '%s' is not a list of positive sizes\n", hidden.c_str());
-    return kExitBadInput;
-  }
-  if (!ParseHidden(model_hidden, &c.agent.model_hidden)) {
-    std::fprintf(stderr, "bpql train: --model-hidden '%s' is not a list of positive sizes\n", model_hidden.c_str());
-    return kExitBadInput;
-  }
-  if (c.agent.batch_size <= 0 || c.agent.replay_capacity <= 0 || !(c.agent.lr > 0) || !(c.agent.initial_alpha > 0) ||
-      !(c.agent.gamma >= 0 && c.agent.gamma <= 1) || !(c.agent.polyak >= 0 && c.agent.polyak <= 1)) {
-    std::fprintf(stderr, "bpql train: --batch, --replay, --lr, --alpha must be positive, --gamma and --polyak in [0, 1]\n");
-    return kExitBadInput;
-  }
   c.progress = !vm.count("quiet");
   s = deep::ValidateTrainConfig(c);
-  if (!s.ok()) {
-    std::fprintf(stderr, "bpql train: %s\n", s.message().c_str());
-    return kExitBadInput;
-  }
+  if (!s.ok()) return ReportFailure("train", s);
   deep::TrainResult result;
   s = deep::Train(c, &result);
-  if (!s.ok()) {
-    std::fprintf(stderr, "bpql train: %s\n", s.message().c_str());
-    return s.code() == StatusCode::kInvalidArgument ? kExitBadInput : kExitFailure;
-  }
+  if (!s.ok()) return ReportFailure("train", s);
   const deep::EvalPoint& last = result.evals.back();
   std::printf("%s %s d=%d: final eval %.1f +- %.1f over %d episodes; %ld steps in %.1f s (%.0f steps/s, %ld updates)\n",
               algo.c_str(), c.env.c_str(), c.obs_delay + c.action_delay, last.mean, last.std, c.eval_episodes, c.steps,

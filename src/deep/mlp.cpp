@@ -9,9 +9,12 @@
 #include <cstring>
 #include <fstream>
 #include <istream>
+#include <limits>
+#include <stdexcept>
 #include <ostream>
 
 #include <Eigen/QR>
+#include <fmt/format.h>
 
 namespace bpql::deep {
 
@@ -22,8 +25,33 @@ void ConfigureAllocator() {
   KeepFreedMemoryInHeap();
 }
 
+std::int64_t Mlp::CountParams(const std::vector<int>& sizes) {
+  std::int64_t total = 0;
+  for (std::size_t l = 0; l + 1 < sizes.size(); ++l)
+    total += static_cast<std::int64_t>(sizes[l + 1]) * sizes[l] + sizes[l + 1];
+  return total;
+}
+
+Status Mlp::CheckSizes(const std::vector<int>& sizes) {
+  if (sizes.size() < 2) return Status::InvalidArgument("a network needs an input and an output size");
+  if (sizes.size() > static_cast<std::size_t>(kMaxLayers) + 1)
+    return Status::InvalidArgument(fmt::format("{} layers, more than the {} a network may have", sizes.size() - 1, kMaxLayers));
+  for (int s : sizes)
+    if (s <= 0 || s > kMaxLayerSize)
+      return Status::InvalidArgument(fmt::format("layer size {} is not in [1, {}]", s, kMaxLayerSize));
+  // Each size is at most 2^20 and there are at most 64 of them: the 64-bit count is exact.
+  const std::int64_t params = CountParams(sizes);
+  if (params > std::numeric_limits<int>::max())
+    return Status::InvalidArgument(fmt::format("a network of {} parameters is more than the {} one network may have",
+                                               params, std::numeric_limits<int>::max()));
+  return Status::Ok();
+}
+
 Mlp::Mlp(std::vector<int> sizes) : sizes_(std::move(sizes)) {
-  int offset = 0;
+  // A violated precondition must not wrap an int and allocate from the wrapped size.
+  const Status valid = CheckSizes(sizes_);
+  if (!valid.ok()) throw std::length_error("Mlp: " + valid.message());
+  int offset = 0;  // fits: CheckSizes bounded the total by INT_MAX
   for (int l = 0; l + 1 < static_cast<int>(sizes_.size()); ++l) {
     offsets_.push_back(offset);
     offset += sizes_[l + 1] * sizes_[l] + sizes_[l + 1];
@@ -309,6 +337,7 @@ Status Mlp::Load(std::istream& in) {
       return Status::InvalidArgument("network: bad layer size");
     s = v;
   }
+  if (Status fits = CheckSizes(sizes); !fits.ok()) return Status::InvalidArgument("network: " + fits.message());
   Mlp loaded(sizes);
   if (!ReadRaw(in, loaded.params_.data(), static_cast<std::size_t>(loaded.params_.size())))
     return Status::InvalidArgument("network: file ends before the parameters do");

@@ -4,10 +4,13 @@
 #include <array>
 #include <cmath>
 #include <cstring>
-#include <fstream>
+#include <cstdio>
+#include <cstdlib>
+#include <mutex>
 
 #include <mujoco/mujoco.h>
 
+#include "bpql/file_io.hpp"
 #include "bpql/random.hpp"
 
 namespace bpql::deep {
@@ -41,10 +44,49 @@ Rng ResetRng(std::uint64_t seed) { return Rng(seed ^ 0x5eedba5e0000ULL); }
 std::string OneLine(std::string text) {
   while (!text.empty() && (text.back() == '\n' || text.back() == ' ' || text.back() == '\r')) text.pop_back();
   std::replace(text.begin(), text.end(), '\n', ' ');
-  return text;
+  return PrintableText(text);
+}
+
+// MuJoCo's warnings of this thread since the last TakeMujocoWarnings (a few hundred bytes at
+// most: MuJoCo warns once per kind and episode, and the rest would repeat it).
+thread_local std::string t_warnings;
+
+void CollectWarning(const char* message) {
+  if (t_warnings.size() > 600) return;
+  if (!t_warnings.empty()) t_warnings += "; ";
+  t_warnings += OneLine(message != nullptr ? message : "");
+}
+
+std::string TakeMujocoWarnings() {
+  std::string w;
+  w.swap(t_warnings);
+  return w;
+}
+
+[[noreturn]] void FatalMujocoError(const char* message) {
+  // MuJoCo's contract: this handler must not return (the engine is not written to continue).
+  const std::string line = OneLine(message != nullptr ? message : "");
+  std::fprintf(stderr, "bpql: MuJoCo error: %s\n", line.c_str());
+  std::fflush(stderr);
+  std::_Exit(1);
+}
+
+// The warnings that mean the state is garbage (MuJoCo then resets the simulation itself).
+bool BadNumberFlagged(const mjData* data) {
+  for (int w : {mjWARN_BADQPOS, mjWARN_BADQVEL, mjWARN_BADQACC, mjWARN_BADCTRL})
+    if (data->warning[w].number > 0) return true;
+  return false;
 }
 
 }  // namespace
+
+void InstallMujocoHandlers() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    mju_user_warning = CollectWarning;
+    mju_user_error = FatalMujocoError;
+  });
+}
 
 std::vector<std::string> MujocoTaskNames() {
   std::vector<std::string> names;
@@ -63,8 +105,8 @@ bool ParseMujocoTask(const std::string& name, MujocoTask* task) {
 
 std::string MujocoTaskName(MujocoTask task) { return Spec(task).name; }
 
-MujocoEnvironment::MujocoEnvironment(MujocoTask task, mjModel* model, mjData* data)
-    : task_(task), model_(model), data_(data) {
+MujocoEnvironment::MujocoEnvironment(MujocoTask task, mjModel* model, mjData* data, std::string label)
+    : task_(task), model_(model), data_(data), label_(std::move(label)) {
   const TaskSpec spec = Spec(task);
   obs_dim_ = spec.obs_dim;
   frame_skip_ = spec.frame_skip;
@@ -86,15 +128,20 @@ Status MujocoEnvironment::Create(MujocoTask task, const std::string& model_file,
                                  std::unique_ptr<MujocoEnvironment>* env) {
   if (model_file.empty())
     return CreateFromString(task, BuiltInMujocoModel(task), "built-in " + MujocoTaskName(task) + " model", env);
-  if (!std::ifstream(model_file)) return Status::IoError(model_file + ": cannot open the MJCF file");
-  // From the file itself, so that its includes and assets resolve next to it.
+  InstallMujocoHandlers();
+  // The checks of ReadRegularFile (no folder, device or fifo; a size cap) before MuJoCo sees it.
+  std::string text;
+  if (Status read = ReadRegularFile(model_file, kMaxMujocoModelBytes, &text); !read.ok()) return read;
+  // Loaded from the file itself, so that its includes and assets resolve next to it.
   char error[1000] = "";
+  TakeMujocoWarnings();
   mjModel* model = mj_loadXML(model_file.c_str(), nullptr, error, sizeof(error));
   return Adopt(task, model, error, model_file, env);
 }
 
 Status MujocoEnvironment::CreateFromString(MujocoTask task, const std::string& xml, const std::string& label,
                                            std::unique_ptr<MujocoEnvironment>* env) {
+  InstallMujocoHandlers();
   auto vfs = std::make_unique<mjVFS>();
   mj_defaultVFS(vfs.get());
   const char* vname = "model.xml";
@@ -103,6 +150,7 @@ Status MujocoEnvironment::CreateFromString(MujocoTask task, const std::string& x
   const int index = mj_findFileVFS(vfs.get(), vname);
   std::memcpy(vfs->filedata[index], xml.data(), xml.size());
   char error[1000] = "";
+  TakeMujocoWarnings();
   mjModel* model = mj_loadXML(vname, vfs.get(), error, sizeof(error));
   mj_deleteVFS(vfs.get());
   return Adopt(task, model, error, label, env);
@@ -111,10 +159,20 @@ Status MujocoEnvironment::CreateFromString(MujocoTask task, const std::string& x
 Status MujocoEnvironment::Adopt(MujocoTask task, mjModel* model, const char* error, const std::string& label,
                                 std::unique_ptr<MujocoEnvironment>* env) {
   const TaskSpec spec = Spec(task);
-  if (model == nullptr) return Status::InvalidArgument(label + ": MuJoCo cannot load the model: " + OneLine(error));
+  const std::string warnings = TakeMujocoWarnings();
+  const std::string shown = PrintableText(label);
+  if (model == nullptr) {
+    std::string message = shown + ": MuJoCo cannot load the model: " + OneLine(error);
+    if (!warnings.empty()) message += " (MuJoCo warned: " + warnings + ")";
+    return Status::InvalidArgument(message);
+  }
+  if (!warnings.empty()) {
+    mj_deleteModel(model);
+    return Status::InvalidArgument(shown + ": MuJoCo warned while loading the model: " + warnings);
+  }
   auto fail = [&](const std::string& what) {
     mj_deleteModel(model);
-    return Status::InvalidArgument(label + ": does not fit " + spec.name + ": " + what);
+    return Status::InvalidArgument(shown + ": does not fit " + spec.name + ": " + what);
   };
   if (model->nu != spec.nu)
     return fail("needs " + std::to_string(spec.nu) + " actuators, the model has " + std::to_string(model->nu));
@@ -132,9 +190,23 @@ Status MujocoEnvironment::Adopt(MujocoTask task, mjModel* model, const char* err
   mjData* data = mj_makeData(model);
   if (data == nullptr) {
     mj_deleteModel(model);
-    return Status::ResourceExhausted(label + ": MuJoCo cannot allocate the simulation data");
+    return Status::ResourceExhausted(shown + ": MuJoCo cannot allocate the simulation data");
   }
-  env->reset(new MujocoEnvironment(task, model, data));
+  // The initial state must be sound too (a NaN or absurd inertia, range or gear that the
+  // compiler let through shows here or in the first step).
+  mj_forward(model, data);
+  bool finite = true;
+  for (int i = 0; i < model->nq; ++i) finite = finite && std::isfinite(data->qpos[i]);
+  for (int i = 0; i < model->nv; ++i) finite = finite && std::isfinite(data->qacc[i]) && std::abs(data->qacc[i]) < mjMAXVAL;
+  const std::string forward_warnings = TakeMujocoWarnings();
+  if (!finite || BadNumberFlagged(data) || !forward_warnings.empty()) {
+    mj_deleteData(data);
+    mj_deleteModel(model);
+    return Status::InvalidArgument(shown + ": the model's initial state is not sound" +
+                                   (forward_warnings.empty() ? std::string(" (non-finite qpos or qacc)")
+                                                             : " (MuJoCo: " + forward_warnings + ")"));
+  }
+  env->reset(new MujocoEnvironment(task, model, data, shown));
   return Status::Ok();
 }
 
@@ -198,6 +270,8 @@ void MujocoEnvironment::Reset(std::uint64_t seed, double* obs) {
   }
   SetState(qpos.data(), qvel.data());
   steps_ = 0;
+  health_ = Status::Ok();
+  TakeMujocoWarnings();
   Observe(obs);
 }
 
@@ -274,14 +348,24 @@ StepResult MujocoEnvironment::Step(const double* action, double* obs) {
   const double x_velocity = (data_->qpos[0] - x_before) / dt();
   ++steps_;
   Observe(obs);
+  bool finite = std::isfinite(x_velocity);
+  for (int i = 0; i < obs_dim_; ++i) finite = finite && std::isfinite(obs[i]);
+  if (!finite || BadNumberFlagged(data_)) {
+    // MuJoCo has reset the state behind our back (or it holds NaN): what follows would be
+    // training on garbage. End the episode and say why.
+    const std::string warnings = TakeMujocoWarnings();
+    health_ = Status::NonFinite(label_ + ": the simulation became unstable at step " + std::to_string(steps_) +
+                                " of the episode (" +
+                                (warnings.empty() ? std::string("non-finite state") : "MuJoCo: " + warnings) + ")");
+    StepResult bad;
+    bad.terminated = true;
+    return bad;
+  }
   switch (task_) {
-    case MujocoTask::kInvertedPendulum: {
+    case MujocoTask::kInvertedPendulum:
       r.reward = 1.0;
-      bool finite = true;
-      for (int i = 0; i < obs_dim_; ++i) finite = finite && std::isfinite(obs[i]);
-      r.terminated = !finite || std::abs(obs[1]) > 0.2;
+      r.terminated = std::abs(obs[1]) > 0.2;  // the observation is finite: checked above
       break;
-    }
     case MujocoTask::kHalfCheetah: r.reward = x_velocity - 0.1 * ctrl_sq; break;
     case MujocoTask::kHopper:
     case MujocoTask::kWalker2d:

@@ -16,6 +16,7 @@
 #include "bpql/deep/parallel.hpp"
 #include "bpql/deep/policy.hpp"
 #include "bpql/deep/run_files.hpp"
+#include "bpql/deep/train_memory.hpp"
 
 namespace bpql::deep {
 
@@ -140,6 +141,8 @@ Status RunEvaluation(const TrainConfig& config, long step, Chooser choose, EvalP
       choose(buffer, action.data());
       codec.ToEnv(action.data(), env_action.data());
       f = delayed.Step(env_action.data());
+      if (Status h = f.done() ? env->Health() : Status::Ok(); !h.ok())
+        return Status::NonFinite(fmt::format("evaluation at step {}: {}", step, h.message()));
       buffer.Push(action.data(), f.observation, f.reward, f.terminated);
     } while (!f.done());
     returns.push_back(delayed.true_return());
@@ -151,20 +154,66 @@ Status RunEvaluation(const TrainConfig& config, long step, Chooser choose, EvalP
 }  // namespace
 
 Status ValidateTrainConfig(const TrainConfig& c) {
-  if (c.obs_delay < 0) return Status::InvalidArgument("--obs-delay must be >= 0");
-  if (c.action_delay < 0) return Status::InvalidArgument("--action-delay must be >= 0");
-  if (c.steps <= 0) return Status::InvalidArgument("--steps must be positive");
-  if (c.warmup_steps < 0) return Status::InvalidArgument("--warmup must be >= 0");
-  if (c.update_after < 0) return Status::InvalidArgument("--update-after must be >= 0");
-  if (c.update_every <= 0) return Status::InvalidArgument("--update-every must be positive");
-  if (c.eval_every < 0) return Status::InvalidArgument("--eval-every must be >= 0");
-  if (c.eval_episodes <= 0) return Status::InvalidArgument("--eval-episodes must be positive");
-  if (c.log_every <= 0) return Status::InvalidArgument("--log-every must be positive");
-  if (c.agent.algorithm == Algorithm::kSac && c.obs_delay + c.action_delay != 0)
+  // Scalars first, each against its documented range, NaN and infinities refused by the
+  // negated comparisons; the message names the option as the command line spells it.
+  // (auto: a float is printed as the float it is, 1.01 and not 1.0099999904632568.)
+  auto positive = [](const char* option, auto v) {
+    return std::isfinite(v) && v > 0 ? Status::Ok()
+                                     : Status::InvalidArgument(fmt::format("{}: {} is not a finite positive number", option, v));
+  };
+  auto unit = [](const char* option, auto v) {
+    return v >= 0 && v <= 1 ? Status::Ok() : Status::InvalidArgument(fmt::format("{}: {} is not in [0, 1]", option, v));
+  };
+  auto at_least = [](const char* option, long v, long low) {
+    return v >= low ? Status::Ok() : Status::InvalidArgument(fmt::format("{}: {} is not {}", option, v,
+                                                                         low == 0 ? ">= 0" : "positive"));
+  };
+  BPQL_RETURN_IF_ERROR(at_least("--obs-delay", c.obs_delay, 0));
+  BPQL_RETURN_IF_ERROR(at_least("--action-delay", c.action_delay, 0));
+  BPQL_RETURN_IF_ERROR(at_least("--steps", c.steps, 1));
+  BPQL_RETURN_IF_ERROR(at_least("--warmup", c.warmup_steps, 0));
+  BPQL_RETURN_IF_ERROR(at_least("--update-after", c.update_after, 0));
+  BPQL_RETURN_IF_ERROR(at_least("--update-every", c.update_every, 1));
+  BPQL_RETURN_IF_ERROR(at_least("--eval-every", c.eval_every, 0));
+  BPQL_RETURN_IF_ERROR(at_least("--eval-episodes", c.eval_episodes, 1));
+  BPQL_RETURN_IF_ERROR(at_least("--log-every", c.log_every, 1));
+  BPQL_RETURN_IF_ERROR(at_least("--batch", c.agent.batch_size, 1));
+  BPQL_RETURN_IF_ERROR(at_least("--replay", c.agent.replay_capacity, 1));
+  BPQL_RETURN_IF_ERROR(positive("--lr", c.agent.lr));
+  BPQL_RETURN_IF_ERROR(positive("--alpha", c.agent.initial_alpha));
+  BPQL_RETURN_IF_ERROR(unit("--gamma", c.agent.gamma));
+  BPQL_RETURN_IF_ERROR(unit("--polyak", c.agent.polyak));
+  if (!(std::isfinite(c.actuator_noise) && c.actuator_noise >= 0))
+    return Status::InvalidArgument(fmt::format("--actuator-noise: {} is not a finite number >= 0", c.actuator_noise));
+  if (c.agent.hidden.empty()) return Status::InvalidArgument("--hidden: at least one hidden layer is needed");
+  for (int h : c.agent.hidden)
+    if (h <= 0) return Status::InvalidArgument(fmt::format("--hidden: layer size {} is not positive", h));
+  for (int h : c.agent.model_hidden)
+    if (h <= 0) return Status::InvalidArgument(fmt::format("--model-hidden: layer size {} is not positive", h));
+  if (c.agent.batch_size > c.agent.replay_capacity)
+    return Status::InvalidArgument(fmt::format("--batch {} is larger than --replay {} (the minibatch is drawn from the replay memory)",
+                                               c.agent.batch_size, c.agent.replay_capacity));
+  if (c.agent.algorithm == Algorithm::kSac && c.obs_delay + static_cast<long>(c.action_delay) != 0)
     return Status::InvalidArgument("--algo sac is the undelayed reference: it needs --obs-delay 0 --action-delay 0");
   std::unique_ptr<Environment> env;
   Status s = MakeEnvironment(c.env, c.model_file, c.actuator_noise, 0, &env);
-  if (!s.ok()) return Status::InvalidArgument("--env: " + s.message());
+  if (!s.ok()) return Status(s.code() == StatusCode::kResourceExhausted ? s.code() : StatusCode::kInvalidArgument,
+                             (c.model_file.empty() ? "--env: " : "--model: ") + s.message());
+  // Then the sizes, from the task's dimensions, before anything is allocated from them.
+  TrainShape shape;
+  shape.obs_dim = env->observation_dim();
+  shape.discrete = env->discrete();
+  shape.act_width = env->discrete() ? env->num_actions() : env->action_dim();
+  shape.env_action_dim = env->action_dim();
+  TrainMemory memory;
+  BPQL_RETURN_IF_ERROR(EstimateTrainMemory(c, shape, &memory));
+  if (memory.overflow)
+    return Status::ResourceExhausted("the run would need more than 2^64 bytes of memory (" + memory.ToEstimate().breakdown +
+                                     "); --replay, --batch, --hidden or the delays are far too large");
+  const Status fits = memory.ToEstimate().Check(c.memory_limit_bytes);
+  if (!fits.ok())
+    return Status::ResourceExhausted("--memory-limit: the " + fits.message() +
+                                     " (--memory-limit SIZE sets the limit; --replay, --batch, --hidden shrink the run)");
   return Status::Ok();
 }
 
@@ -371,6 +420,8 @@ Status RunTraining(const TrainConfig& config, bool resume, TrainResult* result) 
     std::copy(buffer.latest_state(), buffer.latest_state() + obs_dim, observed.begin());
     codec.ToEnv(action.data(), env_action.data());
     const DelayedFeedback f = delayed.Step(env_action.data());
+    if (Status h = f.done() ? env->Health() : Status::Ok(); !h.ok())  // before the agent learns from it
+      return Status::NonFinite(fmt::format("step {}: {}", step, h.message()));
     for (int i = 0; i < obs_dim; ++i) next_observed[i] = static_cast<float>(f.observation[i]);
     const bool formed = buffer.Push(action.data(), f.observation, f.reward, f.terminated);
     AgentStep s;

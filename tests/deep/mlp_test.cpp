@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <sstream>
+#include <stdexcept>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -252,6 +253,21 @@ TEST(MlpTest, TwoThreadsShareTheProducts) {
   ASSERT_GT(total, 0.0);
   EXPECT_GE(on_worker / total, 0.40) << "worker " << on_worker << " of " << total;
   EXPECT_LE(static_cast<double>(caller) / total, 0.60);
+}
+
+// 46341^2 > 2^31 - 1: such a network's offsets would wrap; the constructor refuses it
+// (std::length_error) instead of allocating from a wrapped size.
+TEST(MlpTest, ShapesThatOverflowAnIntOrExceedWhatLoadReadsAreRefusedBeforeConstruction) {
+  EXPECT_EQ(Mlp::CountParams({46341, 46341}), 46341LL * 46341 + 46341);
+  EXPECT_FALSE(Mlp::CheckSizes({46341, 46341}).ok());
+  EXPECT_TRUE(Mlp::CheckSizes({46340, 46340}).ok());
+  EXPECT_FALSE(Mlp::CheckSizes({3}).ok());
+  EXPECT_FALSE(Mlp::CheckSizes({3, 0, 1}).ok());
+  EXPECT_FALSE(Mlp::CheckSizes({3, Mlp::kMaxLayerSize + 1, 1}).ok());
+  EXPECT_FALSE(Mlp::CheckSizes(std::vector<int>(Mlp::kMaxLayers + 2, 4)).ok());
+  EXPECT_TRUE(Mlp::CheckSizes(std::vector<int>(Mlp::kMaxLayers + 1, 4)).ok());
+  EXPECT_THROW(Mlp({65536, 65536}), std::length_error);
+  EXPECT_THROW(Mlp({-1, 4}), std::length_error);
 }
 
 }  // namespace

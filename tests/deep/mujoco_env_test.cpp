@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -12,6 +13,7 @@
 
 #include "bpql/deep/env.hpp"
 #include "bpql/deep/trainer.hpp"
+#include "cli_run.hpp"
 
 namespace bpql::deep {
 namespace {
@@ -289,7 +291,7 @@ TEST(MujocoEnvTest, BadOrUnfittingModelsGiveOneLineErrorsNamingTheFile) {
   const std::string missing = (dir / "missing.xml").string();
   std::unique_ptr<Environment> any;
   s = MakeEnvironment("Hopper", missing, 0.0, 0, &any);
-  EXPECT_EQ(s.code(), StatusCode::kIoError);
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);  // ReadRegularFile's refusal: bad input
   EXPECT_NE(s.message().find(missing), std::string::npos) << s.message();
   s = MakeEnvironment("pendulum", missing, 0.0, 0, &any);
   EXPECT_FALSE(s.ok());
@@ -311,6 +313,89 @@ TEST(MujocoEnvTest, BadOrUnfittingModelsGiveOneLineErrorsNamingTheFile) {
   std::ofstream(file) << "<mujoco><worldbody><geom type='sphere' size='0.1'/></worldbody></mujoco>";
   s = MakeEnvironment("Hopper", file, 0.0, 0, &any);
   EXPECT_EQ(s.message(), file + ": does not fit Hopper: needs 3 actuators, the model has 0");
+  std::filesystem::remove_all(dir);
+}
+
+// Models that MuJoCo accepts only with a warning, cannot compile, or that blow up: MuJoCo's
+// handlers are the toolkit's, so its words come back in the Status and nowhere else.
+std::string InvertedPendulumWith(const std::string& from, const std::string& to) {
+  std::string xml = BuiltInMujocoModel(MujocoTask::kInvertedPendulum);
+  const std::size_t at = xml.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  return xml.replace(at, from.size(), to);
+}
+
+TEST(MujocoEnvTest, ANanSizeIsRefusedWithMujocosMessage) {
+  std::unique_ptr<MujocoEnvironment> env;
+  const Status s = MujocoEnvironment::CreateFromString(
+      MujocoTask::kInvertedPendulum, InvertedPendulumWith("size=\"0.049 0.3\"", "size=\"nan 0.3\""), "nan.xml", &env);
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(s.message().find("nan.xml: MuJoCo cannot load the model: "), 0u) << s.message();
+  EXPECT_NE(s.message().find("XML contains a 'NaN'"), std::string::npos) << s.message();
+  EXPECT_EQ(s.message().find('\n'), std::string::npos) << s.message();
+  EXPECT_FALSE(env);
+}
+
+TEST(MujocoEnvTest, ASimulationThatBlowsUpEndsTheEpisodeAndReportsNonFinite) {
+  std::unique_ptr<MujocoEnvironment> env;
+  const std::string xml = InvertedPendulumWith("gear=\"100\" ctrllimited=\"true\" ctrlrange=\"-3 3\"",
+                                               "gear=\"1e30\" ctrllimited=\"true\" ctrlrange=\"-1e30 1e30\"");
+  ASSERT_TRUE(MujocoEnvironment::CreateFromString(MujocoTask::kInvertedPendulum, xml, "blow.xml", &env).ok());
+  std::vector<double> obs(4);
+  env->Reset(0, obs.data());
+  EXPECT_TRUE(env->Health().ok());
+  const double push[1] = {1e29};
+  const StepResult r = env->Step(push, obs.data());
+  EXPECT_TRUE(r.terminated);
+  const Status h = env->Health();
+  EXPECT_EQ(h.code(), StatusCode::kNonFinite);
+  EXPECT_EQ(h.message().find("blow.xml: the simulation became unstable at step 1 of the episode (MuJoCo: "), 0u)
+      << h.message();
+  EXPECT_NE(h.message().find("The simulation is unstable"), std::string::npos) << h.message();
+  env->Reset(1, obs.data());  // a new episode starts sound
+  EXPECT_TRUE(env->Health().ok());
+  const double zero[1] = {0.0};
+  env->Step(zero, obs.data());
+  EXPECT_TRUE(env->Health().ok());
+}
+
+// The CLI in a folder of its own: exit status, one line, no MUJOCO_LOG.TXT, nothing of
+// MuJoCo's on stdout.
+TEST(MujocoModelCommandTest, BadModelsAreRefusedAndUnstableRunsEndWithStatus3) {
+  const auto dir = std::filesystem::temp_directory_path() / ("bpql_mujoco_cli_" + std::to_string(getpid()));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  std::ofstream(dir / "nan.xml") << InvertedPendulumWith("size=\"0.049 0.3\"", "size=\"nan 0.3\"");
+  std::ofstream(dir / "blow.xml") << InvertedPendulumWith("gear=\"100\" ctrllimited=\"true\" ctrlrange=\"-3 3\"",
+                                                          "gear=\"1e30\" ctrllimited=\"true\" ctrlrange=\"-1e30 1e30\"");
+  std::filesystem::create_directories(dir / "folder.xml");
+  const auto cwd = std::filesystem::current_path();
+  std::filesystem::current_path(dir);
+  auto run = [](const std::string& model) {
+    return bpql::testing::Cli("train --env InvertedPendulum --model " + model +
+                              " --steps 300 --warmup 100 --update-after 100 --eval-every 0 --eval-episodes 1 --hidden 8 "
+                              "--batch 16 --replay 1000 --quiet --out run");
+  };
+  struct Case {
+    const char* model;
+    int status;
+    const char* expected;
+  };
+  const Case cases[] = {
+      {"nan.xml", 2, "bpql train: --model: nan.xml: MuJoCo cannot load the model: "},
+      {"blow.xml", 3, "bpql train: step 1: blow.xml: the simulation became unstable at step 1 of the episode (MuJoCo: "},
+      {"folder.xml", 2, "bpql train: --model: folder.xml: is a folder"},
+      {"/dev/zero", 2, "bpql train: --model: /dev/zero: is "},
+  };
+  for (const Case& k : cases) {
+    const bpql::testing::CliRun r = run(k.model);
+    EXPECT_EQ(r.status, k.status) << k.model << ": " << r.output;
+    EXPECT_EQ(r.output.find(k.expected), 0u) << k.model << ": " << r.output;
+    EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
+    EXPECT_EQ(r.output.find("WARNING"), std::string::npos) << r.output;
+    EXPECT_FALSE(std::filesystem::exists(dir / "MUJOCO_LOG.TXT")) << k.model;
+  }
+  std::filesystem::current_path(cwd);
   std::filesystem::remove_all(dir);
 }
 

@@ -51,6 +51,11 @@ class Environment {
   /// next observation. The time-limit truncation is reported on the max_episode_steps-th step.
   /// Precondition: Reset was called and the episode has not ended.
   virtual StepResult Step(const double* action, double* obs) = 0;
+  /// Ok while the simulation is sound. A task whose state can become non-finite (a MuJoCo
+  /// model that turns unstable) ends the episode (terminated) on the step where it happens and
+  /// reports here, until the next Reset, a NonFinite status naming the model and the step;
+  /// a trainer checks it at the end of each episode instead of learning from garbage.
+  virtual Status Health() const { return Status::Ok(); }
 };
 
 /// Pendulum-v1: swing up and balance; obs (cos th, sin th, th_dot); torque in [-2, 2];
@@ -129,6 +134,7 @@ class ActuatorNoise final : public Environment {
   /// Takes ownership of `inner` (a continuous task); `sigma` >= 0.
   ActuatorNoise(std::unique_ptr<Environment> inner, double sigma, std::uint64_t seed);
   std::string name() const override { return inner_->name(); }
+  Status Health() const override { return inner_->Health(); }
   int observation_dim() const override { return inner_->observation_dim(); }
   int action_dim() const override { return inner_->action_dim(); }
   const std::vector<double>& action_low() const override { return inner_->action_low(); }

@@ -12,6 +12,7 @@
 // (which it takes from malloc) are sure to come from the heap, not from fresh mmap'd pages.
 #pragma once
 
+#include <cstdint>
 #include <iosfwd>
 #include <string>
 #include <vector>
@@ -51,7 +52,19 @@ class MlpCache {
 class Mlp {
  public:
   Mlp() = default;
-  /// `sizes` = {input, hidden..., output}; needs at least two entries, all positive.
+  /// Bounds of a network's shape, the same as Load accepts, so that any network that can be
+  /// built can also be saved and read back: at most kMaxLayers weight layers
+  /// (kMaxLayers + 1 sizes), each size in [1, kMaxLayerSize].
+  static constexpr int kMaxLayers = 63;
+  static constexpr int kMaxLayerSize = 1 << 20;
+  /// Checks `sizes` for the constructor: at least two entries, within the bounds above, and a
+  /// parameter count (sum of out * in + out) that fits the int offsets and indices the class
+  /// uses, counted in 64 bits. The message says what is wrong; callers prefix the option.
+  [[nodiscard]] static Status CheckSizes(const std::vector<int>& sizes);
+  /// Parameters of a network of `sizes` in 64-bit arithmetic (no check of the bounds).
+  static std::int64_t CountParams(const std::vector<int>& sizes);
+  /// `sizes` = {input, hidden..., output}. Precondition: CheckSizes(sizes) is Ok; a violation
+  /// throws std::length_error before anything is allocated (never a wrapped size).
   explicit Mlp(std::vector<int> sizes);
 
   /// Orthogonal weights (rows or columns orthonormal, times the gain), zero biases. Hidden

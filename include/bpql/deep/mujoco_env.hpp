@@ -40,11 +40,26 @@ std::string MujocoTaskName(MujocoTask task);
 /// The project's MJCF model of `task` (the XML text).
 const char* BuiltInMujocoModel(MujocoTask task);
 
+/// Largest MJCF file Create reads (a model is text of a few kilobytes; this only keeps a
+/// mistaken argument, e.g. a disk image, from being parsed).
+constexpr std::uint64_t kMaxMujocoModelBytes = 64ULL << 20;
+
+/// MuJoCo speaks only through the toolkit: its warning and error handlers are replaced, once
+/// per process (the first Create does it), so that nothing is written to MUJOCO_LOG.TXT or
+/// printed on stdout. Warnings are collected per thread and become part of the Status of
+/// the load or step that raised them; a MuJoCo error (fatal by MuJoCo's contract: its
+/// handler must not return) prints one line "bpql: MuJoCo error: ..." on stderr and exits
+/// with status 1.
+void InstallMujocoHandlers();
+
 class MujocoEnvironment final : public Environment {
  public:
   /// Loads the task's model: the built-in one when `model_file` is empty, else that MJCF file.
-  /// Fails with a one-line message naming the file (or "built-in <Task> model") when MuJoCo
-  /// cannot load it or when it does not fit the task.
+  /// The file is first checked as ReadRegularFile does (a regular file, at most
+  /// kMaxMujocoModelBytes). Fails (InvalidArgument) with a one-line message naming the file
+  /// (or "built-in <Task> model") and MuJoCo's own message when MuJoCo cannot load or compile
+  /// it, warns while loading it (e.g. a NaN in the XML), finds its initial state unstable, or
+  /// when it does not fit the task.
   static Status Create(MujocoTask task, const std::string& model_file, std::unique_ptr<MujocoEnvironment>* env);
   /// Loads the task's model from MJCF text; `label` names it in error messages.
   static Status CreateFromString(MujocoTask task, const std::string& xml, const std::string& label,
@@ -65,7 +80,12 @@ class MujocoEnvironment final : public Environment {
   /// Sets the controls to the action clipped to the actuators' control ranges (MuJoCo's own
   /// clamping), runs frame_skip physics steps; the control cost uses the action as given,
   /// as Gymnasium's does.
+  /// A step after which MuJoCo flagged a bad number (qpos, qvel, qacc or ctrl: the simulation
+  /// turned unstable and MuJoCo reset it) or after which the observation is not finite ends
+  /// the episode (terminated), and Health() then says NonFinite, naming the model, the step of
+  /// the episode and MuJoCo's warning.
   StepResult Step(const double* action, double* obs) override;
+  Status Health() const override { return health_; }
 
   MujocoTask task() const { return task_; }
   int frame_skip() const { return frame_skip_; }
@@ -84,7 +104,7 @@ class MujocoEnvironment final : public Environment {
   void Observe(double* obs) const;
 
  private:
-  MujocoEnvironment(MujocoTask task, mjModel_* model, mjData_* data);
+  MujocoEnvironment(MujocoTask task, mjModel_* model, mjData_* data, std::string label);
   // Checks that `model` (null when loading failed with `error`) fits `task`; takes ownership.
   static Status Adopt(MujocoTask task, mjModel_* model, const char* error, const std::string& label,
                       std::unique_ptr<MujocoEnvironment>* env);
@@ -95,6 +115,8 @@ class MujocoEnvironment final : public Environment {
   int obs_dim_ = 0, frame_skip_ = 1, max_steps_ = 1000, steps_ = 0;
   int fingertip_body_ = -1, target_body_ = -1;
   std::vector<double> low_, high_;
+  std::string label_;  // the model file, or "built-in <Task> model"
+  Status health_;
 };
 
 }  // namespace bpql::deep

@@ -31,6 +31,10 @@ struct TrainConfig {
   AgentConfig agent;           // hyperparameters; dimensions and delay are filled in by Train
   std::string run_dir;         // where to write config.json, eval.csv, losses.csv, checkpoint/
   bool progress = false;       // a progress line on stderr, about once a second
+  /// Requests whose memory estimate (train_memory.hpp) is above this are refused before
+  /// anything is allocated; 0: the machine's available memory. Not a setting of the run
+  /// (config.json does not store it).
+  std::uint64_t memory_limit_bytes = 0;
 };
 
 /// One evaluation: returns of eval_episodes episodes after `step` agent steps.
@@ -46,7 +50,14 @@ struct TrainResult {
   double steps_per_second = 0.0;
 };
 
-/// Checks `config` for values Train cannot run with; the message names the option.
+/// Checks `config` for values Train cannot run with, before anything is allocated from them:
+/// every number finite and in its documented range, the environment buildable, no size that
+/// would overflow an int index (network shapes, augmented state, batch x width), the batch
+/// no larger than the replay memory, and the memory estimate of the whole run
+/// (EstimateTrainMemory) within config.memory_limit_bytes (ResourceExhausted, with the
+/// estimate and its breakdown). Otherwise InvalidArgument; the message names the option, e.g.
+/// "--lr: inf is not a finite positive number". ParseTrainConfig calls it, so config.json and
+/// --resume are held to the same rules as the command line.
 Status ValidateTrainConfig(const TrainConfig& config);
 
 /// Runs the protocol above. Writes the run folder when config.run_dir is not empty (creating

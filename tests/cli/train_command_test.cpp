@@ -1,0 +1,178 @@
+// `bpql train` refuses bad settings, oversized requests and stray words up front: exit status
+// 2, one line naming the option, and no run folder. The other commands refuse stray words too.
+#include <unistd.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "cli_run.hpp"
+
+namespace {
+
+using bpql::testing::Cli;
+using bpql::testing::CliRun;
+
+std::filesystem::path TempPath(const std::string& name) {
+  return std::filesystem::temp_directory_path() / ("bpql_train_input_" + std::to_string(getpid()) + "_" + name);
+}
+
+// A run of `args` (a fresh run into `out`) is refused: status 2, one line of output holding
+// `expected`, and `out` not created.
+void ExpectRefused(const std::string& args, const std::string& expected) {
+  const std::filesystem::path out = TempPath("refused");
+  std::filesystem::remove_all(out);
+  const CliRun r = Cli("train " + args + " --quiet --out " + out.string());
+  SCOPED_TRACE("bpql train " + args);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find(expected), std::string::npos) << r.output;
+  EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
+  EXPECT_EQ(r.output.rfind("bpql train: ", 0), 0u) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(out));
+}
+
+TEST(TrainInputCommandTest, OversizedNetworksAreRefusedBeforeConstruction) {
+  // 46341^2 overflows an int (UBSan reported it in Mlp::Mlp, then SIGSEGV).
+  ExpectRefused("--hidden 46341,46341", "--hidden 46341,46341: a network of 2147812670 parameters is more than the 2147483647");
+  // bad_alloc before (65536^2 wraps to 0 in an int, and what was allocated from it did not fit).
+  ExpectRefused("--hidden 65536,65536", "--hidden 65536,65536: a network of 4295426050 parameters");
+  // Fits an int, but not in memory: the estimate (14 copies of 4 10^8 parameters: 22 GiB).
+  ExpectRefused("--hidden 20000,20000 --memory-limit 8G", "--memory-limit: the request needs about 2");
+  ExpectRefused("--algo delayed-sac --model-hidden 46341,46341", "--model-hidden 46341,46341: ");
+  ExpectRefused("--hidden 2000000", "--hidden 2000000: layer size 2000000 is not in [1, 1048576]");
+}
+
+TEST(TrainInputCommandTest, OversizedBuffersAreRefusedWithTheEstimate) {
+  // bad_alloc / length_error (exit 134) before.
+  ExpectRefused("--replay 3000000000 --memory-limit 16G", "(networks and optimiser ");
+  ExpectRefused("--replay 3000000000 --memory-limit 16G", "replay memory 167.64 GiB");
+  ExpectRefused("--obs-delay 1000000 --memory-limit 16G", "--memory-limit: the request needs about");
+  ExpectRefused("--obs-delay 2000000000", "--obs-delay 2000000000 and --action-delay 0: a total delay of 2000000000");
+  // Hung before (a minibatch of 10^8 columns).
+  ExpectRefused("--batch 100000000 --replay 100000000", "--batch 100000000: minibatch matrices of 256 x 100000000");
+  ExpectRefused("--batch 512 --replay 100", "--batch 512 is larger than --replay 100");
+  ExpectRefused("--memory-limit 1M", "but only 1.0 MiB is available");
+  ExpectRefused("--memory-limit lots", "--memory-limit: 'lots' is not a size");
+}
+
+TEST(TrainInputCommandTest, NonFiniteAndOutOfRangeSettingsAreRefusedNamingTheOption) {
+  ExpectRefused("--lr inf", "--lr: inf is not a finite positive number");
+  ExpectRefused("--lr nan", "--lr: nan is not a finite positive number");
+  ExpectRefused("--lr -0.1", "--lr: -0.1 is not a finite positive number");
+  ExpectRefused("--alpha 0", "--alpha: 0 is not a finite positive number");
+  ExpectRefused("--alpha inf", "--alpha: inf is not a finite positive number");
+  ExpectRefused("--gamma 1.01", "--gamma: 1.01 is not in [0, 1]");
+  ExpectRefused("--gamma nan", "--gamma: nan is not in [0, 1]");
+  ExpectRefused("--polyak -1", "--polyak: -1 is not in [0, 1]");
+  ExpectRefused("--actuator-noise nan", "--actuator-noise: nan is not a finite number >= 0");
+  ExpectRefused("--actuator-noise inf", "--actuator-noise: inf is not a finite number >= 0");
+  ExpectRefused("--actuator-noise -1", "--actuator-noise: -1 is not a finite number >= 0");
+  ExpectRefused("--obs-delay -2", "--obs-delay: -2 is not >= 0");
+  ExpectRefused("--steps 0", "--steps: 0 is not positive");
+  ExpectRefused("--update-every 0", "--update-every: 0 is not positive");
+  ExpectRefused("--eval-episodes 0", "--eval-episodes: 0 is not positive");
+  ExpectRefused("--log-every -3", "--log-every: -3 is not positive");
+  ExpectRefused("--batch 0", "--batch: 0 is not positive");
+  ExpectRefused("--replay 0", "--replay: 0 is not positive");
+  ExpectRefused("--start-actions sometimes", "--start-actions must be noop or random");
+}
+
+TEST(TrainInputCommandTest, StrayWordsAreRefusedByEveryCommandWithoutPositionals) {
+  ExpectRefused("pendulum", "unexpected argument 'pendulum'");
+  ExpectRefused("--steps 10 20", "unexpected argument '20'");
+  for (const std::string command : {"verify --delay 2 3", "learn --delay 1 extra", "sweep stray"}) {
+    const CliRun r = Cli(command);
+    EXPECT_EQ(r.status, 2) << command << ": " << r.output;
+    EXPECT_NE(r.output.find("unexpected argument '"), std::string::npos) << command << ": " << r.output;
+    EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
+  }
+}
+
+// A small finished run to resume.
+class TrainResumeInputTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = TempPath("run");
+    std::filesystem::remove_all(dir_);
+    const CliRun r = Cli("train --env pendulum --obs-delay 1 --steps 400 --warmup 100 --update-after 100 "
+                         "--eval-every 200 --eval-episodes 1 --hidden 8 --batch 16 --replay 1000 --quiet --out " +
+                         dir_.string());
+    ASSERT_EQ(r.status, 0) << r.output;
+    std::ifstream in(dir_ / "config.json");
+    in >> config_;
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+  CliRun Resume(const std::string& args) { return Cli("train --resume " + dir_.string() + " --quiet " + args); }
+  void WriteConfig(const nlohmann::json& j) { std::ofstream(dir_ / "config.json") << j.dump(2) << "\n"; }
+
+  std::filesystem::path dir_;
+  nlohmann::json config_;
+};
+
+TEST_F(TrainResumeInputTest, SettingsThatDifferFromTheRunsAreRefusedNamingBothValues) {
+  CliRun r = Resume("--env HalfCheetah");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("--env \"HalfCheetah\" differs from the run's \"pendulum\""), std::string::npos) << r.output;
+  EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
+  r = Resume("--out /tmp/elsewhere");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("--out /tmp/elsewhere is not the run folder"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists("/tmp/elsewhere"));
+  r = Resume("--lr 0.001");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("--lr 0.0010000000474974513 differs from the run's 0.0003000000142492354"), std::string::npos)
+      << r.output;
+  r = Resume("--hidden 16");
+  EXPECT_NE(r.output.find("--hidden [16] differs from the run's [8]"), std::string::npos) << r.output;
+  r = Resume("extra");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("unexpected argument 'extra'"), std::string::npos) << r.output;
+  // Equal values, and the options that are not settings of the run, are accepted.
+  r = Resume("--env pendulum --obs-delay 1 --hidden 8 --lr 0.0003 --out " + dir_.string() +
+             " --steps 600 --threads 2 --memory-limit 4G");
+  EXPECT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("at step 600"), std::string::npos) << r.output;
+  r = Resume("--steps 800 --memory-limit 1K");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("but only 1.0 KiB is available"), std::string::npos) << r.output;
+}
+
+TEST_F(TrainResumeInputTest, ConfigJsonFieldsAreCheckedForTypeRangeAndFiniteness) {
+  struct Case {
+    const char* key;
+    nlohmann::json value;
+    const char* expected;
+  };
+  const Case cases[] = {
+      {"obs_delay", 3000000000LL, "key 'obs_delay': 3000000000 is not an integer in [-2147483648, 2147483647]"},
+      {"batch_size", 2.5, "key 'batch_size': 2.5 is not an integer"},
+      {"lr", 1e300, "key 'lr': 1e+300 is not a finite number that fits a float"},
+      {"lr", -1.0, "--lr: -1 is not a finite positive number"},
+      {"gamma", "high", "key 'gamma': \"high\" is not a number"},
+      {"hidden", nlohmann::json::array({8, 0}), "key 'hidden': 0 is not a positive layer size"},
+      {"hidden", nlohmann::json::array({46341, 46341}), "--hidden 46341,46341: "},
+      {"replay_capacity", 3000000000000LL, "needs about"},
+      {"start_actions", "sometimes", "key 'start_actions': 'sometimes' is not noop or random"},
+      {"seed", -1, "key 'seed': -1 is not an integer in [0, 18446744073709551615]"},
+  };
+  for (const Case& k : cases) {
+    nlohmann::json j = config_;
+    j[k.key] = k.value;
+    WriteConfig(j);
+    const CliRun r = Resume("");
+    EXPECT_EQ(r.status, 2) << k.key << ": " << r.output;
+    EXPECT_NE(r.output.find(k.expected), std::string::npos) << k.key << ": " << r.output;
+    EXPECT_NE(r.output.find("config.json"), std::string::npos) << r.output;
+    EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
+  }
+  nlohmann::json j = config_;
+  j.erase("lr");
+  WriteConfig(j);
+  EXPECT_NE(Resume("").output.find("key 'lr' is missing"), std::string::npos);
+}
+
+}  // namespace
