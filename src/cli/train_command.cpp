@@ -69,6 +69,17 @@ constexpr SettingKey kRunSettings[] = {
     {"alpha", "initial_alpha"},
 };
 
+// A config.json value as the user wrote it: a float setting (lr, gamma, ...) as the float it
+// is (0.001, not the 0.0010000000474974513 its double holds).
+std::string Show(const nlohmann::json& v) {
+  if (v.is_number_float()) {
+    const double d = v.get<double>();
+    const float f = static_cast<float>(d);
+    return static_cast<double>(f) == d ? fmt::format("{}", f) : fmt::format("{}", d);
+  }
+  return PrintableText(v.dump());
+}
+
 bool Given(const po::variables_map& vm, const char* option) { return vm.count(option) > 0 && !vm[option].defaulted(); }
 
 // Refuses the settings given with --resume that differ from the run's config.json.
@@ -79,7 +90,7 @@ Status CheckResumeSettings(const po::variables_map& vm, const deep::TrainConfig&
     if (!Given(vm, k.option) || mine.at(k.json_key) == theirs.at(k.json_key)) continue;
     return Status::InvalidArgument(fmt::format("--{} {} differs from the run's {} ({}); a resumed run keeps its settings "
                                                "(only --steps, --threads, --quiet, --memory-limit may be given)",
-                                               k.option, mine.at(k.json_key).dump(), theirs.at(k.json_key).dump(),
+                                               k.option, Show(mine.at(k.json_key)), Show(theirs.at(k.json_key)),
                                                config_path));
   }
   if (Given(vm, "out")) {

@@ -1,8 +1,10 @@
 // `bpql train` refuses bad settings, oversized requests and stray words up front: exit status
 // 2, one line naming the option, and no run folder. The other commands refuse stray words too.
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -35,7 +37,31 @@ void ExpectRefused(const std::string& args, const std::string& expected) {
   EXPECT_FALSE(std::filesystem::exists(out));
 }
 
-TEST(TrainInputCommandTest, OversizedNetworksAreRefusedBeforeConstruction) {
+// All tests of the suite share this fixture; the --resume tests make a small finished run
+// first (CartPole: short episodes, so a resume point comes soon after the first evaluation).
+class TrainInputCommandTest : public ::testing::Test {
+ protected:
+  void MakeRun() {
+    dir_ = TempPath("run");
+    std::filesystem::remove_all(dir_);
+    const CliRun r = Cli("train --env cartpole --obs-delay 1 --steps 100 --warmup 20 --update-after 20 --update-every 10 "
+                         "--eval-every 50 --eval-episodes 1 --hidden 8 --batch 8 --replay 200 --quiet --out " +
+                         dir_.string());
+    ASSERT_EQ(r.status, 0) << r.output;
+    std::ifstream in(dir_ / "config.json");
+    in >> config_;
+  }
+  void TearDown() override {
+    if (!dir_.empty()) std::filesystem::remove_all(dir_);
+  }
+  CliRun Resume(const std::string& args) { return Cli("train --resume " + dir_.string() + " --quiet " + args); }
+  void WriteConfig(const nlohmann::json& j) { std::ofstream(dir_ / "config.json") << j.dump(2) << "\n"; }
+
+  std::filesystem::path dir_;
+  nlohmann::json config_;
+};
+
+TEST_F(TrainInputCommandTest, OversizedNetworksAreRefusedBeforeConstruction) {
   // 46341^2 overflows an int (UBSan reported it in Mlp::Mlp, then SIGSEGV).
   ExpectRefused("--hidden 46341,46341", "--hidden 46341,46341: a network of 2147812670 parameters is more than the 2147483647");
   // bad_alloc before (65536^2 wraps to 0 in an int, and what was allocated from it did not fit).
@@ -46,7 +72,7 @@ TEST(TrainInputCommandTest, OversizedNetworksAreRefusedBeforeConstruction) {
   ExpectRefused("--hidden 2000000", "--hidden 2000000: layer size 2000000 is not in [1, 1048576]");
 }
 
-TEST(TrainInputCommandTest, OversizedBuffersAreRefusedWithTheEstimate) {
+TEST_F(TrainInputCommandTest, OversizedBuffersAreRefusedWithTheEstimate) {
   // bad_alloc / length_error (exit 134) before.
   ExpectRefused("--replay 3000000000 --memory-limit 16G", "(networks and optimiser ");
   ExpectRefused("--replay 3000000000 --memory-limit 16G", "replay memory 167.64 GiB");
@@ -59,7 +85,7 @@ TEST(TrainInputCommandTest, OversizedBuffersAreRefusedWithTheEstimate) {
   ExpectRefused("--memory-limit lots", "--memory-limit: 'lots' is not a size");
 }
 
-TEST(TrainInputCommandTest, NonFiniteAndOutOfRangeSettingsAreRefusedNamingTheOption) {
+TEST_F(TrainInputCommandTest, NonFiniteAndOutOfRangeSettingsAreRefusedNamingTheOption) {
   ExpectRefused("--lr inf", "--lr: inf is not a finite positive number");
   ExpectRefused("--lr nan", "--lr: nan is not a finite positive number");
   ExpectRefused("--lr -0.1", "--lr: -0.1 is not a finite positive number");
@@ -81,7 +107,7 @@ TEST(TrainInputCommandTest, NonFiniteAndOutOfRangeSettingsAreRefusedNamingTheOpt
   ExpectRefused("--start-actions sometimes", "--start-actions must be noop or random");
 }
 
-TEST(TrainInputCommandTest, StrayWordsAreRefusedByEveryCommandWithoutPositionals) {
+TEST_F(TrainInputCommandTest, StrayWordsAreRefusedByEveryCommandWithoutPositionals) {
   ExpectRefused("pendulum", "unexpected argument 'pendulum'");
   ExpectRefused("--steps 10 20", "unexpected argument '20'");
   for (const std::string command : {"verify --delay 2 3", "learn --delay 1 extra", "sweep stray"}) {
@@ -92,31 +118,11 @@ TEST(TrainInputCommandTest, StrayWordsAreRefusedByEveryCommandWithoutPositionals
   }
 }
 
-// A small finished run to resume.
-class TrainResumeInputTest : public ::testing::Test {
- protected:
-  void SetUp() override {
-    dir_ = TempPath("run");
-    std::filesystem::remove_all(dir_);
-    const CliRun r = Cli("train --env pendulum --obs-delay 1 --steps 400 --warmup 100 --update-after 100 "
-                         "--eval-every 200 --eval-episodes 1 --hidden 8 --batch 16 --replay 1000 --quiet --out " +
-                         dir_.string());
-    ASSERT_EQ(r.status, 0) << r.output;
-    std::ifstream in(dir_ / "config.json");
-    in >> config_;
-  }
-  void TearDown() override { std::filesystem::remove_all(dir_); }
-  CliRun Resume(const std::string& args) { return Cli("train --resume " + dir_.string() + " --quiet " + args); }
-  void WriteConfig(const nlohmann::json& j) { std::ofstream(dir_ / "config.json") << j.dump(2) << "\n"; }
-
-  std::filesystem::path dir_;
-  nlohmann::json config_;
-};
-
-TEST_F(TrainResumeInputTest, SettingsThatDifferFromTheRunsAreRefusedNamingBothValues) {
+TEST_F(TrainInputCommandTest, ResumeRefusesSettingsThatDifferFromTheRunsNamingBothValues) {
+  MakeRun();
   CliRun r = Resume("--env HalfCheetah");
   EXPECT_EQ(r.status, 2) << r.output;
-  EXPECT_NE(r.output.find("--env \"HalfCheetah\" differs from the run's \"pendulum\""), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("--env \"HalfCheetah\" differs from the run's \"cartpole\""), std::string::npos) << r.output;
   EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
   r = Resume("--out /tmp/elsewhere");
   EXPECT_EQ(r.status, 2) << r.output;
@@ -124,24 +130,24 @@ TEST_F(TrainResumeInputTest, SettingsThatDifferFromTheRunsAreRefusedNamingBothVa
   EXPECT_FALSE(std::filesystem::exists("/tmp/elsewhere"));
   r = Resume("--lr 0.001");
   EXPECT_EQ(r.status, 2) << r.output;
-  EXPECT_NE(r.output.find("--lr 0.0010000000474974513 differs from the run's 0.0003000000142492354"), std::string::npos)
-      << r.output;
+  EXPECT_NE(r.output.find("--lr 0.001 differs from the run's 0.0003 ("), std::string::npos) << r.output;
   r = Resume("--hidden 16");
   EXPECT_NE(r.output.find("--hidden [16] differs from the run's [8]"), std::string::npos) << r.output;
   r = Resume("extra");
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.output.find("unexpected argument 'extra'"), std::string::npos) << r.output;
   // Equal values, and the options that are not settings of the run, are accepted.
-  r = Resume("--env pendulum --obs-delay 1 --hidden 8 --lr 0.0003 --out " + dir_.string() +
-             " --steps 600 --threads 2 --memory-limit 4G");
+  r = Resume("--env cartpole --obs-delay 1 --hidden 8 --lr 0.0003 --out " + dir_.string() +
+             " --steps 150 --threads 2 --memory-limit 4G");
   EXPECT_EQ(r.status, 0) << r.output;
-  EXPECT_NE(r.output.find("at step 600"), std::string::npos) << r.output;
-  r = Resume("--steps 800 --memory-limit 1K");
+  EXPECT_NE(r.output.find("at step 150"), std::string::npos) << r.output;
+  r = Resume("--steps 200 --memory-limit 1K");
   EXPECT_EQ(r.status, 2) << r.output;
   EXPECT_NE(r.output.find("but only 1.0 KiB is available"), std::string::npos) << r.output;
 }
 
-TEST_F(TrainResumeInputTest, ConfigJsonFieldsAreCheckedForTypeRangeAndFiniteness) {
+TEST_F(TrainInputCommandTest, ResumeChecksConfigJsonFieldsForTypeRangeAndFiniteness) {
+  MakeRun();
   struct Case {
     const char* key;
     nlohmann::json value;
@@ -173,6 +179,27 @@ TEST_F(TrainResumeInputTest, ConfigJsonFieldsAreCheckedForTypeRangeAndFiniteness
   j.erase("lr");
   WriteConfig(j);
   EXPECT_NE(Resume("").output.find("key 'lr' is missing"), std::string::npos);
+}
+
+// An exception that escapes a command (here std::bad_alloc: the estimate is let through with
+// --memory-limit, the address space is not) ends the run with one line and status 1, not
+// std::terminate's abort (134). Not a ...CommandTest: a sanitizer build cannot run under a
+// small address-space limit.
+TEST(TrainMainTest, AnAllocationThatFailsEndsWithOutOfMemoryAndStatus1) {
+  const std::filesystem::path out = TempPath("oom");
+  std::filesystem::remove_all(out);
+  const std::string command = "ulimit -v 1000000 && " + std::string(BPQL_CLI_PATH) +
+                              " train --replay 40000000 --memory-limit 100G --quiet --out " + out.string() + " 2>&1";
+  FILE* pipe = popen(command.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  std::string output;
+  char buffer[4096];
+  while (std::fgets(buffer, sizeof buffer, pipe) != nullptr) output += buffer;
+  const int raw = pclose(pipe);
+  ASSERT_TRUE(WIFEXITED(raw)) << output;
+  EXPECT_EQ(WEXITSTATUS(raw), 1) << output;
+  EXPECT_EQ(output, "bpql train: out of memory\n");
+  EXPECT_FALSE(std::filesystem::exists(out));
 }
 
 }  // namespace
