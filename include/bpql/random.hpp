@@ -69,6 +69,27 @@ class Rng {
     return r * std::cos(theta);
   }
 
+  /// The whole generator state, field by field (no padding bytes), so that a run can save
+  /// it and continue the same stream after a restart.
+  struct State {
+    std::uint64_t words[4] = {0, 0, 0, 0};
+    bool has_spare_normal = false;
+    double spare_normal = 0.0;
+  };
+  State state() const {
+    State s;
+    for (int i = 0; i < 4; ++i) s.words[i] = state_[i];
+    s.has_spare_normal = has_spare_normal_;
+    s.spare_normal = spare_normal_;
+    return s;
+  }
+  /// Continues the stream from `s` (what state() returned).
+  void set_state(const State& s) {
+    for (int i = 0; i < 4; ++i) state_[i] = s.words[i];
+    has_spare_normal_ = s.has_spare_normal;
+    spare_normal_ = s.spare_normal;
+  }
+
   /// Index drawn from the discrete law `p[0..n)` (which must sum to about 1).
   template <typename Vector>
   int Categorical(const Vector& p, int n) {

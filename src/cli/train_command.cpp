@@ -68,6 +68,7 @@ int RunTrain(const std::vector<std::string>& args) {
       ("replay", po::value(&c.agent.replay_capacity)->default_value(c.agent.replay_capacity), "replay memory capacity")
       ("alpha", po::value(&c.agent.initial_alpha)->default_value(c.agent.initial_alpha), "initial temperature (tuned towards entropy -|A|)")
       ("out", po::value(&c.run_dir), "run folder to write (required unless --resume)")
+      ("overwrite", po::bool_switch(&c.overwrite), "--out may name a folder holding a run: its run files are removed first")
       ("resume", po::value<std::string>(), "continue the run in this folder exactly, up to --steps in total (its other options come from its config.json)")
       ("threads", po::value<int>()->default_value(1), "threads inside each update: 1 or 2 (the twin critics side by side)")
       ("quiet", "no progress line");
@@ -93,7 +94,7 @@ int RunTrain(const std::vector<std::string>& args) {
     const Status r = deep::ResumeTraining(dir, steps, !vm.count("quiet"), &result);
     if (!r.ok()) {
       std::fprintf(stderr, "bpql train: --resume: %s\n", r.message().c_str());
-      return r.code() == StatusCode::kInvalidArgument ? kExitBadInput : kExitFailure;
+      return r.code() == StatusCode::kInvalidArgument ? kExitBadInput : r.code() == StatusCode::kNonFinite ? kExitNonFinite : kExitFailure;
     }
     const deep::EvalPoint& last = result.evals.back();
     std::printf("resumed %s: final eval %.1f +- %.1f at step %ld; %.1f s (%.0f steps/s, %ld updates in total)\n",
@@ -137,7 +138,7 @@ int RunTrain(const std::vector<std::string>& args) {
   s = deep::Train(c, &result);
   if (!s.ok()) {
     std::fprintf(stderr, "bpql train: %s\n", s.message().c_str());
-    return s.code() == StatusCode::kInvalidArgument ? kExitBadInput : kExitFailure;
+    return s.code() == StatusCode::kInvalidArgument ? kExitBadInput : s.code() == StatusCode::kNonFinite ? kExitNonFinite : kExitFailure;
   }
   const deep::EvalPoint& last = result.evals.back();
   std::printf("%s %s d=%d: final eval %.1f +- %.1f over %d episodes; %ld steps in %.1f s (%.0f steps/s, %ld updates)\n",

@@ -1,6 +1,12 @@
 #include "agent_state.hpp"
 
-#include <fstream>
+#include <fmt/format.h>
+
+#include "bpql/deep/run_folder.hpp"
+
+#include <cmath>
+#include <istream>
+#include <ostream>
 #include <utility>
 #include <vector>
 
@@ -26,28 +32,42 @@ std::vector<Adam*> Optimizers(const AgentParts& p) {
 
 Status SaveAgentState(const std::string& dir, const AgentParts& parts) {
   for (const auto& [name, net] : Networks(parts)) BPQL_RETURN_IF_ERROR(net->SaveFile(dir + "/" + name));
-  const std::string path = dir + "/optimizer.bin";
-  std::ofstream out(path, std::ios::binary);
-  if (!out) return Status::IoError(path + ": cannot open for writing");
-  for (const Adam* adam : Optimizers(parts)) BPQL_RETURN_IF_ERROR(adam->Save(out));
-  out.write(reinterpret_cast<const char*>(parts.log_alpha->data()), sizeof(float));
-  return out ? Status::Ok() : Status::IoError(path + ": write failed");
+  return WriteChecksummedFile(dir + "/optimizer.bin", [&parts](std::ostream& out) {
+    for (const Adam* adam : Optimizers(parts)) BPQL_RETURN_IF_ERROR(adam->Save(out));
+    const float log_alpha = (*parts.log_alpha)[0];
+    if (!std::isfinite(log_alpha)) return Status::NonFinite(fmt::format("log alpha is {}", log_alpha));
+    out.write(reinterpret_cast<const char*>(&log_alpha), sizeof(float));
+    return out ? Status::Ok() : Status::IoError("write failed");
+  });
 }
 
 Status LoadAgentState(const std::string& dir, const AgentParts& parts) {
+  // Everything is read aside first: a refused file replaces nothing.
+  std::vector<Mlp> networks;
   for (const auto& [name, net] : Networks(parts)) {
     Mlp loaded;
     BPQL_RETURN_IF_ERROR(loaded.LoadFile(dir + "/" + name));
     if (loaded.sizes() != net->sizes())
       return Status::InvalidArgument(dir + "/" + name + ": layer sizes do not match this agent");
-    *net = std::move(loaded);
+    networks.push_back(std::move(loaded));
   }
-  const std::string path = dir + "/optimizer.bin";
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Status::IoError(path + ": cannot open");
-  for (Adam* adam : Optimizers(parts)) BPQL_RETURN_IF_ERROR(adam->Load(in));
-  in.read(reinterpret_cast<char*>(parts.log_alpha->data()), sizeof(float));
-  return in ? Status::Ok() : Status::InvalidArgument(path + ": truncated");
+  std::vector<Adam> optimizers;
+  for (const Adam* adam : Optimizers(parts)) optimizers.push_back(*adam);
+  float log_alpha = 0.0f;
+  const Status read = ReadChecksummedFile(dir + "/optimizer.bin", [&](std::istream& in) {
+    for (Adam& adam : optimizers) BPQL_RETURN_IF_ERROR(adam.Load(in));
+    in.read(reinterpret_cast<char*>(&log_alpha), sizeof(float));
+    if (!in) return Status::InvalidArgument("truncated");
+    if (!std::isfinite(log_alpha)) return Status::InvalidArgument(fmt::format("log alpha is {}", log_alpha));
+    return Status::Ok();
+  });
+  BPQL_RETURN_IF_ERROR(read);
+  std::size_t k = 0;
+  for (const auto& [name, net] : Networks(parts)) *net = std::move(networks[k++]);
+  k = 0;
+  for (Adam* adam : Optimizers(parts)) *adam = std::move(optimizers[k++]);
+  (*parts.log_alpha)[0] = log_alpha;
+  return Status::Ok();
 }
 
 }  // namespace bpql::deep

@@ -18,12 +18,15 @@ struct AgentParts {
   Vector* log_alpha;
 };
 
-/// Writes each network to dir/NAME.bin and the Adam states and log α to dir/optimizer.bin.
-/// Only reads the parts.
+/// Writes each network to dir/NAME.bin and the Adam states and log α to dir/optimizer.bin,
+/// each file atomically with a checksum trailer. Only reads the parts. A non-finite
+/// parameter, moment or log α is refused (NonFinite naming the file) before that file is
+/// written, so a diverged agent never replaces a good checkpoint file.
 Status SaveAgentState(const std::string& dir, const AgentParts& parts);
 
-/// Reads what SaveAgentState wrote; a network whose layer sizes differ from the agent's is
-/// refused (InvalidArgument naming the file), and no network is replaced by a mismatched one.
+/// Reads what SaveAgentState wrote. A damaged or truncated file, a non-finite value, or a
+/// network whose layer sizes differ from the agent's is refused (InvalidArgument naming the
+/// file); everything is read aside first, so on failure the agent is unchanged.
 Status LoadAgentState(const std::string& dir, const AgentParts& parts);
 
 }  // namespace bpql::deep

@@ -1,7 +1,9 @@
 #include "bpql/deep/delay.hpp"
 #include "bpql/deep/parallel.hpp"
+#include "bpql/deep/run_folder.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <fstream>
 
@@ -237,48 +239,56 @@ constexpr char kReplayMagic[8] = {'B', 'P', 'Q', 'L', 'R', 'P', 'L', '1'};
 }  // namespace
 
 Status ReplayMemory::Save(const std::string& path) const {
-  std::ofstream out(path, std::ios::binary);
-  if (!out) return Status::IoError(path + ": cannot open for writing");
-  out.write(kReplayMagic, 8);
-  const std::int64_t header[6] = {actor_dim_, critic_dim_, act_dim_, capacity_, size_, next_};
-  out.write(reinterpret_cast<const char*>(header), sizeof header);
-  auto put = [&](const float* data, Eigen::Index rows) {
-    out.write(reinterpret_cast<const char*>(data), static_cast<std::streamsize>(sizeof(float) * rows * size_));
-  };
-  put(actor_.data(), actor_dim_);
-  put(critic_.data(), critic_dim_);
-  put(action_.data(), act_dim_);
-  put(next_actor_.data(), actor_dim_);
-  put(next_critic_.data(), critic_dim_);
-  put(reward_.data(), 1);
-  put(not_terminated_.data(), 1);
-  return out ? Status::Ok() : Status::IoError(path + ": write failed");
+  return WriteChecksummedFile(path, [this](std::ostream& out) {
+    out.write(kReplayMagic, 8);
+    const std::int64_t header[6] = {actor_dim_, critic_dim_, act_dim_, capacity_, size_, next_};
+    out.write(reinterpret_cast<const char*>(header), sizeof header);
+    auto put = [&](const float* data, Eigen::Index rows) {
+      out.write(reinterpret_cast<const char*>(data), static_cast<std::streamsize>(sizeof(float) * rows * size_));
+    };
+    put(actor_.data(), actor_dim_);
+    put(critic_.data(), critic_dim_);
+    put(action_.data(), act_dim_);
+    put(next_actor_.data(), actor_dim_);
+    put(next_critic_.data(), critic_dim_);
+    put(reward_.data(), 1);
+    put(not_terminated_.data(), 1);
+    return out ? Status::Ok() : Status::IoError("write failed");
+  });
 }
 
 Status ReplayMemory::Load(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Status::IoError(path + ": cannot open");
-  char magic[8];
-  std::int64_t header[6];
-  in.read(magic, 8);
-  in.read(reinterpret_cast<char*>(header), sizeof header);
-  if (!in || std::memcmp(magic, kReplayMagic, 8) != 0) return Status::InvalidArgument(path + ": not a replay file");
-  if (header[0] != actor_dim_ || header[1] != critic_dim_ || header[2] != act_dim_ || header[3] != capacity_ ||
-      header[4] < 0 || header[4] > capacity_ || header[5] < 0 || header[5] >= capacity_)
-    return Status::InvalidArgument(path + ": dimensions or capacity do not match this run");
-  size_ = static_cast<long>(header[4]);
-  next_ = static_cast<long>(header[5]);
-  auto get = [&](float* data, Eigen::Index rows) {
-    in.read(reinterpret_cast<char*>(data), static_cast<std::streamsize>(sizeof(float) * rows * size_));
-  };
-  get(actor_.data(), actor_dim_);
-  get(critic_.data(), critic_dim_);
-  get(action_.data(), act_dim_);
-  get(next_actor_.data(), actor_dim_);
-  get(next_critic_.data(), critic_dim_);
-  get(reward_.data(), 1);
-  get(not_terminated_.data(), 1);
-  return in ? Status::Ok() : Status::InvalidArgument(path + ": truncated");
+  return ReadChecksummedFile(path, [this](std::istream& in) {
+    char magic[8];
+    std::int64_t header[6];
+    in.read(magic, 8);
+    in.read(reinterpret_cast<char*>(header), sizeof header);
+    if (!in || std::memcmp(magic, kReplayMagic, 8) != 0) return Status::InvalidArgument("not a replay file");
+    if (header[0] != actor_dim_ || header[1] != critic_dim_ || header[2] != act_dim_ || header[3] != capacity_ ||
+        header[4] < 0 || header[4] > capacity_ || header[5] < 0 || header[5] >= capacity_ ||
+        (header[4] < capacity_ && header[5] != header[4]))
+      return Status::InvalidArgument("dimensions, capacity or fill do not match this run");
+    const long size = static_cast<long>(header[4]);
+    auto get = [&](float* data, Eigen::Index rows) {
+      in.read(reinterpret_cast<char*>(data), static_cast<std::streamsize>(sizeof(float) * rows * size));
+      for (Eigen::Index i = 0; i < rows * size; ++i)
+        if (!std::isfinite(data[i])) return false;
+      return static_cast<bool>(in);
+    };
+    // The columns are read in place (no second copy of a large memory); a refused file
+    // leaves the memory empty rather than half overwritten.
+    const bool ok = get(actor_.data(), actor_dim_) && get(critic_.data(), critic_dim_) && get(action_.data(), act_dim_) &&
+                    get(next_actor_.data(), actor_dim_) && get(next_critic_.data(), critic_dim_) &&
+                    get(reward_.data(), 1) && get(not_terminated_.data(), 1);
+    if (!ok) {
+      size_ = 0;
+      next_ = 0;
+      return Status::InvalidArgument("truncated, or an entry is not finite");
+    }
+    size_ = size;
+    next_ = static_cast<long>(header[5]);
+    return Status::Ok();
+  });
 }
 
 }  // namespace bpql::deep

@@ -5,6 +5,8 @@
 #include "bpql/deep/parallel.hpp"
 
 #include <atomic>
+#include <filesystem>
+#include <limits>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -12,6 +14,9 @@
 #include <ostream>
 
 #include <Eigen/QR>
+#include <fmt/format.h>
+
+#include "bpql/deep/run_folder.hpp"
 
 namespace bpql::deep {
 
@@ -282,9 +287,19 @@ bool ReadRaw(std::istream& in, T* data, std::size_t n) {
   in.read(reinterpret_cast<char*>(data), static_cast<std::streamsize>(n * sizeof(T)));
   return static_cast<bool>(in);
 }
+
+// The index of the first entry of `v` that is NaN or infinite, or -1.
+Eigen::Index FirstNonFinite(const Vector& v) {
+  for (Eigen::Index i = 0; i < v.size(); ++i)
+    if (!std::isfinite(v[i])) return i;
+  return -1;
+}
 }  // namespace
 
 Status Mlp::Save(std::ostream& out) const {
+  // A network that has diverged is never written over a good one.
+  if (const Eigen::Index bad = FirstNonFinite(params_); bad >= 0)
+    return Status::NonFinite(fmt::format("network: parameter {} is {}", bad, params_[bad]));
   WriteRaw(out, kMlpMagic, 8);
   const std::int32_t n = static_cast<std::int32_t>(sizes_.size());
   WriteRaw(out, &n, 1);
@@ -296,7 +311,7 @@ Status Mlp::Save(std::ostream& out) const {
   return out ? Status::Ok() : Status::IoError("network: write failed");
 }
 
-Status Mlp::Load(std::istream& in) {
+Status Mlp::Load(std::istream& in, std::uint64_t max_bytes) {
   char magic[8];
   if (!ReadRaw(in, magic, 8) || std::memcmp(magic, kMlpMagic, 8) != 0)
     return Status::InvalidArgument("network: not a BPQLMLP1 file");
@@ -309,24 +324,35 @@ Status Mlp::Load(std::istream& in) {
       return Status::InvalidArgument("network: bad layer size");
     s = v;
   }
+  // The parameter count from the sizes, in 64 bits, checked against what the file can hold
+  // before anything is allocated from it.
+  std::uint64_t count = 0;
+  for (std::size_t l = 0; l + 1 < sizes.size(); ++l)
+    count += static_cast<std::uint64_t>(sizes[l + 1]) * static_cast<std::uint64_t>(sizes[l]) + static_cast<std::uint64_t>(sizes[l + 1]);
+  const std::uint64_t header = 12 + 4 * sizes.size();
+  if (count > static_cast<std::uint64_t>(std::numeric_limits<int>::max()) || count * sizeof(float) + header > max_bytes)
+    return Status::InvalidArgument(fmt::format("network: its layer sizes need {} parameters, more than the file holds", count));
   Mlp loaded(sizes);
   if (!ReadRaw(in, loaded.params_.data(), static_cast<std::size_t>(loaded.params_.size())))
     return Status::InvalidArgument("network: file ends before the parameters do");
+  if (const Eigen::Index bad = FirstNonFinite(loaded.params_); bad >= 0)
+    return Status::InvalidArgument(fmt::format("network: parameter {} is {}", bad, loaded.params_[bad]));
   *this = std::move(loaded);
   return Status::Ok();
 }
 
 Status Mlp::SaveFile(const std::string& path) const {
-  std::ofstream out(path, std::ios::binary);
-  if (!out) return Status::IoError(path + ": cannot open for writing");
-  return Save(out);
+  return WriteChecksummedFile(path, [this](std::ostream& out) { return Save(out); });
 }
 
 Status Mlp::LoadFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Status::IoError(path + ": cannot open");
-  Status s = Load(in);
-  return s.ok() ? s : Status(s.code(), path + ": " + s.message());
+  std::uint64_t bytes = 0;
+  {
+    std::error_code ec;
+    bytes = std::filesystem::file_size(path, ec);
+    if (ec) bytes = 0;
+  }
+  return ReadChecksummedFile(path, [this, bytes](std::istream& in) { return Load(in, bytes); });
 }
 
 Adam::Adam(int n, float lr, float beta1, float beta2, float eps)
@@ -359,6 +385,8 @@ void Adam::Step(Vector& params, const Vector& grad) {
 }
 
 Status Adam::Save(std::ostream& out) const {
+  if (FirstNonFinite(m_) >= 0 || FirstNonFinite(v_) >= 0)
+    return Status::NonFinite("optimiser: a moment estimate is not finite");
   WriteRaw(out, kAdamMagic, 8);
   const std::int64_t t = t_, n = m_.size();
   WriteRaw(out, &t, 1);
@@ -375,9 +403,16 @@ Status Adam::Load(std::istream& in) {
   std::int64_t t = 0, n = 0;
   if (!ReadRaw(in, &t, 1) || !ReadRaw(in, &n, 1) || n != m_.size())
     return Status::InvalidArgument("optimiser: size does not match the network");
-  t_ = static_cast<long>(t);
-  if (!ReadRaw(in, m_.data(), static_cast<std::size_t>(n)) || !ReadRaw(in, v_.data(), static_cast<std::size_t>(n)))
+  if (t < 0) return Status::InvalidArgument(fmt::format("optimiser: step count {} is negative", t));
+  // Read aside, so that a refused record leaves this optimiser as it was.
+  Vector m(m_.size()), v(v_.size());
+  if (!ReadRaw(in, m.data(), static_cast<std::size_t>(n)) || !ReadRaw(in, v.data(), static_cast<std::size_t>(n)))
     return Status::InvalidArgument("optimiser: record is truncated");
+  if (FirstNonFinite(m) >= 0 || FirstNonFinite(v) >= 0 || (v.array() < 0).any())
+    return Status::InvalidArgument("optimiser: a moment estimate is not finite (or a second moment is negative)");
+  t_ = static_cast<long>(t);
+  m_ = std::move(m);
+  v_ = std::move(v);
   return Status::Ok();
 }
 

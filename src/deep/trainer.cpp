@@ -5,9 +5,8 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <type_traits>
 #include <filesystem>
-#include <fstream>
+#include <utility>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -16,6 +15,8 @@
 #include "bpql/deep/parallel.hpp"
 #include "bpql/deep/policy.hpp"
 #include "bpql/deep/run_files.hpp"
+#include "bpql/deep/run_folder.hpp"
+#include "bpql/file_io.hpp"
 
 namespace bpql::deep {
 
@@ -180,56 +181,114 @@ Status EvaluateRandomPolicy(const TrainConfig& config, EvalPoint* point) {
 
 namespace {
 
-static_assert(std::is_trivially_copyable_v<Rng>, "Rng state is saved by its bytes");
+constexpr const char* kStateFormat = "bpql-resume/2";
+constexpr const char* kEvalHeader = "step,mean,std,min,max";
+constexpr const char* kLossHeader = "step,critic_loss,actor_loss,alpha,entropy,model_loss,episodes,train_return";
+constexpr int kLossFields = 8;
 
-std::string RngToHex(const Rng& rng) {
-  unsigned char bytes[sizeof(Rng)];
-  std::memcpy(bytes, &rng, sizeof(Rng));
-  std::string hex;
-  for (unsigned char b : bytes) hex += fmt::format("{:02x}", b);
-  return hex;
-}
+std::string Hex64(std::uint64_t v) { return fmt::format("{:016x}", v); }
 
-bool RngFromHex(const std::string& hex, Rng* rng) {
-  if (hex.size() != 2 * sizeof(Rng)) return false;
-  unsigned char bytes[sizeof(Rng)];
-  for (std::size_t i = 0; i < sizeof(Rng); ++i) bytes[i] = static_cast<unsigned char>(std::stoi(hex.substr(2 * i, 2), nullptr, 16));
-  std::memcpy(static_cast<void*>(rng), bytes, sizeof(Rng));
+bool ParseHex64(const nlohmann::json& j, std::uint64_t* v) {
+  if (!j.is_string()) return false;
+  const std::string& s = j.get_ref<const std::string&>();
+  if (s.size() != 16) return false;
+  std::uint64_t x = 0;
+  for (char c : s) {
+    const int d = c >= '0' && c <= '9' ? c - '0' : c >= 'a' && c <= 'f' ? c - 'a' + 10 : -1;
+    if (d < 0) return false;
+    x = (x << 4) | static_cast<std::uint64_t>(d);
+  }
+  *v = x;
   return true;
 }
 
-// Keeps the lines of a CSV whose first field (a step) is <= `last_step`, plus the header.
-Status TruncateCsv(const std::filesystem::path& path, long last_step) {
-  std::ifstream in(path);
-  if (!in) return Status::IoError(path.string() + ": cannot open");
-  std::string line, kept;
-  bool header = true;
-  while (std::getline(in, line)) {
-    bool keep = header;
-    if (!header && !line.empty()) {
-      try {
-        keep = std::stol(line.substr(0, line.find(','))) <= last_step;
-      } catch (const std::exception&) {
-        return Status::InvalidArgument(path.string() + ": line '" + line + "' does not start with a step");
-      }
-    }
-    if (keep) kept += line + "\n";
-    header = false;
-  }
-  in.close();
-  std::ofstream out(path, std::ios::trunc);
-  out << kept;
-  return out ? Status::Ok() : Status::IoError(path.string() + ": cannot write");
+// A generator's state field by field (its four words, and the spare normal draw as its bit
+// pattern), so the same state always gives the same text and is restored exactly.
+nlohmann::json RngToJson(const Rng::State& s) {
+  nlohmann::json words = nlohmann::json::array();
+  for (std::uint64_t w : s.words) words.push_back(Hex64(w));
+  std::uint64_t bits = 0;
+  std::memcpy(&bits, &s.spare_normal, sizeof bits);
+  return {{"words", words}, {"spare_normal", s.has_spare_normal ? nlohmann::json(Hex64(bits)) : nlohmann::json(nullptr)}};
 }
 
-// The training loop, started fresh or from a resume point.
-Status RunTraining(const TrainConfig& config, bool resume, TrainResult* result) {
+bool RngFromJson(const nlohmann::json& j, Rng::State* s) {
+  if (!j.is_object() || !j.contains("words") || !j.contains("spare_normal")) return false;
+  const nlohmann::json& words = j.at("words");
+  if (!words.is_array() || words.size() != 4) return false;
+  for (int i = 0; i < 4; ++i)
+    if (!ParseHex64(words[static_cast<std::size_t>(i)], &s->words[i])) return false;
+  if (s->words[0] == 0 && s->words[1] == 0 && s->words[2] == 0 && s->words[3] == 0) return false;  // xoshiro's dead state
+  s->has_spare_normal = !j.at("spare_normal").is_null();
+  s->spare_normal = 0.0;
+  if (s->has_spare_normal) {
+    std::uint64_t bits = 0;
+    if (!ParseHex64(j.at("spare_normal"), &bits)) return false;
+    std::memcpy(&s->spare_normal, &bits, sizeof bits);
+    if (!std::isfinite(s->spare_normal)) return false;
+  }
+  return true;
+}
+
+std::string EvalRow(const EvalPoint& p) {
+  return fmt::format("{},{:.6g},{:.6g},{:.6g},{:.6g}\n", p.step, p.mean, p.std, p.min, p.max);
+}
+
+// The settings that must not change between a run and its resumption (all but the length).
+nlohmann::json FixedSettings(const TrainConfig& config) {
+  nlohmann::json j = TrainConfigToJson(config);
+  j.erase("steps");
+  return j;
+}
+
+// A run folder's leftovers from a kill, repaired before anything reads it.
+Status RepairRunFolder(const std::string& run_dir, bool progress, std::string* repairs) {
+  const std::filesystem::path dir(run_dir);
+  std::string actions;
+  BPQL_RETURN_IF_ERROR(RepairFolder((dir / "resume").string(), &actions));
+  BPQL_RETURN_IF_ERROR(RepairFolder((dir / "checkpoint").string(), &actions));
+  if (progress && !actions.empty()) std::fprintf(stderr, "%s", actions.c_str());
+  *repairs += actions;
+  return Status::Ok();
+}
+
+// Reads resume/state.json: its format and checksum, then the state object itself.
+Status ReadResumeState(const std::string& path, nlohmann::json* state) {
+  std::string text;
+  const Status read = ReadRegularFile(path, &text);
+  if (!read.ok()) return Status::InvalidArgument(read.message());
+  nlohmann::json doc;
+  try {
+    doc = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::exception& e) {
+    return Status::InvalidArgument(path + ": malformed JSON (damaged or cut)");
+  }
+  if (!doc.is_object() || !doc.contains("format") || doc.at("format") != kStateFormat)
+    return Status::InvalidArgument(fmt::format("{}: not a {} resume state (written by another version?)", path, kStateFormat));
+  std::uint64_t expected = 0;
+  if (!doc.contains("checksum") || !ParseHex64(doc.at("checksum"), &expected) || !doc.contains("state") ||
+      !doc.at("state").is_object())
+    return Status::InvalidArgument(path + ": no checksum or no state");
+  const std::string body = doc.at("state").dump();
+  Checksum sum;
+  sum.Update(body.data(), body.size());
+  if (sum.Final() != expected) return Status::InvalidArgument(path + ": checksum mismatch (the file is damaged)");
+  *state = doc.at("state");
+  return Status::Ok();
+}
+
+// The training loop, started fresh or from a resume point (`held`: the run folder's lock, already
+// held, when resuming).
+Status RunTraining(const TrainConfig& config, RunFolderLock* held, TrainResult* result) {
+  const bool resume = held != nullptr;
   BPQL_RETURN_IF_ERROR(ValidateTrainConfig(config));
   ConfigureAllocator();
   SetMlpThreads(MlpThreads());  // keeps our setting and turns Eigen's OpenMP products off
   *result = TrainResult();
   std::unique_ptr<Environment> env;
   BPQL_RETURN_IF_ERROR(MakeEnvironment(config.env, config.model_file, config.actuator_noise, config.seed ^ 0x4015e, &env));
+  // The noise generator of the training task: part of a resume point.
+  auto* noisy = dynamic_cast<ActuatorNoise*>(env.get());
   DelayedEnvironment delayed(env.get(), config.obs_delay, config.action_delay);
   const ActionCodec codec(*env);
   const int obs_dim = env->observation_dim(), a_dim = codec.width(), d = delayed.delay();
@@ -249,20 +308,49 @@ Status RunTraining(const TrainConfig& config, bool resume, TrainResult* result) 
   double returns_in_log = 0.0;
   double last_eval = std::nan("");
 
-  std::ofstream eval_csv, loss_csv;
+  const bool files = !config.run_dir.empty();
   const std::filesystem::path dir(config.run_dir);
+  const std::string eval_path = (dir / "eval.csv").string(), loss_path = (dir / "losses.csv").string();
+  RunFolderLock lock;
+  CsvAppender eval_csv, loss_csv;
+  bool restart = false;  // resuming a run that has no resume point yet
   if (resume) {
+    BPQL_RETURN_IF_ERROR(RepairRunFolder(config.run_dir, config.progress, &result->repairs));
     const std::filesystem::path point = dir / "resume";
-    std::ifstream state_file(point / "state.json");
-    if (!state_file) return Status::InvalidArgument(config.run_dir + ": no resume point (resume/state.json)");
+    std::error_code ec;
+    restart = !std::filesystem::exists(point, ec);
+  }
+  if (restart) {
+    // config.json is there but no resume point yet: the run was killed while starting. It
+    // starts again from step 0 (what it did so far is determined by config.json alone).
+    const std::string note = config.run_dir + ": no resume point yet (stopped while starting): the run starts again from step 0\n";
+    if (config.progress) std::fprintf(stderr, "%s", note.c_str());
+    result->repairs += note;
+    BPQL_RETURN_IF_ERROR(WriteFileAtomically(eval_path, std::string(kEvalHeader) + "\n"));
+    BPQL_RETURN_IF_ERROR(WriteFileAtomically(loss_path, std::string(kLossHeader) + "\n"));
+    BPQL_RETURN_IF_ERROR(WriteFileAtomically((dir / "config.json").string(), TrainConfigToJson(config).dump(2) + "\n"));
+  } else if (resume) {
+    const std::filesystem::path point = dir / "resume";
+    const std::string state_path = (point / "state.json").string();
     nlohmann::json st;
+    BPQL_RETURN_IF_ERROR(ReadResumeState(state_path, &st));
     try {
-      state_file >> st;
+      if (st.at("settings") != FixedSettings(config))
+        return Status::InvalidArgument(fmt::format("{}: config.json does not match the settings of its resume point {}",
+                                                   config.run_dir, state_path));
       first_step = st.at("step").get<long>() + 1;
       episode = st.at("episode");
       result->updates = st.at("updates");
-      if (!RngFromHex(st.at("act_rng"), &act_rng) || !RngFromHex(st.at("update_rng"), &update_rng))
-        return Status::InvalidArgument(config.run_dir + "/resume/state.json: bad generator state");
+      Rng::State act_state, update_state, noise_state;
+      if (!RngFromJson(st.at("act_rng"), &act_state) || !RngFromJson(st.at("update_rng"), &update_state))
+        return Status::InvalidArgument(state_path + ": bad generator state");
+      act_rng.set_state(act_state);
+      update_rng.set_state(update_state);
+      if (noisy != nullptr) {
+        if (!RngFromJson(st.at("noise_rng"), &noise_state))
+          return Status::InvalidArgument(state_path + ": bad actuator-noise generator state");
+        noisy->noise_rng().set_state(noise_state);
+      }
       const auto sums = st.at("sum").get<std::vector<float>>();
       sum = {sums.at(0), sums.at(1), sums.at(2), sums.at(3), sums.at(4)};
       stat_count = st.at("stat_count");
@@ -272,33 +360,53 @@ Status RunTraining(const TrainConfig& config, bool resume, TrainResult* result) 
       for (const auto& e : st.at("evals"))
         result->evals.push_back({e.at(0).get<long>(), e.at(1), e.at(2), e.at(3), e.at(4)});
     } catch (const std::exception& e) {
-      return Status::InvalidArgument(config.run_dir + "/resume/state.json: " + e.what());
+      return Status::InvalidArgument(state_path + ": " + e.what());
     }
+    if (first_step < 1 || episode < 0 || stat_count < 0 || episodes_in_log < 0 || result->updates < 0)
+      return Status::InvalidArgument(state_path + ": a count is negative");
     if (first_step - 1 > config.steps)
       return Status::InvalidArgument(fmt::format("--steps {} is before the resume point at step {}", config.steps,
                                                  first_step - 1));
     BPQL_RETURN_IF_ERROR(agent->Load((point / "agent").string()));
     BPQL_RETURN_IF_ERROR(agent->LoadReplay((point / "replay.bin").string()));
-    BPQL_RETURN_IF_ERROR(TruncateCsv(dir / "eval.csv", first_step - 1));
-    BPQL_RETURN_IF_ERROR(TruncateCsv(dir / "losses.csv", first_step - 1));
-    std::ofstream cfg(dir / "config.json");
-    cfg << TrainConfigToJson(config).dump(2) << "\n";
-    eval_csv.open(dir / "eval.csv", std::ios::app);
-    loss_csv.open(dir / "losses.csv", std::ios::app);
-    if (!cfg || !eval_csv || !loss_csv) return Status::IoError(config.run_dir + ": cannot write run files");
-  } else if (!config.run_dir.empty()) {
+    // The files are brought back to the resume point, each replaced atomically: eval.csv
+    // from the evaluations the resume point holds, losses.csv by its whole rows up to it.
+    std::string eval_text = std::string(kEvalHeader) + "\n";
+    for (const EvalPoint& e : result->evals) eval_text += EvalRow(e);
+    std::string loss_text;
+    const Status loss_read = ReadRegularFile(loss_path, &loss_text);
+    if (!loss_read.ok()) return Status::InvalidArgument(loss_read.message());
+    std::string kept;
+    long rows = 0;
+    BPQL_RETURN_IF_ERROR(KeepCsvRows(loss_path, loss_text, kLossHeader, kLossFields, first_step - 1, &kept, &rows));
+    if (rows != (first_step - 1) / config.log_every)
+      return Status::InvalidArgument(fmt::format("{}: {} rows up to step {}, {} expected (rows are missing)", loss_path,
+                                                 rows, first_step - 1, (first_step - 1) / config.log_every));
+    BPQL_RETURN_IF_ERROR(WriteFileAtomically(eval_path, eval_text));
+    FaultPoint("resume-csv-rewritten");
+    BPQL_RETURN_IF_ERROR(WriteFileAtomically(loss_path, kept));
+    BPQL_RETURN_IF_ERROR(WriteFileAtomically((dir / "config.json").string(), TrainConfigToJson(config).dump(2) + "\n"));
+  } else if (files) {
     std::error_code ec;
-    std::filesystem::create_directories(dir / "checkpoint", ec);
-    std::filesystem::remove_all(dir / "resume", ec);
-    std::filesystem::create_directories(dir / "resume", ec);
-    if (ec) return Status::IoError(config.run_dir + ": cannot create run folder: " + ec.message());
-    std::ofstream cfg(dir / "config.json");
-    cfg << TrainConfigToJson(config).dump(2) << "\n";
-    eval_csv.open(dir / "eval.csv");
-    loss_csv.open(dir / "losses.csv");
-    if (!cfg || !eval_csv || !loss_csv) return Status::IoError(config.run_dir + ": cannot write run files");
-    eval_csv << "step,mean,std,min,max\n";
-    loss_csv << "step,critic_loss,actor_loss,alpha,entropy,model_loss,episodes,train_return\n";
+    std::filesystem::create_directories(dir, ec);
+    if (ec) return Status::InvalidArgument(fmt::format("{}: cannot create the run folder ({})", config.run_dir, ec.message()));
+    BPQL_RETURN_IF_ERROR(lock.Acquire(config.run_dir));
+    std::string found;
+    if (HoldsRunFiles(config.run_dir, &found)) {
+      if (!config.overwrite)
+        return Status::InvalidArgument(
+            fmt::format("{}: already holds a run ({}); --overwrite replaces it, --resume {} continues it",
+                        config.run_dir, found, config.run_dir));
+      BPQL_RETURN_IF_ERROR(RemoveRunFiles(config.run_dir));
+    }
+    BPQL_RETURN_IF_ERROR(WriteFileAtomically((dir / "config.json").string(), TrainConfigToJson(config).dump(2) + "\n"));
+    FaultPoint("config-written");
+    BPQL_RETURN_IF_ERROR(WriteFileAtomically(eval_path, std::string(kEvalHeader) + "\n"));
+    BPQL_RETURN_IF_ERROR(WriteFileAtomically(loss_path, std::string(kLossHeader) + "\n"));
+  }
+  if (files) {
+    BPQL_RETURN_IF_ERROR(eval_csv.Open(eval_path));
+    BPQL_RETURN_IF_ERROR(loss_csv.Open(loss_path));
   }
 
   TemporaryBuffer buffer(obs_dim, a_dim, d);
@@ -307,43 +415,62 @@ Status RunTraining(const TrainConfig& config, bool resume, TrainResult* result) 
   std::vector<double> env_action(static_cast<std::size_t>(env->action_dim()));
   codec.NoOp(noop.data());
   EpisodeStarter starter(codec, d, env->action_dim(), config.random_start_actions);
+  // The noise generator as it was before the current episode's start (whose no-op steps draw
+  // from it): a resume point restores it and starts the episode again.
+  Rng::State noise_at_episode_start = noisy != nullptr ? noisy->noise_rng().state() : Rng::State();
   starter.Start(EpisodeSeed(config.seed, episode), delayed, buffer, noop.data());
 
   const auto start = std::chrono::steady_clock::now();
   auto last_progress = start;
   bool resume_point_due = false;
+  const std::string checkpoint_tmp = (dir / "checkpoint.tmp").string(), resume_tmp = (dir / "resume.tmp").string();
+
+  // A save refused because the agent diverged names the step.
+  auto at_step = [](long step, const Status& s) {
+    return s.ok() || s.code() != StatusCode::kNonFinite ? s : Status::NonFinite(fmt::format("step {}: {}", step, s.message()));
+  };
 
   auto evaluate = [&](long step) -> Status {
     EvalPoint p;
     Rng eval_rng(0);
     BPQL_RETURN_IF_ERROR(RunEvaluation(
         config, step, [&](const TemporaryBuffer& b, float* a) { agent->Act(b, true, eval_rng, a); }, &p));
+    if (FaultPoison("nan-eval")) p.mean = std::nan("");
+    for (const auto& [name, value] : {std::pair<const char*, double>{"mean", p.mean}, {"std", p.std}, {"min", p.min}, {"max", p.max}})
+      if (!std::isfinite(value))
+        return Status::NonFinite(fmt::format("step {}: the evaluation's {} return is {}; the run stops here, its last "
+                                             "checkpoint and resume point are the last good ones", step, name, value));
     result->evals.push_back(p);
     last_eval = p.mean;
-    if (eval_csv.is_open()) {
-      eval_csv << fmt::format("{},{:.6g},{:.6g},{:.6g},{:.6g}\n", p.step, p.mean, p.std, p.min, p.max);
-      eval_csv.flush();
-      BPQL_RETURN_IF_ERROR(agent->Save((dir / "checkpoint").string()));
+    if (files) {
+      // The checkpoint is staged first (a diverged agent is refused there), the row appended,
+      // then the staged folder swapped in whole.
+      BPQL_RETURN_IF_ERROR(StageFolder(checkpoint_tmp));
+      BPQL_RETURN_IF_ERROR(at_step(step, agent->Save(checkpoint_tmp)));
+      BPQL_RETURN_IF_ERROR(eval_csv.Append(EvalRow(p)));
+      BPQL_RETURN_IF_ERROR(CommitFolder(checkpoint_tmp, (dir / "checkpoint").string(), "checkpoint"));
       resume_point_due = true;
     }
     return Status::Ok();
   };
 
-  // Everything the loop needs to continue from an episode boundary, written atomically.
+  // Everything the loop needs to continue from an episode boundary, staged in resume.tmp/
+  // and swapped in whole.
   auto write_resume_point = [&](long step) -> Status {
-    const std::filesystem::path tmp = dir / "resume.tmp", point = dir / "resume";
-    std::error_code ec;
-    std::filesystem::remove_all(tmp, ec);
-    std::filesystem::create_directories(tmp / "agent", ec);
-    if (ec) return Status::IoError((tmp).string() + ": " + ec.message());
-    BPQL_RETURN_IF_ERROR(agent->Save((tmp / "agent").string()));
-    BPQL_RETURN_IF_ERROR(agent->SaveReplay((tmp / "replay.bin").string()));
+    // The rows the resume point counts on reach the disk before it does.
+    BPQL_RETURN_IF_ERROR(eval_csv.Sync());
+    BPQL_RETURN_IF_ERROR(loss_csv.Sync());
+    BPQL_RETURN_IF_ERROR(StageFolder(resume_tmp + "/agent"));
+    BPQL_RETURN_IF_ERROR(at_step(step, agent->Save(resume_tmp + "/agent")));
+    BPQL_RETURN_IF_ERROR(agent->SaveReplay(resume_tmp + "/replay.bin"));
     nlohmann::json st;
+    st["settings"] = FixedSettings(config);
     st["step"] = step;
     st["episode"] = episode;
     st["updates"] = result->updates;
-    st["act_rng"] = RngToHex(act_rng);
-    st["update_rng"] = RngToHex(update_rng);
+    st["act_rng"] = RngToJson(act_rng.state());
+    st["update_rng"] = RngToJson(update_rng.state());
+    st["noise_rng"] = noisy != nullptr ? RngToJson(noise_at_episode_start) : nlohmann::json(nullptr);
     st["sum"] = {sum.critic_loss, sum.actor_loss, sum.alpha, sum.entropy, sum.model_loss};
     st["stat_count"] = stat_count;
     st["episodes_in_log"] = episodes_in_log;
@@ -352,15 +479,18 @@ Status RunTraining(const TrainConfig& config, bool resume, TrainResult* result) 
     nlohmann::json evals = nlohmann::json::array();
     for (const auto& e : result->evals) evals.push_back({e.step, e.mean, e.std, e.min, e.max});
     st["evals"] = evals;
-    std::ofstream out(tmp / "state.json");
-    out << st.dump() << "\n";
-    out.close();
-    if (!out) return Status::IoError((tmp / "state.json").string() + ": write failed");
-    std::filesystem::remove_all(point, ec);
-    std::filesystem::rename(tmp, point, ec);
-    if (ec) return Status::IoError(point.string() + ": " + ec.message());
-    return Status::Ok();
+    const std::string body = st.dump();
+    Checksum checksum;
+    checksum.Update(body.data(), body.size());
+    const nlohmann::json doc = {{"format", kStateFormat}, {"checksum", Hex64(checksum.Final())}, {"state", st}};
+    BPQL_RETURN_IF_ERROR(WriteFileAtomically(resume_tmp + "/state.json", doc.dump() + "\n"));
+    FaultPoint("file");
+    return CommitFolder(resume_tmp, (dir / "resume").string(), "resume");
   };
+
+  // A fresh run's first resume point, at step 0: a run killed before its first evaluation
+  // resumes too.
+  if (files && (!resume || restart)) BPQL_RETURN_IF_ERROR(write_resume_point(0));
 
   for (long step = first_step; step <= config.steps; ++step) {
     if (step <= config.warmup_steps) {
@@ -386,12 +516,22 @@ Status RunTraining(const TrainConfig& config, bool resume, TrainResult* result) 
       returns_in_log += delayed.true_return();
       ++episodes_in_log;
       ++episode;
+      if (noisy != nullptr) noise_at_episode_start = noisy->noise_rng().state();
       starter.Start(EpisodeSeed(config.seed, episode), delayed, buffer, noop.data());
     }
 
     if (step >= config.update_after && step % config.update_every == 0 && agent->replay_size() > 0) {
       for (int k = 0; k < config.update_every; ++k) {
-        const UpdateStats u = agent->Update(update_rng);
+        UpdateStats u = agent->Update(update_rng);
+        if (FaultPoison("nan-loss")) u.critic_loss = std::nanf("");
+        // A diverged update stops the run before anything of it is written.
+        for (const auto& [name, value] : {std::pair<const char*, float>{"critic loss", u.critic_loss},
+                                          {"actor loss", u.actor_loss}, {"temperature", u.alpha},
+                                          {"entropy", u.entropy}, {"model loss", u.model_loss}})
+          if (!std::isfinite(value))
+            return Status::NonFinite(fmt::format("step {}: the {} of update {} is {}; the run stops here, its last "
+                                                 "checkpoint and resume point are the last good ones",
+                                                 step, name, result->updates + 1, value));
         sum.critic_loss += u.critic_loss;
         sum.actor_loss += u.actor_loss;
         sum.alpha += u.alpha;
@@ -401,14 +541,14 @@ Status RunTraining(const TrainConfig& config, bool resume, TrainResult* result) 
         ++result->updates;
       }
     }
-    if (step % config.log_every == 0 && loss_csv.is_open()) {
+    if (step % config.log_every == 0 && files) {
       const float n = stat_count > 0 ? static_cast<float>(stat_count) : 1.0f;
-      loss_csv << fmt::format("{},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{},{:.6g}\n", step, sum.critic_loss / n,
-                              sum.actor_loss / n, sum.alpha / n, sum.entropy / n, sum.model_loss / n,
-                              episodes_in_log,
-                              episodes_in_log > 0 ? returns_in_log / static_cast<double>(episodes_in_log)
-                                                  : std::nan(""));
-      loss_csv.flush();
+      BPQL_RETURN_IF_ERROR(loss_csv.Append(fmt::format(
+          "{},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{},{:.6g}\n", step, sum.critic_loss / n, sum.actor_loss / n,
+          sum.alpha / n, sum.entropy / n, sum.model_loss / n, episodes_in_log,
+          episodes_in_log > 0 ? returns_in_log / static_cast<double>(episodes_in_log) : std::nan(""))));
+    }
+    if (step % config.log_every == 0) {
       sum = UpdateStats();
       stat_count = 0;
       episodes_in_log = 0;
@@ -444,15 +584,21 @@ Status RunTraining(const TrainConfig& config, bool resume, TrainResult* result) 
 
 }  // namespace
 
-Status Train(const TrainConfig& config, TrainResult* result) { return RunTraining(config, false, result); }
+Status Train(const TrainConfig& config, TrainResult* result) { return RunTraining(config, nullptr, result); }
 
 Status ResumeTraining(const std::string& run_dir, long steps, bool progress, TrainResult* result) {
+  std::error_code ec;
+  if (!std::filesystem::is_directory(run_dir, ec)) return Status::InvalidArgument(run_dir + ": not a run folder (no such folder)");
+  // Locked before anything is read, so a run still writing the folder is never repaired
+  // or read half way.
+  RunFolderLock lock;
+  BPQL_RETURN_IF_ERROR(lock.Acquire(run_dir));
   TrainConfig config;
   BPQL_RETURN_IF_ERROR(ReadTrainConfigFile((std::filesystem::path(run_dir) / "config.json").string(), &config));
   if (steps > 0) config.steps = steps;
   config.run_dir = run_dir;
   config.progress = progress;
-  return RunTraining(config, true, result);
+  return RunTraining(config, &lock, result);
 }
 
 }  // namespace bpql::deep

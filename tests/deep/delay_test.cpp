@@ -1,5 +1,12 @@
 #include "bpql/deep/delay.hpp"
 
+#include <unistd.h>
+
+#include <cstdio>
+#include <fstream>
+#include <iterator>
+#include <string>
+
 #include <gtest/gtest.h>
 
 namespace bpql::deep {
@@ -232,6 +239,43 @@ TEST(ReplayMemoryTest, RingOverwritesOldestAndSamplesStoredEntries) {
     EXPECT_EQ(batch.next_actor_state(0, b), static_cast<float>(i + 1));
   }
   for (int i = 2; i < 6; ++i) EXPECT_GT(seen[i], 0);
+}
+
+
+// The replay memory's file round-trips exactly and is refused, naming it, when damaged.
+TEST(ReplayMemoryTest, SaveLoadRoundTripsAndDamageIsRefused) {
+  ReplayMemory memory(2, 1, 1, 8);
+  for (int i = 0; i < 5; ++i) {
+    const float a[2] = {static_cast<float>(i), 1.0f}, c[1] = {0.5f * static_cast<float>(i)}, act[1] = {-0.25f};
+    memory.Add(a, c, act, static_cast<float>(i), i == 4, a, c);
+  }
+  const std::string path = ::testing::TempDir() + "replay_test_" + std::to_string(::getpid()) + ".bin";
+  ASSERT_TRUE(memory.Save(path).ok());
+  ReplayMemory loaded(2, 1, 1, 8);
+  ASSERT_TRUE(loaded.Load(path).ok());
+  EXPECT_EQ(loaded.size(), 5);
+  ReplayMemory::Batch x, y;
+  memory.MakeBatch(16, &x);
+  loaded.MakeBatch(16, &y);
+  Rng r1(3), r2(3);
+  memory.Sample(r1, &x);
+  loaded.Sample(r2, &y);
+  EXPECT_EQ((x.actor_state - y.actor_state).norm(), 0.0f);
+  EXPECT_EQ((x.reward - y.reward).norm(), 0.0f);
+  std::string bytes;
+  {
+    std::ifstream in(path, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  bytes[70] ^= 1;
+  std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
+  const Status s = loaded.Load(path);
+  EXPECT_NE(s.message().find(path + ": checksum mismatch"), std::string::npos) << s.message();
+  ReplayMemory other(3, 1, 1, 8);  // another shape
+  bytes[70] ^= 1;
+  std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
+  EXPECT_NE(other.Load(path).message().find("do not match"), std::string::npos);
+  std::remove(path.c_str());
 }
 
 }  // namespace

@@ -1,9 +1,19 @@
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <map>
+#include <random>
+#include <sstream>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -41,6 +51,225 @@ TEST(TrainCommandTest, MujocoTasksTrainWithDelayAndModelFilesAreChecked) {
   r = Cli("train --env pendulum --model x.xml --out " + dir.string());
   EXPECT_EQ(r.status, 2) << r.output;
   EXPECT_FALSE(std::filesystem::exists(dir));
+}
+
+namespace fs = std::filesystem;
+
+// A run of 600 steps with evaluations at 200, 400, 600 and resume points at 0 and after each
+// evaluation (about a tenth of a second).
+const std::string kTiny =
+    "--env pendulum --algo bpql --obs-delay 1 --steps 600 --warmup 100 --update-after 100 --eval-every 200 "
+    "--eval-episodes 1 --log-every 100 --hidden 16,16 --batch 32 --replay 10000 --quiet";
+
+// Run folders of these tests go to tmpfs where there is one: every file of a run folder is
+// fsynced (about 4 ms a file on an ordinary disk), and nothing tested here depends on that.
+std::filesystem::path ScratchRoot() {
+  std::error_code ec;
+  if (std::filesystem::is_directory("/dev/shm", ec) && access("/dev/shm", W_OK) == 0) return "/dev/shm";
+  return std::filesystem::temp_directory_path();
+}
+
+std::string ReadFile(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+// Every file of a run folder (but its lock) by relative path, with its bytes.
+std::map<std::string, std::string> Tree(const fs::path& dir) {
+  std::map<std::string, std::string> files;
+  std::error_code ec;
+  for (const auto& e : fs::recursive_directory_iterator(dir, ec))
+    if (e.is_regular_file() && e.path().filename() != ".lock") files[fs::relative(e.path(), dir).string()] = ReadFile(e.path());
+  return files;
+}
+
+// Names of the files in which two trees differ (empty: byte-identical).
+std::string Differences(const std::map<std::string, std::string>& a, const std::map<std::string, std::string>& b) {
+  std::string out;
+  for (const auto& [name, text] : a)
+    if (!b.count(name) || b.at(name) != text) out += name + " ";
+  for (const auto& [name, text] : b)
+    if (!a.count(name)) out += name + "(extra) ";
+  return out;
+}
+
+std::vector<std::string> Words(const std::string& text) {
+  std::vector<std::string> words;
+  std::istringstream in(text);
+  for (std::string w; in >> w;) words.push_back(w);
+  return words;
+}
+
+// Starts `bpql ARGS` (words, no shell) with BPQL_FAULT_POINT=`fault` (unless empty) and a
+// file-size limit of `fsize` bytes (unless 0; SIGXFSZ ignored so writes fail with EFBIG, as on a
+// full disk); its stdout and stderr go to `log`.
+pid_t Spawn(const std::string& args, const std::string& fault, long fsize, const fs::path& log) {
+  const std::vector<std::string> words = Words(args);
+  const pid_t pid = fork();
+  if (pid != 0) return pid;
+  const int fd = open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  dup2(fd, 1);
+  dup2(fd, 2);
+  if (fault.empty())
+    unsetenv("BPQL_FAULT_POINT");
+  else
+    setenv("BPQL_FAULT_POINT", fault.c_str(), 1);
+  if (fsize > 0) {
+    signal(SIGXFSZ, SIG_IGN);
+    struct rlimit limit {static_cast<rlim_t>(fsize), static_cast<rlim_t>(fsize)};
+    setrlimit(RLIMIT_FSIZE, &limit);
+  }
+  std::vector<char*> argv;
+  std::string path = BPQL_CLI_PATH;
+  argv.push_back(path.data());
+  std::vector<std::string> copy = words;
+  for (std::string& w : copy) argv.push_back(w.data());
+  argv.push_back(nullptr);
+  execv(path.c_str(), argv.data());
+  _exit(127);
+}
+
+// The exit status, or 128 + the signal that ended it.
+int Wait(pid_t pid) {
+  int raw = 0;
+  waitpid(pid, &raw, 0);
+  return WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
+}
+
+int RunCli(const std::string& args, const std::string& fault, const fs::path& log, long fsize = 0) {
+  return Wait(Spawn(args, fault, fsize, log));
+}
+
+// A scratch folder with an uninterrupted reference run in base/straight.
+class TrainRunFolderCliTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    base_ = ScratchRoot() / ("bpql_cli_run_" + std::to_string(getpid()) + "_" +
+                                         ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(base_);
+    fs::create_directories(base_);
+    ASSERT_EQ(RunCli("train " + kTiny + " --out " + (base_ / "straight").string(), "", base_ / "log"), 0) << ReadFile(base_ / "log");
+    straight_ = Tree(base_ / "straight");
+  }
+  void TearDown() override { fs::remove_all(base_); }
+  fs::path base_;
+  std::map<std::string, std::string> straight_;
+};
+
+// A kill (_exit(137), as kill -9) at each step of a resume-point save, a checkpoint save, a
+// CSV row and the start of a run, then --resume: the finished folder is byte-identical to the
+// uninterrupted run's (eval.csv, losses.csv, config.json, checkpoint/, resume/).
+TEST_F(TrainRunFolderCliTest, AKillAtEverySavePointThenResumeGivesTheUninterruptedRun) {
+  const fs::path dir = base_ / "run", log = base_ / "log";
+  for (const char* point : {"config-written", "file:1", "file:3", "file:8", "file:15", "file:24", "checkpoint-staged:1",
+                            "checkpoint-swapped:1", "checkpoint-staged:3", "checkpoint-swapped:2", "resume-staged:1",
+                            "resume-swapped:1", "resume-staged:2", "resume-swapped:2", "csv-row:1", "csv-row:5",
+                            "csv-row:8"}) {
+    fs::remove_all(dir);
+    ASSERT_EQ(RunCli("train " + kTiny + " --out " + dir.string(), point, log), 137) << point << ": " << ReadFile(log);
+    ASSERT_EQ(RunCli("train --quiet --resume " + dir.string(), "", log), 0) << point << ": " << ReadFile(log);
+    EXPECT_EQ(Differences(straight_, Tree(dir)), "") << point;
+  }
+  // Killed while a resume rewrites the CSVs, and while it saves: resumed again, still the same.
+  fs::remove_all(dir);
+  ASSERT_EQ(RunCli("train " + kTiny + " --out " + dir.string(), "resume-swapped:2", log), 137);
+  ASSERT_EQ(RunCli("train --quiet --resume " + dir.string(), "resume-csv-rewritten", log), 137);
+  ASSERT_EQ(RunCli("train --quiet --resume " + dir.string(), "checkpoint-swapped:1", log), 137);
+  ASSERT_EQ(RunCli("train --quiet --resume " + dir.string(), "csv-row:2", log), 137);
+  ASSERT_EQ(RunCli("train --quiet --resume " + dir.string(), "", log), 0) << ReadFile(log);
+  EXPECT_EQ(Differences(straight_, Tree(dir)), "");
+  // Killed right after taking the lock: nothing to resume (said so), and the folder is free
+  // for a new run without --overwrite.
+  fs::remove_all(dir);
+  ASSERT_EQ(RunCli("train " + kTiny + " --out " + dir.string(), "lock-held", log), 137);
+  EXPECT_EQ(RunCli("train --quiet --resume " + dir.string(), "", log), 2);
+  EXPECT_NE(ReadFile(log).find("config.json"), std::string::npos) << ReadFile(log);
+  ASSERT_EQ(RunCli("train " + kTiny + " --out " + dir.string(), "", log), 0) << ReadFile(log);
+  EXPECT_EQ(Differences(straight_, Tree(dir)), "");
+}
+
+// A real kill -9 at random moments (three in a row, each after the run has started), then
+// --resume: the same folder as the uninterrupted run.
+TEST_F(TrainRunFolderCliTest, KillNineAtRandomMomentsThenResumeGivesTheUninterruptedRun) {
+  const fs::path dir = base_ / "run", log = base_ / "log";
+  std::mt19937 random(static_cast<unsigned>(getpid()));
+  std::string args = "train " + kTiny + " --out " + dir.string();
+  for (int round = 0; round < 3; ++round) {
+    const pid_t pid = Spawn(args, "", 0, log);
+    // The moment is random; waiting for config.json only makes sure the run has started
+    // (the property holds for any moment, including after the run has finished).
+    while (!fs::exists(dir / "config.json") && waitpid(pid, nullptr, WNOHANG) == 0) usleep(1000);
+    usleep(std::uniform_int_distribution<unsigned>(0, 60000)(random));
+    kill(pid, SIGKILL);
+    Wait(pid);
+    args = "train --quiet --resume " + dir.string();
+  }
+  ASSERT_EQ(RunCli(args, "", log), 0) << ReadFile(log);
+  EXPECT_EQ(Differences(straight_, Tree(dir)), "");
+}
+
+// --out on an existing run is refused (exit 2) unless --overwrite, which leaves no stale file.
+TEST_F(TrainRunFolderCliTest, AnExistingRunNeedsOverwrite) {
+  const fs::path dir = base_ / "straight";
+  CliRun r = Cli("train " + kTiny + " --out " + dir.string());
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("already holds a run"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("--overwrite"), std::string::npos) << r.output;
+  EXPECT_EQ(Differences(straight_, Tree(dir)), "");
+  std::ofstream(dir / "checkpoint" / "stale.bin") << "x";
+  fs::create_directories(dir / "resume.tmp");
+  r = Cli("train " + kTiny + " --overwrite --out " + dir.string());
+  EXPECT_EQ(r.status, 0) << r.output;
+  EXPECT_EQ(Differences(straight_, Tree(dir)), "");
+  EXPECT_FALSE(fs::exists(dir / "resume.tmp"));
+}
+
+// While one train holds a run folder, a second train (even with --overwrite) and a --resume
+// on it exit with 2 and say so; the first finishes with its files intact.
+TEST_F(TrainRunFolderCliTest, ASecondTrainOnTheSameFolderIsRefused) {
+  const fs::path dir = base_ / "run", log = base_ / "log";
+  const pid_t first = Spawn("train " + kTiny + " --out " + dir.string(), "lock-held:stop", 0, log);
+  int raw = 0;
+  ASSERT_EQ(waitpid(first, &raw, WUNTRACED), first);
+  ASSERT_TRUE(WIFSTOPPED(raw));  // holds the lock, has not written yet
+  CliRun r = Cli("train " + kTiny + " --overwrite --out " + dir.string());
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("is locked"), std::string::npos) << r.output;
+  r = Cli("train --quiet --resume " + dir.string());
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("is locked"), std::string::npos) << r.output;
+  kill(first, SIGCONT);
+  EXPECT_EQ(Wait(first), 0) << ReadFile(log);
+  EXPECT_EQ(Differences(straight_, Tree(dir)), "");
+}
+
+// A full disk (a file-size limit) fails with exit 1 and the file named; the previous resume
+// point still loads and the resumed run is the uninterrupted one.
+TEST_F(TrainRunFolderCliTest, AFullDiskNamesTheFileAndKeepsTheLastResumePoint) {
+  const fs::path dir = base_ / "run", log = base_ / "log";
+  // 16 KiB: the step-0 resume point and the checkpoints fit, the replay memory of the
+  // second resume point (about 27 KB) does not.
+  EXPECT_EQ(RunCli("train " + kTiny + " --out " + dir.string(), "", log, 16384), 1) << ReadFile(log);
+  const std::string said = ReadFile(log);
+  EXPECT_NE(said.find((dir / "resume.tmp" / "replay.bin").string() + ": write failed (File too large)"), std::string::npos)
+      << said;
+  ASSERT_EQ(RunCli("train --quiet --resume " + dir.string(), "", log), 0) << ReadFile(log);
+  EXPECT_EQ(Differences(straight_, Tree(dir)), "");
+}
+
+// Damaged resume files are refused with exit 2 and the file named; a non-finite loss stops
+// the run with exit 3, naming the step and the quantity.
+TEST_F(TrainRunFolderCliTest, DamagedResumeFilesExitTwoAndNonFiniteTrainingExitsThree) {
+  const fs::path dir = base_ / "straight", log = base_ / "log";
+  std::string bytes = ReadFile(dir / "resume" / "agent" / "actor.bin");
+  bytes[bytes.size() / 2] ^= 0x5a;
+  std::ofstream(dir / "resume" / "agent" / "actor.bin", std::ios::binary | std::ios::trunc) << bytes;
+  CliRun r = Cli("train --quiet --resume " + dir.string());
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find((dir / "resume" / "agent" / "actor.bin").string() + ": checksum mismatch"), std::string::npos)
+      << r.output;
+  EXPECT_EQ(RunCli("train " + kTiny + " --out " + (base_ / "nan").string(), "nan-loss:300", log), 3) << ReadFile(log);
+  EXPECT_NE(ReadFile(log).find("step 350: the critic loss of update 300 is nan"), std::string::npos) << ReadFile(log);
 }
 
 TEST(TrainCommandTest, BadInputExitsWithTwoAndNamesTheOption) {

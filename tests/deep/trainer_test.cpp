@@ -1,4 +1,5 @@
 #include "bpql/deep/trainer.hpp"
+#include "bpql/deep/run_folder.hpp"
 
 #include <unistd.h>
 
@@ -7,11 +8,25 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <cstring>
+#include <functional>
+#include <map>
+#include <random>
 
 #include <gtest/gtest.h>
 
+#include "bpql/deep/run_files.hpp"
+
 namespace bpql::deep {
 namespace {
+
+// Run folders of these tests go to tmpfs where there is one: every file of a run folder is
+// fsynced (about 4 ms a file on an ordinary disk), and nothing tested here depends on that.
+std::filesystem::path ScratchRoot() {
+  std::error_code ec;
+  if (std::filesystem::is_directory("/dev/shm", ec) && access("/dev/shm", W_OK) == 0) return "/dev/shm";
+  return std::filesystem::temp_directory_path();
+}
 
 TrainConfig SmallPendulum(Algorithm algo, int obs_delay, long steps) {
   TrainConfig c;
@@ -163,8 +178,48 @@ TEST(TrainerTest, RunFolderHoldsConfigCurveLossesAndCheckpoint) {
 }
 
 std::string ReadFile(const std::filesystem::path& path) {
-  std::ifstream in(path);
+  std::ifstream in(path, std::ios::binary);
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+void WriteFile(const std::filesystem::path& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out << text;
+}
+
+// Every file of a run folder (but its lock) by relative path, with its bytes.
+std::map<std::string, std::string> Tree(const std::filesystem::path& dir) {
+  std::map<std::string, std::string> files;
+  for (const auto& e : std::filesystem::recursive_directory_iterator(dir))
+    if (e.is_regular_file() && e.path().filename() != ".lock")
+      files[std::filesystem::relative(e.path(), dir).string()] = ReadFile(e.path());
+  return files;
+}
+
+// Names of the files in which two trees differ (empty: byte-identical).
+std::string Differences(const std::map<std::string, std::string>& a, const std::map<std::string, std::string>& b) {
+  std::string out;
+  for (const auto& [name, text] : a)
+    if (!b.count(name) || b.at(name) != text) out += name + " ";
+  for (const auto& [name, text] : b)
+    if (!a.count(name)) out += name + "(extra) ";
+  return out;
+}
+
+// A run of a few hundred steps with three evaluations and resume points (about 0.1 s).
+TrainConfig TinyRun(const std::filesystem::path& dir) {
+  TrainConfig c = SmallPendulum(Algorithm::kBpql, 1, 600);
+  c.warmup_steps = 100;
+  c.update_after = 100;
+  c.update_every = 50;
+  c.eval_every = 200;
+  c.eval_episodes = 1;
+  c.log_every = 100;
+  c.agent.hidden = {16, 16};
+  c.agent.batch_size = 32;
+  c.agent.replay_capacity = 10000;
+  c.run_dir = dir.string();
+  return c;
 }
 
 // An interrupted run continued with ResumeTraining writes the same curve and losses as an
@@ -183,7 +238,7 @@ TEST(TrainerTest, ResumeContinuesARunExactly) {
     c.agent.hidden = {16, 16};
     c.agent.batch_size = 32;
     c.agent.replay_capacity = 100000;
-    const auto base = std::filesystem::temp_directory_path() / ("bpql_resume_" + std::to_string(getpid()) + env);
+    const auto base = ScratchRoot() / ("bpql_resume_" + std::to_string(getpid()) + env);
     c.run_dir = (base / "straight").string();
     TrainResult straight, first, resumed;
     ASSERT_TRUE(Train(c, &straight).ok());
@@ -196,14 +251,154 @@ TEST(TrainerTest, ResumeContinuesARunExactly) {
     EXPECT_EQ(ReadFile(base / "straight" / "eval.csv"), ReadFile(base / "interrupted" / "eval.csv")) << env;
     EXPECT_EQ(ReadFile(base / "straight" / "losses.csv"), ReadFile(base / "interrupted" / "losses.csv")) << env;
     EXPECT_EQ(ReadFile(base / "straight" / "config.json"), ReadFile(base / "interrupted" / "config.json"));
-    EXPECT_EQ(ReadFile(base / "straight" / "checkpoint" / "actor.bin"),
-              ReadFile(base / "interrupted" / "checkpoint" / "actor.bin"));
+    // Every file: checkpoint/ and resume/ (state.json, networks, replay) included.
+    EXPECT_EQ(Differences(Tree(base / "straight"), Tree(base / "interrupted")), "") << env;
+    EXPECT_EQ(Tree(base / "straight").count("checkpoint/actor.bin"), 1u);
     ASSERT_EQ(resumed.evals.size(), straight.evals.size());
     EXPECT_EQ(resumed.evals.back().mean, straight.evals.back().mean);
     EXPECT_EQ(resumed.updates, straight.updates);
     EXPECT_FALSE(ResumeTraining((base / "nowhere").string(), 0, false, &resumed).ok());
     std::filesystem::remove_all(base);
   }
+}
+
+// The actuator-noise generator is part of a resume point: a noisy run resumed equals the
+// uninterrupted run byte for byte, and two identical runs write identical resume states.
+TEST(TrainerTest, ActuatorNoiseRunResumesExactlyAndStateFilesAreReproducible) {
+  const auto base = ScratchRoot() / ("bpql_noise_" + std::to_string(getpid()));
+  std::filesystem::remove_all(base);
+  TrainConfig c = TinyRun(base / "a");
+  c.actuator_noise = 0.3;
+  TrainResult a, b, first, resumed;
+  ASSERT_TRUE(Train(c, &a).ok());
+  c.run_dir = (base / "b").string();
+  ASSERT_TRUE(Train(c, &b).ok());
+  EXPECT_EQ(Differences(Tree(base / "a"), Tree(base / "b")), "");
+  const std::string state = ReadFile(base / "a" / "resume" / "state.json");
+  EXPECT_NE(state.find("\"noise_rng\":{"), std::string::npos) << state;
+  c.run_dir = (base / "interrupted").string();
+  c.steps = 450;
+  ASSERT_TRUE(Train(c, &first).ok());
+  const Status s = ResumeTraining(c.run_dir, 600, false, &resumed);
+  ASSERT_TRUE(s.ok()) << s.message();
+  EXPECT_EQ(Differences(Tree(base / "a"), Tree(base / "interrupted")), "");
+  EXPECT_EQ(resumed.evals.back().mean, a.evals.back().mean);
+  std::filesystem::remove_all(base);
+}
+
+TEST(TrainerTest, AnExistingRunIsRefusedUnlessOverwriteAndOverwriteLeavesNoStaleFile) {
+  const auto base = ScratchRoot() / ("bpql_overwrite_" + std::to_string(getpid()));
+  std::filesystem::remove_all(base);
+  TrainConfig c = TinyRun(base / "run");
+  c.agent.algorithm = Algorithm::kDelayedSac;  // writes model.bin, which bpql does not
+  c.agent.model_hidden = {16, 16};
+  TrainResult r;
+  ASSERT_TRUE(Train(c, &r).ok());
+  ASSERT_TRUE(std::filesystem::exists(base / "run" / "checkpoint" / "model.bin"));
+  const auto before = Tree(base / "run");
+  c.agent.algorithm = Algorithm::kBpql;
+  Status s = Train(c, &r);
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("already holds a run (config.json, eval.csv, losses.csv, checkpoint, resume)"),
+            std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("--overwrite"), std::string::npos);
+  EXPECT_EQ(Differences(before, Tree(base / "run")), "");
+  c.overwrite = true;
+  ASSERT_TRUE(Train(c, &r).ok());
+  c.overwrite = false;
+  c.run_dir = (base / "fresh").string();
+  ASSERT_TRUE(Train(c, &r).ok());
+  EXPECT_EQ(Differences(Tree(base / "fresh"), Tree(base / "run")), "");
+  EXPECT_FALSE(std::filesystem::exists(base / "run" / "checkpoint" / "model.bin"));
+  std::filesystem::remove_all(base);
+}
+
+// A non-finite loss or evaluation stops the run (NonFinite naming the step and the quantity)
+// before anything of it is written; the last resume point is a good one: resuming from it
+// gives the uninterrupted run.
+TEST(TrainerTest, NonFiniteTrainingStopsAndKeepsTheLastGoodFiles) {
+  const auto base = ScratchRoot() / ("bpql_nonfinite_" + std::to_string(getpid()));
+  std::filesystem::remove_all(base);
+  TrainResult r;
+  ASSERT_TRUE(Train(TinyRun(base / "straight"), &r).ok());
+  struct Case {
+    const char* fault;
+    const char* says;
+  };
+  for (const Case& k : {Case{"nan-loss:300", "the critic loss of update 300 is nan"},
+                        Case{"nan-eval:2", "step 400: the evaluation's mean return is nan"}}) {
+    const auto dir = base / "poisoned";
+    std::filesystem::remove_all(dir);
+    SetFaultPointForTesting(k.fault);
+    const Status s = Train(TinyRun(dir), &r);
+    SetFaultPointForTesting("");
+    EXPECT_EQ(s.code(), StatusCode::kNonFinite) << k.fault;
+    EXPECT_NE(s.message().find(k.says), std::string::npos) << s.message();
+    EXPECT_EQ(s.message().rfind("step ", 0), 0u) << s.message();
+    // Nothing of the diverged part was written: eval.csv holds the evaluations before it.
+    std::vector<EvalPoint> rows;
+    ASSERT_TRUE(ReadEvalCsv((dir / "eval.csv").string(), &rows).ok());
+    EXPECT_EQ(rows.size(), 1u) << k.fault;
+    TrainResult resumed;
+    const Status again = ResumeTraining(dir.string(), 0, false, &resumed);
+    ASSERT_TRUE(again.ok()) << again.message();
+    EXPECT_EQ(Differences(Tree(base / "straight"), Tree(dir)), "") << k.fault;
+  }
+  std::filesystem::remove_all(base);
+}
+
+// Damaged resume files are refused on --resume with the file named: random bytes, a cut, a
+// NaN parameter (checksum fixed up or not), an edited state, settings or curve.
+TEST(TrainerTest, DamagedResumeFilesAreRefusedNamingTheFile) {
+  const auto base = ScratchRoot() / ("bpql_damaged_" + std::to_string(getpid()));
+  std::filesystem::remove_all(base);
+  TrainResult r;
+  ASSERT_TRUE(Train(TinyRun(base / "good"), &r).ok());
+  std::mt19937 random(7);
+  auto fix_checksum = [](std::string* bytes) {
+    const std::size_t payload = bytes->size() - kChecksumTrailerBytes;
+    Checksum sum;
+    sum.Update(bytes->data(), payload);
+    const std::uint64_t v = sum.Final();
+    for (int i = 0; i < 8; ++i) (*bytes)[payload + 16 + i] = static_cast<char>(v >> (8 * i));
+  };
+  auto nan_parameter = [](std::string* bytes) {
+    // BPQLMLP1, layer count n, n sizes (int32 each), then the parameters (float).
+    std::int32_t n = 0;
+    std::memcpy(&n, bytes->data() + 8, 4);
+    const float nan = std::nanf("");
+    std::memcpy(bytes->data() + 12 + 4 * n + 4 * 5, &nan, 4);  // parameter 5
+  };
+  struct Case {
+    const char* file;
+    std::function<void(std::string*)> damage;
+    const char* says;
+  };
+  const std::vector<Case> cases = {
+      {"resume/agent/actor.bin", [&](std::string* b) { for (int i = 0; i < 16; ++i) (*b)[40 + i] = static_cast<char>(random()); },
+       "checksum mismatch"},
+      {"resume/replay.bin", [](std::string* b) { b->resize(b->size() - 100); }, "no checksum trailer"},
+      {"resume/agent/critic1.bin", [&](std::string* b) { nan_parameter(b); fix_checksum(b); }, "network: parameter 5 is nan"},
+      {"resume/agent/critic1.bin", [&](std::string* b) { nan_parameter(b); }, "checksum mismatch"},
+      {"resume/agent/optimizer.bin", [](std::string* b) { b->clear(); }, "truncated (0 bytes"},
+      {"resume/state.json", [](std::string* b) { b->replace(b->find("\"step\":"), 7, "\"step\":9"); }, "checksum mismatch"},
+      {"resume/state.json", [](std::string* b) { b->resize(b->size() / 2); }, "malformed JSON"},
+      {"config.json", [](std::string* b) { b->replace(b->find("\"seed\": 0"), 9, "\"seed\": 1"); }, "does not match the settings"},
+      {"losses.csv", [](std::string* b) { b->resize(b->find('\n') + 1); }, "rows are missing"},
+  };
+  for (const Case& k : cases) {
+    const auto dir = base / "damaged";
+    std::filesystem::remove_all(dir);
+    std::filesystem::copy(base / "good", dir, std::filesystem::copy_options::recursive);
+    std::string bytes = ReadFile(dir / k.file);
+    k.damage(&bytes);
+    WriteFile(dir / k.file, bytes);
+    const Status s = ResumeTraining(dir.string(), 0, false, &r);
+    EXPECT_EQ(s.code(), StatusCode::kInvalidArgument) << k.file << ": " << s.message();
+    EXPECT_NE(s.message().find(k.file), std::string::npos) << s.message();
+    EXPECT_NE(s.message().find(k.says), std::string::npos) << s.message();
+  }
+  std::filesystem::remove_all(base);
 }
 
 TEST(TrainerTest, InvalidConfigurationsNameTheOption) {

@@ -163,9 +163,12 @@ class ReplayMemory {
   /// Precondition: size() > 0.
   void Sample(Rng& rng, Batch* batch) const;
 
-  /// Writes the stored entries (binary) so that Load restores the memory exactly.
+  /// Writes the stored entries (binary, "BPQLRPL1", with a checksum trailer, atomically) so
+  /// that Load restores the memory exactly. The message of a failure names `path`.
   Status Save(const std::string& path) const;
-  /// Reads what Save wrote for a memory of the same dimensions and capacity.
+  /// Reads what Save wrote for a memory of the same dimensions and capacity. A damaged,
+  /// truncated or mismatched file, or one with a non-finite entry, is refused (InvalidArgument
+  /// naming `path`) and leaves the memory empty.
   Status Load(const std::string& path);
 
  private:

@@ -137,6 +137,9 @@ class ActuatorNoise final : public Environment {
   int max_episode_steps() const override { return inner_->max_episode_steps(); }
   void Reset(std::uint64_t seed, double* obs) override;
   StepResult Step(const double* action, double* obs) override;
+  /// The noise generator, so that a training run can save its state in a resume point and
+  /// continue the same noise after a restart.
+  Rng& noise_rng() { return rng_; }
 
  private:
   std::unique_ptr<Environment> inner_;

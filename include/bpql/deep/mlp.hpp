@@ -12,6 +12,7 @@
 // (which it takes from malloc) are sure to come from the heap, not from fresh mmap'd pages.
 #pragma once
 
+#include <cstdint>
 #include <iosfwd>
 #include <string>
 #include <vector>
@@ -90,10 +91,16 @@ class Mlp {
   Eigen::Map<const Matrix> W(int l) const;
   Eigen::Map<const Vector> b(int l) const;
 
-  /// Writes sizes and parameters in a small binary format ("BPQLMLP1").
+  /// Writes sizes and parameters in a small binary format ("BPQLMLP1"). A parameter that is
+  /// NaN or infinite is refused (NonFinite) before anything is written.
   Status Save(std::ostream& out) const;
-  /// Reads what Save wrote; fails with a message when the file is not such a network.
-  Status Load(std::istream& in);
+  /// Reads what Save wrote; fails with a message when the stream is not such a network, its
+  /// sizes need more than `max_bytes` (checked before allocating), or a parameter is not
+  /// finite. On failure this network is unchanged.
+  Status Load(std::istream& in, std::uint64_t max_bytes = ~std::uint64_t{0});
+  /// Save/Load through a file with a checksum trailer (WriteChecksummedFile in
+  /// run_folder.hpp), written atomically; a damaged or truncated file is refused on load with
+  /// its path in the message.
   Status SaveFile(const std::string& path) const;
   Status LoadFile(const std::string& path);
 
@@ -122,7 +129,10 @@ class Adam {
   /// One step on `params` along `grad` (same size as n). Allocation-free.
   void Step(Vector& params, const Vector& grad);
   long steps() const { return t_; }
+  /// Step count and moments ("BPQLADM1"); non-finite moments are refused (NonFinite).
   Status Save(std::ostream& out) const;
+  /// Reads what Save wrote for the same parameter count; refuses non-finite moments and
+  /// leaves this optimiser unchanged on failure.
   Status Load(std::istream& in);
 
  private:

@@ -30,6 +30,7 @@ struct TrainConfig {
   bool random_start_actions = false;  // first d actions of an episode random, not no-ops
   AgentConfig agent;           // hyperparameters; dimensions and delay are filled in by Train
   std::string run_dir;         // where to write config.json, eval.csv, losses.csv, checkpoint/
+  bool overwrite = false;      // run_dir may hold a run already: its files are removed first
   bool progress = false;       // a progress line on stderr, about once a second
 };
 
@@ -44,20 +45,37 @@ struct TrainResult {
   long updates = 0;
   double seconds = 0.0;
   double steps_per_second = 0.0;
+  std::string repairs;  // ResumeTraining: what it found half done by a kill and repaired, a line each
 };
 
 /// Checks `config` for values Train cannot run with; the message names the option.
 Status ValidateTrainConfig(const TrainConfig& config);
 
-/// Runs the protocol above. Writes the run folder when config.run_dir is not empty (creating
-/// it; existing files are overwritten).
+/// Runs the protocol above. Writes the run folder when config.run_dir is not empty, creating
+/// it. The folder survives a kill at any instant (see run_folder.hpp): config.json and the
+/// CSV headers are written atomically, CSV rows are appended whole, checkpoint/ (at each
+/// evaluation) and resume/ (a first one at step 0, then at the first episode boundary after
+/// each evaluation) are staged aside and swapped in whole, every binary file has a checksum.
+/// Refusals (InvalidArgument): run_dir already holds a run and config.overwrite is false
+/// (with overwrite, its run files are removed first); another process holds run_dir's lock
+/// (DIR/.lock, held for the whole run). A non-finite loss, evaluation or parameter stops the
+/// run with NonFinite naming the step and the quantity, before anything of it is written, so
+/// the last checkpoint and resume point are good ones. A write failure (e.g. a full disk) is
+/// IoError naming the file; the previous resume point stays whole.
 Status Train(const TrainConfig& config, TrainResult* result);
 
 /// Continues the run in `run_dir` (written by Train) from its latest resume point up to
 /// `steps` agent steps in total (0: the steps in its config.json; other settings always come
-/// from config.json). Resume points are taken at the first episode boundary after each
-/// evaluation (run_dir/resume/); the steps after it are run again, deterministically, so the
-/// run folder ends up identical to that of an uninterrupted run of the same length.
+/// from config.json and must match those the resume point recorded). Resume points are taken
+/// at step 0 and at the first episode boundary after each evaluation (run_dir/resume/); the
+/// steps after it are run again, deterministically (the generators of actions, updates and
+/// actuator noise included), so the run folder ends up byte-identical to that of an
+/// uninterrupted run of the same length. Takes the folder's lock, then repairs what a kill
+/// left half done (result->repairs says what; also printed when `progress`; a run killed
+/// after writing config.json but before its first resume point starts again), then rewrites
+/// eval.csv, losses.csv and config.json atomically back to the resume point (a row cut by
+/// a kill is dropped). A damaged, truncated or non-finite resume file, or missing CSV rows,
+/// is refused with InvalidArgument naming the file.
 Status ResumeTraining(const std::string& run_dir, long steps, bool progress, TrainResult* result);
 
 /// Returns of a uniformly random policy in the same delayed task and on the same evaluation
