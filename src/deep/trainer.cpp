@@ -460,6 +460,7 @@ Status RunTraining(const TrainConfig& config, RunFolderLock* held, TrainResult* 
     // The rows the resume point counts on reach the disk before it does.
     BPQL_RETURN_IF_ERROR(eval_csv.Sync());
     BPQL_RETURN_IF_ERROR(loss_csv.Sync());
+    BPQL_RETURN_IF_ERROR(StageFolder(resume_tmp));  // whatever a failed save left there goes
     BPQL_RETURN_IF_ERROR(StageFolder(resume_tmp + "/agent"));
     BPQL_RETURN_IF_ERROR(at_step(step, agent->Save(resume_tmp + "/agent")));
     BPQL_RETURN_IF_ERROR(agent->SaveReplay(resume_tmp + "/replay.bin"));

@@ -193,19 +193,21 @@ TEST_F(TrainRunFolderCliTest, AKillAtEverySavePointThenResumeGivesTheUninterrupt
 TEST_F(TrainRunFolderCliTest, KillNineAtRandomMomentsThenResumeGivesTheUninterruptedRun) {
   const fs::path dir = base_ / "run", log = base_ / "log";
   std::mt19937 random(static_cast<unsigned>(getpid()));
-  std::string args = "train " + kTiny + " --out " + dir.string();
+  std::string args = "train " + kTiny + " --out " + dir.string(), delays;
   for (int round = 0; round < 3; ++round) {
     const pid_t pid = Spawn(args, "", 0, log);
     // The moment is random; waiting for config.json only makes sure the run has started
     // (the property holds for any moment, including after the run has finished).
     while (!fs::exists(dir / "config.json") && waitpid(pid, nullptr, WNOHANG) == 0) usleep(1000);
-    usleep(std::uniform_int_distribution<unsigned>(0, 60000)(random));
+    const unsigned delay = std::uniform_int_distribution<unsigned>(0, 60000)(random);
+    delays += std::to_string(delay) + " us ";
+    usleep(delay);
     kill(pid, SIGKILL);
     Wait(pid);
     args = "train --quiet --resume " + dir.string();
   }
-  ASSERT_EQ(RunCli(args, "", log), 0) << ReadFile(log);
-  EXPECT_EQ(Differences(straight_, Tree(dir)), "");
+  ASSERT_EQ(RunCli(args, "", log), 0) << ReadFile(log) << " (killed after " << delays << ")";
+  EXPECT_EQ(Differences(straight_, Tree(dir)), "") << "killed after " << delays;
 }
 
 // --out on an existing run is refused (exit 2) unless --overwrite, which leaves no stale file.
