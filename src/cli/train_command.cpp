@@ -139,6 +139,7 @@ int RunTrain(const std::vector<std::string>& args) {
       ("replay", po::value(&c.agent.replay_capacity)->default_value(c.agent.replay_capacity), "replay memory capacity")
       ("alpha", po::value(&c.agent.initial_alpha)->default_value(c.agent.initial_alpha), "initial temperature (tuned towards entropy -|A|)")
       ("out", po::value(&c.run_dir), "run folder to write (required unless --resume)")
+      ("overwrite", po::bool_switch(&c.overwrite), "--out may name a folder holding a run: its run files are removed first")
       ("resume", po::value<std::string>(), "continue the run in this folder exactly, up to --steps in total (its other options come from its config.json)")
       ("threads", po::value<int>()->default_value(1), "threads inside each update: 1 or 2 (the twin critics side by side)")
       ("memory-limit", po::value(&memory_limit)->value_name("SIZE"), "refuse runs whose memory estimate is above SIZE (e.g. 8G); default: the machine's available memory")
