@@ -76,6 +76,16 @@ Status ParseMdp(const json& doc, const std::string& source, FiniteMdp* mdp) {
   if (!(out.discount > 0.0 && out.discount < 1.0))
     return Status::InvalidArgument(fmt::format("{}: discount: {} is not in (0, 1)", source, out.discount));
   const int n = out.num_states, m = out.num_actions;
+  // The shape of the rewards table first: n rows of m numbers bound n and m by the size of the
+  // file before SetTransitions allocates m matrices of n rows (num_actions 2^30 with an empty
+  // transition list would otherwise ask for tens of GiB).
+  if (!doc.contains("rewards") || !doc["rewards"].is_array() || doc["rewards"].size() != static_cast<std::size_t>(n))
+    return Status::InvalidArgument(fmt::format("{}: rewards: must be {} rows of {} numbers", source, n, m));
+  for (int s = 0; s < n; ++s) {
+    const json& row = doc["rewards"][s];
+    if (!row.is_array() || row.size() != static_cast<std::size_t>(m))
+      return Status::InvalidArgument(fmt::format("{}: rewards[{}]: must be {} numbers", source, s, m));
+  }
   if (!doc.contains("transitions") || !doc["transitions"].is_array())
     return Status::InvalidArgument(fmt::format("{}: transitions: must be an array of [s, a, s_next, p]", source));
   std::vector<TransitionEntry> entries;
@@ -100,13 +110,9 @@ Status ParseMdp(const json& doc, const std::string& source, FiniteMdp* mdp) {
     entries.push_back({static_cast<int>(s), static_cast<int>(a), static_cast<int>(s2), p});
   }
   SetTransitions(out, entries);
-  if (!doc.contains("rewards") || !doc["rewards"].is_array() || doc["rewards"].size() != static_cast<std::size_t>(n))
-    return Status::InvalidArgument(fmt::format("{}: rewards: must be {} rows of {} numbers", source, n, m));
   out.rewards.resize(n, m);
   for (int s = 0; s < n; ++s) {
     const json& row = doc["rewards"][s];
-    if (!row.is_array() || row.size() != static_cast<std::size_t>(m))
-      return Status::InvalidArgument(fmt::format("{}: rewards[{}]: must be {} numbers", source, s, m));
     for (int a = 0; a < m; ++a)
       BPQL_RETURN_IF_ERROR(GetNumber(row[a], source, fmt::format("rewards[{}][{}]", s, a), &out.rewards(s, a)));
   }
@@ -231,9 +237,12 @@ Status ReadWeightsFile(const std::string& path, std::int64_t size, Eigen::Vector
     BPQL_RETURN_IF_ERROR(GetNumber((*arr)[i], path, fmt::format("weights[{}]", i), &w[i]));
     if (w[i] < 0.0) return Status::InvalidArgument(fmt::format("{}: weights[{}]: {} is negative", path, i, w[i]));
   }
-  const double total = w.sum();
-  if (!(total > 0.0)) return Status::InvalidArgument(fmt::format("{}: weights: all zero", path));
-  *weights = w / total;
+  // Scaled by the largest weight before summing: the sum of large finite weights (eight of
+  // 1e308) overflows to infinity, and dividing by it would turn every weight into 0.
+  const double largest = w.maxCoeff();
+  if (!(largest > 0.0)) return Status::InvalidArgument(fmt::format("{}: weights: all zero", path));
+  w /= largest;
+  *weights = w / w.sum();
   return Status::Ok();
 }
 

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <filesystem>
 
 #include "bpql/policy.hpp"
@@ -27,6 +29,34 @@ TEST(MdpIoTest, DuplicateTransitionEntriesAddUp) {
   ASSERT_TRUE(ParseMdp(doc, "dup", &mdp).ok());
   EXPECT_DOUBLE_EQ(mdp.P(0).coeff(0, 1), 1.0);
   EXPECT_DOUBLE_EQ(mdp.initial[0], 0.5);  // default uniform
+}
+
+// Issue 10 (fuzz/mdp_fuzz.cpp replaces numbers by 2^30): huge declared sizes with an empty
+// transition list made the parser allocate m sparse matrices of n rows (2^30 actions: tens of GiB) before it looked at
+// the rewards table, whose shape bounds n and m by the size of the file.
+TEST(MdpIoTest, HugeDeclaredSizesAreRefusedBeforeAllocating) {
+  for (const char* sizes : {R"("num_states": 2, "num_actions": 1073741824)", R"("num_states": 1073741824, "num_actions": 2)",
+                            R"("num_states": 1073741824, "num_actions": 1073741824)"}) {
+    const auto doc = nlohmann::json::parse(std::string(R"({"format":"bpql-mdp/1",)") + sizes +
+                                           R"(,"discount":0.5,"transitions":[],"rewards":[[0,0],[1,1]]})");
+    FiniteMdp mdp;
+    const Status s = ParseMdp(doc, "huge.json", &mdp);
+    ASSERT_FALSE(s.ok()) << sizes;
+    EXPECT_NE(s.message().find("huge.json: rewards"), std::string::npos) << s.message();
+  }
+}
+
+// Issue 10 (fuzz/weights_fuzz.cpp replaces numbers by 1e308): eight weights of 1e308 summed
+// to infinity and were all normalised to 0, and the reader reported success.
+TEST(MdpIoTest, LargeFiniteWeightsNormaliseWithoutOverflow) {
+  const auto path = (std::filesystem::temp_directory_path() / ("bpql_weights_" + std::to_string(::getpid()) + ".json")).string();
+  ASSERT_TRUE(WriteFileAtomically(path, "[1e308, 1e308, 1e308, 1e308, 1e308, 1e308, 1e308, 5e307]").ok());
+  Eigen::VectorXd w;
+  ASSERT_TRUE(ReadWeightsFile(path, 8, &w).ok());
+  std::filesystem::remove(path);
+  EXPECT_NEAR(w.sum(), 1.0, 1e-12);
+  EXPECT_NEAR(w[0], 1.0 / 7.5, 1e-12);
+  EXPECT_NEAR(w[7], 0.5 / 7.5, 1e-12);
 }
 
 TEST(MdpIoTest, PolicyRoundTripAndAtomicWrite) {
