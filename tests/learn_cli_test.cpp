@@ -1,5 +1,6 @@
 // End-to-end checks of `bpql learn` and `bpql sweep` through the real executable.
 #include <gtest/gtest.h>
+#include <unistd.h>
 #include <nlohmann/json.hpp>
 
 #include <cstdlib>
@@ -7,6 +8,8 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+
+#include "cli_run.hpp"
 
 namespace {
 
@@ -21,7 +24,7 @@ class LearnCliTest : public ::testing::Test {
  protected:
   void SetUp() override {
     dir_ = fs::temp_directory_path() /
-           ("bpql_learn_cli_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+           ("bpql_learn_cli_" + std::to_string(::getpid()) + "_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -29,11 +32,12 @@ class LearnCliTest : public ::testing::Test {
   std::string Path(const std::string& name) const { return (dir_ / name).string(); }
   CliRun Bpql(const std::string& args) const {
     const std::string err = Path("stderr.txt");
-    const std::string command = std::string(BPQL_CLI_PATH) + " " + args + " > " + Path("stdout.txt") + " 2> " + err;
+    const std::string command = bpql::testing::CliPath() + " " + args + " > " + Path("stdout.txt") + " 2> " + err;
     const int raw = std::system(command.c_str());
     std::ifstream in(err);
     std::stringstream text;
     text << in.rdbuf();
+    bpql::testing::ExpectNoSanitizerReport(args, text.str());
     return {WEXITSTATUS(raw), text.str()};
   }
   static nlohmann::json ReadJson(const std::string& path) {

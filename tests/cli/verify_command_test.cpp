@@ -11,6 +11,7 @@
 
 #include "bpql/mdp_io.hpp"
 #include "bpql/policy.hpp"
+#include "cli_run.hpp"
 #include "dense_reference.hpp"
 #include "random_cases.hpp"
 #include "test_util.hpp"
@@ -43,10 +44,12 @@ class CliTest : public ::testing::Test {
   void TearDown() override { fs::remove_all(dir_); }
 
   RunResult Run(const std::string& args) {
-    const std::string cmd = std::string(BPQL_CLI_PATH) + " " + args + " >" + (dir_ / "out").string() + " 2>" +
+    const std::string cmd = testing::CliPath() + " " + args + " >" + (dir_ / "out").string() + " 2>" +
                             (dir_ / "err").string();
     const int raw = std::system(cmd.c_str());
-    return {WIFEXITED(raw) ? WEXITSTATUS(raw) : -1, ReadAll(dir_ / "out"), ReadAll(dir_ / "err")};
+    RunResult r{WIFEXITED(raw) ? WEXITSTATUS(raw) : -1, ReadAll(dir_ / "out"), ReadAll(dir_ / "err")};
+    testing::ExpectNoSanitizerReport(args, r.err);
+    return r;
   }
   std::string Write(const std::string& name, const std::string& text) {
     std::ofstream(dir_ / name) << text;
