@@ -11,7 +11,7 @@ common=(--env cartpole --start-actions random --steps 50000 --warmup 1000 --upda
 for seed in 0 1 2; do
   for d in 15 25; do
     for algo in bpql augmented-sac; do
-      "$build/bpql" train --algo "$algo" --obs-delay "$d" --seed "$seed" "${common[@]}" --out "$out/$algo-d$d-s$seed"
+      "$build/bpql" train --algo "$algo" --obs-delay "$d" --seed "$seed" "${common[@]}" --overwrite --out "$out/$algo-d$d-s$seed"
     done
   done
 done

@@ -8,10 +8,10 @@ out=${2:-runs/pendulum}
 mkdir -p "$out"
 common=(--env pendulum --steps 20000 --warmup 1000 --update-after 1000 --update-every 1 --eval-every 2000 --eval-episodes 10 --hidden 64,64 --model-hidden 64,64 --quiet)
 for seed in 0 1 2; do
-  "$build/bpql" train --algo sac --seed "$seed" "${common[@]}" --out "$out/sac-d0-s$seed"
+  "$build/bpql" train --algo sac --seed "$seed" "${common[@]}" --overwrite --out "$out/sac-d0-s$seed"
   for d in 3 6 9; do
     for algo in bpql augmented-sac delayed-sac normal-sac; do
-      "$build/bpql" train --algo "$algo" --obs-delay "$d" --seed "$seed" "${common[@]}" --out "$out/$algo-d$d-s$seed"
+      "$build/bpql" train --algo "$algo" --obs-delay "$d" --seed "$seed" "${common[@]}" --overwrite --out "$out/$algo-d$d-s$seed"
     done
   done
 done

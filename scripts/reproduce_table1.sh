@@ -50,10 +50,15 @@ for task in $TASKS; do
           continue
         fi
         start=$(date +%s)
-        # shellcheck disable=SC2086
-        "$bpql" train --env "$task" --algo "$algo" --obs-delay "$d" --seed "$seed" --steps "$STEPS" \
-          --hidden "$HIDDEN" --model-hidden "$HIDDEN" --eval-every "$EVAL_EVERY" --eval-episodes "$EVAL_EPISODES" \
-          --warmup "$WARMUP" --update-every "$UPDATE_EVERY" --actuator-noise "$NOISE" --quiet $EXTRA --out "$dir"
+        if [ -f "$dir/config.json" ]; then
+          # An interrupted run: continue it exactly from its resume point.
+          "$bpql" train --resume "$dir" --steps "$STEPS" --quiet
+        else
+          # shellcheck disable=SC2086
+          "$bpql" train --env "$task" --algo "$algo" --obs-delay "$d" --seed "$seed" --steps "$STEPS" \
+            --hidden "$HIDDEN" --model-hidden "$HIDDEN" --eval-every "$EVAL_EVERY" --eval-episodes "$EVAL_EPISODES" \
+            --warmup "$WARMUP" --update-every "$UPDATE_EVERY" --actuator-noise "$NOISE" --quiet $EXTRA --out "$dir"
+        fi
         seconds=$(($(date +%s) - start))
         echo "$name,$STEPS,$seconds" >> "$log"
         echo "$name: $seconds s"
