@@ -401,6 +401,32 @@ TEST(TrainerTest, DamagedResumeFilesAreRefusedNamingTheFile) {
   std::filesystem::remove_all(base);
 }
 
+// The half states a kill can leave between the two renames of a folder replacement (where
+// the file system has no atomic exchange): resume/ absent beside a complete resume.tmp/ and
+// resume.old/, or a half-staged checkpoint.tmp/. --resume repairs them, says so, and ends
+// with the uninterrupted run's folder.
+TEST(TrainerTest, ResumeRepairsAFolderLeftBetweenTwoRenames) {
+  const auto base = ScratchRoot() / ("bpql_halfway_" + std::to_string(getpid()));
+  std::filesystem::remove_all(base);
+  TrainResult r;
+  ASSERT_TRUE(Train(TinyRun(base / "straight"), &r).ok());
+  TrainConfig c = TinyRun(base / "run");
+  c.steps = 450;
+  ASSERT_TRUE(Train(c, &r).ok());
+  const auto dir = base / "run";
+  std::filesystem::rename(dir / "resume", dir / "resume.tmp");
+  std::filesystem::create_directories(dir / "resume.old");
+  WriteFile(dir / "resume.old" / "state.json", "the replaced one");
+  std::filesystem::create_directories(dir / "checkpoint.tmp");
+  WriteFile(dir / "checkpoint.tmp" / "actor.bin", "half");
+  const Status s = ResumeTraining(dir.string(), 600, false, &r);
+  ASSERT_TRUE(s.ok()) << s.message();
+  EXPECT_NE(r.repairs.find("resume: the interrupted replacement completed"), std::string::npos) << r.repairs;
+  EXPECT_NE(r.repairs.find("checkpoint.tmp: removed"), std::string::npos) << r.repairs;
+  EXPECT_EQ(Differences(Tree(base / "straight"), Tree(dir)), "");
+  std::filesystem::remove_all(base);
+}
+
 TEST(TrainerTest, InvalidConfigurationsNameTheOption) {
   TrainConfig c = SmallPendulum(Algorithm::kSac, 3, 100);
   Status s = ValidateTrainConfig(c);
