@@ -31,6 +31,8 @@ std::vector<Adam*> Optimizers(const AgentParts& p) {
 }  // namespace
 
 Status SaveAgentState(const std::string& dir, const AgentParts& parts) {
+  // Test hook (run_folder.hpp): a diverged actor, to check that it is refused below.
+  if (FaultPoison("nan-params")) parts.actor->params()[0] = std::nanf("");
   for (const auto& [name, net] : Networks(parts)) BPQL_RETURN_IF_ERROR(net->SaveFile(dir + "/" + name));
   return WriteChecksummedFile(dir + "/optimizer.bin", [&parts](std::ostream& out) {
     for (const Adam* adam : Optimizers(parts)) BPQL_RETURN_IF_ERROR(adam->Save(out));

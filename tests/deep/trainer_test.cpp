@@ -323,10 +323,13 @@ TEST(TrainerTest, NonFiniteTrainingStopsAndKeepsTheLastGoodFiles) {
   ASSERT_TRUE(Train(TinyRun(base / "straight"), &r).ok());
   struct Case {
     const char* fault;
-    const char* says;
+    std::string says;
   };
   for (const Case& k : {Case{"nan-loss:300", "the critic loss of update 300 is nan"},
-                        Case{"nan-eval:2", "step 400: the evaluation's mean return is nan"}}) {
+                        Case{"nan-eval:2", "step 400: the evaluation's mean return is nan"},
+                        // Agent save 4 is the checkpoint at step 400 (after resume point 0, checkpoint 200, resume point 398).
+                        Case{"nan-params:4", "step 400: " + (base / "poisoned" / "checkpoint.tmp" / "actor.bin").string() +
+                                                 ": network: parameter 0 is nan"}}) {
     const auto dir = base / "poisoned";
     std::filesystem::remove_all(dir);
     SetFaultPointForTesting(k.fault);

@@ -36,8 +36,9 @@ namespace bpql::deep {
 ///   csv-row              half of a CSV row written (eval.csv or losses.csv), before the rest
 ///   resume-csv-rewritten --resume: eval.csv rewritten, losses.csv and config.json not yet
 ///   lock-held            the run folder is locked and about to be written (meant for :stop)
-/// and two points that poison instead of killing (FaultPoison): nan-loss (the critic loss of
-/// that update becomes NaN) and nan-eval (the mean return of that evaluation becomes NaN).
+/// and points that poison instead of killing (FaultPoison): nan-loss (the critic loss of that
+/// update becomes NaN), nan-eval (the mean return of that evaluation becomes NaN) and
+/// nan-params (at that agent save, the actor's first parameter becomes NaN before it is written).
 void FaultPoint(const char* name);
 /// For the poison points: true on the <count>-th arrival at `name` when it is armed.
 bool FaultPoison(const char* name);
