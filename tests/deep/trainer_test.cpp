@@ -323,10 +323,13 @@ TEST(TrainerTest, NonFiniteTrainingStopsAndKeepsTheLastGoodFiles) {
   ASSERT_TRUE(Train(TinyRun(base / "straight"), &r).ok());
   struct Case {
     const char* fault;
-    const char* says;
+    std::string says;
   };
   for (const Case& k : {Case{"nan-loss:300", "the critic loss of update 300 is nan"},
-                        Case{"nan-eval:2", "step 400: the evaluation's mean return is nan"}}) {
+                        Case{"nan-eval:2", "step 400: the evaluation's mean return is nan"},
+                        // Agent save 4 is the checkpoint at step 400 (after resume point 0, checkpoint 200, resume point 398).
+                        Case{"nan-params:4", "step 400: " + (base / "poisoned" / "checkpoint.tmp" / "actor.bin").string() +
+                                                 ": network: parameter 0 is nan"}}) {
     const auto dir = base / "poisoned";
     std::filesystem::remove_all(dir);
     SetFaultPointForTesting(k.fault);
@@ -398,6 +401,32 @@ TEST(TrainerTest, DamagedResumeFilesAreRefusedNamingTheFile) {
     EXPECT_NE(s.message().find(k.file), std::string::npos) << s.message();
     EXPECT_NE(s.message().find(k.says), std::string::npos) << s.message();
   }
+  std::filesystem::remove_all(base);
+}
+
+// The half states a kill can leave between the two renames of a folder replacement (where
+// the file system has no atomic exchange): resume/ absent beside a complete resume.tmp/ and
+// resume.old/, or a half-staged checkpoint.tmp/. --resume repairs them, says so, and ends
+// with the uninterrupted run's folder.
+TEST(TrainerTest, ResumeRepairsAFolderLeftBetweenTwoRenames) {
+  const auto base = ScratchRoot() / ("bpql_halfway_" + std::to_string(getpid()));
+  std::filesystem::remove_all(base);
+  TrainResult r;
+  ASSERT_TRUE(Train(TinyRun(base / "straight"), &r).ok());
+  TrainConfig c = TinyRun(base / "run");
+  c.steps = 450;
+  ASSERT_TRUE(Train(c, &r).ok());
+  const auto dir = base / "run";
+  std::filesystem::rename(dir / "resume", dir / "resume.tmp");
+  std::filesystem::create_directories(dir / "resume.old");
+  WriteFile(dir / "resume.old" / "state.json", "the replaced one");
+  std::filesystem::create_directories(dir / "checkpoint.tmp");
+  WriteFile(dir / "checkpoint.tmp" / "actor.bin", "half");
+  const Status s = ResumeTraining(dir.string(), 600, false, &r);
+  ASSERT_TRUE(s.ok()) << s.message();
+  EXPECT_NE(r.repairs.find("resume: the interrupted replacement completed"), std::string::npos) << r.repairs;
+  EXPECT_NE(r.repairs.find("checkpoint.tmp: removed"), std::string::npos) << r.repairs;
+  EXPECT_EQ(Differences(Tree(base / "straight"), Tree(dir)), "");
   std::filesystem::remove_all(base);
 }
 
