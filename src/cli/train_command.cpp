@@ -186,9 +186,12 @@ int RunTrain(const std::vector<std::string>& args) {
     const std::string dir = vm["resume"].as<std::string>();
     const std::string config_path = (std::filesystem::path(dir) / "config.json").string();
     deep::TrainConfig stored;
-    s = deep::ReadTrainConfigFile(config_path, &stored);
-    if (s.ok()) s = CheckResumeSettings(vm, c, dir, config_path, stored);
-    if (s.ok() && !memory_limit.empty()) {
+    // Settings given with --resume are compared with the run's. A folder whose config.json
+    // cannot be read yet (a run that holds the lock, a half-made folder) is left to
+    // ResumeTraining, which takes the lock first and reports what it finds.
+    const bool readable = deep::ReadTrainConfigFile(config_path, &stored).ok();
+    s = readable ? CheckResumeSettings(vm, c, dir, config_path, stored) : Status::Ok();
+    if (s.ok() && readable && !memory_limit.empty()) {
       stored.memory_limit_bytes = c.memory_limit_bytes;
       s = deep::ValidateTrainConfig(stored);
     }

@@ -168,7 +168,9 @@ TEST(MlpTest, NetworkFilesAreChecksummedAndNonFiniteParametersRefused) {
   std::memcpy(huge.data() + 16, &big, 4);
   std::stringstream huge_stream(huge);
   s = loaded.Load(huge_stream, huge.size());
-  EXPECT_NE(s.message().find("more than the file holds"), std::string::npos) << s.message();
+  // Refused from the sizes alone (by the size check or the file-length check), before allocating.
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("parameters"), std::string::npos) << s.message();
   std::remove(path.c_str());
 }
 
