@@ -125,8 +125,10 @@ Status ParseByteSize(const std::string& text, const std::string& option, std::ui
     default: break;
   }
   double value;
-  if (!ParseNumber(digits, &value) || value < 0)
-    return Status::InvalidArgument(fmt::format("{}: '{}' is not a size like 512M or 8G", option, text));
+  // from_chars accepts "nan" and "inf"; a size must be a finite number of bytes that a
+  // 64-bit count holds (the cast of anything else is undefined).
+  if (!ParseNumber(digits, &value) || !(value > 0) || !(value * static_cast<double>(scale) < 1.8e19))
+    return Status::InvalidArgument(fmt::format("{}: '{}' is not a positive size like 512M or 8G", option, text));
   *bytes = static_cast<std::uint64_t>(value * static_cast<double>(scale));
   return Status::Ok();
 }

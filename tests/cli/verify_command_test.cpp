@@ -296,6 +296,8 @@ TEST_F(CliTest, OptionsOutsideTheirRangeAreRefusedUpFront) {
       {"--direct-limit -1", "--direct-limit"},        {"--alpha nan", "--alpha"},
       {"--alpha -1", "--alpha"},                      {"--json ''", "--json"},
       {"--write-mdp ''", "--write-mdp"},              {"--delay -1", "--delay"},
+      {"--memory-limit nan", "--memory-limit"},       {"--memory-limit infG", "--memory-limit"},
+      {"--memory-limit 1e30G", "--memory-limit"},     {"--memory-limit 0", "--memory-limit"},
   };
   for (const auto& [bad, option] : cases) {
     const RunResult r = Run(std::string("verify --toy two-state --delay 1 ") + bad);
