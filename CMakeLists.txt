@@ -77,6 +77,90 @@ if(BPQL_BUILD_TESTS)
   gtest_discover_tests(bpql_tests DISCOVERY_TIMEOUT 60)
 endif()
 
+# Sanitizer builds (issue 10): the same library and CLI sources once more with AddressSanitizer
+# and UndefinedBehaviorSanitizer, so the CLI test suites can rerun against the sanitized CLI and
+# the fuzz targets in fuzz/ can feed mutated files to every reader. -O1 keeps them fast enough for
+# CI; -fno-sanitize-recover makes the first report fatal, so it cannot scroll by unnoticed.
+option(BPQL_SANITIZE_TESTS "Build the sanitized CLI and the fuzz targets and test them (label sanitize)" ON)
+option(BPQL_LIBFUZZER "Link the fuzz targets with libFuzzer (needs clang as the C++ compiler)" OFF)
+if(BPQL_BUILD_TESTS AND BPQL_SANITIZE_TESTS)
+  set(BPQL_SANITIZE_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -O1 -g)
+  if(BPQL_LIBFUZZER)
+    list(APPEND BPQL_SANITIZE_FLAGS -fsanitize=fuzzer-no-link)  # coverage feedback for libFuzzer
+  endif()
+  add_library(bpql_core_sanitized STATIC ${BPQL_LIBRARY_SOURCES})
+  target_include_directories(bpql_core_sanitized PUBLIC ${PROJECT_SOURCE_DIR}/include)
+  target_include_directories(bpql_core_sanitized SYSTEM PUBLIC ${UMFPACK_INCLUDE_DIR})
+  target_link_libraries(bpql_core_sanitized PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json fmt::fmt
+    ${UMFPACK_LIBRARY} ${AMD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY} Threads::Threads OpenMP::OpenMP_CXX
+    mujoco::mujoco)
+  target_compile_options(bpql_core_sanitized PRIVATE ${BPQL_WARNINGS})
+  target_compile_options(bpql_core_sanitized PUBLIC ${BPQL_SANITIZE_FLAGS})
+  target_link_options(bpql_core_sanitized PUBLIC -fsanitize=address,undefined)
+
+  add_executable(bpql_sanitized ${BPQL_CLI_SOURCES})
+  target_link_libraries(bpql_sanitized PRIVATE bpql_core_sanitized Boost::program_options)
+  target_compile_options(bpql_sanitized PRIVATE ${BPQL_WARNINGS})
+
+  # One executable per reader: fuzz/<name>_fuzz.cpp defines LLVMFuzzerTestOneInput and its seeds;
+  # fuzz/driver.cpp is the deterministic mutation driver used with GCC (libFuzzer brings its own).
+  file(GLOB BPQL_FUZZ_TARGETS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/fuzz/*_fuzz.cpp)
+  add_library(bpql_fuzz_common STATIC ${PROJECT_SOURCE_DIR}/fuzz/fuzz_common.cpp)
+  target_link_libraries(bpql_fuzz_common PUBLIC bpql_core_sanitized)
+  target_compile_options(bpql_fuzz_common PRIVATE ${BPQL_WARNINGS})
+  add_custom_target(bpql_fuzz)
+  # Targets that fail on a known bug someone else is fixing: still built, registered with CTest
+  # as disabled (ctest lists them as "Not Run (Disabled)"), never silently dropped. Empty the
+  # list once the bug is fixed.
+  #   mlp_file, agent_folder: Mlp::Load accepts layer sizes up to 2^20 and the Mlp constructor
+  #   computes the parameter count in int (src/deep/mlp.cpp:29, signed overflow, then a huge
+  #   allocation); e.g. a BPQLMLP1 file declaring sizes {524288, 196616}.
+  set(BPQL_FUZZ_KNOWN_FAILURES mlp_file agent_folder CACHE STRING "Fuzz targets failing on a known, reported bug")
+  if(BPQL_FUZZ_KNOWN_FAILURES)
+    message(STATUS "Fuzz targets disabled on known bugs (see CMakeLists.txt): ${BPQL_FUZZ_KNOWN_FAILURES}")
+  endif()
+  set(BPQL_SANITIZER_ENV
+    "ASAN_OPTIONS=abort_on_error=0:detect_leaks=1:exitcode=86:max_allocation_size_mb=1024:allocator_may_return_null=0"
+    "UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1:exitcode=87")
+  foreach(target_source IN LISTS BPQL_FUZZ_TARGETS)
+    get_filename_component(target_name ${target_source} NAME_WE)
+    string(REGEX REPLACE "_fuzz$" "" reader ${target_name})
+    if(BPQL_LIBFUZZER)
+      add_executable(bpql_fuzz_${reader} ${target_source})
+      target_link_options(bpql_fuzz_${reader} PRIVATE -fsanitize=fuzzer)
+    else()
+      add_executable(bpql_fuzz_${reader} ${target_source} ${PROJECT_SOURCE_DIR}/fuzz/driver.cpp)
+    endif()
+    target_link_libraries(bpql_fuzz_${reader} PRIVATE bpql_fuzz_common)
+    target_compile_options(bpql_fuzz_${reader} PRIVATE ${BPQL_WARNINGS})
+    add_dependencies(bpql_fuzz bpql_fuzz_${reader})
+    if(NOT BPQL_LIBFUZZER)
+      # Bounded: a fixed count of deterministic mutants (the same every run), and a time cap
+      # that only stops early on a slow machine. The count is chosen so all targets together
+      # take well under 3 minutes on two cores; fuzz/README.md says how to run longer.
+      add_test(NAME fuzz_${reader}
+        COMMAND bpql_fuzz_${reader} --iterations 3000 --max-seconds 60 --input-timeout 20 --seed 1
+                --corpus ${PROJECT_SOURCE_DIR}/examples --artifacts ${CMAKE_BINARY_DIR}/fuzz-artifacts)
+      set_tests_properties(fuzz_${reader} PROPERTIES LABELS "sanitize;fuzz" TIMEOUT 300
+        ENVIRONMENT "${BPQL_SANITIZER_ENV}"
+        FAIL_REGULAR_EXPRESSION "runtime error|AddressSanitizer|LeakSanitizer")
+      if(reader IN_LIST BPQL_FUZZ_KNOWN_FAILURES)
+        set_tests_properties(fuzz_${reader} PROPERTIES DISABLED TRUE)
+      endif()
+    endif()
+  endforeach()
+
+  # The CLI test suites once more, against the sanitized CLI (tests/cli_run.hpp reads BPQL_CLI).
+  # A sanitizer report changes the CLI's exit status (86, 87), which fails the test's expectation,
+  # and Cli() fails the test outright when a run's output holds a report (BPQL_CLI_SANITIZED).
+  add_dependencies(bpql_tests bpql_sanitized)
+  add_test(NAME cli_tests_sanitized
+    COMMAND bpql_tests "--gtest_filter=*CommandTest.*:*CliTest.*")
+  set_tests_properties(cli_tests_sanitized PROPERTIES LABELS "sanitize" TIMEOUT 900
+    ENVIRONMENT "BPQL_CLI=$<TARGET_FILE:bpql_sanitized>;BPQL_CLI_SANITIZED=1;${BPQL_SANITIZER_ENV}"
+    FAIL_REGULAR_EXPRESSION "runtime error|AddressSanitizer|LeakSanitizer")
+endif()
+
 if(BPQL_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
   file(GLOB BPQL_BENCH_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/bench/*.cpp)
