@@ -109,13 +109,10 @@ if(BPQL_BUILD_TESTS AND BPQL_SANITIZE_TESTS)
   target_link_libraries(bpql_fuzz_common PUBLIC bpql_core_sanitized)
   target_compile_options(bpql_fuzz_common PRIVATE ${BPQL_WARNINGS})
   add_custom_target(bpql_fuzz)
-  # Targets that fail on a known bug someone else is fixing: still built, registered with CTest
-  # as disabled (ctest lists them as "Not Run (Disabled)"), never silently dropped. Empty the
-  # list once the bug is fixed.
-  #   mlp_file, agent_folder: Mlp::Load accepts layer sizes up to 2^20 and the Mlp constructor
-  #   computes the parameter count in int (src/deep/mlp.cpp:29, signed overflow, then a huge
-  #   allocation); e.g. a BPQLMLP1 file declaring sizes {524288, 196616}.
-  set(BPQL_FUZZ_KNOWN_FAILURES mlp_file agent_folder CACHE STRING "Fuzz targets failing on a known, reported bug")
+  # Targets that fail on a known bug: still built, registered with CTest as disabled (ctest
+  # lists them as "Not Run (Disabled)"), never silently dropped. Empty while none is known
+  # (mlp_file and agent_folder were listed until Mlp::Load checked layer sizes, Mlp::CheckSizes).
+  set(BPQL_FUZZ_KNOWN_FAILURES "" CACHE STRING "Fuzz targets failing on a known, reported bug")
   if(BPQL_FUZZ_KNOWN_FAILURES)
     message(STATUS "Fuzz targets disabled on known bugs (see CMakeLists.txt): ${BPQL_FUZZ_KNOWN_FAILURES}")
   endif()
