@@ -82,7 +82,7 @@ TEST_F(TrainInputCommandTest, OversizedBuffersAreRefusedWithTheEstimate) {
   ExpectRefused("--batch 100000000 --replay 100000000", "--batch 100000000: minibatch matrices of 256 x 100000000");
   ExpectRefused("--batch 512 --replay 100", "--batch 512 is larger than --replay 100");
   ExpectRefused("--memory-limit 1M", "but only 1.0 MiB is available");
-  ExpectRefused("--memory-limit lots", "--memory-limit: 'lots' is not a size");
+  ExpectRefused("--memory-limit lots", "--memory-limit: 'lots' is not a positive size");
 }
 
 TEST_F(TrainInputCommandTest, NonFiniteAndOutOfRangeSettingsAreRefusedNamingTheOption) {

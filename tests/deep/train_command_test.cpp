@@ -120,7 +120,7 @@ pid_t Spawn(const std::string& args, const std::string& fault, long fsize, const
     setrlimit(RLIMIT_FSIZE, &limit);
   }
   std::vector<char*> argv;
-  std::string path = BPQL_CLI_PATH;
+  std::string path = bpql::testing::CliPath();
   argv.push_back(path.data());
   std::vector<std::string> copy = words;
   for (std::string& w : copy) argv.push_back(w.data());
