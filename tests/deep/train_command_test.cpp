@@ -18,6 +18,7 @@
 #include <gtest/gtest.h>
 
 #include "cli_run.hpp"
+#include "run_folder_files.hpp"
 
 namespace {
 
@@ -69,29 +70,9 @@ std::filesystem::path ScratchRoot() {
   return std::filesystem::temp_directory_path();
 }
 
-std::string ReadFile(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-}
-
-// Every file of a run folder (but its lock) by relative path, with its bytes.
-std::map<std::string, std::string> Tree(const fs::path& dir) {
-  std::map<std::string, std::string> files;
-  std::error_code ec;
-  for (const auto& e : fs::recursive_directory_iterator(dir, ec))
-    if (e.is_regular_file() && e.path().filename() != ".lock") files[fs::relative(e.path(), dir).string()] = ReadFile(e.path());
-  return files;
-}
-
-// Names of the files in which two trees differ (empty: byte-identical).
-std::string Differences(const std::map<std::string, std::string>& a, const std::map<std::string, std::string>& b) {
-  std::string out;
-  for (const auto& [name, text] : a)
-    if (!b.count(name) || b.at(name) != text) out += name + " ";
-  for (const auto& [name, text] : b)
-    if (!a.count(name)) out += name + "(extra) ";
-  return out;
-}
+using bpql::testing::Differences;
+using bpql::testing::ReadFile;
+using bpql::testing::Tree;
 
 std::vector<std::string> Words(const std::string& text) {
   std::vector<std::string> words;

@@ -15,6 +15,8 @@
 
 #include <gtest/gtest.h>
 
+#include "run_folder_files.hpp"
+
 #include "bpql/deep/run_files.hpp"
 
 namespace bpql::deep {
@@ -177,34 +179,14 @@ TEST(TrainerTest, RunFolderHoldsConfigCurveLossesAndCheckpoint) {
   std::filesystem::remove_all(dir);
 }
 
-std::string ReadFile(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-}
-
 void WriteFile(const std::filesystem::path& path, const std::string& text) {
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   out << text;
 }
 
-// Every file of a run folder (but its lock) by relative path, with its bytes.
-std::map<std::string, std::string> Tree(const std::filesystem::path& dir) {
-  std::map<std::string, std::string> files;
-  for (const auto& e : std::filesystem::recursive_directory_iterator(dir))
-    if (e.is_regular_file() && e.path().filename() != ".lock")
-      files[std::filesystem::relative(e.path(), dir).string()] = ReadFile(e.path());
-  return files;
-}
-
-// Names of the files in which two trees differ (empty: byte-identical).
-std::string Differences(const std::map<std::string, std::string>& a, const std::map<std::string, std::string>& b) {
-  std::string out;
-  for (const auto& [name, text] : a)
-    if (!b.count(name) || b.at(name) != text) out += name + " ";
-  for (const auto& [name, text] : b)
-    if (!a.count(name)) out += name + "(extra) ";
-  return out;
-}
+using bpql::testing::Differences;
+using bpql::testing::ReadFile;
+using bpql::testing::Tree;
 
 // A run of a few hundred steps with three evaluations and resume points (about 0.1 s).
 TrainConfig TinyRun(const std::filesystem::path& dir) {
