@@ -65,7 +65,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const std::size_t pick = data[0] % s.names.size();
   for (std::size_t k = 0; k < s.names.size(); ++k)
     if (k == pick)
-      fuzz::WriteInput("agent/" + s.names[k], data + 1, size - 1);
+      fuzz::WriteCheckpointInput("agent/" + s.names[k], data + 1, size - 1);
     else
       fuzz::WriteInput("agent/" + s.names[k], s.contents[k]);
   const Status status = s.agent->Load(s.dir);

@@ -1,5 +1,7 @@
 #include "fuzz_common.hpp"
 
+#include "bpql/deep/run_folder.hpp"
+
 #include <stdlib.h>
 #include <unistd.h>
 
@@ -52,6 +54,18 @@ std::string WriteInput(const std::string& name, const std::uint8_t* data, std::s
     std::abort();
   }
   return path;
+}
+
+std::string WriteCheckpointInput(const std::string& name, const std::uint8_t* data, std::size_t size) {
+  if (size % 2 != 0 || size < deep::kChecksumTrailerBytes) return WriteInput(name, data, size);
+  const std::size_t payload = size - deep::kChecksumTrailerBytes;
+  deep::Checksum checksum;
+  checksum.Update(data, payload);
+  std::string bytes(reinterpret_cast<const char*>(data), payload);
+  bytes += "BPQLSUM1";
+  for (const std::uint64_t word : {checksum.length(), checksum.Final()})
+    for (int b = 0; b < 8; ++b) bytes.push_back(static_cast<char>((word >> (8 * b)) & 0xff));
+  return WriteInput(name, bytes);
 }
 
 std::string WriteInput(const std::string& name, const std::string& text) {

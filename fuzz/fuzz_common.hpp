@@ -33,6 +33,11 @@ const std::string& WorkDir();
 /// the harness, not the reader, would be at fault.
 std::string WriteInput(const std::string& name, const std::uint8_t* data, std::size_t size);
 std::string WriteInput(const std::string& name, const std::string& text);
+/// For the checksummed checkpoint formats: an input of even size of at least 24 bytes has its
+/// last 24 bytes (a trailer, or what mutation made of one) replaced by a fresh checksum
+/// trailer over the rest, so mutants reach the parser behind the checksum; an odd-sized
+/// input is written as it is, so the trailer check itself is fuzzed too.
+std::string WriteCheckpointInput(const std::string& name, const std::uint8_t* data, std::size_t size);
 /// The whole of a file the harness wrote (aborts on failure).
 std::string ReadBack(const std::string& path);
 

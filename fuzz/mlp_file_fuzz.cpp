@@ -23,7 +23,7 @@ std::vector<std::string> Seeds() {
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace bpql;
-  const std::string path = fuzz::WriteInput("network.bin", data, size);
+  const std::string path = fuzz::WriteCheckpointInput("network.bin", data, size);
   deep::Mlp net;
   const Status status = net.LoadFile(path);
   fuzz::CheckReaderStatus(status, path);

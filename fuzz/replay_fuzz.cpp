@@ -33,7 +33,7 @@ std::vector<std::string> Seeds() {
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace bpql;
   static deep::ReplayMemory memory(fuzz::kActor, fuzz::kCritic, fuzz::kAct, fuzz::kCapacity);
-  const std::string path = fuzz::WriteInput("replay.bin", data, size);
+  const std::string path = fuzz::WriteCheckpointInput("replay.bin", data, size);
   const Status status = memory.Load(path);
   fuzz::CheckReaderStatus(status, path);
   if (status.ok() && (memory.size() < 0 || memory.size() > memory.capacity()))
