@@ -45,13 +45,17 @@ set(BPQL_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conve
 
 file(GLOB_RECURSE BPQL_LIBRARY_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp)
 list(FILTER BPQL_LIBRARY_SOURCES EXCLUDE REGEX "/src/cli/")
-add_library(bpql_core STATIC ${BPQL_LIBRARY_SOURCES})
-target_include_directories(bpql_core PUBLIC ${PROJECT_SOURCE_DIR}/include)
-target_include_directories(bpql_core SYSTEM PUBLIC ${UMFPACK_INCLUDE_DIR})
-target_link_libraries(bpql_core PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json fmt::fmt
-  ${UMFPACK_LIBRARY} ${AMD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY} Threads::Threads OpenMP::OpenMP_CXX
-  mujoco::mujoco)
-target_compile_options(bpql_core PRIVATE ${BPQL_WARNINGS})
+# The library from all its sources under `name` (bpql_core, and the sanitized copy below).
+function(bpql_add_library name)
+  add_library(${name} STATIC ${BPQL_LIBRARY_SOURCES})
+  target_include_directories(${name} PUBLIC ${PROJECT_SOURCE_DIR}/include)
+  target_include_directories(${name} SYSTEM PUBLIC ${UMFPACK_INCLUDE_DIR})
+  target_link_libraries(${name} PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json fmt::fmt
+    ${UMFPACK_LIBRARY} ${AMD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY} Threads::Threads OpenMP::OpenMP_CXX
+    mujoco::mujoco)
+  target_compile_options(${name} PRIVATE ${BPQL_WARNINGS})
+endfunction()
+bpql_add_library(bpql_core)
 if(BPQL_NATIVE)
   target_compile_options(bpql_core PUBLIC -march=native)
 endif()
@@ -88,13 +92,7 @@ if(BPQL_BUILD_TESTS AND BPQL_SANITIZE_TESTS)
   if(BPQL_LIBFUZZER)
     list(APPEND BPQL_SANITIZE_FLAGS -fsanitize=fuzzer-no-link)  # coverage feedback for libFuzzer
   endif()
-  add_library(bpql_core_sanitized STATIC ${BPQL_LIBRARY_SOURCES})
-  target_include_directories(bpql_core_sanitized PUBLIC ${PROJECT_SOURCE_DIR}/include)
-  target_include_directories(bpql_core_sanitized SYSTEM PUBLIC ${UMFPACK_INCLUDE_DIR})
-  target_link_libraries(bpql_core_sanitized PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json fmt::fmt
-    ${UMFPACK_LIBRARY} ${AMD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY} Threads::Threads OpenMP::OpenMP_CXX
-    mujoco::mujoco)
-  target_compile_options(bpql_core_sanitized PRIVATE ${BPQL_WARNINGS})
+  bpql_add_library(bpql_core_sanitized)
   target_compile_options(bpql_core_sanitized PUBLIC ${BPQL_SANITIZE_FLAGS})
   target_link_options(bpql_core_sanitized PUBLIC -fsanitize=address,undefined)
 
