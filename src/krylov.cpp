@@ -3,7 +3,11 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <vector>
+
+#include "bpql/parallel.hpp"
 
 namespace bpql {
 
@@ -11,18 +15,37 @@ namespace {
 
 // BiCGSTAB's vector work, fused into five passes per iteration and shared by the threads
 // (at j ≈ 3·10^6 the eleven separate single-threaded Eigen passes cost as much as the two
-// operator products). Static schedules keep the reductions reproducible for a fixed number
-// of threads.
+// operator products). The passes run over fixed chunks of kChunk entries whatever the thread
+// count, with one partial sum per chunk added in chunk order: the reductions give the same
+// bits on one thread as on many.
 constexpr Eigen::Index kParallelSize = 1 << 15;
+constexpr Eigen::Index kChunk = 1 << 14;
 
-double Dot(const Eigen::VectorXd& x, const Eigen::VectorXd& y) {
-  const Eigen::Index size = x.size();
+// Runs pass(begin, end, sums) over the chunks of [0, size), sums pointing at the chunk's K
+// zeroed partials, and returns the K totals.
+template <int K, typename Pass>
+std::array<double, K> ChunkedPass(Eigen::Index size, std::vector<double>& partials, const Pass& pass) {
+  const std::int64_t chunks = (size + kChunk - 1) / kChunk;
+  partials.assign(static_cast<std::size_t>(chunks * K), 0.0);
+  ParallelFor(chunks, size > kParallelSize ? ParallelThreads() : 1, [&](std::int64_t c, int) {
+    const Eigen::Index begin = c * kChunk, end = std::min(size, begin + kChunk);
+    pass(begin, end, partials.data() + c * K);
+  });
+  std::array<double, K> total{};
+  for (std::int64_t c = 0; c < chunks; ++c)
+    for (int k = 0; k < K; ++k) total[k] += partials[static_cast<std::size_t>(c * K + k)];
+  return total;
+}
+
+double Dot(const Eigen::VectorXd& x, const Eigen::VectorXd& y, std::vector<double>& partials) {
   const double* a = x.data();
   const double* b = y.data();
-  double sum = 0.0;
-#pragma omp parallel for simd schedule(static) reduction(+ : sum) if (size > kParallelSize)
-  for (Eigen::Index i = 0; i < size; ++i) sum += a[i] * b[i];
-  return sum;
+  return ChunkedPass<1>(x.size(), partials, [&](Eigen::Index begin, Eigen::Index end, double* sums) {
+    double sum = 0.0;
+#pragma omp simd reduction(+ : sum)
+    for (Eigen::Index i = begin; i < end; ++i) sum += a[i] * b[i];
+    sums[0] = sum;
+  })[0];
 }
 
 // Common start of both solvers: x sized to b (zero if it was not), a fresh report, and ||b||;
@@ -53,7 +76,7 @@ Status BiCgStab(const LinearOperator& apply, const Eigen::VectorXd& b, double to
   // reallocated them.
   const double* vd = v.data();
   const double* td = t.data();
-  const bool parallel = size > kParallelSize;
+  std::vector<double> partials;  // one entry per chunk and sum, reused by every pass
   const double target = tolerance * b_norm;
   // The recurrence residual drifts from the true one b - Ax; when it claims convergence
   // (or breaks down) the true residual is recomputed and the method restarted from x.
@@ -61,15 +84,19 @@ Status BiCgStab(const LinearOperator& apply, const Eigen::VectorXd& b, double to
   for (int restart = 0; restart <= kRestarts && report->iterations < max_iterations; ++restart) {
     apply(*x, &t);
     td = t.data();
-    double rr = 0.0;
-#pragma omp parallel for simd schedule(static) reduction(+ : rr) if (parallel)
-    for (Eigen::Index i = 0; i < size; ++i) {
-      rd[i] = bd[i] - td[i];
-      r0d[i] = rd[i];
-      pd[i] = 0.0;
-      v[i] = 0.0;
-      rr += rd[i] * rd[i];
-    }
+    double* const vw = v.data();
+    const double rr = ChunkedPass<1>(size, partials, [&](Eigen::Index begin, Eigen::Index end, double* sums) {
+      double sum = 0.0;
+#pragma omp simd reduction(+ : sum)
+      for (Eigen::Index i = begin; i < end; ++i) {
+        rd[i] = bd[i] - td[i];
+        r0d[i] = rd[i];
+        pd[i] = 0.0;
+        vw[i] = 0.0;
+        sum += rd[i] * rd[i];
+      }
+      sums[0] = sum;
+    })[0];
     if (std::sqrt(rr) <= target) break;
     double rho = 1.0, alpha = 1.0, omega = 1.0, rho_new = rr;  // r0 = r: r0·r = r·r
     while (report->iterations < max_iterations) {
@@ -77,39 +104,54 @@ Status BiCgStab(const LinearOperator& apply, const Eigen::VectorXd& b, double to
       if (rho_new == 0.0 || omega == 0.0) break;
       const double beta = (rho_new / rho) * (alpha / omega);
       rho = rho_new;
-#pragma omp parallel for simd schedule(static) if (parallel)
-      for (Eigen::Index i = 0; i < size; ++i) pd[i] = rd[i] + beta * (pd[i] - omega * vd[i]);
+      ChunkedPass<0>(size, partials, [&](Eigen::Index begin, Eigen::Index end, double*) {
+#pragma omp simd
+        for (Eigen::Index i = begin; i < end; ++i) pd[i] = rd[i] + beta * (pd[i] - omega * vd[i]);
+      });
       apply(p, &v);
       vd = v.data();
-      alpha = rho / Dot(r0, v);
-      double ss = 0.0;
-#pragma omp parallel for simd schedule(static) reduction(+ : ss) if (parallel)
-      for (Eigen::Index i = 0; i < size; ++i) {
-        sd[i] = rd[i] - alpha * vd[i];
-        ss += sd[i] * sd[i];
-      }
+      alpha = rho / Dot(r0, v, partials);
+      const double ss = ChunkedPass<1>(size, partials, [&](Eigen::Index begin, Eigen::Index end, double* sums) {
+        double sum = 0.0;
+#pragma omp simd reduction(+ : sum)
+        for (Eigen::Index i = begin; i < end; ++i) {
+          sd[i] = rd[i] - alpha * vd[i];
+          sum += sd[i] * sd[i];
+        }
+        sums[0] = sum;
+      })[0];
       if (std::sqrt(ss) <= target) {
-#pragma omp parallel for simd schedule(static) if (parallel)
-        for (Eigen::Index i = 0; i < size; ++i) xd[i] += alpha * pd[i];
+        ChunkedPass<0>(size, partials, [&](Eigen::Index begin, Eigen::Index end, double*) {
+#pragma omp simd
+          for (Eigen::Index i = begin; i < end; ++i) xd[i] += alpha * pd[i];
+        });
         break;
       }
       apply(s, &t);
       td = t.data();
-      double tt = 0.0, ts = 0.0;
-#pragma omp parallel for simd schedule(static) reduction(+ : tt, ts) if (parallel)
-      for (Eigen::Index i = 0; i < size; ++i) {
-        tt += td[i] * td[i];
-        ts += td[i] * sd[i];
-      }
+      const auto [tt, ts] = ChunkedPass<2>(size, partials, [&](Eigen::Index begin, Eigen::Index end, double* sums) {
+        double sum_tt = 0.0, sum_ts = 0.0;
+#pragma omp simd reduction(+ : sum_tt, sum_ts)
+        for (Eigen::Index i = begin; i < end; ++i) {
+          sum_tt += td[i] * td[i];
+          sum_ts += td[i] * sd[i];
+        }
+        sums[0] = sum_tt;
+        sums[1] = sum_ts;
+      });
       omega = tt > 0.0 ? ts / tt : 0.0;
-      double r_sq = 0.0, r0r = 0.0;
-#pragma omp parallel for simd schedule(static) reduction(+ : r_sq, r0r) if (parallel)
-      for (Eigen::Index i = 0; i < size; ++i) {
-        xd[i] += alpha * pd[i] + omega * sd[i];
-        rd[i] = sd[i] - omega * td[i];
-        r_sq += rd[i] * rd[i];
-        r0r += r0d[i] * rd[i];
-      }
+      const auto [r_sq, r0r] = ChunkedPass<2>(size, partials, [&](Eigen::Index begin, Eigen::Index end, double* sums) {
+        double sum_rr = 0.0, sum_r0r = 0.0;
+#pragma omp simd reduction(+ : sum_rr, sum_r0r)
+        for (Eigen::Index i = begin; i < end; ++i) {
+          xd[i] += alpha * pd[i] + omega * sd[i];
+          rd[i] = sd[i] - omega * td[i];
+          sum_rr += rd[i] * rd[i];
+          sum_r0r += r0d[i] * rd[i];
+        }
+        sums[0] = sum_rr;
+        sums[1] = sum_r0r;
+      });
       rho_new = r0r;
       if (std::sqrt(r_sq) <= target) break;
     }

@@ -1,8 +1,8 @@
 #include "bpql/matrix_free.hpp"
 
-#include <omp.h>
-
 #include <algorithm>
+
+#include "bpql/parallel.hpp"
 
 namespace bpql {
 
@@ -20,8 +20,42 @@ namespace {
 // Windows per tile of the chain operators: the tile's slice of every state block
 // (n x kChainTile x m doubles) stays in cache while all (s, a_1) pairs use it.
 constexpr std::int64_t kChainTile = 512;
+// Below this many augmented states a loop stays on one thread: a hand-off costs more.
+constexpr std::int64_t kParallelStates = 4096;
+
+int ThreadsFor(std::int64_t j) { return j > kParallelStates ? ParallelThreads() : 1; }
+
+// Tiles of `lead` windows: at most kChainTile, and small enough that each thread gets about
+// eight (a running thread then takes over a descheduled one's tiles), but not below 64.
+// Every entry of the chain operators' output is summed in the same order whatever the
+// tiling, so the tile size (and the thread count behind it) never changes a result.
+std::int64_t ChainTile(std::int64_t lead, int threads) {
+  if (threads <= 1) return std::min(lead, kChainTile);
+  const std::int64_t share = (lead + 8 * threads - 1) / (8 * threads);
+  return std::clamp<std::int64_t>(share, std::min<std::int64_t>(64, lead), kChainTile);
+}
+
+// Runs f(begin, end) over chunks of [0, total) on `threads` threads.
+template <typename F>
+void ForRanges(std::int64_t total, int threads, const F& f) {
+  const std::int64_t chunks = ChunkCount(total, 1, threads);
+  ParallelFor(chunks, threads, [&](std::int64_t c, int) {
+    f(total * c / chunks, total * (c + 1) / chunks);
+  });
+}
 
 }  // namespace
+
+std::vector<double>& AugmentedOperators::SlotBuffer(int slot, std::size_t size) const {
+  if (slot_buffers_.size() <= static_cast<std::size_t>(slot)) slot_buffers_.resize(static_cast<std::size_t>(slot) + 1);
+  std::vector<double>& buffer = slot_buffers_[static_cast<std::size_t>(slot)];
+  if (buffer.size() < size) buffer.resize(size);
+  return buffer;
+}
+
+void AugmentedOperators::PrepareSlots(int threads) const {
+  if (slot_buffers_.size() < static_cast<std::size_t>(threads)) slot_buffers_.resize(static_cast<std::size_t>(threads));
+}
 
 void AugmentedOperators::ApplyChain(const Eigen::VectorXd& v, Eigen::VectorXd* out) const {
   const int n = space_.num_states(), m = space_.num_actions();
@@ -34,15 +68,14 @@ void AugmentedOperators::ApplyChain(const Eigen::VectorXd& v, Eigen::VectorXd* o
   // (s', rest * m + a) sweep the block of s' contiguously as (rest, a) runs: mix the
   // successor slices (AXPYs), then take m-term dot products with the policy rows. Tiles of
   // rest keep the successor slices in cache across all (s, a_1).
-  const std::int64_t tiles = (lead + kChainTile - 1) / kChainTile;
-#pragma omp parallel if (j > 4096)
-  {
-    std::vector<double> mixed(static_cast<std::size_t>(kChainTile * m));
-#pragma omp for schedule(dynamic)
-    for (std::int64_t tile = 0; tile < tiles; ++tile) {
-      const std::int64_t r0 = tile * kChainTile, r1 = std::min(lead, r0 + kChainTile);
+  const int threads = ThreadsFor(j);
+  const std::int64_t tile_size = ChainTile(lead, threads), tiles = (lead + tile_size - 1) / tile_size;
+  PrepareSlots(threads);
+  ParallelFor(tiles, threads, [&](std::int64_t tile, int slot) {
+    {
+      const std::int64_t r0 = tile * tile_size, r1 = std::min(lead, r0 + tile_size);
       const std::int64_t len = (r1 - r0) * m;
-      double* mix = mixed.data();
+      double* mix = SlotBuffer(slot, static_cast<std::size_t>(tile_size * m)).data();
       for (int s = 0; s < n; ++s)
         for (int a1 = 0; a1 < m; ++a1) {
           std::fill(mix, mix + len, 0.0);
@@ -62,7 +95,7 @@ void AugmentedOperators::ApplyChain(const Eigen::VectorXd& v, Eigen::VectorXd* o
           }
         }
     }
-  }
+  });
 }
 
 void AugmentedOperators::ApplyAllActionTransitions(const Eigen::VectorXd& v, RowMatrix* out) const {
@@ -73,10 +106,10 @@ void AugmentedOperators::ApplyAllActionTransitions(const Eigen::VectorXd& v, Row
   double* o = out->data();
   // As ApplyChain without the policy: (P̄_a v)(s, a_1, rest) = sum_s' P_{a_1}(s, s') v(s', rest m + a)
   // is entry (rest, a) of the mixed successor slices, and row-major j x m is that layout.
-  const std::int64_t tiles = (lead + kChainTile - 1) / kChainTile;
-#pragma omp parallel for schedule(dynamic) if (j > 4096)
-  for (std::int64_t tile = 0; tile < tiles; ++tile) {
-    const std::int64_t r0 = tile * kChainTile, r1 = std::min(lead, r0 + kChainTile);
+  const int threads = ThreadsFor(j);
+  const std::int64_t tile_size = ChainTile(lead, threads), tiles = (lead + tile_size - 1) / tile_size;
+  ParallelFor(tiles, threads, [&](std::int64_t tile, int) {
+    const std::int64_t r0 = tile * tile_size, r1 = std::min(lead, r0 + tile_size);
     const std::int64_t len = (r1 - r0) * m;
     for (int s = 0; s < n; ++s)
       for (int a1 = 0; a1 < m; ++a1) {
@@ -89,7 +122,7 @@ void AugmentedOperators::ApplyAllActionTransitions(const Eigen::VectorXd& v, Row
           for (std::int64_t f = 0; f < len; ++f) mix[f] += prob * target[f];
         }
       }
-  }
+  });
 }
 
 void AugmentedOperators::ApplyChainTranspose(const Eigen::VectorXd& x, Eigen::VectorXd* out) const {
@@ -103,21 +136,20 @@ void AugmentedOperators::ApplyChainTranspose(const Eigen::VectorXd& x, Eigen::Ve
   // flows of a tile of rest form one contiguous run, landing contiguously in the block of
   // s'. Per tile, the flows of all (s, a_1) are formed once (in cache) and then summed
   // into each target block.
-  const std::int64_t tiles = (lead + kChainTile - 1) / kChainTile;
-#pragma omp parallel if (j > 4096)
-  {
-    // n m² kChainTile doubles (1.8 MB for n = 50, m = 3): kept per thread across calls, since
-    // a fresh buffer of this size is mapped anew by glibc and costs ~450 page faults a call.
-    thread_local std::vector<double> flows;
-    flows.resize(static_cast<std::size_t>(n) * m * kChainTile * m);
-#pragma omp for schedule(dynamic)
-    for (std::int64_t tile = 0; tile < tiles; ++tile) {
-      const std::int64_t r0 = tile * kChainTile, r1 = std::min(lead, r0 + kChainTile);
+  const int threads = ThreadsFor(j);
+  const std::int64_t tile_size = ChainTile(lead, threads), tiles = (lead + tile_size - 1) / tile_size;
+  PrepareSlots(threads);
+  ParallelFor(tiles, threads, [&](std::int64_t tile, int slot) {
+    {
+      // n m² tile doubles (1.8 MB for n = 50, m = 3, a full tile): kept per slot across calls,
+      // since a fresh buffer of this size is mapped anew by glibc and costs ~450 page faults.
+      double* const flows = SlotBuffer(slot, static_cast<std::size_t>(n) * m * tile_size * m).data();
+      const std::int64_t r0 = tile * tile_size, r1 = std::min(lead, r0 + tile_size);
       const std::int64_t len = (r1 - r0) * m;
       for (int s = 0; s < n; ++s)
         for (int a1 = 0; a1 < m; ++a1) {
           const std::int64_t first = s * windows + a1 * lead + r0;
-          double* f = flows.data() + (s * m + a1) * kChainTile * m;
+          double* f = flows + (s * m + a1) * tile_size * m;
           for (std::int64_t r = 0; r < r1 - r0; ++r)
             for (int a = 0; a < m; ++a) f[r * m + a] = in[first + r] * pi[(first + r) * m + a];
         }
@@ -127,33 +159,45 @@ void AugmentedOperators::ApplyChainTranspose(const Eigen::VectorXd& x, Eigen::Ve
         for (int a1 = 0; a1 < m; ++a1)
           for (SparseRowMatrix::InnerIterator it(transposed_[a1], s2); it; ++it) {
             const double prob = it.value();
-            const double* f = flows.data() + (it.col() * m + a1) * kChainTile * m;
+            const double* f = flows + (it.col() * m + a1) * tile_size * m;
 #pragma omp simd
             for (std::int64_t k = 0; k < len; ++k) oblock[k] += prob * f[k];
           }
       }
     }
-  }
+  });
 }
 
-int MaxThreads() { return omp_get_max_threads(); }
+int MaxThreads() { return ParallelThreads(); }
 
 void ForEachBeliefBlock(const FiniteMdp& mdp, const AugmentedSpace& space, const BeliefBlockVisitor& visit,
                         int* threads) {
   const int n = space.num_states(), d = space.delay(), m = space.num_actions();
   const std::int64_t windows = space.num_windows();
   constexpr int kBlock = 256;
-  if (threads) *threads = omp_get_max_threads();
+  const int team = ParallelThreads();
+  if (threads) *threads = team;
   std::vector<SparseRowMatrix> transposed;
   for (const auto& p : mdp.transitions) transposed.emplace_back(p.transpose());
-#pragma omp parallel
-  {
-    const int tid = omp_get_thread_num();
-    RowMatrix block(kBlock, n);
-    std::vector<Eigen::VectorXd> level(d + 1, Eigen::VectorXd::Zero(n));
-    std::vector<int> digits(d, 0);
-#pragma omp for schedule(dynamic)
-    for (int s = 0; s < n; ++s) {
+  // Per slot: a block of rows, the prefix products, the action digits.
+  struct Scratch {
+    RowMatrix block;
+    std::vector<Eigen::VectorXd> level;
+    std::vector<int> digits;
+  };
+  std::vector<Scratch> scratch(static_cast<std::size_t>(team));
+  for (Scratch& sc : scratch) {
+    sc.block.resize(kBlock, n);
+    sc.level.assign(static_cast<std::size_t>(d + 1), Eigen::VectorXd::Zero(n));
+    sc.digits.assign(static_cast<std::size_t>(d), 0);
+  }
+  // One chunk per observed state: each is windows rows, and a running thread takes the next.
+  ParallelFor(n, team, [&](std::int64_t chunk, int tid) {
+    RowMatrix& block = scratch[static_cast<std::size_t>(tid)].block;
+    std::vector<Eigen::VectorXd>& level = scratch[static_cast<std::size_t>(tid)].level;
+    std::vector<int>& digits = scratch[static_cast<std::size_t>(tid)].digits;
+    {
+      const int s = static_cast<int>(chunk);
       // level[k] = e_s P_{a_1} ... P_{a_k}, recomputed from the most significant changed digit.
       std::fill(digits.begin(), digits.end(), 0);
       level[0].setZero();
@@ -185,12 +229,12 @@ void ForEachBeliefBlock(const FiniteMdp& mdp, const AugmentedSpace& space, const
       }
       if (filled > 0) visit(tid, first, block, filled);
     }
-  }
+  });
 }
 
 Eigen::MatrixXd AugmentedOperators::BeliefGram(const Eigen::VectorXd& weights) const {
   const int n = space_.num_states();
-  std::vector<Eigen::MatrixXd> partial(omp_get_max_threads(), Eigen::MatrixXd::Zero(n, n));
+  std::vector<Eigen::MatrixXd> partial(static_cast<std::size_t>(ParallelThreads()), Eigen::MatrixXd::Zero(n, n));
   ForEachBeliefBlock(mdp_, space_, [&](int tid, std::int64_t first, const RowMatrix& rows, int count) {
     const auto b = rows.topRows(count);
     partial[tid].noalias() += b.transpose() * weights.segment(first, count).asDiagonal() * b;
@@ -215,9 +259,10 @@ void BeliefTree(const FiniteMdp& mdp, const AugmentedSpace& space, const double*
     for (int c = 0; c < K; ++c) current[s * K + c] = v[s + c * v_stride];
   std::int64_t count = 1;  // m^level
   for (int level = 1; level <= d; ++level) {
-#pragma omp parallel for collapse(2) schedule(dynamic, 16) if (count * n > 4096)
-    for (int a = 0; a < m; ++a)
-      for (std::int64_t sigma = 0; sigma < count; ++sigma) {
+    ForRanges(m * count, ThreadsFor(count * n), [&](std::int64_t begin, std::int64_t end) {
+      for (std::int64_t node = begin; node < end; ++node) {
+        const int a = static_cast<int>(node / count);
+        const std::int64_t sigma = node % count;
         const SparseRowMatrix& p = mdp.P(a);
         const double* in = current.data() + sigma * n * K;
         double* o = next.data() + (a * count + sigma) * n * K;  // prepend a: most significant digit
@@ -230,19 +275,21 @@ void BeliefTree(const FiniteMdp& mdp, const AugmentedSpace& space, const double*
           for (int c = 0; c < K; ++c) o[s * K + c] = acc[c];
         }
       }
+    });
     current.swap(next);
     count *= m;
   }
   // (B v)(s, w) = u_w(s): transpose the window-major tree into the state-major index, in
   // tiles of windows so that both sides stay in cache.
   constexpr std::int64_t kTile = 64;
-#pragma omp parallel for schedule(dynamic, 16) if (windows > 4096)
-  for (std::int64_t w0 = 0; w0 < windows; w0 += kTile) {
-    const std::int64_t w1 = std::min(windows, w0 + kTile);
-    for (int s = 0; s < n; ++s)
-      for (std::int64_t w = w0; w < w1; ++w)
-        for (int c = 0; c < K; ++c) out[(s * windows + w) * K + c] = current[(w * n + s) * K + c];
-  }
+  ForRanges((windows + kTile - 1) / kTile, ThreadsFor(windows), [&](std::int64_t begin, std::int64_t end) {
+    for (std::int64_t w0 = begin * kTile; w0 < std::min(windows, end * kTile); w0 += kTile) {
+      const std::int64_t w1 = std::min(windows, w0 + kTile);
+      for (int s = 0; s < n; ++s)
+        for (std::int64_t w = w0; w < w1; ++w)
+          for (int c = 0; c < K; ++c) out[(s * windows + w) * K + c] = current[(w * n + s) * K + c];
+    }
+  });
 }
 
 // Bᵀx = sum_w y_wᵀ P_{a_1} ... P_{a_d}: fold the oldest action first,
@@ -254,18 +301,19 @@ void BeliefTransposeTree(const std::vector<SparseRowMatrix>& transposed, const A
   const int n = space.num_states(), m = space.num_actions(), d = space.delay();
   const std::int64_t windows = space.num_windows();
   constexpr std::int64_t kTile = 64;
-#pragma omp parallel for schedule(dynamic, 16) if (windows > 4096)
-  for (std::int64_t w0 = 0; w0 < windows; w0 += kTile) {
-    const std::int64_t w1 = std::min(windows, w0 + kTile);
-    for (int s = 0; s < n; ++s)
-      for (std::int64_t w = w0; w < w1; ++w)
-        for (int c = 0; c < K; ++c) current[(w * n + s) * K + c] = x[(s * windows + w) * K + c];
-  }
+  ForRanges((windows + kTile - 1) / kTile, ThreadsFor(windows), [&](std::int64_t begin, std::int64_t end) {
+    for (std::int64_t w0 = begin * kTile; w0 < std::min(windows, end * kTile); w0 += kTile) {
+      const std::int64_t w1 = std::min(windows, w0 + kTile);
+      for (int s = 0; s < n; ++s)
+        for (std::int64_t w = w0; w < w1; ++w)
+          for (int c = 0; c < K; ++c) current[(w * n + s) * K + c] = x[(s * windows + w) * K + c];
+    }
+  });
   std::int64_t count = windows;
   for (int level = d; level >= 1; --level) {
     const std::int64_t rest_count = count / m;
-#pragma omp parallel for schedule(dynamic, 16) if (rest_count * n > 4096)
-    for (std::int64_t rest = 0; rest < rest_count; ++rest) {
+    ForRanges(rest_count, ThreadsFor(rest_count * n), [&](std::int64_t begin, std::int64_t end) {
+    for (std::int64_t rest = begin; rest < end; ++rest) {
       double* o = next.data() + rest * n * K;
       for (int s2 = 0; s2 < n; ++s2) {
         double acc[K] = {};
@@ -280,6 +328,7 @@ void BeliefTransposeTree(const std::vector<SparseRowMatrix>& transposed, const A
         for (int c = 0; c < K; ++c) o[s2 * K + c] = acc[c];
       }
     }
+    });
     current.swap(next);
     count = rest_count;
   }
@@ -351,9 +400,9 @@ void AugmentedOperators::ApplyActionTransition(int action, const Eigen::VectorXd
   out->resize(j);
   const double* in = v.data();
   double* o = out->data();
-#pragma omp parallel for collapse(2) schedule(dynamic) if (j > 4096)
-  for (int s = 0; s < n; ++s)
-    for (int a1 = 0; a1 < m; ++a1) {
+  ForRanges(std::int64_t{n} * m, ThreadsFor(j), [&](std::int64_t begin, std::int64_t end) {
+    for (std::int64_t pair = begin; pair < end; ++pair) {
+      const int s = static_cast<int>(pair / m), a1 = static_cast<int>(pair % m);
       double* orow = o + s * windows + a1 * lead;
       std::fill(orow, orow + lead, 0.0);
       for (SparseRowMatrix::InnerIterator it(mdp_.P(a1), s); it; ++it) {
@@ -362,6 +411,7 @@ void AugmentedOperators::ApplyActionTransition(int action, const Eigen::VectorXd
         for (std::int64_t rest = 0; rest < lead; ++rest) orow[rest] += prob * target[rest * m];
       }
     }
+  });
 }
 
 }  // namespace bpql

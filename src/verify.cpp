@@ -2,13 +2,13 @@
 #include "bpql/file_io.hpp"
 
 #include <fmt/format.h>
-#include <omp.h>
 
 #include <chrono>
 #include <cmath>
 
 #include "bpql/json_stream.hpp"
 #include "bpql/mdp_io.hpp"
+#include "bpql/parallel.hpp"
 #include "bpql/policy.hpp"
 
 namespace bpql {
@@ -57,7 +57,7 @@ MemoryEstimate EstimateVerifyMemory(const FiniteMdp& mdp, const AugmentedSpace& 
 MemoryEstimate EstimateVerifyMemory(int max_branching, const AugmentedSpace& space, VerifyEngine engine) {
   const double j = static_cast<double>(space.size());
   const double n = space.num_states(), m = space.num_actions();
-  const double threads = std::max(1, omp_get_max_threads());
+  const double threads = std::max(1, ParallelThreads());
   // Dense n x n work, alive together at the peak: the Gram matrix G and the m blocks G_a,
   // their pseudo-inverses (G⁺, (G⁺)^½, the eigen-solver's vectors and workspace: 4 n² each),
   // the LU of I - γ G⁺M and M itself, the modulus' eigen-solver (complex, 4 n²); the
@@ -341,7 +341,7 @@ std::string VerifyReport(const FiniteMdp& mdp, const VerifyResult& r) {
                    sp.num_actions(), sp.delay(), sp.size());
   o += fmt::format("  discount gamma = {}, temperature alpha = {}, projection weights: {}\n", r.gamma, r.alpha,
                    r.weight_source);
-  o += fmt::format("  engine: {}\n\n", r.engine);
+  o += fmt::format("  engine: {}, {}\n\n", r.engine, r.threads);
   const auto& st = r.stationary;
   o += "Stationary distribution of the augmented chain\n";
   o += fmt::format("  method: {}, residual ||rho P - rho||_1 = {:.2e}\n", SolveMethodName(st.method_used), st.residual_l1);

@@ -8,7 +8,6 @@
 //    belief of delay d-1) and a_t = a, so the sampled critic's statistics are sums over
 //    s̄_{t+1} weighted by ρ(s̄_{t+1}) (stationarity), O(j n m) instead of O(j b n m²).
 #include <fmt/format.h>
-#include <omp.h>
 
 #include <chrono>
 #include <cmath>
@@ -18,6 +17,7 @@
 #include "bpql/krylov.hpp"
 #include "bpql/random.hpp"
 #include "bpql/matrix_free.hpp"
+#include "bpql/parallel.hpp"
 #include "bpql/policy.hpp"
 #include "bpql/verify.hpp"
 
@@ -39,6 +39,16 @@ void Phase(const char* name, std::chrono::steady_clock::time_point* since, Verif
   *since = std::chrono::steady_clock::now();
 }
 
+// Runs f(begin, end) over chunks of [0, size) on the runtime's threads: for the elementwise
+// passes over j (or j x m) numbers between operator products.
+template <typename F>
+void ElementwiseFor(std::int64_t size, const F& f) {
+  constexpr std::int64_t kMinChunk = 1 << 14;
+  const int threads = size > 4 * kMinChunk ? ParallelThreads() : 1;
+  const std::int64_t chunks = ChunkCount(size, kMinChunk, threads);
+  ParallelFor(chunks, threads, [&](std::int64_t c, int) { f(size * c / chunks, size * (c + 1) / chunks); });
+}
+
 // ρ: one closed class → BiCGSTAB on (I - P̄ᵀ + 11ᵀ/j)ρ = 1/j, nonsingular exactly then;
 // several → the lazy chain from uniform, as in the explicit engine.
 Status MatrixFreeStationary(const AugmentedOperators& ops, const FiniteMdp& mdp, const RowMatrix& policy,
@@ -55,8 +65,9 @@ Status MatrixFreeStationary(const AugmentedOperators& ops, const FiniteMdp& mdp,
       double* yd = y->data();
       const double* xd = x.data();
       const std::int64_t size = space.size();
-#pragma omp parallel for simd schedule(static)
-      for (std::int64_t i = 0; i < size; ++i) yd[i] = xd[i] - yd[i] + shift;
+      ElementwiseFor(size, [&](std::int64_t begin, std::int64_t end) {
+        for (std::int64_t i = begin; i < end; ++i) yd[i] = xd[i] - yd[i] + shift;
+      });
     };
     const Eigen::VectorXd rhs = Eigen::VectorXd::Constant(space.size(), 1.0 / j);
     KrylovReport report;
@@ -95,6 +106,7 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
   const auto start = std::chrono::steady_clock::now();
   VerifyResult out;
   out.engine = "matrix-free";
+  out.threads = DescribeParallelThreads();
   BPQL_RETURN_IF_ERROR(AugmentedSpace::Create(mdp.num_states, mdp.num_actions, options.delay, &out.space));
   const AugmentedSpace& space = out.space;
   if (space.delay() < 1) return Status::InvalidArgument("the matrix-free engine needs a delay d >= 1");
@@ -193,8 +205,9 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
       ops.ApplyChain(x, y);
       double* yd = y->data();
       const double* xd = x.data();
-#pragma omp parallel for simd schedule(static)
-      for (std::int64_t i = 0; i < j; ++i) yd[i] = xd[i] - gamma * yd[i];
+      ElementwiseFor(j, [&](std::int64_t begin, std::int64_t end) {
+        for (std::int64_t i = begin; i < end; ++i) yd[i] = xd[i] - gamma * yd[i];
+      });
     };
     KrylovReport report;
     // Start from the belief projection B V_β: it is within ||V̄ - BV_β||_W of the answer,
@@ -240,17 +253,19 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
       double* val = value.data();
       const double* h = entropy.data();
       const double* wt = w.data();
-#pragma omp parallel for schedule(static)
-      for (std::int64_t i = 0; i < j; ++i) {
-        double sum = entropy_scale * h[i];
-        for (int a = 0; a < m; ++a) sum += wk[i * m + a] * pi[i * m + a];
-        val[i] = sum;
-      }
+      ElementwiseFor(j, [&](std::int64_t begin, std::int64_t end) {
+        for (std::int64_t i = begin; i < end; ++i) {
+          double sum = entropy_scale * h[i];
+          for (int a = 0; a < m; ++a) sum += wk[i * m + a] * pi[i * m + a];
+          val[i] = sum;
+        }
+      });
       ops.ApplyAllActionTransitions(value, &work);
       wk = work.data();
-#pragma omp parallel for schedule(static)
-      for (std::int64_t i = 0; i < j; ++i)
-        for (int a = 0; a < m; ++a) wk[i * m + a] *= pi[i * m + a] * wt[i];
+      ElementwiseFor(j, [&](std::int64_t begin, std::int64_t end) {
+        for (std::int64_t i = begin; i < end; ++i)
+          for (int a = 0; a < m; ++a) wk[i * m + a] *= pi[i * m + a] * wt[i];
+      });
       ops.ApplyBeliefTranspose(work, &projected);
       f->resize(n, m);
       for (int a = 0; a < m; ++a) f->col(a) = ga_pinv[a].inverse * projected.col(a);

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include "bpql/parallel.hpp"
 #include "bpql/random.hpp"
 #include "test_util.hpp"
 
@@ -37,6 +38,39 @@ TEST(KrylovTest, BiCgStabAndGmresSolveToTheirTolerance) {
       EXPECT_GT(report.iterations, 0);
     }
   }
+}
+
+// BiCGSTAB's passes add one partial sum per fixed chunk in chunk order: the same iterates, bit
+// for bit, on 1, 2 and 4 threads, at a size above the one-thread cut-off (2^15) with a
+// ragged last chunk. The operator is a banded I - γS applied serially.
+TEST(KrylovTest, BiCgStabGivesTheSameBitsOnAnyThreadCount) {
+  const int saved = ParallelThreads();
+  const Eigen::Index size = 100003;
+  const LinearOperator apply = [&](const Eigen::VectorXd& x, Eigen::VectorXd* y) {
+    y->resize(size);
+    for (Eigen::Index i = 0; i < size; ++i)
+      (*y)[i] = x[i] - 0.9 * (0.5 * x[(i + 1) % size] + 0.3 * x[(i + 7) % size] + 0.2 * x[(i * 5 + 3) % size]);
+  };
+  Eigen::VectorXd b(size);
+  Rng rng(5);
+  for (auto& e : b) e = rng.Normal();
+  Eigen::VectorXd reference;
+  int reference_iterations = 0;
+  for (int threads : {1, 2, 4}) {
+    SetParallelThreads(threads);
+    Eigen::VectorXd x;
+    KrylovReport report;
+    ASSERT_TRUE(BiCgStab(apply, b, 1e-12, 500, &x, &report).ok());
+    EXPECT_LE(report.relative_residual, 1e-12);
+    if (threads == 1) {
+      reference = x;
+      reference_iterations = report.iterations;
+    } else {
+      EXPECT_EQ(report.iterations, reference_iterations) << threads << " threads";
+      EXPECT_EQ(x, reference) << threads << " threads";
+    }
+  }
+  SetParallelThreads(saved);
 }
 
 TEST(KrylovTest, ReportsNonConvergence) {

@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <tuple>
+
+#include "bpql/parallel.hpp"
 #include "bpql/policy.hpp"
 #include "random_cases.hpp"
 #include "test_util.hpp"
@@ -85,6 +88,65 @@ TEST(AugmentedOperatorsTest, ChainTransposeIsTheAdjointOfChain) {
   EXPECT_LE((bv.array() - 1.0).abs().maxCoeff(), Tolerance(1e-12));
   ops.ApplyChain(Eigen::VectorXd::Ones(space.size()), &px);
   EXPECT_LE((px.array() - 1.0).abs().maxCoeff(), Tolerance(1e-12));
+}
+
+// Every operator gives the same bits on 1, 2 and 4 threads (4 is more than this machine's
+// cores): each output entry is summed in one order whatever the tiling and whoever runs a
+// tile. Sizes above the one-thread cut-off (j > 4096), with tiles of every length, d = 6 and 8.
+TEST(AugmentedOperatorsTest, ResultsDoNotDependOnTheThreadCount) {
+  const int saved = ParallelThreads();
+  for (const auto& [n, m, d] : {std::tuple{20, 3, 6}, std::tuple{12, 2, 10}, std::tuple{30, 3, 8}}) {
+    FiniteMdp mdp;
+    ASSERT_TRUE(MakeGarnet(n, m, 4, 7, 0.9, &mdp).ok());
+    AugmentedSpace space;
+    ASSERT_TRUE(AugmentedSpace::Create(n, m, d, &space).ok());
+    const RowMatrix policy = SoftmaxPolicy(space, 5, 1.0);
+    Rng rng(11);
+    Eigen::VectorXd x(space.size()), v(n);
+    for (auto& e : x) e = rng.Normal();
+    for (auto& e : v) e = rng.Normal();
+    Eigen::MatrixXd v3(n, 3);
+    for (Eigen::Index k = 0; k < v3.size(); ++k) v3.data()[k] = rng.Normal();
+    RowMatrix x3(space.size(), 3);
+    for (Eigen::Index k = 0; k < x3.size(); ++k) x3.data()[k] = rng.Normal();
+    struct Outputs {
+      Eigen::VectorXd chain, chain_t, belief, belief_t, action;
+      RowMatrix all_actions, belief3;
+      Eigen::MatrixXd belief3_t;
+    };
+    auto apply_all = [&](int threads) {
+      SetParallelThreads(threads);
+      ResetParallelCounters();
+      const AugmentedOperators ops(mdp, space, policy);
+      Outputs o;
+      ops.ApplyChain(x, &o.chain);
+      ops.ApplyChainTranspose(x, &o.chain_t);
+      ops.ApplyBelief(v, &o.belief);
+      ops.ApplyBeliefTranspose(x, &o.belief_t);
+      ops.ApplyActionTransition(1, x, &o.action);
+      ops.ApplyAllActionTransitions(x, &o.all_actions);
+      ops.ApplyBelief(v3, &o.belief3);
+      ops.ApplyBeliefTranspose(x3, &o.belief3_t);
+      if (threads > 1) {
+        EXPECT_GT(GetParallelCounters().loops, 0) << threads << " threads: nothing was shared";
+      }
+      return o;
+    };
+    const Outputs one = apply_all(1);
+    for (int threads : {2, 4}) {
+      const Outputs many = apply_all(threads);
+      SCOPED_TRACE(::testing::Message() << "n " << n << " m " << m << " d " << d << ", " << threads << " threads");
+      EXPECT_EQ(one.chain, many.chain);
+      EXPECT_EQ(one.chain_t, many.chain_t);
+      EXPECT_EQ(one.belief, many.belief);
+      EXPECT_EQ(one.belief_t, many.belief_t);
+      EXPECT_EQ(one.action, many.action);
+      EXPECT_EQ(one.all_actions, many.all_actions);
+      EXPECT_EQ(one.belief3, many.belief3);
+      EXPECT_EQ(one.belief3_t, many.belief3_t);
+    }
+  }
+  SetParallelThreads(saved);
 }
 
 }  // namespace

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "bpql/matrix_free.hpp"
+#include "bpql/parallel.hpp"
 #include "bpql/policy.hpp"
 #include "bpql/verify.hpp"
 #include "random_cases.hpp"
@@ -64,6 +65,40 @@ TEST(VerifyMatrixFreeTest, AgreesWithTheExplicitEngine) {
     }
   }
   EXPECT_GE(compared, 40);
+}
+
+// The whole matrix-free verification on 1 and on 4 threads (more than this machine's cores):
+// the same results to rounding (the belief stream's Gram blocks are summed per thread, so the
+// last bits may differ), at a size where every loop is shared (j = 30 · 3^7 = 65,610).
+TEST(VerifyMatrixFreeTest, FourThreadsGiveTheOneThreadResults) {
+  const int saved = ParallelThreads();
+  FiniteMdp mdp;
+  ASSERT_TRUE(MakeGarnet(30, 3, 4, 9, 0.9, &mdp).ok());
+  AugmentedSpace space;
+  ASSERT_TRUE(AugmentedSpace::Create(30, 3, 7, &space).ok());
+  const RowMatrix policy = SoftmaxPolicy(space, 4, 1.0);
+  VerifyOptions options;
+  options.delay = 7;
+  options.alpha = 0.1;
+  options.engine = VerifyEngine::kMatrixFree;
+  VerifyResult r[2];
+  for (int k = 0; k < 2; ++k) {
+    SetParallelThreads(k == 0 ? 1 : 4);
+    const Status st = RunVerify(mdp, policy, options, &r[k]);
+    ASSERT_TRUE(st.ok()) << st.message();
+  }
+  SetParallelThreads(saved);
+  EXPECT_NE(r[0].threads.find("1 thread"), std::string::npos) << r[0].threads;
+  EXPECT_NE(r[1].threads.find("4 threads"), std::string::npos) << r[1].threads;
+  const double scale = 1.0 + r[0].augmented.values.cwiseAbs().maxCoeff();
+  const double tol = Tolerance(1e-9) * scale;
+  EXPECT_LE(MaxAbsDifference(r[0].stationary.distribution, r[1].stationary.distribution), Tolerance(1e-12));
+  EXPECT_LE(MaxAbsDifference(r[0].augmented.values, r[1].augmented.values), tol);
+  EXPECT_LE(MaxAbsDifference(r[0].beta_values.direct, r[1].beta_values.direct), tol);
+  EXPECT_LE(MaxAbsDifference(r[0].beta_q_projected.direct, r[1].beta_q_projected.direct), tol);
+  EXPECT_LE(MaxAbsDifference(r[0].beta_q_sampled.q, r[1].beta_q_sampled.q), tol);
+  EXPECT_NEAR(r[0].contraction.modulus, r[1].contraction.modulus, Tolerance(1e-9));
+  EXPECT_NEAR(r[0].residual_w_norm, r[1].residual_w_norm, tol);
 }
 
 TEST(VerifyMatrixFreeTest, ClassAnalysisWithoutTheChainMatchesTarjanOnIt) {

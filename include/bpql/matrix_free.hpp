@@ -5,7 +5,8 @@
 // so B v is a tree of suffix products P_{a_k} ... P_{a_d} v and Bᵀx a tree of prefix
 // sums; the augmented transition only shifts the action window, so a row of P̄_π touches
 // m contiguous entries per successor state. Each application costs O(j b) (P̄_π: O(j b m))
-// and O(j) memory, with the loops over augmented states split across threads (OpenMP).
+// and O(j) memory, with the loops over augmented states shared by the threads of the
+// library's parallel runtime (bpql/parallel.hpp).
 #pragma once
 
 #include <Eigen/Dense>
@@ -52,6 +53,10 @@ class AugmentedOperators {
   // Work buffers of the belief trees (j k doubles for k columns), grown once and reused.
   void EnsureTreeBuffers(std::size_t size) const;
   mutable std::vector<double> tree_a_, tree_b_;
+  // Per-slot scratch of the chain operators (see RunChunks' slots), grown once and reused.
+  void PrepareSlots(int threads) const;
+  std::vector<double>& SlotBuffer(int slot, std::size_t size) const;
+  mutable std::vector<std::vector<double>> slot_buffers_;
 };
 
 /// Calls visit(thread, first, rows, count) for consecutive blocks of belief rows
@@ -62,6 +67,7 @@ class AugmentedOperators {
 using BeliefBlockVisitor = std::function<void(int thread, std::int64_t first, const RowMatrix& rows, int count)>;
 void ForEachBeliefBlock(const FiniteMdp& mdp, const AugmentedSpace& space, const BeliefBlockVisitor& visit,
                         int* threads = nullptr);
+/// The threads the operators use: ParallelThreads() (bpql/parallel.hpp).
 int MaxThreads();
 
 }  // namespace bpql

@@ -59,6 +59,7 @@ struct VerifyResult {
   double q_residual_w_norm = 0.0;     // ||Q̄ - B Q_β||_{W π̄}, equation (12) with Q_β projected
   double seconds_total = 0.0, seconds_sampled = 0.0, seconds_modulus = 0.0;
   std::string engine = "explicit";
+  std::string threads = "1 thread";  // the engine's threads and why (bpql/parallel.hpp)
   std::vector<std::pair<std::string, double>> phase_seconds;  // matrix-free engine: time per phase
   bool modulus_exact = true;      // false: power-method estimate (a lower bound)
   int modulus_iterations = 0;

@@ -10,6 +10,7 @@
 #include "bpql/deep/run_files.hpp"
 #include "bpql/deep/trainer.hpp"
 #include "bpql/file_io.hpp"
+#include "bpql/parallel.hpp"
 #include "commands.hpp"
 #include "parse_options.hpp"
 #include "problem_options.hpp"
@@ -141,7 +142,9 @@ int RunTrain(const std::vector<std::string>& args) {
       ("out", po::value(&c.run_dir), "run folder to write (required unless --resume)")
       ("overwrite", po::bool_switch(&c.overwrite), "--out may name a folder holding a run: its run files are removed first")
       ("resume", po::value<std::string>(), "continue the run in this folder exactly, up to --steps in total (its other options come from its config.json)")
-      ("threads", po::value<int>()->default_value(1), "threads inside each update: 1 or 2 (the twin critics side by side)")
+      ("threads", po::value<std::string>()->default_value("1"),
+       "threads inside each update: 1, 2 (the twin critics and the products side by side) or auto (2 where "
+       "this process may use two CPUs); 1 by default, so that a seed gives the same bits on any machine")
       ("memory-limit", po::value(&memory_limit)->value_name("SIZE"), "refuse runs whose memory estimate is above SIZE (e.g. 8G); default: the machine's available memory")
       ("quiet", "no progress line");
   // clang-format on
@@ -153,9 +156,13 @@ int RunTrain(const std::vector<std::string>& args) {
     std::printf("%s", text.str().c_str());
     return kExitOk;
   }
-  const int threads = vm["threads"].as<int>();
-  if (threads != 1 && threads != 2) {
-    std::fprintf(stderr, "bpql train: --threads must be 1 or 2\n");
+  const std::string threads_text = vm["threads"].as<std::string>();
+  const int threads = threads_text == "auto" ? std::min(2, AutoParallelThreads())
+                      : threads_text == "1"  ? 1
+                      : threads_text == "2"  ? 2
+                                             : 0;
+  if (threads == 0) {
+    std::fprintf(stderr, "bpql train: --threads must be 1, 2 or auto, not '%s'\n", PrintableText(threads_text).c_str());
     return kExitBadInput;
   }
   // Every setting is read and checked before anything else happens, with --resume too (there
@@ -216,9 +223,11 @@ int RunTrain(const std::vector<std::string>& args) {
   s = deep::Train(c, &result);
   if (!s.ok()) return ReportFailure("train", s);
   const deep::EvalPoint& last = result.evals.back();
-  std::printf("%s %s d=%d: final eval %.1f +- %.1f over %d episodes; %ld steps in %.1f s (%.0f steps/s, %ld updates)\n",
+  std::printf("%s %s d=%d: final eval %.1f +- %.1f over %d episodes; %ld steps in %.1f s (%.0f steps/s, %ld updates, "
+              "%d thread%s%s)\n",
               algo.c_str(), c.env.c_str(), c.obs_delay + c.action_delay, last.mean, last.std, c.eval_episodes, c.steps,
-              result.seconds, result.steps_per_second, result.updates);
+              result.seconds, result.steps_per_second, result.updates, threads, threads == 1 ? "" : "s",
+              threads_text == "auto" ? ", auto" : "");
   return kExitOk;
 }
 

@@ -9,6 +9,7 @@
 
 #include "bpql/file_io.hpp"
 #include "bpql/mdp_io.hpp"
+#include "bpql/parallel.hpp"
 #include "bpql/verify.hpp"
 #include "commands.hpp"
 #include "parse_options.hpp"
@@ -36,7 +37,7 @@ SolveMethod ParseMethod(const std::string& text, bool* ok) {
 int RunVerify(const std::vector<std::string>& argv) {
   ProblemArgs problem;
   std::string weights = "stationary", json_path, method = "auto", memory_limit, write_mdp, write_policy,
-              engine = "auto", progress = "auto";
+              engine = "auto", progress = "auto", threads;
   double alpha = 0.0;
   VerifyOptions options;
   bool quiet = false, help = false;
@@ -58,6 +59,9 @@ int RunVerify(const std::vector<std::string>& argv) {
       ("engine", po::value(&engine)->default_value("auto"),
        "explicit (forms B and P-bar; the reference), matrix-free (O(j) memory, Krylov solves, streamed "
        "beliefs, power-method modulus), or auto (matrix-free above --explicit-limit augmented states)")
+      ("threads", po::value(&threads)->value_name("N"),
+       "threads of the matrix-free engine: auto (every CPU this process may use) or a count; "
+       "default: OMP_NUM_THREADS when set, auto otherwise")
       ("explicit-limit", po::value(&options.explicit_limit)->default_value(options.explicit_limit),
        "largest j run by the explicit engine under --engine auto")
       ("krylov-tolerance", po::value(&options.krylov_tolerance)->default_value(options.krylov_tolerance, "1e-10"),
@@ -87,6 +91,11 @@ int RunVerify(const std::vector<std::string>& argv) {
 
   if (!memory_limit.empty())
     if (Status st = ParseByteSize(memory_limit, "--memory-limit", &options.memory_limit_bytes); !st.ok()) return Fail(st);
+  if (!threads.empty()) {
+    int count = 0;
+    if (Status st = ParseThreadCount(threads, "--threads", &count); !st.ok()) return Fail(st);
+    SetParallelThreads(threads == "auto" ? 0 : count);
+  }
   if (engine == "explicit") options.engine = VerifyEngine::kExplicit;
   else if (engine == "matrix-free") options.engine = VerifyEngine::kMatrixFree;
   else if (engine != "auto")

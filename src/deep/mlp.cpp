@@ -242,8 +242,8 @@ void Mlp::Backward(MlpCache& cache, const Eigen::Ref<const Matrix>& d_output, Ve
   cache.deltas_[last] = d_output;
   auto below_of = [&](int l) { return l > 0 ? &cache.deltas_[l - 1] : d_input; };
   if (grad != nullptr && last >= 1 && MlpThreads() >= 2) {
-    // Two threads, whole products: the caller runs the chain of deltas (each needs the one
-    // before), the worker each layer's dW as soon as its delta is published; the first
+    // Two threads, whole products: part 1 runs the chain of deltas (each needs the one
+    // before), part 0 each layer's dW as soon as its delta is published; the first
     // layer's dW, left when the chain ends, is shared by rows. No product is split in two
     // (no operand packed twice) and only one hand-off is needed for the whole pass.
     std::atomic<int> ready{last};  // deltas_[l] is final for every l >= ready
@@ -256,12 +256,13 @@ void Mlp::Backward(MlpCache& cache, const Eigen::Ref<const Matrix>& d_output, Ve
         for (int l = last; l >= 1; --l) {
           InputGradient(l, cache, RowRange{0, sizes_[l]}, below_of(l));
           ready.store(l - 1, std::memory_order_release);
+          ready.notify_all();
         }
         if (d_input != nullptr) InputGradient(0, cache, all_cols, d_input);
         WeightGradient(0, cache, first_caller, all_cols, grad);
       } else {
         for (int l = last; l >= 0; --l) {
-          while (ready.load(std::memory_order_acquire) > l) CpuRelax();
+          WaitUntilAtMost(ready, l);
           if (l > 0)
             WeightGradient(l, cache, RowRange{0, sizes_[l + 1]}, RowRange{0, sizes_[l]}, grad);
           else

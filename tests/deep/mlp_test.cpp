@@ -14,6 +14,7 @@
 
 #include <gtest/gtest.h>
 
+#include "bpql/parallel.hpp"
 #include "test_util.hpp"
 
 namespace bpql::deep {
@@ -237,6 +238,7 @@ TEST(MlpTest, RepeatedPassesTouchNoNewPages) {
 
 #include "bpql/deep/gemm.hpp"
 #include "bpql/deep/parallel.hpp"
+#include "bpql/parallel.hpp"
 
 namespace bpql::deep {
 namespace {
@@ -283,12 +285,13 @@ TEST(MlpTest, TwoThreadProductsAgreeWithOneThread) {
   }
 }
 
-// With two threads the worker really takes its half of the products: of one forward and one
-// backward pass of a 71-256-256-12 network (batch 256) it must do at least 40 % of the
-// multiply-adds that go through the packed kernel, and the caller no more than 60 %.
-// (A split decided inside the parts once ran every product whole on the caller.)
-TEST(MlpTest, TwoThreadsShareTheProducts) {
-  if (!GemmAvailable()) GTEST_SKIP() << "built without the AVX-512 kernel";
+// With two threads the products are really cut in two parts and handed to the parallel
+// runtime (a split once decided inside the parts ran every product whole on the caller); with
+// one thread nothing is. Which thread runs which part is the runtime's choice (a running
+// thread takes a part the other has not started), so this counts the hand-offs, not threads:
+// of one forward and one backward pass of a 71-256-256-12 network (batch 256), the two
+// hidden layers' forward products and the pipelined backward pass at least.
+TEST(MlpTest, TwoThreadsCutTheProductsInParts) {
   Rng rng(9);
   Mlp net({71, 256, 256, 12});
   net.InitOrthogonal(rng, std::sqrt(2.0f), 1.0f);
@@ -296,26 +299,21 @@ TEST(MlpTest, TwoThreadsShareTheProducts) {
   MlpCache cache = net.MakeCache(256);
   Vector g(net.num_params());
   Matrix dx(71, 256);
-  SetMlpThreads(2);
-  long worker[2] = {0, 0};
-  auto read_worker = [&worker](int slot) {
-    auto part = [&worker, slot](int p) {
-      if (p == 0) worker[slot] = GemmMultiplyAddsOnThisThread();
-    };
-    RunInTwoParts(part);
-  };
-  read_worker(0);
-  const long caller_before = GemmMultiplyAddsOnThisThread();
-  net.Forward(x, cache);
-  net.Backward(cache, d, &g, &dx);
-  const long caller = GemmMultiplyAddsOnThisThread() - caller_before;
-  read_worker(1);
+  for (int threads : {1, 2}) {
+    SetMlpThreads(threads);
+    ResetParallelCounters();
+    net.Forward(x, cache);
+    net.Backward(cache, d, &g, &dx);
+    const ParallelCounters c = GetParallelCounters();
+    if (threads == 1) {
+      EXPECT_EQ(c.loops, 0);
+    } else {
+      EXPECT_GE(c.loops, 3);
+      // Every part of every shared loop ran exactly once, on some thread.
+      EXPECT_EQ(c.worker_chunks + c.caller_chunks, 2 * (c.loops - c.solo_loops));
+    }
+  }
   SetMlpThreads(1);
-  const double on_worker = static_cast<double>(worker[1] - worker[0]);
-  const double total = on_worker + static_cast<double>(caller);
-  ASSERT_GT(total, 0.0);
-  EXPECT_GE(on_worker / total, 0.40) << "worker " << on_worker << " of " << total;
-  EXPECT_LE(static_cast<double>(caller) / total, 0.60);
 }
 
 // 46341^2 > 2^31 - 1: such a network's offsets would wrap; the constructor refuses it

@@ -1,10 +1,14 @@
-// Two-way parallelism for the matrix products of the MLP: one persistent worker thread that
-// takes half of each product (by output rows) while the calling thread does the other half.
+// Two-way parallelism for the matrix products of the MLP: each product (and each twin critic)
+// is cut in two parts, run on the library's parallel runtime (bpql/parallel.hpp): a worker
+// takes one part while the calling thread does the other, and whichever thread is running
+// takes a part the other has not started, so a descheduled worker never stalls an update.
 //
 // Off by default (one thread). SetMlpThreads(2) turns it on for the whole process; results
 // are deterministic for a given setting, but may differ in the last bits between settings
 // (the halves are blocked differently from the whole product).
 #pragma once
+
+#include <atomic>
 
 namespace bpql::deep {
 
@@ -29,9 +33,14 @@ struct PartFunction {
   void (*call)(void*, int);
 };
 
-/// Runs part(0) on the worker and part(1) on the caller when two threads are on (both on the
-/// caller otherwise) and returns when both are done.
+/// Runs part(0) and part(1), on two threads when two are on, and returns when both are done.
+/// On one thread part(1) runs first, so part(0) may wait for progress made by part(1) (with
+/// WaitUntilAtMost), never the reverse.
 void RunInTwoParts(PartFunction part);
+
+/// Waits until value <= target: a short spin, then a blocking wait. The thread that lowers
+/// `value` must call value.notify_all() after each store.
+void WaitUntilAtMost(const std::atomic<int>& value, int target);
 
 /// Convenience overload for any callable `f(int)`; allocation-free.
 template <typename F>
