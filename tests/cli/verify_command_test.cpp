@@ -113,6 +113,32 @@ TEST_F(CliTest, DefaultRunPrintsAReport) {
   EXPECT_NE(r.out.find("sampled critic fixed point"), std::string::npos);
 }
 
+// --threads picks the matrix-free engine's threads (a count, or auto), OMP_NUM_THREADS is
+// honoured when --threads is absent, and the report says which was used and why; a count
+// outside 1..64 is refused with one line and status 2.
+TEST_F(CliTest, ThreadCountsAreHonouredAndReported) {
+  const std::string base = "verify --garnet 20,2,3 --seed 1 --delay 6 --engine matrix-free";
+  RunResult r = Run(base + " --threads 3");
+  ASSERT_EQ(r.exit_status, 0) << r.err;
+  EXPECT_NE(r.out.find("engine: matrix-free, 3 threads (chosen)"), std::string::npos) << r.out;
+  r = Run(base + " --threads auto");
+  ASSERT_EQ(r.exit_status, 0) << r.err;
+  EXPECT_NE(r.out.find("(auto: the CPUs this process may use)"), std::string::npos) << r.out;
+  ::setenv("OMP_NUM_THREADS", "1", 1);
+  r = Run(base);
+  const RunResult explicit_count = Run(base + " --threads 2");
+  ::unsetenv("OMP_NUM_THREADS");
+  ASSERT_EQ(r.exit_status, 0) << r.err;
+  EXPECT_NE(r.out.find("engine: matrix-free, 1 thread (OMP_NUM_THREADS)"), std::string::npos) << r.out;
+  EXPECT_NE(explicit_count.out.find("2 threads (chosen)"), std::string::npos) << explicit_count.out;
+  for (const char* bad : {"0", "65", "two", "-1"}) {
+    r = Run(base + " --threads " + bad);
+    EXPECT_EQ(r.exit_status, 2) << bad;
+    EXPECT_NE(r.err.find("--threads must be 'auto' or a whole number from 1 to 64"), std::string::npos) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  }
+}
+
 TEST_F(CliTest, HelpExplainsEveryOption) {
   const RunResult top = Run("--help");
   EXPECT_EQ(top.exit_status, 0);

@@ -17,6 +17,7 @@
 
 #include <gtest/gtest.h>
 
+#include "bpql/parallel.hpp"
 #include "cli_run.hpp"
 #include "run_folder_files.hpp"
 
@@ -271,9 +272,30 @@ TEST(TrainCommandTest, BadInputExitsWithTwoAndNamesTheOption) {
   r = Cli("train --obs-delay three --out /tmp/x");
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.output.find("obs-delay"), std::string::npos) << r.output;
+  r = Cli("train --threads 3 --out /tmp/x");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("--threads must be 1, 2 or auto, not '3'"), std::string::npos) << r.output;
   r = Cli("train --help");
   EXPECT_EQ(r.status, 0);
   EXPECT_NE(r.output.find("--action-delay"), std::string::npos);
+}
+
+// --threads auto takes two threads where the process may use two CPUs (one otherwise) and the
+// final line says what was used (AgentTest.TwoThreadUpdatesMatchOneThread checks the updates).
+TEST(TrainCommandTest, ThreadsAutoIsReportedAndMatchesOneThread) {
+  const auto dir = std::filesystem::temp_directory_path() / ("bpql_cli_train_auto_" + std::to_string(getpid()));
+  const std::string base = "train --env pendulum --algo bpql --obs-delay 2 --steps 300 --warmup 100 "
+                           "--update-after 100 --eval-every 300 --eval-episodes 1 --hidden 64 --batch 16 --quiet --out ";
+  const CliRun one = Cli(base + dir.string() + "-1 --threads 1");
+  const CliRun autos = Cli(base + dir.string() + "-auto --threads auto");
+  std::filesystem::remove_all(dir.string() + "-1");
+  std::filesystem::remove_all(dir.string() + "-auto");
+  ASSERT_EQ(one.status, 0) << one.output;
+  ASSERT_EQ(autos.status, 0) << autos.output;
+  EXPECT_NE(one.output.find("updates, 1 thread)"), std::string::npos) << one.output;
+  const int cpus = bpql::AvailableCpus();
+  EXPECT_NE(autos.output.find(cpus >= 2 ? "updates, 2 threads, auto)" : "updates, 1 thread, auto)"), std::string::npos)
+      << autos.output;
 }
 
 }  // namespace
