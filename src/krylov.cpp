@@ -40,10 +40,12 @@ std::array<double, K> ChunkedPass(Eigen::Index size, std::vector<double>& partia
 double Dot(const Eigen::VectorXd& x, const Eigen::VectorXd& y, std::vector<double>& partials) {
   const double* a = x.data();
   const double* b = y.data();
-  return ChunkedPass<1>(x.size(), partials, [&](Eigen::Index begin, Eigen::Index end, double* sums) {
+  return ChunkedPass<1>(x.size(), partials, [a, b](Eigen::Index begin, Eigen::Index end, double* sums) {
+    const double* const a_ = a;
+    const double* const b_ = b;
     double sum = 0.0;
 #pragma omp simd reduction(+ : sum)
-    for (Eigen::Index i = begin; i < end; ++i) sum += a[i] * b[i];
+    for (Eigen::Index i = begin; i < end; ++i) sum += a_[i] * b_[i];
     sums[0] = sum;
   })[0];
 }
@@ -85,15 +87,25 @@ Status BiCgStab(const LinearOperator& apply, const Eigen::VectorXd& b, double to
     apply(*x, &t);
     td = t.data();
     double* const vw = v.data();
-    const double rr = ChunkedPass<1>(size, partials, [&](Eigen::Index begin, Eigen::Index end, double* sums) {
+    // Every pass copies the pointers and scalars it uses into locals first: through the
+    // lambda's references the compiler must assume the stores may change them, and under
+    // `omp simd` it then gathers them lane by lane (three times slower than the whole solve).
+    const double rr = ChunkedPass<1>(size, partials, [=](Eigen::Index begin, Eigen::Index end, double* sums) {
+      double* const r_ = rd;
+      double* const r0_ = r0d;
+      double* const p_ = pd;
+      double* const v_ = vw;
+      const double* const b_ = bd;
+      const double* const t_ = td;
       double sum = 0.0;
 #pragma omp simd reduction(+ : sum)
       for (Eigen::Index i = begin; i < end; ++i) {
-        rd[i] = bd[i] - td[i];
-        r0d[i] = rd[i];
-        pd[i] = 0.0;
-        vw[i] = 0.0;
-        sum += rd[i] * rd[i];
+        const double ri = b_[i] - t_[i];
+        r_[i] = ri;
+        r0_[i] = ri;
+        p_[i] = 0.0;
+        v_[i] = 0.0;
+        sum += ri * ri;
       }
       sums[0] = sum;
     })[0];
@@ -104,50 +116,72 @@ Status BiCgStab(const LinearOperator& apply, const Eigen::VectorXd& b, double to
       if (rho_new == 0.0 || omega == 0.0) break;
       const double beta = (rho_new / rho) * (alpha / omega);
       rho = rho_new;
-      ChunkedPass<0>(size, partials, [&](Eigen::Index begin, Eigen::Index end, double*) {
+      ChunkedPass<0>(size, partials, [=](Eigen::Index begin, Eigen::Index end, double*) {
+        double* const p_ = pd;
+        const double* const r_ = rd;
+        const double* const v_ = vd;
+        const double be = beta, om = omega;
 #pragma omp simd
-        for (Eigen::Index i = begin; i < end; ++i) pd[i] = rd[i] + beta * (pd[i] - omega * vd[i]);
+        for (Eigen::Index i = begin; i < end; ++i) p_[i] = r_[i] + be * (p_[i] - om * v_[i]);
       });
       apply(p, &v);
       vd = v.data();
       alpha = rho / Dot(r0, v, partials);
-      const double ss = ChunkedPass<1>(size, partials, [&](Eigen::Index begin, Eigen::Index end, double* sums) {
+      const double ss = ChunkedPass<1>(size, partials, [=](Eigen::Index begin, Eigen::Index end, double* sums) {
+        double* const s_ = sd;
+        const double* const r_ = rd;
+        const double* const v_ = vd;
+        const double al = alpha;
         double sum = 0.0;
 #pragma omp simd reduction(+ : sum)
         for (Eigen::Index i = begin; i < end; ++i) {
-          sd[i] = rd[i] - alpha * vd[i];
-          sum += sd[i] * sd[i];
+          const double si = r_[i] - al * v_[i];
+          s_[i] = si;
+          sum += si * si;
         }
         sums[0] = sum;
       })[0];
       if (std::sqrt(ss) <= target) {
-        ChunkedPass<0>(size, partials, [&](Eigen::Index begin, Eigen::Index end, double*) {
+        ChunkedPass<0>(size, partials, [=](Eigen::Index begin, Eigen::Index end, double*) {
+          double* const x_ = xd;
+          const double* const p_ = pd;
+          const double al = alpha;
 #pragma omp simd
-          for (Eigen::Index i = begin; i < end; ++i) xd[i] += alpha * pd[i];
+          for (Eigen::Index i = begin; i < end; ++i) x_[i] += al * p_[i];
         });
         break;
       }
       apply(s, &t);
       td = t.data();
-      const auto [tt, ts] = ChunkedPass<2>(size, partials, [&](Eigen::Index begin, Eigen::Index end, double* sums) {
+      const auto [tt, ts] = ChunkedPass<2>(size, partials, [=](Eigen::Index begin, Eigen::Index end, double* sums) {
+        const double* const t_ = td;
+        const double* const s_ = sd;
         double sum_tt = 0.0, sum_ts = 0.0;
 #pragma omp simd reduction(+ : sum_tt, sum_ts)
         for (Eigen::Index i = begin; i < end; ++i) {
-          sum_tt += td[i] * td[i];
-          sum_ts += td[i] * sd[i];
+          sum_tt += t_[i] * t_[i];
+          sum_ts += t_[i] * s_[i];
         }
         sums[0] = sum_tt;
         sums[1] = sum_ts;
       });
       omega = tt > 0.0 ? ts / tt : 0.0;
-      const auto [r_sq, r0r] = ChunkedPass<2>(size, partials, [&](Eigen::Index begin, Eigen::Index end, double* sums) {
+      const auto [r_sq, r0r] = ChunkedPass<2>(size, partials, [=](Eigen::Index begin, Eigen::Index end, double* sums) {
+        double* const x_ = xd;
+        double* const r_ = rd;
+        const double* const p_ = pd;
+        const double* const s_ = sd;
+        const double* const t_ = td;
+        const double* const r0_ = r0d;
+        const double al = alpha, om = omega;
         double sum_rr = 0.0, sum_r0r = 0.0;
 #pragma omp simd reduction(+ : sum_rr, sum_r0r)
         for (Eigen::Index i = begin; i < end; ++i) {
-          xd[i] += alpha * pd[i] + omega * sd[i];
-          rd[i] = sd[i] - omega * td[i];
-          sum_rr += rd[i] * rd[i];
-          sum_r0r += r0d[i] * rd[i];
+          x_[i] += al * p_[i] + om * s_[i];
+          const double ri = s_[i] - om * t_[i];
+          r_[i] = ri;
+          sum_rr += ri * ri;
+          sum_r0r += r0_[i] * ri;
         }
         sums[0] = sum_rr;
         sums[1] = sum_r0r;

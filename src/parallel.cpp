@@ -35,10 +35,12 @@ Clock::duration IdleSpin() {
   }();
   return spin;
 }
-// A caller waits this long for the workers' last chunks before it blocks. Short: if the chunk
-// it waits for belongs to a thread the scheduler has just taken off its core, blocking hands
+// A caller waits for the workers' last chunks about as long as one of its own chunks took
+// (within these bounds), then blocks. On an idle machine the last chunk ends within that
+// time; if it belongs to a thread the scheduler has just taken off its core, blocking hands
 // this core to that thread, where spinning would keep it out until the end of a time slice.
-constexpr auto kWaitSpin = std::chrono::microseconds(10);
+constexpr Clock::duration kMinWaitSpin = std::chrono::microseconds(5);
+constexpr Clock::duration kMaxWaitSpin = std::chrono::microseconds(500);
 
 // Polls ready() for up to `limit` (the clock is read every 32 polls); returns ready().
 template <typename Ready>
@@ -108,7 +110,8 @@ class Team {
     const auto own_done = Clock::now();
     const auto total = static_cast<std::uint32_t>(chunks);
     auto all_done = [&] { return completed_.load(std::memory_order_acquire) == total; };
-    if (!SpinFor(kWaitSpin, all_done)) {
+    const Clock::duration own_chunk = mine > 0 ? (own_done - start) / mine : kMinWaitSpin;
+    if (!SpinFor(std::clamp(own_chunk, kMinWaitSpin, kMaxWaitSpin), all_done)) {
       counters_.blocked_waits.fetch_add(1, std::memory_order_relaxed);
       caller_sleeping_.store(true, std::memory_order_seq_cst);
       for (std::uint32_t c = completed_.load(std::memory_order_seq_cst); c != total;

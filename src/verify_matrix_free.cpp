@@ -65,7 +65,7 @@ Status MatrixFreeStationary(const AugmentedOperators& ops, const FiniteMdp& mdp,
       double* yd = y->data();
       const double* xd = x.data();
       const std::int64_t size = space.size();
-      ElementwiseFor(size, [&](std::int64_t begin, std::int64_t end) {
+      ElementwiseFor(size, [=](std::int64_t begin, std::int64_t end) {
         for (std::int64_t i = begin; i < end; ++i) yd[i] = xd[i] - yd[i] + shift;
       });
     };
@@ -205,7 +205,7 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
       ops.ApplyChain(x, y);
       double* yd = y->data();
       const double* xd = x.data();
-      ElementwiseFor(j, [&](std::int64_t begin, std::int64_t end) {
+      ElementwiseFor(j, [=](std::int64_t begin, std::int64_t end) {
         for (std::int64_t i = begin; i < end; ++i) yd[i] = xd[i] - gamma * yd[i];
       });
     };
@@ -253,7 +253,7 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
       double* val = value.data();
       const double* h = entropy.data();
       const double* wt = w.data();
-      ElementwiseFor(j, [&](std::int64_t begin, std::int64_t end) {
+      ElementwiseFor(j, [=](std::int64_t begin, std::int64_t end) {
         for (std::int64_t i = begin; i < end; ++i) {
           double sum = entropy_scale * h[i];
           for (int a = 0; a < m; ++a) sum += wk[i * m + a] * pi[i * m + a];
@@ -262,7 +262,7 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
       });
       ops.ApplyAllActionTransitions(value, &work);
       wk = work.data();
-      ElementwiseFor(j, [&](std::int64_t begin, std::int64_t end) {
+      ElementwiseFor(j, [=](std::int64_t begin, std::int64_t end) {
         for (std::int64_t i = begin; i < end; ++i)
           for (int a = 0; a < m; ++a) wk[i * m + a] *= pi[i * m + a] * wt[i];
       });
@@ -408,6 +408,15 @@ Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const 
     out.q_residual_w_norm = std::sqrt(q_sq);
   }
   Phase("residuals", &phase, &out, options.progress);
+  if (std::getenv("BPQL_VERIFY_TIMING") != nullptr) {
+    const ParallelCounters pc = GetParallelCounters();
+    std::fprintf(stderr,
+                 "bpql verify: %s: %lld shared loops (%lld alone during %lld fall-backs), chunks %lld by workers and "
+                 "%lld by the caller, %lld blocking waits\n",
+                 out.threads.c_str(), static_cast<long long>(pc.loops), static_cast<long long>(pc.solo_loops),
+                 static_cast<long long>(pc.fallbacks), static_cast<long long>(pc.worker_chunks),
+                 static_cast<long long>(pc.caller_chunks), static_cast<long long>(pc.blocked_waits));
+  }
   out.seconds_total = Seconds(start);
   *result = std::move(out);
   return Status::Ok();
