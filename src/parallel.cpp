@@ -3,6 +3,8 @@
 #include <fmt/format.h>
 #include <sched.h>
 
+#include <Eigen/Core>
+
 #include <algorithm>
 #include <atomic>
 #include <charconv>
@@ -236,6 +238,9 @@ std::atomic<int> g_threads{0};  // 0: not decided yet
 std::atomic<int> g_source{0};   // 0 auto, 1 OMP_NUM_THREADS, 2 set by the program
 
 int InitialThreads(int* source) {
+  // This runtime is the only parallelism: Eigen, where it was compiled with OpenMP, would
+  // otherwise start OpenMP teams inside our chunks for its products of 50 x 50 and up.
+  Eigen::setNbThreads(1);
   if (const char* env = std::getenv("OMP_NUM_THREADS")) {
     // OpenMP's form: a count, or a comma-separated list whose first entry is the outer level.
     const std::string_view text(env);

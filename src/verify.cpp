@@ -172,6 +172,7 @@ Status CheckVerifyResultFinite(const VerifyResult& r) {
 
 Status RunVerify(const FiniteMdp& mdp, const RowMatrix& policy, const VerifyOptions& options, VerifyResult* result) {
   const auto start = std::chrono::steady_clock::now();
+  ParallelThreads();  // settles the thread count (and keeps Eigen's own threads off) up front
   VerifyResult out;
   BPQL_RETURN_IF_ERROR(ValidateVerifyOptions(options));
   BPQL_RETURN_IF_ERROR(AugmentedSpace::Create(mdp.num_states, mdp.num_actions, options.delay, &out.space));
