@@ -124,6 +124,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--bin", default="build", help="folder with bpql and bpql_bench")
     ap.add_argument("--repeats", type=int, default=3, help="runs per cell; the median is shown")
+    ap.add_argument("--train-repeats", type=int, default=1, help="runs per cell of the 10-second train")
     ap.add_argument("--only", default="operators,update,verify,train")
     ap.add_argument("--conditions", default=",".join(CONDITIONS))
     ap.add_argument("--markdown", action="store_true", help="print a Markdown table")
@@ -140,7 +141,7 @@ def main():
                     cell = {}
                     # Interleaved (1, 2, 1, 2, ...): drifts of a noisy machine hit both alike.
                     samples = {1: [], 2: []}
-                    for _ in range(args.repeats):
+                    for _ in range(args.train_repeats if m.name.startswith("train") else args.repeats):
                         for t in (1, 2):
                             samples[t].append(run_once(m, t, 2 if cond == "copy" else 1, scratch))
                     for t in (1, 2):

@@ -31,7 +31,7 @@ inline void Relax() {
 // it (for the load harness; not a tuning knob users need).
 Clock::duration IdleSpin() {
   static const Clock::duration spin = [] {
-    long us = 200;
+    long us = 300;
     if (const char* env = std::getenv("BPQL_IDLE_SPIN_US")) us = std::clamp(std::atol(env), 0L, 100000L);
     return std::chrono::duration_cast<Clock::duration>(std::chrono::microseconds(us));
   }();

@@ -107,6 +107,40 @@ TEST(ParallelTest, CountersAccountForEveryChunk) {
   EXPECT_LE(c.solo_loops, c.loops);
 }
 
+// The fall-back: when the caller keeps waiting for a worker's chunk (here the worker's chunk
+// sleeps 3 ms while the caller's is instant, as when the scheduler has taken the worker off its
+// core), the team soon runs loops on the caller alone, and the results stay complete.
+TEST(ParallelTest, FallsBackToOneThreadWhenHandOffsKeepWaiting) {
+  ResetParallelCounters();
+  std::atomic<int> runs{0};
+  int loops = 0;
+  // Until the fall-back has been seen at work (a loaded test machine may need more windows).
+  for (; loops < 400; ++loops) {
+    if (loops >= 40) {
+      const ParallelCounters now = GetParallelCounters();
+      if (now.fallbacks >= 1 && now.solo_loops >= 1) break;
+    }
+    std::atomic<bool> worker_started{false};
+    ParallelFor(2, 2, [&](std::int64_t chunk, int slot) {
+      runs.fetch_add(1);
+      if (slot != 0) {
+        worker_started = true;
+        std::this_thread::sleep_for(std::chrono::milliseconds(3));
+      } else if (chunk == 0) {
+        // Give a worker the chance to take chunk 1 (bounded: alone, the caller takes it).
+        const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(20);
+        while (!worker_started.load() && std::chrono::steady_clock::now() < until) std::this_thread::yield();
+      }
+    });
+  }
+  const ParallelCounters c = GetParallelCounters();
+  EXPECT_EQ(runs.load(), 2 * loops);
+  EXPECT_GE(c.fallbacks, 1);
+  EXPECT_GE(c.solo_loops, 1);
+  EXPECT_GE(c.blocked_waits, 1);
+  ResetParallelCounters();  // ends the fall-back for the tests after this one
+}
+
 TEST(ParallelTest, ThreadCountsParseAutoAndBoundedIntegers) {
   int threads = 0;
   ASSERT_TRUE(ParseThreadCount("auto", "--threads", &threads).ok());
