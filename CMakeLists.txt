@@ -10,75 +10,150 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
-option(BPQL_NATIVE "Compile for the build machine's instruction set (-march=native)" ON)
-option(BPQL_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(BPQL_NATIVE "Compile the project's own code for the build machine's instruction set (-march=native; never passed to consumers)" ON)
+option(BPQL_DEEP "Build the deep side: bpql_deep (needs MuJoCo), the CLI's train and plot commands and tests/deep" ON)
+option(BPQL_AVX512_KERNEL "Compile the deep side's AVX-512 GEMM kernel (used at run time only where the CPU has AVX-512)" ON)
+option(BPQL_BUILD_CLI "Build the bpql command-line tool" ON)
+option(BPQL_BUILD_TESTS "Build the GoogleTest suite (needs BPQL_BUILD_CLI: the CLI tests run it)" ON)
 option(BPQL_BUILD_BENCHMARKS "Build the Google Benchmark suite" ON)
 
+include(GNUInstallDirs)
+include(${PROJECT_SOURCE_DIR}/cmake/bpqlDependencies.cmake)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(fmt REQUIRED)
-find_package(Boost 1.74 REQUIRED COMPONENTS program_options)
+if(BPQL_BUILD_CLI)
+  find_package(Boost 1.74 REQUIRED COMPONENTS program_options)
+endif()
 find_package(Threads REQUIRED)
 find_package(OpenMP REQUIRED)
-find_package(mujoco REQUIRED)  # Debian 12: libmujoco-dev (MuJoCo 2.2)
-# Debian's package lists /usr/include/libqhull_r/ as an include directory of mujoco::mujoco
-# without depending on libqhull-dev (MuJoCo's public headers do not need it): keep only the
-# directories that exist.
-get_target_property(BPQL_MUJOCO_INCLUDES mujoco::mujoco INTERFACE_INCLUDE_DIRECTORIES)
-set(BPQL_MUJOCO_EXISTING_INCLUDES "")
-foreach(dir IN LISTS BPQL_MUJOCO_INCLUDES)
-  if(EXISTS "${dir}")
-    list(APPEND BPQL_MUJOCO_EXISTING_INCLUDES "${dir}")
-  endif()
-endforeach()
-set_target_properties(mujoco::mujoco PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${BPQL_MUJOCO_EXISTING_INCLUDES}")
-
-# SuiteSparse (UMFPACK) has no CMake package on Debian 12: find it by hand.
+if(BPQL_DEEP)
+  find_package(mujoco REQUIRED)  # Debian 12: libmujoco-dev (MuJoCo 2.2)
+  bpql_fix_mujoco_includes()
+endif()
+bpql_find_suitesparse()
 find_path(UMFPACK_INCLUDE_DIR umfpack.h PATH_SUFFIXES suitesparse REQUIRED)
-find_library(UMFPACK_LIBRARY umfpack REQUIRED)
-find_library(AMD_LIBRARY amd REQUIRED)
-find_library(SUITESPARSECONFIG_LIBRARY suitesparseconfig REQUIRED)
 
 # -Wno-maybe-uninitialized: GCC 12 reports a false positive inside its own AVX-512 intrinsics
 # headers whenever Eigen vectorises with -march=native.
 set(BPQL_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion -Wno-maybe-uninitialized)
-
-file(GLOB_RECURSE BPQL_LIBRARY_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp)
-list(FILTER BPQL_LIBRARY_SOURCES EXCLUDE REGEX "/src/cli/")
-# The library from all its sources under `name` (bpql_core, and the sanitized copy below).
-function(bpql_add_library name)
-  add_library(${name} STATIC ${BPQL_LIBRARY_SOURCES})
-  target_include_directories(${name} PUBLIC ${PROJECT_SOURCE_DIR}/include)
-  target_include_directories(${name} SYSTEM PUBLIC ${UMFPACK_INCLUDE_DIR})
-  target_link_libraries(${name} PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json fmt::fmt
-    ${UMFPACK_LIBRARY} ${AMD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY} Threads::Threads OpenMP::OpenMP_CXX
-    mujoco::mujoco)
-  target_compile_options(${name} PRIVATE ${BPQL_WARNINGS})
-endfunction()
-bpql_add_library(bpql_core)
+# The instruction-set flag is PRIVATE everywhere (bpql_private_flags): a consumer compiles with
+# its own flags.
+set(BPQL_ARCH_FLAGS "")
 if(BPQL_NATIVE)
-  target_compile_options(bpql_core PUBLIC -march=native)
+  set(BPQL_ARCH_FLAGS -march=native)
+endif()
+function(bpql_private_flags target)
+  target_compile_options(${target} PRIVATE ${BPQL_WARNINGS} ${BPQL_ARCH_FLAGS})
+endfunction()
+# Eigen's ABI depends on its alignment: with AVX-512 it aligns to 64 bytes and allocates with
+# its own aligned malloc, with SSE only to 16 bytes with std::malloc, so a matrix allocated on
+# one side of the library boundary and freed on the other corrupts the heap, and fixed-size
+# members change the layout of structs. Pinning both values for the libraries and everything
+# that links them (PUBLIC, and in the CMake and pkg-config packages) makes the ABI the same
+# whatever each side's instruction set.
+set(BPQL_EIGEN_ABI_DEFINES EIGEN_MAX_ALIGN_BYTES=64 EIGEN_MAX_STATIC_ALIGN_BYTES=64)
+
+# Layering: the exact side (src/ outside src/deep/ and src/cli/, include/bpql/*.hpp) must not
+# include the deep side; checked at configure time, cheaply, on every header and source (the
+# BPQL_DEEP=OFF build of the install test also proves it builds without MuJoCo).
+file(GLOB_RECURSE BPQL_EXACT_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp)
+list(FILTER BPQL_EXACT_SOURCES EXCLUDE REGEX "/src/(cli|deep)/")
+file(GLOB_RECURSE BPQL_DEEP_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/deep/*.cpp)
+file(GLOB_RECURSE BPQL_EXACT_FILES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp ${PROJECT_SOURCE_DIR}/src/*.hpp
+     ${PROJECT_SOURCE_DIR}/include/bpql/*.hpp)
+list(FILTER BPQL_EXACT_FILES EXCLUDE REGEX "/src/(cli|deep)/|/include/bpql/deep/")
+foreach(file IN LISTS BPQL_EXACT_FILES)
+  file(STRINGS ${file} upward REGEX "^[ \t]*#[ \t]*include[ \t]*[\"<]((bpql/)?deep/|mujoco)")
+  if(upward)
+    message(FATAL_ERROR "Exact-side file ${file} includes the deep side or MuJoCo: ${upward}")
+  endif()
+endforeach()
+
+# The two libraries under `suffix` ("" for bpql_exact and bpql_deep, "_sanitized" for the
+# sanitized copies below, which are built for the generic instruction set as before).
+function(bpql_add_libraries suffix)
+  set(arch ${BPQL_ARCH_FLAGS})
+  if(suffix)
+    set(arch "")
+  endif()
+  add_library(bpql_exact${suffix} STATIC ${BPQL_EXACT_SOURCES})
+  target_include_directories(bpql_exact${suffix} PUBLIC
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  target_include_directories(bpql_exact${suffix} SYSTEM PRIVATE ${UMFPACK_INCLUDE_DIR})
+  target_link_libraries(bpql_exact${suffix} PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json fmt::fmt
+    Threads::Threads OpenMP::OpenMP_CXX PRIVATE bpql_suitesparse::umfpack)
+  target_compile_definitions(bpql_exact${suffix} PUBLIC ${BPQL_EIGEN_ABI_DEFINES})
+  target_compile_options(bpql_exact${suffix} PRIVATE ${BPQL_WARNINGS} ${arch})
+  set_target_properties(bpql_exact${suffix} PROPERTIES EXPORT_NAME exact)
+  if(BPQL_DEEP)
+    add_library(bpql_deep${suffix} STATIC ${BPQL_DEEP_SOURCES})
+    target_link_libraries(bpql_deep${suffix} PUBLIC bpql_exact${suffix} PRIVATE mujoco::mujoco)
+    # src/deep/ holds the deep side's private headers (the GEMM kernel's among them).
+    target_include_directories(bpql_deep${suffix} PRIVATE ${PROJECT_SOURCE_DIR}/src/deep)
+    target_compile_definitions(bpql_deep${suffix} PRIVATE BPQL_AVX512_KERNEL=$<BOOL:${BPQL_AVX512_KERNEL}>)
+    target_compile_options(bpql_deep${suffix} PRIVATE ${BPQL_WARNINGS} ${arch})
+    set_target_properties(bpql_deep${suffix} PROPERTIES EXPORT_NAME deep)
+  endif()
+endfunction()
+bpql_add_libraries("")
+add_library(bpql::exact ALIAS bpql_exact)
+# What the CLI, the tests and the benchmarks link: the deep library where it is built.
+if(BPQL_DEEP)
+  add_library(bpql::deep ALIAS bpql_deep)
+  set(BPQL_ALL bpql_deep)
+else()
+  set(BPQL_ALL bpql_exact)
 endif()
 
+if(BPQL_BUILD_TESTS AND NOT BPQL_BUILD_CLI)
+  message(FATAL_ERROR "BPQL_BUILD_TESTS needs BPQL_BUILD_CLI (the CLI tests run the executable)")
+endif()
 file(GLOB BPQL_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/cli/*.cpp)
-add_executable(bpql ${BPQL_CLI_SOURCES})
-target_link_libraries(bpql PRIVATE bpql_core Boost::program_options)
-target_compile_options(bpql PRIVATE ${BPQL_WARNINGS})
+if(NOT BPQL_DEEP)
+  list(FILTER BPQL_CLI_SOURCES EXCLUDE REGEX "/(train|plot)_command\\.cpp$")
+endif()
+if(BPQL_BUILD_CLI)
+  add_executable(bpql ${BPQL_CLI_SOURCES})
+  target_link_libraries(bpql PRIVATE ${BPQL_ALL} Boost::program_options)
+  target_compile_definitions(bpql PRIVATE BPQL_DEEP=$<BOOL:${BPQL_DEEP}>)
+  bpql_private_flags(bpql)
+endif()
 
 if(BPQL_BUILD_TESTS)
   find_package(GTest REQUIRED)
   enable_testing()
   file(GLOB_RECURSE BPQL_TEST_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/*.cpp)
+  if(NOT BPQL_DEEP)
+    list(FILTER BPQL_TEST_SOURCES EXCLUDE REGEX "/tests/deep/|/tests/cli/train_command_test\\.cpp$")
+  endif()
   add_executable(bpql_tests ${BPQL_TEST_SOURCES})
-  target_link_libraries(bpql_tests PRIVATE bpql_core GTest::gtest GTest::gtest_main)
-  target_include_directories(bpql_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests)
-  target_compile_options(bpql_tests PRIVATE ${BPQL_WARNINGS})
+  target_link_libraries(bpql_tests PRIVATE ${BPQL_ALL} GTest::gtest GTest::gtest_main)
+  # src/ for the private headers that tests exercise directly (deep/gemm.hpp).
+  target_include_directories(bpql_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests ${PROJECT_SOURCE_DIR}/src)
+  bpql_private_flags(bpql_tests)
   # The CLI tests run the real executable.
   target_compile_definitions(bpql_tests PRIVATE BPQL_CLI_PATH="$<TARGET_FILE:bpql>"
-    BPQL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    BPQL_SOURCE_DIR="${PROJECT_SOURCE_DIR}" BPQL_AVX512_KERNEL=$<BOOL:${BPQL_AVX512_KERNEL}>)
   add_dependencies(bpql_tests bpql)
   include(GoogleTest)
   gtest_discover_tests(bpql_tests DISCOVERY_TIMEOUT 60)
+
+  if(BPQL_DEEP)
+    # The installed package as a consumer sees it, and the exact library configured and built
+    # without MuJoCo (scripts/install_test.sh). COST: the longest tests, started first.
+    add_test(NAME install_consumer
+      COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/install_test.sh consumer ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+    add_test(NAME install_exact_only
+      COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/install_test.sh exact-only ${PROJECT_SOURCE_DIR})
+    set_tests_properties(install_consumer install_exact_only PROPERTIES LABELS install TIMEOUT 900 COST 10000
+      ENVIRONMENT "BPQL_CXX=${CMAKE_CXX_COMPILER};BPQL_LAUNCHER=${CMAKE_CXX_COMPILER_LAUNCHER}")
+    # The deep products through Eigen although this CPU has the kernel (BPQL_GEMM=eigen), as on
+    # a machine without AVX-512: the same tests must pass (the kernel's own tests skip).
+    add_test(NAME deep_tests_eigen_gemm
+      COMMAND bpql_tests "--gtest_filter=GemmDispatchTest.*:GemmTest.*:MlpTest.*")
+    set_tests_properties(deep_tests_eigen_gemm PROPERTIES LABELS gemm ENVIRONMENT "BPQL_GEMM=eigen" TIMEOUT 900)
+  endif()
 endif()
 
 # Sanitizer builds (issue 10): the same library and CLI sources once more with AddressSanitizer
@@ -87,24 +162,32 @@ endif()
 # CI; -fno-sanitize-recover makes the first report fatal, so it cannot scroll by unnoticed.
 option(BPQL_SANITIZE_TESTS "Build the sanitized CLI and the fuzz targets and test them (label sanitize)" ON)
 option(BPQL_LIBFUZZER "Link the fuzz targets with libFuzzer (needs clang as the C++ compiler)" OFF)
-if(BPQL_BUILD_TESTS AND BPQL_SANITIZE_TESTS)
-  set(BPQL_SANITIZE_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -O1 -g)
+if(BPQL_BUILD_TESTS AND BPQL_SANITIZE_TESTS AND NOT BPQL_DEEP)
+  message(STATUS "BPQL_DEEP=OFF: no sanitized build (its CLI suites and fuzz targets need the deep side)")
+endif()
+if(BPQL_BUILD_TESTS AND BPQL_SANITIZE_TESTS AND BPQL_DEEP)
+  # -g1 (line tables, enough for the sanitizers' stack traces) instead of -g: the full debug
+  # information of Eigen's templates made this copy a good part of the CI build's time.
+  set(BPQL_SANITIZE_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -O1 -g1)
   if(BPQL_LIBFUZZER)
     list(APPEND BPQL_SANITIZE_FLAGS -fsanitize=fuzzer-no-link)  # coverage feedback for libFuzzer
   endif()
-  bpql_add_library(bpql_core_sanitized)
-  target_compile_options(bpql_core_sanitized PUBLIC ${BPQL_SANITIZE_FLAGS})
-  target_link_options(bpql_core_sanitized PUBLIC -fsanitize=address,undefined)
+  bpql_add_libraries(_sanitized)
+  foreach(lib IN ITEMS bpql_exact_sanitized bpql_deep_sanitized)
+    target_compile_options(${lib} PUBLIC ${BPQL_SANITIZE_FLAGS})
+    target_link_options(${lib} PUBLIC -fsanitize=address,undefined)
+  endforeach()
 
   add_executable(bpql_sanitized ${BPQL_CLI_SOURCES})
-  target_link_libraries(bpql_sanitized PRIVATE bpql_core_sanitized Boost::program_options)
+  target_link_libraries(bpql_sanitized PRIVATE bpql_deep_sanitized Boost::program_options)
+  target_compile_definitions(bpql_sanitized PRIVATE BPQL_DEEP=1)
   target_compile_options(bpql_sanitized PRIVATE ${BPQL_WARNINGS})
 
   # One executable per reader: fuzz/<name>_fuzz.cpp defines LLVMFuzzerTestOneInput and its seeds;
   # fuzz/driver.cpp is the deterministic mutation driver used with GCC (libFuzzer brings its own).
   file(GLOB BPQL_FUZZ_TARGETS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/fuzz/*_fuzz.cpp)
   add_library(bpql_fuzz_common STATIC ${PROJECT_SOURCE_DIR}/fuzz/fuzz_common.cpp)
-  target_link_libraries(bpql_fuzz_common PUBLIC bpql_core_sanitized)
+  target_link_libraries(bpql_fuzz_common PUBLIC bpql_deep_sanitized)
   target_compile_options(bpql_fuzz_common PRIVATE ${BPQL_WARNINGS})
   add_custom_target(bpql_fuzz)
   # Targets that fail on a known bug: still built, registered with CTest as disabled (ctest
@@ -159,9 +242,50 @@ endif()
 if(BPQL_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
   file(GLOB BPQL_BENCH_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/bench/*.cpp)
+  if(NOT BPQL_DEEP)
+    list(FILTER BPQL_BENCH_SOURCES EXCLUDE REGEX "/deep_[^/]*\\.cpp$")
+  endif()
   if(BPQL_BENCH_SOURCES)
     add_executable(bpql_bench ${BPQL_BENCH_SOURCES})
-    target_link_libraries(bpql_bench PRIVATE bpql_core benchmark::benchmark benchmark::benchmark_main)
-    target_compile_options(bpql_bench PRIVATE ${BPQL_WARNINGS})
+    target_link_libraries(bpql_bench PRIVATE ${BPQL_ALL} benchmark::benchmark benchmark::benchmark_main)
+    bpql_private_flags(bpql_bench)
   endif()
 endif()
+
+# Installation: public headers (include/bpql/; private headers live beside the sources), both
+# libraries, the CLI, a CMake package (find_package(bpql CONFIG COMPONENTS exact deep)) and one
+# pkg-config file per library. The packages carry the Eigen ABI definitions, never -march.
+include(CMakePackageConfigHelpers)
+set(BPQL_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/bpql)
+if(BPQL_DEEP)
+  install(DIRECTORY ${PROJECT_SOURCE_DIR}/include/bpql DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
+          FILES_MATCHING PATTERN "*.hpp")
+  install(TARGETS bpql_deep EXPORT bpqlDeepTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+  install(EXPORT bpqlDeepTargets NAMESPACE bpql:: DESTINATION ${BPQL_CMAKE_DIR})
+else()
+  install(DIRECTORY ${PROJECT_SOURCE_DIR}/include/bpql DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
+          FILES_MATCHING PATTERN "*.hpp" PATTERN "deep" EXCLUDE)
+endif()
+install(TARGETS bpql_exact EXPORT bpqlExactTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(EXPORT bpqlExactTargets NAMESPACE bpql:: DESTINATION ${BPQL_CMAKE_DIR})
+if(BPQL_BUILD_CLI)
+  install(TARGETS bpql RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()
+configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/bpqlConfig.cmake.in
+  ${PROJECT_BINARY_DIR}/bpqlConfig.cmake INSTALL_DESTINATION ${BPQL_CMAKE_DIR})
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/bpqlConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/bpqlConfig.cmake ${PROJECT_BINARY_DIR}/bpqlConfigVersion.cmake
+  ${PROJECT_SOURCE_DIR}/cmake/bpqlDependencies.cmake DESTINATION ${BPQL_CMAKE_DIR})
+# pkg-config: the prefix is found from the .pc file's own place, so `cmake --install --prefix`
+# may pick any prefix after configuring.
+file(RELATIVE_PATH BPQL_PC_TO_PREFIX /prefix/${CMAKE_INSTALL_LIBDIR}/pkgconfig /prefix)
+list(TRANSFORM BPQL_EIGEN_ABI_DEFINES PREPEND -D OUTPUT_VARIABLE BPQL_PC_DEFINES)
+list(JOIN BPQL_PC_DEFINES " " BPQL_PC_DEFINES)
+set(BPQL_PC_FILES bpql-exact)
+if(BPQL_DEEP)
+  list(APPEND BPQL_PC_FILES bpql-deep)
+endif()
+foreach(pc IN LISTS BPQL_PC_FILES)
+  configure_file(${PROJECT_SOURCE_DIR}/cmake/${pc}.pc.in ${PROJECT_BINARY_DIR}/${pc}.pc @ONLY)
+  install(FILES ${PROJECT_BINARY_DIR}/${pc}.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+endforeach()

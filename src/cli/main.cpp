@@ -1,4 +1,5 @@
-// bpql: command-line front end. Thin: parsing and printing here, all work in bpql_core.
+// bpql: command-line front end. Thin: parsing and printing here, all work in the libraries
+// (bpql_exact; bpql_deep for train and plot, which a build with BPQL_DEEP=OFF leaves out).
 #include <cstdio>
 #include <exception>
 #include <new>
@@ -16,8 +17,10 @@ const std::vector<Command>& Commands() {
       {"verify", "exact tabular quantities of a CDMDP and checks of the paper's theory", RunVerify},
       {"learn", "tabular BPQL or a baseline in the CDMDP simulator, against the exact answers", RunLearn},
       {"sweep", "every learner's return against the delay, beside the exact optimum", RunSweep},
+#if BPQL_DEEP
       {"train", "train a deep agent (BPQL and baselines) in a delayed environment", RunTrain},
       {"plot", "learning curves of training runs on one PNG (gnuplot)", RunPlot},
+#endif
   };
   return commands;
 }

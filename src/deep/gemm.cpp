@@ -1,8 +1,16 @@
-#include "bpql/deep/gemm.hpp"
+#include "gemm.hpp"
 
 #include <cstdlib>
+#include <cstring>
 
-#if defined(__AVX512F__)
+#if BPQL_AVX512_KERNEL
+// Every header the kernel uses is included before the target pragma below, so that no inline
+// function of the standard library gets compiled for AVX-512 here (the linker would keep one
+// copy for the whole program, and it could then fault on a CPU without AVX-512).
+#include <algorithm>
+#include <cstddef>
+#include <memory>
+
 // GCC 12 warns inside its own intrinsics header (the deliberate `__Y = __Y` of its
 // _mm512_undefined_* helpers) when some inlining choices expose it; the warning is located in
 // that header, so it is silenced there only.
@@ -10,28 +18,50 @@
 #pragma GCC diagnostic ignored "-Wuninitialized"
 #include <immintrin.h>
 #pragma GCC diagnostic pop
-
-#include <algorithm>
-#include <memory>
 #endif
 
 namespace bpql::deep {
 
-#if !defined(__AVX512F__)
+namespace {
+thread_local long t_multiply_adds = 0;
 
-bool GemmAvailable() { return false; }
+#if BPQL_AVX512_KERNEL
+bool CpuHasKernelIsa() {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
+         __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq") &&
+         __builtin_cpu_supports("fma");
+}
+#endif
+
+bool DecideGemmAvailable() {
+  const char* choice = std::getenv("BPQL_GEMM");
+  if (choice != nullptr && std::strcmp(choice, "eigen") == 0) return false;
+#if BPQL_AVX512_KERNEL
+  return CpuHasKernelIsa();
+#else
+  return false;
+#endif
+}
+}  // namespace
+
+bool GemmAvailable() {
+  static const bool available = DecideGemmAvailable();
+  return available;
+}
+
+long GemmMultiplyAddsOnThisThread() { return t_multiply_adds; }
+
+#if !BPQL_AVX512_KERNEL
+
 void Gemm(const GemmArgs&) { std::abort(); }
-long GemmMultiplyAddsOnThisThread() { return 0; }
 
 #else
 
-bool GemmAvailable() { return true; }
-
-namespace {
-thread_local long t_multiply_adds = 0;
-}  // namespace
-
-long GemmMultiplyAddsOnThisThread() { return t_multiply_adds; }
+// Everything from here to the end of the kernel is compiled for AVX-512 (and only runs after
+// GemmAvailable() has checked the CPU); all of it has internal linkage except Gemm itself.
+#pragma GCC push_options
+#pragma GCC target("avx512f,avx512vl,avx512bw,avx512dq,avx2,fma,bmi,bmi2")
 
 namespace {
 
@@ -315,6 +345,8 @@ void Gemm(const GemmArgs& g) {
     }
   }
 }
+
+#pragma GCC pop_options
 
 #endif
 

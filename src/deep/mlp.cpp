@@ -1,7 +1,7 @@
 #include "bpql/deep/mlp.hpp"
 
 #include "bpql/allocation.hpp"
-#include "bpql/deep/gemm.hpp"
+#include "gemm.hpp"
 #include "bpql/deep/parallel.hpp"
 
 #include <atomic>

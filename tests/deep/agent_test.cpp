@@ -9,7 +9,7 @@
 
 #include "test_util.hpp"
 
-#include "bpql/deep/gemm.hpp"
+#include "deep/gemm.hpp"  // private header (src/deep)
 #include "bpql/deep/parallel.hpp"
 
 namespace bpql::deep {
@@ -161,9 +161,9 @@ TEST(AgentTest, UpdatesTouchNoNewPagesForEveryAlgorithm) {
 // the noise and squashed-Gaussian scratch only grow; the worker thread allocates nothing).
 TEST(AgentTest, ActingAndUpdatingCallNoMalloc) {
   using bpql::testing::MallocCalls;
-  // Without the AVX-512 kernel the products are Eigen's, whose GEMM takes its blocking
+  // Without the AVX-512 kernel (not built, no AVX-512, BPQL_GEMM=eigen) the products are Eigen's, whose GEMM takes its blocking
   // workspace from malloc on every call; there only the page faults are bounded (above).
-  if (!GemmAvailable()) GTEST_SKIP() << "built without the AVX-512 kernel: Eigen's GEMM mallocs its workspace";
+  if (!GemmAvailable()) GTEST_SKIP() << "AVX-512 kernel not available: Eigen's GEMM mallocs its workspace";
   for (int threads : {1, 2}) {
     SetMlpThreads(threads);
     for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kNormalSac,

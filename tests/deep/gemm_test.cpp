@@ -1,11 +1,13 @@
 // The packed AVX-512 product against a plain double-precision triple loop, over shapes that
 // cross every blocking edge (rows of 32, columns of 12, inner blocks of 256, column blocks of
 // 516), both operand orientations, padded leading dimensions and each fused epilogue.
-#include "bpql/deep/gemm.hpp"
+#include "deep/gemm.hpp"  // private header (src/deep)
 
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
 #include <tuple>
 #include <vector>
 
@@ -14,6 +16,21 @@
 
 namespace bpql::deep {
 namespace {
+
+// The backend is chosen at run time: the kernel exactly when it is compiled in (CMake option
+// BPQL_AVX512_KERNEL), the CPU has the instructions it uses and BPQL_GEMM=eigen is not set.
+TEST(GemmDispatchTest, KernelChosenByBuildCpuAndEnvironment) {
+  __builtin_cpu_init();
+  const bool cpu = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
+                   __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq") &&
+                   __builtin_cpu_supports("fma");
+  const char* choice = std::getenv("BPQL_GEMM");
+  const bool forced_off = choice != nullptr && std::strcmp(choice, "eigen") == 0;
+  EXPECT_EQ(GemmAvailable(), BPQL_AVX512_KERNEL && cpu && !forced_off);
+  if (!GemmAvailable()) {
+    EXPECT_EQ(GemmMultiplyAddsOnThisThread(), 0);
+  }
+}
 
 struct Shape {
   int m, n, k;
@@ -44,7 +61,7 @@ GemmArgs Product(int m, int n, int k, const float* a, int lda, bool a_trans, con
 class GemmTest : public ::testing::TestWithParam<std::tuple<Shape, bool, bool>> {};
 
 TEST_P(GemmTest, MatchesDoubleReference) {
-  if (!GemmAvailable()) GTEST_SKIP() << "built without AVX-512";
+  if (!GemmAvailable()) GTEST_SKIP() << "AVX-512 kernel not available (not built, no AVX-512 on this CPU, or BPQL_GEMM=eigen)";
   const auto [shape, a_trans, b_trans] = GetParam();
   const int m = shape.m, n = shape.n, k = shape.k;
   Rng rng(static_cast<std::uint64_t>(m * 7919 + n * 104729 + k * 31 + a_trans * 2 + b_trans));
@@ -95,7 +112,7 @@ TEST_P(GemmTest, MatchesDoubleReference) {
 // A NaN in the input reaches the output through the fused ReLU (it must not be clipped to 0,
 // which would hide a diverging run), and only in the columns it feeds.
 TEST(GemmNanTest, ReluPropagatesNan) {
-  if (!GemmAvailable()) GTEST_SKIP() << "built without AVX-512";
+  if (!GemmAvailable()) GTEST_SKIP() << "AVX-512 kernel not available (not built, no AVX-512 on this CPU, or BPQL_GEMM=eigen)";
   const int m = 40, n = 14, k = 9;
   std::vector<float> a(static_cast<std::size_t>(m) * k, 0.5f), b(static_cast<std::size_t>(k) * n, -1.0f),
       bias(static_cast<std::size_t>(m), 0.0f), c(static_cast<std::size_t>(m) * n, 0.0f);

@@ -235,7 +235,7 @@ TEST(MlpTest, RepeatedPassesTouchNoNewPages) {
 }  // namespace
 }  // namespace bpql::deep
 
-#include "bpql/deep/gemm.hpp"
+#include "deep/gemm.hpp"  // private header (src/deep)
 #include "bpql/deep/parallel.hpp"
 
 namespace bpql::deep {
@@ -288,7 +288,7 @@ TEST(MlpTest, TwoThreadProductsAgreeWithOneThread) {
 // multiply-adds that go through the packed kernel, and the caller no more than 60 %.
 // (A split decided inside the parts once ran every product whole on the caller.)
 TEST(MlpTest, TwoThreadsShareTheProducts) {
-  if (!GemmAvailable()) GTEST_SKIP() << "built without the AVX-512 kernel";
+  if (!GemmAvailable()) GTEST_SKIP() << "AVX-512 kernel not available: the products are not split through it";
   Rng rng(9);
   Mlp net({71, 256, 256, 12});
   net.InitOrthogonal(rng, std::sqrt(2.0f), 1.0f);

@@ -5,8 +5,14 @@
 // 60 % of the FMA peak of an AVX-512 core, and the bias, ReLU and mask cost three more passes
 // over the output. This kernel packs both operands into cache-sized panels (preallocated per
 // thread, so no allocation once the largest product has run) and keeps a 32 x 12 block of C in
-// registers. Built only where the compiler targets AVX-512F; elsewhere GemmAvailable() is
-// false and callers keep using Eigen.
+// registers.
+//
+// A private backend of the deep library (this header is not installed). The kernel is compiled
+// for AVX-512 whatever the library's own flags (function-level target attributes, so nothing
+// built for AVX-512 leaks into code that runs on other CPUs) and chosen at run time: it is used
+// only where the CPU has AVX-512F/VL/BW/DQ, the build kept it (CMake option BPQL_AVX512_KERNEL)
+// and the environment does not ask for Eigen (BPQL_GEMM=eigen). Otherwise GemmAvailable() is
+// false and callers keep using Eigen, which gives the same products within rounding.
 #pragma once
 
 namespace bpql::deep {
@@ -30,7 +36,9 @@ struct GemmArgs {
   int ldmask = 0;
 };
 
-/// True when this build has the AVX-512 kernel (otherwise Gemm must not be called).
+/// True when the AVX-512 kernel can be used in this process: compiled in, supported by the CPU,
+/// and not switched off by BPQL_GEMM=eigen. Decided once, on the first call; otherwise Gemm
+/// must not be called.
 bool GemmAvailable();
 
 /// C = op(A) op(B), then bias, ReLU and mask as set in `args`. Requires m, n >= 1, k >= 0
@@ -41,7 +49,8 @@ bool GemmAvailable();
 void Gemm(const GemmArgs& args);
 
 /// Multiply-adds (m n k summed over calls) that Gemm has done on the calling thread: shows
-/// how a two-way split shares a product's work between the threads.
+/// how a two-way split shares a product's work between the threads. 0 where the kernel is
+/// not available.
 long GemmMultiplyAddsOnThisThread();
 
 }  // namespace bpql::deep
