@@ -151,7 +151,7 @@ if(BPQL_BUILD_TESTS)
     # The deep products through Eigen although this CPU has the kernel (BPQL_GEMM=eigen), as on
     # a machine without AVX-512: the same tests must pass (the kernel's own tests skip).
     add_test(NAME deep_tests_eigen_gemm
-      COMMAND bpql_tests "--gtest_filter=GemmDispatchTest.*:GemmTest.*:MlpTest.*")
+      COMMAND bpql_tests "--gtest_filter=GemmDispatchTest.*:*GemmTest.*:GemmNanTest.*:MlpTest.*")
     set_tests_properties(deep_tests_eigen_gemm PROPERTIES LABELS gemm ENVIRONMENT "BPQL_GEMM=eigen" TIMEOUT 900)
   endif()
 endif()
