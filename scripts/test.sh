@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Builds everything optimised and runs the whole test suite with CTest: the unit and CLI tests,
 # and (label sanitize) the CLI suites rerun against the ASan/UBSan build of the CLI and one
-# bounded fuzz run per file reader (`ctest -L sanitize` runs only those).
+# bounded fuzz run per file reader (`ctest -L sanitize` runs only those), and (label install)
+# the installed package used by examples/consumer and the exact library built without MuJoCo.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
