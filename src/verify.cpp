@@ -10,14 +10,12 @@
 #include "bpql/mdp_io.hpp"
 #include "bpql/parallel.hpp"
 #include "bpql/policy.hpp"
+#include "seconds.hpp"
 
 namespace bpql {
 
 namespace {
 
-double Seconds(std::chrono::steady_clock::time_point since) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
-}
 
 nlohmann::json VectorJson(const Eigen::VectorXd& v) {
   nlohmann::json a = nlohmann::json::array();

@@ -19,15 +19,13 @@
 #include "bpql/matrix_free.hpp"
 #include "bpql/parallel.hpp"
 #include "bpql/policy.hpp"
+#include "seconds.hpp"
 #include "bpql/verify.hpp"
 
 namespace bpql {
 
 namespace {
 
-double Seconds(std::chrono::steady_clock::time_point since) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
-}
 
 // Records the time of a phase, and prints it on stderr as progress when asked (or when
 // BPQL_VERIFY_TIMING is set).

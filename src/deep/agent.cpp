@@ -33,12 +33,6 @@ std::string AlgorithmName(Algorithm algorithm) {
 
 namespace {
 
-std::vector<int> Sizes(int in, const std::vector<int>& hidden, int out) {
-  std::vector<int> s = {in};
-  s.insert(s.end(), hidden.begin(), hidden.end());
-  s.push_back(out);
-  return s;
-}
 
 class SacAgent final : public Agent {
  public:
@@ -50,9 +44,9 @@ class SacAgent final : public Agent {
         target_entropy_(std::isnan(c.target_entropy) ? -static_cast<float>(c.act_dim) : c.target_entropy),
         replay_(c.algorithm == Algorithm::kBpql || c.algorithm == Algorithm::kAugmentedSac ? aug_dim_ : 0,
                 c.algorithm == Algorithm::kAugmentedSac ? 0 : c.obs_dim, c.act_dim, c.replay_capacity),
-        actor_(Sizes(actor_dim_, c.hidden, 2 * c.act_dim)),
-        q1_(Sizes(critic_dim_ + c.act_dim, c.hidden, 1)),
-        q2_(Sizes(critic_dim_ + c.act_dim, c.hidden, 1)) {
+        actor_(Mlp::LayerSizes(actor_dim_, c.hidden, 2 * c.act_dim)),
+        q1_(Mlp::LayerSizes(critic_dim_ + c.act_dim, c.hidden, 1)),
+        q2_(Mlp::LayerSizes(critic_dim_ + c.act_dim, c.hidden, 1)) {
     const float relu_gain = std::sqrt(2.0f);
     actor_.InitOrthogonal(rng, relu_gain, 0.01f);
     q1_.InitOrthogonal(rng, relu_gain, 1.0f);
@@ -69,7 +63,7 @@ class SacAgent final : public Agent {
     g_q1_ = Vector::Zero(q1_.num_params());
     g_q2_ = Vector::Zero(q2_.num_params());
     if (c.algorithm == Algorithm::kDelayedSac) {
-      model_ = Mlp(Sizes(c.obs_dim + c.act_dim, c.model_hidden, c.obs_dim));
+      model_ = Mlp(Mlp::LayerSizes(c.obs_dim + c.act_dim, c.model_hidden, c.obs_dim));
       model_.InitOrthogonal(rng, relu_gain, 0.1f);
       adam_model_ = Adam(model_.num_params(), c.lr);
       g_model_ = Vector::Zero(model_.num_params());

@@ -8,12 +8,6 @@ namespace bpql::deep {
 
 namespace {
 
-std::vector<int> Sizes(int in, const std::vector<int>& hidden, int out) {
-  std::vector<int> s = {in};
-  s.insert(s.end(), hidden.begin(), hidden.end());
-  s.push_back(out);
-  return s;
-}
 
 int ArgMax(const float* v, int n) {
   int best = 0;
@@ -44,9 +38,9 @@ class DiscreteSacAgent final : public Agent {
                                                      : c.target_entropy),
         replay_(UsesAugmentedActor() ? aug_dim_ : 0, c.algorithm == Algorithm::kAugmentedSac ? 0 : c.obs_dim,
                 c.act_dim, c.replay_capacity),
-        actor_(Sizes(actor_dim_, c.hidden, k_)),
-        q1_(Sizes(critic_dim_, c.hidden, k_)),
-        q2_(Sizes(critic_dim_, c.hidden, k_)) {
+        actor_(Mlp::LayerSizes(actor_dim_, c.hidden, k_)),
+        q1_(Mlp::LayerSizes(critic_dim_, c.hidden, k_)),
+        q2_(Mlp::LayerSizes(critic_dim_, c.hidden, k_)) {
     const float relu_gain = std::sqrt(2.0f);
     actor_.InitOrthogonal(rng, relu_gain, 0.01f);
     q1_.InitOrthogonal(rng, relu_gain, 1.0f);
@@ -63,7 +57,7 @@ class DiscreteSacAgent final : public Agent {
     g_q1_ = Vector::Zero(q1_.num_params());
     g_q2_ = Vector::Zero(q2_.num_params());
     if (c.algorithm == Algorithm::kDelayedSac) {
-      model_ = Mlp(Sizes(c.obs_dim + k_, c.model_hidden, c.obs_dim));
+      model_ = Mlp(Mlp::LayerSizes(c.obs_dim + k_, c.model_hidden, c.obs_dim));
       model_.InitOrthogonal(rng, relu_gain, 0.1f);
       adam_model_ = Adam(model_.num_params(), c.lr);
       g_model_ = Vector::Zero(model_.num_params());

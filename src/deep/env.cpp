@@ -8,10 +8,8 @@
 
 namespace bpql::deep {
 
-namespace {
 // Each reset draws from its own stream: Gymnasium-style reset(seed) reproducibility.
 Rng ResetRng(std::uint64_t seed) { return Rng(seed ^ 0x5eedba5e0000ULL); }
-}  // namespace
 
 // ---- Pendulum-v1 ----------------------------------------------------------------------
 void Pendulum::Observe(double* obs) const {

@@ -1,7 +1,7 @@
 #include "bpql/deep/mlp.hpp"
 
 #include "bpql/allocation.hpp"
-#include "bpql/deep/gemm.hpp"
+#include "gemm.hpp"
 #include "bpql/deep/parallel.hpp"
 
 #include <atomic>
@@ -98,6 +98,13 @@ void Mlp::InitOrthogonal(Rng& rng, float hidden_gain, float output_gain) {
       w = (gain * q.transpose()).cast<float>();
     Eigen::Map<Vector>(params_.data() + offsets_[l] + rows * cols, rows).setZero();
   }
+}
+
+std::vector<int> Mlp::LayerSizes(int in, const std::vector<int>& hidden, int out) {
+  std::vector<int> sizes = {in};
+  sizes.insert(sizes.end(), hidden.begin(), hidden.end());
+  sizes.push_back(out);
+  return sizes;
 }
 
 MlpCache Mlp::MakeCache(int batch) const {

@@ -39,7 +39,6 @@ constexpr std::array<MujocoTask, 6> kTasks = {MujocoTask::kHalfCheetah, MujocoTa
                                               MujocoTask::kSwimmer, MujocoTask::kInvertedPendulum, MujocoTask::kReacher};
 
 // Each reset draws from its own stream, as the built-in tasks do (env.cpp).
-Rng ResetRng(std::uint64_t seed) { return Rng(seed ^ 0x5eedba5e0000ULL); }
 
 std::string OneLine(std::string text) {
   while (!text.empty() && (text.back() == '\n' || text.back() == ' ' || text.back() == '\r')) text.pop_back();

@@ -41,12 +41,6 @@ class Counter {
   bool overflow_ = false;
 };
 
-std::vector<int> Sizes(int in, const std::vector<int>& hidden, int out) {
-  std::vector<int> s = {in};
-  s.insert(s.end(), hidden.begin(), hidden.end());
-  s.push_back(out);
-  return s;
-}
 
 // Floats of one MlpCache for `batch` columns: the input copy and every layer's output
 // (acts_), every layer's delta (deltas_), and the ones vector.
@@ -107,10 +101,10 @@ Status EstimateTrainMemory(const TrainConfig& c, const TrainShape& shape, TrainM
                                                DelayOptions(c), aug, Mlp::kMaxLayerSize));
   const int a_in = static_cast<int>(actor_in), c_in = static_cast<int>(critic_state), n = shape.obs_dim,
             k = shape.act_width;
-  const std::vector<int> actor = shape.discrete ? Sizes(a_in, ac.hidden, k) : Sizes(a_in, ac.hidden, 2 * k);
-  const std::vector<int> critic = shape.discrete ? Sizes(c_in, ac.hidden, k) : Sizes(c_in + k, ac.hidden, 1);
+  const std::vector<int> actor = shape.discrete ? Mlp::LayerSizes(a_in, ac.hidden, k) : Mlp::LayerSizes(a_in, ac.hidden, 2 * k);
+  const std::vector<int> critic = shape.discrete ? Mlp::LayerSizes(c_in, ac.hidden, k) : Mlp::LayerSizes(c_in + k, ac.hidden, 1);
   const bool has_model = algo == Algorithm::kDelayedSac;
-  const std::vector<int> model = Sizes(n + k, ac.model_hidden, n);
+  const std::vector<int> model = Mlp::LayerSizes(n + k, ac.model_hidden, n);
   auto hidden_text = [](const std::vector<int>& h) {
     std::string t;
     for (int v : h) {

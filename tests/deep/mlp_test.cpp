@@ -236,7 +236,7 @@ TEST(MlpTest, RepeatedPassesTouchNoNewPages) {
 }  // namespace
 }  // namespace bpql::deep
 
-#include "bpql/deep/gemm.hpp"
+#include "deep/gemm.hpp"  // private header (src/deep)
 #include "bpql/deep/parallel.hpp"
 #include "bpql/parallel.hpp"
 

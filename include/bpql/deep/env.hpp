@@ -17,6 +17,10 @@
 
 namespace bpql::deep {
 
+/// The random stream of Reset(seed), the same for every environment: each reset draws from
+/// its own stream (Gymnasium-style reset(seed) reproducibility).
+Rng ResetRng(std::uint64_t seed);
+
 /// What one environment step reports besides the next observation.
 struct StepResult {
   double reward = 0.0;

@@ -63,6 +63,8 @@ class Mlp {
   [[nodiscard]] static Status CheckSizes(const std::vector<int>& sizes);
   /// Parameters of a network of `sizes` in 64-bit arithmetic (no check of the bounds).
   static std::int64_t CountParams(const std::vector<int>& sizes);
+  /// The layer sizes {in, hidden..., out} of a network with these hidden layers.
+  static std::vector<int> LayerSizes(int in, const std::vector<int>& hidden, int out);
   /// `sizes` = {input, hidden..., output}. Precondition: CheckSizes(sizes) is Ok; a violation
   /// throws std::length_error before anything is allocated (never a wrapped size).
   explicit Mlp(std::vector<int> sizes);
