@@ -11,10 +11,12 @@ train`, under each condition:
 It prints one table (speed, higher is better) with the ratio 2 threads / 1 thread, which
 issue 11 asks to be >= 0.95 under every load.
 
-  python3 bench/load_harness.py [--bin build] [--repeats 3] [--only verify,update,...]
+  python3 bench/load_harness.py [--bin build [--bin OTHER ...]] [--repeats 3] [--train-repeats 1]
+                                [--only operators,update,verify,train]
                                 [--conditions idle,busy,memory,copy] [--markdown]
 
---bin may name another build (e.g. a copy of an older one) to measure the same table for it.
+Several --bin folders (e.g. a copy of an older build) are measured side by side, cell by cell
+and interleaved, so that the comparison is made in one run.
 Commands are argument lists (no shell); the only text they take is from this file.
 """
 import argparse
@@ -122,14 +124,15 @@ def run_once(m, threads, copies, scratch):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--bin", default="build", help="folder with bpql and bpql_bench")
+    ap.add_argument("--bin", action="append", help="folder with bpql and bpql_bench (repeatable; default build)")
     ap.add_argument("--repeats", type=int, default=3, help="runs per cell; the median is shown")
     ap.add_argument("--train-repeats", type=int, default=1, help="runs per cell of the 10-second train")
     ap.add_argument("--only", default="operators,update,verify,train")
     ap.add_argument("--conditions", default=",".join(CONDITIONS))
     ap.add_argument("--markdown", action="store_true", help="print a Markdown table")
     args = ap.parse_args()
-    ms = measurements(args.bin, args.only.split(","))
+    bins = args.bin or ["build"]
+    per_bin = {b: measurements(b, args.only.split(",")) for b in bins}
     conditions = args.conditions.split(",")
     rows = []
     with tempfile.TemporaryDirectory(prefix="bpql-load-") as scratch:
@@ -137,31 +140,36 @@ def main():
             load = start_load(cond)
             try:
                 time.sleep(0.5 if load else 0.0)  # let the load reach its steady state
-                for m in ms:
-                    cell = {}
-                    # Interleaved (1, 2, 1, 2, ...): drifts of a noisy machine hit both alike.
-                    samples = {1: [], 2: []}
-                    for _ in range(args.train_repeats if m.name.startswith("train") else args.repeats):
-                        for t in (1, 2):
-                            samples[t].append(run_once(m, t, 2 if cond == "copy" else 1, scratch))
-                    for t in (1, 2):
-                        cell[t] = statistics.median(samples[t])
-                    rows.append((cond, m, cell[1], cell[2], cell[2] / cell[1]))
-                    print("%-7s %-18s 1 thread %10.3f  2 threads %10.3f  %s  ratio %.2f" %
-                          (cond, m.name, cell[1], cell[2], m.unit, cell[2] / cell[1]), file=sys.stderr, flush=True)
+                for k in range(len(per_bin[bins[0]])):
+                    name = per_bin[bins[0]][k].name
+                    repeats = args.train_repeats if name.startswith("train") else args.repeats
+                    # Interleaved (bins, then 1 and 2 threads, per repeat): drifts of a noisy
+                    # machine hit every column alike.
+                    samples = {(b, t): [] for b in bins for t in (1, 2)}
+                    for _ in range(repeats):
+                        for b in bins:
+                            for t in (1, 2):
+                                samples[(b, t)].append(run_once(per_bin[b][k], t, 2 if cond == "copy" else 1, scratch))
+                    for b in bins:
+                        m = per_bin[b][k]
+                        one, two = statistics.median(samples[(b, 1)]), statistics.median(samples[(b, 2)])
+                        rows.append((cond, m, one, two, two / one, b))
+                        print("%-7s %-18s %-14s 1 thread %10.3f  2 threads %10.3f  %s  ratio %.2f" %
+                              (cond, m.name, b, one, two, m.unit, two / one), file=sys.stderr, flush=True)
             finally:
                 stop(load)
     if args.markdown:
-        print("| load | measurement | unit | 1 thread | 2 threads | 2 / 1 |")
-        print("|---|---|---|---|---|---|")
-        for cond, m, one, two, ratio in rows:
-            print("| %s | %s | %s | %.3g | %.3g | **%.2f** |" % (cond, m.name, m.unit, one, two, ratio))
+        print("| load | measurement | build | unit | 1 thread | 2 threads | 2 / 1 |")
+        print("|---|---|---|---|---|---|---|")
+        for cond, m, one, two, ratio, b in rows:
+            print("| %s | %s | %s | %s | %.3g | %.3g | **%.2f** |" % (cond, m.name, b, m.unit, one, two, ratio))
     else:
-        for cond, m, one, two, ratio in rows:
-            print("%-7s %-18s %-10s %10.4g %10.4g %6.2f" % (cond, m.name, m.unit, one, two, ratio))
-    worst = min((r for r in rows if r[0] != "idle"), key=lambda r: r[4], default=None)
-    if worst:
-        print("worst loaded ratio: %.2f (%s, %s)" % (worst[4], worst[0], worst[1].name))
+        for cond, m, one, two, ratio, b in rows:
+            print("%-7s %-18s %-14s %-10s %10.4g %10.4g %6.2f" % (cond, m.name, b, m.unit, one, two, ratio))
+    for b in bins:
+        worst = min((r for r in rows if r[0] != "idle" and r[5] == b), key=lambda r: r[4], default=None)
+        if worst:
+            print("%s: worst loaded ratio %.2f (%s, %s)" % (b, worst[4], worst[0], worst[1].name))
 
 
 if __name__ == "__main__":

@@ -37,7 +37,7 @@ Status MemoryEstimate::Check(std::uint64_t limit_bytes) const {
 
 std::uint64_t SaturatedBytes(double bytes) {
   if (!(bytes > 0.0)) return 0;
-  if (bytes >= 1.8e19) return UINT64_MAX;
+  if (bytes >= 0x1p64) return UINT64_MAX;  // 2^64: every double below it is a whole number that fits
   return static_cast<std::uint64_t>(std::ceil(bytes));
 }
 
