@@ -278,6 +278,66 @@ TEST(ProjectionTest, BetaValuesWithZeroWeightsStayInTheRangeOfTheGram) {
   EXPECT_GE(singular_gram, 3);
 }
 
+// P̄_a as a dense j x j matrix from the index order decoded by hand: (x, a_1..a_d) moves to
+// (x', a_2..a_d, a) with probability P_{a_1}(x, x'); with d = 0, x moves to x' by P_a.
+Eigen::MatrixXd DenseActionChain(const FiniteMdp& mdp, int d, int a) {
+  const int n = mdp.num_states, m = mdp.num_actions;
+  long long windows = 1;
+  for (int k = 0; k < d; ++k) windows *= m;
+  const long long j = n * windows;
+  Eigen::MatrixXd out = Eigen::MatrixXd::Zero(j, j);
+  for (long long i = 0; i < j; ++i) {
+    const int x = static_cast<int>(i / windows);
+    const long long w = i % windows;
+    const int first = d == 0 ? a : static_cast<int>(w / (windows / m));
+    const long long next_window = d == 0 ? 0 : (w % (windows / m)) * m + a;
+    const Eigen::MatrixXd p = Eigen::MatrixXd(mdp.P(first));
+    for (int x1 = 0; x1 < n; ++x1) out(i, x1 * windows + next_window) += p(x, x1);
+  }
+  return out;
+}
+
+TEST(ProjectionTest, BetaQProjectedIsAFixedPointOfItsDocumentedIteration) {
+  // Arbitrary positive weights: direct satisfies Q(:, a) = (BᵀD_aB)⁺BᵀD_a[R̄_a + γP̄_a(sum_a' π̄_a' ∘ BQ_a' + αH)]
+  // with D_a = diag(w ∘ π̄_a), all formed densely (tolerance 1e-9 relative); gram_ranks are the
+  // blocks' ranks; a converged iteration lands on it.
+  int converged = 0;
+  for (const auto& c : testing::MakeRandomCases(15, 150, 1 << 30, 89)) {
+    const auto built = testing::BuildCase(c);
+    SCOPED_TRACE(c.Describe());
+    const RowMatrix belief = BeliefMatrix(built.mdp, built.space);
+    const RowMatrix rewards = AugmentedRewards(built.mdp, belief);
+    const Eigen::VectorXd w = RandomWeights(belief.rows(), c.seed + 12, 0.0);
+    ProjectedIterationOptions options;
+    options.max_iterations = 5000;
+    BetaQValues r;
+    const Status st =
+        SolveBetaQProjected(built.mdp, built.space, belief, rewards, built.policy, w, c.alpha, options, &r);
+    ASSERT_TRUE(st.ok()) << st.message();
+    ASSERT_EQ(r.direct.rows(), c.n);
+    ASSERT_EQ(r.direct.cols(), c.m);
+    const Eigen::MatrixXd b = belief, pol = built.policy;
+    const Eigen::VectorXd h = PolicyEntropy(built.policy);
+    const Eigen::VectorXd next_value = (b * r.direct).cwiseProduct(pol).rowwise().sum() + c.alpha * h;
+    const double scale = 1.0 + r.direct.cwiseAbs().maxCoeff();
+    ASSERT_EQ(r.gram_ranks.size(), static_cast<std::size_t>(c.m));
+    for (int a = 0; a < c.m; ++a) {
+      const Eigen::MatrixXd da = w.cwiseProduct(pol.col(a)).asDiagonal();
+      const Eigen::MatrixXd ga = b.transpose() * da * b;
+      const auto cod = ga.completeOrthogonalDecomposition();
+      const Eigen::VectorXd target = Eigen::VectorXd(rewards.col(a)) + c.gamma * DenseActionChain(built.mdp, c.delay, a) * next_value;
+      const Eigen::VectorXd image = cod.pseudoInverse() * (b.transpose() * da * target);
+      EXPECT_LE(testing::MaxAbsDifference(image, Eigen::VectorXd(r.direct.col(a))), Tolerance(1e-9) * scale) << "a=" << a;
+      EXPECT_EQ(r.gram_ranks[a], static_cast<int>(cod.rank())) << "a=" << a;
+    }
+    if (r.converged) {
+      ++converged;
+      EXPECT_LE(r.max_difference, Tolerance(1e-8) * scale);
+    }
+  }
+  EXPECT_GE(converged, 8);
+}
+
 // ||X||_W on the support S of w, densely: σ_max(D_S^{1/2} X_SS D_S^{-1/2}); infinite when X
 // moves mass from outside S into S (the seminorm operator norm is unbounded then).
 double DenseWNorm(const Eigen::MatrixXd& x, const Eigen::VectorXd& w) {
