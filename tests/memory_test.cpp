@@ -64,8 +64,8 @@ TEST(MemoryTest, SaturatedBytesKeepsRepresentableCountsExactly) {
 }
 
 TEST(MemoryTest, SaturatedBytesKeepsCountsJustBelowTwoTo64) {
-  // The header's clamp is "to what a std::uint64_t holds": 1.8e19 < 2^64 - 1 is held.
-  GTEST_SKIP() << "bug: SaturatedBytes saturates from 1.8e19, below 2^64 (about 1.8447e19)";
+  // The header's clamp is "to what a std::uint64_t holds": 1.8e19 < 2^64 - 1 is held (it saturated
+  // from 1.8e19 until this test found it).
   EXPECT_EQ(SaturatedBytes(1.8e19), std::uint64_t{18000000000000000000u});
   EXPECT_EQ(SaturatedBytes(0x1.fffffffffffffp63), std::uint64_t{18446744073709549568u});
 }
