@@ -40,7 +40,9 @@ def start_load(kind):
                 "a = np.ones(1 << 26)\n"  # 512 MB: far beyond any cache
                 "while True:\n"
                 "    a += 1.0\n")
-        return [subprocess.Popen([sys.executable, "-c", code])]
+        # Debian's python3 (numpy from python3-numpy), whatever runs this script.
+        python = "/usr/bin/python3" if os.path.exists("/usr/bin/python3") else sys.executable
+        return [subprocess.Popen([python, "-c", code])]
     return []
 
 

@@ -44,7 +44,9 @@ Clock::duration IdleSpin() {
 constexpr Clock::duration kMinWaitSpin = std::chrono::microseconds(5);
 constexpr Clock::duration kMaxWaitSpin = std::chrono::microseconds(500);
 
-// Polls ready() for up to `limit` (the clock is read every 32 polls); returns ready().
+// Polls ready() for up to `limit`; returns ready(). Every 32 polls it reads the clock and
+// yields the core: on an idle core the yield returns at once, but where another runnable
+// thread shares the core (this program's caller, another program) it runs instead of the spin.
 template <typename Ready>
 bool SpinFor(Clock::duration limit, Ready ready) {
   const auto start = Clock::now();
@@ -54,6 +56,7 @@ bool SpinFor(Clock::duration limit, Ready ready) {
       Relax();
     }
     if (Clock::now() - start > limit) return ready();
+    std::this_thread::yield();
   }
 }
 
