@@ -282,7 +282,7 @@ TEST(TrainCommandTest, BadInputExitsWithTwoAndNamesTheOption) {
 
 // --threads auto takes two threads where the process may use two CPUs (one otherwise) and the
 // final line says what was used (AgentTest.TwoThreadUpdatesMatchOneThread checks the updates).
-TEST(TrainCommandTest, ThreadsAutoIsReportedAndMatchesOneThread) {
+TEST(TrainCommandTest, ThreadsAutoIsReported) {
   const auto dir = std::filesystem::temp_directory_path() / ("bpql_cli_train_auto_" + std::to_string(getpid()));
   const std::string base = "train --env pendulum --algo bpql --obs-delay 2 --steps 300 --warmup 100 "
                            "--update-after 100 --eval-every 300 --eval-episodes 1 --hidden 64 --batch 16 --quiet --out ";
