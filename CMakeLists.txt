@@ -36,7 +36,7 @@ find_path(UMFPACK_INCLUDE_DIR umfpack.h PATH_SUFFIXES suitesparse REQUIRED)
 # -Wno-maybe-uninitialized: GCC 12 reports a false positive inside its own AVX-512 intrinsics
 # headers whenever Eigen vectorises with -march=native.
 set(BPQL_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion -Wno-maybe-uninitialized)
-# `#pragma omp simd` only: the library's threads are its own (include/bpql/parallel.hpp), so
+# `#pragma omp simd` only: the library's threads are its own (include/bpql/support/parallel.hpp), so
 # no OpenMP runtime is linked and Eigen starts no OpenMP threads of its own.
 set(BPQL_SIMD_FLAGS -fopenmp-simd)
 # The instruction-set flag is PRIVATE everywhere (bpql_private_flags): a consumer compiles with
@@ -56,21 +56,66 @@ endfunction()
 # whatever each side's instruction set.
 set(BPQL_EIGEN_ABI_DEFINES EIGEN_MAX_ALIGN_BYTES=64 EIGEN_MAX_STATIC_ALIGN_BYTES=64)
 
-# Layering: the exact side (src/ outside src/deep/ and src/cli/, include/bpql/*.hpp) must not
-# include the deep side; checked at configure time, cheaply, on every header and source (the
-# BPQL_DEEP=OFF build of the install test also proves it builds without MuJoCo).
-file(GLOB_RECURSE BPQL_EXACT_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp)
-list(FILTER BPQL_EXACT_SOURCES EXCLUDE REGEX "/src/(cli|deep)/")
+# Layering (docs/architecture.md): the exact side is src/exact/<layer>/ with its public headers in
+# include/bpql/<layer>/, the deep side src/deep/<layer>/ with include/bpql/deep/<layer>/. A file
+# may include its own layer and the layers listed before it, never a later one: the exact side
+# never includes the deep side or MuJoCo, and the deep side may include all of the exact side.
+# Checked at configure time, cheaply, on every header and source (the BPQL_DEEP=OFF build of the
+# install test also proves the exact side builds without MuJoCo).
+set(BPQL_EXACT_LAYERS support mdp delay io operators solvers verify tabular)
+set(BPQL_DEEP_LAYERS io nn envs agents training)
+file(GLOB_RECURSE BPQL_EXACT_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/exact/*.cpp)
 file(GLOB_RECURSE BPQL_DEEP_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/deep/*.cpp)
-file(GLOB_RECURSE BPQL_EXACT_FILES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp ${PROJECT_SOURCE_DIR}/src/*.hpp
-     ${PROJECT_SOURCE_DIR}/include/bpql/*.hpp)
-list(FILTER BPQL_EXACT_FILES EXCLUDE REGEX "/src/(cli|deep)/|/include/bpql/deep/")
-foreach(file IN LISTS BPQL_EXACT_FILES)
-  file(STRINGS ${file} upward REGEX "^[ \t]*#[ \t]*include[ \t]*[\"<]((bpql/)?deep/|mujoco)")
-  if(upward)
-    message(FATAL_ERROR "Exact-side file ${file} includes the deep side or MuJoCo: ${upward}")
+# bpql_check_layers(SIDE LAYERS...): SIDE is "exact" or "deep"; every file under the side's layer
+# folders is checked against the layers after its own (and, for the exact side, against the deep
+# side and MuJoCo).
+function(bpql_check_layers side)
+  set(layers ${ARGN})
+  list(LENGTH layers count)
+  if(side STREQUAL "exact")
+    set(src_root ${PROJECT_SOURCE_DIR}/src/exact)
+    set(inc_root ${PROJECT_SOURCE_DIR}/include/bpql)
+    set(prefix "bpql/")
+    set(always "(bpql/)?deep/|mujoco")
+  else()
+    set(src_root ${PROJECT_SOURCE_DIR}/src/deep)
+    set(inc_root ${PROJECT_SOURCE_DIR}/include/bpql/deep)
+    set(prefix "bpql/deep/")
+    set(always "")
   endif()
-endforeach()
+  file(GLOB stray CONFIGURE_DEPENDS ${src_root}/*.cpp ${src_root}/*.hpp ${inc_root}/*.hpp)
+  if(stray)
+    message(FATAL_ERROR "Files outside a layer folder (${layers}): ${stray}")
+  endif()
+  math(EXPR last "${count} - 1")
+  foreach(index RANGE ${last})
+    list(GET layers ${index} layer)
+    set(later "${always}")
+    math(EXPR next "${index} + 1")
+    if(next LESS count)
+      foreach(j RANGE ${next} ${last})
+        list(GET layers ${j} above)
+        if(later)
+          string(APPEND later "|")
+        endif()
+        string(APPEND later "${prefix}${above}/|${above}/")  # public, and private beside the sources
+      endforeach()
+    endif()
+    if(NOT later)
+      continue()
+    endif()
+    file(GLOB_RECURSE files CONFIGURE_DEPENDS ${src_root}/${layer}/*.cpp ${src_root}/${layer}/*.hpp
+         ${inc_root}/${layer}/*.hpp)
+    foreach(file IN LISTS files)
+      file(STRINGS ${file} upward REGEX "^[ \t]*#[ \t]*include[ \t]*[\"<](${later})")
+      if(upward)
+        message(FATAL_ERROR "${file} (layer ${side}/${layer}) includes a later layer: ${upward}")
+      endif()
+    endforeach()
+  endforeach()
+endfunction()
+bpql_check_layers(exact ${BPQL_EXACT_LAYERS})
+bpql_check_layers(deep ${BPQL_DEEP_LAYERS})
 
 # The two libraries under `suffix` ("" for bpql_exact and bpql_deep, "_sanitized" for the
 # sanitized copies below, which are built for the generic instruction set as before).
@@ -82,6 +127,8 @@ function(bpql_add_libraries suffix)
   add_library(bpql_exact${suffix} STATIC ${BPQL_EXACT_SOURCES})
   target_include_directories(bpql_exact${suffix} PUBLIC
     $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  # src/exact/ holds the exact side's private headers (included as "<layer>/name.hpp").
+  target_include_directories(bpql_exact${suffix} PRIVATE ${PROJECT_SOURCE_DIR}/src/exact)
   target_include_directories(bpql_exact${suffix} SYSTEM PRIVATE ${UMFPACK_INCLUDE_DIR})
   target_link_libraries(bpql_exact${suffix} PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json fmt::fmt
     Threads::Threads PRIVATE bpql_suitesparse::umfpack)
@@ -91,7 +138,8 @@ function(bpql_add_libraries suffix)
   if(BPQL_DEEP)
     add_library(bpql_deep${suffix} STATIC ${BPQL_DEEP_SOURCES})
     target_link_libraries(bpql_deep${suffix} PUBLIC bpql_exact${suffix} PRIVATE mujoco::mujoco)
-    # src/deep/ holds the deep side's private headers (the GEMM kernel's among them).
+    # src/deep/ holds the deep side's private headers (the GEMM kernel's among them), included
+    # as "<layer>/name.hpp".
     target_include_directories(bpql_deep${suffix} PRIVATE ${PROJECT_SOURCE_DIR}/src/deep)
     target_compile_definitions(bpql_deep${suffix} PRIVATE BPQL_AVX512_KERNEL=$<BOOL:${BPQL_AVX512_KERNEL}>)
     target_compile_options(bpql_deep${suffix} PRIVATE ${BPQL_WARNINGS} ${BPQL_SIMD_FLAGS} ${arch})
@@ -127,11 +175,11 @@ if(BPQL_BUILD_TESTS)
   enable_testing()
   file(GLOB_RECURSE BPQL_TEST_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/*.cpp)
   if(NOT BPQL_DEEP)
-    list(FILTER BPQL_TEST_SOURCES EXCLUDE REGEX "/tests/deep/|/tests/cli/train_command_test\\.cpp$")
+    list(FILTER BPQL_TEST_SOURCES EXCLUDE REGEX "/tests/deep/|/tests/cli/(train|plot)_command[a-z_]*_test\\.cpp$")
   endif()
   add_executable(bpql_tests ${BPQL_TEST_SOURCES})
   target_link_libraries(bpql_tests PRIVATE ${BPQL_ALL} GTest::gtest GTest::gtest_main)
-  # src/ for the private headers that tests exercise directly (deep/gemm.hpp).
+  # src/ for the private headers that tests exercise directly (deep/nn/gemm.hpp).
   target_include_directories(bpql_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests ${PROJECT_SOURCE_DIR}/src)
   bpql_private_flags(bpql_tests)
   # The CLI tests run the real executable.
@@ -158,7 +206,8 @@ if(BPQL_BUILD_TESTS)
   endif()
   # The parallel runtime's lock-free hand-offs under ThreadSanitizer: its own tests, built from
   # its one source file (seconds to build), with more threads than cores.
-  add_executable(bpql_parallel_tsan ${PROJECT_SOURCE_DIR}/src/parallel.cpp ${PROJECT_SOURCE_DIR}/tests/parallel_test.cpp)
+  add_executable(bpql_parallel_tsan ${PROJECT_SOURCE_DIR}/src/exact/support/parallel.cpp
+    ${PROJECT_SOURCE_DIR}/tests/exact/support/parallel_test.cpp)
   target_include_directories(bpql_parallel_tsan PRIVATE ${PROJECT_SOURCE_DIR}/include)
   target_link_libraries(bpql_parallel_tsan PRIVATE Eigen3::Eigen fmt::fmt Threads::Threads GTest::gtest GTest::gtest_main)
   target_compile_options(bpql_parallel_tsan PRIVATE ${BPQL_WARNINGS} -fsanitize=thread -O1 -g1)

@@ -8,8 +8,8 @@
 #include <memory>
 #include <vector>
 
-#include "bpql/deep/agent.hpp"
-#include "bpql/deep/parallel.hpp"
+#include "bpql/deep/agents/agent.hpp"
+#include "bpql/deep/nn/parallel.hpp"
 
 namespace {
 

@@ -7,8 +7,8 @@
 #include <memory>
 #include <tuple>
 
-#include "bpql/matrix_free.hpp"
-#include "bpql/policy.hpp"
+#include "bpql/operators/matrix_free.hpp"
+#include "bpql/delay/policy.hpp"
 
 namespace {
 

@@ -7,7 +7,7 @@
 #include <filesystem>
 #include <memory>
 
-#include "bpql/deep/agent.hpp"
+#include "bpql/deep/agents/agent.hpp"
 #include "fuzz_common.hpp"
 
 namespace bpql::fuzz {

@@ -1,6 +1,6 @@
 // bpql::deep::ReadTrainConfigFile on mutated config.json files (as `bpql train --resume`
 // reads them); an accepted configuration must pass ValidateTrainConfig.
-#include "bpql/deep/run_files.hpp"
+#include "bpql/deep/training/run_files.hpp"
 #include "fuzz_common.hpp"
 
 namespace bpql::fuzz {

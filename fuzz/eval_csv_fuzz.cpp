@@ -4,7 +4,7 @@
 
 #include <fmt/format.h>
 
-#include "bpql/deep/run_files.hpp"
+#include "bpql/deep/training/run_files.hpp"
 #include "fuzz_common.hpp"
 
 namespace bpql::fuzz {

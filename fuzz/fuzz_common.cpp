@@ -1,6 +1,6 @@
 #include "fuzz_common.hpp"
 
-#include "bpql/deep/run_folder.hpp"
+#include "bpql/deep/io/run_folder.hpp"
 
 #include <stdlib.h>
 #include <unistd.h>

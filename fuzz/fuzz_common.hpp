@@ -14,7 +14,7 @@
 #include <string>
 #include <vector>
 
-#include "bpql/status.hpp"
+#include "bpql/support/status.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size);
 

@@ -1,5 +1,5 @@
 // bpql::ReadMdpFile on mutated bpql-mdp/1 files; an accepted MDP must pass ValidateMdp.
-#include "bpql/mdp_io.hpp"
+#include "bpql/io/mdp_io.hpp"
 #include "fuzz_common.hpp"
 
 namespace bpql::fuzz {

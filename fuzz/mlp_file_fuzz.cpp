@@ -1,6 +1,6 @@
 // Checkpoint: a network file (bpql::deep::Mlp::LoadFile, the BPQLMLP1 format). An accepted
 // network must have at least two positive layer sizes and as many parameters as they imply.
-#include "bpql/deep/mlp.hpp"
+#include "bpql/deep/nn/mlp.hpp"
 #include "fuzz_common.hpp"
 
 namespace bpql::fuzz {

@@ -1,8 +1,8 @@
 // bpql::ReadPolicyFile on mutated bpql-policy/1 files, against the augmented space of
 // examples/two-state-d2-policy.json (2 states, 2 actions, delay 2); an accepted policy must
 // pass ValidatePolicy.
-#include "bpql/mdp_io.hpp"
-#include "bpql/policy.hpp"
+#include "bpql/io/mdp_io.hpp"
+#include "bpql/delay/policy.hpp"
 #include "fuzz_common.hpp"
 
 namespace bpql::fuzz {

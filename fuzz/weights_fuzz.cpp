@@ -2,7 +2,7 @@
 // finite, non-negative and sum to 1.
 #include <cmath>
 
-#include "bpql/mdp_io.hpp"
+#include "bpql/io/mdp_io.hpp"
 #include "fuzz_common.hpp"
 
 namespace bpql::fuzz {

@@ -54,7 +54,7 @@ case $mode in
     build=$3
     prefix=$work/prefix
     cmake --install "$build" --prefix "$prefix" >/dev/null
-    for f in include/bpql/verify.hpp include/bpql/deep/env.hpp bin/bpql; do
+    for f in include/bpql/verify/verify.hpp include/bpql/deep/envs/env.hpp bin/bpql; do
       [ -e "$prefix/$f" ] || fail "$f not installed"
     done
     [ -z "$(find "$prefix/include" -name gemm.hpp)" ] || fail "the private GEMM header was installed"
@@ -83,7 +83,7 @@ case $mode in
     cmake --build "$work/build" -j2 >"$work/build.log" || { tail -50 "$work/build.log"; fail "the exact library does not build"; }
     prefix=$work/prefix
     cmake --install "$work/build" --prefix "$prefix" >/dev/null
-    [ -e "$prefix/include/bpql/verify.hpp" ] || fail "exact headers not installed"
+    [ -e "$prefix/include/bpql/verify/verify.hpp" ] || fail "exact headers not installed"
     [ ! -e "$prefix/include/bpql/deep" ] || fail "deep headers installed with BPQL_DEEP=OFF"
     [ -z "$(find "$prefix" -name 'libbpql_deep*' -o -name 'bpqlDeepTargets*' -o -name bpql-deep.pc)" ] ||
       fail "deep library or package files installed with BPQL_DEEP=OFF"

@@ -9,7 +9,7 @@
 #include <Eigen/Dense>
 #include <vector>
 
-#include "bpql/mdp.hpp"
+#include "bpql/mdp/mdp.hpp"
 
 namespace bpql::testing {
 

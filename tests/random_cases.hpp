@@ -7,10 +7,10 @@
 #include <string>
 #include <vector>
 
-#include "bpql/augmented.hpp"
-#include "bpql/mdp.hpp"
-#include "bpql/policy.hpp"
-#include "bpql/random.hpp"
+#include "bpql/delay/augmented.hpp"
+#include "bpql/mdp/mdp.hpp"
+#include "bpql/delay/policy.hpp"
+#include "bpql/support/random.hpp"
 
 namespace bpql::testing {
 

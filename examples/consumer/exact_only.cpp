@@ -3,10 +3,10 @@
 // Verifies a built-in toy MDP and checks the beta values are finite.
 #include <cstdio>
 
-#include "bpql/augmented.hpp"
-#include "bpql/mdp.hpp"
-#include "bpql/policy.hpp"
-#include "bpql/verify.hpp"
+#include "bpql/delay/augmented.hpp"
+#include "bpql/mdp/mdp.hpp"
+#include "bpql/delay/policy.hpp"
+#include "bpql/verify/verify.hpp"
 
 int main() {
   bpql::FiniteMdp mdp;

@@ -9,12 +9,12 @@
 #include <utility>
 #include <vector>
 
-#include "bpql/augmented.hpp"
-#include "bpql/mdp_io.hpp"
-#include "bpql/policy.hpp"
-#include "bpql/verify.hpp"
+#include "bpql/delay/augmented.hpp"
+#include "bpql/io/mdp_io.hpp"
+#include "bpql/delay/policy.hpp"
+#include "bpql/verify/verify.hpp"
 #if CONSUMER_DEEP
-#include "bpql/deep/env.hpp"
+#include "bpql/deep/envs/env.hpp"
 #endif
 
 namespace {

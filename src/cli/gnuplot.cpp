@@ -12,7 +12,7 @@
 #include <cstring>
 #include <filesystem>
 
-#include "bpql/file_io.hpp"
+#include "bpql/support/file_io.hpp"
 
 extern char** environ;
 

@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "bpql/status.hpp"
+#include "bpql/support/status.hpp"
 
 namespace bpql::cli {
 

@@ -5,7 +5,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "bpql/tabular_learners.hpp"
+#include "bpql/tabular/tabular_learners.hpp"
 
 namespace bpql::cli {
 

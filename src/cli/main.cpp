@@ -6,8 +6,8 @@
 #include <string>
 #include <vector>
 
-#include "bpql/allocation.hpp"
-#include "bpql/file_io.hpp"
+#include "bpql/support/allocation.hpp"
+#include "bpql/support/file_io.hpp"
 #include "commands.hpp"
 
 namespace bpql::cli {

@@ -1,11 +1,11 @@
 #include "parse_options.hpp"
 
-#include "bpql/file_io.hpp"
+#include "bpql/support/file_io.hpp"
 #include "commands.hpp"
 
 #include <cstdio>
 
-#include "bpql/file_io.hpp"
+#include "bpql/support/file_io.hpp"
 
 namespace po = boost::program_options;
 

@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-#include "bpql/status.hpp"
+#include "bpql/support/status.hpp"
 
 namespace bpql::cli {
 

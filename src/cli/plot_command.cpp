@@ -7,8 +7,8 @@
 
 #include <boost/program_options.hpp>
 
-#include "bpql/deep/run_files.hpp"
-#include "bpql/file_io.hpp"
+#include "bpql/deep/training/run_files.hpp"
+#include "bpql/support/file_io.hpp"
 #include "commands.hpp"
 #include "gnuplot.hpp"
 #include "parse_options.hpp"

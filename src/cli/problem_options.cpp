@@ -5,8 +5,8 @@
 #include <charconv>
 #include <sstream>
 
-#include "bpql/mdp_io.hpp"
-#include "bpql/policy.hpp"
+#include "bpql/io/mdp_io.hpp"
+#include "bpql/delay/policy.hpp"
 
 namespace po = boost::program_options;
 

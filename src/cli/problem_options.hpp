@@ -6,8 +6,8 @@
 #include <functional>
 #include <string>
 
-#include "bpql/augmented.hpp"
-#include "bpql/mdp.hpp"
+#include "bpql/delay/augmented.hpp"
+#include "bpql/mdp/mdp.hpp"
 
 namespace bpql::cli {
 

@@ -11,13 +11,13 @@
 #include <iostream>
 #include <sstream>
 
-#include "bpql/mdp_io.hpp"
-#include "bpql/policy.hpp"
-#include "bpql/policy_iteration.hpp"
-#include "bpql/simulator.hpp"
-#include "bpql/tabular_learners.hpp"
-#include "bpql/verify.hpp"
-#include "bpql/file_io.hpp"
+#include "bpql/io/mdp_io.hpp"
+#include "bpql/delay/policy.hpp"
+#include "bpql/solvers/policy_iteration.hpp"
+#include "bpql/delay/simulator.hpp"
+#include "bpql/tabular/tabular_learners.hpp"
+#include "bpql/verify/verify.hpp"
+#include "bpql/support/file_io.hpp"
 #include "commands.hpp"
 #include "gnuplot.hpp"
 #include "parse_options.hpp"

@@ -6,11 +6,11 @@
 #include <boost/program_options.hpp>
 #include <fmt/format.h>
 
-#include "bpql/deep/parallel.hpp"
-#include "bpql/deep/run_files.hpp"
-#include "bpql/deep/trainer.hpp"
-#include "bpql/file_io.hpp"
-#include "bpql/parallel.hpp"
+#include "bpql/deep/nn/parallel.hpp"
+#include "bpql/deep/training/run_files.hpp"
+#include "bpql/deep/training/trainer.hpp"
+#include "bpql/support/file_io.hpp"
+#include "bpql/support/parallel.hpp"
 #include "commands.hpp"
 #include "parse_options.hpp"
 #include "problem_options.hpp"

@@ -7,10 +7,10 @@
 #include <cstdio>
 #include <iostream>
 
-#include "bpql/file_io.hpp"
-#include "bpql/mdp_io.hpp"
-#include "bpql/parallel.hpp"
-#include "bpql/verify.hpp"
+#include "bpql/support/file_io.hpp"
+#include "bpql/io/mdp_io.hpp"
+#include "bpql/support/parallel.hpp"
+#include "bpql/verify/verify.hpp"
 #include "commands.hpp"
 #include "parse_options.hpp"
 #include "problem_options.hpp"

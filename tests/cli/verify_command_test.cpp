@@ -11,8 +11,8 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "bpql/mdp_io.hpp"
-#include "bpql/policy.hpp"
+#include "bpql/io/mdp_io.hpp"
+#include "bpql/delay/policy.hpp"
 #include "cli_run.hpp"
 #include "dense_reference.hpp"
 #include "random_cases.hpp"

@@ -1,0 +1,51 @@
+// Two-way parallelism for the matrix products of the MLP: each product (and each twin critic)
+// is cut in two parts, run on the library's parallel runtime (bpql/support/parallel.hpp): a worker
+// takes one part while the calling thread does the other, and whichever thread is running
+// takes a part the other has not started, so a descheduled worker never stalls an update.
+//
+// Off by default (one thread). SetMlpThreads(2) turns it on for the whole process; results
+// are deterministic for a given setting, but may differ in the last bits between settings
+// (the halves are blocked differently from the whole product).
+#pragma once
+
+#include <atomic>
+
+namespace bpql::deep {
+
+/// One polite iteration of a spin-wait (x86 `pause`: lets the core's other work and the
+/// memory system breathe); a no-op elsewhere.
+inline void CpuRelax() {
+#if defined(__x86_64__) || defined(__i386__)
+  __builtin_ia32_pause();
+#endif
+}
+
+/// 1 (default) or 2 threads for Mlp products. Call it outside updates. It also sets Eigen's
+/// own thread count to 1 (which matters only when compiled with OpenMP), so that this split
+/// is the only parallelism.
+void SetMlpThreads(int threads);
+/// The current setting.
+int MlpThreads();
+
+/// A non-owning, non-allocating reference to a callable taking the part index.
+struct PartFunction {
+  void* object;
+  void (*call)(void*, int);
+};
+
+/// Runs part(0) and part(1), on two threads when two are on, and returns when both are done.
+/// On one thread part(1) runs first, so part(0) may wait for progress made by part(1) (with
+/// WaitUntilAtMost), never the reverse.
+void RunInTwoParts(PartFunction part);
+
+/// Waits until value <= target: a short spin, then a blocking wait. The thread that lowers
+/// `value` must call value.notify_all() after each store.
+void WaitUntilAtMost(const std::atomic<int>& value, int target);
+
+/// Convenience overload for any callable `f(int)`; allocation-free.
+template <typename F>
+void RunInTwoParts(F& f) {
+  RunInTwoParts(PartFunction{&f, [](void* o, int i) { (*static_cast<F*>(o))(i); }});
+}
+
+}  // namespace bpql::deep

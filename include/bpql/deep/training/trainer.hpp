@@ -1,0 +1,96 @@
+// The training protocol: an agent interacting with a delayed environment, random warm-up
+// actions, one gradient step per environment step, periodic evaluation with the mean action,
+// and a run folder with the configuration, the evaluation curve, the losses and checkpoints.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "bpql/deep/agents/agent.hpp"
+#include "bpql/deep/envs/env.hpp"
+
+namespace bpql::deep {
+
+/// Everything a training run depends on. Same configuration, same results.
+struct TrainConfig {
+  std::string env = "pendulum";
+  std::string model_file;      // MuJoCo tasks: an MJCF file instead of the built-in model
+  int obs_delay = 0;
+  int action_delay = 0;
+  long steps = 100000;         // agent steps (the blind no-op steps of each reset are extra)
+  std::uint64_t seed = 0;
+  long warmup_steps = 10000;   // uniformly random actions before the policy acts
+  long update_after = 1000;    // no gradient steps before this many agent steps
+  int update_every = 50;       // every k steps, k gradient steps (official code: 50)
+  long eval_every = 5000;      // evaluate after every this many steps (0: never)
+  int eval_episodes = 5;       // episodes per evaluation, mean action (official code: 5)
+  long log_every = 1000;       // losses.csv row every this many steps
+  double actuator_noise = 0.0; // std of Gaussian actuator noise (continuous tasks)
+  bool random_start_actions = false;  // first d actions of an episode random, not no-ops
+  AgentConfig agent;           // hyperparameters; dimensions and delay are filled in by Train
+  std::string run_dir;         // where to write config.json, eval.csv, losses.csv, checkpoint/
+  bool overwrite = false;      // run_dir may hold a run already: its files are removed first
+  bool progress = false;       // a progress line on stderr, about once a second
+  /// Requests whose memory estimate (train_memory.hpp) is above this are refused before
+  /// anything is allocated; 0: the machine's available memory. Not a setting of the run
+  /// (config.json does not store it).
+  std::uint64_t memory_limit_bytes = 0;
+};
+
+/// One evaluation: returns of eval_episodes episodes after `step` agent steps.
+struct EvalPoint {
+  long step = 0;
+  double mean = 0, std = 0, min = 0, max = 0;
+};
+
+struct TrainResult {
+  std::vector<EvalPoint> evals;
+  long updates = 0;
+  double seconds = 0.0;
+  double steps_per_second = 0.0;
+  std::string repairs;  // ResumeTraining: what it found half done by a kill and repaired, a line each
+};
+
+/// Checks `config` for values Train cannot run with, before anything is allocated from them:
+/// every number finite and in its documented range, the environment buildable, no size that
+/// would overflow an int index (network shapes, augmented state, batch x width), the batch
+/// no larger than the replay memory, and the memory estimate of the whole run
+/// (EstimateTrainMemory) within config.memory_limit_bytes (ResourceExhausted, with the
+/// estimate and its breakdown). Otherwise InvalidArgument; the message names the option, e.g.
+/// "--lr: inf is not a finite positive number". ParseTrainConfig calls it, so config.json and
+/// --resume are held to the same rules as the command line.
+Status ValidateTrainConfig(const TrainConfig& config);
+
+/// Runs the protocol above. Writes the run folder when config.run_dir is not empty, creating
+/// it. The folder survives a kill at any instant (see run_folder.hpp): config.json and the
+/// CSV headers are written atomically, CSV rows are appended whole, checkpoint/ (at each
+/// evaluation) and resume/ (a first one at step 0, then at the first episode boundary after
+/// each evaluation) are staged aside and swapped in whole, every binary file has a checksum.
+/// Refusals (InvalidArgument): run_dir already holds a run and config.overwrite is false
+/// (with overwrite, its run files are removed first); another process holds run_dir's lock
+/// (DIR/.lock, held for the whole run). A non-finite loss, evaluation or parameter stops the
+/// run with NonFinite naming the step and the quantity, before anything of it is written, so
+/// the last checkpoint and resume point are good ones. A write failure (e.g. a full disk) is
+/// IoError naming the file; the previous resume point stays whole.
+Status Train(const TrainConfig& config, TrainResult* result);
+
+/// Continues the run in `run_dir` (written by Train) from its latest resume point up to
+/// `steps` agent steps in total (0: the steps in its config.json; other settings always come
+/// from config.json and must match those the resume point recorded). Resume points are taken
+/// at step 0 and at the first episode boundary after each evaluation (run_dir/resume/); the
+/// steps after it are run again, deterministically (the generators of actions, updates and
+/// actuator noise included), so the run folder ends up byte-identical to that of an
+/// uninterrupted run of the same length. Takes the folder's lock, then repairs what a kill
+/// left half done (result->repairs says what; also printed when `progress`; a run killed
+/// after writing config.json but before its first resume point starts again), then rewrites
+/// eval.csv, losses.csv and config.json atomically back to the resume point (a row cut by
+/// a kill is dropped). A damaged, truncated or non-finite resume file, or missing CSV rows,
+/// is refused with InvalidArgument naming the file.
+Status ResumeTraining(const std::string& run_dir, long steps, bool progress, TrainResult* result);
+
+/// Returns of a uniformly random policy in the same delayed task and on the same evaluation
+/// episodes as Train's evaluations (the baseline a learner must beat).
+Status EvaluateRandomPolicy(const TrainConfig& config, EvalPoint* point);
+
+}  // namespace bpql::deep

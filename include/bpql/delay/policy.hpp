@@ -1,0 +1,33 @@
+// Augmented policies π̄(a | s̄): j x m row-stochastic tables in augmented index order.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "bpql/delay/augmented.hpp"
+
+namespace bpql {
+
+/// π̄ with every row uniform.
+RowMatrix UniformPolicy(const AugmentedSpace& space);
+
+/// π̄(·|s̄) = softmax(z(s̄) / temperature) with z iid standard normal from `seed`.
+/// temperature > 0; large temperatures approach uniform.
+RowMatrix SoftmaxPolicy(const AugmentedSpace& space, std::uint64_t seed, double temperature);
+
+/// Lifts a policy on original states (n x m) to the augmented space through the belief:
+/// π̄(a|s̄) = sum_s b(s̄)[s] π(a|s).
+RowMatrix LiftPolicy(const RowMatrix& belief, const RowMatrix& state_policy);
+
+/// Checks shape j x m, finite non-negative entries and rows summing to 1 within 1e-9.
+/// `source` names the policy in the message.
+Status ValidatePolicy(const RowMatrix& policy, const AugmentedSpace& space, const std::string& source);
+
+/// Entropy H(s̄) = -sum_a π̄ log π̄ per row (terms with π̄ = 0 contribute 0).
+Eigen::VectorXd PolicyEntropy(const RowMatrix& policy);
+
+/// The augmented chain P̄_π (j x j, sparse):
+///   P̄_π(s̄, s̄') = sum_a π̄(a|s̄) P̄(s̄'|s̄, a).
+SparseRowMatrix AugmentedChain(const FiniteMdp& mdp, const AugmentedSpace& space, const RowMatrix& policy);
+
+}  // namespace bpql

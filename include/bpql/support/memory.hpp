@@ -1,0 +1,25 @@
+// Memory estimates made before allocation, and the limit they are checked against.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "bpql/support/status.hpp"
+
+namespace bpql {
+
+/// Bytes that a request needs, estimated before allocation; `Check` refuses what exceeds
+/// `limit_bytes` (0: the machine's available memory) with the estimate in the message.
+struct MemoryEstimate {
+  std::uint64_t bytes = 0;
+  std::string breakdown;
+  [[nodiscard]] Status Check(std::uint64_t limit_bytes) const;
+};
+/// The machine's available memory (MemAvailable), or 0 if unknown.
+std::uint64_t AvailableMemoryBytes();
+std::string FormatBytes(std::uint64_t bytes);
+/// `bytes` as a double, clamped to what a std::uint64_t holds (estimates are computed in
+/// double so that absurd sizes saturate instead of wrapping around).
+std::uint64_t SaturatedBytes(double bytes);
+
+}  // namespace bpql

@@ -1,0 +1,102 @@
+// The library's one parallel runtime: a team of persistent worker threads that share the
+// chunks of a loop with the calling thread, built to keep its speed on a machine that is not
+// idle (issue 11).
+//
+// Why not OpenMP: its static splits and its end-of-loop barrier make every thread wait for
+// the slowest, and on a loaded machine the slowest is the one the scheduler has just taken
+// off its core; its default barrier spins for about a millisecond, keeping that core from the
+// very thread it waits for. Here
+//   - chunks are claimed one at a time from a shared counter, so a running thread takes over
+//     the chunks of a descheduled one, and the caller never waits for a chunk nobody started;
+//   - every wait spins briefly (a few microseconds, the cost of a wake-up) and then blocks,
+//     handing the core to whichever thread it waits for;
+//   - when hand-offs keep waiting anyway (more runnable threads than cores), the team falls
+//     back to running loops on the calling thread alone for a while, then tries again.
+// A loop's result never depends on which thread ran which chunk; reductions that must be
+// reproducible keep one partial per chunk and add them in chunk order, so that they give the
+// same bits for every thread count.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <type_traits>
+
+#include "bpql/support/status.hpp"
+
+namespace bpql {
+
+/// The most threads a team may have (caller included).
+inline constexpr int kMaxParallelThreads = 64;
+
+/// CPUs this process may run on (its affinity mask), at least 1.
+int AvailableCpus();
+
+/// What `auto` means for the exact engine's loops: the available CPUs, at most
+/// kMaxParallelThreads. Measured by bench/load_harness.sh: with the mechanisms above two
+/// threads are never slower than one on the loads it tries, so every core is used.
+int AutoParallelThreads();
+
+/// Parses a thread count as the CLI takes it: "auto" (gives AutoParallelThreads()) or an
+/// integer in [1, kMaxParallelThreads]. `what` names the option in the error message.
+Status ParseThreadCount(std::string_view text, std::string_view what, int* threads);
+
+/// Threads the exact engine's loops use. Default: OMP_NUM_THREADS when it is set to a valid
+/// count (honoured as with OpenMP, which the engine used before), AutoParallelThreads()
+/// otherwise.
+int ParallelThreads();
+/// Sets ParallelThreads() for the whole process: 0 means AutoParallelThreads() (reported as
+/// auto), other counts are clamped to [1, kMaxParallelThreads]. Call it outside parallel
+/// loops. Workers start on first use.
+void SetParallelThreads(int threads);
+
+/// A non-owning, non-allocating reference to a callable `f(chunk, slot)`.
+struct ChunkFunction {
+  void* object;
+  void (*call)(void* object, std::int64_t chunk, int slot);
+};
+
+/// Runs body(chunk, slot) for every chunk in [0, chunks) on up to `threads` threads and
+/// returns when all are done. `slot` is in [0, threads): 0 is the calling thread, and no two
+/// chunks run at once with the same slot, so per-slot scratch needs no lock. A single thread
+/// (threads <= 1, one chunk, a call from inside a chunk, or while another thread of the
+/// program holds the team) runs the chunks in order on the caller with slot 0. Allocation-free
+/// once the team's workers exist. Requires chunks < 2^20.
+void RunChunks(std::int64_t chunks, int threads, ChunkFunction body);
+
+/// RunChunks for any callable `f(std::int64_t chunk, int slot)`.
+template <typename F>
+void ParallelFor(std::int64_t chunks, int threads, F&& f) {
+  using Fn = std::remove_reference_t<F>;
+  RunChunks(chunks, threads,
+            ChunkFunction{const_cast<void*>(static_cast<const void*>(&f)),
+                          [](void* o, std::int64_t c, int s) { (*static_cast<Fn*>(o))(c, s); }});
+}
+/// ParallelFor with ParallelThreads() threads.
+template <typename F>
+void ParallelFor(std::int64_t chunks, F&& f) {
+  ParallelFor(chunks, ParallelThreads(), f);
+}
+
+/// Chunks of at least `min_chunk` items for `size` items, about `per_thread` per thread (so a
+/// running thread can take over a descheduled one's share); 1 when one thread would do.
+std::int64_t ChunkCount(std::int64_t size, std::int64_t min_chunk, int threads, int per_thread = 8);
+
+/// What the team has done since the process started (or the last ResetParallelCounters):
+/// for tests and the load harness, never for decisions outside the runtime.
+struct ParallelCounters {
+  std::int64_t loops = 0;          // loops handed to the team (more than one thread allowed)
+  std::int64_t solo_loops = 0;     // of these, run on the caller alone during a fall-back
+  std::int64_t worker_chunks = 0;  // chunks run by workers
+  std::int64_t caller_chunks = 0;  // chunks run by callers of shared loops
+  std::int64_t blocked_waits = 0;  // times a caller blocked for a worker's chunk
+  std::int64_t fallbacks = 0;      // times the team fell back to one thread
+};
+ParallelCounters GetParallelCounters();
+/// Zeroes the counters and ends a fall-back in progress (for tests: the next loop is shared).
+void ResetParallelCounters();
+
+/// One-line description of the runtime's setting for reports, e.g. "2 threads (auto)".
+std::string DescribeParallelThreads();
+
+}  // namespace bpql

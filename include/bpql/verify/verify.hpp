@@ -1,0 +1,116 @@
+// `bpql verify`: every exact tabular quantity of the contract for one (MDP, delay, policy),
+// and the checks of the paper's Sections 3-4 on them.
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "bpql/operators/evaluation.hpp"
+#include "bpql/support/file_io.hpp"
+#include "bpql/operators/projection.hpp"
+#include "bpql/operators/sampled_fixed_point.hpp"
+#include "bpql/operators/stationary.hpp"
+
+namespace bpql {
+
+enum class WeightKind { kStationary, kUniform, kFile };
+
+/// kExplicit forms B (j x n) and P̄_π (sparse j x j) and is the reference; kMatrixFree uses
+/// AugmentedOperators, Krylov solves and streamed beliefs (O(j) memory, for large j, d >= 1).
+/// kAuto picks kMatrixFree above `explicit_limit` augmented states.
+enum class VerifyEngine { kAuto, kExplicit, kMatrixFree };
+
+struct VerifyOptions {
+  int delay = 0;
+  double alpha = 0.0;
+  WeightKind weight_kind = WeightKind::kStationary;
+  Eigen::VectorXd file_weights;  // kFile: j non-negative numbers summing to 1
+  std::string weight_source = "stationary";
+  StationaryOptions stationary;
+  LinearSolveOptions solve;
+  ProjectedIterationOptions iteration;
+  std::uint64_t memory_limit_bytes = 0;  // 0: the machine's available memory
+  VerifyEngine engine = VerifyEngine::kAuto;
+  std::int64_t explicit_limit = 20000;
+  double krylov_tolerance = 1e-10;       // matrix-free: relative residual of every Krylov solve
+  int krylov_max_iterations = 2000;
+  int modulus_iterations = 50;           // matrix-free: power-method cap for ||Π_W γP̄||_W
+  double modulus_tolerance = 1e-9;       // matrix-free: stop when the estimate changes less (relative)
+  bool progress = false;                 // matrix-free: one line on stderr as each phase ends
+};
+
+struct VerifyResult {
+  AugmentedSpace space;
+  double gamma = 0.0, alpha = 0.0;
+  std::string weight_source;
+  StationaryResult stationary;
+  Eigen::VectorXd weights;  // D's diagonal (ρ unless told otherwise)
+  AugmentedEvaluation augmented;
+  SymmetricPseudoInverse gram;
+  BetaValues beta_values;
+  Eigen::VectorXd beta_values_least_squares;  // G⁺BᵀD V̄, the W-closest beta values (eq. (10))
+  BetaQValues beta_q_projected;
+  SampledBetaQ beta_q_sampled;
+  ContractionCheck contraction;
+  double residual_w_norm = 0.0;       // ||V̄ - B V_β||_W, equation (11)
+  double projection_w_error = 0.0;    // ||V̄ - Π_W V̄||_W
+  double q_residual_w_norm = 0.0;     // ||Q̄ - B Q_β||_{W π̄}, equation (12) with Q_β projected
+  double seconds_total = 0.0, seconds_sampled = 0.0, seconds_modulus = 0.0;
+  std::string engine = "explicit";
+  std::string threads = "1 thread";  // the engine's threads and why (bpql/support/parallel.hpp)
+  std::vector<std::pair<std::string, double>> phase_seconds;  // matrix-free engine: time per phase
+  bool modulus_exact = true;      // false: power-method estimate (a lower bound)
+  int modulus_iterations = 0;
+  double modulus_change = 0.0;    // last relative change of the power-method estimate
+  int krylov_iterations_stationary = 0, krylov_iterations_values = 0, krylov_iterations_beta_q = 0;
+};
+
+/// Which engine RunVerify uses for this request.
+VerifyEngine ChooseVerifyEngine(const AugmentedSpace& space, const VerifyOptions& options);
+/// Estimate of the memory the verifier needs for this request with that engine: every array
+/// that grows with j (per augmented state) and with n (the dense n x n Gram matrices, their
+/// pseudo-inverses, the per-action blocks and the per-thread partial sums of the belief
+/// stream), computed in double so that absurd sizes saturate rather than wrap.
+MemoryEstimate EstimateVerifyMemory(const FiniteMdp& mdp, const AugmentedSpace& space,
+                                    VerifyEngine engine = VerifyEngine::kExplicit);
+/// The same from the MDP's largest branching factor alone (before the MDP exists).
+MemoryEstimate EstimateVerifyMemory(int max_branching, const AugmentedSpace& space,
+                                    VerifyEngine engine = VerifyEngine::kExplicit);
+
+/// Checks every option of a verify request for finiteness and its documented range
+/// (tolerances in (0, 1), iteration caps positive, alpha finite and >= 0, ...) before any
+/// work; the message names the option as the CLI spells it.
+[[nodiscard]] Status ValidateVerifyOptions(const VerifyOptions& options);
+
+/// The matrix-free engine (RunVerify calls it; exposed for tests and benchmarks).
+/// The projected iterations are run in their exact n-dimensional form (for V) or replaced by
+/// a Krylov solve of the same fixed point (for Q); the W-norm modulus is a power-method
+/// estimate; everything else is as in the explicit engine.
+Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const VerifyOptions& options,
+                           VerifyResult* result);
+
+/// Computes everything. `policy` is π̄ on `space` (ValidatePolicy must hold).
+/// Refuses (ResourceExhausted) before allocating when the estimate exceeds the memory limit.
+Status RunVerify(const FiniteMdp& mdp, const RowMatrix& policy, const VerifyOptions& options, VerifyResult* result);
+
+/// The bpql-verify/1 document, as a tree (convenient for small problems and for tests).
+nlohmann::json VerifyResultToJson(const FiniteMdp& mdp, const VerifyResult& result);
+/// Writes the same document to `path` atomically, streaming the arrays: at j ≈ 3·10^6 this is
+/// a few times faster than dumping VerifyResultToJson and needs no memory beyond the result.
+/// NonFinite (and nothing written) when a quantity that must be finite is not
+/// (CheckVerifyResultFinite).
+[[nodiscard]] Status WriteVerifyResultFile(const std::string& path, const FiniteMdp& mdp, const VerifyResult& result);
+/// The same, staged among other outputs; `result` must stay alive until outputs->Commit().
+[[nodiscard]] Status StageVerifyResult(StagedOutputs* outputs, const std::string& path, const FiniteMdp& mdp,
+                                       const VerifyResult& result);
+/// NonFinite naming the first quantity that is NaN or infinite where the contract has a
+/// number: ρ, the weights, V̄, Q̄, beta values, beta Q projected, the residuals and the
+/// contraction numbers. (beta_q_sampled is NaN by definition where its weight is zero, and
+/// is checked only where the weight is positive.) RunVerify calls it on every result.
+[[nodiscard]] Status CheckVerifyResultFinite(const VerifyResult& result);
+/// A readable report for a terminal.
+std::string VerifyReport(const FiniteMdp& mdp, const VerifyResult& result);
+
+}  // namespace bpql

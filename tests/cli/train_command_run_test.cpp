@@ -1,0 +1,301 @@
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <map>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "bpql/support/parallel.hpp"
+#include "cli_run.hpp"
+#include "run_folder_files.hpp"
+
+namespace {
+
+using bpql::testing::Cli;
+using bpql::testing::CliRun;
+
+TEST(TrainCommandTest, WritesRunFolderAndReportsFinalEvaluation) {
+  const auto dir = std::filesystem::temp_directory_path() / ("bpql_cli_train_" + std::to_string(getpid()));
+  const CliRun r = Cli("train --env pendulum --algo bpql --obs-delay 2 --action-delay 1 --steps 300 --warmup 100 "
+                    "--update-after 100 --eval-every 150 --eval-episodes 1 --hidden 8 --batch 16 --quiet --out " +
+                    dir.string());
+  EXPECT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("final eval"), std::string::npos) << r.output;
+  EXPECT_TRUE(std::filesystem::exists(dir / "eval.csv"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "config.json"));
+  std::filesystem::remove_all(dir);
+}
+
+TEST(TrainCommandTest, MujocoTasksTrainWithDelayAndModelFilesAreChecked) {
+  const auto dir = std::filesystem::temp_directory_path() / ("bpql_cli_mujoco_" + std::to_string(getpid()));
+  CliRun r = Cli("train --env HalfCheetah --algo augmented-sac --obs-delay 2 --action-delay 1 --steps 200 --warmup 100 "
+                 "--update-after 100 --eval-every 0 --eval-episodes 1 --hidden 8 --batch 16 --actuator-noise 0.1 --quiet "
+                 "--out " + dir.string());
+  EXPECT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("HalfCheetah d=3: final eval"), std::string::npos) << r.output;
+  std::filesystem::remove_all(dir);
+  r = Cli("train --env Hopper --model " + (std::filesystem::path(BPQL_SOURCE_DIR) / "CMakeLists.txt").string() +
+          " --out " + dir.string());
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("CMakeLists.txt: MuJoCo cannot load the model"), std::string::npos) << r.output;
+  r = Cli("train --env pendulum --model x.xml --out " + dir.string());
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir));
+}
+
+namespace fs = std::filesystem;
+
+// A run of 600 steps with evaluations at 200, 400, 600 and resume points at 0 and after each
+// evaluation (about a tenth of a second).
+const std::string kTiny =
+    "--env pendulum --algo bpql --obs-delay 1 --steps 600 --warmup 100 --update-after 100 --eval-every 200 "
+    "--eval-episodes 1 --log-every 100 --hidden 16,16 --batch 32 --replay 10000 --quiet";
+
+// Run folders of these tests go to tmpfs where there is one: every file of a run folder is
+// fsynced (about 4 ms a file on an ordinary disk), and nothing tested here depends on that.
+std::filesystem::path ScratchRoot() {
+  std::error_code ec;
+  if (std::filesystem::is_directory("/dev/shm", ec) && access("/dev/shm", W_OK) == 0) return "/dev/shm";
+  return std::filesystem::temp_directory_path();
+}
+
+using bpql::testing::Differences;
+using bpql::testing::ReadFile;
+using bpql::testing::Tree;
+
+std::vector<std::string> Words(const std::string& text) {
+  std::vector<std::string> words;
+  std::istringstream in(text);
+  for (std::string w; in >> w;) words.push_back(w);
+  return words;
+}
+
+// Starts `bpql ARGS` (words, no shell) with BPQL_FAULT_POINT=`fault` (unless empty) and a
+// file-size limit of `fsize` bytes (unless 0; SIGXFSZ ignored so writes fail with EFBIG, as on a
+// full disk); its stdout and stderr go to `log`.
+pid_t Spawn(const std::string& args, const std::string& fault, long fsize, const fs::path& log) {
+  const std::vector<std::string> words = Words(args);
+  const pid_t pid = fork();
+  if (pid != 0) return pid;
+  const int fd = open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  dup2(fd, 1);
+  dup2(fd, 2);
+  if (fault.empty())
+    unsetenv("BPQL_FAULT_POINT");
+  else
+    setenv("BPQL_FAULT_POINT", fault.c_str(), 1);
+  if (fsize > 0) {
+    signal(SIGXFSZ, SIG_IGN);
+    struct rlimit limit {static_cast<rlim_t>(fsize), static_cast<rlim_t>(fsize)};
+    setrlimit(RLIMIT_FSIZE, &limit);
+  }
+  std::vector<char*> argv;
+  std::string path = bpql::testing::CliPath();
+  argv.push_back(path.data());
+  std::vector<std::string> copy = words;
+  for (std::string& w : copy) argv.push_back(w.data());
+  argv.push_back(nullptr);
+  execv(path.c_str(), argv.data());
+  _exit(127);
+}
+
+// The exit status, or 128 + the signal that ended it.
+int Wait(pid_t pid) {
+  int raw = 0;
+  waitpid(pid, &raw, 0);
+  return WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
+}
+
+int RunCli(const std::string& args, const std::string& fault, const fs::path& log, long fsize = 0) {
+  return Wait(Spawn(args, fault, fsize, log));
+}
+
+// A scratch folder with an uninterrupted reference run in base/straight.
+class TrainRunFolderCliTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    base_ = ScratchRoot() / ("bpql_cli_run_" + std::to_string(getpid()) + "_" +
+                                         ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(base_);
+    fs::create_directories(base_);
+    ASSERT_EQ(RunCli("train " + kTiny + " --out " + (base_ / "straight").string(), "", base_ / "log"), 0) << ReadFile(base_ / "log");
+    straight_ = Tree(base_ / "straight");
+  }
+  void TearDown() override { fs::remove_all(base_); }
+  fs::path base_;
+  std::map<std::string, std::string> straight_;
+};
+
+// A kill (_exit(137), as kill -9) at each step of a resume-point save, a checkpoint save, a
+// CSV row and the start of a run, then --resume: the finished folder is byte-identical to the
+// uninterrupted run's (eval.csv, losses.csv, config.json, checkpoint/, resume/).
+TEST_F(TrainRunFolderCliTest, AKillAtEverySavePointThenResumeGivesTheUninterruptedRun) {
+  const fs::path dir = base_ / "run", log = base_ / "log";
+  for (const char* point : {"config-written", "file:1", "file:3", "file:8", "file:15", "file:24", "checkpoint-staged:1",
+                            "checkpoint-swapped:1", "checkpoint-staged:3", "checkpoint-swapped:2", "resume-staged:1",
+                            "resume-swapped:1", "resume-staged:2", "resume-swapped:2", "csv-row:1", "csv-row:5",
+                            "csv-row:8"}) {
+    fs::remove_all(dir);
+    ASSERT_EQ(RunCli("train " + kTiny + " --out " + dir.string(), point, log), 137) << point << ": " << ReadFile(log);
+    ASSERT_EQ(RunCli("train --quiet --resume " + dir.string(), "", log), 0) << point << ": " << ReadFile(log);
+    EXPECT_EQ(Differences(straight_, Tree(dir)), "") << point;
+  }
+  // Killed while a resume rewrites the CSVs, and while it saves: resumed again, still the same.
+  fs::remove_all(dir);
+  ASSERT_EQ(RunCli("train " + kTiny + " --out " + dir.string(), "resume-swapped:2", log), 137);
+  ASSERT_EQ(RunCli("train --quiet --resume " + dir.string(), "resume-csv-rewritten", log), 137);
+  ASSERT_EQ(RunCli("train --quiet --resume " + dir.string(), "checkpoint-swapped:1", log), 137);
+  ASSERT_EQ(RunCli("train --quiet --resume " + dir.string(), "csv-row:2", log), 137);
+  ASSERT_EQ(RunCli("train --quiet --resume " + dir.string(), "", log), 0) << ReadFile(log);
+  EXPECT_EQ(Differences(straight_, Tree(dir)), "");
+  // Killed right after taking the lock: nothing to resume (said so), and the folder is free
+  // for a new run without --overwrite.
+  fs::remove_all(dir);
+  ASSERT_EQ(RunCli("train " + kTiny + " --out " + dir.string(), "lock-held", log), 137);
+  EXPECT_EQ(RunCli("train --quiet --resume " + dir.string(), "", log), 2);
+  EXPECT_NE(ReadFile(log).find("config.json"), std::string::npos) << ReadFile(log);
+  ASSERT_EQ(RunCli("train " + kTiny + " --out " + dir.string(), "", log), 0) << ReadFile(log);
+  EXPECT_EQ(Differences(straight_, Tree(dir)), "");
+}
+
+// A real kill -9 at random moments (three in a row, each after the run has started), then
+// --resume: the same folder as the uninterrupted run.
+TEST_F(TrainRunFolderCliTest, KillNineAtRandomMomentsThenResumeGivesTheUninterruptedRun) {
+  const fs::path dir = base_ / "run", log = base_ / "log";
+  std::mt19937 random(static_cast<unsigned>(getpid()));
+  std::string args = "train " + kTiny + " --out " + dir.string(), delays;
+  for (int round = 0; round < 3; ++round) {
+    const pid_t pid = Spawn(args, "", 0, log);
+    // The moment is random; waiting for config.json only makes sure the run has started
+    // (the property holds for any moment, including after the run has finished).
+    while (!fs::exists(dir / "config.json") && waitpid(pid, nullptr, WNOHANG) == 0) usleep(1000);
+    const unsigned delay = std::uniform_int_distribution<unsigned>(0, 60000)(random);
+    delays += std::to_string(delay) + " us ";
+    usleep(delay);
+    kill(pid, SIGKILL);
+    Wait(pid);
+    args = "train --quiet --resume " + dir.string();
+  }
+  ASSERT_EQ(RunCli(args, "", log), 0) << ReadFile(log) << " (killed after " << delays << ")";
+  EXPECT_EQ(Differences(straight_, Tree(dir)), "") << "killed after " << delays;
+}
+
+// --out on an existing run is refused (exit 2) unless --overwrite, which leaves no stale file.
+TEST_F(TrainRunFolderCliTest, AnExistingRunNeedsOverwrite) {
+  const fs::path dir = base_ / "straight";
+  CliRun r = Cli("train " + kTiny + " --out " + dir.string());
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("already holds a run"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("--overwrite"), std::string::npos) << r.output;
+  EXPECT_EQ(Differences(straight_, Tree(dir)), "");
+  std::ofstream(dir / "checkpoint" / "stale.bin") << "x";
+  fs::create_directories(dir / "resume.tmp");
+  r = Cli("train " + kTiny + " --overwrite --out " + dir.string());
+  EXPECT_EQ(r.status, 0) << r.output;
+  EXPECT_EQ(Differences(straight_, Tree(dir)), "");
+  EXPECT_FALSE(fs::exists(dir / "resume.tmp"));
+}
+
+// While one train holds a run folder, a second train (even with --overwrite) and a --resume
+// on it exit with 2 and say so; the first finishes with its files intact.
+TEST_F(TrainRunFolderCliTest, ASecondTrainOnTheSameFolderIsRefused) {
+  const fs::path dir = base_ / "run", log = base_ / "log";
+  const pid_t first = Spawn("train " + kTiny + " --out " + dir.string(), "lock-held:stop", 0, log);
+  int raw = 0;
+  ASSERT_EQ(waitpid(first, &raw, WUNTRACED), first);
+  ASSERT_TRUE(WIFSTOPPED(raw));  // holds the lock, has not written yet
+  CliRun r = Cli("train " + kTiny + " --overwrite --out " + dir.string());
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("is locked"), std::string::npos) << r.output;
+  r = Cli("train --quiet --resume " + dir.string());
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("is locked"), std::string::npos) << r.output;
+  kill(first, SIGCONT);
+  EXPECT_EQ(Wait(first), 0) << ReadFile(log);
+  EXPECT_EQ(Differences(straight_, Tree(dir)), "");
+}
+
+// A full disk (a file-size limit) fails with exit 1 and the file named; the previous resume
+// point still loads and the resumed run is the uninterrupted one.
+TEST_F(TrainRunFolderCliTest, AFullDiskNamesTheFileAndKeepsTheLastResumePoint) {
+  const fs::path dir = base_ / "run", log = base_ / "log";
+  // 16 KiB: the step-0 resume point and the checkpoints fit, the replay memory of the
+  // second resume point (about 27 KB) does not.
+  EXPECT_EQ(RunCli("train " + kTiny + " --out " + dir.string(), "", log, 16384), 1) << ReadFile(log);
+  const std::string said = ReadFile(log);
+  EXPECT_NE(said.find((dir / "resume.tmp" / "replay.bin").string() + ": write failed (File too large)"), std::string::npos)
+      << said;
+  ASSERT_EQ(RunCli("train --quiet --resume " + dir.string(), "", log), 0) << ReadFile(log);
+  EXPECT_EQ(Differences(straight_, Tree(dir)), "");
+}
+
+// Damaged resume files are refused with exit 2 and the file named; a non-finite loss stops
+// the run with exit 3, naming the step and the quantity.
+TEST_F(TrainRunFolderCliTest, DamagedResumeFilesExitTwoAndNonFiniteTrainingExitsThree) {
+  const fs::path dir = base_ / "straight", log = base_ / "log";
+  std::string bytes = ReadFile(dir / "resume" / "agent" / "actor.bin");
+  bytes[bytes.size() / 2] ^= 0x5a;
+  std::ofstream(dir / "resume" / "agent" / "actor.bin", std::ios::binary | std::ios::trunc) << bytes;
+  CliRun r = Cli("train --quiet --resume " + dir.string());
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find((dir / "resume" / "agent" / "actor.bin").string() + ": checksum mismatch"), std::string::npos)
+      << r.output;
+  EXPECT_EQ(RunCli("train " + kTiny + " --out " + (base_ / "nan").string(), "nan-loss:300", log), 3) << ReadFile(log);
+  EXPECT_NE(ReadFile(log).find("step 350: the critic loss of update 300 is nan"), std::string::npos) << ReadFile(log);
+}
+
+TEST(TrainCommandTest, BadInputExitsWithTwoAndNamesTheOption) {
+  CliRun r = Cli("train --algo ppo --out /tmp/x");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("--algo"), std::string::npos) << r.output;
+  r = Cli("train --steps 10");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("--out"), std::string::npos) << r.output;
+  r = Cli("train --hidden 64,x --out /tmp/x");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("--hidden"), std::string::npos) << r.output;
+  r = Cli("train --env hopper --out /tmp/x");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("hopper"), std::string::npos) << r.output;
+  r = Cli("train --obs-delay three --out /tmp/x");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("obs-delay"), std::string::npos) << r.output;
+  r = Cli("train --threads 3 --out /tmp/x");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("--threads must be 1, 2 or auto, not '3'"), std::string::npos) << r.output;
+  r = Cli("train --help");
+  EXPECT_EQ(r.status, 0);
+  EXPECT_NE(r.output.find("--action-delay"), std::string::npos);
+}
+
+// --threads auto takes two threads where the process may use two CPUs (one otherwise) and the
+// final line says what was used (AgentTest.TwoThreadUpdatesMatchOneThread checks the updates).
+TEST(TrainCommandTest, ThreadsAutoIsReported) {
+  const auto dir = std::filesystem::temp_directory_path() / ("bpql_cli_train_auto_" + std::to_string(getpid()));
+  const std::string base = "train --env pendulum --algo bpql --obs-delay 2 --steps 300 --warmup 100 "
+                           "--update-after 100 --eval-every 300 --eval-episodes 1 --hidden 64 --batch 16 --quiet --out ";
+  const CliRun one = Cli(base + dir.string() + "-1 --threads 1");
+  const CliRun autos = Cli(base + dir.string() + "-auto --threads auto");
+  std::filesystem::remove_all(dir.string() + "-1");
+  std::filesystem::remove_all(dir.string() + "-auto");
+  ASSERT_EQ(one.status, 0) << one.output;
+  ASSERT_EQ(autos.status, 0) << autos.output;
+  EXPECT_NE(one.output.find("updates, 1 thread)"), std::string::npos) << one.output;
+  const int cpus = bpql::AvailableCpus();
+  EXPECT_NE(autos.output.find(cpus >= 2 ? "updates, 2 threads, auto)" : "updates, 1 thread, auto)"), std::string::npos)
+      << autos.output;
+}
+
+}  // namespace
