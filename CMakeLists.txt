@@ -16,6 +16,7 @@ option(BPQL_AVX512_KERNEL "Compile the deep side's AVX-512 GEMM kernel (used at 
 option(BPQL_BUILD_CLI "Build the bpql command-line tool" ON)
 option(BPQL_BUILD_TESTS "Build the GoogleTest suite (needs BPQL_BUILD_CLI: the CLI tests run it)" ON)
 option(BPQL_BUILD_BENCHMARKS "Build the Google Benchmark suite" ON)
+option(BPQL_PYTHON "Build the Python package bpql (python/; needs pybind11-dev and python3-dev)" ON)
 
 include(GNUInstallDirs)
 include(${PROJECT_SOURCE_DIR}/cmake/bpqlDependencies.cmake)
@@ -117,6 +118,16 @@ endfunction()
 bpql_check_layers(exact ${BPQL_EXACT_LAYERS})
 bpql_check_layers(deep ${BPQL_DEEP_LAYERS})
 
+# The Python module links the static libraries into a shared object, so they are compiled as
+# position-independent code; -fno-semantic-interposition keeps calls inside the library
+# direct (and inlinable), as they are without -fPIC.
+function(bpql_position_independent target suffix)
+  if(BPQL_PYTHON AND NOT suffix)
+    set_target_properties(${target} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+    target_compile_options(${target} PRIVATE -fno-semantic-interposition)
+  endif()
+endfunction()
+
 # The two libraries under `suffix` ("" for bpql_exact and bpql_deep, "_sanitized" for the
 # sanitized copies below, which are built for the generic instruction set as before).
 function(bpql_add_libraries suffix)
@@ -135,6 +146,7 @@ function(bpql_add_libraries suffix)
   target_compile_definitions(bpql_exact${suffix} PUBLIC ${BPQL_EIGEN_ABI_DEFINES})
   target_compile_options(bpql_exact${suffix} PRIVATE ${BPQL_WARNINGS} ${BPQL_SIMD_FLAGS} ${arch})
   set_target_properties(bpql_exact${suffix} PROPERTIES EXPORT_NAME exact)
+  bpql_position_independent(bpql_exact${suffix} "${suffix}")
   if(BPQL_DEEP)
     add_library(bpql_deep${suffix} STATIC ${BPQL_DEEP_SOURCES})
     target_link_libraries(bpql_deep${suffix} PUBLIC bpql_exact${suffix} PRIVATE mujoco::mujoco)
@@ -144,6 +156,7 @@ function(bpql_add_libraries suffix)
     target_compile_definitions(bpql_deep${suffix} PRIVATE BPQL_AVX512_KERNEL=$<BOOL:${BPQL_AVX512_KERNEL}>)
     target_compile_options(bpql_deep${suffix} PRIVATE ${BPQL_WARNINGS} ${BPQL_SIMD_FLAGS} ${arch})
     set_target_properties(bpql_deep${suffix} PROPERTIES EXPORT_NAME deep)
+    bpql_position_independent(bpql_deep${suffix} "${suffix}")
   endif()
 endfunction()
 bpql_add_libraries("")
@@ -215,6 +228,10 @@ if(BPQL_BUILD_TESTS)
   add_test(NAME parallel_tsan COMMAND bpql_parallel_tsan)
   set_tests_properties(parallel_tsan PROPERTIES LABELS sanitize TIMEOUT 300 ENVIRONMENT "TSAN_OPTIONS=halt_on_error=1"
     FAIL_REGULAR_EXPRESSION "ThreadSanitizer")
+endif()
+
+if(BPQL_PYTHON)
+  add_subdirectory(python)
 endif()
 
 # Sanitizer builds (issue 10): the same library and CLI sources once more with AddressSanitizer

@@ -75,7 +75,7 @@ case $mode in
     # Unoptimised, generic and in two unity batches (one per core): this checks the layering
     # and the packaging, not speed, and keeps the extra build of the exact library short.
     cmake -S "$src" -B "$work/build" -DBPQL_DEEP=OFF -DCMAKE_DISABLE_FIND_PACKAGE_mujoco=ON \
-      -DBPQL_BUILD_CLI=OFF -DBPQL_BUILD_TESTS=OFF -DBPQL_BUILD_BENCHMARKS=OFF -DBPQL_NATIVE=OFF \
+      -DBPQL_BUILD_CLI=OFF -DBPQL_BUILD_TESTS=OFF -DBPQL_BUILD_BENCHMARKS=OFF -DBPQL_PYTHON=OFF -DBPQL_NATIVE=OFF \
       -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS=-O0 -DCMAKE_UNITY_BUILD=ON -DCMAKE_UNITY_BUILD_BATCH_SIZE=11 \
       "${cmake_args[@]}" >"$work/configure.log" ||
       { cat "$work/configure.log"; fail "BPQL_DEEP=OFF does not configure without MuJoCo"; }

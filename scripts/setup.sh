@@ -7,6 +7,7 @@ packages=(
   libeigen3-dev libsuitesparse-dev libboost-program-options-dev
   googletest libgtest-dev libbenchmark-dev nlohmann-json3-dev libfmt-dev
   libmujoco-dev gnuplot-nox python3 python3-numpy python3-scipy
+  python3-dev pybind11-dev python3-pytest
 )
 missing=()
 for p in "${packages[@]}"; do

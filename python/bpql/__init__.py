@@ -1,0 +1,343 @@
+"""bpql: belief projection for reinforcement learning with delayed feedback, on numpy arrays.
+
+The exact tabular side of the BPQL toolkit (NeurIPS 2023, "Belief Projection-Based
+Reinforcement Learning for Environments with Delayed Feedback"): finite MDPs, the
+constant-delay MDP's augmented space X x A^d, and every quantity of the ``bpql-verify/1``
+contract (stationary law, augmented values, beta values, both beta Q fixed points, the
+contraction check), computed by the same C++ library as the ``bpql`` command line.
+
+Conventions (the toolkit's tabular contract): states 0..n-1, actions 0..m-1; the augmented
+state (s, a_1, ..., a_d) has a_1 the OLDEST pending action and index
+``s * m**d + sum_k a_k * m**(d-k)``; there are ``j = n * m**d`` of them.
+"""
+
+import re as _re
+
+import numpy as _np
+
+from . import _bpql
+
+__all__ = ["Mdp", "garnet", "toy", "toy_names", "load_mdp", "AugmentedSpace", "VerifyResult", "verify",
+           "belief_matrix", "uniform_policy", "softmax_policy", "operators"]
+
+
+class Mdp:
+    """A finite MDP: transitions P, rewards R and discount gamma.
+
+    ``Mdp(P, R, gamma, initial=None, name="")``: ``P`` is an array of shape (m, n, n), one
+    row-stochastic n x n matrix per action, or a list of m ``scipy.sparse`` n x n matrices;
+    ``R`` has shape (n, m); ``initial`` is the initial law (default uniform). Every row must
+    sum to 1 within 1e-9 with no negative or non-finite entry, rewards must be finite and
+    gamma in (0, 1): otherwise ``ValueError`` names the offending entry.
+    """
+
+    def __init__(self, P, R, gamma, initial=None, name=""):
+        if isinstance(P, (list, tuple)):
+            P = [_as_csr_triple(p, i) for i, p in enumerate(P)]
+        self._mdp = _bpql._make_mdp(P, _np.asarray(R, dtype=float), float(gamma),
+                                    None if initial is None else _np.asarray(initial, dtype=float), str(name))
+
+    @classmethod
+    def _wrap(cls, core):
+        mdp = cls.__new__(cls)
+        mdp._mdp = core
+        return mdp
+
+    @property
+    def num_states(self):
+        """n, the number of states."""
+        return self._mdp.num_states
+
+    @property
+    def num_actions(self):
+        """m, the number of actions."""
+        return self._mdp.num_actions
+
+    @property
+    def gamma(self):
+        """The discount in (0, 1)."""
+        return self._mdp.gamma
+
+    @property
+    def name(self):
+        """The MDP's name (a generator's description, or the file's name field)."""
+        return self._mdp.name
+
+    @property
+    def R(self):
+        """Expected rewards, shape (n, m), read-only (a view, no copy)."""
+        return self._mdp.R
+
+    @property
+    def initial(self):
+        """The initial law, shape (n,), read-only."""
+        return self._mdp.initial
+
+    @property
+    def P(self):
+        """Transitions as a dense array of shape (m, n, n) (a copy; see ``P_sparse``)."""
+        n = self.num_states
+        out = _np.zeros((self.num_actions, n, n))
+        for a in range(self.num_actions):
+            indptr, indices, data = self._mdp._csr(a)
+            rows = _np.repeat(_np.arange(n), _np.diff(indptr))
+            out[a, rows, indices] = data
+        return out
+
+    @property
+    def P_sparse(self):
+        """Transitions as a list of m ``scipy.sparse.csr_matrix`` of shape (n, n)."""
+        import scipy.sparse
+        n = self.num_states
+        out = []
+        for a in range(self.num_actions):
+            indptr, indices, data = self._mdp._csr(a)
+            out.append(scipy.sparse.csr_matrix((data, indices, indptr), shape=(n, n)))
+        return out
+
+    def save(self, path):
+        """Writes the MDP as a ``bpql-mdp/1`` file (replaced atomically)."""
+        self._mdp.save(str(path))
+
+    def __repr__(self):
+        return f"bpql.Mdp(n={self.num_states}, m={self.num_actions}, gamma={self.gamma!r}, name={self.name!r})"
+
+
+def _as_csr_triple(p, action):
+    try:
+        import scipy.sparse
+    except ImportError as error:  # pragma: no cover - scipy is a Debian dependency
+        raise ValueError("P: a list of matrices needs scipy") from error
+    if not scipy.sparse.issparse(p):
+        p = scipy.sparse.csr_matrix(_np.asarray(p, dtype=float))
+    p = scipy.sparse.csr_matrix(p, dtype=float)
+    if p.shape[0] != p.shape[1]:
+        raise ValueError(f"P[{action}]: expected a square matrix, got shape {p.shape}")
+    p.sum_duplicates()
+    return (p.indptr.astype(_np.int64), p.indices.astype(_np.int64), p.data)
+
+
+def garnet(n, m, branching, seed, gamma=0.95):
+    """The Garnet(n, m, branching) MDP of ``seed``: the same arguments give the same MDP as
+    ``bpql verify --garnet n,m,branching --seed seed --discount gamma``."""
+    return Mdp._wrap(_bpql._garnet(int(n), int(m), int(branching), int(seed), float(gamma)))
+
+
+def toy(name, gamma=0.9):
+    """A built-in toy MDP (``toy_names()``: two-state, ring, gridworld) with discount gamma."""
+    return Mdp._wrap(_bpql._toy(str(name), float(gamma)))
+
+
+def toy_names():
+    """Names of the built-in toy MDPs."""
+    return list(_bpql._toy_names())
+
+
+def load_mdp(path):
+    """Reads a ``bpql-mdp/1`` file; ``ValueError`` names the file and the offending entry."""
+    return Mdp._wrap(_bpql._load_mdp(str(path)))
+
+
+class AugmentedSpace:
+    """X x A^d with the contract's index order.
+
+    ``size`` is j = n m^d; ``index(s, actions)`` the index of (s, a_1..a_d) with a_1 the
+    oldest pending action; ``decode(k)`` gives ``(s, (a_1, ..., a_d))`` back.
+    """
+
+    def __init__(self, n, m, delay):
+        self._space = _bpql._AugmentedSpace(int(n), int(m), int(delay))
+
+    num_states = property(lambda self: self._space.num_states, doc="n")
+    num_actions = property(lambda self: self._space.num_actions, doc="m")
+    delay = property(lambda self: self._space.delay, doc="d")
+    size = property(lambda self: self._space.size, doc="j = n * m**d")
+
+    def index(self, s, actions=()):
+        """Index of the augmented state (s, a_1, ..., a_d)."""
+        return self._space.index(int(s), [int(a) for a in actions])
+
+    def decode(self, k):
+        """``(s, (a_1, ..., a_d))`` of index k."""
+        return self._space.decode(int(k))
+
+    def __len__(self):
+        return self.size
+
+    def __repr__(self):
+        return f"bpql.AugmentedSpace(n={self.num_states}, m={self.num_actions}, delay={self.delay})"
+
+
+def uniform_policy(mdp, delay):
+    """The uniform augmented policy, shape (j, m)."""
+    return _bpql._uniform_policy(AugmentedSpace(mdp.num_states, mdp.num_actions, delay)._space)
+
+
+def softmax_policy(mdp, delay, seed, temperature):
+    """The ``softmax:SEED:TEMP`` augmented policy of the CLI (random logits / TEMP per
+    augmented state), shape (j, m)."""
+    return _bpql._softmax_policy(AugmentedSpace(mdp.num_states, mdp.num_actions, delay)._space, int(seed),
+                                 float(temperature))
+
+
+def belief_matrix(mdp, delay):
+    """The belief matrix B (j x n): row (s, a_1..a_d) is e_s P_{a_1} ... P_{a_d}."""
+    return _bpql._belief_matrix(mdp._mdp, int(delay))
+
+
+_SOFTMAX = _re.compile(r"^softmax:(\d+):([^:]+)$")
+_BYTES = _re.compile(r"^(\d+(?:\.\d+)?)\s*([kKmMgGtT]?)(i?[bB])?$")
+
+
+def _byte_count(limit):
+    if limit is None:
+        return 0
+    if isinstance(limit, (int, _np.integer)):
+        if limit <= 0:
+            raise ValueError(f"memory_limit: {limit} is not a positive number of bytes")
+        return int(limit)
+    match = _BYTES.match(str(limit).strip())
+    if not match:
+        raise ValueError(f"memory_limit: '{limit}' is not a size such as 8G or 512M")
+    scale = {"": 1, "k": 2**10, "m": 2**20, "g": 2**30, "t": 2**40}[match.group(2).lower()]
+    value = int(float(match.group(1)) * scale)
+    if value <= 0:
+        raise ValueError(f"memory_limit: '{limit}' is not positive")
+    return value
+
+
+class VerifyResult:
+    """Every quantity of the ``bpql-verify/1`` contract for one (MDP, delay, policy).
+
+    Arrays are read-only numpy views of the C++ result (no copy): ``stationary`` (j),
+    ``augmented_values`` (j), ``augmented_q`` (j, m), ``beta_values`` (n),
+    ``beta_q_projected`` (n, m), ``beta_q_sampled`` (n, m, NaN where its weight is zero, i.e.
+    where the JSON has null), ``beta_q_sampled_weight`` (n, m), ``beta_values_least_squares``
+    (n), ``weights_used`` (j, the projection's weights). Numbers: ``residual_w_norm``,
+    ``projection_w_error``, ``q_residual_w_norm``, ``discount``, ``alpha``, ``delay``,
+    ``num_states``, ``num_actions``, ``augmented_states``, ``irreducible``, ``weights``
+    (the weights' source), ``engine``, ``threads``; ``contraction`` is a dict (``gamma``,
+    ``modulus``, ``spectral_radius``, ...). ``to_dict()`` is exactly the JSON document.
+    """
+
+    def __init__(self, core):
+        self._core = core
+        for key, value in core._vectors.items():
+            setattr(self, key, value)
+        for key, value in core._scalars.items():
+            setattr(self, key, value)
+        self._dict = None
+
+    def to_dict(self):
+        """The ``bpql-verify/1`` document as Python objects (``None`` where the JSON has null)."""
+        if self._dict is None:
+            self._dict = self._core.to_dict()
+        return self._dict
+
+    @property
+    def contraction(self):
+        """The contraction check: ``gamma``, ``modulus`` (||Pi_W gamma P||_W), ``spectral_radius``."""
+        return dict(self.to_dict()["contraction"])
+
+    def write_json(self, path):
+        """Writes the ``bpql-verify/1`` document to ``path`` atomically (as ``bpql verify --json``)."""
+        self._core.write_json(str(path))
+
+    def report(self):
+        """The readable report that ``bpql verify`` prints."""
+        return self._core.report()
+
+    def __repr__(self):
+        return (f"bpql.VerifyResult(n={self.num_states}, m={self.num_actions}, delay={self.delay}, "
+                f"j={self.augmented_states}, engine={self.engine!r})")
+
+
+def verify(mdp, delay, policy="uniform", alpha=0.0, weights="stationary", engine="auto", memory_limit=None,
+           threads=None):
+    """Every exact quantity of the constant-delay MDP (mdp, delay) under an augmented policy.
+
+    mdp: an ``Mdp``. delay: d >= 0 (the observation delay; d = 0 is the plain MDP).
+    policy: ``"uniform"``, ``"softmax:SEED:TEMP"`` (the CLI's random policy), or an array of
+        shape (j, m) in the contract's augmented index order, rows summing to 1.
+    alpha: soft-evaluation temperature >= 0 (0: ordinary evaluation).
+    weights: ``"stationary"`` (the hypothesis of Proposition 3.2), ``"uniform"``, or an array
+        of shape (j,) of non-negative numbers summing to 1.
+    engine: ``"auto"``, ``"explicit"`` (forms B and P-bar) or ``"matrix-free"`` (O(j) memory).
+    memory_limit: refuse requests estimated above this (bytes, or text such as ``"8G"``);
+        default: the machine's available memory. A refusal raises ``MemoryError`` with the
+        estimate, before anything is allocated.
+    threads: threads of the matrix-free engine (default: the library's choice).
+
+    Returns a ``VerifyResult``. Bad input raises ``ValueError`` naming the entry. The GIL is
+    released while the library computes.
+    """
+    if not isinstance(mdp, Mdp):
+        raise TypeError("mdp: expected a bpql.Mdp")
+    args = _bpql._VerifyArguments()
+    args.delay = int(delay)
+    if args.delay < 0:
+        raise ValueError(f"delay: {delay} is negative")
+    args.alpha = float(alpha)
+    args.engine = str(engine)
+    args.memory_limit_bytes = _byte_count(memory_limit)
+    if threads is not None:
+        if int(threads) < 1:
+            raise ValueError(f"threads: {threads} is not a positive count")
+        args.threads = int(threads)
+    policy_array = None
+    if isinstance(policy, str):
+        match = _SOFTMAX.match(policy)
+        if policy == "uniform":
+            args.policy_name = "uniform"
+        elif match:
+            args.policy_name = "softmax"
+            args.softmax_seed = int(match.group(1))
+            try:
+                args.softmax_temperature = float(match.group(2))
+            except ValueError:
+                raise ValueError(f"policy: '{policy}' has no number as temperature") from None
+        else:
+            raise ValueError(f"policy: '{policy}' is not uniform, softmax:SEED:TEMP or an array")
+    else:
+        policy_array = _np.asarray(policy, dtype=float)
+    weights_array = None
+    if isinstance(weights, str):
+        if weights not in ("stationary", "uniform"):
+            raise ValueError(f"weights: '{weights}' is not stationary, uniform or an array")
+        args.weights_name = weights
+    else:
+        args.weights_name = "array"
+        weights_array = _np.asarray(weights, dtype=float)
+    return VerifyResult(_bpql._verify(mdp._mdp, args, policy_array, weights_array))
+
+
+class _Operators:
+    """The matrix-free operators of one (MDP, delay, policy) as
+    ``scipy.sparse.linalg.LinearOperator``s: ``chain`` (P-bar_pi, j x j), ``chain_T``,
+    ``belief`` (B, j x n) and ``belief_T`` (B^T, n x j). Nothing j x j or j x n is stored."""
+
+    def __init__(self, mdp, delay, policy):
+        from scipy.sparse.linalg import LinearOperator
+        self._core = _bpql._Operators(mdp._mdp, int(delay), _np.asarray(policy, dtype=float))
+        j, n = self._core.size, self._core.num_states
+        core = self._core
+        vec = lambda f: (lambda x: f(_np.ascontiguousarray(_np.ravel(x), dtype=float)))
+        self.chain = LinearOperator((j, j), matvec=vec(core.chain), rmatvec=vec(core.chain_transpose), dtype=float)
+        self.chain_T = self.chain.T
+        self.belief = LinearOperator((j, n), matvec=vec(core.belief), rmatvec=vec(core.belief_transpose), dtype=float)
+        self.belief_T = self.belief.T
+
+
+def operators(mdp, delay, policy="uniform"):
+    """P-bar_pi, its transpose, B and B^T of (mdp, delay >= 1, policy) as LinearOperators
+    (attributes ``chain``, ``chain_T``, ``belief``, ``belief_T``), for users' own solvers.
+    ``policy`` as in ``verify`` (a name or a (j, m) array)."""
+    if isinstance(policy, str):
+        match = _SOFTMAX.match(policy)
+        if policy == "uniform":
+            policy = uniform_policy(mdp, delay)
+        elif match:
+            policy = softmax_policy(mdp, delay, int(match.group(1)), float(match.group(2)))
+        else:
+            raise ValueError(f"policy: '{policy}' is not uniform, softmax:SEED:TEMP or an array")
+    return _Operators(mdp, delay, policy)
