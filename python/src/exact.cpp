@@ -1,4 +1,4 @@
-// The exact side for Python (module bpql._bpql): the finite MDP, the augmented space, the
+// The exact side for Python (part of the module bpql._bpql): the finite MDP, the augmented space, the
 // `verify` request and its result, and the matrix-free operators, on numpy arrays. The
 // Python layer (python/bpql/__init__.py) gives these their documented names and argument
 // handling; everything numerical stays here, in the library.
@@ -457,8 +457,3 @@ void BindExact(py::module_& m) {
 }
 
 }  // namespace bpql::python
-
-PYBIND11_MODULE(_bpql, m) {
-  m.doc() = "C++ core of the bpql package (use the names in bpql, not these)";
-  bpql::python::BindExact(m);
-}

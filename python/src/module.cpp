@@ -1,0 +1,25 @@
+// The module bpql._bpql: the exact side (exact.cpp) and, where the deep side is built, its
+// environments (deep_envs.cpp). The package's public names are in python/bpql/__init__.py.
+#include <pybind11/pybind11.h>
+
+namespace py = pybind11;
+
+namespace bpql::python {
+void BindExact(py::module_& m);
+}
+#if BPQL_DEEP
+namespace bpql::deep::python {
+void BindDeep(py::module_& m);
+}
+#endif
+
+PYBIND11_MODULE(_bpql, m) {
+  m.doc() = "C++ core of the bpql package (use the names in bpql, not these)";
+  bpql::python::BindExact(m);
+#if BPQL_DEEP
+  bpql::deep::python::BindDeep(m);
+  m.attr("has_deep") = true;
+#else
+  m.attr("has_deep") = false;
+#endif
+}
