@@ -1,4 +1,5 @@
-// bpql verify: parse options, run bpql::RunVerify, print the report, write the JSON.
+// bpql verify: parse options, build the VerifyRequest, run bpql::RunVerify, print the report,
+// write the JSON.
 #include <boost/program_options.hpp>
 #include <fmt/format.h>
 
@@ -100,52 +101,48 @@ int RunVerify(const std::vector<std::string>& argv) {
   else if (engine == "matrix-free") options.engine = VerifyEngine::kMatrixFree;
   else if (engine != "auto")
     return Fail(Status::InvalidArgument(fmt::format("--engine: '{}' is not auto, explicit or matrix-free", engine)));
-  if (options.engine == VerifyEngine::kMatrixFree && problem.delay < 1)
-    return Fail(Status::InvalidArgument("--engine matrix-free: needs --delay >= 1"));
   options.delay = problem.delay;
   options.alpha = alpha;
-  if (Status st = ValidateVerifyOptions(options); !st.ok()) return Fail(st);
+  bool method_ok;
+  options.solve.method = ParseMethod(method, &method_ok);
+  options.stationary.method = options.solve.method;
+  options.stationary.direct_limit = options.solve.direct_limit;
+  options.weight_source = weights;
+  options.weight_kind = weights == "stationary" ? WeightKind::kStationary
+                        : weights == "uniform"  ? WeightKind::kUniform
+                                                : WeightKind::kFile;
+  // The request is built as its inputs arrive, each refused as soon as it is known: the
+  // options now, the MDP (its augmented space, the engine, the memory estimate) once loaded,
+  // the policy and the weights last (bpql/verify/verify_request.hpp).
+  VerifyRequest request;
+  if (Status st = VerifyRequest::Create(std::move(options), &request); !st.ok()) return Fail(st);
+  if (!method_ok) return Fail(Status::InvalidArgument(fmt::format("--method: '{}' is not auto, direct or iterative", method)));
+  if (progress != "yes" && progress != "no" && progress != "auto")
+    return Fail(Status::InvalidArgument(fmt::format("--progress: '{}' is not yes, no or auto", progress)));
   // Outputs are checked before the work, not after it.
   for (const auto& [path, option] : {std::pair{json_path, "--json"}, std::pair{write_mdp, "--write-mdp"},
                                      std::pair{write_policy, "--write-policy"}})
     if (vm.count(option + 2))
       if (Status st = CheckWritableOutput(path, option); !st.ok()) return Fail(st);
   // A Garnet is refused before it is generated when the request as a whole will not fit.
-  problem.memory_limit_bytes = options.memory_limit_bytes;
-  problem.check_request = [&](int n, int m, int b) {
-    AugmentedSpace space;
-    BPQL_RETURN_IF_ERROR(AugmentedSpace::Create(n, m, problem.delay, &space));
-    return EstimateVerifyMemory(b, space, ChooseVerifyEngine(space, options)).Check(options.memory_limit_bytes);
-  };
+  problem.memory_limit_bytes = request.options().memory_limit_bytes;
+  problem.check_request = [&request](int n, int m, int b) { return request.CheckSize(n, m, b); };
   FiniteMdp mdp;
   if (Status st = LoadProblemMdp(problem, &mdp); !st.ok()) return Fail(st);
-  AugmentedSpace space;
-  if (Status st = AugmentedSpace::Create(mdp.num_states, mdp.num_actions, problem.delay, &space); !st.ok()) return Fail(st);
-  // Refuse oversized requests before building the policy (itself j x m).
-  if (Status st = EstimateVerifyMemory(mdp, space, ChooseVerifyEngine(space, options)).Check(options.memory_limit_bytes);
-      !st.ok())
-    return Fail(st);
-  bool method_ok;
-  options.solve.method = ParseMethod(method, &method_ok);
-  options.stationary.method = options.solve.method;
-  options.stationary.direct_limit = options.solve.direct_limit;
-  if (!method_ok) return Fail(Status::InvalidArgument(fmt::format("--method: '{}' is not auto, direct or iterative", method)));
-  if (progress != "yes" && progress != "no" && progress != "auto")
-    return Fail(Status::InvalidArgument(fmt::format("--progress: '{}' is not yes, no or auto", progress)));
-  options.progress = progress == "yes" || (progress == "auto" && space.size() >= 1000000 && ::isatty(2));
+  // Refuses oversized requests before building the policy (itself j x m).
+  if (Status st = request.SetMdp(mdp); !st.ok()) return Fail(st);
+  const AugmentedSpace& space = request.space();
+  request.set_progress(progress == "yes" || (progress == "auto" && space.size() >= 1000000 && ::isatty(2)));
   RowMatrix policy;
   if (Status st = LoadProblemPolicy(problem, mdp, space, &policy); !st.ok()) return Fail(st);
-  options.weight_source = weights;
-  if (weights == "stationary") {
-    options.weight_kind = WeightKind::kStationary;
-  } else if (weights == "uniform") {
-    options.weight_kind = WeightKind::kUniform;
-  } else {
-    options.weight_kind = WeightKind::kFile;
-    if (Status st = ReadWeightsFile(weights, space.size(), &options.file_weights); !st.ok()) return Fail(st);
+  if (request.options().weight_kind == WeightKind::kFile) {
+    Eigen::VectorXd file_weights;
+    if (Status st = ReadWeightsFile(weights, space.size(), &file_weights); !st.ok()) return Fail(st);
+    request.set_file_weights(std::move(file_weights));
   }
+  if (Status st = request.SetPolicy(policy); !st.ok()) return Fail(st);
   VerifyResult result;
-  if (Status st = bpql::RunVerify(mdp, policy, options, &result); !st.ok()) return Fail(st);
+  if (Status st = bpql::RunVerify(request, &result); !st.ok()) return Fail(st);
   // All outputs appear together, or none does (a later one failing removes nothing, and
   // nothing is renamed into place before every one has been written).
   StagedOutputs outputs;

@@ -369,5 +369,54 @@ TEST_F(CliTest, NamesArePrintedSanitised) {
   EXPECT_NE(r.out.find("red\\x1b[31m\\x07 \xc3\xa9"), std::string::npos) << "UTF-8 letters stay as they are";
 }
 
+// The request is refused once, by the stage that first has what it needs, with one line and
+// exit status 2, before any output is written: an engine that cannot take the delay, a
+// request over the memory limit, a policy or weights of the wrong size.
+TEST_F(CliTest, RequestRefusalsAreOneLineBeforeAnyOutput) {
+  const std::string policy = Write("p.json", R"({"format": "bpql-policy/1", "num_states": 2, "num_actions": 2,
+      "delay": 2, "probabilities": [[0.5, 0.5], [0.5, 0.5], [0.5, 0.5], [0.5, 0.5], [0.5, 0.5], [0.5, 0.5],
+      [0.5, 0.5], [0.5, 0.5]]})");
+  const std::string weights = Write("w.json", "[0.25, 0.25, 0.25, 0.25]");
+  const std::pair<std::string, std::string> cases[] = {
+      {"--toy two-state --delay 0 --engine matrix-free", "--engine matrix-free: needs --delay >= 1"},
+      {"--toy two-state --delay 1 --memory-limit 1K", "but only 1.0 KiB is available"},
+      {"--toy two-state --delay 1 --engine matrix-free --memory-limit 1K", "matrix-free, j = 4 augmented states"},
+      {"--toy two-state --delay 1 --policy " + policy, "does not match --delay 1"},
+      {"--toy two-state --delay 2 --weights " + weights, "4 entries, expected 8"},
+  };
+  const std::string out = (dir_ / "v.json").string();
+  for (const auto& [args, message] : cases) {
+    const RunResult r = Run("verify " + args + " --json " + out);
+    EXPECT_EQ(r.exit_status, 2) << args << ": " << r.err;
+    EXPECT_NE(r.err.find(message), std::string::npos) << args << ": " << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << args << ": " << r.err;
+    EXPECT_FALSE(fs::exists(out)) << args;
+  }
+}
+
+// Both engines write the same document: the same keys, the same numbers to the engines'
+// agreement (1e-8), and each names itself.
+TEST_F(CliTest, BothEnginesWriteTheSameDocument) {
+  json docs[2];
+  const char* engines[2] = {"explicit", "matrix-free"};
+  for (int k = 0; k < 2; ++k) {
+    const std::string out = (dir_ / (std::string(engines[k]) + ".json")).string();
+    const RunResult r = Run(std::string("verify --garnet 12,2,3 --seed 4 --delay 3 --alpha 0.2 --quiet --engine ") +
+                            engines[k] + " --modulus-iterations 2000 --json " + out);
+    ASSERT_EQ(r.exit_status, 0) << r.err;
+    docs[k] = json::parse(ReadAll(out));
+    EXPECT_EQ(docs[k]["diagnostics"]["engine"], engines[k]);
+  }
+  for (const auto& [key, value] : docs[0].items()) EXPECT_TRUE(docs[1].contains(key)) << key;
+  EXPECT_EQ(docs[0].size(), docs[1].size());
+  const double tol = testing::Tolerance(1e-8) * 100.0;
+  for (const char* key : {"beta_values", "augmented_values", "stationary"})
+    for (std::size_t i = 0; i < docs[0][key].size(); ++i)
+      EXPECT_NEAR(docs[0][key][i].get<double>(), docs[1][key][i].get<double>(), tol) << key << "[" << i << "]";
+  EXPECT_NEAR(docs[0]["residual_w_norm"].get<double>(), docs[1]["residual_w_norm"].get<double>(), tol);
+  EXPECT_NEAR(docs[0]["contraction"]["spectral_radius"].get<double>(),
+              docs[1]["contraction"]["spectral_radius"].get<double>(), testing::Tolerance(1e-8));
+}
+
 }  // namespace
 }  // namespace bpql

@@ -2,10 +2,27 @@
 // beta values and beta Q-values, and the contraction checks of Proposition 3.2.
 #pragma once
 
+#include <cmath>
+
 #include "bpql/delay/augmented.hpp"
 #include "bpql/operators/evaluation.hpp"
 
 namespace bpql {
+
+/// The weights w of the W-norm and of Π_W: the stationary law ρ (the hypothesis of
+/// Proposition 3.2), uniform, or read from a file.
+enum class WeightKind { kStationary, kUniform, kFile };
+
+/// D's diagonal for `kind`: `stationary` itself, 1/j everywhere, or `file_weights`.
+/// Requires file_weights.size() == stationary.size() under kFile (VerifyRequest checks it).
+Eigen::VectorXd ProjectionWeights(WeightKind kind, const Eigen::VectorXd& stationary,
+                                  const Eigen::VectorXd& file_weights);
+
+/// ||x||_W = sqrt(xᵀ D x) with D = diag(weights) (weights non-negative, of x's size).
+double WNorm(const Eigen::VectorXd& x, const Eigen::VectorXd& weights);
+/// ||x||_{W π̄} = sqrt(sum_s̄ sum_a w(s̄) π̄(a|s̄) x(s̄, a)²), the W-norm of Q-values (equation
+/// (12)); `x` and `policy` are j x m, `weights` has j entries.
+double WPolicyNorm(const RowMatrix& x, const Eigen::VectorXd& weights, const RowMatrix& policy);
 
 /// Moore–Penrose inverse of a symmetric positive semi-definite matrix by eigendecomposition;
 /// eigenvalues at most `relative_tolerance * λ_max` count as zero.
@@ -34,7 +51,7 @@ class BeliefProjection {
   Eigen::VectorXd Coefficients(const Eigen::VectorXd& x) const;
   /// Π_W x = B G⁺ BᵀD x.
   Eigen::VectorXd Apply(const Eigen::VectorXd& x) const;
-  /// ||x||_W = sqrt(xᵀ D x).
+  /// ||x||_W = sqrt(xᵀ D x) (bpql::WNorm with the projection's weights).
   double WNorm(const Eigen::VectorXd& x) const;
 
  private:
@@ -54,6 +71,31 @@ struct ProjectedIterationOptions {
 /// fixed point is at most change·γ/(1−γ), so `tolerance` bounds the error, not the step.
 /// `change` = ||x_{k+1} − x_k||_∞, `scale` = ||x_k||_∞.
 bool ProjectedIterationConverged(double change, double scale, double tolerance, double gamma);
+
+/// The projected iteration x ← step(x) (every engine's, for V and for Q): from `*x` as
+/// given (0 for the contract's iterates), until ProjectedIterationConverged holds for
+/// `gamma` and options.tolerance, the step is not finite, or options.max_iterations steps
+/// have run. `step(const Iterate& x, Iterate* next)` writes the next iterate. `*iterations`
+/// is the count of steps run, `*converged` whether the rule stopped it (both written always).
+template <typename Iterate, typename Step>
+void RunProjectedIteration(const Step& step, double gamma, const ProjectedIterationOptions& options, Iterate* x,
+                           int* iterations, bool* converged) {
+  *iterations = 0;
+  *converged = false;
+  for (int k = 1; k <= options.max_iterations; ++k) {
+    Iterate next;
+    step(static_cast<const Iterate&>(*x), &next);
+    const double change = (next - *x).template lpNorm<Eigen::Infinity>();
+    const double scale = x->template lpNorm<Eigen::Infinity>();
+    x->swap(next);
+    *iterations = k;
+    if (!std::isfinite(change)) break;
+    if (ProjectedIterationConverged(change, scale, options.tolerance, gamma)) {
+      *converged = true;
+      break;
+    }
+  }
+}
 
 struct BetaValues {
   Eigen::VectorXd direct;    // solution of (I - γ M) V = c, M = G⁺BᵀD P̄_π B, c = G⁺BᵀD R̄soft
@@ -99,5 +141,8 @@ struct ContractionCheck {
 /// which costs O(nnz(P̄) n + j n²) rather than a j x j SVD. `m` is BetaValues::m.
 ContractionCheck CheckContraction(const BeliefProjection& projection, const SparseRowMatrix& chain, double gamma,
                                   const Eigen::MatrixXd& m);
+
+/// ρ(Π_W γP̄_π) = γ ρ(M), exact, from the n x n matrix M = G⁺BᵀDP̄_πB (BetaValues::m).
+double ProjectedSpectralRadius(const Eigen::MatrixXd& m, double gamma);
 
 }  // namespace bpql

@@ -12,34 +12,9 @@
 #include "bpql/operators/projection.hpp"
 #include "bpql/operators/sampled_fixed_point.hpp"
 #include "bpql/operators/stationary.hpp"
+#include "bpql/verify/verify_request.hpp"
 
 namespace bpql {
-
-enum class WeightKind { kStationary, kUniform, kFile };
-
-/// kExplicit forms B (j x n) and P̄_π (sparse j x j) and is the reference; kMatrixFree uses
-/// AugmentedOperators, Krylov solves and streamed beliefs (O(j) memory, for large j, d >= 1).
-/// kAuto picks kMatrixFree above `explicit_limit` augmented states.
-enum class VerifyEngine { kAuto, kExplicit, kMatrixFree };
-
-struct VerifyOptions {
-  int delay = 0;
-  double alpha = 0.0;
-  WeightKind weight_kind = WeightKind::kStationary;
-  Eigen::VectorXd file_weights;  // kFile: j non-negative numbers summing to 1
-  std::string weight_source = "stationary";
-  StationaryOptions stationary;
-  LinearSolveOptions solve;
-  ProjectedIterationOptions iteration;
-  std::uint64_t memory_limit_bytes = 0;  // 0: the machine's available memory
-  VerifyEngine engine = VerifyEngine::kAuto;
-  std::int64_t explicit_limit = 20000;
-  double krylov_tolerance = 1e-10;       // matrix-free: relative residual of every Krylov solve
-  int krylov_max_iterations = 2000;
-  int modulus_iterations = 50;           // matrix-free: power-method cap for ||Π_W γP̄||_W
-  double modulus_tolerance = 1e-9;       // matrix-free: stop when the estimate changes less (relative)
-  bool progress = false;                 // matrix-free: one line on stderr as each phase ends
-};
 
 struct VerifyResult {
   AugmentedSpace space;
@@ -67,33 +42,26 @@ struct VerifyResult {
   int krylov_iterations_stationary = 0, krylov_iterations_values = 0, krylov_iterations_beta_q = 0;
 };
 
-/// Which engine RunVerify uses for this request.
-VerifyEngine ChooseVerifyEngine(const AugmentedSpace& space, const VerifyOptions& options);
-/// Estimate of the memory the verifier needs for this request with that engine: every array
-/// that grows with j (per augmented state) and with n (the dense n x n Gram matrices, their
-/// pseudo-inverses, the per-action blocks and the per-thread partial sums of the belief
-/// stream), computed in double so that absurd sizes saturate rather than wrap.
-MemoryEstimate EstimateVerifyMemory(const FiniteMdp& mdp, const AugmentedSpace& space,
-                                    VerifyEngine engine = VerifyEngine::kExplicit);
-/// The same from the MDP's largest branching factor alone (before the MDP exists).
-MemoryEstimate EstimateVerifyMemory(int max_branching, const AugmentedSpace& space,
-                                    VerifyEngine engine = VerifyEngine::kExplicit);
+/// Computes every quantity of the contract for a complete request (VerifyRequest::SetPolicy
+/// done) with the engine it chose, phase by phase (the stationary law, the weights, the
+/// belief stream, the beta values, the evaluation, beta Q projected and sampled, the
+/// contraction, the residuals), and checks the result (CheckVerifyResultFinite).
+/// InvalidArgument for an incomplete request; the engines' NumericalError / NotConverged;
+/// NonFinite.
+[[nodiscard]] Status RunVerify(const VerifyRequest& request, VerifyResult* result);
 
-/// Checks every option of a verify request for finiteness and its documented range
-/// (tolerances in (0, 1), iteration caps positive, alpha finite and >= 0, ...) before any
-/// work; the message names the option as the CLI spells it.
-[[nodiscard]] Status ValidateVerifyOptions(const VerifyOptions& options);
+/// BuildVerifyRequest, then RunVerify on it. `policy` is π̄ on the augmented space of
+/// `options.delay` (ValidatePolicy must hold). Refuses (ResourceExhausted) before allocating
+/// when the estimate exceeds the memory limit.
+[[nodiscard]] Status RunVerify(const FiniteMdp& mdp, const RowMatrix& policy, const VerifyOptions& options,
+                               VerifyResult* result);
 
-/// The matrix-free engine (RunVerify calls it; exposed for tests and benchmarks).
-/// The projected iterations are run in their exact n-dimensional form (for V) or replaced by
-/// a Krylov solve of the same fixed point (for Q); the W-norm modulus is a power-method
-/// estimate; everything else is as in the explicit engine.
-Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const VerifyOptions& options,
-                           VerifyResult* result);
-
-/// Computes everything. `policy` is π̄ on `space` (ValidatePolicy must hold).
-/// Refuses (ResourceExhausted) before allocating when the estimate exceeds the memory limit.
-Status RunVerify(const FiniteMdp& mdp, const RowMatrix& policy, const VerifyOptions& options, VerifyResult* result);
+/// RunVerify with options.engine = kMatrixFree (for tests and benchmarks). The projected
+/// iterations are run in their exact n-dimensional form (for V) or replaced by a Krylov
+/// solve of the same fixed point (for Q); the W-norm modulus is a power-method estimate;
+/// everything else is as in the explicit engine.
+[[nodiscard]] Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const VerifyOptions& options,
+                                         VerifyResult* result);
 
 /// The bpql-verify/1 document, as a tree (convenient for small problems and for tests).
 nlohmann::json VerifyResultToJson(const FiniteMdp& mdp, const VerifyResult& result);

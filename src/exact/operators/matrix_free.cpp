@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "bpql/support/parallel.hpp"
+#include "support/parallel_ranges.hpp"
 
 namespace bpql {
 
@@ -33,15 +34,6 @@ std::int64_t ChainTile(std::int64_t lead, int threads) {
   if (threads <= 1) return std::min(lead, kChainTile);
   const std::int64_t share = (lead + 8 * threads - 1) / (8 * threads);
   return std::clamp<std::int64_t>(share, std::min<std::int64_t>(64, lead), kChainTile);
-}
-
-// Runs f(begin, end) over chunks of [0, total) on `threads` threads.
-template <typename F>
-void ForRanges(std::int64_t total, int threads, const F& f) {
-  const std::int64_t chunks = ChunkCount(total, 1, threads);
-  ParallelFor(chunks, threads, [&](std::int64_t c, int) {
-    f(total * c / chunks, total * (c + 1) / chunks);
-  });
 }
 
 }  // namespace
@@ -259,7 +251,7 @@ void BeliefTree(const FiniteMdp& mdp, const AugmentedSpace& space, const double*
     for (int c = 0; c < K; ++c) current[s * K + c] = v[s + c * v_stride];
   std::int64_t count = 1;  // m^level
   for (int level = 1; level <= d; ++level) {
-    ForRanges(m * count, ThreadsFor(count * n), [&](std::int64_t begin, std::int64_t end) {
+    ForRanges(m * count, 1, ThreadsFor(count * n), [&](std::int64_t begin, std::int64_t end) {
       for (std::int64_t node = begin; node < end; ++node) {
         const int a = static_cast<int>(node / count);
         const std::int64_t sigma = node % count;
@@ -282,7 +274,7 @@ void BeliefTree(const FiniteMdp& mdp, const AugmentedSpace& space, const double*
   // (B v)(s, w) = u_w(s): transpose the window-major tree into the state-major index, in
   // tiles of windows so that both sides stay in cache.
   constexpr std::int64_t kTile = 64;
-  ForRanges((windows + kTile - 1) / kTile, ThreadsFor(windows), [&](std::int64_t begin, std::int64_t end) {
+  ForRanges((windows + kTile - 1) / kTile, 1, ThreadsFor(windows), [&](std::int64_t begin, std::int64_t end) {
     for (std::int64_t w0 = begin * kTile; w0 < std::min(windows, end * kTile); w0 += kTile) {
       const std::int64_t w1 = std::min(windows, w0 + kTile);
       for (int s = 0; s < n; ++s)
@@ -301,7 +293,7 @@ void BeliefTransposeTree(const std::vector<SparseRowMatrix>& transposed, const A
   const int n = space.num_states(), m = space.num_actions(), d = space.delay();
   const std::int64_t windows = space.num_windows();
   constexpr std::int64_t kTile = 64;
-  ForRanges((windows + kTile - 1) / kTile, ThreadsFor(windows), [&](std::int64_t begin, std::int64_t end) {
+  ForRanges((windows + kTile - 1) / kTile, 1, ThreadsFor(windows), [&](std::int64_t begin, std::int64_t end) {
     for (std::int64_t w0 = begin * kTile; w0 < std::min(windows, end * kTile); w0 += kTile) {
       const std::int64_t w1 = std::min(windows, w0 + kTile);
       for (int s = 0; s < n; ++s)
@@ -312,7 +304,7 @@ void BeliefTransposeTree(const std::vector<SparseRowMatrix>& transposed, const A
   std::int64_t count = windows;
   for (int level = d; level >= 1; --level) {
     const std::int64_t rest_count = count / m;
-    ForRanges(rest_count, ThreadsFor(rest_count * n), [&](std::int64_t begin, std::int64_t end) {
+    ForRanges(rest_count, 1, ThreadsFor(rest_count * n), [&](std::int64_t begin, std::int64_t end) {
     for (std::int64_t rest = begin; rest < end; ++rest) {
       double* o = next.data() + rest * n * K;
       for (int s2 = 0; s2 < n; ++s2) {
@@ -400,7 +392,7 @@ void AugmentedOperators::ApplyActionTransition(int action, const Eigen::VectorXd
   out->resize(j);
   const double* in = v.data();
   double* o = out->data();
-  ForRanges(std::int64_t{n} * m, ThreadsFor(j), [&](std::int64_t begin, std::int64_t end) {
+  ForRanges(std::int64_t{n} * m, 1, ThreadsFor(j), [&](std::int64_t begin, std::int64_t end) {
     for (std::int64_t pair = begin; pair < end; ++pair) {
       const int s = static_cast<int>(pair / m), a1 = static_cast<int>(pair % m);
       double* orow = o + s * windows + a1 * lead;

@@ -48,8 +48,28 @@ Eigen::VectorXd BeliefProjection::Coefficients(const Eigen::VectorXd& x) const {
 
 Eigen::VectorXd BeliefProjection::Apply(const Eigen::VectorXd& x) const { return (*belief_) * Coefficients(x); }
 
-double BeliefProjection::WNorm(const Eigen::VectorXd& x) const {
-  return std::sqrt(std::max(0.0, x.dot(weights_->cwiseProduct(x))));
+double BeliefProjection::WNorm(const Eigen::VectorXd& x) const { return bpql::WNorm(x, *weights_); }
+
+Eigen::VectorXd ProjectionWeights(WeightKind kind, const Eigen::VectorXd& stationary,
+                                  const Eigen::VectorXd& file_weights) {
+  switch (kind) {
+    case WeightKind::kUniform:
+      return Eigen::VectorXd::Constant(stationary.size(), 1.0 / static_cast<double>(stationary.size()));
+    case WeightKind::kFile: return file_weights;
+    case WeightKind::kStationary: break;
+  }
+  return stationary;
+}
+
+double WNorm(const Eigen::VectorXd& x, const Eigen::VectorXd& weights) {
+  return std::sqrt(std::max(0.0, x.dot(weights.cwiseProduct(x))));
+}
+
+double WPolicyNorm(const RowMatrix& x, const Eigen::VectorXd& weights, const RowMatrix& policy) {
+  double sum = 0.0;
+  for (Eigen::Index i = 0; i < x.rows(); ++i)
+    for (Eigen::Index a = 0; a < x.cols(); ++a) sum += weights[i] * policy(i, a) * x(i, a) * x(i, a);
+  return std::sqrt(sum);
 }
 
 bool ProjectedIterationConverged(double change, double scale, double tolerance, double gamma) {
@@ -76,21 +96,13 @@ Status SolveBetaValues(const BeliefProjection& projection, const SparseRowMatrix
   out.iterated = Eigen::VectorXd::Zero(n);
   if (options.run_iteration) {
     Eigen::VectorXd bv, target;
-    for (int k = 1; k <= options.max_iterations; ++k) {
-      bv.noalias() = b * out.iterated;
+    const auto step = [&](const Eigen::VectorXd& v, Eigen::VectorXd* next) {
+      bv.noalias() = b * v;
       target = soft_reward;
       target.noalias() += gamma * (chain * bv);
-      Eigen::VectorXd next = projection.Coefficients(target);
-      const double change = (next - out.iterated).lpNorm<Eigen::Infinity>();
-      const double scale = out.iterated.lpNorm<Eigen::Infinity>();
-      out.iterated.swap(next);
-      out.iterations = k;
-      if (!std::isfinite(change)) break;
-      if (ProjectedIterationConverged(change, scale, options.tolerance, gamma)) {
-        out.converged = true;
-        break;
-      }
-    }
+      *next = projection.Coefficients(target);
+    };
+    RunProjectedIteration(step, gamma, options, &out.iterated, &out.iterations, &out.converged);
     out.max_difference = (out.direct - out.iterated).lpNorm<Eigen::Infinity>();
   }
   *result = std::move(out);
@@ -141,26 +153,18 @@ Status SolveBetaQProjected(const FiniteMdp& mdp, const AugmentedSpace& space, co
   out.iterated = Eigen::MatrixXd::Zero(n, m);
   if (options.run_iteration) {
     RowMatrix next_value(space.size(), 1);
-    for (int k = 1; k <= options.max_iterations; ++k) {
+    const auto step = [&](const Eigen::MatrixXd& iterate, Eigen::MatrixXd* next) {
       // V_Q(s̄) = sum_a' π̄(a'|s̄) b(s̄)ᵀQ(:, a') + α H(s̄)
-      const RowMatrix bq = belief * out.iterated;  // j x m
+      const RowMatrix bq = belief * iterate;  // j x m
       next_value.col(0) = bq.cwiseProduct(policy).rowwise().sum() + alpha * entropy;
-      Eigen::MatrixXd next(n, m);
+      next->resize(n, m);
       for (int a = 0; a < m; ++a) {
         ApplyAugmentedActionTransition(mdp, space, a, next_value, &moved);
         const Eigen::VectorXd target = augmented_rewards.col(a) + gamma * moved.col(0);
-        next.col(a) = weighted_solve[a] * target;
+        next->col(a) = weighted_solve[a] * target;
       }
-      const double change = (next - out.iterated).lpNorm<Eigen::Infinity>();
-      const double scale = out.iterated.lpNorm<Eigen::Infinity>();
-      out.iterated.swap(next);
-      out.iterations = k;
-      if (!std::isfinite(change)) break;
-      if (ProjectedIterationConverged(change, scale, options.tolerance, gamma)) {
-        out.converged = true;
-        break;
-      }
-    }
+    };
+    RunProjectedIteration(step, gamma, options, &out.iterated, &out.iterations, &out.converged);
     out.max_difference = (out.direct - out.iterated).lpNorm<Eigen::Infinity>();
   }
   *result = std::move(out);
@@ -190,9 +194,13 @@ ContractionCheck CheckContraction(const BeliefProjection& projection, const Spar
   core = 0.5 * (core + core.transpose());
   const double top = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(core, Eigen::EigenvaluesOnly).eigenvalues().maxCoeff();
   out.modulus = out.bounded ? gamma * std::sqrt(std::max(0.0, top)) : INFINITY;
-  const Eigen::VectorXcd eigenvalues = Eigen::EigenSolver<Eigen::MatrixXd>(m, false).eigenvalues();
-  out.spectral_radius = gamma * eigenvalues.cwiseAbs().maxCoeff();
+  out.spectral_radius = ProjectedSpectralRadius(m, gamma);
   return out;
+}
+
+double ProjectedSpectralRadius(const Eigen::MatrixXd& m, double gamma) {
+  const Eigen::VectorXcd eigenvalues = Eigen::EigenSolver<Eigen::MatrixXd>(m, false).eigenvalues();
+  return gamma * eigenvalues.cwiseAbs().maxCoeff();
 }
 
 }  // namespace bpql

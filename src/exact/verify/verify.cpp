@@ -1,3 +1,5 @@
+// RunVerify: a complete request handed to the engine it chose, phase by phase (the phases and
+// the registry are in verify_engine.hpp), and the bpql-verify/1 result: its checks, JSON and report.
 #include "bpql/verify/verify.hpp"
 #include "bpql/support/file_io.hpp"
 
@@ -5,12 +7,16 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
 
 #include "bpql/support/json_stream.hpp"
 #include "bpql/io/mdp_io.hpp"
 #include "bpql/support/parallel.hpp"
 #include "bpql/delay/policy.hpp"
 #include "support/seconds.hpp"
+#include "verify/verify_engine.hpp"
 
 namespace bpql {
 
@@ -42,79 +48,6 @@ nlohmann::json NumberOrNull(double v) { return std::isfinite(v) ? nlohmann::json
 
 }  // namespace
 
-VerifyEngine ChooseVerifyEngine(const AugmentedSpace& space, const VerifyOptions& options) {
-  if (options.engine != VerifyEngine::kAuto) return options.engine;
-  return space.delay() >= 1 && space.size() > options.explicit_limit ? VerifyEngine::kMatrixFree
-                                                                      : VerifyEngine::kExplicit;
-}
-
-MemoryEstimate EstimateVerifyMemory(const FiniteMdp& mdp, const AugmentedSpace& space, VerifyEngine engine) {
-  return EstimateVerifyMemory(mdp.MaxBranching(), space, engine);
-}
-
-MemoryEstimate EstimateVerifyMemory(int max_branching, const AugmentedSpace& space, VerifyEngine engine) {
-  const double j = static_cast<double>(space.size());
-  const double n = space.num_states(), m = space.num_actions();
-  const double threads = std::max(1, ParallelThreads());
-  // Dense n x n work, alive together at the peak: the Gram matrix G and the m blocks G_a,
-  // their pseudo-inverses (G⁺, (G⁺)^½, the eigen-solver's vectors and workspace: 4 n² each),
-  // the LU of I - γ G⁺M and M itself, the modulus' eigen-solver (complex, 4 n²); the
-  // matrix-free belief stream adds one partial G_a per action and thread.
-  const double dense_nn = 8.0 * n * n * (5.0 + 5.0 * m + 3.0 + 4.0 + (engine == VerifyEngine::kMatrixFree ? threads * m : 0.0));
-  if (engine == VerifyEngine::kMatrixFree) {
-    // Bytes per augmented state at the peak (the projected beta-Q solve): j x m arrays for the
-    // policy, R̄, Q̄, one work array and the k-column trees (2m), j-vectors for ρ, the weights,
-    // H, R̄soft, V̄, V_Q, the two one-column trees and the class labels (4 bytes).
-    const double per_state = 8.0 * (6.0 * m + 8.0) + 4.0;
-    MemoryEstimate e;
-    e.bytes = SaturatedBytes(j * per_state + dense_nn);
-    e.breakdown = fmt::format("matrix-free, j = {} augmented states at {:.0f} bytes each, dense n x n work {}", space.size(),
-                              per_state, FormatBytes(SaturatedBytes(dense_nn)));
-    return e;
-  }
-  const double b = std::max(1, max_branching);
-  const double nnz = j * m * b;
-  const double dense_jn = j * n * 8.0;
-  const double belief = dense_jn;
-  const double chain = nnz * 12.0 + j * 4.0;
-  const double per_action = 3.0 * j * m * 8.0;            // policy, R̄, Q̄
-  const double work = 5.0 * dense_jn + m * dense_jn;      // P̄B, Y, DB, moved/πB and the m weighted solves
-  const double lu = nnz * 16.0 * 30.0;                    // sparse LU with a 30x fill allowance
-  MemoryEstimate e;
-  e.bytes = SaturatedBytes(belief + chain + per_action + work + lu + dense_nn);
-  e.breakdown = fmt::format(
-      "j = {} augmented states: belief matrix {}, augmented chain {}, work arrays {}, sparse LU {}, dense n x n work {}",
-      space.size(), FormatBytes(SaturatedBytes(belief)), FormatBytes(SaturatedBytes(chain)),
-      FormatBytes(SaturatedBytes(per_action + work)), FormatBytes(SaturatedBytes(lu)), FormatBytes(SaturatedBytes(dense_nn)));
-  return e;
-}
-
-Status ValidateVerifyOptions(const VerifyOptions& o) {
-  auto unit_interval = [](double x) { return std::isfinite(x) && x > 0.0 && x < 1.0; };
-  if (o.delay < 0) return Status::InvalidArgument(fmt::format("--delay: {} is negative", o.delay));
-  if (!std::isfinite(o.alpha) || o.alpha < 0.0)
-    return Status::InvalidArgument(fmt::format("--alpha: {} must be finite and >= 0", o.alpha));
-  if (!unit_interval(o.iteration.tolerance))
-    return Status::InvalidArgument(fmt::format("--tolerance: {} is not in (0, 1)", o.iteration.tolerance));
-  if (o.iteration.max_iterations <= 0)
-    return Status::InvalidArgument(fmt::format("--max-iterations: {} must be positive", o.iteration.max_iterations));
-  if (!unit_interval(o.krylov_tolerance))
-    return Status::InvalidArgument(fmt::format("--krylov-tolerance: {} is not in (0, 1)", o.krylov_tolerance));
-  if (o.krylov_max_iterations <= 0)
-    return Status::InvalidArgument(fmt::format("Krylov iteration cap {} must be positive", o.krylov_max_iterations));
-  if (o.modulus_iterations <= 0)
-    return Status::InvalidArgument(fmt::format("--modulus-iterations: {} must be positive", o.modulus_iterations));
-  if (!unit_interval(o.modulus_tolerance))
-    return Status::InvalidArgument(fmt::format("modulus tolerance {} is not in (0, 1)", o.modulus_tolerance));
-  if (o.explicit_limit < 0)
-    return Status::InvalidArgument(fmt::format("--explicit-limit: {} is negative", o.explicit_limit));
-  if (o.solve.direct_limit < 0)
-    return Status::InvalidArgument(fmt::format("--direct-limit: {} is negative", o.solve.direct_limit));
-  if (o.stationary.direct_limit < 0)
-    return Status::InvalidArgument(fmt::format("--direct-limit: {} is negative", o.stationary.direct_limit));
-  return Status::Ok();
-}
-
 namespace {
 
 // NonFinite naming the first non-finite entry of `x`, if any.
@@ -130,19 +63,6 @@ Status FirstNonFinite(const Matrix& x, const char* name) {
 
 Status CheckScalar(double x, const char* name) {
   return std::isfinite(x) ? Status::Ok() : Status::NonFinite(fmt::format("{} is {} (not finite)", name, x));
-}
-
-// Values are bounded by (max |R| + α log m) / (1 - γ): refuse before computing when that
-// bound overflows a double, rather than after producing infinities.
-Status CheckValueRange(const FiniteMdp& mdp, double alpha) {
-  const double reward_bound = mdp.rewards.size() > 0 ? mdp.rewards.cwiseAbs().maxCoeff() : 0.0;
-  const double bound = (reward_bound + alpha * std::log(static_cast<double>(mdp.num_actions))) / (1.0 - mdp.discount);
-  if (!(bound < 1e300))
-    return Status::NonFinite(fmt::format(
-        "values would overflow: (max |R| = {:.3g} + alpha log m = {:.3g}) / (1 - gamma = {:.3g}) is not a representable "
-        "magnitude; rescale the rewards or alpha",
-        reward_bound, alpha * std::log(static_cast<double>(mdp.num_actions)), 1.0 - mdp.discount));
-  return Status::Ok();
 }
 
 }  // namespace
@@ -168,71 +88,99 @@ Status CheckVerifyResultFinite(const VerifyResult& r) {
   return Status::Ok();
 }
 
-Status RunVerify(const FiniteMdp& mdp, const RowMatrix& policy, const VerifyOptions& options, VerifyResult* result) {
+namespace {
+
+// Records the time of a phase the engine labels, and prints it on stderr as progress when
+// asked (or when BPQL_VERIFY_TIMING is set).
+class PhaseClock {
+ public:
+  PhaseClock(const VerifyEnginePhases& engine, bool progress) : engine_(engine), progress_(progress || Enabled()) {}
+  static bool Enabled() {
+    static const bool enabled = std::getenv("BPQL_VERIFY_TIMING") != nullptr;
+    return enabled;
+  }
+  void End(VerifyPhase phase, VerifyResult* result) {
+    const char* label = engine_.PhaseLabel(phase);
+    if (label == nullptr) return;
+    const double seconds = Seconds(since_);
+    result->phase_seconds.emplace_back(label, seconds);
+    if (progress_) std::fprintf(stderr, "bpql verify: %-30s done in %8.3f s\n", label, seconds);
+    since_ = std::chrono::steady_clock::now();
+  }
+
+ private:
+  const VerifyEnginePhases& engine_;
+  bool progress_;
+  std::chrono::steady_clock::time_point since_ = std::chrono::steady_clock::now();
+};
+
+// What the parallel runtime did, after the phase lines of an engine that times its phases.
+void PrintParallelCounters(const std::string& threads) {
+  const ParallelCounters pc = GetParallelCounters();
+  std::fprintf(stderr,
+               "bpql verify: %s: %lld shared loops (%lld alone during %lld fall-backs), chunks %lld by workers and "
+               "%lld by the caller, %lld blocking waits\n",
+               threads.c_str(), static_cast<long long>(pc.loops), static_cast<long long>(pc.solo_loops),
+               static_cast<long long>(pc.fallbacks), static_cast<long long>(pc.worker_chunks),
+               static_cast<long long>(pc.caller_chunks), static_cast<long long>(pc.blocked_waits));
+}
+
+}  // namespace
+
+Status RunVerify(const VerifyRequest& request, VerifyResult* result) {
   const auto start = std::chrono::steady_clock::now();
+  if (!request.complete()) return Status::InvalidArgument("verify request: no policy (VerifyRequest::SetPolicy)");
   ParallelThreads();  // settles the thread count (and keeps Eigen's own threads off) up front
+  const VerifyOptions& options = request.options();
+  const VerifyEngineEntry& entry = FindVerifyEngine(request.engine());
+  const std::unique_ptr<VerifyEnginePhases> engine = entry.create(request);
   VerifyResult out;
-  BPQL_RETURN_IF_ERROR(ValidateVerifyOptions(options));
-  BPQL_RETURN_IF_ERROR(AugmentedSpace::Create(mdp.num_states, mdp.num_actions, options.delay, &out.space));
-  BPQL_RETURN_IF_ERROR(CheckValueRange(mdp, options.alpha));
-  const VerifyEngine engine = ChooseVerifyEngine(out.space, options);
-  if (engine == VerifyEngine::kMatrixFree) {
-    BPQL_RETURN_IF_ERROR(RunVerifyMatrixFree(mdp, policy, options, result));
-    return CheckVerifyResultFinite(*result);
-  }
-  BPQL_RETURN_IF_ERROR(EstimateVerifyMemory(mdp, out.space, engine).Check(options.memory_limit_bytes));
-  BPQL_RETURN_IF_ERROR(ValidatePolicy(policy, out.space, "policy"));
-  if (!(options.alpha >= 0.0) || !std::isfinite(options.alpha))
-    return Status::InvalidArgument(fmt::format("--alpha: {} must be finite and >= 0", options.alpha));
-  const AugmentedSpace& space = out.space;
-  out.gamma = mdp.discount;
+  out.space = request.space();
+  out.gamma = request.mdp().discount;
   out.alpha = options.alpha;
-
-  const RowMatrix belief = BeliefMatrix(mdp, space);
-  const RowMatrix rewards = AugmentedRewards(mdp, belief);
-  const SparseRowMatrix chain = AugmentedChain(mdp, space, policy);
-  BPQL_RETURN_IF_ERROR(StationaryDistribution(chain, options.stationary, &out.stationary));
-
-  switch (options.weight_kind) {
-    case WeightKind::kStationary: out.weights = out.stationary.distribution; break;
-    case WeightKind::kUniform: out.weights = Eigen::VectorXd::Constant(space.size(), 1.0 / static_cast<double>(space.size())); break;
-    case WeightKind::kFile:
-      if (options.file_weights.size() != space.size())
-        return Status::InvalidArgument(fmt::format("{}: {} weights for {} augmented states", options.weight_source,
-                                                   options.file_weights.size(), space.size()));
-      out.weights = options.file_weights;
-      break;
-  }
+  out.engine = entry.name;
+  out.threads = engine->DescribeThreads();
   out.weight_source = options.weight_source;
-
-  BPQL_RETURN_IF_ERROR(
-      EvaluateAugmentedPolicy(mdp, space, chain, rewards, policy, options.alpha, options.solve, &out.augmented));
-
-  const BeliefProjection projection(belief, out.weights);
-  out.gram = projection.gram_inverse();
-  BPQL_RETURN_IF_ERROR(SolveBetaValues(projection, chain, mdp.discount, out.augmented.soft_reward, options.iteration,
-                                       &out.beta_values));
-  out.beta_values_least_squares = projection.Coefficients(out.augmented.values);
-  BPQL_RETURN_IF_ERROR(SolveBetaQProjected(mdp, space, belief, rewards, policy, out.weights, options.alpha,
-                                           options.iteration, &out.beta_q_projected));
+  PhaseClock clock(*engine, options.progress);
+  BPQL_RETURN_IF_ERROR(engine->Prepare(&out));
+  clock.End(VerifyPhase::kPrepare, &out);
+  BPQL_RETURN_IF_ERROR(engine->StationaryLaw(&out));
+  clock.End(VerifyPhase::kStationary, &out);
+  out.weights = ProjectionWeights(options.weight_kind, out.stationary.distribution, options.file_weights);
+  BPQL_RETURN_IF_ERROR(engine->BeliefStream(&out));
+  clock.End(VerifyPhase::kBeliefStream, &out);
+  BPQL_RETURN_IF_ERROR(engine->BetaValues(&out));
+  clock.End(VerifyPhase::kBetaValues, &out);
+  BPQL_RETURN_IF_ERROR(engine->Evaluation(&out));
+  clock.End(VerifyPhase::kEvaluation, &out);
+  BPQL_RETURN_IF_ERROR(engine->BetaQProjected(&out));
+  clock.End(VerifyPhase::kBetaQProjected, &out);
   const auto sampled_start = std::chrono::steady_clock::now();
-  BPQL_RETURN_IF_ERROR(
-      SolveBetaQSampled(mdp, space, policy, out.stationary.distribution, options.alpha, &out.beta_q_sampled));
+  BPQL_RETURN_IF_ERROR(engine->BetaQSampled(&out));
   out.seconds_sampled = Seconds(sampled_start);
-  out.contraction = CheckContraction(projection, chain, mdp.discount, out.beta_values.m);
-
-  out.residual_w_norm = projection.WNorm(out.augmented.values - belief * out.beta_values.direct);
-  out.projection_w_error = projection.WNorm(out.augmented.values - projection.Apply(out.augmented.values));
-  const RowMatrix q_residual = out.augmented.q - belief * out.beta_q_projected.direct;
-  double q_sq = 0.0;
-  for (Eigen::Index i = 0; i < q_residual.rows(); ++i)
-    for (Eigen::Index a = 0; a < q_residual.cols(); ++a)
-      q_sq += out.weights[i] * policy(i, a) * q_residual(i, a) * q_residual(i, a);
-  out.q_residual_w_norm = std::sqrt(q_sq);
+  clock.End(VerifyPhase::kBetaQSampled, &out);
+  BPQL_RETURN_IF_ERROR(engine->Contraction(&out));
+  clock.End(VerifyPhase::kContraction, &out);
+  BPQL_RETURN_IF_ERROR(engine->Residuals(&out));
+  clock.End(VerifyPhase::kResiduals, &out);
+  if (PhaseClock::Enabled() && !out.phase_seconds.empty()) PrintParallelCounters(out.threads);
   out.seconds_total = Seconds(start);
   BPQL_RETURN_IF_ERROR(CheckVerifyResultFinite(out));
   *result = std::move(out);
   return Status::Ok();
+}
+
+Status RunVerify(const FiniteMdp& mdp, const RowMatrix& policy, const VerifyOptions& options, VerifyResult* result) {
+  VerifyRequest request;
+  BPQL_RETURN_IF_ERROR(BuildVerifyRequest(mdp, policy, options, &request));
+  return RunVerify(request, result);
+}
+
+Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const VerifyOptions& options,
+                           VerifyResult* result) {
+  VerifyOptions matrix_free = options;
+  matrix_free.engine = VerifyEngine::kMatrixFree;
+  return RunVerify(mdp, policy, matrix_free, result);
 }
 
 namespace {

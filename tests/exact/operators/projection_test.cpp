@@ -197,6 +197,94 @@ TEST(ProjectionTest, StoppingRuleBoundsTheDistanceToTheFixedPoint) {
   }
 }
 
+// The one projected-iteration loop: on x ← γAx + b (vector and matrix iterates) it stops by
+// the rule, within its bound of the fixed point, counting its steps; a cap stops it unconverged
+// after exactly that many steps; a non-finite step stops it at once.
+TEST(ProjectionTest, RunProjectedIterationStopsByTheRuleTheCapOrANonFiniteStep) {
+  for (std::uint64_t seed = 0; seed < 20; ++seed) {
+    Rng rng(seed);
+    const double gamma = rng.Uniform(0.3, 0.95);
+    SCOPED_TRACE(seed);
+    Eigen::MatrixXd a = RandomMatrix(5, 5, seed + 90);
+    for (Eigen::Index i = 0; i < 5; ++i) a.row(i) /= a.row(i).cwiseAbs().sum();
+    const Eigen::MatrixXd b = 10.0 * RandomMatrix(5, 3, seed + 110);
+    const Eigen::MatrixXd fixed = (Eigen::MatrixXd::Identity(5, 5) - gamma * a).fullPivLu().solve(b);
+    ProjectedIterationOptions options;
+    options.tolerance = 1e-10;
+    // Matrix iterate (as for Q) and vector iterate (as for V) run the same loop.
+    Eigen::MatrixXd q = Eigen::MatrixXd::Zero(5, 3);
+    int iterations = -1;
+    bool converged = false;
+    int steps = 0;
+    RunProjectedIteration([&](const Eigen::MatrixXd& x, Eigen::MatrixXd* next) { ++steps; *next = gamma * a * x + b; },
+                          gamma, options, &q, &iterations, &converged);
+    EXPECT_TRUE(converged);
+    EXPECT_EQ(iterations, steps);
+    EXPECT_LE(MaxAbsDifference(q, fixed), 1e-10 * (1 + fixed.cwiseAbs().maxCoeff()) * 2);
+    Eigen::VectorXd v = Eigen::VectorXd::Zero(5);
+    const Eigen::VectorXd b0 = b.col(0);
+    int v_iterations = 0;
+    bool v_converged = false;
+    RunProjectedIteration([&](const Eigen::VectorXd& x, Eigen::VectorXd* next) { *next = gamma * a * x + b0; }, gamma,
+                          options, &v, &v_iterations, &v_converged);
+    EXPECT_TRUE(v_converged);
+    EXPECT_LE(MaxAbsDifference(v, Eigen::VectorXd(fixed.col(0))), 1e-10 * (1 + fixed.cwiseAbs().maxCoeff()) * 2);
+    // The cap.
+    options.max_iterations = 3;
+    v.setZero();
+    RunProjectedIteration([&](const Eigen::VectorXd& x, Eigen::VectorXd* next) { *next = gamma * a * x + b0; }, gamma,
+                          options, &v, &v_iterations, &v_converged);
+    EXPECT_FALSE(v_converged);
+    EXPECT_EQ(v_iterations, 3);
+  }
+  ProjectedIterationOptions options;
+  Eigen::VectorXd v = Eigen::VectorXd::Zero(2);
+  int iterations = 0;
+  bool converged = true;
+  RunProjectedIteration(
+      [](const Eigen::VectorXd&, Eigen::VectorXd* next) { *next = Eigen::VectorXd::Constant(2, INFINITY); }, 0.9, options,
+      &v, &iterations, &converged);
+  EXPECT_EQ(iterations, 1);
+  EXPECT_FALSE(converged);
+}
+
+TEST(ProjectionTest, WeightChoiceAndWNorms) {
+  const Eigen::VectorXd rho = RandomWeights(7, 3, 0.3) / RandomWeights(7, 3, 0.3).sum();
+  const Eigen::VectorXd file = RandomWeights(7, 4, 0.0);
+  EXPECT_EQ(ProjectionWeights(WeightKind::kStationary, rho, Eigen::VectorXd()), rho);
+  EXPECT_EQ(ProjectionWeights(WeightKind::kFile, rho, file), file);
+  const Eigen::VectorXd uniform = ProjectionWeights(WeightKind::kUniform, rho, Eigen::VectorXd());
+  ASSERT_EQ(uniform.size(), 7);
+  for (Eigen::Index i = 0; i < 7; ++i) EXPECT_EQ(uniform[i], 1.0 / 7.0);
+  // ||x||_W² = sum w x², ||x||_{Wπ}² = sum w π x², checked against the plain sums.
+  for (std::uint64_t seed = 0; seed < 10; ++seed) {
+    const Eigen::VectorXd w = RandomWeights(6, seed, 0.3);
+    const Eigen::VectorXd x = RandomMatrix(6, 1, seed + 1).col(0);
+    double sum = 0.0;
+    for (Eigen::Index i = 0; i < 6; ++i) sum += w[i] * x[i] * x[i];
+    EXPECT_NEAR(WNorm(x, w), std::sqrt(sum), 1e-14);
+    const RowMatrix table = RandomMatrix(6, 3, seed + 2);
+    RowMatrix pi = RandomMatrix(6, 3, seed + 3).cwiseAbs();
+    for (Eigen::Index i = 0; i < 6; ++i) pi.row(i) /= pi.row(i).sum();
+    double q_sum = 0.0;
+    for (Eigen::Index i = 0; i < 6; ++i)
+      for (Eigen::Index k = 0; k < 3; ++k) q_sum += w[i] * pi(i, k) * table(i, k) * table(i, k);
+    EXPECT_NEAR(WPolicyNorm(table, w, pi), std::sqrt(q_sum), 1e-14);
+    // One action with all the mass: the Q norm is that column's W-norm.
+    RowMatrix first = RowMatrix::Zero(6, 3);
+    first.col(0).setOnes();
+    EXPECT_NEAR(WPolicyNorm(table, w, first), WNorm(table.col(0), w), 1e-14);
+  }
+}
+
+TEST(ProjectionTest, SpectralRadiusIsGammaTimesTheLargestEigenvalueModulus) {
+  // A rotation by 90 degrees scaled by 0.5 (eigenvalues ±0.5i) and a diagonal one.
+  Eigen::MatrixXd rotation(2, 2);
+  rotation << 0.0, -0.5, 0.5, 0.0;
+  EXPECT_NEAR(ProjectedSpectralRadius(rotation, 0.9), 0.45, 1e-15);
+  EXPECT_NEAR(ProjectedSpectralRadius(Eigen::Vector3d(0.2, -0.7, 0.1).asDiagonal().toDenseMatrix(), 0.5), 0.35, 1e-15);
+}
+
 // Dense solution of the projected fixed point V = G⁺BᵀD(R + γP̄BV) through the LSTD normal
 // equations BᵀD(B - γP̄B)V = BᵀDR, taken in range(G) as the iteration from 0 stays there.
 Eigen::VectorXd DenseBetaValues(const Eigen::MatrixXd& b, const Eigen::MatrixXd& p, const Eigen::VectorXd& w,

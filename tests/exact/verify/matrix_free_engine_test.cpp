@@ -1,11 +1,12 @@
 // The matrix-free engine against the explicit one (itself checked against the dense
-// reference), over random Garnets with d >= 1 and both kinds of weights.
+// reference), over random Garnets with d >= 1 and every kind of weights.
 #include <gtest/gtest.h>
 
 #include "bpql/operators/matrix_free.hpp"
 #include "bpql/support/parallel.hpp"
 #include "bpql/delay/policy.hpp"
 #include "bpql/verify/verify.hpp"
+#include "exact/verify/verify_engine.hpp"
 #include "random_cases.hpp"
 #include "test_util.hpp"
 
@@ -132,6 +133,69 @@ TEST(VerifyMatrixFreeTest, ClassAnalysisWithoutTheChainMatchesTarjanOnIt) {
       }
     }
   }
+}
+
+
+// File weights (positive, not uniform) reach both engines through the request: the same
+// beta values and residuals, and the weights reported are the file's.
+TEST(VerifyMatrixFreeTest, FileWeightsAgreeWithTheExplicitEngine) {
+  int compared = 0;
+  for (const auto& c : testing::MakeRandomCases(15, 2000, std::int64_t{1} << 40, 47, 2)) {
+    if (c.delay == 0) continue;
+    const auto b = testing::BuildCase(c);
+    SCOPED_TRACE(c.Describe());
+    Rng rng(c.seed);
+    Eigen::VectorXd w(b.space.size());
+    for (auto& x : w) x = rng.Uniform(0.5, 1.5);
+    w /= w.sum();
+    VerifyResult r[2];
+    const VerifyEngine engines[2] = {VerifyEngine::kExplicit, VerifyEngine::kMatrixFree};
+    for (int k = 0; k < 2; ++k) {
+      VerifyOptions options;
+      options.delay = c.delay;
+      options.alpha = c.alpha;
+      options.engine = engines[k];
+      options.weight_kind = WeightKind::kFile;
+      options.weight_source = "weights.json";
+      options.file_weights = w;
+      const Status st = RunVerify(b.mdp, b.policy, options, &r[k]);
+      ASSERT_TRUE(st.ok()) << st.message();
+      EXPECT_EQ(r[k].weights, w);
+      EXPECT_EQ(r[k].weight_source, "weights.json");
+    }
+    if (!r[0].stationary.irreducible) continue;
+    ++compared;
+    const double tol = Tolerance(1e-8) * (1.0 + r[0].augmented.values.cwiseAbs().maxCoeff());
+    EXPECT_LE(MaxAbsDifference(r[0].beta_values.direct, r[1].beta_values.direct), tol);
+    EXPECT_LE(MaxAbsDifference(r[0].beta_q_projected.direct, r[1].beta_q_projected.direct), tol);
+    EXPECT_NEAR(r[0].residual_w_norm, r[1].residual_w_norm, tol);
+    EXPECT_NEAR(r[0].q_residual_w_norm, r[1].q_residual_w_norm, tol);
+  }
+  EXPECT_GE(compared, 8);
+}
+
+TEST(VerifyMatrixFreeTest, NeedsADelayAndIsWhatRunVerifyMatrixFreeRuns) {
+  EXPECT_FALSE(MatrixFreeEngineEntry().takes_delay(0).ok());
+  EXPECT_TRUE(MatrixFreeEngineEntry().takes_delay(1).ok());
+  testing::BuiltCase b;
+  ASSERT_TRUE(MakeToyMdp("two-state", 0.9, &b.mdp).ok());
+  ASSERT_TRUE(AugmentedSpace::Create(2, 2, 2, &b.space).ok());
+  b.policy = SoftmaxPolicy(b.space, 1, 1.0);
+  VerifyOptions options;
+  options.delay = 2;
+  VerifyResult wrapped, chosen;
+  ASSERT_TRUE(RunVerifyMatrixFree(b.mdp, b.policy, options, &wrapped).ok());
+  options.engine = VerifyEngine::kMatrixFree;
+  ASSERT_TRUE(RunVerify(b.mdp, b.policy, options, &chosen).ok());
+  EXPECT_EQ(wrapped.engine, "matrix-free");
+  EXPECT_FALSE(wrapped.modulus_exact);
+  EXPECT_EQ(wrapped.beta_values.direct, chosen.beta_values.direct);
+  EXPECT_EQ(wrapped.augmented.values, chosen.augmented.values);
+  EXPECT_EQ(wrapped.phase_seconds.size(), static_cast<std::size_t>(kVerifyPhaseCount));
+  options.delay = 0;
+  ASSERT_TRUE(AugmentedSpace::Create(2, 2, 0, &b.space).ok());
+  b.policy = SoftmaxPolicy(b.space, 1, 1.0);
+  EXPECT_EQ(RunVerify(b.mdp, b.policy, options, &chosen).message(), "--engine matrix-free: needs --delay >= 1");
 }
 
 }  // namespace

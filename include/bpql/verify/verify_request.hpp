@@ -1,0 +1,114 @@
+// One `bpql verify` request, checked once: the MDP, its augmented space, the augmented policy,
+// the projection weights, the options and the engine that will run it. Every refusal that
+// needs no computation (an option out of range, an engine that cannot take the delay, a
+// request that will not fit in memory, a policy of the wrong shape, values that would
+// overflow) happens here, before any work, and nowhere else.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "bpql/delay/augmented.hpp"
+#include "bpql/mdp/mdp.hpp"
+#include "bpql/operators/projection.hpp"
+#include "bpql/operators/stationary.hpp"
+#include "bpql/support/memory.hpp"
+
+namespace bpql {
+
+/// kExplicit forms B (j x n) and P̄_π (sparse j x j) and is the reference; kMatrixFree uses
+/// AugmentedOperators, Krylov solves and streamed beliefs (O(j) memory, for large j, d >= 1).
+/// kAuto picks kMatrixFree above `explicit_limit` augmented states.
+enum class VerifyEngine { kAuto, kExplicit, kMatrixFree };
+
+struct VerifyOptions {
+  int delay = 0;
+  double alpha = 0.0;
+  WeightKind weight_kind = WeightKind::kStationary;
+  Eigen::VectorXd file_weights;  // kFile: j non-negative numbers summing to 1
+  std::string weight_source = "stationary";
+  StationaryOptions stationary;
+  LinearSolveOptions solve;
+  ProjectedIterationOptions iteration;
+  std::uint64_t memory_limit_bytes = 0;  // 0: the machine's available memory
+  VerifyEngine engine = VerifyEngine::kAuto;
+  std::int64_t explicit_limit = 20000;
+  double krylov_tolerance = 1e-10;       // matrix-free: relative residual of every Krylov solve
+  int krylov_max_iterations = 2000;
+  int modulus_iterations = 50;           // matrix-free: power-method cap for ||Π_W γP̄||_W
+  double modulus_tolerance = 1e-9;       // matrix-free: stop when the estimate changes less (relative)
+  bool progress = false;                 // one line on stderr as each timed phase ends (matrix-free)
+};
+
+/// Which engine runs this request: `options.engine` unless it is kAuto, else kMatrixFree when
+/// d >= 1 and j > options.explicit_limit, kExplicit otherwise.
+VerifyEngine ChooseVerifyEngine(const AugmentedSpace& space, const VerifyOptions& options);
+/// Estimate of the memory the verifier needs for this request with that engine (not kAuto):
+/// every array that grows with j (per augmented state) and with n (the dense n x n Gram
+/// matrices, their pseudo-inverses, the per-action blocks and the per-thread partial sums of
+/// the belief stream), computed in double so that absurd sizes saturate rather than wrap.
+MemoryEstimate EstimateVerifyMemory(const FiniteMdp& mdp, const AugmentedSpace& space,
+                                    VerifyEngine engine = VerifyEngine::kExplicit);
+/// The same from the MDP's largest branching factor alone (before the MDP exists).
+MemoryEstimate EstimateVerifyMemory(int max_branching, const AugmentedSpace& space,
+                                    VerifyEngine engine = VerifyEngine::kExplicit);
+
+/// Checks every option of a verify request for finiteness and its documented range
+/// (tolerances in (0, 1), iteration caps positive, alpha finite and >= 0, ...) and that a
+/// named engine can take the delay, before any work; the message names the option as the
+/// CLI spells it.
+[[nodiscard]] Status ValidateVerifyOptions(const VerifyOptions& options);
+
+/// A request built in the order its inputs arrive (the CLI refuses each input as soon as it
+/// is known): Create (the options) → SetMdp (the MDP: augmented space, engine, memory) →
+/// SetPolicy (π̄ and the file weights). Each check is made once, by the stage that first
+/// has what it needs; RunVerify takes only a complete request. The request keeps pointers
+/// to the MDP and the policy: both must outlive it (and stay unchanged).
+class VerifyRequest {
+ public:
+  VerifyRequest() = default;
+
+  /// Stage 1: ValidateVerifyOptions, then keeps the options. InvalidArgument naming the option.
+  [[nodiscard]] static Status Create(VerifyOptions options, VerifyRequest* request);
+  /// Before any MDP exists: would a problem of n states, m actions and largest branching b
+  /// fit (EstimateVerifyMemory with the engine ChooseVerifyEngine would pick, against
+  /// options().memory_limit_bytes)? ResourceExhausted, or the space's own refusal, if not.
+  [[nodiscard]] Status CheckSize(int num_states, int num_actions, int max_branching) const;
+  /// Stage 2 (after Create): forms the augmented space of `mdp` at options().delay, chooses
+  /// the engine and refuses the request (ResourceExhausted, with the estimate's breakdown)
+  /// when it will not fit.
+  [[nodiscard]] Status SetMdp(const FiniteMdp& mdp);
+  /// Options that need j to be decided, set between SetMdp and SetPolicy (the file weights
+  /// are read for j states; progress "auto" depends on j). SetPolicy checks the weights.
+  void set_file_weights(Eigen::VectorXd weights) { options_.file_weights = std::move(weights); }
+  void set_progress(bool progress) { options_.progress = progress; }
+  /// Stage 3 (after SetMdp): π̄ on space() (ValidatePolicy, errors named "policy"), the file
+  /// weights' count against j under WeightKind::kFile (named by options().weight_source),
+  /// and the value bound (max |R| + α log m)/(1 - γ) against overflow (NonFinite).
+  [[nodiscard]] Status SetPolicy(const RowMatrix& policy);
+
+  bool complete() const { return policy_ != nullptr; }
+  const VerifyOptions& options() const { return options_; }
+  /// Valid after SetMdp.
+  const FiniteMdp& mdp() const { return *mdp_; }
+  const AugmentedSpace& space() const { return space_; }
+  VerifyEngine engine() const { return engine_; }  // the chosen one, never kAuto
+  const MemoryEstimate& memory() const { return memory_; }
+  /// Valid after SetPolicy.
+  const RowMatrix& policy() const { return *policy_; }
+
+ private:
+  VerifyOptions options_;
+  const FiniteMdp* mdp_ = nullptr;
+  const RowMatrix* policy_ = nullptr;
+  AugmentedSpace space_;
+  VerifyEngine engine_ = VerifyEngine::kExplicit;
+  MemoryEstimate memory_;
+  bool created_ = false;
+};
+
+/// All three stages at once, for callers that have every input (RunVerify(mdp, policy, ...)).
+[[nodiscard]] Status BuildVerifyRequest(const FiniteMdp& mdp, const RowMatrix& policy, VerifyOptions options,
+                                        VerifyRequest* request);
+
+}  // namespace bpql
