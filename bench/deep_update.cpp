@@ -9,7 +9,7 @@
 #include <vector>
 
 #include "bpql/deep/agents/agent.hpp"
-#include "bpql/deep/nn/parallel.hpp"
+#include "bpql/deep/agents/registry.hpp"
 
 namespace {
 
@@ -17,8 +17,8 @@ using namespace bpql::deep;
 
 void DeepUpdate(benchmark::State& state, Algorithm algorithm) {
   ConfigureAllocator();
-  SetMlpThreads(static_cast<int>(state.range(0)));
   AgentConfig c;
+  c.threads = static_cast<int>(state.range(0));
   c.algorithm = algorithm;
   c.obs_dim = 17;
   c.act_dim = 6;
@@ -52,7 +52,6 @@ void DeepUpdate(benchmark::State& state, Algorithm algorithm) {
   state.counters["GFLOP/update"] = flops * 1e-9;
   state.counters["GFLOP/s"] =
       benchmark::Counter(flops * 1e-9 * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
-  SetMlpThreads(1);
 }
 
 // Argument: threads for the matrix products (1 or 2).

@@ -8,6 +8,7 @@
 #include <memory>
 
 #include "bpql/deep/agents/agent.hpp"
+#include "bpql/deep/agents/registry.hpp"
 #include "fuzz_common.hpp"
 
 namespace bpql::fuzz {

@@ -1,6 +1,6 @@
 // Checkpoint: the replay memory file (bpql::deep::ReplayMemory::Load) for a memory of actor
 // dimension 5, critic dimension 3, action dimension 2 and capacity 16.
-#include "bpql/deep/agents/delay.hpp"
+#include "bpql/deep/agents/replay_memory.hpp"
 #include "fuzz_common.hpp"
 
 namespace bpql::fuzz {

@@ -188,7 +188,7 @@ int RunTrain(const std::vector<std::string>& args) {
     std::fprintf(stderr, "bpql train: --model-hidden '%s' is not a list of positive sizes\n", PrintableText(model_hidden).c_str());
     return kExitBadInput;
   }
-  deep::SetMlpThreads(threads);
+  c.agent.threads = threads;
   if (vm.count("resume")) {
     const std::string dir = vm["resume"].as<std::string>();
     const std::string config_path = (std::filesystem::path(dir) / "config.json").string();
@@ -204,7 +204,7 @@ int RunTrain(const std::vector<std::string>& args) {
     }
     deep::TrainResult result;
     const long steps = vm["steps"].defaulted() ? 0 : c.steps;
-    if (s.ok()) s = deep::ResumeTraining(dir, steps, !vm.count("quiet"), &result);
+    if (s.ok()) s = deep::ResumeTraining(dir, steps, !vm.count("quiet"), &result, threads);
     if (!s.ok()) return ReportFailure("train", Status(s.code(), "--resume: " + s.message()));
     const deep::EvalPoint& last = result.evals.back();
     std::printf("resumed %s: final eval %.1f +- %.1f at step %ld; %.1f s (%.0f steps/s, %ld updates in total)\n",

@@ -48,6 +48,7 @@ Status LoadAgentState(const std::string& dir, const AgentParts& parts) {
   std::vector<Mlp> networks;
   for (const auto& [name, net] : Networks(parts)) {
     Mlp loaded;
+    loaded.set_threads(net->threads());  // the agent's setting, not the file's
     BPQL_RETURN_IF_ERROR(loaded.LoadFile(dir + "/" + name));
     if (loaded.sizes() != net->sizes())
       return Status::InvalidArgument(dir + "/" + name + ": layer sizes do not match this agent");

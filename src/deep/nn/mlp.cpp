@@ -126,14 +126,14 @@ bool UseGemm(int rows, Eigen::Index batch) { return GemmAvailable() && rows >= 8
 // Rows [begin, begin + count) of part `part` when `rows` are split in two (all in part 1
 // when the product is too small to be worth splitting or one thread is on).
 using RowRange = Mlp::Range;
-// Both halves, decided by the calling thread: inside a part MlpThreads() is 1, so the split
-// must be settled before the parts start.
+// Both halves, decided by the calling thread with UsableThreads (1 inside a part), so the split
+// is settled before the parts start.
 struct Halves {
   RowRange part[2];
   bool split() const { return part[0].count > 0; }
 };
-Halves Split(int rows) {
-  if (MlpThreads() < 2 || rows < 64) return {{{0, 0}, {0, rows}}};
+Halves Split(int rows, int threads) {
+  if (UsableThreads(threads) < 2 || rows < 64) return {{{0, 0}, {0, rows}}};
   const int h = (rows / 2 + 15) / 16 * 16;  // keep the split on a 16-float boundary
   return {{{0, h}, {h, rows - h}}};
 }
@@ -148,7 +148,7 @@ void Mlp::Forward(const Eigen::Ref<const Matrix>& input, MlpCache& cache) const 
     const auto w = W(l);
     const auto bias = b(l);
     const bool hidden = l < last;
-    const Halves halves = Split(sizes_[l + 1]);
+    const Halves halves = Split(sizes_[l + 1], threads_);
     auto part = [&](int p) {
       const RowRange r = halves.part[p];
       if (r.count == 0) return;
@@ -177,7 +177,7 @@ void Mlp::Forward(const Eigen::Ref<const Matrix>& input, MlpCache& cache) const 
       if (hidden) o = o.cwiseMax(0.0f);
     };
     if (halves.split())
-      RunInTwoParts(part);
+      RunInTwoParts(threads_, part);
     else
       part(1);  // too small to split: no hand-off to the worker
   }
@@ -248,13 +248,13 @@ void Mlp::Backward(MlpCache& cache, const Eigen::Ref<const Matrix>& d_output, Ve
   const int last = num_layers() - 1;
   cache.deltas_[last] = d_output;
   auto below_of = [&](int l) { return l > 0 ? &cache.deltas_[l - 1] : d_input; };
-  if (grad != nullptr && last >= 1 && MlpThreads() >= 2) {
+  if (grad != nullptr && last >= 1 && UsableThreads(threads_) >= 2) {
     // Two threads, whole products: part 1 runs the chain of deltas (each needs the one
     // before), part 0 each layer's dW as soon as its delta is published; the first
     // layer's dW, left when the chain ends, is shared by rows. No product is split in two
     // (no operand packed twice) and only one hand-off is needed for the whole pass.
     std::atomic<int> ready{last};  // deltas_[l] is final for every l >= ready
-    const Halves first = Split(sizes_[1]);
+    const Halves first = Split(sizes_[1], threads_);
     const RowRange first_worker = first.split() ? first.part[0] : RowRange{0, sizes_[1]};
     const RowRange first_caller = first.split() ? first.part[1] : RowRange{0, 0};
     const RowRange all_cols{0, sizes_[0]};
@@ -277,7 +277,7 @@ void Mlp::Backward(MlpCache& cache, const Eigen::Ref<const Matrix>& d_output, Ve
         }
       }
     };
-    RunInTwoParts(part);
+    RunInTwoParts(threads_, part);
     return;
   }
   for (int l = last; l >= 0; --l) {
@@ -286,9 +286,9 @@ void Mlp::Backward(MlpCache& cache, const Eigen::Ref<const Matrix>& d_output, Ve
     // Part p computes its half of dW (and of db) and its half of the rows of the gradient
     // below; the halves write disjoint memory. dW is split by rows, or by columns when it
     // has too few rows to split (a thin output layer), so neither thread idles.
-    const Halves row_halves = Split(rows), col_halves = Split(cols);
+    const Halves row_halves = Split(rows, threads_), col_halves = Split(cols, threads_);
     const bool dw_by_rows = row_halves.split();
-    const Halves dw_col_halves = dw_by_rows || grad == nullptr ? Halves{{{0, 0}, {0, cols}}} : Split(cols);
+    const Halves dw_col_halves = dw_by_rows || grad == nullptr ? Halves{{{0, 0}, {0, cols}}} : Split(cols, threads_);
     auto part = [&](int p) {
       if (grad != nullptr) {
         const RowRange r = dw_by_rows ? row_halves.part[p] : RowRange{0, p == 1 || dw_col_halves.split() ? rows : 0};
@@ -298,7 +298,7 @@ void Mlp::Backward(MlpCache& cache, const Eigen::Ref<const Matrix>& d_output, Ve
       if (below != nullptr) InputGradient(l, cache, col_halves.part[p], below);
     };
     if (row_halves.split() || col_halves.split() || dw_col_halves.split()) {
-      RunInTwoParts(part);
+      RunInTwoParts(threads_, part);
     } else {
       part(1);
     }
@@ -369,6 +369,7 @@ Status Mlp::Load(std::istream& in, std::uint64_t max_bytes) {
   if (count > static_cast<std::uint64_t>(std::numeric_limits<int>::max()) || count * sizeof(float) + header > max_bytes)
     return Status::InvalidArgument(fmt::format("network: its layer sizes need {} parameters, more than the file holds", count));
   Mlp loaded(sizes);
+  loaded.threads_ = threads_;  // a setting of this network, not of the file
   if (!ReadRaw(in, loaded.params_.data(), static_cast<std::size_t>(loaded.params_.size())))
     return Status::InvalidArgument("network: file ends before the parameters do");
   if (const Eigen::Index bad = FirstNonFinite(loaded.params_); bad >= 0)
@@ -403,7 +404,7 @@ void Adam::Step(Vector& params, const Vector& grad) {
   // Entry-wise, so any split gives the same result; with two threads each takes half (the
   // step streams five vectors, so both cores' caches and load ports help).
   const Eigen::Index n = params.size();
-  const bool split = MlpThreads() >= 2 && n >= 8192;
+  const bool split = UsableThreads(threads_) >= 2 && n >= 8192;
   const Eigen::Index half = split ? (n / 2 + 15) / 16 * 16 : 0;
   auto part = [&](int p) {
     const Eigen::Index begin = p == 0 ? 0 : half, count = p == 0 ? half : n - half;
@@ -415,7 +416,7 @@ void Adam::Step(Vector& params, const Vector& grad) {
     params.segment(begin, count).array() -= step * m.array() / (v.array().sqrt() * inv_sqrt_bc2 + eps_);
   };
   if (split)
-    RunInTwoParts(part);
+    RunInTwoParts(threads_, part);
   else
     part(1);
 }

@@ -1,6 +1,5 @@
 #include "bpql/deep/nn/parallel.hpp"
 
-#include <Eigen/Core>
 #include <atomic>
 
 #include "bpql/support/parallel.hpp"
@@ -9,25 +8,15 @@ namespace bpql::deep {
 
 namespace {
 
-// 1 or 2: the threads of the MLP products. Process-wide (issue 12 moves it into the
-// training configuration).
-std::atomic<int> g_threads{1};
 // True on a thread while it runs a part: nested parts (a twin critic's products) then run on
 // that thread alone.
 thread_local bool t_inside_part = false;
 
 }  // namespace
 
-void SetMlpThreads(int threads) {
-  // Our split is the only parallelism: when the library is compiled with OpenMP, Eigen would
-  // otherwise parallelise each product on its own as well.
-  Eigen::setNbThreads(1);
-  g_threads.store(threads >= 2 ? 2 : 1);
-}
+int UsableThreads(int threads) { return t_inside_part || threads < 2 ? 1 : 2; }
 
-int MlpThreads() { return t_inside_part ? 1 : g_threads.load(std::memory_order_relaxed); }
-
-void RunInTwoParts(PartFunction part) {
+void RunInTwoParts(int threads, PartFunction part) {
   // Chunk 0 is part 1 and chunk 1 is part 0: one thread alone runs part 1 first (the order
   // the callers rely on, see Mlp::Backward), and with two, whichever thread is running takes
   // the part the other has not started (bpql/support/parallel.hpp).
@@ -42,7 +31,7 @@ void RunInTwoParts(PartFunction part) {
     run(1, 0);
     return;
   }
-  ParallelFor(2, g_threads.load(std::memory_order_relaxed), run);
+  ParallelFor(2, threads >= 2 ? 2 : 1, run);
 }
 
 void WaitUntilAtMost(const std::atomic<int>& value, int target) {

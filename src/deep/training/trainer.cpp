@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bpql/deep/agents/delay.hpp"
+#include "bpql/deep/agents/registry.hpp"
 #include "bpql/deep/nn/parallel.hpp"
 #include "bpql/deep/agents/policy.hpp"
 #include "bpql/deep/training/run_files.hpp"
@@ -332,7 +333,6 @@ Status RunTraining(const TrainConfig& config, RunFolderLock* held, TrainResult* 
   const bool resume = held != nullptr;
   BPQL_RETURN_IF_ERROR(ValidateTrainConfig(config));
   ConfigureAllocator();
-  SetMlpThreads(MlpThreads());  // keeps our setting and turns Eigen's OpenMP products off
   *result = TrainResult();
   std::unique_ptr<Environment> env;
   BPQL_RETURN_IF_ERROR(MakeEnvironment(config.env, config.model_file, config.actuator_noise, config.seed ^ 0x4015e, &env));
@@ -638,7 +638,7 @@ Status RunTraining(const TrainConfig& config, RunFolderLock* held, TrainResult* 
 
 Status Train(const TrainConfig& config, TrainResult* result) { return RunTraining(config, nullptr, result); }
 
-Status ResumeTraining(const std::string& run_dir, long steps, bool progress, TrainResult* result) {
+Status ResumeTraining(const std::string& run_dir, long steps, bool progress, TrainResult* result, int threads) {
   std::error_code ec;
   if (!std::filesystem::is_directory(run_dir, ec)) return Status::InvalidArgument(run_dir + ": not a run folder (no such folder)");
   // Locked before anything is read, so a run still writing the folder is never repaired
@@ -650,6 +650,7 @@ Status ResumeTraining(const std::string& run_dir, long steps, bool progress, Tra
   if (steps > 0) config.steps = steps;
   config.run_dir = run_dir;
   config.progress = progress;
+  config.agent.threads = threads;
   return RunTraining(config, &lock, result);
 }
 

@@ -260,7 +260,7 @@ TEST(MlpTest, TwoThreadProductsAgreeWithOneThread) {
     Matrix dx1(in, 256), dx2(in, 256);
     net.Forward(x, one);
     net.Backward(one, d, &g1, &dx1);
-    SetMlpThreads(2);
+    net.set_threads(2);
     net.Forward(x, two);
     net.Backward(two, d, &g2, &dx2);
     // Compared after the first pass: a fresh cache holds zero deltas, so a weight gradient
@@ -280,7 +280,7 @@ TEST(MlpTest, TwoThreadProductsAgreeWithOneThread) {
       net.Backward(two, d, &g2, &dx2);
     }
     EXPECT_LE(MinorFaults() - before, 4);
-    SetMlpThreads(1);
+    net.set_threads(1);
     EXPECT_LT((g1 - g2).norm(), 1e-5f * g1.norm()) << sizes.size() << " layers, repeated";
   }
 }
@@ -300,7 +300,7 @@ TEST(MlpTest, TwoThreadsCutTheProductsInParts) {
   Vector g(net.num_params());
   Matrix dx(71, 256);
   for (int threads : {1, 2}) {
-    SetMlpThreads(threads);
+    net.set_threads(threads);
     ResetParallelCounters();
     net.Forward(x, cache);
     net.Backward(cache, d, &g, &dx);
@@ -313,7 +313,61 @@ TEST(MlpTest, TwoThreadsCutTheProductsInParts) {
       EXPECT_EQ(c.worker_chunks + c.caller_chunks, 2 * (c.loops - c.solo_loops));
     }
   }
-  SetMlpThreads(1);
+}
+
+// The thread count is a setting of each network (and each optimiser), not of the process:
+// copies and Load keep it, the file does not hold it, and another network is not affected.
+TEST(MlpTest, ThreadCountIsPerNetwork) {
+  Rng rng(9);
+  Mlp net({71, 256, 256, 12});
+  net.InitOrthogonal(rng, std::sqrt(2.0f), 1.0f);
+  EXPECT_EQ(net.threads(), 1);
+  net.set_threads(5);
+  EXPECT_EQ(net.threads(), 2);
+  net.set_threads(0);
+  EXPECT_EQ(net.threads(), 1);
+  net.set_threads(2);
+  const Mlp copy = net;
+  EXPECT_EQ(copy.threads(), 2);
+  std::stringstream file;
+  ASSERT_TRUE(net.Save(file).ok());
+  Mlp one_thread({71, 256, 256, 12}), two_threads({71, 256, 256, 12});
+  two_threads.set_threads(2);
+  ASSERT_TRUE(one_thread.Load(file).ok());
+  file.clear();
+  file.seekg(0);
+  ASSERT_TRUE(two_threads.Load(file).ok());
+  EXPECT_EQ(one_thread.threads(), 1);
+  EXPECT_EQ(two_threads.threads(), 2);
+  // Only the two-thread network hands products to the parallel runtime.
+  const Matrix x = RandomMatrix(71, 256, rng);
+  MlpCache cache = net.MakeCache(256);
+  ResetParallelCounters();
+  one_thread.Forward(x, cache);
+  EXPECT_EQ(GetParallelCounters().loops, 0);
+  two_threads.Forward(x, cache);
+  EXPECT_GE(GetParallelCounters().loops, 2);
+}
+
+// Adam's step is entry-wise: split over two threads it gives the same bits as on one.
+TEST(MlpTest, AdamStepIsTheSameOnTwoThreads) {
+  Rng rng(4);
+  const int n = 20000;
+  Vector p1 = RandomMatrix(n, 1, rng).col(0), p2 = p1;
+  Adam one(n), two(n);
+  two.set_threads(2);
+  EXPECT_EQ(two.threads(), 2);
+  ResetParallelCounters();
+  for (int k = 0; k < 3; ++k) {
+    const Vector g = RandomMatrix(n, 1, rng).col(0);
+    one.Step(p1, g);
+    two.Step(p2, g);
+  }
+  EXPECT_EQ(GetParallelCounters().loops, 3);
+  EXPECT_EQ(p1, p2);
+  // A copy (as a checkpoint load makes) keeps the setting.
+  const Adam copy = two;
+  EXPECT_EQ(copy.threads(), 2);
 }
 
 // 46341^2 > 2^31 - 1: such a network's offsets would wrap; the constructor refuses it

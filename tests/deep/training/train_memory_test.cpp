@@ -11,6 +11,7 @@
 
 #include "bpql/deep/agents/agent.hpp"
 #include "bpql/deep/agents/delay.hpp"
+#include "bpql/deep/agents/registry.hpp"
 #include "bpql/deep/envs/env.hpp"
 #include "bpql/deep/training/trainer.hpp"
 

@@ -1,7 +1,8 @@
 // The agents for delayed continuous control, all on SAC (the paper's Appendix D): a
 // tanh-squashed Gaussian actor, twin critics with clipped double Q, target critics with Polyak
 // averaging, automatic entropy tuning towards -|A|, and Adam; Table 3's values are the
-// defaults. What differs is what the actor and the critic see:
+// defaults. What differs is what the actor and the critic see, stated once per algorithm in
+// src/deep/agents/<algorithm>.cpp (docs/agents-seam.md); MakeAgent (registry.hpp) builds them:
 //
 //   bpql           actor on the augmented state s̄, beta critic Q_beta(s, a) on the original
 //                  state s, trained on Algorithm 1's tuples (equations (24)-(25)).
@@ -28,16 +29,18 @@
 #include <string>
 #include <vector>
 
-#include "bpql/deep/agents/delay.hpp"
-#include "bpql/deep/nn/mlp.hpp"
 #include "bpql/deep/agents/policy.hpp"
+#include "bpql/deep/agents/temporary_buffer.hpp"
+#include "bpql/deep/nn/mlp.hpp"
 
 namespace bpql::deep {
 
 enum class Algorithm { kBpql, kAugmentedSac, kNormalSac, kDelayedSac, kSac };
 
-/// Parses "bpql", "augmented-sac", "normal-sac", "delayed-sac" or "sac".
+/// Parses "bpql", "augmented-sac", "normal-sac", "delayed-sac" or "sac" (the names of the
+/// registry, registry.cpp); an unknown name is InvalidArgument listing the known ones.
 Status ParseAlgorithm(const std::string& name, Algorithm* algorithm);
+/// The registry's name of `algorithm` ("?" for a value that has none).
 std::string AlgorithmName(Algorithm algorithm);
 
 /// Hyperparameters; the defaults are the paper's Table 3.
@@ -59,6 +62,7 @@ struct AgentConfig {
   float target_entropy = std::numeric_limits<float>::quiet_NaN();
   /// Sum of log action scales (ActionScaling::LogScaleSum()), for the exact log-prob.
   float log_scale_sum = 0.0f;
+  int threads = 1;  // threads of this agent's products and replay sampling: 1 or 2 (parallel.hpp)
 };
 
 /// What one agent step contributes to learning (pointers valid during Observe only).
@@ -106,10 +110,5 @@ class Agent {
   /// FLOPs of one Update (2 per multiply-add of the matrix products), for benchmarks.
   virtual double FlopsPerUpdate() const = 0;
 };
-
-/// Builds the agent for `config`, initialising networks from `rng`. Fails with a message
-/// when the configuration is inconsistent (e.g. sac with a delay, empty dimensions).
-/// Side effect: sets Eigen's thread count to 1 (see SetMlpThreads in parallel.hpp).
-Status MakeAgent(const AgentConfig& config, Rng& rng, std::unique_ptr<Agent>* agent);
 
 }  // namespace bpql::deep

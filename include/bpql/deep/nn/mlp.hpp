@@ -80,6 +80,11 @@ class Mlp {
   /// Multiply-adds of one forward pass per sample (sum of in*out over layers).
   long MacsPerSample() const;
 
+  /// Threads of this network's products, 1 (default) or 2 (see parallel.hpp); values above 2
+  /// mean 2, below 1 mean 1. Kept by copies and by Load; not part of the saved network.
+  void set_threads(int threads) { threads_ = threads >= 2 ? 2 : 1; }
+  int threads() const { return threads_; }
+
   /// A cache for batches of `batch` columns (allocates; do it once, outside hot loops).
   MlpCache MakeCache(int batch) const;
 
@@ -132,6 +137,7 @@ class Mlp {
   std::vector<int> sizes_;
   std::vector<int> offsets_;  // offset of W_l in params_; b_l follows it
   Vector params_;
+  int threads_ = 1;
 };
 
 /// Adam (Kingma and Ba), with PyTorch's bias-correction formula.
@@ -143,6 +149,9 @@ class Adam {
   /// One step on `params` along `grad` (same size as n). Allocation-free.
   void Step(Vector& params, const Vector& grad);
   long steps() const { return t_; }
+  /// Threads of Step, 1 (default) or 2 (see parallel.hpp); not part of the saved state.
+  void set_threads(int threads) { threads_ = threads >= 2 ? 2 : 1; }
+  int threads() const { return threads_; }
   /// Step count and moments ("BPQLADM1"); non-finite moments are refused (NonFinite).
   Status Save(std::ostream& out) const;
   /// Reads what Save wrote for the same parameter count; refuses non-finite moments and
@@ -153,6 +162,7 @@ class Adam {
   float lr_ = 3e-4f, beta1_ = 0.9f, beta2_ = 0.999f, eps_ = 1e-8f;
   long t_ = 0;
   Vector m_, v_;
+  int threads_ = 1;
 };
 
 }  // namespace bpql::deep

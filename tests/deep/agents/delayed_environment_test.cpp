@@ -1,4 +1,5 @@
-#include "bpql/deep/agents/delay.hpp"
+#include "bpql/deep/agents/delayed_environment.hpp"
+#include "bpql/deep/agents/temporary_buffer.hpp"
 
 #include <unistd.h>
 
@@ -209,73 +210,6 @@ TEST(DelayTest, WrapperIsReusableAcrossEpisodes) {
     } while (!f.done());
     EXPECT_EQ(k, 10);
   }
-}
-
-TEST(ReplayMemoryTest, RingOverwritesOldestAndSamplesStoredEntries) {
-  ReplayMemory memory(2, 1, 1, 4);
-  for (int i = 0; i < 6; ++i) {
-    const float s[2] = {static_cast<float>(i), static_cast<float>(-i)};
-    const float q = static_cast<float>(10 * i), a = static_cast<float>(i) + 0.5f;
-    const float ns[2] = {static_cast<float>(i + 1), 0.0f};
-    const float nq = q + 10.0f;
-    memory.Add(s, &q, &a, static_cast<float>(i), i == 5, ns, &nq);
-  }
-  EXPECT_EQ(memory.size(), 4);
-  ReplayMemory::Batch batch;
-  memory.MakeBatch(64, &batch);
-  Rng rng(1);
-  memory.Sample(rng, &batch);
-  std::vector<int> seen(6, 0);
-  for (int b = 0; b < 64; ++b) {
-    const int i = static_cast<int>(batch.actor_state(0, b));
-    ASSERT_GE(i, 2);  // entries 0 and 1 were overwritten
-    ++seen[i];
-    EXPECT_EQ(batch.actor_state(1, b), -static_cast<float>(i));
-    EXPECT_EQ(batch.critic_state(0, b), 10.0f * static_cast<float>(i));
-    EXPECT_EQ(batch.next_critic_state(0, b), 10.0f * static_cast<float>(i) + 10.0f);
-    EXPECT_EQ(batch.action(0, b), static_cast<float>(i) + 0.5f);
-    EXPECT_EQ(batch.reward[b], static_cast<float>(i));
-    EXPECT_EQ(batch.not_terminated[b], i == 5 ? 0.0f : 1.0f);
-    EXPECT_EQ(batch.next_actor_state(0, b), static_cast<float>(i + 1));
-  }
-  for (int i = 2; i < 6; ++i) EXPECT_GT(seen[i], 0);
-}
-
-
-// The replay memory's file round-trips exactly and is refused, naming it, when damaged.
-TEST(ReplayMemoryTest, SaveLoadRoundTripsAndDamageIsRefused) {
-  ReplayMemory memory(2, 1, 1, 8);
-  for (int i = 0; i < 5; ++i) {
-    const float a[2] = {static_cast<float>(i), 1.0f}, c[1] = {0.5f * static_cast<float>(i)}, act[1] = {-0.25f};
-    memory.Add(a, c, act, static_cast<float>(i), i == 4, a, c);
-  }
-  const std::string path = ::testing::TempDir() + "replay_test_" + std::to_string(::getpid()) + ".bin";
-  ASSERT_TRUE(memory.Save(path).ok());
-  ReplayMemory loaded(2, 1, 1, 8);
-  ASSERT_TRUE(loaded.Load(path).ok());
-  EXPECT_EQ(loaded.size(), 5);
-  ReplayMemory::Batch x, y;
-  memory.MakeBatch(16, &x);
-  loaded.MakeBatch(16, &y);
-  Rng r1(3), r2(3);
-  memory.Sample(r1, &x);
-  loaded.Sample(r2, &y);
-  EXPECT_EQ((x.actor_state - y.actor_state).norm(), 0.0f);
-  EXPECT_EQ((x.reward - y.reward).norm(), 0.0f);
-  std::string bytes;
-  {
-    std::ifstream in(path, std::ios::binary);
-    bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-  }
-  bytes[70] ^= 1;
-  std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
-  const Status s = loaded.Load(path);
-  EXPECT_NE(s.message().find(path + ": checksum mismatch"), std::string::npos) << s.message();
-  ReplayMemory other(3, 1, 1, 8);  // another shape
-  bytes[70] ^= 1;
-  std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
-  EXPECT_NE(other.Load(path).message().find("do not match"), std::string::npos);
-  std::remove(path.c_str());
 }
 
 }  // namespace

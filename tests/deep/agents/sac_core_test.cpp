@@ -1,16 +1,20 @@
-#include "bpql/deep/agents/agent.hpp"
+// The SAC machinery every agent shares (sac_core.cpp), through the agents MakeAgent builds:
+// checkpoints, allocation-free updates, and the thread count each agent carries.
+#include "deep/agents/sac_core.hpp"  // private header (src/deep)
 
 #include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
+#include <memory>
+#include <vector>
 
 #include <gtest/gtest.h>
 
 #include "test_util.hpp"
 
+#include "bpql/deep/agents/registry.hpp"
 #include "deep/nn/gemm.hpp"  // private header (src/deep)
-#include "bpql/deep/nn/parallel.hpp"
 
 namespace bpql::deep {
 namespace {
@@ -27,45 +31,6 @@ AgentConfig SmallConfig(Algorithm algorithm, int obs_dim, int act_dim, int delay
   c.replay_capacity = 5000;
   c.lr = 1e-3f;
   return c;
-}
-
-// A one-step task (every transition terminal) with reward -(a - 0.5)^2 for a unit action a:
-// the soft-optimal policy's mean action tends to 0.5 as the temperature falls.
-TEST(AgentTest, SacLearnsTheOptimalActionOfAOneStepTask) {
-  Rng rng(3);
-  std::unique_ptr<Agent> agent;
-  ASSERT_TRUE(MakeAgent(SmallConfig(Algorithm::kSac, 2, 1, 0), rng, &agent).ok());
-  TemporaryBuffer buffer(2, 1, 0);
-  for (int i = 0; i < 2000; ++i) {
-    const double s[2] = {rng.Uniform(-1, 1), rng.Uniform(-1, 1)};
-    const float fs[2] = {static_cast<float>(s[0]), static_cast<float>(s[1])};
-    const float a = static_cast<float>(rng.Uniform(-1, 1));
-    ExpandedTransition t;
-    t.augmented_state = fs;
-    t.state = fs;
-    t.action = &a;
-    t.reward = -(a - 0.5f) * (a - 0.5f);
-    t.next_augmented_state = fs;
-    t.next_state = fs;
-    t.terminated = true;
-    AgentStep step;
-    step.tuple = &t;
-    agent->Observe(step);
-  }
-  UpdateStats first, last;
-  for (int k = 0; k < 1500; ++k) {
-    last = agent->Update(rng);
-    if (k == 0) first = last;
-  }
-  EXPECT_LT(last.critic_loss, first.critic_loss);
-  EXPECT_LT(last.alpha, first.alpha);  // entropy above -|A| = -1 drives alpha down
-  for (int i = 0; i < 5; ++i) {
-    const double s[2] = {rng.Uniform(-1, 1), rng.Uniform(-1, 1)};
-    buffer.Reset(s, nullptr);
-    float a = 0.0f;
-    agent->Act(buffer, true, rng, &a);
-    EXPECT_NEAR(a, 0.5f, 0.12f);
-  }
 }
 
 TEST(AgentTest, SaveLoadRestoresTheSamePolicy) {
@@ -95,25 +60,14 @@ TEST(AgentTest, SaveLoadRestoresTheSamePolicy) {
   std::filesystem::remove_all(dir);
 }
 
-TEST(AgentTest, ConfigurationErrorsAreReported) {
-  Rng rng(0);
-  std::unique_ptr<Agent> agent;
-  EXPECT_FALSE(MakeAgent(SmallConfig(Algorithm::kSac, 3, 1, 2), rng, &agent).ok());
-  EXPECT_FALSE(MakeAgent(SmallConfig(Algorithm::kBpql, 0, 1, 2), rng, &agent).ok());
-  Algorithm algo;
-  EXPECT_TRUE(ParseAlgorithm("augmented-sac", &algo).ok());
-  EXPECT_EQ(algo, Algorithm::kAugmentedSac);
-  EXPECT_EQ(AlgorithmName(algo), "augmented-sac");
-  EXPECT_FALSE(ParseAlgorithm("td3", &algo).ok());
-}
-
 using bpql::testing::MinorFaults;
 
 // An agent of the paper's sizes (HalfCheetah-sized states, d = 9, 256x256, batch 256) with 300
 // identical tuples in its replay memory, and what it needs to act.
 struct PaperSizedAgent {
-  explicit PaperSizedAgent(Algorithm algo) : rng(5) {
+  explicit PaperSizedAgent(Algorithm algo, int threads = 1) : rng(5) {
     AgentConfig c = SmallConfig(algo, 17, 6, 9);
+    c.threads = threads;
     c.hidden = {256, 256};
     c.model_hidden = {256, 256};
     c.batch_size = 256;
@@ -165,10 +119,9 @@ TEST(AgentTest, ActingAndUpdatingCallNoMalloc) {
   // workspace from malloc on every call; there only the page faults are bounded (above).
   if (!GemmAvailable()) GTEST_SKIP() << "AVX-512 kernel not available: Eigen's GEMM mallocs its workspace";
   for (int threads : {1, 2}) {
-    SetMlpThreads(threads);
     for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kNormalSac,
                            Algorithm::kDelayedSac}) {
-      PaperSizedAgent a(algo);
+      PaperSizedAgent a(algo, threads);
       ASSERT_TRUE(a.ok);
       for (int k = 0; k < 3; ++k) a.ActObserveUpdate();
       const long before = MallocCalls();
@@ -176,7 +129,6 @@ TEST(AgentTest, ActingAndUpdatingCallNoMalloc) {
       EXPECT_EQ(MallocCalls() - before, 0) << AlgorithmName(algo) << ", threads " << threads;
     }
   }
-  SetMlpThreads(1);
 }
 
 // With two threads the twin critics and the two actor passes run side by side, and the
@@ -186,9 +138,9 @@ TEST(AgentTest, TwoThreadUpdatesMatchOneThread) {
                          Algorithm::kDelayedSac}) {
     std::vector<UpdateStats> runs[2];
     for (int threads : {1, 2}) {
-      SetMlpThreads(threads);
       Rng rng(21);
       AgentConfig c = SmallConfig(algo, 5, 2, 3);
+      c.threads = threads;
       c.hidden = {128, 128};  // wide enough that the actor's products are split
       c.batch_size = 128;
       std::unique_ptr<Agent> agent;
@@ -205,7 +157,6 @@ TEST(AgentTest, TwoThreadUpdatesMatchOneThread) {
       }
       for (int k = 0; k < 5; ++k) runs[threads - 1].push_back(agent->Update(rng));
     }
-    SetMlpThreads(1);
     for (int k = 0; k < 5; ++k) {
       const UpdateStats &a = runs[0][k], &b = runs[1][k];
       EXPECT_NEAR(a.critic_loss, b.critic_loss, 1e-4f * (1.0f + std::abs(a.critic_loss))) << AlgorithmName(algo);
@@ -216,67 +167,81 @@ TEST(AgentTest, TwoThreadUpdatesMatchOneThread) {
   }
 }
 
-}  // namespace
-}  // namespace bpql::deep
 
-namespace bpql::deep {
-namespace {
-
-// A one-step task with 3 actions paying 0, 1 and 0.3 (terminal): discrete SAC's greedy
-// action becomes arm 1, and its Q-values approach the payoffs.
-TEST(DiscreteAgentTest, DiscreteSacFindsTheBestArmOfAOneStepTask) {
-  Rng rng(9);
-  AgentConfig c = SmallConfig(Algorithm::kSac, 2, 3, 0);
-  c.discrete = true;
-  std::unique_ptr<Agent> agent;
-  ASSERT_TRUE(MakeAgent(c, rng, &agent).ok());
-  const float payoff[3] = {0.0f, 1.0f, 0.3f};
-  for (int i = 0; i < 1500; ++i) {
-    const float s[2] = {static_cast<float>(rng.Uniform(-1, 1)), static_cast<float>(rng.Uniform(-1, 1))};
-    const int arm = static_cast<int>(rng.UniformInt(3));
-    float a[3] = {0, 0, 0};
-    a[arm] = 1.0f;
-    ExpandedTransition t{s, s, a, payoff[arm], s, s, true};
-    AgentStep step;
-    step.tuple = &t;
-    agent->Observe(step);
-  }
-  UpdateStats first, last;
-  for (int k = 0; k < 1000; ++k) {
-    last = agent->Update(rng);
-    if (k == 0) first = last;
-  }
-  EXPECT_LT(last.critic_loss, 0.1f * first.critic_loss);
-  TemporaryBuffer buffer(2, 3, 0);
-  for (int i = 0; i < 5; ++i) {
-    const double s[2] = {rng.Uniform(-1, 1), rng.Uniform(-1, 1)};
-    buffer.Reset(s, nullptr);
-    float a[3];
-    agent->Act(buffer, true, rng, a);
-    EXPECT_EQ(a[1], 1.0f);
-    EXPECT_EQ(a[0] + a[1] + a[2], 1.0f);
+// Fills `agent`'s replay memory with the same 300 random tuples (obs 5, act 2, d 3).
+void FillReplay(Agent& agent) {
+  Rng data(3);
+  std::vector<float> aug(5 + 6), s(5), act(2), aug2(5 + 6), s2(5);
+  for (int i = 0; i < 300; ++i) {
+    for (auto* v : {&aug, &aug2, &s, &s2}) for (float& x : *v) x = static_cast<float>(data.Normal());
+    for (float& x : act) x = static_cast<float>(data.Uniform(-1, 1));
+    ExpandedTransition t{aug.data(), s.data(), act.data(), static_cast<float>(data.Normal()), aug2.data(), s2.data(),
+                         i % 50 == 49};
+    AgentStep step{s.data(), act.data(), t.reward, s2.data(), t.terminated, &t};
+    agent.Observe(step);
   }
 }
 
-TEST(DiscreteAgentTest, DiscreteUpdatesTouchNoNewPages) {
-  ConfigureAllocator();
-  for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kDelayedSac}) {
-    Rng rng(5);
-    AgentConfig c = SmallConfig(algo, 4, 2, 15);
-    c.discrete = true;
-    c.hidden = {256, 256};
-    c.batch_size = 256;
-    c.replay_capacity = 512;
-    std::unique_ptr<Agent> agent;
-    ASSERT_TRUE(MakeAgent(c, rng, &agent).ok());
-    std::vector<float> aug(4 + 30, 0.1f), s(4, 0.2f), act = {1.0f, 0.0f};
-    ExpandedTransition t{aug.data(), s.data(), act.data(), 1.0f, aug.data(), s.data(), false};
-    AgentStep step{s.data(), act.data(), 1.0f, s.data(), false, &t};
-    for (int i = 0; i < 300; ++i) agent->Observe(step);
-    for (int k = 0; k < 3; ++k) agent->Update(rng);
-    const long before = MinorFaults();
-    for (int k = 0; k < 10; ++k) agent->Update(rng);
-    EXPECT_LE(MinorFaults() - before, 4) << AlgorithmName(algo);
+// The thread count is the agent's own, not the process's: a one-thread and a two-thread agent
+// updated in turn give, each, the same bits as when it runs alone.
+TEST(SacCoreTest, EachAgentKeepsItsOwnThreadCount) {
+  for (bool discrete : {false, true}) {
+    auto config = [&](int threads) {
+      AgentConfig c = SmallConfig(Algorithm::kBpql, 5, 2, 3);
+      c.hidden = {128, 128};
+      c.batch_size = 128;
+      c.discrete = discrete;
+      c.threads = threads;
+      return c;
+    };
+    std::vector<float> alone[2], together[2];
+    for (int threads : {1, 2}) {
+      Rng rng(21);
+      std::unique_ptr<Agent> agent;
+      ASSERT_TRUE(MakeAgent(config(threads), rng, &agent).ok());
+      EXPECT_EQ(agent->config().threads, threads);
+      FillReplay(*agent);
+      for (int k = 0; k < 4; ++k) alone[threads - 1].push_back(agent->Update(rng).critic_loss);
+    }
+    Rng rng1(21), rng2(21);
+    std::unique_ptr<Agent> one, two;
+    ASSERT_TRUE(MakeAgent(config(1), rng1, &one).ok());
+    ASSERT_TRUE(MakeAgent(config(2), rng2, &two).ok());
+    FillReplay(*one);
+    FillReplay(*two);
+    for (int k = 0; k < 4; ++k) {
+      together[1].push_back(two->Update(rng2).critic_loss);
+      together[0].push_back(one->Update(rng1).critic_loss);
+    }
+    EXPECT_EQ(alone[0], together[0]) << "discrete " << discrete;
+    EXPECT_EQ(alone[1], together[1]) << "discrete " << discrete;
+  }
+}
+
+// A loaded checkpoint keeps the agent's thread count (the files hold none): a two-thread agent
+// that saved and loaded itself updates exactly like one that did not.
+TEST(SacCoreTest, LoadKeepsTheAgentsThreadCount) {
+  AgentConfig c = SmallConfig(Algorithm::kDelayedSac, 5, 2, 3);
+  c.hidden = {128, 128};
+  c.model_hidden = {128, 128};
+  c.batch_size = 128;
+  c.threads = 2;
+  Rng r1(8), r2(8);
+  std::unique_ptr<Agent> a, b;
+  ASSERT_TRUE(MakeAgent(c, r1, &a).ok());
+  ASSERT_TRUE(MakeAgent(c, r2, &b).ok());
+  const auto dir = std::filesystem::temp_directory_path() / ("bpql_sac_core_test_" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  ASSERT_TRUE(b->Save(dir.string()).ok());
+  ASSERT_TRUE(b->Load(dir.string()).ok());
+  std::filesystem::remove_all(dir);
+  FillReplay(*a);
+  FillReplay(*b);
+  for (int k = 0; k < 3; ++k) {
+    const UpdateStats x = a->Update(r1), y = b->Update(r2);
+    EXPECT_EQ(x.critic_loss, y.critic_loss);
+    EXPECT_EQ(x.actor_loss, y.actor_loss);
+    EXPECT_EQ(x.model_loss, y.model_loss);
   }
 }
 

@@ -1,0 +1,18 @@
+// Building an agent: the registry maps each Algorithm to the file that states what it sees
+// (src/deep/agents/registry.cpp; how to add one: docs/agents-seam.md).
+#pragma once
+
+#include <memory>
+
+#include "bpql/deep/agents/agent.hpp"
+
+namespace bpql::deep {
+
+/// Builds the agent for `config`, initialising networks from `rng` (actor, critics, then what
+/// the algorithm adds, in that order). Its networks and replay memory use config.threads
+/// threads (1 or 2; above 2 means 2). Fails with InvalidArgument and a message when the
+/// configuration is inconsistent (an algorithm the registry does not know, sac with a delay,
+/// empty dimensions, threads below 1, ...); `*agent` is then unchanged.
+Status MakeAgent(const AgentConfig& config, Rng& rng, std::unique_ptr<Agent>* agent);
+
+}  // namespace bpql::deep

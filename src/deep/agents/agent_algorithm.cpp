@@ -1,0 +1,42 @@
+#include "agents/agent_algorithm.hpp"
+
+namespace bpql::deep {
+
+int ViewDim(View view, const AgentConfig& config) {
+  return view == View::kAugmented ? config.obs_dim + config.delay * config.act_dim : config.obs_dim;
+}
+
+Status AgentAlgorithm::Check(const AgentConfig&) const { return Status::Ok(); }
+
+void AgentAlgorithm::Init(const AgentConfig&, Rng&) {}
+
+AgentAlgorithm::Slots AgentAlgorithm::ReplayDims(const AgentConfig& config) const {
+  const bool augmented = actor_view() == View::kAugmented || critic_view() == View::kAugmented;
+  const bool state = actor_view() == View::kState || critic_view() == View::kState;
+  return {augmented ? ViewDim(View::kAugmented, config) : 0, state ? ViewDim(View::kState, config) : 0};
+}
+
+void AgentAlgorithm::Observe(const AgentStep& step, ReplayMemory* replay) const {
+  const ExpandedTransition* t = step.tuple;
+  if (t == nullptr) return;
+  const bool augmented = actor_view() == View::kAugmented || critic_view() == View::kAugmented;
+  const bool state = actor_view() == View::kState || critic_view() == View::kState;
+  replay->Add(augmented ? t->augmented_state : nullptr, state ? t->state : nullptr, t->action, t->reward,
+              t->terminated, augmented ? t->next_augmented_state : nullptr, state ? t->next_state : nullptr);
+}
+
+void AgentAlgorithm::ActorInput(const TemporaryBuffer& buffer, Matrix* input) {
+  const bool augmented = actor_view() == View::kAugmented;
+  const float* source = augmented ? buffer.augmented_state() : buffer.latest_state();
+  input->col(0) = Eigen::Map<const Vector>(source, input->rows());
+}
+
+float AgentAlgorithm::Learn(const ReplayMemory::Batch&) { return 0.0f; }
+
+Mlp* AgentAlgorithm::model() { return nullptr; }
+
+Adam* AgentAlgorithm::model_adam() { return nullptr; }
+
+double AgentAlgorithm::LearnMacsPerSample() const { return 0.0; }
+
+}  // namespace bpql::deep

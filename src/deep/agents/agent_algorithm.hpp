@@ -1,0 +1,68 @@
+// Internal: the agent seam. Every agent is the same SAC machinery (sac_core.hpp) for
+// continuous or discrete actions; what makes it BPQL, Augmented SAC, Delayed-SAC, Normal SAC
+// or SAC is stated once, in its own file (bpql.cpp, augmented_sac.cpp, delayed_sac.cpp,
+// normal_sac.cpp, sac.cpp), as an AgentAlgorithm: which state the actor and the critic see
+// (and so what the targets are computed on), what the replay memory stores, what the actor
+// acts on, and what it learns beyond SAC. registry.cpp maps Algorithm to these files.
+#pragma once
+
+#include <memory>
+
+#include "bpql/deep/agents/agent.hpp"
+#include "bpql/deep/agents/replay_memory.hpp"
+#include "bpql/deep/nn/mlp.hpp"
+
+namespace bpql::deep {
+
+/// A state a network sees: the augmented state s̄ = (y_{m-d}, c_{m-d}, ..., c_{m-1})
+/// (obs_dim + d * act_dim values) or an original state y (obs_dim values).
+enum class View { kAugmented, kState };
+
+/// The number of values of `view` under `config`.
+int ViewDim(View view, const AgentConfig& config);
+
+/// The algorithm-specific part of an agent. The replay memory has two slots: augmented
+/// states (its "actor" slot, used when either view is kAugmented) and original states (its
+/// "critic" slot, used when either view is kState); each network reads the slot of its view,
+/// in the update and in the soft target y = r + gamma (1 - done) (min_i Q_i^tar(next critic
+/// view, a') - alpha log pi(a' | next actor view)), a' ~ pi(. | next actor view).
+class AgentAlgorithm {
+ public:
+  virtual ~AgentAlgorithm() = default;
+  /// The state the actor sees: when acting (see ActorInput), in the target and in its loss.
+  virtual View actor_view() const = 0;
+  /// The state the twin critics and their targets see.
+  virtual View critic_view() const = 0;
+  /// What this algorithm alone requires of `config` (the general checks are MakeAgent's);
+  /// InvalidArgument with a message when it does not hold.
+  virtual Status Check(const AgentConfig& config) const;
+  /// Builds what the algorithm adds to the SAC networks; called after those are initialised,
+  /// so its draws from `rng` follow theirs. Default: nothing.
+  virtual void Init(const AgentConfig& config, Rng& rng);
+  /// Stores what the agent learns from into `replay` (made with ReplayDims). Default:
+  /// Algorithm 1's tuple when one was formed, its augmented states and/or original states as
+  /// the views need them.
+  virtual void Observe(const AgentStep& step, ReplayMemory* replay) const;
+  /// Writes the actor's input when acting (ViewDim(actor_view()) x 1) from the temporary
+  /// buffer. Default: the current augmented state, or the latest observed state y_{j-d}.
+  virtual void ActorInput(const TemporaryBuffer& buffer, Matrix* input);
+  /// Learning beyond SAC on the update's minibatch, after the temperature step and before the
+  /// target update; returns UpdateStats::model_loss. Default: nothing, 0. Allocation-free.
+  virtual float Learn(const ReplayMemory::Batch& batch);
+  /// The network and optimiser it adds to the checkpoint (agent_state.hpp), or null.
+  virtual Mlp* model();
+  virtual Adam* model_adam();
+  /// Multiply-adds per sample of Learn.
+  virtual double LearnMacsPerSample() const;
+
+  /// The replay memory's slot dimensions for these views: {augmented slot, original slot}.
+  struct Slots {
+    int augmented = 0, state = 0;
+  };
+  Slots ReplayDims(const AgentConfig& config) const;
+};
+
+/// The registry's part for `algorithm` (registry.cpp), or null when it has none.
+std::unique_ptr<AgentAlgorithm> MakeAgentAlgorithm(Algorithm algorithm);
+
+}  // namespace bpql::deep

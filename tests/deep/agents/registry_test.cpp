@@ -1,0 +1,95 @@
+// The registry (registry.cpp): names, the factory, and what MakeAgent refuses.
+#include "bpql/deep/agents/registry.hpp"
+
+#include <memory>
+
+#include <gtest/gtest.h>
+
+#include "deep/agents/agent_algorithm.hpp"  // private header (src/deep)
+
+namespace bpql::deep {
+namespace {
+
+AgentConfig SmallConfig(Algorithm algorithm, int obs_dim, int act_dim, int delay) {
+  AgentConfig c;
+  c.algorithm = algorithm;
+  c.obs_dim = obs_dim;
+  c.act_dim = act_dim;
+  c.delay = delay;
+  c.hidden = {32, 32};
+  c.model_hidden = {32, 32};
+  c.batch_size = 64;
+  c.replay_capacity = 5000;
+  c.lr = 1e-3f;
+  return c;
+}
+
+TEST(AgentTest, ConfigurationErrorsAreReported) {
+  Rng rng(0);
+  std::unique_ptr<Agent> agent;
+  EXPECT_FALSE(MakeAgent(SmallConfig(Algorithm::kSac, 3, 1, 2), rng, &agent).ok());
+  EXPECT_FALSE(MakeAgent(SmallConfig(Algorithm::kBpql, 0, 1, 2), rng, &agent).ok());
+  Algorithm algo;
+  EXPECT_TRUE(ParseAlgorithm("augmented-sac", &algo).ok());
+  EXPECT_EQ(algo, Algorithm::kAugmentedSac);
+  EXPECT_EQ(AlgorithmName(algo), "augmented-sac");
+  EXPECT_FALSE(ParseAlgorithm("td3", &algo).ok());
+}
+
+
+// Every algorithm's name parses back to it, and the registry has a part for each.
+TEST(RegistryTest, EveryAlgorithmHasANameAndAPart) {
+  for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kNormalSac, Algorithm::kDelayedSac,
+                         Algorithm::kSac}) {
+    Algorithm parsed = Algorithm::kSac;
+    ASSERT_TRUE(ParseAlgorithm(AlgorithmName(algo), &parsed).ok()) << AlgorithmName(algo);
+    EXPECT_EQ(parsed, algo);
+    EXPECT_NE(MakeAgentAlgorithm(algo), nullptr) << AlgorithmName(algo);
+  }
+  Algorithm algo = Algorithm::kBpql;
+  const Status s = ParseAlgorithm("td3", &algo);
+  EXPECT_EQ(s.message(), "unknown algorithm 'td3' (bpql, augmented-sac, normal-sac, delayed-sac, sac)");
+  EXPECT_EQ(algo, Algorithm::kBpql);  // unchanged
+}
+
+// A value of Algorithm the registry does not know is refused, not built.
+TEST(RegistryTest, RefusesAnUnknownAlgorithm) {
+  const auto unknown = static_cast<Algorithm>(99);
+  EXPECT_EQ(AlgorithmName(unknown), "?");
+  EXPECT_EQ(MakeAgentAlgorithm(unknown), nullptr);
+  Rng rng(0);
+  std::unique_ptr<Agent> agent;
+  const Status s = MakeAgent(SmallConfig(unknown, 3, 1, 2), rng, &agent);
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("unknown algorithm"), std::string::npos) << s.message();
+  EXPECT_EQ(agent, nullptr);
+}
+
+// The agent is of the algorithm asked for, with the configuration given; a thread count below
+// 1 and a discrete agent with one action are refused.
+TEST(RegistryTest, BuildsTheAlgorithmAskedForAndChecksThreads) {
+  Rng rng(0);
+  for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kNormalSac, Algorithm::kDelayedSac}) {
+    for (bool discrete : {false, true}) {
+      AgentConfig c = SmallConfig(algo, 3, 2, 2);
+      c.discrete = discrete;
+      c.threads = 2;
+      std::unique_ptr<Agent> agent;
+      ASSERT_TRUE(MakeAgent(c, rng, &agent).ok()) << AlgorithmName(algo);
+      EXPECT_EQ(agent->algorithm(), algo);
+      EXPECT_EQ(agent->config().threads, 2);
+      EXPECT_EQ(agent->replay_size(), 0);
+    }
+  }
+  std::unique_ptr<Agent> agent;
+  AgentConfig c = SmallConfig(Algorithm::kBpql, 3, 1, 2);
+  c.threads = 0;
+  EXPECT_EQ(MakeAgent(c, rng, &agent).message(), "threads must be at least 1");
+  c = SmallConfig(Algorithm::kBpql, 3, 1, 2);
+  c.discrete = true;
+  EXPECT_EQ(MakeAgent(c, rng, &agent).message(), "a discrete agent needs at least 2 actions");
+  EXPECT_EQ(agent, nullptr);
+}
+
+}  // namespace
+}  // namespace bpql::deep
