@@ -2,15 +2,17 @@
 #include <cstdio>
 #include <filesystem>
 #include <sstream>
+#include <type_traits>
+#include <variant>
 
 #include <boost/program_options.hpp>
 #include <fmt/format.h>
 
 #include "bpql/deep/nn/parallel.hpp"
 #include "bpql/deep/training/run_files.hpp"
+#include "bpql/deep/training/train_options.hpp"
 #include "bpql/deep/training/trainer.hpp"
 #include "bpql/support/file_io.hpp"
-#include "bpql/support/parallel.hpp"
 #include "commands.hpp"
 #include "parse_options.hpp"
 #include "problem_options.hpp"
@@ -21,54 +23,62 @@ namespace po = boost::program_options;
 
 namespace {
 
-bool ParseHidden(const std::string& text, std::vector<int>* sizes) {
-  sizes->clear();
-  std::stringstream in(text);
-  std::string item;
-  while (std::getline(in, item, ',')) {
-    try {
-      std::size_t used = 0;
-      const int v = std::stoi(item, &used);
-      if (used != item.size() || v <= 0) return false;
-      sizes->push_back(v);
-    } catch (...) {
-      return false;
-    }
+// Registers `option` (a row of deep::TrainOptions()) in `desc`: a number or a text straight
+// into its field of `config`, the other forms as their text, turned into the field by
+// ApplyOptionTexts once parsed. The help shows the default as OptionText writes it.
+void AddOption(const deep::TrainOption& option, deep::TrainConfig* config, po::options_description* desc) {
+  using deep::OptionForm;
+  po::value_semantic* value = nullptr;
+  if (option.form == OptionForm::kSwitch) {
+    value = po::bool_switch();
+  } else if (option.form == OptionForm::kInteger || option.form == OptionForm::kReal || option.form == OptionForm::kText) {
+    value = std::visit(
+        [&](auto field) -> po::value_semantic* {
+          auto& v = field(*config);
+          using T = std::decay_t<decltype(v)>;
+          if constexpr ((std::is_arithmetic_v<T> && !std::is_same_v<T, bool>) || std::is_same_v<T, std::string>) {
+            auto* typed = po::value<T>(&v);
+            if (option.show_default) typed->default_value(v, deep::OptionText(option, *config));
+            if (option.value_name != nullptr) typed->value_name(option.value_name);
+            return typed;
+          } else {
+            return nullptr;
+          }
+        },
+        option.field);
+  } else {
+    auto* typed = po::value<std::string>();
+    if (option.show_default) typed->default_value(deep::OptionText(option, *config));
+    if (option.value_name != nullptr) typed->value_name(option.value_name);
+    value = typed;
   }
-  return !sizes->empty();
+  desc->add_options()(option.name, value, option.help);
 }
 
-// The options that are settings of a run, with their config.json keys: with --resume each
-// one given on the command line must equal the run's own value (the run's config.json is
-// what a resume follows; a different value would be ignored silently otherwise).
-struct SettingKey {
-  const char* option;
-  const char* json_key;
-};
-constexpr SettingKey kRunSettings[] = {
-    {"env", "env"},
-    {"model", "model"},
-    {"algo", "algo"},
-    {"obs-delay", "obs_delay"},
-    {"action-delay", "action_delay"},
-    {"seed", "seed"},
-    {"warmup", "warmup_steps"},
-    {"update-after", "update_after"},
-    {"update-every", "update_every"},
-    {"eval-every", "eval_every"},
-    {"eval-episodes", "eval_episodes"},
-    {"log-every", "log_every"},
-    {"actuator-noise", "actuator_noise"},
-    {"start-actions", "start_actions"},
-    {"hidden", "hidden"},
-    {"model-hidden", "model_hidden"},
-    {"batch", "batch_size"},
-    {"lr", "lr"},
-    {"gamma", "gamma"},
-    {"polyak", "polyak"},
-    {"replay", "replay_capacity"},
-    {"alpha", "initial_alpha"},
-};
+// After parsing: the switches, and the options given as text (layer sizes, words, sizes),
+// into `config`, with the command line's messages.
+Status ApplyOptionTexts(const po::variables_map& vm, deep::TrainConfig* config) {
+  using deep::OptionForm;
+  for (const deep::TrainOption& o : deep::TrainOptions()) {
+    if (o.form == OptionForm::kSwitch) {
+      const bool given = vm[o.name].as<bool>();
+      std::visit(
+          [&](auto field) {
+            if constexpr (std::is_same_v<std::decay_t<decltype(field(*config))>, bool>)
+              field(*config) = given ? o.switch_value : !o.switch_value;
+          },
+          o.field);
+    } else if (o.form == OptionForm::kByteSize) {
+      if (!vm.count(o.name)) continue;
+      auto* bytes = std::get_if<deep::OptionFieldOf<std::uint64_t>>(&o.field);
+      if (bytes != nullptr)
+        BPQL_RETURN_IF_ERROR(ParseByteSize(vm[o.name].as<std::string>(), std::string("--") + o.name, &(*bytes)(*config)));
+    } else if (o.form == OptionForm::kSizes || o.form == OptionForm::kWord || o.form == OptionForm::kAlgorithm) {
+      if (vm.count(o.name)) BPQL_RETURN_IF_ERROR(deep::ParseOptionText(o, vm[o.name].as<std::string>(), config));
+    }
+  }
+  return Status::Ok();
+}
 
 // A config.json value as the user wrote it: a float setting (lr, gamma, ...) as the float it
 // is (0.001, not the 0.0010000000474974513 its double holds).
@@ -87,12 +97,11 @@ bool Given(const po::variables_map& vm, const char* option) { return vm.count(op
 Status CheckResumeSettings(const po::variables_map& vm, const deep::TrainConfig& given, const std::string& dir,
                            const std::string& config_path, const deep::TrainConfig& stored) {
   const nlohmann::json mine = deep::TrainConfigToJson(given), theirs = deep::TrainConfigToJson(stored);
-  for (const SettingKey& k : kRunSettings) {
-    if (!Given(vm, k.option) || mine.at(k.json_key) == theirs.at(k.json_key)) continue;
+  for (const deep::TrainOption& o : deep::TrainOptions()) {
+    if (o.key == nullptr || !o.fixed_on_resume || !Given(vm, o.name) || mine.at(o.key) == theirs.at(o.key)) continue;
     return Status::InvalidArgument(fmt::format("--{} {} differs from the run's {} ({}); a resumed run keeps its settings "
                                                "(only --steps, --threads, --quiet, --memory-limit may be given)",
-                                               k.option, Show(mine.at(k.json_key)), Show(theirs.at(k.json_key)),
-                                               config_path));
+                                               o.name, Show(mine.at(o.key)), Show(theirs.at(o.key)), config_path));
   }
   if (Given(vm, "out")) {
     std::error_code e1, e2;
@@ -108,46 +117,15 @@ Status CheckResumeSettings(const po::variables_map& vm, const deep::TrainConfig&
 
 int RunTrain(const std::vector<std::string>& args) {
   deep::TrainConfig c;
-  std::string algo = "bpql", hidden = "256,256", model_hidden = "256,256", start_actions = "noop", memory_limit;
   po::options_description desc(
       "bpql train: learn a policy in a delayed environment and write a run folder\n"
       "(config.json, eval.csv with step,mean,std,min,max, losses.csv, checkpoint/, resume/)\n"
       "defaults: the paper's Table 3 and the official code's protocol\n\noptions");
-  // clang-format off
-  desc.add_options()
-      ("help,h", "print this help")
-      ("env", po::value(&c.env)->default_value(c.env), "task: pendulum, mountaincar (continuous), cartpole (discrete: discrete SAC agents); MuJoCo: InvertedPendulum, HalfCheetah, Hopper, Walker2d, Swimmer, Reacher")
-      ("model", po::value(&c.model_file), "MuJoCo tasks: load this MJCF file instead of the built-in model (e.g. Gymnasium's asset)")
-      ("algo", po::value(&algo)->default_value(algo), "agent: bpql, augmented-sac, normal-sac, delayed-sac, sac (sac needs zero delay)")
-      ("obs-delay", po::value(&c.obs_delay)->default_value(c.obs_delay), "observation (and reward, done) delay in steps")
-      ("action-delay", po::value(&c.action_delay)->default_value(c.action_delay), "action delay in steps; the agent's delay is the sum of both")
-      ("steps", po::value(&c.steps)->default_value(c.steps), "agent steps to train for")
-      ("seed", po::value(&c.seed)->default_value(c.seed), "seed of everything random (same seed, same curve)")
-      ("warmup", po::value(&c.warmup_steps)->default_value(c.warmup_steps), "first steps with uniformly random actions")
-      ("update-after", po::value(&c.update_after)->default_value(c.update_after), "no gradient steps before this step")
-      ("update-every", po::value(&c.update_every)->default_value(c.update_every), "every k steps do k gradient steps")
-      ("eval-every", po::value(&c.eval_every)->default_value(c.eval_every), "evaluate every this many steps (0: at the end only)")
-      ("eval-episodes", po::value(&c.eval_episodes)->default_value(c.eval_episodes), "episodes per evaluation (mean action)")
-      ("log-every", po::value(&c.log_every)->default_value(c.log_every), "a losses.csv row every this many steps")
-      ("actuator-noise", po::value(&c.actuator_noise)->default_value(c.actuator_noise), "std of Gaussian noise added to actions")
-      ("start-actions", po::value(&start_actions)->default_value(start_actions), "the first d actions of an episode: noop or random (Algorithm 1 allows both)")
-      ("hidden", po::value(&hidden)->default_value(hidden), "hidden layer sizes of actor and critics, comma separated")
-      ("model-hidden", po::value(&model_hidden)->default_value(model_hidden), "hidden layer sizes of delayed-sac's forward model")
-      ("batch", po::value(&c.agent.batch_size)->default_value(c.agent.batch_size), "minibatch size")
-      ("lr", po::value(&c.agent.lr)->default_value(c.agent.lr, "0.0003"), "Adam learning rate of actor, critics, temperature")
-      ("gamma", po::value(&c.agent.gamma)->default_value(c.agent.gamma, "0.99"), "discount factor")
-      ("polyak", po::value(&c.agent.polyak)->default_value(c.agent.polyak, "0.995"), "target smoothing coefficient (target <- p target + (1-p) online)")
-      ("replay", po::value(&c.agent.replay_capacity)->default_value(c.agent.replay_capacity), "replay memory capacity")
-      ("alpha", po::value(&c.agent.initial_alpha)->default_value(c.agent.initial_alpha), "initial temperature (tuned towards entropy -|A|)")
-      ("out", po::value(&c.run_dir), "run folder to write (required unless --resume)")
-      ("overwrite", po::bool_switch(&c.overwrite), "--out may name a folder holding a run: its run files are removed first")
-      ("resume", po::value<std::string>(), "continue the run in this folder exactly, up to --steps in total (its other options come from its config.json)")
-      ("threads", po::value<std::string>()->default_value("1"),
-       "threads inside each update: 1, 2 (the twin critics and the products side by side) or auto (2 where "
-       "this process may use two CPUs); 1 by default, so that a seed gives the same bits on any machine")
-      ("memory-limit", po::value(&memory_limit)->value_name("SIZE"), "refuse runs whose memory estimate is above SIZE (e.g. 8G); default: the machine's available memory")
-      ("quiet", "no progress line");
-  // clang-format on
+  desc.add_options()("help,h", "print this help");
+  for (const deep::TrainOption& option : deep::TrainOptions()) AddOption(option, &c, &desc);
+  desc.add_options()("resume", po::value<std::string>(),
+                     "continue the run in this folder exactly, up to --steps in total (its other options come from its "
+                     "config.json)");
   po::variables_map vm;
   if (!ParseCommandLine("train", desc, args, &vm)) return kExitBadInput;
   if (vm.count("help")) {
@@ -156,38 +134,11 @@ int RunTrain(const std::vector<std::string>& args) {
     std::printf("%s", text.str().c_str());
     return kExitOk;
   }
-  const std::string threads_text = vm["threads"].as<std::string>();
-  const int threads = threads_text == "auto" ? std::min(2, AutoParallelThreads())
-                      : threads_text == "1"  ? 1
-                      : threads_text == "2"  ? 2
-                                             : 0;
-  if (threads == 0) {
-    std::fprintf(stderr, "bpql train: --threads must be 1, 2 or auto, not '%s'\n", PrintableText(threads_text).c_str());
-    return kExitBadInput;
-  }
   // Every setting is read and checked before anything else happens, with --resume too (there
   // they are compared with the run's own).
-  if (!memory_limit.empty())
-    if (Status st = ParseByteSize(memory_limit, "--memory-limit", &c.memory_limit_bytes); !st.ok())
-      return ReportFailure("train", st);
-  if (start_actions != "noop" && start_actions != "random") {
-    std::fprintf(stderr, "bpql train: --start-actions must be noop or random, not '%s'\n", PrintableText(start_actions).c_str());
-    return kExitBadInput;
-  }
-  c.random_start_actions = start_actions == "random";
-  Status s = deep::ParseAlgorithm(algo, &c.agent.algorithm);
-  if (!s.ok()) {
-    std::fprintf(stderr, "bpql train: --algo: %s\n", PrintableText(s.message()).c_str());
-    return kExitBadInput;
-  }
-  if (!ParseHidden(hidden, &c.agent.hidden)) {
-    std::fprintf(stderr, "bpql train: --hidden '%s' is not a list of positive sizes\n", PrintableText(hidden).c_str());
-    return kExitBadInput;
-  }
-  if (!ParseHidden(model_hidden, &c.agent.model_hidden)) {
-    std::fprintf(stderr, "bpql train: --model-hidden '%s' is not a list of positive sizes\n", PrintableText(model_hidden).c_str());
-    return kExitBadInput;
-  }
+  Status s = ApplyOptionTexts(vm, &c);
+  if (!s.ok()) return ReportFailure("train", s);
+  const int threads = c.agent.threads;
   deep::SetMlpThreads(threads);
   if (vm.count("resume")) {
     const std::string dir = vm["resume"].as<std::string>();
@@ -198,13 +149,17 @@ int RunTrain(const std::vector<std::string>& args) {
     // ResumeTraining, which takes the lock first and reports what it finds.
     const bool readable = deep::ReadTrainConfigFile(config_path, &stored).ok();
     s = readable ? CheckResumeSettings(vm, c, dir, config_path, stored) : Status::Ok();
-    if (s.ok() && readable && !memory_limit.empty()) {
+    if (s.ok() && readable && Given(vm, "memory-limit")) {
       stored.memory_limit_bytes = c.memory_limit_bytes;
       s = deep::ValidateTrainConfig(stored);
     }
     deep::TrainResult result;
-    const long steps = vm["steps"].defaulted() ? 0 : c.steps;
-    if (s.ok()) s = deep::ResumeTraining(dir, steps, !vm.count("quiet"), &result);
+    deep::ResumeOptions options;
+    options.steps = vm["steps"].defaulted() ? 0 : c.steps;
+    options.progress = c.progress;
+    options.threads = threads;
+    options.memory_limit_bytes = c.memory_limit_bytes;
+    if (s.ok()) s = deep::ResumeTraining(dir, options, &result);
     if (!s.ok()) return ReportFailure("train", Status(s.code(), "--resume: " + s.message()));
     const deep::EvalPoint& last = result.evals.back();
     std::printf("resumed %s: final eval %.1f +- %.1f at step %ld; %.1f s (%.0f steps/s, %ld updates in total)\n",
@@ -216,7 +171,6 @@ int RunTrain(const std::vector<std::string>& args) {
     std::fprintf(stderr, "bpql train: --out is required (the run folder to write)\n");
     return kExitBadInput;
   }
-  c.progress = !vm.count("quiet");
   s = deep::ValidateTrainConfig(c);
   if (!s.ok()) return ReportFailure("train", s);
   deep::TrainResult result;
@@ -225,9 +179,9 @@ int RunTrain(const std::vector<std::string>& args) {
   const deep::EvalPoint& last = result.evals.back();
   std::printf("%s %s d=%d: final eval %.1f +- %.1f over %d episodes; %ld steps in %.1f s (%.0f steps/s, %ld updates, "
               "%d thread%s%s)\n",
-              algo.c_str(), c.env.c_str(), c.obs_delay + c.action_delay, last.mean, last.std, c.eval_episodes, c.steps,
-              result.seconds, result.steps_per_second, result.updates, threads, threads == 1 ? "" : "s",
-              threads_text == "auto" ? ", auto" : "");
+              deep::AlgorithmName(c.agent.algorithm).c_str(), c.env.c_str(), c.obs_delay + c.action_delay, last.mean,
+              last.std, c.eval_episodes, c.steps, result.seconds, result.steps_per_second, result.updates, threads,
+              threads == 1 ? "" : "s", vm["threads"].as<std::string>() == "auto" ? ", auto" : "");
   return kExitOk;
 }
 

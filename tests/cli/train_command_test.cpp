@@ -12,6 +12,10 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <set>
+#include <sstream>
+
+#include "bpql/deep/training/train_options.hpp"
 #include "cli_run.hpp"
 
 namespace {
@@ -179,6 +183,34 @@ TEST_F(TrainInputCommandTest, ResumeChecksConfigJsonFieldsForTypeRangeAndFiniten
   j.erase("lr");
   WriteConfig(j);
   EXPECT_NE(Resume("").output.find("key 'lr' is missing"), std::string::npos);
+}
+
+// The options of `bpql train --help` are the table's (bpql/deep/training/train_options.hpp),
+// plus --help and --resume, each with the table's default where it shows one.
+TEST(TrainOptionsCommandTest, HelpListsExactlyTheTablesOptionsWithTheirDefaults) {
+  const CliRun r = Cli("train --help");
+  ASSERT_EQ(r.status, 0) << r.output;
+  std::set<std::string> listed;
+  std::istringstream lines(r.output);
+  for (std::string line; std::getline(lines, line);) {
+    const std::size_t at = line.find("--");
+    if (line.rfind("  -", 0) != 0 || at == std::string::npos) continue;
+    const std::size_t end = line.find_first_of(" ]", at);
+    listed.insert(line.substr(at + 2, end - at - 2));
+  }
+  std::set<std::string> table = {"help", "resume"};
+  const bpql::deep::TrainConfig defaults;
+  for (const bpql::deep::TrainOption& o : bpql::deep::TrainOptions()) {
+    table.insert(o.name);
+    if (o.show_default && o.form != bpql::deep::OptionForm::kSwitch)
+      EXPECT_NE(r.output.find(std::string("--") + o.name + " arg (=" + bpql::deep::OptionText(o, defaults) + ")"),
+                std::string::npos)
+          << o.name;
+  }
+  EXPECT_EQ(listed, table);
+  EXPECT_NE(r.output.find("--lr arg (=0.0003)"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("--threads arg (=1)"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("--memory-limit SIZE"), std::string::npos) << r.output;
 }
 
 // An exception that escapes a command (here std::bad_alloc: the estimate is let through with

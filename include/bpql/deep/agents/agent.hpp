@@ -59,6 +59,7 @@ struct AgentConfig {
   float target_entropy = std::numeric_limits<float>::quiet_NaN();
   /// Sum of log action scales (ActionScaling::LogScaleSum()), for the exact log-prob.
   float log_scale_sum = 0.0f;
+  int threads = 1;
 };
 
 /// What one agent step contributes to learning (pointers valid during Observe only).

@@ -13,11 +13,15 @@
 
 namespace bpql::deep {
 
-/// The settings of `config` as config.json stores them (the run folder itself is not stored).
+/// The settings of `config` as config.json stores them: one key per row of the options table
+/// (train_options.hpp) that has one; the run folder, threads, memory limit, overwrite and
+/// progress are not stored.
 nlohmann::json TrainConfigToJson(const TrainConfig& config);
 
-/// Parses a config.json document into `config`; `source` names it in messages. Every key
-/// must be present with the right type; the result is checked with ValidateTrainConfig.
+/// Parses a config.json document into `config`; `source` names it in messages. Every key of
+/// the table must be present with the right type (but "model" and "start_actions", which
+/// older files lack: then their defaults); other fields of `config` are left as they are.
+/// The result is checked with ValidateTrainConfig.
 [[nodiscard]] Status ParseTrainConfig(const nlohmann::json& doc, const std::string& source, TrainConfig* config);
 
 /// Reads and parses a config.json file (ReadRegularFile, then ParseTrainConfig).

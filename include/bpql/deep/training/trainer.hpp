@@ -34,9 +34,12 @@ struct TrainConfig {
   bool progress = false;       // a progress line on stderr, about once a second
   /// Requests whose memory estimate (train_memory.hpp) is above this are refused before
   /// anything is allocated; 0: the machine's available memory. Not a setting of the run
-  /// (config.json does not store it).
+  /// (config.json does not store it, nor agent.threads, run_dir, overwrite and progress).
   std::uint64_t memory_limit_bytes = 0;
 };
+// The command line's options, config.json's keys and the ranges of these fields are one
+// table, train_options.hpp; a new setting is a field here and a row there.
+
 
 /// One evaluation: returns of eval_episodes episodes after `step` agent steps.
 struct EvalPoint {
@@ -53,7 +56,9 @@ struct TrainResult {
 };
 
 /// Checks `config` for values Train cannot run with, before anything is allocated from them:
-/// every number finite and in its documented range, the environment buildable, no size that
+/// every field against the range of its row in the options table (train_options.hpp, in the
+/// table's order: every number finite and in its documented range), then the checks across
+/// fields (train_options.cpp): the environment buildable, no size that
 /// would overflow an int index (network shapes, augmented state, batch x width), the batch
 /// no larger than the replay memory, and the memory estimate of the whole run
 /// (EstimateTrainMemory) within config.memory_limit_bytes (ResourceExhausted, with the
@@ -88,6 +93,17 @@ Status Train(const TrainConfig& config, TrainResult* result);
 /// a kill is dropped). A damaged, truncated or non-finite resume file, or missing CSV rows,
 /// is refused with InvalidArgument naming the file.
 Status ResumeTraining(const std::string& run_dir, long steps, bool progress, TrainResult* result);
+
+/// What a resumed run takes from its caller rather than from its config.json.
+struct ResumeOptions {
+  long steps = 0;                       // agent steps in total (0: config.json's)
+  bool progress = false;                // the progress line (TrainConfig::progress)
+  int threads = 1;                      // AgentConfig::threads
+  std::uint64_t memory_limit_bytes = 0; // TrainConfig::memory_limit_bytes
+};
+
+/// ResumeTraining as above, with the settings config.json does not store from `options`.
+Status ResumeTraining(const std::string& run_dir, const ResumeOptions& options, TrainResult* result);
 
 /// Returns of a uniformly random policy in the same delayed task and on the same evaluation
 /// episodes as Train's evaluations (the baseline a learner must beat).

@@ -1,0 +1,128 @@
+#include "training/evaluation.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <fmt/format.h>
+
+
+namespace bpql::deep {
+
+namespace {
+
+constexpr std::uint64_t kEvalSeedOffset = 0x00e7a1000000ULL;
+
+}  // namespace
+
+ActionCodec::ActionCodec(const Environment& env)
+    : discrete_(env.discrete()),
+      width_(env.discrete() ? env.num_actions() : env.action_dim()),
+      scaling_(ActionScaling::FromBounds(env.action_low(), env.action_high())),
+      noop_(env.NoOpAction()) {}
+
+void ActionCodec::ToEnv(const float* agent, double* env) const {
+  if (!discrete_) {
+    scaling_.ToEnv(agent, env);
+    return;
+  }
+  int best = 0;
+  for (int i = 1; i < width_; ++i)
+    if (agent[i] > agent[best]) best = i;
+  env[0] = best;
+}
+
+void ActionCodec::NoOp(float* agent) const {
+  if (!discrete_) {
+    scaling_.ToUnit(noop_.data(), agent);
+    return;
+  }
+  for (int i = 0; i < width_; ++i) agent[i] = i == static_cast<int>(noop_[0]) ? 1.0f : 0.0f;
+}
+
+void ActionCodec::Random(Rng& rng, float* agent) const {
+  if (!discrete_) {
+    for (int i = 0; i < width_; ++i) agent[i] = static_cast<float>(rng.Uniform(-1.0, 1.0));
+    return;
+  }
+  const int pick = static_cast<int>(rng.UniformInt(static_cast<std::uint64_t>(width_)));
+  for (int i = 0; i < width_; ++i) agent[i] = i == pick ? 1.0f : 0.0f;
+}
+
+std::uint64_t EpisodeSeed(std::uint64_t seed, long episode) { return seed * 1000003ULL + static_cast<std::uint64_t>(episode); }
+
+EpisodeStarter::EpisodeStarter(const ActionCodec& codec, int delay, int env_action_dim, bool random)
+    : codec_(codec),
+      delay_(delay),
+      env_dim_(env_action_dim),
+      random_(random),
+      agent_(static_cast<std::size_t>(std::max(1, delay * codec.width()))),
+      env_(static_cast<std::size_t>(std::max(1, delay * env_action_dim))) {}
+
+void EpisodeStarter::Start(std::uint64_t seed, DelayedEnvironment& delayed, TemporaryBuffer& buffer, const float* noop) {
+  if (!random_ || delay_ == 0) {
+    buffer.Reset(delayed.Reset(seed), noop);
+    return;
+  }
+  Rng rng(seed ^ 0x57a47ULL);
+  for (int k = 0; k < delay_; ++k) {
+    float* a = agent_.data() + k * codec_.width();
+    codec_.Random(rng, a);
+    codec_.ToEnv(a, env_.data() + k * env_dim_);
+  }
+  buffer.ResetWithStartActions(delayed.Reset(seed, env_.data()), agent_.data());
+}
+
+EvalPoint Summarise(long step, const std::vector<double>& returns) {
+  EvalPoint p;
+  p.step = step;
+  double sum = 0.0;
+  for (double r : returns) sum += r;
+  p.mean = sum / static_cast<double>(returns.size());
+  double ss = 0.0;
+  for (double r : returns) ss += (r - p.mean) * (r - p.mean);
+  p.std = std::sqrt(ss / static_cast<double>(returns.size()));
+  p.min = *std::min_element(returns.begin(), returns.end());
+  p.max = *std::max_element(returns.begin(), returns.end());
+  return p;
+}
+
+Status RunEvaluation(const TrainConfig& config, long step, const ActionChooser& choose, EvalPoint* point) {
+  std::unique_ptr<Environment> env;
+  BPQL_RETURN_IF_ERROR(MakeEnvironment(config.env, config.model_file, config.actuator_noise, config.seed + kEvalSeedOffset, &env));
+  DelayedEnvironment delayed(env.get(), config.obs_delay, config.action_delay);
+  const ActionCodec codec(*env);
+  const int d = delayed.delay(), a_dim = codec.width();
+  TemporaryBuffer buffer(env->observation_dim(), a_dim, d);
+  std::vector<float> noop(static_cast<std::size_t>(a_dim)), action(noop.size());
+  std::vector<double> env_action(static_cast<std::size_t>(env->action_dim()));
+  codec.NoOp(noop.data());
+  EpisodeStarter starter(codec, d, env->action_dim(), config.random_start_actions);
+  std::vector<double> returns;
+  for (int e = 0; e < config.eval_episodes; ++e) {
+    starter.Start(EpisodeSeed(config.seed + kEvalSeedOffset, e), delayed, buffer, noop.data());
+    DelayedFeedback f;
+    do {
+      choose(buffer, action.data());
+      codec.ToEnv(action.data(), env_action.data());
+      f = delayed.Step(env_action.data());
+      if (Status h = f.done() ? env->Health() : Status::Ok(); !h.ok())
+        return Status::NonFinite(fmt::format("evaluation at step {}: {}", step, h.message()));
+      buffer.Push(action.data(), f.observation, f.reward, f.terminated);
+    } while (!f.done());
+    returns.push_back(delayed.true_return());
+  }
+  *point = Summarise(step, returns);
+  return Status::Ok();
+}
+
+Status EvaluateRandomPolicy(const TrainConfig& config, EvalPoint* point) {
+  BPQL_RETURN_IF_ERROR(ValidateTrainConfig(config));
+  Rng rng(config.seed ^ 0xa11ce);
+  std::unique_ptr<Environment> probe;
+  BPQL_RETURN_IF_ERROR(MakeEnvironment(config.env, config.model_file, 0.0, 0, &probe));
+  const ActionCodec codec(*probe);
+  return RunEvaluation(
+      config, 0, [&](const TemporaryBuffer&, float* action) { codec.Random(rng, action); }, point);
+}
+
+}  // namespace bpql::deep

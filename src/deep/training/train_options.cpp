@@ -1,0 +1,391 @@
+#include "bpql/deep/training/train_options.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <type_traits>
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include "bpql/deep/training/train_memory.hpp"
+#include "bpql/support/file_io.hpp"
+#include "bpql/support/parallel.hpp"
+
+namespace bpql::deep {
+
+namespace {
+
+// The accessors of the table's rows: Of<&TrainConfig::steps>() and the nested
+// InAgent<&AgentConfig::lr>().
+template <auto Member>
+constexpr auto Of() {
+  return +[](TrainConfig& c) -> auto& { return c.*Member; };
+}
+template <auto Member>
+constexpr auto InAgent() {
+  return +[](TrainConfig& c) -> auto& { return c.agent.*Member; };
+}
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+constexpr OptionWord kStartActionWords[] = {{"noop", 0}, {"random", 1}};
+constexpr OptionWord kThreadWords[] = {{"1", 1}, {"2", 2}, {"auto", kAutoThreadsWord}};
+
+using F = OptionForm;
+
+// The rows, in the order of `bpql train --help`. Defaults: TrainConfig's initial values.
+const TrainOption kOptions[] = {
+    {.name = "env", .key = "env", .form = F::kText, .field = Of<&TrainConfig::env>(),
+     .help = "task: pendulum, mountaincar (continuous), cartpole (discrete: discrete SAC agents); MuJoCo: "
+             "InvertedPendulum, HalfCheetah, Hopper, Walker2d, Swimmer, Reacher"},
+    {.name = "model", .key = "model", .form = F::kText, .field = Of<&TrainConfig::model_file>(),
+     .help = "MuJoCo tasks: load this MJCF file instead of the built-in model (e.g. Gymnasium's asset)",
+     .show_default = false, .optional_in_json = true},
+    {.name = "algo", .key = "algo", .form = F::kAlgorithm, .field = InAgent<&AgentConfig::algorithm>(),
+     .help = "agent: bpql, augmented-sac, normal-sac, delayed-sac, sac (sac needs zero delay)"},
+    {.name = "obs-delay", .key = "obs_delay", .field = Of<&TrainConfig::obs_delay>(),
+     .help = "observation (and reward, done) delay in steps", .low = 0},
+    {.name = "action-delay", .key = "action_delay", .field = Of<&TrainConfig::action_delay>(),
+     .help = "action delay in steps; the agent's delay is the sum of both", .low = 0},
+    {.name = "steps", .key = "steps", .field = Of<&TrainConfig::steps>(), .help = "agent steps to train for", .low = 1,
+     .fixed_on_resume = false},
+    {.name = "seed", .key = "seed", .field = Of<&TrainConfig::seed>(),
+     .help = "seed of everything random (same seed, same curve)"},
+    {.name = "warmup", .key = "warmup_steps", .field = Of<&TrainConfig::warmup_steps>(),
+     .help = "first steps with uniformly random actions", .low = 0},
+    {.name = "update-after", .key = "update_after", .field = Of<&TrainConfig::update_after>(),
+     .help = "no gradient steps before this step", .low = 0},
+    {.name = "update-every", .key = "update_every", .field = Of<&TrainConfig::update_every>(),
+     .help = "every k steps do k gradient steps", .low = 1},
+    {.name = "eval-every", .key = "eval_every", .field = Of<&TrainConfig::eval_every>(),
+     .help = "evaluate every this many steps (0: at the end only)", .low = 0},
+    {.name = "eval-episodes", .key = "eval_episodes", .field = Of<&TrainConfig::eval_episodes>(),
+     .help = "episodes per evaluation (mean action)", .low = 1},
+    {.name = "log-every", .key = "log_every", .field = Of<&TrainConfig::log_every>(),
+     .help = "a losses.csv row every this many steps", .low = 1},
+    {.name = "actuator-noise", .key = "actuator_noise", .form = F::kReal, .field = Of<&TrainConfig::actuator_noise>(),
+     .help = "std of Gaussian noise added to actions", .low = 0},
+    {.name = "start-actions", .key = "start_actions", .form = F::kWord, .field = Of<&TrainConfig::random_start_actions>(),
+     .help = "the first d actions of an episode: noop or random (Algorithm 1 allows both)", .words = kStartActionWords,
+     .optional_in_json = true},
+    {.name = "hidden", .key = "hidden", .form = F::kSizes, .field = InAgent<&AgentConfig::hidden>(),
+     .help = "hidden layer sizes of actor and critics, comma separated", .min_layers = 1},
+    {.name = "model-hidden", .key = "model_hidden", .form = F::kSizes, .field = InAgent<&AgentConfig::model_hidden>(),
+     .help = "hidden layer sizes of delayed-sac's forward model"},
+    {.name = "batch", .key = "batch_size", .field = InAgent<&AgentConfig::batch_size>(), .help = "minibatch size",
+     .low = 1},
+    {.name = "lr", .key = "lr", .form = F::kReal, .field = InAgent<&AgentConfig::lr>(),
+     .help = "Adam learning rate of actor, critics, temperature", .low = 0, .low_open = true},
+    {.name = "gamma", .key = "gamma", .form = F::kReal, .field = InAgent<&AgentConfig::gamma>(),
+     .help = "discount factor", .low = 0, .high = 1},
+    {.name = "polyak", .key = "polyak", .form = F::kReal, .field = InAgent<&AgentConfig::polyak>(),
+     .help = "target smoothing coefficient (target <- p target + (1-p) online)", .low = 0, .high = 1},
+    {.name = "replay", .key = "replay_capacity", .field = InAgent<&AgentConfig::replay_capacity>(),
+     .help = "replay memory capacity", .low = 1},
+    {.name = "alpha", .key = "initial_alpha", .form = F::kReal, .field = InAgent<&AgentConfig::initial_alpha>(),
+     .help = "initial temperature (tuned towards entropy -|A|)", .low = 0, .low_open = true},
+    {.name = "out", .form = F::kText, .field = Of<&TrainConfig::run_dir>(),
+     .help = "run folder to write (required unless --resume)", .show_default = false},
+    {.name = "overwrite", .form = F::kSwitch, .field = Of<&TrainConfig::overwrite>(),
+     .help = "--out may name a folder holding a run: its run files are removed first"},
+    {.name = "threads", .form = F::kWord, .field = InAgent<&AgentConfig::threads>(),
+     .help = "threads inside each update: 1, 2 (the twin critics and the products side by side) or auto (2 where "
+             "this process may use two CPUs); 1 by default, so that a seed gives the same bits on any machine",
+     .low = 1, .high = 2, .words = kThreadWords},
+    {.name = "memory-limit", .form = F::kByteSize, .field = Of<&TrainConfig::memory_limit_bytes>(),
+     .help = "refuse runs whose memory estimate is above SIZE (e.g. 8G); default: the machine's available memory",
+     .show_default = false, .value_name = "SIZE"},
+    {.name = "quiet", .form = F::kSwitch, .field = Of<&TrainConfig::progress>(), .help = "no progress line",
+     .switch_value = false},
+};
+
+// "a or b", "a, b or c".
+std::string WordList(std::span<const OptionWord> words) {
+  std::string list;
+  for (std::size_t i = 0; i < words.size(); ++i) {
+    if (i > 0) list += i + 1 == words.size() ? " or " : ", ";
+    list += words[i].text;
+  }
+  return list;
+}
+
+bool ParseSizes(const std::string& text, std::vector<int>* sizes) {
+  sizes->clear();
+  std::stringstream in(text);
+  std::string item;
+  while (std::getline(in, item, ',')) {
+    try {
+      std::size_t used = 0;
+      const int v = std::stoi(item, &used);
+      if (used != item.size() || v <= 0) return false;
+      sizes->push_back(v);
+    } catch (...) {
+      return false;
+    }
+  }
+  return !sizes->empty();
+}
+
+// The range a row's message states: "positive", ">= 0", "a finite positive number", ...
+std::string RangeText(const TrainOption& o, bool real) {
+  if (o.high == kInf) {
+    if (real)
+      return o.low_open ? (o.low == 0 ? std::string("a finite positive number") : fmt::format("a finite number > {}", o.low))
+                        : fmt::format("a finite number >= {}", o.low);
+    if (o.low == 1 && !o.low_open) return "positive";
+    return fmt::format("{} {}", o.low_open ? ">" : ">=", o.low);
+  }
+  return fmt::format("in {}{}, {}]", o.low_open ? "(" : "[", o.low, o.high);
+}
+
+// Typed reads of config.json values: each value is checked for its JSON type and for fitting
+// the C++ type before it is converted.
+class JsonValue {
+ public:
+  JsonValue(const nlohmann::json& v, const char* key, const std::string& source) : v_(v), key_(key), source_(source) {}
+
+  template <typename Int>
+  Status Integer(Int* out) const {
+    const bool fits = v_.is_number_unsigned() ? v_.get<std::uint64_t>() <= static_cast<std::uint64_t>(std::numeric_limits<Int>::max())
+                      : v_.is_number_integer() ? v_.get<std::int64_t>() >= static_cast<std::int64_t>(std::numeric_limits<Int>::min()) &&
+                                                     (std::numeric_limits<Int>::max() >= std::numeric_limits<std::int64_t>::max() ||
+                                                      v_.get<std::int64_t>() <= static_cast<std::int64_t>(std::numeric_limits<Int>::max()))
+                                               : false;
+    if (!fits)
+      return Bad(fmt::format("{} is not an integer in [{}, {}]", v_.dump(), std::numeric_limits<Int>::min(),
+                             std::numeric_limits<Int>::max()));
+    *out = v_.get<Int>();
+    return Status::Ok();
+  }
+
+  template <typename Real>
+  Status Number(Real* out) const {
+    if (!v_.is_number()) return Bad(v_.dump() + " is not a number");
+    const double d = v_.get<double>();
+    if (!std::isfinite(d) || std::abs(d) > static_cast<double>(std::numeric_limits<Real>::max()))
+      return Bad(fmt::format("{} is not a finite number that fits a {}", v_.dump(), sizeof(Real) == 4 ? "float" : "double"));
+    *out = static_cast<Real>(d);
+    return Status::Ok();
+  }
+
+  Status Text(std::string* out) const {
+    if (!v_.is_string()) return Bad(v_.dump() + " is not a string");
+    *out = v_.get<std::string>();
+    return Status::Ok();
+  }
+
+  Status Sizes(std::vector<int>* out) const {
+    if (!v_.is_array()) return Bad(v_.dump() + " is not a list of layer sizes");
+    out->clear();
+    for (const nlohmann::json& e : v_) {
+      if (!(e.is_number_unsigned() || e.is_number_integer()) || e.get<std::int64_t>() <= 0 ||
+          e.get<std::int64_t>() > std::numeric_limits<int>::max())
+        return Bad(e.dump() + " is not a positive layer size");
+      out->push_back(e.get<int>());
+    }
+    return Status::Ok();
+  }
+
+  Status Bad(const std::string& what) const {
+    return Status::InvalidArgument(fmt::format("{}: key '{}': {}", source_, key_, PrintableText(what)));
+  }
+
+ private:
+  const nlohmann::json& v_;
+  const char* key_;
+  const std::string& source_;
+};
+
+template <typename T>
+constexpr bool kIsNumber = std::is_arithmetic_v<T> && !std::is_same_v<T, bool>;
+
+// Sets a kWord row's field to `value`.
+template <typename T>
+void SetWordValue(T& field, int value) {
+  if constexpr (std::is_arithmetic_v<T>) field = static_cast<T>(value);
+}
+
+}  // namespace
+
+std::span<const TrainOption> TrainOptions() { return kOptions; }
+
+const TrainOption* FindTrainOption(const std::string& name) {
+  for (const TrainOption& o : kOptions)
+    if (name == o.name) return &o;
+  return nullptr;
+}
+
+std::string OptionText(const TrainOption& o, const TrainConfig& c) {
+  return std::visit(
+      [&](auto field) -> std::string {
+        const auto& v = OptionValue(field, c);
+        using T = std::decay_t<decltype(v)>;
+        if constexpr (std::is_same_v<T, std::string>) {
+          return v;
+        } else if constexpr (std::is_same_v<T, std::vector<int>>) {
+          return fmt::format("{}", fmt::join(v, ","));
+        } else if constexpr (std::is_same_v<T, Algorithm>) {
+          return AlgorithmName(v);
+        } else {
+          if (o.form == OptionForm::kWord)
+            for (const OptionWord& w : o.words)
+              if (w.value == static_cast<int>(v)) return w.text;
+          if constexpr (std::is_same_v<T, bool>) return v ? "true" : "false";
+          else return fmt::format("{}", v);
+        }
+      },
+      o.field);
+}
+
+Status CheckOptionRange(const TrainOption& o, const TrainConfig& c) {
+  return std::visit(
+      [&](auto field) -> Status {
+        const auto& v = OptionValue(field, c);
+        using T = std::decay_t<decltype(v)>;
+        if constexpr (std::is_same_v<T, std::vector<int>>) {
+          if (static_cast<int>(v.size()) < o.min_layers)
+            return Status::InvalidArgument(fmt::format("--{}: at least {} hidden layer{} needed", o.name,
+                                                       o.min_layers == 1 ? "one" : std::to_string(o.min_layers),
+                                                       o.min_layers == 1 ? " is" : "s are"));
+          for (int h : v)
+            if (h <= 0) return Status::InvalidArgument(fmt::format("--{}: layer size {} is not positive", o.name, h));
+          return Status::Ok();
+        } else if constexpr (kIsNumber<T>) {
+          if (o.low == -kInf && o.high == kInf) return Status::Ok();
+          // The negated comparisons refuse NaN.
+          constexpr bool real = std::is_floating_point_v<T>;
+          const double x = static_cast<double>(v);
+          const bool inside = (o.low_open ? x > o.low : x >= o.low) && x <= o.high && (!real || std::isfinite(x));
+          if (inside) return Status::Ok();
+          // The value as its own type prints it (a float 1.01, not 1.0099999904632568).
+          return Status::InvalidArgument(fmt::format("--{}: {} is not {}", o.name, v, RangeText(o, real)));
+        } else {
+          return Status::Ok();
+        }
+      },
+      o.field);
+}
+
+void WriteOptionJson(const TrainOption& o, const TrainConfig& c, nlohmann::json* doc) {
+  nlohmann::json& j = (*doc)[o.key];
+  std::visit(
+      [&](auto field) {
+        const auto& v = OptionValue(field, c);
+        using T = std::decay_t<decltype(v)>;
+        if constexpr (std::is_same_v<T, Algorithm>) j = AlgorithmName(v);
+        else if (o.form == OptionForm::kWord) j = OptionText(o, c);
+        else j = v;
+      },
+      o.field);
+}
+
+Status ReadOptionJson(const TrainOption& o, const nlohmann::json& doc, const std::string& source, TrainConfig* c) {
+  const auto it = doc.find(o.key);
+  if (it == doc.end()) {
+    if (!o.optional_in_json) return Status::InvalidArgument(fmt::format("{}: key '{}' is missing", source, o.key));
+    const TrainConfig defaults;
+    std::visit([&](auto field) { field(*c) = OptionValue(field, defaults); }, o.field);
+    return Status::Ok();
+  }
+  const JsonValue value(*it, o.key, source);
+  return std::visit(
+      [&](auto field) -> Status {
+        auto& v = field(*c);
+        using T = std::decay_t<decltype(v)>;
+        if constexpr (std::is_same_v<T, std::string>) {
+          return value.Text(&v);
+        } else if constexpr (std::is_same_v<T, std::vector<int>>) {
+          return value.Sizes(&v);
+        } else if constexpr (std::is_same_v<T, Algorithm>) {
+          std::string name;
+          BPQL_RETURN_IF_ERROR(value.Text(&name));
+          if (Status a = ParseAlgorithm(name, &v); !a.ok()) return value.Bad(a.message());
+          return Status::Ok();
+        } else {
+          if (o.form == OptionForm::kWord) {
+            std::string word;
+            BPQL_RETURN_IF_ERROR(value.Text(&word));
+            for (const OptionWord& w : o.words)
+              if (word == w.text) {
+                SetWordValue(v, w.value);
+                return Status::Ok();
+              }
+            return value.Bad(fmt::format("'{}' is not {}", word, WordList(o.words)));
+          }
+          if constexpr (std::is_floating_point_v<T>) return value.Number(&v);
+          else if constexpr (kIsNumber<T>) return value.Integer(&v);
+          else return value.Bad("is not stored in config.json");
+        }
+      },
+      o.field);
+}
+
+Status ParseOptionText(const TrainOption& o, const std::string& text, TrainConfig* c) {
+  return std::visit(
+      [&](auto field) -> Status {
+        auto& v = field(*c);
+        using T = std::decay_t<decltype(v)>;
+        if constexpr (std::is_same_v<T, std::vector<int>>) {
+          if (!ParseSizes(text, &v))
+            return Status::InvalidArgument(fmt::format("--{} '{}' is not a list of positive sizes", o.name, PrintableText(text)));
+          return Status::Ok();
+        } else if constexpr (std::is_same_v<T, Algorithm>) {
+          if (Status s = ParseAlgorithm(text, &v); !s.ok())
+            return Status::InvalidArgument(fmt::format("--{}: {}", o.name, PrintableText(s.message())));
+          return Status::Ok();
+        } else if constexpr (std::is_same_v<T, std::string>) {
+          v = text;
+          return Status::Ok();
+        } else {
+          for (const OptionWord& w : o.words)
+            if (text == w.text) {
+              SetWordValue(v, w.value == kAutoThreadsWord ? std::min(2, AutoParallelThreads()) : w.value);
+              return Status::Ok();
+            }
+          return Status::InvalidArgument(
+              fmt::format("--{} must be {}, not '{}'", o.name, WordList(o.words), PrintableText(text)));
+        }
+      },
+      o.field);
+}
+
+namespace {
+
+// The checks that involve several settings or the task, after every row's own.
+Status CheckAcrossOptions(const TrainConfig& c) {
+  if (c.agent.batch_size > c.agent.replay_capacity)
+    return Status::InvalidArgument(fmt::format("--batch {} is larger than --replay {} (the minibatch is drawn from the replay memory)",
+                                               c.agent.batch_size, c.agent.replay_capacity));
+  if (c.agent.algorithm == Algorithm::kSac && c.obs_delay + static_cast<long>(c.action_delay) != 0)
+    return Status::InvalidArgument("--algo sac is the undelayed reference: it needs --obs-delay 0 --action-delay 0");
+  std::unique_ptr<Environment> env;
+  Status s = MakeEnvironment(c.env, c.model_file, c.actuator_noise, 0, &env);
+  if (!s.ok()) return Status(s.code() == StatusCode::kResourceExhausted ? s.code() : StatusCode::kInvalidArgument,
+                             (c.model_file.empty() ? "--env: " : "--model: ") + s.message());
+  // Then the sizes, from the task's dimensions, before anything is allocated from them.
+  TrainShape shape;
+  shape.obs_dim = env->observation_dim();
+  shape.discrete = env->discrete();
+  shape.act_width = env->discrete() ? env->num_actions() : env->action_dim();
+  shape.env_action_dim = env->action_dim();
+  TrainMemory memory;
+  BPQL_RETURN_IF_ERROR(EstimateTrainMemory(c, shape, &memory));
+  if (memory.overflow)
+    return Status::ResourceExhausted("the run would need more than 2^64 bytes of memory (" + memory.ToEstimate().breakdown +
+                                     "); --replay, --batch, --hidden or the delays are far too large");
+  const Status fits = memory.ToEstimate().Check(c.memory_limit_bytes);
+  if (!fits.ok())
+    return Status::ResourceExhausted("--memory-limit: the " + fits.message() +
+                                     " (--memory-limit SIZE sets the limit; --replay, --batch, --hidden shrink the run)");
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status ValidateTrainConfig(const TrainConfig& c) {
+  for (const TrainOption& o : kOptions) BPQL_RETURN_IF_ERROR(CheckOptionRange(o, c));
+  return CheckAcrossOptions(c);
+}
+
+}  // namespace bpql::deep
