@@ -12,7 +12,7 @@
 
 #include <fmt/format.h>
 
-#include "bpql/deep/agents/delay.hpp"
+#include "bpql/deep/agents/delayed_environment.hpp"
 #include "bpql/deep/envs/env.hpp"
 
 namespace py = pybind11;

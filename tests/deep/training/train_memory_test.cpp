@@ -10,7 +10,8 @@
 #include <gtest/gtest.h>
 
 #include "bpql/deep/agents/agent.hpp"
-#include "bpql/deep/agents/delay.hpp"
+#include "bpql/deep/agents/delayed_environment.hpp"
+#include "bpql/deep/agents/temporary_buffer.hpp"
 #include "bpql/deep/agents/registry.hpp"
 #include "bpql/deep/envs/env.hpp"
 #include "bpql/deep/training/trainer.hpp"
