@@ -159,14 +159,24 @@ endif()
 if(BPQL_BUILD_TESTS AND NOT BPQL_BUILD_CLI)
   message(FATAL_ERROR "BPQL_BUILD_TESTS needs BPQL_BUILD_CLI (the CLI tests run the executable)")
 endif()
+# The CLI: the commands, their options and the one exit path are the static library bpql_cli
+# (not installed; the tests link it to test its pieces), and src/cli/main.cpp, which only hands
+# the command line to it, is the executable. Without the deep side the train and plot commands
+# are left out.
 file(GLOB BPQL_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/cli/*.cpp)
 if(NOT BPQL_DEEP)
   list(FILTER BPQL_CLI_SOURCES EXCLUDE REGEX "/(train|plot)_command\\.cpp$")
 endif()
+set(BPQL_CLI_MAIN ${PROJECT_SOURCE_DIR}/src/cli/main.cpp)
+set(BPQL_CLI_LIBRARY_SOURCES ${BPQL_CLI_SOURCES})
+list(REMOVE_ITEM BPQL_CLI_LIBRARY_SOURCES ${BPQL_CLI_MAIN})
 if(BPQL_BUILD_CLI)
-  add_executable(bpql ${BPQL_CLI_SOURCES})
-  target_link_libraries(bpql PRIVATE ${BPQL_ALL} Boost::program_options)
-  target_compile_definitions(bpql PRIVATE BPQL_DEEP=$<BOOL:${BPQL_DEEP}>)
+  add_library(bpql_cli STATIC ${BPQL_CLI_LIBRARY_SOURCES})
+  target_link_libraries(bpql_cli PUBLIC ${BPQL_ALL} Boost::program_options)
+  target_compile_definitions(bpql_cli PRIVATE BPQL_DEEP=$<BOOL:${BPQL_DEEP}>)
+  bpql_private_flags(bpql_cli)
+  add_executable(bpql ${BPQL_CLI_MAIN})
+  target_link_libraries(bpql PRIVATE bpql_cli)
   bpql_private_flags(bpql)
 endif()
 
@@ -178,13 +188,14 @@ if(BPQL_BUILD_TESTS)
     list(FILTER BPQL_TEST_SOURCES EXCLUDE REGEX "/tests/deep/|/tests/cli/(train|plot)_command[a-z_]*_test\\.cpp$")
   endif()
   add_executable(bpql_tests ${BPQL_TEST_SOURCES})
-  target_link_libraries(bpql_tests PRIVATE ${BPQL_ALL} GTest::gtest GTest::gtest_main)
-  # src/ for the private headers that tests exercise directly (deep/nn/gemm.hpp).
+  target_link_libraries(bpql_tests PRIVATE bpql_cli ${BPQL_ALL} GTest::gtest GTest::gtest_main)
+  # src/ for the private headers that tests exercise directly (deep/nn/gemm.hpp, cli/*.hpp).
   target_include_directories(bpql_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests ${PROJECT_SOURCE_DIR}/src)
   bpql_private_flags(bpql_tests)
   # The CLI tests run the real executable.
   target_compile_definitions(bpql_tests PRIVATE BPQL_CLI_PATH="$<TARGET_FILE:bpql>"
-    BPQL_SOURCE_DIR="${PROJECT_SOURCE_DIR}" BPQL_AVX512_KERNEL=$<BOOL:${BPQL_AVX512_KERNEL}>)
+    BPQL_SOURCE_DIR="${PROJECT_SOURCE_DIR}" BPQL_AVX512_KERNEL=$<BOOL:${BPQL_AVX512_KERNEL}>
+    BPQL_DEEP=$<BOOL:${BPQL_DEEP}>)
   add_dependencies(bpql_tests bpql)
   include(GoogleTest)
   gtest_discover_tests(bpql_tests DISCOVERY_TIMEOUT 60)
@@ -242,6 +253,8 @@ if(BPQL_BUILD_TESTS AND BPQL_SANITIZE_TESTS AND BPQL_DEEP)
     set_target_properties(${lib} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
   endforeach()
 
+  # The sanitized CLI compiles the CLI's sources itself (bpql_cli is built from unsanitized
+  # objects).
   add_executable(bpql_sanitized ${BPQL_CLI_SOURCES})
   target_link_libraries(bpql_sanitized PRIVATE bpql_deep_sanitized Boost::program_options)
   target_compile_definitions(bpql_sanitized PRIVATE BPQL_DEEP=1)

@@ -27,15 +27,12 @@ namespace bpql::cli {
 
 namespace {
 
-int Fail(const Status& status) { return ReportFailure("learn", status); }
-
 struct Distances {
   double max_sampled = 0, w_sampled = 0, max_projected = 0, w_projected = 0;
 };
 
-}  // namespace
-
-int RunLearn(const std::vector<std::string>& argv) {
+// The whole command: prints its help or its report; the outcome goes to the one exit path.
+Status Learn(const std::vector<std::string>& argv) {
   ProblemArgs problem;
   LearnArgs learn;
   std::string algo = "bpql", json_path, curve_path, write_policy;
@@ -59,44 +56,44 @@ int RunLearn(const std::vector<std::string>& argv) {
       ("quiet", po::bool_switch(&quiet), "no report on stdout")
       ("help,h", po::bool_switch(&help), "show this help");
   po::variables_map vm;
-  if (!ParseCommandLine("learn", desc, argv, &vm)) return kExitBadInput;
+  BPQL_RETURN_IF_ERROR(ParseArguments("learn", desc, argv, &vm));
   if (help) {
     std::cout << desc
               << "\n--seed seeds the run (learner and simulator) and the Garnet generator.\n"
                  "--policy takes the specs of bpql verify (FILE, uniform, softmax:SEED:TEMP, ...) over the total delay.\n"
                  "Exit status: 0 success, 2 bad input, 1 a failure while running, 3 a non-finite result.\n";
-    return kExitOk;
+    return Status::Ok();
   }
   problem.discount_given = vm.count("discount") > 0;
   if (problem.mdp_file.empty() && problem.garnet.empty() && problem.toy.empty()) problem.toy = "ring";
 
   LearnerOptions lo;
-  if (Status st = ParseLearnerKind(algo, &lo.kind); !st.ok()) return Fail(st);
-  if (curve_points <= 0) return Fail(Status::InvalidArgument("--curve-points: must be positive"));
+  BPQL_RETURN_IF_ERROR(ParseLearnerKind(algo, &lo.kind));
+  if (curve_points <= 0) return Status::InvalidArgument("--curve-points: must be positive");
   // Outputs are checked before the learning, not after it.
   for (const auto& [path, option] : {std::pair{json_path, "--json"}, std::pair{curve_path, "--curve"},
                                      std::pair{write_policy, "--write-policy"}})
     if (vm.count(option + 2))
-      if (Status st = CheckWritableOutput(path, option); !st.ok()) return Fail(st);
+      BPQL_RETURN_IF_ERROR(CheckWritableOutput(path, option));
   FiniteMdp mdp;
-  if (Status st = LoadProblemMdp(problem, &mdp); !st.ok()) return Fail(st);
+  BPQL_RETURN_IF_ERROR(LoadProblemMdp(problem, &mdp));
   TrainingOptions to;
-  if (Status st = BuildLearnOptions(learn, problem.delay, mdp.num_actions, &lo, &to.simulator); !st.ok()) return Fail(st);
+  BPQL_RETURN_IF_ERROR(BuildLearnOptions(learn, problem.delay, mdp.num_actions, &lo, &to.simulator));
   const int d = to.simulator.total_delay();
   AugmentedSpace space;
-  if (Status st = AugmentedSpace::Create(mdp.num_states, mdp.num_actions, d, &space); !st.ok()) return Fail(st);
-  if (Status st = EstimateVerifyMemory(mdp, space).Check(0); !st.ok()) return Fail(st);
+  BPQL_RETURN_IF_ERROR(AugmentedSpace::Create(mdp.num_states, mdp.num_actions, d, &space));
+  BPQL_RETURN_IF_ERROR(EstimateVerifyMemory(mdp, space).Check(0));
   const bool evaluation = !problem.policy.empty();
   if (evaluation) {
-    if (learn.auto_alpha) return Fail(Status::InvalidArgument("--auto-alpha: not with --policy (evaluation keeps alpha fixed)"));
+    if (learn.auto_alpha) return Status::InvalidArgument("--auto-alpha: not with --policy (evaluation keeps alpha fixed)");
     lo.evaluation_mode = true;
-    if (Status st = LoadProblemPolicy(problem, mdp, space, &lo.fixed_policy); !st.ok()) return Fail(st);
+    BPQL_RETURN_IF_ERROR(LoadProblemPolicy(problem, mdp, space, &lo.fixed_policy));
   }
   lo.seed = problem.seed;
   to.simulator.seed = problem.seed + 1;
   to.steps = learn.steps;
   std::unique_ptr<TabularLearner> learner;
-  if (Status st = MakeLearner(mdp, space, lo, &learner); !st.ok()) return Fail(st);
+  BPQL_RETURN_IF_ERROR(MakeLearner(mdp, space, lo, &learner));
 
   // Exact references.
   const RowMatrix belief = BeliefMatrix(mdp, space);
@@ -106,10 +103,10 @@ int RunLearn(const std::vector<std::string>& argv) {
     VerifyOptions vo;
     vo.delay = d;
     vo.alpha = learn.alpha;
-    if (Status st = bpql::RunVerify(mdp, lo.fixed_policy, vo, &exact); !st.ok()) return Fail(st);
+    BPQL_RETURN_IF_ERROR(bpql::RunVerify(mdp, lo.fixed_policy, vo, &exact));
   }
   OptimalAugmented optimal;
-  if (Status st = OptimalAugmentedPolicy(mdp, space, 0.0, {}, &optimal); !st.ok()) return Fail(st);
+  BPQL_RETURN_IF_ERROR(OptimalAugmentedPolicy(mdp, space, 0.0, {}, &optimal));
   // Returns from the CDMDP's first step: the filler steps, then γ^d times the augmented value.
   const double filler = FillerReturn(mdp, d, to.simulator.filler_action), scale = std::pow(mdp.discount, d);
   const double optimal_return = filler + scale * law.dot(optimal.values);
@@ -151,12 +148,12 @@ int RunLearn(const std::vector<std::string>& argv) {
     }
     return Status::Ok();
   };
-  if (Status st = Train(mdp, to, learner.get()); !st.ok()) return Fail(st);
+  BPQL_RETURN_IF_ERROR(Train(mdp, to, learner.get()));
 
   const RowMatrix final_policy = learner->AugmentedPolicy();
   double final_return = 0.0, uniform_return = 0.0;
-  if (Status st = ExactReturn(mdp, space, final_policy, 0.0, law, &final_return); !st.ok()) return Fail(st);
-  if (Status st = ExactReturn(mdp, space, UniformPolicy(space), 0.0, law, &uniform_return); !st.ok()) return Fail(st);
+  BPQL_RETURN_IF_ERROR(ExactReturn(mdp, space, final_policy, 0.0, law, &final_return));
+  BPQL_RETURN_IF_ERROR(ExactReturn(mdp, space, UniformPolicy(space), 0.0, law, &uniform_return));
   final_return = filler + scale * final_return;
   uniform_return = filler + scale * uniform_return;
 
@@ -234,9 +231,9 @@ int RunLearn(const std::vector<std::string>& argv) {
       pio.initial_law = law;
       pio.max_iterations = 100;
       BpqlPolicyIterationResult pir;
-      if (Status st = BpqlPolicyIteration(mdp, space, pio, &pir); !st.ok()) return Fail(st);
+      BPQL_RETURN_IF_ERROR(BpqlPolicyIteration(mdp, space, pio, &pir));
       double value = 0.0;
-      if (Status st = ExactReturn(mdp, space, pir.policy, 0.0, law, &value); !st.ok()) return Fail(st);
+      BPQL_RETURN_IF_ERROR(ExactReturn(mdp, space, pir.policy, 0.0, law, &value));
       value = filler + scale * value;
       doc[fmt::format("bpql_pi_{}_return", BetaCriticName(critic))] = value;
       report += fmt::format("exact BPQL policy iteration with the {} critic (alpha {:.4g}): return {:.6f} after {} iterations\n",
@@ -246,17 +243,21 @@ int RunLearn(const std::vector<std::string>& argv) {
   // A learned return or temperature that is not finite is a failure, not a result.
   for (const auto& [name, value] : {std::pair{"return", final_return}, std::pair{"optimal_return", optimal_return},
                                     std::pair{"uniform_return", uniform_return}, std::pair{"final_alpha", learner->alpha()}})
-    if (!std::isfinite(value)) return Fail(Status::NonFinite(fmt::format("{} is {} (not finite)", name, value)));
+    if (!std::isfinite(value)) return Status::NonFinite(fmt::format("{} is {} (not finite)", name, value));
   StagedOutputs outputs;  // all of them, or none
   if (!json_path.empty())
-    if (Status st = outputs.Stage(json_path, doc.dump(1) + "\n"); !st.ok()) return Fail(st);
+    BPQL_RETURN_IF_ERROR(outputs.Stage(json_path, doc.dump(1) + "\n"));
   if (!curve_path.empty())
-    if (Status st = outputs.Stage(curve_path, curve.str()); !st.ok()) return Fail(st);
+    BPQL_RETURN_IF_ERROR(outputs.Stage(curve_path, curve.str()));
   if (!write_policy.empty())
-    if (Status st = StagePolicyFile(&outputs, write_policy, space, final_policy); !st.ok()) return Fail(st);
-  if (Status st = outputs.Commit(); !st.ok()) return Fail(st);
+    BPQL_RETURN_IF_ERROR(StagePolicyFile(&outputs, write_policy, space, final_policy));
+  BPQL_RETURN_IF_ERROR(outputs.Commit());
   if (!quiet) std::fputs(report.c_str(), stdout);
-  return kExitOk;
+  return Status::Ok();
 }
+
+}  // namespace
+
+int RunLearn(const std::vector<std::string>& args) { return ReportFailure("learn", Learn(args)); }
 
 }  // namespace bpql::cli

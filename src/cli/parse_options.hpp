@@ -6,17 +6,23 @@
 #include <vector>
 
 #include "bpql/support/status.hpp"
+#include "commands.hpp"
 
 namespace bpql::cli {
 
-/// Prints "bpql NAME: message" on stderr and returns the exit status for `status`: 2 for bad
-/// input or a refused request (InvalidArgument, ResourceExhausted), 3 for a non-finite result
-/// (NonFinite), 1 for any other failure.
-int ReportFailure(const char* name, const Status& status);
+/// Parses `args` against `desc` (and `positional`, if given) into `vm` and runs the options'
+/// notifiers. InvalidArgument, for the command `name`, with the message
+/// "what (bpql NAME --help lists the options)" when an option is unknown, lacks its value or
+/// has a value that does not parse (a malformed number, a list, a value out of its type's
+/// range); without `positional`, a stray word (a typo, a value that lost its option) is
+/// refused, named: "unexpected argument 'WORD' (bpql NAME takes options only; --help lists
+/// them)". Prints nothing: the command returns the Status to ReportFailure.
+[[nodiscard]] Status ParseArguments(const char* name, const boost::program_options::options_description& desc,
+                                    const std::vector<std::string>& args, boost::program_options::variables_map* vm,
+                                    const boost::program_options::positional_options_description* positional = nullptr);
 
-/// Parses `args` against `desc` (and `positional`, if given) into `vm`. On a parse error
-/// prints the one-line message "bpql NAME: what (bpql NAME --help lists the options)" on
-/// stderr and returns false; the caller then exits with status 2.
+/// ParseArguments for a command that does not yet return its outcome as a Status: on a
+/// failure prints it through ReportFailure and returns false (the caller exits with 2).
 bool ParseCommandLine(const char* name, const boost::program_options::options_description& desc,
                       const std::vector<std::string>& args, boost::program_options::variables_map* vm,
                       const boost::program_options::positional_options_description* positional = nullptr);

@@ -3,7 +3,6 @@
 #include <fmt/format.h>
 
 #include <charconv>
-#include <sstream>
 
 #include "bpql/io/mdp_io.hpp"
 #include "bpql/delay/policy.hpp"
@@ -14,11 +13,14 @@ namespace bpql::cli {
 
 namespace {
 
+// Every part, empty ones included ("3,2,1," is four parts, the last empty), so that a stray
+// separator makes a spec malformed instead of being dropped.
 std::vector<std::string> Split(const std::string& text, char sep) {
   std::vector<std::string> parts;
-  std::stringstream in(text);
-  std::string part;
-  while (std::getline(in, part, sep)) parts.push_back(part);
+  std::size_t start = 0;
+  for (std::size_t end; (end = text.find(sep, start)) != std::string::npos; start = end + 1)
+    parts.push_back(text.substr(start, end - start));
+  parts.push_back(text.substr(start));
   return parts;
 }
 

@@ -29,14 +29,25 @@ struct ProblemArgs {
 void AddProblemOptions(boost::program_options::options_description& desc, ProblemArgs& args,
                        const std::string& default_toy, int default_delay, const std::string& default_policy);
 
-/// Builds the MDP from exactly one of --mdp / --garnet / --toy (the default toy if none).
+/// Builds the MDP from at most one of --mdp / --garnet / --toy (the caller sets the default
+/// toy when none is given). --garnet is "N,M,B": three decimal integers, N, M, B >= 1 and
+/// B <= N, nothing else (no sign, space or extra separator). InvalidArgument naming the
+/// option for two sources, --discount with --mdp, a discount outside (0, 1) with --garnet or
+/// --toy, or a malformed spec; ResourceExhausted when the Garnet's estimate exceeds
+/// `memory_limit_bytes`; then `check_request`'s failure; the reader's or generator's
+/// otherwise. Nothing is generated before every check has passed.
 Status LoadProblemMdp(const ProblemArgs& args, FiniteMdp* mdp);
 
-/// Builds π̄ from --policy: FILE | uniform | softmax:SEED:TEMP | lifted:FILE | lifted-softmax:SEED:TEMP.
+/// Builds π̄ from --policy: FILE | uniform | softmax:SEED:TEMP | lifted:FILE | lifted-softmax:SEED:TEMP
+/// (SEED an unsigned integer, TEMP a number > 0; the lifted forms are a delay-0 policy
+/// lifted through the belief of `space`). InvalidArgument naming --policy for a malformed
+/// spec; the policy reader's failure, naming the file, otherwise.
 Status LoadProblemPolicy(const ProblemArgs& args, const FiniteMdp& mdp, const AugmentedSpace& space,
                          RowMatrix* policy);
 
-/// Parses sizes like "8G", "512M", "1000000" (bytes).
+/// Parses sizes like "8G", "512M", "1.5K", "1000000" (bytes; K, M, G are powers of 1024, either
+/// case). InvalidArgument naming `option` for an empty text, a malformed, non-positive or
+/// non-finite number, or a size a 64-bit byte count cannot hold.
 Status ParseByteSize(const std::string& text, const std::string& option, std::uint64_t* bytes);
 
 }  // namespace bpql::cli

@@ -30,8 +30,6 @@ namespace bpql::cli {
 
 namespace {
 
-int Fail(const Status& status) { return ReportFailure("sweep", status); }
-
 struct Summary {
   double mean = 0, std = 0, min = 0, max = 0;
   int runs = 0;
@@ -54,17 +52,20 @@ Summary Summarise(const std::vector<double>& x) {
   return s;
 }
 
+// Every comma-separated item, empty ones included, so that a stray comma ("bpql,") names an
+// empty learner instead of being dropped; an empty text is no item.
 std::vector<std::string> SplitList(const std::string& text) {
   std::vector<std::string> out;
-  std::stringstream in(text);
-  std::string part;
-  while (std::getline(in, part, ',')) out.push_back(part);
+  if (text.empty()) return out;
+  std::size_t start = 0;
+  for (std::size_t end; (end = text.find(',', start)) != std::string::npos; start = end + 1)
+    out.push_back(text.substr(start, end - start));
+  out.push_back(text.substr(start));
   return out;
 }
 
-}  // namespace
-
-int RunSweep(const std::vector<std::string>& argv) {
+// The whole command: prints its help or its report; the outcome goes to the one exit path.
+Status Sweep(const std::vector<std::string>& argv) {
   ProblemArgs problem;
   LearnArgs learn;
   std::string algos_text = "bpql,augmented,normal,model-based", csv_path, plot_path;
@@ -90,53 +91,52 @@ int RunSweep(const std::vector<std::string>& argv) {
       ("quiet", po::bool_switch(&quiet), "no table on stdout")
       ("help,h", po::bool_switch(&help), "show this help");
   po::variables_map vm;
-  if (!ParseCommandLine("sweep", desc, argv, &vm)) return kExitBadInput;
+  BPQL_RETURN_IF_ERROR(ParseArguments("sweep", desc, argv, &vm));
   if (help) {
     std::cout << desc
               << "\nReturns are exact: the discounted return from the CDMDP's first step (the d filler steps, then\n"
                  "the alpha = 0 value of the final augmented policy from the law of the first augmented state). --seed seeds the Garnet generator; run k uses seed k. --delay and --policy are\n"
                  "not used. Exit status: 0 success, 2 bad input, 1 a failure while running.\n";
-    return kExitOk;
+    return Status::Ok();
   }
-  if (vm.count("delay") && !vm["delay"].defaulted()) return Fail(Status::InvalidArgument("--delay: not used by sweep (see --max-delay)"));
-  if (!problem.policy.empty()) return Fail(Status::InvalidArgument("--policy: not used by sweep"));
-  if (max_delay < 0 || max_delay > 12) return Fail(Status::InvalidArgument(fmt::format("--max-delay: {} is not in 0..12", max_delay)));
+  if (vm.count("delay") && !vm["delay"].defaulted()) return Status::InvalidArgument("--delay: not used by sweep (see --max-delay)");
+  if (!problem.policy.empty()) return Status::InvalidArgument("--policy: not used by sweep");
+  if (max_delay < 0 || max_delay > 12) return Status::InvalidArgument(fmt::format("--max-delay: {} is not in 0..12", max_delay));
   if (delay_kind != "observation" && delay_kind != "action")
-    return Fail(Status::InvalidArgument(fmt::format("--delay-kind: '{}' is not observation or action", delay_kind)));
+    return Status::InvalidArgument(fmt::format("--delay-kind: '{}' is not observation or action", delay_kind));
   const bool sweep_action = delay_kind == "action";
   if (sweep_action && learn.action_delay != 0)
-    return Fail(Status::InvalidArgument("--action-delay: not with --delay-kind action (the swept delay is the action delay)"));
-  if (seeds <= 0) return Fail(Status::InvalidArgument(fmt::format("--seeds: {} must be positive", seeds)));
-  if (!(pi_alpha > 0.0) || !std::isfinite(pi_alpha)) return Fail(Status::InvalidArgument("--pi-alpha: must be positive"));
+    return Status::InvalidArgument("--action-delay: not with --delay-kind action (the swept delay is the action delay)");
+  if (seeds <= 0) return Status::InvalidArgument(fmt::format("--seeds: {} must be positive", seeds));
+  if (!(pi_alpha > 0.0) || !std::isfinite(pi_alpha)) return Status::InvalidArgument("--pi-alpha: must be positive");
   std::vector<LearnerKind> kinds;
   for (const std::string& name : SplitList(algos_text)) {
     LearnerKind k;
     if (Status st = ParseLearnerKind(name, &k); !st.ok())
-      return Fail(Status::InvalidArgument(fmt::format("--algos: '{}' is not bpql, augmented, normal or model-based", name)));
+      return Status::InvalidArgument(fmt::format("--algos: '{}' is not bpql, augmented, normal or model-based", name));
     kinds.push_back(k);
   }
-  if (kinds.empty()) return Fail(Status::InvalidArgument("--algos: empty list"));
+  if (kinds.empty()) return Status::InvalidArgument("--algos: empty list");
   // Outputs are checked before hours of learning, not after.
   if (!csv_path.empty())
-    if (Status st = CheckWritableOutput(csv_path, "--csv"); !st.ok()) return Fail(st);
+    BPQL_RETURN_IF_ERROR(CheckWritableOutput(csv_path, "--csv"));
   if (!plot_path.empty()) {
     std::string terminal;
-    if (Status st = GnuplotTerminalFor(plot_path, "--plot", &terminal); !st.ok()) return Fail(st);
-    if (Status st = CheckWritableOutput(plot_path, "--plot"); !st.ok()) return Fail(st);
+    BPQL_RETURN_IF_ERROR(GnuplotTerminalFor(plot_path, "--plot", &terminal));
+    BPQL_RETURN_IF_ERROR(CheckWritableOutput(plot_path, "--plot"));
   }
   problem.discount_given = vm.count("discount") > 0;
   if (problem.mdp_file.empty() && problem.garnet.empty() && problem.toy.empty()) problem.toy = "ring";
   FiniteMdp mdp;
-  if (Status st = LoadProblemMdp(problem, &mdp); !st.ok()) return Fail(st);
+  BPQL_RETURN_IF_ERROR(LoadProblemMdp(problem, &mdp));
   LearnerOptions base;
   SimulatorOptions sim;
-  if (Status st = BuildLearnOptions(learn, 0, mdp.num_actions, &base, &sim); !st.ok()) return Fail(st);
+  BPQL_RETURN_IF_ERROR(BuildLearnOptions(learn, 0, mdp.num_actions, &base, &sim));
   // Refuse the largest augmented space up front rather than after hours of smaller ones.
   {
     AugmentedSpace largest;
-    if (Status st = AugmentedSpace::Create(mdp.num_states, mdp.num_actions, max_delay + learn.action_delay, &largest); !st.ok())
-      return Fail(st);
-    if (Status st = EstimateVerifyMemory(mdp, largest).Check(0); !st.ok()) return Fail(st);
+    BPQL_RETURN_IF_ERROR(AugmentedSpace::Create(mdp.num_states, mdp.num_actions, max_delay + learn.action_delay, &largest));
+    BPQL_RETURN_IF_ERROR(EstimateVerifyMemory(mdp, largest).Check(0));
   }
 
   // columns: optimal, uniform, bpql-pi-sampled, bpql-pi-projected, then the learners.
@@ -146,17 +146,17 @@ int RunSweep(const std::vector<std::string>& argv) {
   for (int delay = 0; delay <= max_delay; ++delay) {
     const int d = delay + learn.action_delay;
     AugmentedSpace space;
-    if (Status st = AugmentedSpace::Create(mdp.num_states, mdp.num_actions, d, &space); !st.ok()) return Fail(st);
+    BPQL_RETURN_IF_ERROR(AugmentedSpace::Create(mdp.num_states, mdp.num_actions, d, &space));
     const Eigen::VectorXd law = InitialAugmentedLaw(mdp, space, sim.filler_action);
     // Returns from the CDMDP's first step (the filler steps included), comparable across d.
     const double filler = FillerReturn(mdp, d, sim.filler_action), scale = std::pow(mdp.discount, d);
     auto from_start = [&](double j) { return filler + scale * j; };
     std::vector<Summary> row;
     OptimalAugmented optimal;
-    if (Status st = OptimalAugmentedPolicy(mdp, space, 0.0, {}, &optimal); !st.ok()) return Fail(st);
+    BPQL_RETURN_IF_ERROR(OptimalAugmentedPolicy(mdp, space, 0.0, {}, &optimal));
     row.push_back(Summarise({from_start(law.dot(optimal.values))}));
     double uniform = 0.0;
-    if (Status st = ExactReturn(mdp, space, UniformPolicy(space), 0.0, law, &uniform); !st.ok()) return Fail(st);
+    BPQL_RETURN_IF_ERROR(ExactReturn(mdp, space, UniformPolicy(space), 0.0, law, &uniform));
     row.push_back(Summarise({from_start(uniform)}));
     for (BetaCritic critic : {BetaCritic::kSampled, BetaCritic::kProjected}) {
       BpqlPolicyIterationOptions pio;
@@ -165,9 +165,9 @@ int RunSweep(const std::vector<std::string>& argv) {
       pio.initial_law = law;
       pio.max_iterations = 100;
       BpqlPolicyIterationResult pir;
-      if (Status st = BpqlPolicyIteration(mdp, space, pio, &pir); !st.ok()) return Fail(st);
+      BPQL_RETURN_IF_ERROR(BpqlPolicyIteration(mdp, space, pio, &pir));
       double value = 0.0;
-      if (Status st = ExactReturn(mdp, space, pir.policy, 0.0, law, &value); !st.ok()) return Fail(st);
+      BPQL_RETURN_IF_ERROR(ExactReturn(mdp, space, pir.policy, 0.0, law, &value));
       row.push_back(Summarise({from_start(value)}));
     }
     for (LearnerKind kind : kinds) {
@@ -183,10 +183,10 @@ int RunSweep(const std::vector<std::string>& argv) {
         to.simulator.action_delay = sweep_action ? delay : learn.action_delay;
         to.simulator.seed = static_cast<std::uint64_t>(seed) + 1;
         std::unique_ptr<TabularLearner> learner;
-        if (Status st = MakeLearner(mdp, space, lo, &learner); !st.ok()) return Fail(st);
-        if (Status st = Train(mdp, to, learner.get()); !st.ok()) return Fail(st);
+        BPQL_RETURN_IF_ERROR(MakeLearner(mdp, space, lo, &learner));
+        BPQL_RETURN_IF_ERROR(Train(mdp, to, learner.get()));
         double value = 0.0;
-        if (Status st = ExactReturn(mdp, space, learner->AugmentedPolicy(), 0.0, law, &value); !st.ok()) return Fail(st);
+        BPQL_RETURN_IF_ERROR(ExactReturn(mdp, space, learner->AugmentedPolicy(), 0.0, law, &value));
         returns.push_back(from_start(value));
       }
       row.push_back(Summarise(returns));
@@ -220,12 +220,12 @@ int RunSweep(const std::vector<std::string>& argv) {
   }
   StagedOutputs outputs;  // the CSV and the picture appear together or not at all
   if (!csv_path.empty())
-    if (Status st = outputs.Stage(csv_path, csv.str()); !st.ok()) return Fail(st);
+    BPQL_RETURN_IF_ERROR(outputs.Stage(csv_path, csv.str()));
   if (!plot_path.empty()) {
     // The script is constants and numbers only; the title (with the MDP's name) and the
     // curve names travel as ARG2 and ARG3 (gnuplot.hpp).
     std::string terminal;
-    if (Status st = GnuplotTerminalFor(plot_path, "--plot", &terminal); !st.ok()) return Fail(st);
+    BPQL_RETURN_IF_ERROR(GnuplotTerminalFor(plot_path, "--plot", &terminal));
     std::ostringstream gp;
     gp.precision(17);
     gp << "set terminal " << terminal << "\nset output OUTPUT\nset title ARG2\n"
@@ -252,13 +252,16 @@ int RunSweep(const std::vector<std::string>& argv) {
     const std::string title = fmt::format("{}: exact return of the learned policy against the delay ({} steps, {} seeds)",
                                           mdp.name, learn.steps, seeds);
     std::string picture;
-    if (Status st = RunGnuplot(gp.str(), {PrintableText(title), JoinGnuplotLabels(names)}, plot_path, &picture); !st.ok())
-      return Fail(st);
-    if (Status st = outputs.Stage(plot_path, picture); !st.ok()) return Fail(st);
+    BPQL_RETURN_IF_ERROR(RunGnuplot(gp.str(), {PrintableText(title), JoinGnuplotLabels(names)}, plot_path, &picture));
+    BPQL_RETURN_IF_ERROR(outputs.Stage(plot_path, picture));
   }
-  if (Status st = outputs.Commit(); !st.ok()) return Fail(st);
+  BPQL_RETURN_IF_ERROR(outputs.Commit());
   if (!quiet) std::fputs(text.c_str(), stdout);
-  return kExitOk;
+  return Status::Ok();
 }
+
+}  // namespace
+
+int RunSweep(const std::vector<std::string>& args) { return ReportFailure("sweep", Sweep(args)); }
 
 }  // namespace bpql::cli

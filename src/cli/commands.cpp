@@ -1,0 +1,83 @@
+#include "commands.hpp"
+
+#include <cstdio>
+#include <exception>
+#include <new>
+
+#include "bpql/support/file_io.hpp"
+
+namespace bpql::cli {
+
+int ExitStatus(const Status& status) {
+  switch (status.code()) {
+    case StatusCode::kOk: return kExitOk;
+    case StatusCode::kInvalidArgument:
+    case StatusCode::kResourceExhausted: return kExitBadInput;
+    case StatusCode::kNonFinite: return kExitNonFinite;
+    case StatusCode::kNotConverged:
+    case StatusCode::kNumericalError:
+    case StatusCode::kIoError: return kExitFailure;
+  }
+  return kExitFailure;
+}
+
+int ReportFailure(const char* name, const Status& status) {
+  if (!status.ok()) std::fprintf(stderr, "bpql %s: %s\n", name, PrintableText(status.message()).c_str());
+  return ExitStatus(status);
+}
+
+const std::vector<Command>& Commands() {
+  static const std::vector<Command> commands = {
+      {"verify", "exact tabular quantities of a CDMDP and checks of the paper's theory", RunVerify},
+      {"learn", "tabular BPQL or a baseline in the CDMDP simulator, against the exact answers", RunLearn},
+      {"sweep", "every learner's return against the delay, beside the exact optimum", RunSweep},
+#if BPQL_DEEP
+      {"train", "train a deep agent (BPQL and baselines) in a delayed environment", RunTrain},
+      {"plot", "learning curves of training runs on one PNG (gnuplot)", RunPlot},
+#endif
+  };
+  return commands;
+}
+
+namespace {
+
+void PrintUsage(std::FILE* out) {
+  std::fprintf(out,
+               "bpql: belief projection-based RL for environments with delayed feedback\n\n"
+               "usage: bpql COMMAND [OPTIONS]    (bpql COMMAND --help for its options)\n\ncommands:\n");
+  for (const auto& c : Commands()) std::fprintf(out, "  %-10s %s\n", c.name, c.summary);
+}
+
+}  // namespace
+
+int RunCommandLine(const std::vector<std::string>& words) {
+  if (words.empty()) {
+    PrintUsage(stderr);
+    return kExitBadInput;
+  }
+  const std::string& name = words.front();
+  if (name == "--help" || name == "-h" || name == "help") {
+    PrintUsage(stdout);
+    return kExitOk;
+  }
+  const std::vector<std::string> args(words.begin() + 1, words.end());
+  for (const auto& c : Commands()) {
+    if (name != c.name) continue;
+    // The commands report failures as Status; whatever still escapes as an exception is a
+    // failure while running.
+    try {
+      return c.run(args);
+    } catch (const std::bad_alloc&) {
+      std::fprintf(stderr, "bpql %s: out of memory\n", c.name);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "bpql %s: %s\n", c.name, PrintableText(e.what()).c_str());
+    } catch (...) {
+      std::fprintf(stderr, "bpql %s: unexpected error\n", c.name);
+    }
+    return kExitFailure;
+  }
+  std::fprintf(stderr, "bpql: unknown command '%s' (bpql --help lists them)\n", PrintableText(name).c_str());
+  return kExitBadInput;
+}
+
+}  // namespace bpql::cli
