@@ -268,9 +268,15 @@ TEST(MlpTest, TwoThreadProductsAgreeWithOneThread) {
     EXPECT_LT((one.output() - two.output()).norm(), 1e-5f * one.output().norm()) << sizes.size() << " layers";
     EXPECT_LT((g1 - g2).norm(), 1e-5f * g1.norm()) << sizes.size();
     EXPECT_LT((dx1 - dx2).norm(), 1e-5f * dx1.norm()) << sizes.size();
-    // Still allocation-free with the worker thread (its malloc arena included).
+    // No fresh memory in the steady state with the worker thread (its malloc arena
+    // included): page faults are what an allocation in a hot loop costs here. Which thread
+    // runs which part is decided at run time, so on a loaded machine a thread may meet a
+    // part's shape (and Eigen's blocking workspace, on the path without the AVX-512 kernel)
+    // for the first time after the warm-up and touch a few new pages once; memory that grows
+    // by even one activation matrix per pass (23 x 256 floats, 6 pages) would fault 120
+    // times or more over the 20 passes.
     ConfigureAllocator();
-    for (int k = 0; k < 3; ++k) {
+    for (int k = 0; k < 10; ++k) {
       net.Forward(x, two);
       net.Backward(two, d, &g2, &dx2);
     }
@@ -279,7 +285,7 @@ TEST(MlpTest, TwoThreadProductsAgreeWithOneThread) {
       net.Forward(x, two);
       net.Backward(two, d, &g2, &dx2);
     }
-    EXPECT_LE(MinorFaults() - before, 4);
+    EXPECT_LE(MinorFaults() - before, 16);
     net.set_threads(1);
     EXPECT_LT((g1 - g2).norm(), 1e-5f * g1.norm()) << sizes.size() << " layers, repeated";
   }
