@@ -33,9 +33,9 @@ std::string ReadCurve(const std::string& dir, Curve* curve) {
   return "";
 }
 
-}  // namespace
 
-int RunPlot(const std::vector<std::string>& args) {
+// The whole command: prints its help or its report; the outcome goes to the one exit path.
+Status PlotCommand(const std::vector<std::string>& args) {
   std::string out = "curves.png", title = "evaluation return";
   std::vector<std::string> dirs;
   po::options_description desc(
@@ -46,28 +46,22 @@ int RunPlot(const std::vector<std::string>& args) {
   po::positional_options_description positional;
   positional.add("runs", -1);
   po::variables_map vm;
-  if (!ParseCommandLine("plot", desc, args, &vm, &positional)) return kExitBadInput;
+  BPQL_RETURN_IF_ERROR(ParseArguments("plot", desc, args, &vm, &positional));
   if (vm.count("help")) {
     std::ostringstream text;
     text << desc;
     std::printf("%s", text.str().c_str());
-    return kExitOk;
+    return Status::Ok();
   }
-  if (dirs.empty()) {
-    std::fprintf(stderr, "bpql plot: name at least one run folder\n");
-    return kExitBadInput;
-  }
+  if (dirs.empty()) return Status::InvalidArgument("name at least one run folder");
   std::vector<Curve> curves(dirs.size());
   for (std::size_t i = 0; i < dirs.size(); ++i) {
     const std::string error = ReadCurve(dirs[i], &curves[i]);
-    if (!error.empty()) {
-      std::fprintf(stderr, "bpql plot: %s\n", PrintableText(error).c_str());
-      return kExitBadInput;
-    }
+    if (!error.empty()) return Status::InvalidArgument(error);
   }
   std::string terminal;
-  if (Status st = GnuplotTerminalFor(out, "--out", &terminal); !st.ok()) return ReportFailure("plot", st);
-  if (Status st = CheckWritableOutput(out, "--out"); !st.ok()) return ReportFailure("plot", st);
+  BPQL_RETURN_IF_ERROR(GnuplotTerminalFor(out, "--out", &terminal));
+  BPQL_RETURN_IF_ERROR(CheckWritableOutput(out, "--out"));
   // The script is constants and numbers only: the title and the labels are ARG2 and ARG3.
   std::ostringstream script;
   script.precision(17);
@@ -90,11 +84,14 @@ int RunPlot(const std::vector<std::string>& args) {
       script << "e\n";
     }
   std::string picture;
-  if (Status st = RunGnuplot(script.str(), {PrintableText(title), JoinGnuplotLabels(labels)}, out, &picture); !st.ok())
-    return ReportFailure("plot", st);
-  if (Status st = WriteFileAtomically(out, picture); !st.ok()) return ReportFailure("plot", st);
+  BPQL_RETURN_IF_ERROR(RunGnuplot(script.str(), {PrintableText(title), JoinGnuplotLabels(labels)}, out, &picture));
+  BPQL_RETURN_IF_ERROR(WriteFileAtomically(out, picture));
   std::printf("wrote %s (%zu runs)\n", PrintableText(out).c_str(), curves.size());
-  return kExitOk;
+  return Status::Ok();
 }
+
+}  // namespace
+
+int RunPlot(const std::vector<std::string>& args) { return ReportFailure("plot", PlotCommand(args)); }
 
 }  // namespace bpql::cli
