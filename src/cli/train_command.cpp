@@ -113,9 +113,8 @@ Status CheckResumeSettings(const po::variables_map& vm, const deep::TrainConfig&
   return Status::Ok();
 }
 
-}  // namespace
-
-int RunTrain(const std::vector<std::string>& args) {
+// The whole command: prints its help or its report; the outcome goes to the one exit path.
+Status TrainCommand(const std::vector<std::string>& args) {
   deep::TrainConfig c;
   po::options_description desc(
       "bpql train: learn a policy in a delayed environment and write a run folder\n"
@@ -127,17 +126,17 @@ int RunTrain(const std::vector<std::string>& args) {
                      "continue the run in this folder exactly, up to --steps in total (its other options come from its "
                      "config.json)");
   po::variables_map vm;
-  if (!ParseCommandLine("train", desc, args, &vm)) return kExitBadInput;
+  BPQL_RETURN_IF_ERROR(ParseArguments("train", desc, args, &vm));
   if (vm.count("help")) {
     std::ostringstream text;
     text << desc;
     std::printf("%s", text.str().c_str());
-    return kExitOk;
+    return Status::Ok();
   }
   // Every setting is read and checked before anything else happens, with --resume too (there
   // they are compared with the run's own).
   Status s = ApplyOptionTexts(vm, &c);
-  if (!s.ok()) return ReportFailure("train", s);
+  if (!s.ok()) return s;
   const int threads = c.agent.threads;
   if (vm.count("resume")) {
     const std::string dir = vm["resume"].as<std::string>();
@@ -159,29 +158,28 @@ int RunTrain(const std::vector<std::string>& args) {
     options.threads = threads;
     options.memory_limit_bytes = c.memory_limit_bytes;
     if (s.ok()) s = deep::ResumeTraining(dir, options, &result);
-    if (!s.ok()) return ReportFailure("train", Status(s.code(), "--resume: " + s.message()));
+    if (!s.ok()) return Status(s.code(), "--resume: " + s.message());
     const deep::EvalPoint& last = result.evals.back();
     std::printf("resumed %s: final eval %.1f +- %.1f at step %ld; %.1f s (%.0f steps/s, %ld updates in total)\n",
                 PrintableText(dir).c_str(), last.mean, last.std, last.step, result.seconds, result.steps_per_second,
                 result.updates);
-    return kExitOk;
+    return Status::Ok();
   }
-  if (c.run_dir.empty()) {
-    std::fprintf(stderr, "bpql train: --out is required (the run folder to write)\n");
-    return kExitBadInput;
-  }
-  s = deep::ValidateTrainConfig(c);
-  if (!s.ok()) return ReportFailure("train", s);
+  if (c.run_dir.empty()) return Status::InvalidArgument("--out is required (the run folder to write)");
+  BPQL_RETURN_IF_ERROR(deep::ValidateTrainConfig(c));
   deep::TrainResult result;
-  s = deep::Train(c, &result);
-  if (!s.ok()) return ReportFailure("train", s);
+  BPQL_RETURN_IF_ERROR(deep::Train(c, &result));
   const deep::EvalPoint& last = result.evals.back();
   std::printf("%s %s d=%d: final eval %.1f +- %.1f over %d episodes; %ld steps in %.1f s (%.0f steps/s, %ld updates, "
               "%d thread%s%s)\n",
               deep::AlgorithmName(c.agent.algorithm).c_str(), c.env.c_str(), c.obs_delay + c.action_delay, last.mean,
               last.std, c.eval_episodes, c.steps, result.seconds, result.steps_per_second, result.updates, threads,
               threads == 1 ? "" : "s", vm["threads"].as<std::string>() == "auto" ? ", auto" : "");
-  return kExitOk;
+  return Status::Ok();
 }
+
+}  // namespace
+
+int RunTrain(const std::vector<std::string>& args) { return ReportFailure("train", TrainCommand(args)); }
 
 }  // namespace bpql::cli
