@@ -35,9 +35,8 @@ int ReportFailure(const char* name, const Status& status);
 struct Command {
   const char* name;
   const char* summary;
-  /// Takes the arguments after the command's name; returns the exit status, from
-  /// ReportFailure (learn and sweep entirely; verify, train and plot still return
-  /// kExitBadInput themselves after a few refusals, until they return a Status too).
+  /// Takes the arguments after the command's name; returns the exit status, always from
+  /// ReportFailure applied to the command's Status.
   int (*run)(const std::vector<std::string>& args);
 };
 

@@ -31,11 +31,4 @@ Status ParseArguments(const char* name, const po::options_description& desc, con
   return Status::Ok();
 }
 
-bool ParseCommandLine(const char* name, const po::options_description& desc, const std::vector<std::string>& args,
-                      po::variables_map* vm, const po::positional_options_description* positional) {
-  const Status status = ParseArguments(name, desc, args, vm, positional);
-  (void)ReportFailure(name, status);
-  return status.ok();
-}
-
 }  // namespace bpql::cli

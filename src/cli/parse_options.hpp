@@ -21,10 +21,4 @@ namespace bpql::cli {
                                     const std::vector<std::string>& args, boost::program_options::variables_map* vm,
                                     const boost::program_options::positional_options_description* positional = nullptr);
 
-/// ParseArguments for a command that does not yet return its outcome as a Status: on a
-/// failure prints it through ReportFailure and returns false (the caller exits with 2).
-bool ParseCommandLine(const char* name, const boost::program_options::options_description& desc,
-                      const std::vector<std::string>& args, boost::program_options::variables_map* vm,
-                      const boost::program_options::positional_options_description* positional = nullptr);
-
 }  // namespace bpql::cli

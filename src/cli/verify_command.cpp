@@ -22,7 +22,6 @@ namespace bpql::cli {
 
 namespace {
 
-int Fail(const Status& status) { return ReportFailure("verify", status); }
 
 SolveMethod ParseMethod(const std::string& text, bool* ok) {
   *ok = true;
@@ -33,9 +32,9 @@ SolveMethod ParseMethod(const std::string& text, bool* ok) {
   return SolveMethod::kAuto;
 }
 
-}  // namespace
 
-int RunVerify(const std::vector<std::string>& argv) {
+// The whole command: prints its help or its report; the outcome goes to the one exit path.
+Status VerifyCommand(const std::vector<std::string>& argv) {
   ProblemArgs problem;
   std::string weights = "stationary", json_path, method = "auto", memory_limit, write_mdp, write_policy,
               engine = "auto", progress = "auto", threads;
@@ -82,25 +81,25 @@ int RunVerify(const std::vector<std::string>& argv) {
       ("quiet", po::bool_switch(&quiet), "no report on stdout")
       ("help,h", po::bool_switch(&help), "show this help");
   po::variables_map vm;
-  if (!ParseCommandLine("verify", desc, argv, &vm)) return kExitBadInput;
+  BPQL_RETURN_IF_ERROR(ParseArguments("verify", desc, argv, &vm));
   if (help) {
     std::cout << desc << "\nExit status: 0 success, 2 bad input or a request refused up front, 1 a failure while running,\n3 a result that is not finite (NaN or infinite).\n";
-    return kExitOk;
+    return Status::Ok();
   }
   problem.discount_given = vm.count("discount") > 0;
   if (problem.mdp_file.empty() && problem.garnet.empty() && problem.toy.empty()) problem.toy = "two-state";
 
   if (!memory_limit.empty())
-    if (Status st = ParseByteSize(memory_limit, "--memory-limit", &options.memory_limit_bytes); !st.ok()) return Fail(st);
+    BPQL_RETURN_IF_ERROR(ParseByteSize(memory_limit, "--memory-limit", &options.memory_limit_bytes));
   if (!threads.empty()) {
     int count = 0;
-    if (Status st = ParseThreadCount(threads, "--threads", &count); !st.ok()) return Fail(st);
+    BPQL_RETURN_IF_ERROR(ParseThreadCount(threads, "--threads", &count));
     SetParallelThreads(threads == "auto" ? 0 : count);
   }
   if (engine == "explicit") options.engine = VerifyEngine::kExplicit;
   else if (engine == "matrix-free") options.engine = VerifyEngine::kMatrixFree;
   else if (engine != "auto")
-    return Fail(Status::InvalidArgument(fmt::format("--engine: '{}' is not auto, explicit or matrix-free", engine)));
+    return Status::InvalidArgument(fmt::format("--engine: '{}' is not auto, explicit or matrix-free", engine));
   options.delay = problem.delay;
   options.alpha = alpha;
   bool method_ok;
@@ -115,46 +114,50 @@ int RunVerify(const std::vector<std::string>& argv) {
   // options now, the MDP (its augmented space, the engine, the memory estimate) once loaded,
   // the policy and the weights last (bpql/verify/verify_request.hpp).
   VerifyRequest request;
-  if (Status st = VerifyRequest::Create(std::move(options), &request); !st.ok()) return Fail(st);
-  if (!method_ok) return Fail(Status::InvalidArgument(fmt::format("--method: '{}' is not auto, direct or iterative", method)));
+  BPQL_RETURN_IF_ERROR(VerifyRequest::Create(std::move(options), &request));
+  if (!method_ok) return Status::InvalidArgument(fmt::format("--method: '{}' is not auto, direct or iterative", method));
   if (progress != "yes" && progress != "no" && progress != "auto")
-    return Fail(Status::InvalidArgument(fmt::format("--progress: '{}' is not yes, no or auto", progress)));
+    return Status::InvalidArgument(fmt::format("--progress: '{}' is not yes, no or auto", progress));
   // Outputs are checked before the work, not after it.
   for (const auto& [path, option] : {std::pair{json_path, "--json"}, std::pair{write_mdp, "--write-mdp"},
                                      std::pair{write_policy, "--write-policy"}})
     if (vm.count(option + 2))
-      if (Status st = CheckWritableOutput(path, option); !st.ok()) return Fail(st);
+      BPQL_RETURN_IF_ERROR(CheckWritableOutput(path, option));
   // A Garnet is refused before it is generated when the request as a whole will not fit.
   problem.memory_limit_bytes = request.options().memory_limit_bytes;
   problem.check_request = [&request](int n, int m, int b) { return request.CheckSize(n, m, b); };
   FiniteMdp mdp;
-  if (Status st = LoadProblemMdp(problem, &mdp); !st.ok()) return Fail(st);
+  BPQL_RETURN_IF_ERROR(LoadProblemMdp(problem, &mdp));
   // Refuses oversized requests before building the policy (itself j x m).
-  if (Status st = request.SetMdp(mdp); !st.ok()) return Fail(st);
+  BPQL_RETURN_IF_ERROR(request.SetMdp(mdp));
   const AugmentedSpace& space = request.space();
   request.set_progress(progress == "yes" || (progress == "auto" && space.size() >= 1000000 && ::isatty(2)));
   RowMatrix policy;
-  if (Status st = LoadProblemPolicy(problem, mdp, space, &policy); !st.ok()) return Fail(st);
+  BPQL_RETURN_IF_ERROR(LoadProblemPolicy(problem, mdp, space, &policy));
   if (request.options().weight_kind == WeightKind::kFile) {
     Eigen::VectorXd file_weights;
-    if (Status st = ReadWeightsFile(weights, space.size(), &file_weights); !st.ok()) return Fail(st);
+    BPQL_RETURN_IF_ERROR(ReadWeightsFile(weights, space.size(), &file_weights));
     request.set_file_weights(std::move(file_weights));
   }
-  if (Status st = request.SetPolicy(policy); !st.ok()) return Fail(st);
+  BPQL_RETURN_IF_ERROR(request.SetPolicy(policy));
   VerifyResult result;
-  if (Status st = bpql::RunVerify(request, &result); !st.ok()) return Fail(st);
+  BPQL_RETURN_IF_ERROR(bpql::RunVerify(request, &result));
   // All outputs appear together, or none does (a later one failing removes nothing, and
   // nothing is renamed into place before every one has been written).
   StagedOutputs outputs;
   if (!json_path.empty())
-    if (Status st = StageVerifyResult(&outputs, json_path, mdp, result); !st.ok()) return Fail(st);
+    BPQL_RETURN_IF_ERROR(StageVerifyResult(&outputs, json_path, mdp, result));
   if (!write_mdp.empty())
-    if (Status st = outputs.Stage(write_mdp, MdpToJson(mdp).dump(1) + "\n"); !st.ok()) return Fail(st);
+    BPQL_RETURN_IF_ERROR(outputs.Stage(write_mdp, MdpToJson(mdp).dump(1) + "\n"));
   if (!write_policy.empty())
-    if (Status st = StagePolicyFile(&outputs, write_policy, space, policy); !st.ok()) return Fail(st);
-  if (Status st = outputs.Commit(); !st.ok()) return Fail(st);
+    BPQL_RETURN_IF_ERROR(StagePolicyFile(&outputs, write_policy, space, policy));
+  BPQL_RETURN_IF_ERROR(outputs.Commit());
   if (!quiet) std::fputs(VerifyReport(mdp, result).c_str(), stdout);
-  return kExitOk;
+  return Status::Ok();
 }
+
+}  // namespace
+
+int RunVerify(const std::vector<std::string>& argv) { return ReportFailure("verify", VerifyCommand(argv)); }
 
 }  // namespace bpql::cli

@@ -1,6 +1,7 @@
-// ParseArguments and ParseCommandLine (src/cli/parse_options.cpp): every malformed word is
+// ParseArguments (src/cli/parse_options.cpp): every malformed word is
 // refused as bad input naming the option (or the word), and nothing malformed passes.
 #include "cli/parse_options.hpp"
+#include "cli/commands.hpp"
 
 #include <gtest/gtest.h>
 
@@ -99,28 +100,9 @@ TEST(ParseOptionsTest, StrayWordsAreRefusedNamingThem) {
   po::options_description desc = Describe(v);
   po::variables_map vm;
   ::testing::internal::CaptureStderr();
-  EXPECT_FALSE(ParseCommandLine("test", desc, {"--flag", "x\x1b[2J"}, &vm));
+  EXPECT_EQ(ReportFailure("test", ParseArguments("test", desc, {"--flag", "x\x1b[2J"}, &vm)), 2);
   EXPECT_EQ(::testing::internal::GetCapturedStderr(),
             "bpql test: unexpected argument 'x\\x1b[2J' (bpql test takes options only; --help lists them)\n");
-}
-
-// ParseCommandLine, for the commands that still exit on a bool: the same Status, printed
-// through ReportFailure; nothing printed on success.
-TEST(ParseOptionsTest, ParseCommandLinePrintsParseArgumentsFailure) {
-  Values v;
-  po::options_description desc = Describe(v);
-  po::variables_map ok_map, bad_map;
-  ::testing::internal::CaptureStderr();
-  EXPECT_TRUE(ParseCommandLine("test", desc, {"--count", "3"}, &ok_map));
-  EXPECT_EQ(::testing::internal::GetCapturedStderr(), "");
-  EXPECT_EQ(v.count, 3);
-  Values w;
-  po::options_description desc2 = Describe(w);
-  po::variables_map vm;
-  const Status st = ParseArguments("test", desc2, {"--count", "1x"}, &vm);
-  ::testing::internal::CaptureStderr();
-  EXPECT_FALSE(ParseCommandLine("test", desc, {"--count", "1x"}, &bad_map));
-  EXPECT_EQ(::testing::internal::GetCapturedStderr(), "bpql test: " + st.message() + "\n");
 }
 
 }  // namespace
