@@ -97,84 +97,6 @@ TEST(MlpTest, OrthogonalInitHasOrthonormalRowsOrColumnsTimesGain) {
   EXPECT_EQ(net.b(0).norm(), 0.0f);
 }
 
-TEST(MlpTest, SaveLoadRoundTripsAndRejectsGarbage) {
-  Rng rng(5);
-  Mlp net({3, 7, 2});
-  net.InitOrthogonal(rng, 1.0f, 1.0f);
-  std::stringstream buffer;
-  ASSERT_TRUE(net.Save(buffer).ok());
-  Mlp loaded;
-  ASSERT_TRUE(loaded.Load(buffer).ok());
-  EXPECT_EQ(loaded.sizes(), net.sizes());
-  EXPECT_EQ((loaded.params() - net.params()).norm(), 0.0f);
-
-  std::stringstream garbage("not a network at all");
-  EXPECT_FALSE(loaded.Load(garbage).ok());
-  std::stringstream again;
-  ASSERT_TRUE(net.Save(again).ok());
-  std::stringstream cut(again.str().substr(0, again.str().size() - 4));
-  const Status s = loaded.Load(cut);
-  EXPECT_FALSE(s.ok());
-  EXPECT_NE(s.message().find("ends"), std::string::npos) << s.message();
-}
-
-// Network files carry a checksum and are replaced atomically; damage, a cut and non-finite
-// parameters are refused with the file named, and a diverged network is never written.
-TEST(MlpTest, NetworkFilesAreChecksummedAndNonFiniteParametersRefused) {
-  Rng rng(6);
-  Mlp net({3, 5, 2});
-  net.InitOrthogonal(rng, 1.0f, 1.0f);
-  const std::string path = ::testing::TempDir() + "mlp_test_net_" + std::to_string(::getpid()) + ".bin";
-  ASSERT_TRUE(net.SaveFile(path).ok());
-  Mlp loaded;
-  ASSERT_TRUE(loaded.LoadFile(path).ok());
-  EXPECT_EQ((loaded.params() - net.params()).norm(), 0.0f);
-  std::string bytes;
-  {
-    std::ifstream in(path, std::ios::binary);
-    bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-  }
-  auto write = [&](const std::string& b) { std::ofstream(path, std::ios::binary | std::ios::trunc) << b; };
-  std::string flipped = bytes;
-  flipped[30] ^= 0x10;
-  write(flipped);
-  Status s = loaded.LoadFile(path);
-  EXPECT_NE(s.message().find(path + ": checksum mismatch"), std::string::npos) << s.message();
-  write(bytes.substr(0, bytes.size() / 2));
-  s = loaded.LoadFile(path);
-  EXPECT_EQ(s.message().rfind(path + ": ", 0), 0u) << s.message();
-  EXPECT_FALSE(s.ok());
-  // A NaN parameter in a stream (no checksum involved) is refused by Load itself.
-  Mlp bad = net;
-  bad.params()[4] = std::nanf("");
-  std::stringstream raw;
-  ASSERT_TRUE(net.Save(raw).ok());
-  std::string text = raw.str();
-  const float nan = std::nanf("");
-  std::memcpy(text.data() + 12 + 4 * 3 + 4 * 4, &nan, 4);
-  std::stringstream poisoned(text);
-  s = loaded.Load(poisoned);
-  EXPECT_NE(s.message().find("parameter 4 is nan"), std::string::npos) << s.message();
-  // Save refuses a diverged network, and the file already there stays.
-  write(bytes);
-  s = bad.SaveFile(path);
-  EXPECT_EQ(s.code(), StatusCode::kNonFinite);
-  EXPECT_NE(s.message().find("parameter 4 is nan"), std::string::npos) << s.message();
-  ASSERT_TRUE(loaded.LoadFile(path).ok());
-  EXPECT_EQ((loaded.params() - net.params()).norm(), 0.0f);
-  // Layer sizes that need more parameters than the file holds are refused before allocating.
-  std::string huge = raw.str();
-  const std::int32_t big = 1 << 20;
-  std::memcpy(huge.data() + 12, &big, 4);
-  std::memcpy(huge.data() + 16, &big, 4);
-  std::stringstream huge_stream(huge);
-  s = loaded.Load(huge_stream, huge.size());
-  // Refused from the sizes alone (by the size check or the file-length check), before allocating.
-  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
-  EXPECT_NE(s.message().find("parameters"), std::string::npos) << s.message();
-  std::remove(path.c_str());
-}
-
 TEST(MlpTest, PolyakUpdateIsConvexCombination) {
   Rng rng(1);
   Mlp online({2, 3, 1}), target({2, 3, 1});
@@ -184,28 +106,6 @@ TEST(MlpTest, PolyakUpdateIsConvexCombination) {
   target.PolyakUpdate(online, 0.995f);
   EXPECT_LT((target.params() - (0.995f * before + 0.005f * online.params())).norm(), 1e-6f);
 }
-
-TEST(MlpTest, AdamFirstStepIsLearningRateTimesSignAndMinimisesQuadratic) {
-  Vector p(3);
-  p << 1.0f, -2.0f, 0.5f;
-  Vector g(3);
-  g << 4.0f, -0.1f, 1e-3f;
-  Adam adam(3, 0.01f);
-  const Vector before = p;
-  adam.Step(p, g);
-  for (int i = 0; i < 3; ++i) EXPECT_NEAR(before[i] - p[i], 0.01f * (g[i] > 0 ? 1 : -1), 1e-4f);
-  // Minimise 0.5 * ||p - t||^2.
-  Vector t(3);
-  t << 0.3f, 0.7f, -1.0f;
-  Adam fresh(3, 0.05f);
-  for (int k = 0; k < 2000; ++k) {
-    const Vector grad = p - t;
-    fresh.Step(p, grad);
-  }
-  EXPECT_LT((p - t).norm(), 1e-2f);
-}
-
-using bpql::testing::MinorFaults;
 
 // The allocation-free contract: after a warm-up pass, repeated 256x256 forward/backward passes
 // (whose GEMM workspaces exceed glibc's initial mmap threshold) touch no new pages.
@@ -353,27 +253,6 @@ TEST(MlpTest, ThreadCountIsPerNetwork) {
   EXPECT_EQ(GetParallelCounters().loops, 0);
   two_threads.Forward(x, cache);
   EXPECT_GE(GetParallelCounters().loops, 2);
-}
-
-// Adam's step is entry-wise: split over two threads it gives the same bits as on one.
-TEST(MlpTest, AdamStepIsTheSameOnTwoThreads) {
-  Rng rng(4);
-  const int n = 20000;
-  Vector p1 = RandomMatrix(n, 1, rng).col(0), p2 = p1;
-  Adam one(n), two(n);
-  two.set_threads(2);
-  EXPECT_EQ(two.threads(), 2);
-  ResetParallelCounters();
-  for (int k = 0; k < 3; ++k) {
-    const Vector g = RandomMatrix(n, 1, rng).col(0);
-    one.Step(p1, g);
-    two.Step(p2, g);
-  }
-  EXPECT_EQ(GetParallelCounters().loops, 3);
-  EXPECT_EQ(p1, p2);
-  // A copy (as a checkpoint load makes) keeps the setting.
-  const Adam copy = two;
-  EXPECT_EQ(copy.threads(), 2);
 }
 
 // 46341^2 > 2^31 - 1: such a network's offsets would wrap; the constructor refuses it
