@@ -14,23 +14,12 @@
 #include "test_util.hpp"
 
 #include "bpql/deep/agents/registry.hpp"
+#include "deep/agents/small_config.hpp"
 
 namespace bpql::deep {
 namespace {
 
-AgentConfig SmallConfig(Algorithm algorithm, int obs_dim, int act_dim, int delay) {
-  AgentConfig c;
-  c.algorithm = algorithm;
-  c.obs_dim = obs_dim;
-  c.act_dim = act_dim;
-  c.delay = delay;
-  c.hidden = {32, 32};
-  c.model_hidden = {32, 32};
-  c.batch_size = 64;
-  c.replay_capacity = 5000;
-  c.lr = 1e-3f;
-  return c;
-}
+using testing::SmallConfig;
 
 // A one-step task (every transition terminal) with reward -(a - 0.5)^2 for a unit action a:
 // the soft-optimal policy's mean action tends to 0.5 as the temperature falls.

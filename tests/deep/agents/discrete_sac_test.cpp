@@ -14,25 +14,14 @@
 #include "test_util.hpp"
 
 #include "bpql/deep/agents/registry.hpp"
+#include "deep/agents/small_config.hpp"
 
 namespace bpql::deep {
 namespace {
 
 using bpql::testing::MinorFaults;
 
-AgentConfig SmallConfig(Algorithm algorithm, int obs_dim, int act_dim, int delay) {
-  AgentConfig c;
-  c.algorithm = algorithm;
-  c.obs_dim = obs_dim;
-  c.act_dim = act_dim;
-  c.delay = delay;
-  c.hidden = {32, 32};
-  c.model_hidden = {32, 32};
-  c.batch_size = 64;
-  c.replay_capacity = 5000;
-  c.lr = 1e-3f;
-  return c;
-}
+using testing::SmallConfig;
 
 // A one-step task with 3 actions paying 0, 1 and 0.3 (terminal): discrete SAC's greedy
 // action becomes arm 1, and its Q-values approach the payoffs.

@@ -6,23 +6,12 @@
 #include <gtest/gtest.h>
 
 #include "deep/agents/agent_algorithm.hpp"  // private header (src/deep)
+#include "deep/agents/small_config.hpp"
 
 namespace bpql::deep {
 namespace {
 
-AgentConfig SmallConfig(Algorithm algorithm, int obs_dim, int act_dim, int delay) {
-  AgentConfig c;
-  c.algorithm = algorithm;
-  c.obs_dim = obs_dim;
-  c.act_dim = act_dim;
-  c.delay = delay;
-  c.hidden = {32, 32};
-  c.model_hidden = {32, 32};
-  c.batch_size = 64;
-  c.replay_capacity = 5000;
-  c.lr = 1e-3f;
-  return c;
-}
+using testing::SmallConfig;
 
 TEST(AgentTest, ConfigurationErrorsAreReported) {
   Rng rng(0);

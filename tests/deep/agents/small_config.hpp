@@ -1,0 +1,23 @@
+// The small agent configuration the agent tests share: 32-unit networks, batch 64, a
+// 5000-entry replay memory, learning rate 1e-3 (fast enough to learn a one-step task).
+#pragma once
+
+#include "bpql/deep/agents/agent.hpp"
+
+namespace bpql::deep::testing {
+
+inline AgentConfig SmallConfig(Algorithm algorithm, int obs_dim, int act_dim, int delay) {
+  AgentConfig c;
+  c.algorithm = algorithm;
+  c.obs_dim = obs_dim;
+  c.act_dim = act_dim;
+  c.delay = delay;
+  c.hidden = {32, 32};
+  c.model_hidden = {32, 32};
+  c.batch_size = 64;
+  c.replay_capacity = 5000;
+  c.lr = 1e-3f;
+  return c;
+}
+
+}  // namespace bpql::deep::testing
