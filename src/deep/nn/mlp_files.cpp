@@ -2,6 +2,7 @@
 #include "bpql/deep/nn/mlp.hpp"
 
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <istream>
 #include <ostream>

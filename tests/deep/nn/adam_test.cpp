@@ -48,7 +48,6 @@ TEST(MlpTest, AdamFirstStepIsLearningRateTimesSignAndMinimisesQuadratic) {
   EXPECT_LT((p - t).norm(), 1e-2f);
 }
 
-using bpql::testing::MinorFaults;
 
 // Adam's step is entry-wise: split over two threads it gives the same bits as on one.
 TEST(MlpTest, AdamStepIsTheSameOnTwoThreads) {

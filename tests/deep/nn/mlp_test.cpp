@@ -20,6 +20,8 @@
 namespace bpql::deep {
 namespace {
 
+using bpql::testing::MinorFaults;
+
 Matrix RandomMatrix(int rows, int cols, Rng& rng) {
   Matrix m(rows, cols);
   for (int j = 0; j < cols; ++j)

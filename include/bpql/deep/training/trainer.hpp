@@ -91,9 +91,9 @@ Status Train(const TrainConfig& config, TrainResult* result);
 /// after writing config.json but before its first resume point starts again), then rewrites
 /// eval.csv, losses.csv and config.json atomically back to the resume point (a row cut by
 /// a kill is dropped). A damaged, truncated or non-finite resume file, or missing CSV rows,
-/// is refused with InvalidArgument naming the file. `threads` is the agent's thread count
-/// (AgentConfig::threads; not part of config.json).
-Status ResumeTraining(const std::string& run_dir, long steps, bool progress, TrainResult* result, int threads = 1);
+/// is refused with InvalidArgument naming the file. Runs on one thread (the ResumeOptions
+/// form below takes the thread count, which config.json does not store).
+Status ResumeTraining(const std::string& run_dir, long steps, bool progress, TrainResult* result);
 
 /// What a resumed run takes from its caller rather than from its config.json.
 struct ResumeOptions {
