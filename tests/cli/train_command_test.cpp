@@ -202,10 +202,11 @@ TEST(TrainOptionsCommandTest, HelpListsExactlyTheTablesOptionsWithTheirDefaults)
   const bpql::deep::TrainConfig defaults;
   for (const bpql::deep::TrainOption& o : bpql::deep::TrainOptions()) {
     table.insert(o.name);
-    if (o.show_default && o.form != bpql::deep::OptionForm::kSwitch)
+    if (o.show_default && o.form != bpql::deep::OptionForm::kSwitch) {
       EXPECT_NE(r.output.find(std::string("--") + o.name + " arg (=" + bpql::deep::OptionText(o, defaults) + ")"),
                 std::string::npos)
           << o.name;
+    }
   }
   EXPECT_EQ(listed, table);
   EXPECT_NE(r.output.find("--lr arg (=0.0003)"), std::string::npos) << r.output;
