@@ -29,6 +29,7 @@
 #include "bpql/support/memory.hpp"
 #include "bpql/support/parallel.hpp"
 #include "bpql/verify/verify.hpp"
+#include "bpql/verify/verify_request.hpp"
 
 namespace py = pybind11;
 
@@ -211,14 +212,19 @@ py::object Verify(const FiniteMdp& mdp, const VerifyArguments& args, const py::o
   else if (args.engine == "matrix-free") options.engine = VerifyEngine::kMatrixFree;
   else if (args.engine != "auto")
     throw py::value_error(fmt::format("engine: '{}' is not auto, explicit or matrix-free", args.engine));
-  if (options.engine == VerifyEngine::kMatrixFree && args.delay < 1)
-    throw py::value_error("engine 'matrix-free': needs delay >= 1");
-  ThrowIfError(ValidateVerifyOptions(options));
-  AugmentedSpace space = MakeSpace(mdp.num_states, mdp.num_actions, args.delay);
-  ThrowIfError(EstimateVerifyMemory(mdp, space, ChooseVerifyEngine(space, options)).Check(options.memory_limit_bytes));
-
+  options.weight_source = args.weights_name;  // "array" for an array: the result names its weights so
+  options.weight_kind = args.weights_name == "stationary" ? WeightKind::kStationary
+                        : args.weights_name == "uniform"  ? WeightKind::kUniform
+                                                          : WeightKind::kFile;
+  // The library's one verify request makes every check, as for the CLI: the options now, the
+  // augmented space, engine and memory estimate with the MDP (before the j x m policy is
+  // built), the policy and the weights' count last (bpql/verify/verify_request.hpp).
   auto owner = std::make_unique<PyVerifyResult>();
   owner->mdp = mdp;
+  VerifyRequest request;
+  ThrowIfError(VerifyRequest::Create(std::move(options), &request));
+  ThrowIfError(request.SetMdp(owner->mdp));
+  const AugmentedSpace& space = request.space();
   RowMatrix policy;
   if (args.policy_name == "uniform") {
     policy = UniformPolicy(space);
@@ -233,34 +239,27 @@ py::object Verify(const FiniteMdp& mdp, const VerifyArguments& args, const py::o
                                         space.size(), mdp.num_actions));
     policy = Eigen::Map<const RowMatrix>(given.data(), space.size(), mdp.num_actions);
   }
-  ThrowIfError(ValidatePolicy(policy, space, "policy"));
-  options.weight_source = args.weights_name;
-  if (args.weights_name == "stationary") {
-    options.weight_kind = WeightKind::kStationary;
-  } else if (args.weights_name == "uniform") {
-    options.weight_kind = WeightKind::kUniform;
-  } else {
+  if (args.weights_name == "array") {
+    // The values as ReadWeightsFile checks a weights file's; the count is the request's check.
     auto w = weights_array.cast<py::array_t<double, py::array::c_style | py::array::forcecast>>();
-    if (w.ndim() != 1 || w.size() != space.size())
-      throw py::value_error(fmt::format("weights: expected shape (j,) = ({},)", space.size()));
-    options.weight_kind = WeightKind::kFile;
-    options.weight_source = "array";
-    options.file_weights = Eigen::Map<const Eigen::VectorXd>(w.data(), space.size());
+    if (w.ndim() != 1) throw py::value_error(fmt::format("weights: expected shape (j,) = ({},)", space.size()));
+    Eigen::VectorXd weights = Eigen::Map<const Eigen::VectorXd>(w.data(), w.size());
     double total = 0.0;
-    for (Eigen::Index k = 0; k < options.file_weights.size(); ++k) {
-      const double x = options.file_weights[k];
-      if (!std::isfinite(x) || x < 0)
-        throw py::value_error(fmt::format("weights[{}] = {} is negative or not finite", k, x));
+    for (Eigen::Index k = 0; k < weights.size(); ++k) {
+      const double x = weights[k];
+      if (!std::isfinite(x) || x < 0) throw py::value_error(fmt::format("weights[{}] = {} is negative or not finite", k, x));
       total += x;
     }
     if (std::abs(total - 1.0) > 1e-9) throw py::value_error(fmt::format("weights: sum to {}, not 1", total));
+    request.set_file_weights(std::move(weights));
   }
+  ThrowIfError(request.SetPolicy(policy));
   Status status;
   {
     py::gil_scoped_release release;
     const int previous = ParallelThreads();
     if (args.threads > 0) SetParallelThreads(args.threads);
-    status = RunVerify(owner->mdp, policy, options, &owner->result);
+    status = RunVerify(request, &owner->result);
     if (args.threads > 0) SetParallelThreads(previous);
   }
   ThrowIfError(status);

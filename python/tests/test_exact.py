@@ -244,6 +244,8 @@ def test_bad_requests_raise_value_error():
         bpql.verify(mdp, 1, policy=bad)
     with pytest.raises(ValueError, match="weights\\[1\\]"):
         bpql.verify(mdp, 1, weights=np.array([0.5, -0.5, 0.5, 0.5]))
+    with pytest.raises(ValueError, match="3 weights for 4 augmented states"):
+        bpql.verify(mdp, 1, weights=np.full(3, 1.0 / 3))
     with pytest.raises(ValueError, match="engine"):
         bpql.verify(mdp, 1, engine="quantum")
     with pytest.raises(ValueError, match="matrix-free"):
