@@ -441,6 +441,10 @@ class DelayedEnv:
     action_delay = property(lambda self: self._task.action_delay, doc="action delay d_a")
     delay = property(lambda self: self._task.delay, doc="total delay d = d_o + d_a")
     max_episode_steps = property(lambda self: self._task.max_episode_steps, doc="the task's time limit")
+    true_return = property(lambda self: self._task.true_return,
+                           doc="the true task's return in this episode so far (the blind start's rewards included): "
+                               "what the trainer's evaluations report, where the rewards step() returns arrive d "
+                               "steps late")
 
     def reset(self, seed=None, options=None):
         """Starts an episode; with ``seed=None`` the next seed after the last one given."""
@@ -471,3 +475,8 @@ def make(name, obs_delay=0, action_delay=0, actuator_noise=0.0, model=None):
     if not getattr(_bpql, "has_deep", False):
         raise RuntimeError("bpql was built without the deep side (BPQL_DEEP=OFF)")
     return DelayedEnv(name, obs_delay, action_delay, actuator_noise, model)
+
+
+if getattr(_bpql, "has_deep", False):
+    from ._training import train, resume, load_agent, TrainedAgent, TrainResult  # noqa: E402
+    __all__ += ["train", "resume", "load_agent", "TrainedAgent", "TrainResult"]

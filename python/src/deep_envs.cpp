@@ -14,17 +14,14 @@
 
 #include "bpql/deep/agents/delayed_environment.hpp"
 #include "bpql/deep/envs/env.hpp"
+#include "errors.hpp"
 
 namespace py = pybind11;
 
 namespace bpql::deep::python {
 namespace {
 
-void ThrowIfError(const Status& status) {
-  if (status.ok()) return;
-  if (status.code() == StatusCode::kInvalidArgument) throw py::value_error(status.message());
-  throw std::runtime_error(status.message());
-}
+using bpql::python::ThrowIfError;
 
 /// A task seen through constant delays d_o and d_a (both 0: the task itself). After reset it
 /// keeps the agent's augmented state s̄ = (y_{j-d}, c_{j-d}, ..., c_{j-1}): the latest
@@ -48,6 +45,7 @@ class DelayedTask {
   int delay() const { return delayed_->delay(); }
   int observation_delay() const { return delayed_->observation_delay(); }
   int action_delay() const { return delayed_->action_delay(); }
+  double true_return() const { return delayed_->true_return(); }
 
   py::array_t<double> Reset(std::uint64_t seed) {
     const double* y0 = nullptr;
@@ -142,6 +140,7 @@ void BindDeep(py::module_& m) {
       .def_property_readonly("delay", &DelayedTask::delay)
       .def_property_readonly("obs_delay", &DelayedTask::observation_delay)
       .def_property_readonly("action_delay", &DelayedTask::action_delay)
+      .def_property_readonly("true_return", &DelayedTask::true_return)
       .def("reset", &DelayedTask::Reset, py::arg("seed"))
       .def("step", &DelayedTask::Step, py::arg("action"))
       .def("augmented_state", &DelayedTask::AugmentedState);

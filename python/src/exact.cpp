@@ -30,25 +30,12 @@
 #include "bpql/support/parallel.hpp"
 #include "bpql/verify/verify.hpp"
 #include "bpql/verify/verify_request.hpp"
+#include "errors.hpp"
 
 namespace py = pybind11;
 
 namespace bpql::python {
 namespace {
-
-/// Raises the Python exception that matches `status` (nothing when it is ok).
-void ThrowIfError(const Status& status) {
-  if (status.ok()) return;
-  switch (status.code()) {
-    case StatusCode::kInvalidArgument:
-      throw py::value_error(status.message());
-    case StatusCode::kResourceExhausted:
-      PyErr_SetString(PyExc_MemoryError, status.message().c_str());
-      throw py::error_already_set();
-    default:
-      throw std::runtime_error(status.message());
-  }
-}
 
 /// A read-only numpy view of `data` (rows x cols, strides in bytes) kept alive by `owner`.
 py::array_t<double> View(const double* data, std::vector<py::ssize_t> shape, std::vector<py::ssize_t> strides,

@@ -1,5 +1,5 @@
 // The module bpql._bpql: the exact side (exact.cpp) and, where the deep side is built, its
-// environments (deep_envs.cpp). The package's public names are in python/bpql/__init__.py.
+// environments (deep_envs.cpp) and training (deep_train.cpp). The package's public names are in python/bpql/__init__.py.
 #include <pybind11/pybind11.h>
 
 namespace py = pybind11;
@@ -10,6 +10,7 @@ void BindExact(py::module_& m);
 #if BPQL_DEEP
 namespace bpql::deep::python {
 void BindDeep(py::module_& m);
+void BindTraining(py::module_& m);
 }
 #endif
 
@@ -18,6 +19,7 @@ PYBIND11_MODULE(_bpql, m) {
   bpql::python::BindExact(m);
 #if BPQL_DEEP
   bpql::deep::python::BindDeep(m);
+  bpql::deep::python::BindTraining(m);
   m.attr("has_deep") = true;
 #else
   m.attr("has_deep") = false;

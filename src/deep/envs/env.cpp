@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
+#include <mutex>
 #include <numbers>
 
 #include "bpql/deep/envs/mujoco_env.hpp"
@@ -111,10 +113,68 @@ StepResult ActuatorNoise::Step(const double* action, double* obs) {
   return inner_->Step(noisy_.data(), obs);
 }
 
-std::vector<std::string> EnvironmentNames() {
+namespace {
+
+std::vector<std::string> BuiltInEnvironmentNames() {
   std::vector<std::string> names = {"pendulum", "mountaincar", "cartpole"};
   for (const std::string& n : MujocoTaskNames()) names.push_back(n);
   return names;
+}
+
+// The registered tasks. A function-local static: registration may happen during static
+// initialisation of another translation unit.
+struct EnvironmentRegistry {
+  std::mutex mutex;
+  std::map<std::string, EnvironmentFactory> factories;
+};
+EnvironmentRegistry& Registry() {
+  static EnvironmentRegistry registry;
+  return registry;
+}
+
+EnvironmentFactory FindRegistered(const std::string& name) {
+  EnvironmentRegistry& r = Registry();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  auto it = r.factories.find(name);
+  return it == r.factories.end() ? EnvironmentFactory() : it->second;
+}
+
+}  // namespace
+
+std::vector<std::string> EnvironmentNames() {
+  std::vector<std::string> names = BuiltInEnvironmentNames();
+  EnvironmentRegistry& r = Registry();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  for (const auto& [name, factory] : r.factories) names.push_back(name);
+  return names;
+}
+
+Status RegisterEnvironment(const std::string& name, EnvironmentFactory factory) {
+  const bool printable = !name.empty() && name.size() <= 100 && std::all_of(name.begin(), name.end(), [](char c) {
+    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '.' || c == '_' ||
+           c == ':' || c == '-';
+  });
+  if (!printable)
+    return Status::InvalidArgument("an environment's name is 1 to 100 letters, digits and \"._:-\"; '" +
+                                   name.substr(0, 100) + "' is not");
+  const std::vector<std::string> built_in = BuiltInEnvironmentNames();
+  if (std::find(built_in.begin(), built_in.end(), name) != built_in.end())
+    return Status::InvalidArgument("'" + name + "' is a built-in environment; a registered one needs another name");
+  if (!factory) return Status::InvalidArgument("the factory of environment '" + name + "' is empty");
+  EnvironmentRegistry& r = Registry();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  r.factories[name] = std::move(factory);
+  return Status::Ok();
+}
+
+void UnregisterEnvironment(const std::string& name) {
+  EnvironmentFactory removed;  // destroyed after the lock is released: it may take other locks
+  EnvironmentRegistry& r = Registry();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  auto it = r.factories.find(name);
+  if (it == r.factories.end()) return;
+  removed = std::move(it->second);
+  r.factories.erase(it);
 }
 
 Status MakeEnvironment(const std::string& name, double actuator_noise, std::uint64_t noise_seed,
@@ -139,6 +199,9 @@ Status MakeEnvironment(const std::string& name, const std::string& model_file, d
     std::unique_ptr<MujocoEnvironment> m;
     BPQL_RETURN_IF_ERROR(MujocoEnvironment::Create(task, model_file, &m));
     made = std::move(m);
+  } else if (EnvironmentFactory factory = FindRegistered(name)) {
+    BPQL_RETURN_IF_ERROR(factory(&made));
+    if (made == nullptr) return Status::InvalidArgument("the factory of environment '" + name + "' made nothing");
   } else {
     std::string all;
     for (const std::string& n : EnvironmentNames()) all += (all.empty() ? "" : ", ") + n;

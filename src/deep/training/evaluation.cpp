@@ -18,7 +18,10 @@ ActionCodec::ActionCodec(const Environment& env)
     : discrete_(env.discrete()),
       width_(env.discrete() ? env.num_actions() : env.action_dim()),
       scaling_(ActionScaling::FromBounds(env.action_low(), env.action_high())),
-      noop_(env.NoOpAction()) {}
+      low_(env.action_low()),
+      high_(env.action_high()),
+      noop_(env.NoOpAction()),
+      clipped_(low_.size()) {}
 
 void ActionCodec::ToEnv(const float* agent, double* env) const {
   if (!discrete_) {
@@ -29,6 +32,21 @@ void ActionCodec::ToEnv(const float* agent, double* env) const {
   for (int i = 1; i < width_; ++i)
     if (agent[i] > agent[best]) best = i;
   env[0] = best;
+}
+
+Status ActionCodec::FromEnv(const double* env, float* agent) const {
+  if (!discrete_) {
+    for (int i = 0; i < width_; ++i) {
+      if (!std::isfinite(env[i])) return Status::InvalidArgument(fmt::format("action component {} is {}", i, env[i]));
+      clipped_[i] = std::clamp(env[i], low_[i], high_[i]);
+    }
+    scaling_.ToUnit(clipped_.data(), agent);
+    return Status::Ok();
+  }
+  if (!(env[0] >= 0 && env[0] < width_ && env[0] == static_cast<double>(static_cast<int>(env[0]))))
+    return Status::InvalidArgument(fmt::format("action {} is not one of 0..{}", env[0], width_ - 1));
+  for (int i = 0; i < width_; ++i) agent[i] = i == static_cast<int>(env[0]) ? 1.0f : 0.0f;
+  return Status::Ok();
 }
 
 void ActionCodec::NoOp(float* agent) const {
@@ -46,6 +64,16 @@ void ActionCodec::Random(Rng& rng, float* agent) const {
   }
   const int pick = static_cast<int>(rng.UniformInt(static_cast<std::uint64_t>(width_)));
   for (int i = 0; i < width_; ++i) agent[i] = i == pick ? 1.0f : 0.0f;
+}
+
+AgentConfig AgentConfigFor(const TrainConfig& config, const Environment& env, const ActionCodec& codec) {
+  AgentConfig ac = config.agent;
+  ac.obs_dim = env.observation_dim();
+  ac.act_dim = codec.width();
+  ac.delay = config.obs_delay + config.action_delay;
+  ac.discrete = codec.discrete();
+  ac.log_scale_sum = codec.log_scale_sum();
+  return ac;
 }
 
 std::uint64_t EpisodeSeed(std::uint64_t seed, long episode) { return seed * 1000003ULL + static_cast<std::uint64_t>(episode); }
@@ -70,6 +98,10 @@ void EpisodeStarter::Start(std::uint64_t seed, DelayedEnvironment& delayed, Temp
     codec_.ToEnv(a, env_.data() + k * env_dim_);
   }
   buffer.ResetWithStartActions(delayed.Reset(seed, env_.data()), agent_.data());
+}
+
+std::uint64_t EvaluationEpisodeSeed(const TrainConfig& config, long episode) {
+  return EpisodeSeed(config.seed + kEvalSeedOffset, episode);
 }
 
 EvalPoint Summarise(long step, const std::vector<double>& returns) {
@@ -99,7 +131,7 @@ Status RunEvaluation(const TrainConfig& config, long step, const ActionChooser& 
   EpisodeStarter starter(codec, d, env->action_dim(), config.random_start_actions);
   std::vector<double> returns;
   for (int e = 0; e < config.eval_episodes; ++e) {
-    starter.Start(EpisodeSeed(config.seed + kEvalSeedOffset, e), delayed, buffer, noop.data());
+    starter.Start(EvaluationEpisodeSeed(config, e), delayed, buffer, noop.data());
     DelayedFeedback f;
     do {
       choose(buffer, action.data());

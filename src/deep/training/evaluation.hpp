@@ -29,6 +29,11 @@ class ActionCodec {
   /// Unit coordinates to the environment's bounds; a one-hot (or logit) vector to the index
   /// of its largest entry.
   void ToEnv(const float* agent, double* env) const;
+  /// The environment's action `env` (its action_dim values) as an agent action vector:
+  /// unit coordinates of the action clipped to the bounds (the task clips what it is given),
+  /// or the one-hot vector of an index. InvalidArgument naming the component when a value
+  /// is not finite or is not an index.
+  [[nodiscard]] Status FromEnv(const double* env, float* agent) const;
   /// The environment's no-op action as an agent action vector.
   void NoOp(float* agent) const;
   /// A uniformly random agent action vector (a uniform index, one-hot, when discrete).
@@ -38,8 +43,13 @@ class ActionCodec {
   bool discrete_;
   int width_;
   ActionScaling scaling_;
-  std::vector<double> noop_;
+  std::vector<double> low_, high_, noop_;
+  mutable std::vector<double> clipped_;
 };
+
+/// The agent's configuration for `config` on its task `env` (read through `codec`): the
+/// hyperparameters of config.agent with the dimensions, delay and action scaling filled in.
+AgentConfig AgentConfigFor(const TrainConfig& config, const Environment& env, const ActionCodec& codec);
 
 /// The seed of episode `episode` of a run seeded with `seed`.
 std::uint64_t EpisodeSeed(std::uint64_t seed, long episode);
@@ -61,6 +71,10 @@ class EpisodeStarter {
   std::vector<float> agent_;
   std::vector<double> env_;
 };
+
+/// The seed of evaluation episode `episode` (0, 1, ...) of the run `config`: the same for
+/// every evaluation of the run.
+std::uint64_t EvaluationEpisodeSeed(const TrainConfig& config, long episode);
 
 /// Mean, population standard deviation, minimum and maximum of `returns` (not empty).
 EvalPoint Summarise(long step, const std::vector<double>& returns);

@@ -46,12 +46,7 @@ Status SetUpTraining(const TrainConfig& config, TrainingTask* task, LoopState* s
   task->obs_dim = task->env->observation_dim();
   task->a_dim = task->codec->width();
   task->d = task->delayed->delay();
-  AgentConfig ac = config.agent;
-  ac.obs_dim = task->obs_dim;
-  ac.act_dim = task->a_dim;
-  ac.delay = task->d;
-  ac.discrete = task->codec->discrete();
-  ac.log_scale_sum = task->codec->log_scale_sum();
+  const AgentConfig ac = AgentConfigFor(config, *task->env, *task->codec);
   Rng init_rng(config.seed);
   BPQL_RETURN_IF_ERROR(MakeAgent(ac, init_rng, &task->agent));
   *state = LoopState();

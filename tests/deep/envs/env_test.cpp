@@ -158,5 +158,58 @@ TEST(EnvTest, ActuatorNoiseChangesOutcomesReproducibly) {
   EXPECT_NE(unknown.message().find("hopper"), std::string::npos);
 }
 
+
+// A registered task is built by MakeEnvironment like a built-in one, a fresh instance per
+// call; names are checked; unregistering removes it.
+TEST(EnvTest, RegisteredEnvironmentIsBuiltByNameUntilUnregistered) {
+  int made = 0;
+  ASSERT_TRUE(RegisterEnvironment("test:my-pendulum", [&made](std::unique_ptr<Environment>* env) {
+                ++made;
+                *env = std::make_unique<Pendulum>();
+                return Status::Ok();
+              }).ok());
+  const std::vector<std::string> names = EnvironmentNames();
+  EXPECT_NE(std::find(names.begin(), names.end(), "test:my-pendulum"), names.end());
+  std::unique_ptr<Environment> a, b;
+  ASSERT_TRUE(MakeEnvironment("test:my-pendulum", 0.0, 0, &a).ok());
+  ASSERT_TRUE(MakeEnvironment("test:my-pendulum", 0.3, 1, &b).ok());
+  EXPECT_EQ(made, 2);
+  EXPECT_NE(a.get(), b.get());
+  EXPECT_NE(dynamic_cast<ActuatorNoise*>(b.get()), nullptr);  // the noise applies to it as to a built-in task
+  // It behaves as the task its factory makes.
+  Pendulum reference;
+  double x[3], y[3];
+  a->Reset(7, x);
+  reference.Reset(7, y);
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(x[i], y[i]);
+
+  // A factory's error is MakeEnvironment's.
+  ASSERT_TRUE(RegisterEnvironment("test:broken", [](std::unique_ptr<Environment>*) {
+                return Status::InvalidArgument("broken on purpose");
+              }).ok());
+  std::unique_ptr<Environment> c;
+  Status s = MakeEnvironment("test:broken", 0.0, 0, &c);
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(s.message(), "broken on purpose");
+  UnregisterEnvironment("test:broken");
+
+  UnregisterEnvironment("test:my-pendulum");
+  s = MakeEnvironment("test:my-pendulum", 0.0, 0, &c);
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("unknown environment 'test:my-pendulum'"), std::string::npos) << s.message();
+  UnregisterEnvironment("test:my-pendulum");  // nothing registered: nothing happens
+
+  auto factory = [](std::unique_ptr<Environment>* env) {
+    *env = std::make_unique<CartPole>();
+    return Status::Ok();
+  };
+  for (const char* bad : {"", "pendulum", "HalfCheetah", "has space", "semi;colon", "quote'"}) {
+    s = RegisterEnvironment(bad, factory);
+    EXPECT_EQ(s.code(), StatusCode::kInvalidArgument) << bad;
+  }
+  EXPECT_EQ(RegisterEnvironment(std::string(101, 'x'), factory).code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(RegisterEnvironment("test:empty", EnvironmentFactory()).code(), StatusCode::kInvalidArgument);
+}
+
 }  // namespace
 }  // namespace bpql::deep

@@ -8,6 +8,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -158,11 +159,28 @@ class ActuatorNoise final : public Environment {
   std::vector<double> noisy_;
 };
 
-/// Names accepted by MakeEnvironment.
+/// Names accepted by MakeEnvironment: the built-in tasks, then the registered ones (sorted).
 std::vector<std::string> EnvironmentNames();
 
-/// Builds the task called `name` ("pendulum", "mountaincar", "cartpole", or a MuJoCo task:
-/// "InvertedPendulum", "HalfCheetah", "Hopper", "Walker2d", "Swimmer", "Reacher"), wrapped in
+/// Makes a fresh instance of a task that is not built in (RegisterEnvironment).
+using EnvironmentFactory = std::function<Status(std::unique_ptr<Environment>* env)>;
+
+/// Registers `factory` as the maker of the task called `name`, so that MakeEnvironment, and
+/// with it Train, ResumeTraining and the evaluations, builds it like a built-in task (each
+/// call a fresh instance: a run makes one for validation, one for training and one per
+/// evaluation). This is how the Python package trains on a Python environment. `name` is 1 to
+/// 100 characters of letters, digits and "._:-", and not a built-in name; registering a name
+/// again replaces its factory. Thread-safe; the factory runs on the thread that calls
+/// MakeEnvironment, outside the registry's lock. InvalidArgument naming the name otherwise.
+[[nodiscard]] Status RegisterEnvironment(const std::string& name, EnvironmentFactory factory);
+
+/// Removes the registration of `name` (nothing when there is none). Runs already holding
+/// an instance keep it.
+void UnregisterEnvironment(const std::string& name);
+
+/// Builds the task called `name` ("pendulum", "mountaincar", "cartpole", a MuJoCo task:
+/// "InvertedPendulum", "HalfCheetah", "Hopper", "Walker2d", "Swimmer", "Reacher", or a
+/// registered one: RegisterEnvironment), wrapped in
 /// ActuatorNoise when actuator_noise > 0 (continuous tasks only). Fails with a message
 /// naming the task when it is unknown or the noise does not apply.
 Status MakeEnvironment(const std::string& name, double actuator_noise, std::uint64_t noise_seed,

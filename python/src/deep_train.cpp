@@ -1,0 +1,504 @@
+// Training from Python (part of bpql._bpql): a Python object with Gymnasium's reset/step API as
+// a task of the C++ trainer, the trainer's settings from keyword arguments, and a trained agent
+// read back from its run folder. The trainer runs with the GIL released; a Python task takes
+// the GIL for each of its calls (reset, step, and the copies a run makes), so other Python
+// threads run while the networks learn.
+//
+// A Python task is registered under a name for the length of one call (RegisterEnvironment),
+// so that the trainer builds it wherever it builds a built-in task: once to validate the
+// settings, once to train, once per evaluation. An exception raised by the user's reset or
+// step ends the episode, stops the run through the task's Health() and is raised again,
+// unchanged (its type and traceback), when the trainer returns: KeyboardInterrupt included.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <cmath>
+#include <exception>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <type_traits>
+#include <variant>
+#include <vector>
+
+#include <fmt/format.h>
+
+#include "bpql/deep/envs/env.hpp"
+#include "bpql/deep/training/run_files.hpp"
+#include "bpql/deep/training/train_options.hpp"
+#include "bpql/deep/training/trained_agent.hpp"
+#include "bpql/deep/training/trainer.hpp"
+#include "errors.hpp"
+
+namespace py = pybind11;
+
+namespace bpql::deep::python {
+namespace {
+
+using bpql::python::ThrowIfError;
+
+/// The spaces and time limit of a Python task, read by the Python layer (bpql._python_task_spec).
+struct PythonTaskSpec {
+  std::string name;
+  int observation_dim = 0;
+  std::vector<py::ssize_t> action_shape;  // the Box's shape; empty for a discrete task
+  int action_dim = 1;
+  bool discrete = false;
+  int num_actions = 0;
+  std::vector<double> low, high, noop;
+  int max_episode_steps = 0;
+};
+
+/// The first exception a Python task raised during one run, to be raised again after it.
+struct PythonFailure {
+  std::mutex mutex;
+  std::exception_ptr exception;
+  void Record(std::exception_ptr e) {
+    std::lock_guard<std::mutex> lock(mutex);
+    if (!exception) exception = std::move(e);
+  }
+};
+
+/// A Python object with reset(seed=...) -> (obs, info) and step(action) -> (obs, reward,
+/// terminated, truncated, info) as an Environment. Observations are flattened to
+/// observation_dim doubles; episodes are truncated at the spec's time limit (as Gymnasium's
+/// TimeLimit does) unless the task ends them earlier.
+class PythonEnvironment final : public Environment {
+ public:
+  PythonEnvironment(py::object task, std::shared_ptr<const PythonTaskSpec> spec, std::shared_ptr<PythonFailure> failure)
+      : task_(std::move(task)), spec_(std::move(spec)), failure_(std::move(failure)) {}
+  ~PythonEnvironment() override {
+    py::gil_scoped_acquire gil;
+    try {
+      if (py::hasattr(task_, "close")) task_.attr("close")();
+    } catch (py::error_already_set&) {
+      // A copy's close() failing changes nothing of the run.
+    }
+    task_ = py::object();
+  }
+
+  std::string name() const override { return spec_->name; }
+  int observation_dim() const override { return spec_->observation_dim; }
+  int action_dim() const override { return spec_->action_dim; }
+  bool discrete() const override { return spec_->discrete; }
+  int num_actions() const override { return spec_->num_actions; }
+  const std::vector<double>& action_low() const override { return spec_->low; }
+  const std::vector<double>& action_high() const override { return spec_->high; }
+  std::vector<double> NoOpAction() const override { return spec_->noop; }
+  int max_episode_steps() const override { return spec_->max_episode_steps; }
+
+  void Reset(std::uint64_t seed, double* obs) override {
+    steps_ = 0;
+    std::fill(obs, obs + spec_->observation_dim, 0.0);
+    if (!problem_.empty()) return;
+    py::gil_scoped_acquire gil;
+    try {
+      py::object out = task_.attr("reset")(py::arg("seed") = py::int_(seed));
+      if (!py::isinstance<py::tuple>(out) || py::len(out) != 2) {
+        Fail("reset() must return (observation, info)");
+        return;
+      }
+      ReadObservation(py::reinterpret_borrow<py::tuple>(out)[0], "reset()", obs);
+    } catch (py::error_already_set& e) {
+      Raised(e, "reset()");
+    }
+  }
+
+  StepResult Step(const double* action, double* obs) override {
+    if (!problem_.empty()) return {0.0, true, false};  // a failed task ends every episode at once
+    ++steps_;
+    py::gil_scoped_acquire gil;
+    try {
+      py::object a;
+      if (spec_->discrete) {
+        a = py::int_(static_cast<long>(action[0]));
+      } else {
+        py::array_t<double> box(spec_->action_shape);
+        std::copy(action, action + spec_->action_dim, box.mutable_data());
+        a = std::move(box);
+      }
+      py::object out = task_.attr("step")(a);
+      if (!py::isinstance<py::tuple>(out) || py::len(out) != 5) {
+        Fail(fmt::format("step() returned {}; Gymnasium's API returns (observation, reward, terminated, truncated, info)",
+                         py::isinstance<py::tuple>(out) ? fmt::format("{} values", py::len(out)) : std::string("no tuple")));
+        return {0.0, true, false};
+      }
+      py::tuple t = py::reinterpret_borrow<py::tuple>(out);
+      if (!ReadObservation(t[0], "step()", obs)) return {0.0, true, false};
+      StepResult r;
+      r.reward = t[1].cast<double>();
+      if (!std::isfinite(r.reward)) {
+        Fail(fmt::format("step() returned the reward {} at episode step {}", r.reward, steps_), true);
+        return {0.0, true, false};
+      }
+      r.terminated = py::bool_(t[2]);
+      r.truncated = py::bool_(t[3]) || steps_ >= spec_->max_episode_steps;
+      return r;
+    } catch (py::error_already_set& e) {
+      Raised(e, "step()");
+    } catch (py::cast_error& e) {
+      Fail(fmt::format("step() returned a value that is not a number: {}", e.what()));
+    }
+    return {0.0, true, false};
+  }
+
+  Status Health() const override {
+    if (problem_.empty()) return Status::Ok();
+    const std::string message = fmt::format("Python environment '{}': {}", spec_->name, problem_);
+    return non_finite_ ? Status::NonFinite(message) : Status::InvalidArgument(message);
+  }
+
+ private:
+  // Copies a returned observation into obs; false (and the task failed) when it is not
+  // observation_dim finite numbers.
+  bool ReadObservation(const py::handle& value, const char* where, double* obs) {
+    auto array = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(value);
+    if (!array) {
+      PyErr_Clear();
+      Fail(fmt::format("{} returned an observation that is not an array of numbers", where));
+      return false;
+    }
+    if (array.size() != spec_->observation_dim) {
+      Fail(fmt::format("{} returned an observation of {} values; its observation space has {}", where, array.size(),
+                       spec_->observation_dim));
+      return false;
+    }
+    const double* p = array.data();
+    for (int i = 0; i < spec_->observation_dim; ++i) {
+      if (!std::isfinite(p[i])) {
+        Fail(fmt::format("{} returned observation entry {} = {} at episode step {}", where, i, p[i], steps_), true);
+        return false;
+      }
+      obs[i] = p[i];
+    }
+    return true;
+  }
+  void Fail(std::string problem, bool non_finite = false) {
+    problem_ = std::move(problem);
+    non_finite_ = non_finite;
+  }
+  void Raised(py::error_already_set& e, const char* where) {
+    Fail(fmt::format("{} raised {}", where, e.what()));
+    failure_->Record(std::current_exception());
+  }
+
+  py::object task_;
+  std::shared_ptr<const PythonTaskSpec> spec_;
+  std::shared_ptr<PythonFailure> failure_;
+  std::string problem_;
+  bool non_finite_ = false;
+  int steps_ = 0;
+};
+
+/// Registers a Python task for the lifetime of this object (one call of train or load_agent).
+class PythonTaskRegistration {
+ public:
+  PythonTaskRegistration(py::object factory, const PythonTaskSpec& spec)
+      : spec_(std::make_shared<PythonTaskSpec>(spec)), failure_(std::make_shared<PythonFailure>()) {
+    // The registry may drop its copy of the factory on a thread without the GIL: the Python
+    // callable is released with the GIL taken.
+    std::shared_ptr<py::object> callable(new py::object(std::move(factory)), [](py::object* o) {
+      py::gil_scoped_acquire gil;
+      delete o;
+    });
+    auto spec_ptr = spec_;
+    auto failure = failure_;
+    ThrowIfError(RegisterEnvironment(spec_->name, [callable, spec_ptr, failure](std::unique_ptr<Environment>* env) {
+      py::gil_scoped_acquire gil;
+      try {
+        py::object task = (*callable)();
+        *env = std::make_unique<PythonEnvironment>(std::move(task), spec_ptr, failure);
+        return Status::Ok();
+      } catch (py::error_already_set& e) {
+        failure->Record(std::current_exception());
+        return Status::InvalidArgument(fmt::format("Python environment '{}': making a copy raised {}", spec_ptr->name, e.what()));
+      }
+    }));
+  }
+  ~PythonTaskRegistration() { UnregisterEnvironment(spec_->name); }
+
+  /// Raises again the first exception the task raised, if any.
+  void RaiseIfFailed() {
+    std::exception_ptr e;
+    {
+      std::lock_guard<std::mutex> lock(failure_->mutex);
+      e = failure_->exception;
+      failure_->exception = nullptr;
+    }
+    if (e) std::rethrow_exception(e);
+  }
+
+ private:
+  std::shared_ptr<PythonTaskSpec> spec_;
+  std::shared_ptr<PythonFailure> failure_;
+};
+
+// A Python integer or an integral float (1e6) as an integer of type T, or TypeError/ValueError.
+template <typename T>
+T IntegerSetting(const std::string& key, const py::handle& value) {
+  if (py::isinstance<py::bool_>(value)) throw py::type_error(fmt::format("{}: expected an integer, got a bool", key));
+  long double v = 0;
+  if (py::isinstance<py::int_>(value)) {
+    try {
+      v = static_cast<long double>(value.cast<long long>());
+    } catch (py::cast_error&) {
+      throw py::value_error(fmt::format("{}: {} does not fit", key, py::str(value).cast<std::string>()));
+    }
+  } else if (py::isinstance<py::float_>(value)) {
+    const double d = value.cast<double>();
+    if (!(std::isfinite(d) && d == std::floor(d)))
+      throw py::value_error(fmt::format("{}: {} is not an integer", key, d));
+    v = d;
+  } else {
+    throw py::type_error(fmt::format("{}: expected an integer, got {}", key, py::str(value.get_type()).cast<std::string>()));
+  }
+  if (v < static_cast<long double>(std::numeric_limits<T>::lowest()) || v > static_cast<long double>(std::numeric_limits<T>::max()))
+    throw py::value_error(fmt::format("{}: {} is out of range", key, py::str(value).cast<std::string>()));
+  return static_cast<T>(v);
+}
+
+/// Sets the settings `settings` (bpql train's option names with "_" for "-") in `config`;
+/// the values are checked afterwards by ValidateTrainConfig, as the CLI's are.
+void ApplySettings(const py::dict& settings, TrainConfig* config) {
+  for (const auto& [k, value] : settings) {
+    const std::string key = py::str(k).cast<std::string>();
+    std::string name = key;
+    std::replace(name.begin(), name.end(), '_', '-');
+    const TrainOption* option = FindTrainOption(name);
+    if (option == nullptr || name == "env" || name == "out") {
+      std::string known;
+      for (const TrainOption& o : TrainOptions()) {
+        std::string n = o.name;
+        if (n == "env" || n == "out" || n == "quiet") continue;
+        std::replace(n.begin(), n.end(), '-', '_');
+        known += (known.empty() ? "" : ", ") + n;
+      }
+      throw py::type_error(fmt::format("unknown setting '{}' (the settings are bpql train's options: {})", key, known));
+    }
+    switch (option->form) {
+      case OptionForm::kSwitch:
+        std::visit(
+            [&](auto field) {
+              if constexpr (std::is_same_v<std::decay_t<decltype(field(*config))>, bool>)
+                field(*config) = py::bool_(py::reinterpret_borrow<py::object>(value)) ? option->switch_value : !option->switch_value;
+            },
+            option->field);
+        break;
+      case OptionForm::kInteger:
+      case OptionForm::kByteSize:
+        std::visit(
+            [&](auto field) {
+              using T = std::decay_t<decltype(field(*config))>;
+              if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) field(*config) = IntegerSetting<T>(key, value);
+            },
+            option->field);
+        break;
+      case OptionForm::kReal:
+        if (!py::isinstance<py::int_>(value) && !py::isinstance<py::float_>(value))
+          throw py::type_error(fmt::format("{}: expected a number", key));
+        std::visit(
+            [&](auto field) {
+              using T = std::decay_t<decltype(field(*config))>;
+              if constexpr (std::is_floating_point_v<T>) field(*config) = static_cast<T>(value.cast<double>());
+            },
+            option->field);
+        break;
+      case OptionForm::kText:
+        std::visit(
+            [&](auto field) {
+              if constexpr (std::is_same_v<std::decay_t<decltype(field(*config))>, std::string>)
+                field(*config) = py::str(value).cast<std::string>();
+            },
+            option->field);
+        break;
+      case OptionForm::kSizes: {
+        std::string text;
+        if (py::isinstance<py::str>(value)) {
+          text = value.cast<std::string>();
+        } else {
+          for (const auto& size : value) {
+            if (!text.empty()) text += ',';
+            text += std::to_string(IntegerSetting<long>(key, size));
+          }
+        }
+        ThrowIfError(ParseOptionText(*option, text, config));
+        break;
+      }
+      case OptionForm::kWord:
+      case OptionForm::kAlgorithm:
+        ThrowIfError(ParseOptionText(*option, py::str(value).cast<std::string>(), config));
+        break;
+    }
+  }
+}
+
+py::dict EvalPointDict(const EvalPoint& p) {
+  py::dict d;
+  d["step"] = p.step;
+  d["mean"] = p.mean;
+  d["std"] = p.std;
+  d["min"] = p.min;
+  d["max"] = p.max;
+  return d;
+}
+
+py::dict ResultDict(const TrainResult& r) {
+  py::array_t<double> evals({static_cast<py::ssize_t>(r.evals.size()), py::ssize_t{5}});
+  auto e = evals.mutable_unchecked<2>();
+  for (std::size_t i = 0; i < r.evals.size(); ++i) {
+    const EvalPoint& p = r.evals[i];
+    const double row[5] = {static_cast<double>(p.step), p.mean, p.std, p.min, p.max};
+    for (int k = 0; k < 5; ++k) e(static_cast<py::ssize_t>(i), k) = row[k];
+  }
+  py::dict d;
+  d["evals"] = evals;
+  d["updates"] = r.updates;
+  d["seconds"] = r.seconds;
+  d["steps_per_second"] = r.steps_per_second;
+  d["repairs"] = r.repairs;
+  return d;
+}
+
+std::unique_ptr<PythonTaskRegistration> MaybeRegister(const py::object& factory, const py::object& spec) {
+  if (factory.is_none()) return nullptr;
+  return std::make_unique<PythonTaskRegistration>(factory, spec.cast<PythonTaskSpec>());
+}
+
+/// bpql.train's core: `factory` (None for a built-in task) makes a fresh Python task.
+py::dict TrainPython(const std::string& env, const py::object& factory, const py::object& spec, const std::string& run_dir,
+                     const py::dict& settings) {
+  TrainConfig config;
+  config.env = env;
+  config.run_dir = run_dir;
+  config.progress = false;
+  ApplySettings(settings, &config);
+  auto registration = MaybeRegister(factory, spec);
+  TrainResult result;
+  Status status;
+  {
+    py::gil_scoped_release release;
+    status = ValidateTrainConfig(config);
+    if (status.ok()) status = Train(config, &result);
+  }
+  if (registration) registration->RaiseIfFailed();
+  ThrowIfError(status);
+  return ResultDict(result);
+}
+
+/// bpql.resume's core.
+py::dict ResumePython(const std::string& run_dir, const py::object& factory, const py::object& spec, long steps,
+                      int threads, bool progress, std::uint64_t memory_limit) {
+  auto registration = MaybeRegister(factory, spec);
+  ResumeOptions options;
+  options.steps = steps;
+  options.threads = threads;
+  options.progress = progress;
+  options.memory_limit_bytes = memory_limit;
+  TrainResult result;
+  Status status;
+  {
+    py::gil_scoped_release release;
+    status = ResumeTraining(run_dir, options, &result);
+  }
+  if (registration) registration->RaiseIfFailed();
+  ThrowIfError(status);
+  return ResultDict(result);
+}
+
+/// A trained agent for Python: the task's registration (a Python task) lives as long as it.
+class PythonAgent {
+ public:
+  PythonAgent(const std::string& run_dir, const py::object& factory, const py::object& spec, int threads)
+      : registration_(MaybeRegister(factory, spec)) {
+    Status s;
+    {
+      py::gil_scoped_release release;
+      s = TrainedAgent::Load(run_dir, threads, &agent_);
+    }
+    if (registration_) registration_->RaiseIfFailed();
+    ThrowIfError(s);
+    action_.resize(static_cast<std::size_t>(agent_->action_dim()));
+  }
+
+  TrainedAgent& agent() { return *agent_; }
+
+  py::object Act(const py::array_t<double, py::array::c_style | py::array::forcecast>& augmented, bool deterministic,
+                 std::uint64_t seed, bool seeded) {
+    if (augmented.ndim() != 1 || augmented.size() != agent_->augmented_dim())
+      throw py::value_error(fmt::format("augmented_state: expected {} values (observation {} + delay {} x action {}), got "
+                                        "an array of shape {}",
+                                        agent_->augmented_dim(), agent_->observation_dim(), agent_->delay(),
+                                        agent_->action_dim(), ShapeText(augmented)));
+    if (seeded) rng_ = Rng(seed);
+    ThrowIfError(agent_->Act(augmented.data(), deterministic, rng_, action_.data()));
+    if (agent_->discrete()) return py::int_(static_cast<long>(action_[0]));
+    py::array_t<double> out(static_cast<py::ssize_t>(action_.size()));
+    std::copy(action_.begin(), action_.end(), out.mutable_data());
+    return out;
+  }
+
+  py::dict Evaluate(int episodes) {
+    EvalPoint p;
+    Status s;
+    {
+      py::gil_scoped_release release;
+      s = agent_->Evaluate(episodes, &p);
+    }
+    if (registration_) registration_->RaiseIfFailed();
+    ThrowIfError(s);
+    return EvalPointDict(p);
+  }
+
+  py::object Config() const { return py::module_::import("json").attr("loads")(TrainConfigToJson(agent_->config()).dump()); }
+
+ private:
+  static std::string ShapeText(const py::array& a) {
+    std::string s = "(";
+    for (py::ssize_t i = 0; i < a.ndim(); ++i) s += (i ? ", " : "") + std::to_string(a.shape(i));
+    return s + (a.ndim() == 1 ? ",)" : ")");
+  }
+  std::unique_ptr<PythonTaskRegistration> registration_;  // outlives agent_ (declared first)
+  std::unique_ptr<TrainedAgent> agent_;
+  std::vector<double> action_;
+  Rng rng_{0};
+};
+
+}  // namespace
+
+void BindTraining(py::module_& m) {
+  py::class_<PythonTaskSpec>(m, "_PythonTaskSpec")
+      .def(py::init<>())
+      .def_readwrite("name", &PythonTaskSpec::name)
+      .def_readwrite("observation_dim", &PythonTaskSpec::observation_dim)
+      .def_readwrite("action_shape", &PythonTaskSpec::action_shape)
+      .def_readwrite("action_dim", &PythonTaskSpec::action_dim)
+      .def_readwrite("discrete", &PythonTaskSpec::discrete)
+      .def_readwrite("num_actions", &PythonTaskSpec::num_actions)
+      .def_readwrite("low", &PythonTaskSpec::low)
+      .def_readwrite("high", &PythonTaskSpec::high)
+      .def_readwrite("noop", &PythonTaskSpec::noop)
+      .def_readwrite("max_episode_steps", &PythonTaskSpec::max_episode_steps);
+  m.def("_train", &TrainPython, py::arg("env"), py::arg("factory"), py::arg("spec"), py::arg("run_dir"),
+        py::arg("settings"));
+  m.def("_resume", &ResumePython, py::arg("run_dir"), py::arg("factory"), py::arg("spec"), py::arg("steps"),
+        py::arg("threads"), py::arg("progress"), py::arg("memory_limit"));
+  py::class_<PythonAgent>(m, "_Agent")
+      .def(py::init<const std::string&, const py::object&, const py::object&, int>(), py::arg("run_dir"),
+           py::arg("factory"), py::arg("spec"), py::arg("threads"))
+      .def("act", &PythonAgent::Act, py::arg("augmented_state"), py::arg("deterministic"), py::arg("seed"),
+           py::arg("seeded"))
+      .def("evaluate", &PythonAgent::Evaluate, py::arg("episodes"))
+      .def("config", &PythonAgent::Config)
+      .def("evaluation_seed", [](PythonAgent& a, long e) { return a.agent().evaluation_seed(e); })
+      .def_property_readonly("checkpoint_step", [](PythonAgent& a) { return a.agent().checkpoint_step(); })
+      .def_property_readonly("observation_dim", [](PythonAgent& a) { return a.agent().observation_dim(); })
+      .def_property_readonly("action_dim", [](PythonAgent& a) { return a.agent().action_dim(); })
+      .def_property_readonly("delay", [](PythonAgent& a) { return a.agent().delay(); })
+      .def_property_readonly("augmented_dim", [](PythonAgent& a) { return a.agent().augmented_dim(); })
+      .def_property_readonly("discrete", [](PythonAgent& a) { return a.agent().discrete(); })
+      .def_property_readonly("algorithm",
+                             [](PythonAgent& a) { return AlgorithmName(a.agent().config().agent.algorithm); });
+}
+
+}  // namespace bpql::deep::python

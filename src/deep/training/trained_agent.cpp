@@ -1,0 +1,82 @@
+#include "bpql/deep/training/trained_agent.hpp"
+
+#include <cmath>
+#include <filesystem>
+
+#include <fmt/format.h>
+
+#include "bpql/deep/agents/registry.hpp"
+#include "bpql/deep/agents/temporary_buffer.hpp"
+#include "bpql/deep/training/run_files.hpp"
+#include "training/evaluation.hpp"
+
+namespace bpql::deep {
+
+TrainedAgent::~TrainedAgent() = default;
+
+bool TrainedAgent::discrete() const { return codec_->discrete(); }
+
+std::uint64_t TrainedAgent::evaluation_seed(long episode) const { return EvaluationEpisodeSeed(config_, episode); }
+
+Status TrainedAgent::Load(const std::string& run_dir, int threads, std::unique_ptr<TrainedAgent>* out) {
+  if (threads < 1) return Status::InvalidArgument(fmt::format("threads: {} is not >= 1", threads));
+  const std::filesystem::path dir(run_dir);
+  std::unique_ptr<TrainedAgent> t(new TrainedAgent());
+  BPQL_RETURN_IF_ERROR(ReadTrainConfigFile((dir / "config.json").string(), &t->config_));
+  std::vector<EvalPoint> evals;
+  BPQL_RETURN_IF_ERROR(ReadEvalCsv((dir / "eval.csv").string(), &evals));
+  t->checkpoint_step_ = evals.back().step;
+  const std::filesystem::path checkpoint = dir / "checkpoint";
+  std::error_code ec;
+  if (!std::filesystem::is_directory(checkpoint, ec))
+    return Status::InvalidArgument(fmt::format("{}: no checkpoint (a run saves one at each evaluation)", checkpoint.string()));
+  BPQL_RETURN_IF_ERROR(MakeEnvironment(t->config_.env, t->config_.model_file, 0.0, 0, &t->probe_));
+  t->codec_ = std::make_unique<ActionCodec>(*t->probe_);
+  t->config_.agent.threads = threads;
+  t->config_.run_dir = run_dir;
+  AgentConfig ac = AgentConfigFor(t->config_, *t->probe_, *t->codec_);
+  ac.replay_capacity = ac.batch_size;  // acting needs no replay memory; the smallest one allowed
+  Rng init_rng(t->config_.seed);
+  BPQL_RETURN_IF_ERROR(MakeAgent(ac, init_rng, &t->agent_));
+  BPQL_RETURN_IF_ERROR(t->agent_->Load(checkpoint.string()));
+  t->observation_dim_ = t->probe_->observation_dim();
+  t->action_dim_ = t->probe_->action_dim();
+  t->delay_ = ac.delay;
+  t->start_actions_.resize(static_cast<std::size_t>(std::max(1, t->delay_ * t->codec_->width())));
+  t->unit_action_.resize(static_cast<std::size_t>(t->codec_->width()));
+  t->buffer_ = std::make_unique<TemporaryBuffer>(t->observation_dim_, t->codec_->width(), t->delay_);
+  *out = std::move(t);
+  return Status::Ok();
+}
+
+Status TrainedAgent::Act(const double* augmented_state, bool deterministic, Rng& rng, double* action) {
+  for (int i = 0; i < observation_dim_; ++i)
+    if (!std::isfinite(augmented_state[i]))
+      return Status::InvalidArgument(fmt::format("augmented state entry {} (observation {}) is {}", i, i, augmented_state[i]));
+  const int width = codec_->width();
+  for (int k = 0; k < delay_; ++k) {
+    Status s = codec_->FromEnv(augmented_state + observation_dim_ + k * action_dim_, start_actions_.data() + k * width);
+    if (!s.ok())
+      return Status::InvalidArgument(fmt::format("augmented state entry {} (pending action {} of {}): {}",
+                                                 observation_dim_ + k * action_dim_, k + 1, delay_, s.message()));
+  }
+  // The buffer's augmented state is (y, c_1..c_d) exactly as given: what the agent acts on.
+  buffer_->ResetWithStartActions(augmented_state, start_actions_.data());
+  agent_->Act(*buffer_, deterministic, rng, unit_action_.data());
+  codec_->ToEnv(unit_action_.data(), action);
+  for (int i = 0; i < action_dim_; ++i)
+    if (!std::isfinite(action[i]))
+      return Status::NonFinite(fmt::format("the agent's action component {} is {}", i, action[i]));
+  return Status::Ok();
+}
+
+Status TrainedAgent::Evaluate(int episodes, EvalPoint* point) {
+  if (episodes < 1) return Status::InvalidArgument(fmt::format("episodes: {} is not >= 1", episodes));
+  TrainConfig c = config_;
+  c.eval_episodes = episodes;
+  Rng eval_rng(0);  // as the trainer's evaluations: the mean action draws nothing
+  return RunEvaluation(
+      c, checkpoint_step_, [&](const TemporaryBuffer& b, float* a) { agent_->Act(b, true, eval_rng, a); }, point);
+}
+
+}  // namespace bpql::deep
