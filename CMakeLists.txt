@@ -174,11 +174,11 @@ if(BPQL_BUILD_TESTS AND NOT BPQL_BUILD_CLI)
 endif()
 # The CLI: the commands, their options and the one exit path are the static library bpql_cli
 # (not installed; the tests link it to test its pieces), and src/cli/main.cpp, which only hands
-# the command line to it, is the executable. Without the deep side the train and plot commands
+# the command line to it, is the executable. Without the deep side the train, eval and plot commands
 # are left out.
 file(GLOB BPQL_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/cli/*.cpp)
 if(NOT BPQL_DEEP)
-  list(FILTER BPQL_CLI_SOURCES EXCLUDE REGEX "/(train|plot)_command\\.cpp$")
+  list(FILTER BPQL_CLI_SOURCES EXCLUDE REGEX "/(train|plot|eval)_command\\.cpp$")
 endif()
 set(BPQL_CLI_MAIN ${PROJECT_SOURCE_DIR}/src/cli/main.cpp)
 set(BPQL_CLI_LIBRARY_SOURCES ${BPQL_CLI_SOURCES})
@@ -198,7 +198,7 @@ if(BPQL_BUILD_TESTS)
   enable_testing()
   file(GLOB_RECURSE BPQL_TEST_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/*.cpp)
   if(NOT BPQL_DEEP)
-    list(FILTER BPQL_TEST_SOURCES EXCLUDE REGEX "/tests/deep/|/tests/cli/(train|plot)_command[a-z_]*_test\\.cpp$")
+    list(FILTER BPQL_TEST_SOURCES EXCLUDE REGEX "/tests/deep/|/tests/cli/(train|plot|eval)_command[a-z_]*_test\\.cpp$")
   endif()
   add_executable(bpql_tests ${BPQL_TEST_SOURCES})
   target_link_libraries(bpql_tests PRIVATE bpql_cli ${BPQL_ALL} GTest::gtest GTest::gtest_main)

@@ -33,6 +33,7 @@ const std::vector<Command>& Commands() {
       {"sweep", "every learner's return against the delay, beside the exact optimum", RunSweep},
 #if BPQL_DEEP
       {"train", "train a deep agent (BPQL and baselines) in a delayed environment", RunTrain},
+      {"eval", "evaluate a training run's saved agent with the run's protocol", RunEval},
       {"plot", "learning curves of training runs on one PNG (gnuplot)", RunPlot},
 #endif
   };

@@ -45,9 +45,10 @@ int RunLearn(const std::vector<std::string>& args);
 int RunSweep(const std::vector<std::string>& args);
 int RunTrain(const std::vector<std::string>& args);
 int RunPlot(const std::vector<std::string>& args);
+int RunEval(const std::vector<std::string>& args);
 
-/// The table of subcommands, in the order `bpql --help` lists them (train and plot only in
-/// a build with the deep side, BPQL_DEEP).
+/// The table of subcommands, in the order `bpql --help` lists them (train, eval and plot only
+/// in a build with the deep side, BPQL_DEEP).
 const std::vector<Command>& Commands();
 
 /// The whole command line after the program's name: no word prints the usage on stderr

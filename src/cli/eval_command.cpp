@@ -1,0 +1,90 @@
+// bpql eval: the agent of a run folder's checkpoint, evaluated with the run's own protocol
+// (deep::TrainedAgent), reported and written as RUN_DIR/eval-<step>.json.
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+
+#include <boost/program_options.hpp>
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "bpql/deep/training/trained_agent.hpp"
+#include "bpql/support/file_io.hpp"
+#include "commands.hpp"
+#include "parse_options.hpp"
+
+namespace bpql::cli {
+
+namespace po = boost::program_options;
+
+namespace {
+
+// The whole command: prints its help or its report; the outcome goes to the one exit path.
+Status EvalCommand(const std::vector<std::string>& args) {
+  std::string run_dir;
+  int episodes = 0, threads = 1;
+  long checkpoint = -1;
+  bool quiet = false;
+  po::options_description desc(
+      "bpql eval: evaluate the agent saved in a run folder (its checkpoint/, written at the run's last\n"
+      "evaluation) with the run's protocol: same task, delays, start actions and evaluation seeds, the\n"
+      "policy's mean action. Writes RUN_DIR/eval-<step>.json (bpql-eval/1) atomically.\n\n"
+      "usage: bpql eval RUN_DIR [--episodes N] [--checkpoint STEP] [--threads N] [--quiet]\n\noptions");
+  desc.add_options()("help,h", "print this help")(
+      "episodes", po::value(&episodes)->value_name("N"),
+      "evaluation episodes (default: the run's --eval-episodes; with it the result is the checkpoint's eval.csv row)")(
+      "checkpoint", po::value(&checkpoint)->value_name("STEP"),
+      "the checkpoint to evaluate, by its step; a run keeps its latest one only, so STEP must be that step")(
+      "threads", po::value(&threads)->default_value(threads), "threads of the agent's products (1 or 2)")(
+      "quiet", po::bool_switch(&quiet), "no report on stdout")("run", po::value(&run_dir), "run folder");
+  po::positional_options_description positional;
+  positional.add("run", 1);
+  po::variables_map vm;
+  BPQL_RETURN_IF_ERROR(ParseArguments("eval", desc, args, &vm, &positional));
+  if (vm.count("help")) {
+    std::ostringstream text;
+    text << desc << "\nExit status: 0 success, 2 bad input (a missing or damaged run folder), 1 a failure while "
+                    "running, 3 a non-finite return.\n";
+    std::printf("%s", text.str().c_str());
+    return Status::Ok();
+  }
+  if (run_dir.empty()) return Status::InvalidArgument("name the run folder to evaluate (bpql eval RUN_DIR)");
+  if (vm.count("episodes") && episodes < 1) return Status::InvalidArgument(fmt::format("--episodes: {} is not >= 1", episodes));
+  if (threads < 1 || threads > 2) return Status::InvalidArgument(fmt::format("--threads: {} is not 1 or 2", threads));
+  std::unique_ptr<deep::TrainedAgent> agent;
+  BPQL_RETURN_IF_ERROR(deep::TrainedAgent::Load(run_dir, threads, &agent));
+  if (vm.count("checkpoint") && checkpoint != agent->checkpoint_step())
+    return Status::InvalidArgument(fmt::format("--checkpoint {}: {} keeps its latest checkpoint only, at step {}", checkpoint,
+                                               PrintableText(run_dir), agent->checkpoint_step()));
+  const deep::TrainConfig& c = agent->config();
+  if (!vm.count("episodes")) episodes = c.eval_episodes;
+  const std::string out =
+      (std::filesystem::path(run_dir) / fmt::format("eval-{}.json", agent->checkpoint_step())).string();
+  BPQL_RETURN_IF_ERROR(CheckWritableOutput(out, "the evaluation file"));
+  deep::EvalPoint p;
+  BPQL_RETURN_IF_ERROR(agent->Evaluate(episodes, &p));
+  nlohmann::json doc;
+  doc["format"] = "bpql-eval/1";
+  doc["env"] = c.env;
+  doc["algo"] = deep::AlgorithmName(c.agent.algorithm);
+  doc["obs_delay"] = c.obs_delay;
+  doc["action_delay"] = c.action_delay;
+  doc["checkpoint_step"] = agent->checkpoint_step();
+  doc["episodes"] = episodes;
+  doc["mean"] = p.mean;
+  doc["std"] = p.std;
+  doc["min"] = p.min;
+  doc["max"] = p.max;
+  BPQL_RETURN_IF_ERROR(WriteFileAtomically(out, doc.dump(1) + "\n"));
+  if (!quiet)
+    std::printf("%s %s d=%d, checkpoint at step %ld: return %.2f +- %.2f over %d episodes (min %.2f, max %.2f); wrote %s\n",
+                deep::AlgorithmName(c.agent.algorithm).c_str(), PrintableText(c.env).c_str(), agent->delay(),
+                agent->checkpoint_step(), p.mean, p.std, episodes, p.min, p.max, PrintableText(out).c_str());
+  return Status::Ok();
+}
+
+}  // namespace
+
+int RunEval(const std::vector<std::string>& args) { return ReportFailure("eval", EvalCommand(args)); }
+
+}  // namespace bpql::cli
