@@ -477,6 +477,9 @@ def make(name, obs_delay=0, action_delay=0, actuator_noise=0.0, model=None):
     return DelayedEnv(name, obs_delay, action_delay, actuator_noise, model)
 
 
+from ._learning import learn, LearnResult  # noqa: E402
+__all__ += ["learn", "LearnResult"]
+
 if getattr(_bpql, "has_deep", False):
     from ._training import train, resume, load_agent, TrainedAgent, TrainResult  # noqa: E402
     __all__ += ["train", "resume", "load_agent", "TrainedAgent", "TrainResult"]

@@ -1,4 +1,4 @@
-// The module bpql._bpql: the exact side (exact.cpp) and, where the deep side is built, its
+// The module bpql._bpql: the exact side (exact.cpp, learn.cpp) and, where the deep side is built, its
 // environments (deep_envs.cpp) and training (deep_train.cpp). The package's public names are in python/bpql/__init__.py.
 #include <pybind11/pybind11.h>
 
@@ -6,6 +6,7 @@ namespace py = pybind11;
 
 namespace bpql::python {
 void BindExact(py::module_& m);
+void BindLearn(py::module_& m);
 }
 #if BPQL_DEEP
 namespace bpql::deep::python {
@@ -17,6 +18,7 @@ void BindTraining(py::module_& m);
 PYBIND11_MODULE(_bpql, m) {
   m.doc() = "C++ core of the bpql package (use the names in bpql, not these)";
   bpql::python::BindExact(m);
+  bpql::python::BindLearn(m);
 #if BPQL_DEEP
   bpql::deep::python::BindDeep(m);
   bpql::deep::python::BindTraining(m);

@@ -13,6 +13,7 @@
 #include "bpql/delay/policy.hpp"
 #include "bpql/solvers/policy_iteration.hpp"
 #include "bpql/delay/simulator.hpp"
+#include "bpql/tabular/learn_experiment.hpp"
 #include "bpql/tabular/tabular_learners.hpp"
 #include "bpql/verify/verify.hpp"
 #include "bpql/support/file_io.hpp"
@@ -27,9 +28,6 @@ namespace bpql::cli {
 
 namespace {
 
-struct Distances {
-  double max_sampled = 0, w_sampled = 0, max_projected = 0, w_projected = 0;
-};
 
 // The whole command: prints its help or its report; the outcome goes to the one exit path.
 Status Learn(const std::vector<std::string>& argv) {
@@ -92,163 +90,62 @@ Status Learn(const std::vector<std::string>& argv) {
   lo.seed = problem.seed;
   to.simulator.seed = problem.seed + 1;
   to.steps = learn.steps;
-  std::unique_ptr<TabularLearner> learner;
-  BPQL_RETURN_IF_ERROR(MakeLearner(mdp, space, lo, &learner));
+  LearnExperimentOptions experiment;
+  experiment.learner = lo;
+  experiment.training = to;
+  experiment.alpha = learn.alpha;
+  experiment.curve_points = curve_path.empty() ? 0 : curve_points;
+  LearnExperimentResult result;
+  BPQL_RETURN_IF_ERROR(RunLearnExperiment(mdp, experiment, &result));
+  const nlohmann::json& doc = result.document;
+  const TabularLearner& learner = *result.learner;
+  const RowMatrix& final_policy = result.final_policy;
 
-  // Exact references.
-  const RowMatrix belief = BeliefMatrix(mdp, space);
-  const Eigen::VectorXd law = InitialAugmentedLaw(mdp, space, to.simulator.filler_action);
-  VerifyResult exact;
-  if (evaluation) {
-    VerifyOptions vo;
-    vo.delay = d;
-    vo.alpha = learn.alpha;
-    BPQL_RETURN_IF_ERROR(bpql::RunVerify(mdp, lo.fixed_policy, vo, &exact));
-  }
-  OptimalAugmented optimal;
-  BPQL_RETURN_IF_ERROR(OptimalAugmentedPolicy(mdp, space, 0.0, {}, &optimal));
-  // Returns from the CDMDP's first step: the filler steps, then γ^d times the augmented value.
-  const double filler = FillerReturn(mdp, d, to.simulator.filler_action), scale = std::pow(mdp.discount, d);
-  const double optimal_return = filler + scale * law.dot(optimal.values);
-
-  const bool bpql_eval = evaluation && lo.kind == LearnerKind::kBpql;
-  auto distances = [&](const BpqlLearner& b) {
-    Distances out;
-    const Eigen::MatrixXd& sampled = exact.beta_q_sampled.q;
-    const Eigen::MatrixXd& projected = exact.beta_q_projected.direct;
-    const Eigen::VectorXd& rho = exact.weights;
-    out.max_sampled = MaxAbsDifference(b.beta_q(), sampled);
-    out.max_projected = MaxAbsDifference(b.beta_q(), projected);
-    out.w_sampled = BetaQWDistance(belief, rho, lo.fixed_policy, b.beta_q(), sampled);
-    out.w_projected = BetaQWDistance(belief, rho, lo.fixed_policy, b.beta_q(), projected);
-    return out;
-  };
-  std::ostringstream curve;
-  if (bpql_eval) {
-    curve << "step,w_distance_sampled,w_distance_projected,max_abs_sampled,max_abs_projected\n";
-  } else if (evaluation) {
-    curve << "step,max_abs_augmented_q\n";
-  } else {
-    curve << "step,return,alpha\n";
-  }
-  to.report_every = std::max<std::int64_t>(1, learn.steps / curve_points);
-  to.on_report = [&](std::int64_t step, const TabularLearner& l) -> Status {
-    if (curve_path.empty()) return Status::Ok();
-    if (bpql_eval) {
-      const Distances dist = distances(static_cast<const BpqlLearner&>(l));
-      curve << fmt::format("{},{:.17g},{:.17g},{:.17g},{:.17g}\n", step, dist.w_sampled, dist.w_projected,
-                           dist.max_sampled, dist.max_projected);
-    } else if (evaluation) {
-      const RowMatrix& q = static_cast<const AugmentedLearner&>(l).augmented_q();
-      curve << fmt::format("{},{:.17g}\n", step, (q - exact.augmented.q).cwiseAbs().maxCoeff());
-    } else {
-      double value = 0.0;
-      BPQL_RETURN_IF_ERROR(ExactReturn(mdp, space, l.AugmentedPolicy(), 0.0, law, &value));
-      curve << fmt::format("{},{:.17g},{:.17g}\n", step, filler + scale * value, l.alpha());
-    }
-    return Status::Ok();
-  };
-  BPQL_RETURN_IF_ERROR(Train(mdp, to, learner.get()));
-
-  const RowMatrix final_policy = learner->AugmentedPolicy();
-  double final_return = 0.0, uniform_return = 0.0;
-  BPQL_RETURN_IF_ERROR(ExactReturn(mdp, space, final_policy, 0.0, law, &final_return));
-  BPQL_RETURN_IF_ERROR(ExactReturn(mdp, space, UniformPolicy(space), 0.0, law, &uniform_return));
-  final_return = filler + scale * final_return;
-  uniform_return = filler + scale * uniform_return;
-
-  nlohmann::json doc;
-  doc["format"] = "bpql-learn/1";
-  doc["mdp_name"] = mdp.name;
-  doc["num_states"] = mdp.num_states;
-  doc["num_actions"] = mdp.num_actions;
-  doc["observation_delay"] = to.simulator.observation_delay;
-  doc["action_delay"] = to.simulator.action_delay;
-  doc["delay"] = d;
-  doc["discount"] = mdp.discount;
-  doc["algo"] = LearnerKindName(lo.kind);
-  doc["evaluation_mode"] = evaluation;
-  doc["steps"] = learn.steps;
-  doc["seed"] = problem.seed;
-  doc["updates"] = learner->updates();
-  doc["alpha"] = learn.alpha;
-  doc["final_alpha"] = learner->alpha();
-  doc["return"] = final_return;
-  doc["optimal_return"] = optimal_return;
-  doc["uniform_return"] = uniform_return;
   std::string report = fmt::format(
       "bpql learn: {} on {} (n = {}, m = {}, gamma = {}), delay d = {} (observation {}, action {}), {} steps, seed {}\n",
       LearnerKindName(lo.kind), PrintableText(mdp.name), mdp.num_states, mdp.num_actions, mdp.discount, d,
       to.simulator.observation_delay, to.simulator.action_delay, learn.steps, problem.seed);
-  if (lo.kind == LearnerKind::kBpql) {
-    const auto& b = static_cast<const BpqlLearner&>(*learner);
-    Eigen::MatrixXd q = b.beta_q();
+  if (lo.kind == LearnerKind::kBpql && evaluation) {
+    const auto& b = static_cast<const BpqlLearner&>(learner);
+    const Eigen::MatrixXd& q = result.beta_q;
+    const Eigen::MatrixXd& sampled = result.exact.beta_q_sampled.q;
+    const Eigen::MatrixXd& projected = result.exact.beta_q_projected.direct;
+    const auto distance = [&](const char* key, const char* which) { return doc.at(key).at(which).get<double>(); };
+    report += fmt::format("evaluation mode: policy {} fixed, alpha = {}; learned Q_beta against the exact fixed points\n",
+                          problem.policy, learn.alpha);
+    report += fmt::format("  {:>3} {:>3} {:>10} {:>14} {:>16} {:>8}\n", "s", "a", "learned", "beta_q_sampled",
+                          "beta_q_projected", "visits");
     for (Eigen::Index s = 0; s < q.rows(); ++s)
       for (Eigen::Index a = 0; a < q.cols(); ++a)
-        if (b.visits()(s, a) == 0) q(s, a) = std::nan("");  // never visited: null
-    doc["beta_q"] = MatrixToJson(q);
-    doc["visits"] = MatrixToJson(b.visits().cast<double>());
-    if (bpql_eval) {
-      const Distances dist = distances(b);
-      const Eigen::MatrixXd& sampled = exact.beta_q_sampled.q;
-      const Eigen::MatrixXd& projected = exact.beta_q_projected.direct;
-      const double gap_max = MaxAbsDifference(sampled, projected);
-      const double gap_w = BetaQWDistance(belief, exact.weights, lo.fixed_policy, sampled, projected);
-      doc["beta_q_sampled"] = MatrixToJson(sampled);
-      doc["beta_q_projected"] = MatrixToJson(projected);
-      doc["distance_to_sampled"] = {{"w", dist.w_sampled}, {"max_abs", dist.max_sampled}};
-      doc["distance_to_projected"] = {{"w", dist.w_projected}, {"max_abs", dist.max_projected}};
-      doc["fixed_point_gap"] = {{"w", gap_w}, {"max_abs", gap_max}};
-      report += fmt::format("evaluation mode: policy {} fixed, alpha = {}; learned Q_beta against the exact fixed points\n",
-                            problem.policy, learn.alpha);
-      report += fmt::format("  {:>3} {:>3} {:>10} {:>14} {:>16} {:>8}\n", "s", "a", "learned", "beta_q_sampled",
-                            "beta_q_projected", "visits");
-      for (Eigen::Index s = 0; s < q.rows(); ++s)
-        for (Eigen::Index a = 0; a < q.cols(); ++a)
-          report += fmt::format("  {:>3} {:>3} {:>10.5f} {:>14.5f} {:>16.5f} {:>8}\n", s, a, q(s, a), sampled(s, a),
-                                projected(s, a), b.visits()(s, a));
-      report += fmt::format("  distance to beta_q_sampled:   W {:.3g}   max |.| {:.3g}\n", dist.w_sampled, dist.max_sampled);
-      report += fmt::format("  distance to beta_q_projected: W {:.3g}   max |.| {:.3g}\n", dist.w_projected,
-                            dist.max_projected);
-      report += fmt::format("  gap between the fixed points: W {:.3g}   max |.| {:.3g}\n", gap_w, gap_max);
-      report += "  (W: ||B dQ|| weighted by rho(s_bar) pi(a|s_bar); unvisited pairs count with their initial 0)\n";
-    }
+        report += fmt::format("  {:>3} {:>3} {:>10.5f} {:>14.5f} {:>16.5f} {:>8}\n", s, a, q(s, a), sampled(s, a),
+                              projected(s, a), b.visits()(s, a));
+    report += fmt::format("  distance to beta_q_sampled:   W {:.3g}   max |.| {:.3g}\n", distance("distance_to_sampled", "w"),
+                          distance("distance_to_sampled", "max_abs"));
+    report += fmt::format("  distance to beta_q_projected: W {:.3g}   max |.| {:.3g}\n",
+                          distance("distance_to_projected", "w"), distance("distance_to_projected", "max_abs"));
+    report += fmt::format("  gap between the fixed points: W {:.3g}   max |.| {:.3g}\n", distance("fixed_point_gap", "w"),
+                          distance("fixed_point_gap", "max_abs"));
+    report += "  (W: ||B dQ|| weighted by rho(s_bar) pi(a|s_bar); unvisited pairs count with their initial 0)\n";
   } else if (lo.kind == LearnerKind::kAugmented && evaluation) {
-    const RowMatrix& q = static_cast<const AugmentedLearner&>(*learner).augmented_q();
-    const double err = (q - exact.augmented.q).cwiseAbs().maxCoeff();
-    doc["max_abs_augmented_q_error"] = err;
-    report += fmt::format("evaluation mode: max |learned Q_bar - exact Q_bar| = {:.3g}\n", err);
+    report += fmt::format("evaluation mode: max |learned Q_bar - exact Q_bar| = {:.3g}\n",
+                          doc.at("max_abs_augmented_q_error").get<double>());
   }
   if (!evaluation)
     report += fmt::format("exact return from the first step (alpha = 0): final policy {:.6f}; optimal augmented {:.6f}; uniform {:.6f}; final alpha {:.4g}\n",
-                          final_return, optimal_return, uniform_return, learner->alpha());
-  if (!evaluation && lo.kind == LearnerKind::kBpql && learner->alpha() > 0.0) {
-    // What the same improvement reaches with an exact critic, at the final temperature.
-    for (BetaCritic critic : {BetaCritic::kSampled, BetaCritic::kProjected}) {
-      BpqlPolicyIterationOptions pio;
-      pio.critic = critic;
-      pio.alpha = learner->alpha();
-      pio.initial_law = law;
-      pio.max_iterations = 100;
-      BpqlPolicyIterationResult pir;
-      BPQL_RETURN_IF_ERROR(BpqlPolicyIteration(mdp, space, pio, &pir));
-      double value = 0.0;
-      BPQL_RETURN_IF_ERROR(ExactReturn(mdp, space, pir.policy, 0.0, law, &value));
-      value = filler + scale * value;
-      doc[fmt::format("bpql_pi_{}_return", BetaCriticName(critic))] = value;
-      report += fmt::format("exact BPQL policy iteration with the {} critic (alpha {:.4g}): return {:.6f} after {} iterations\n",
-                            BetaCriticName(critic), pio.alpha, value, pir.iterations);
-    }
+                          result.final_return, result.optimal_return, result.uniform_return, learner.alpha());
+  if (!evaluation && lo.kind == LearnerKind::kBpql && learner.alpha() > 0.0) {
+    report += fmt::format("exact BPQL policy iteration with the {} critic (alpha {:.4g}): return {:.6f} after {} iterations\n",
+                          BetaCriticName(BetaCritic::kSampled), learner.alpha(), result.pi_return_sampled,
+                          result.pi_iterations_sampled);
+    report += fmt::format("exact BPQL policy iteration with the {} critic (alpha {:.4g}): return {:.6f} after {} iterations\n",
+                          BetaCriticName(BetaCritic::kProjected), learner.alpha(), result.pi_return_projected,
+                          result.pi_iterations_projected);
   }
-  // A learned return or temperature that is not finite is a failure, not a result.
-  for (const auto& [name, value] : {std::pair{"return", final_return}, std::pair{"optimal_return", optimal_return},
-                                    std::pair{"uniform_return", uniform_return}, std::pair{"final_alpha", learner->alpha()}})
-    if (!std::isfinite(value)) return Status::NonFinite(fmt::format("{} is {} (not finite)", name, value));
   StagedOutputs outputs;  // all of them, or none
   if (!json_path.empty())
     BPQL_RETURN_IF_ERROR(outputs.Stage(json_path, doc.dump(1) + "\n"));
   if (!curve_path.empty())
-    BPQL_RETURN_IF_ERROR(outputs.Stage(curve_path, curve.str()));
+    BPQL_RETURN_IF_ERROR(outputs.Stage(curve_path, result.curve_csv));
   if (!write_policy.empty())
     BPQL_RETURN_IF_ERROR(StagePolicyFile(&outputs, write_policy, space, final_policy));
   BPQL_RETURN_IF_ERROR(outputs.Commit());

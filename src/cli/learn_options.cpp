@@ -2,8 +2,6 @@
 
 #include <fmt/format.h>
 
-#include <charconv>
-#include <cmath>
 
 namespace po = boost::program_options;
 
@@ -34,48 +32,5 @@ void AddLearnOptions(po::options_description& desc, LearnArgs& a, double default
       ("counted-model", po::bool_switch(&a.counted_model), "model-based: predict with transition counts, not the known model");
 }
 
-Status BuildLearnOptions(const LearnArgs& a, int observation_delay, int num_actions, LearnerOptions* learner,
-                         SimulatorOptions* simulator) {
-  if (a.action_delay < 0) return Status::InvalidArgument(fmt::format("--action-delay: {} is negative", a.action_delay));
-  if (observation_delay < 0) return Status::InvalidArgument(fmt::format("--delay: {} is negative", observation_delay));
-  if (a.steps < 0) return Status::InvalidArgument(fmt::format("--steps: {} is negative", a.steps));
-  if (a.horizon < 0) return Status::InvalidArgument(fmt::format("--horizon: {} is negative", a.horizon));
-  if (a.target_entropy_given && !std::isfinite(a.target_entropy))
-    return Status::InvalidArgument(fmt::format("--target-entropy: {} is not a finite number", a.target_entropy));
-  int filler = -1;
-  if (a.filler != "uniform") {
-    const char* end = a.filler.data() + a.filler.size();
-    auto [ptr, ec] = std::from_chars(a.filler.data(), end, filler);
-    if (ec != std::errc() || ptr != end || filler < 0 || filler >= num_actions)
-      return Status::InvalidArgument(
-          fmt::format("--filler: '{}' is not uniform or an action 0..{}", a.filler, num_actions - 1));
-  }
-  simulator->observation_delay = observation_delay;
-  simulator->action_delay = a.action_delay;
-  simulator->horizon = a.horizon;
-  simulator->filler_action = filler;
-  learner->temperature.alpha = a.alpha;
-  learner->temperature.automatic = a.auto_alpha;
-  learner->temperature.target_entropy = a.target_entropy;
-  learner->temperature.rate = a.alpha_rate;
-  learner->critic_step = {a.step_scale, a.step_offset, a.step_exponent};
-  learner->policy_rate = a.policy_rate;
-  learner->counted_model = a.counted_model;
-  learner->exploration = a.exploration;
-  return Status::Ok();
-}
-
-nlohmann::json MatrixToJson(const Eigen::MatrixXd& x) {
-  nlohmann::json rows = nlohmann::json::array();
-  for (Eigen::Index i = 0; i < x.rows(); ++i) {
-    nlohmann::json row = nlohmann::json::array();
-    for (Eigen::Index k = 0; k < x.cols(); ++k) {
-      if (std::isfinite(x(i, k))) row.push_back(x(i, k));
-      else row.push_back(nullptr);
-    }
-    rows.push_back(std::move(row));
-  }
-  return rows;
-}
 
 }  // namespace bpql::cli

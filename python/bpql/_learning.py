@@ -1,0 +1,107 @@
+"""The tabular learners of ``bpql learn`` from Python: ``learn`` and its ``LearnResult``."""
+
+import io as _io
+
+import numpy as _np
+
+from . import _bpql
+
+__all__ = ["learn", "LearnResult"]
+
+
+class LearnResult:
+    """What ``learn`` returns. ``document``: the ``bpql-learn/1`` dictionary, exactly as
+    ``bpql learn --json`` writes it (``to_dict()`` gives it too); ``policy``: the final
+    augmented policy, shape (j, m), in the contract's index order; ``beta_q`` (bpql: the
+    learned Q_beta, (n, m), NaN where never visited) and ``visits`` (its update counts);
+    ``augmented_q`` (augmented learner: its (j, m) table); ``curve``: the learning curve as a
+    dict of column arrays (with ``curve_points``; the columns of ``bpql learn --curve``), else
+    None. ``return_``, ``optimal_return``, ``uniform_return``: the exact returns from the
+    CDMDP's first step."""
+
+    def __init__(self, core):
+        self.document = core["document"]
+        self.policy = core["policy"]
+        self.beta_q = core.get("beta_q")
+        self.visits = core.get("visits")
+        self.augmented_q = core.get("augmented_q")
+        self.curve = None
+        if core["curve_csv"]:
+            text = core["curve_csv"]
+            names = text.splitlines()[0].split(",")
+            data = _np.loadtxt(_io.StringIO(text), delimiter=",", skiprows=1, ndmin=2)
+            self.curve = {name: data[:, i] for i, name in enumerate(names)}
+        self.return_ = self.document["return"]
+        self.optimal_return = self.document["optimal_return"]
+        self.uniform_return = self.document["uniform_return"]
+
+    def to_dict(self):
+        """The ``bpql-learn/1`` document."""
+        return self.document
+
+    def __repr__(self):
+        d = self.document
+        return (f"LearnResult({d['algo']}, d={d['delay']}, {d['steps']} steps: return {d['return']:.6f}, "
+                f"optimal {d['optimal_return']:.6f})")
+
+
+def learn(mdp, delay=2, algo="bpql", policy=None, steps=200000, seed=0, *, action_delay=0, alpha=0.05,
+          auto_alpha=False, target_entropy=None, alpha_rate=1e-3, step_scale=1.0, step_offset=10.0,
+          step_exponent=0.85, policy_rate=0.05, horizon=0, filler="uniform", counted_model=False, exploration=0.0,
+          curve_points=0):
+    """Runs a tabular learner in the CDMDP simulator, as ``bpql learn`` does, and compares it
+    with the exact answers; returns a ``LearnResult``.
+
+    ``mdp``: a ``bpql.Mdp``; ``delay``: the observation delay (``--delay``), ``action_delay``
+    the action delay; the total delay d is their sum. ``algo``: ``bpql``, ``augmented``,
+    ``normal`` or ``model-based``. ``policy``: None to learn a policy (control), or a fixed
+    policy to evaluate (evaluation mode, bpql and augmented): ``"uniform"``,
+    ``"softmax:SEED:TEMP"`` or an array (j, m) over the total delay. ``seed`` seeds the
+    learner (and the simulator with seed + 1). The other arguments are ``bpql learn``'s
+    options of the same names (``bpql learn --help``): the temperature ``alpha`` (with
+    ``auto_alpha`` tuned towards ``target_entropy``, default 0.5 log m), the critic's step
+    sizes ``step_scale * (step_offset / (step_offset + N)) ** step_exponent``, bpql's
+    ``policy_rate``, the episode ``horizon`` (0: one stream), the ``filler`` actions
+    (``"uniform"`` or an index), ``counted_model`` (model-based), ``exploration``.
+    ``curve_points``: rows of the learning curve (0: none).
+
+    Errors: ``ValueError`` naming the option; ``MemoryError`` (with the estimate) when the
+    exact references would not fit, before anything is allocated; ``RuntimeError`` for a
+    non-finite result. Releases the GIL while it runs.
+    """
+    args = _bpql._LearnArguments()
+    args.delay = int(delay)
+    args.algo = str(algo)
+    if int(seed) < 0:
+        raise ValueError(f"seed: {seed} is negative")
+    args.seed = int(seed)
+    args.curve_points = int(curve_points)
+    args.action_delay = int(action_delay)
+    args.steps = int(steps)
+    args.alpha = float(alpha)
+    args.auto_alpha = bool(auto_alpha)
+    if target_entropy is not None:
+        args.target_entropy = float(target_entropy)
+    args.alpha_rate = float(alpha_rate)
+    args.step_scale, args.step_offset, args.step_exponent = float(step_scale), float(step_offset), float(step_exponent)
+    args.policy_rate = float(policy_rate)
+    args.horizon = int(horizon)
+    args.filler = str(filler)
+    args.counted_model = bool(counted_model)
+    args.exploration = float(exploration)
+    if isinstance(policy, str):
+        from . import uniform_policy, softmax_policy, _SOFTMAX  # the same specs as verify's
+        total = int(delay) + int(action_delay)
+        if total < 0:
+            raise ValueError(f"delay: {delay} + {action_delay} is negative")
+        _bpql._check_learn_size(mdp._mdp, total)
+        match = _SOFTMAX.match(policy)
+        if policy == "uniform":
+            policy = uniform_policy(mdp, total)
+        elif match:
+            policy = softmax_policy(mdp, total, int(match.group(1)), float(match.group(2)))
+        else:
+            raise ValueError(f"policy: '{policy}' is not uniform, softmax:SEED:TEMP or an array")
+    elif policy is not None:
+        policy = _np.asarray(policy, dtype=float)
+    return LearnResult(_bpql._learn(mdp._mdp, args, policy))
