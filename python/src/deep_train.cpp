@@ -69,6 +69,10 @@ class PythonEnvironment final : public Environment {
   PythonEnvironment(py::object task, std::shared_ptr<const PythonTaskSpec> spec, std::shared_ptr<PythonFailure> failure)
       : task_(std::move(task)), spec_(std::move(spec)), failure_(std::move(failure)) {}
   ~PythonEnvironment() override {
+    if (!Py_IsInitialized()) {  // destroyed after the interpreter's end: nothing left to release
+      task_.release();
+      return;
+    }
     py::gil_scoped_acquire gil;
     try {
       if (py::hasattr(task_, "close")) task_.attr("close")();
@@ -199,6 +203,11 @@ class PythonTaskRegistration {
     // The registry may drop its copy of the factory on a thread without the GIL: the Python
     // callable is released with the GIL taken.
     std::shared_ptr<py::object> callable(new py::object(std::move(factory)), [](py::object* o) {
+      if (!Py_IsInitialized()) {  // the registry's static destructor after the interpreter's end
+        o->release();
+        delete o;
+        return;
+      }
       py::gil_scoped_acquire gil;
       delete o;
     });
