@@ -46,3 +46,9 @@ def test_the_walkthrough_runs_and_says_what_it_shows(tmp_path, monkeypatch):
     assert point == ns["run"].final
     assert ns["run"].final["step"] == 6000
     assert ns["space"].index(1, (0, 1)) == 5
+    # The loaded agent keeps its Python task registered while it lives; the namespace holds
+    # it in reference cycles (functions whose globals are the namespace).
+    ns.clear()
+    import gc
+    gc.collect()
+    assert "python:Pendulum" not in bpql.environment_names()

@@ -87,7 +87,7 @@ def test_a_python_environment_trains_exactly_as_the_builtin_task(tmp_path, name)
     import json
     assert json.loads(read(tmp_path / "python" / "config.json"))["env"] == "python:BuiltInThroughPython"
     # The registration lasts for the call only.
-    assert not any(n.startswith("python:") for n in bpql.environment_names())
+    assert "python:BuiltInThroughPython" not in bpql.environment_names()
 
 
 def random_returns(env, episodes, seed):
