@@ -366,6 +366,7 @@ class Box:
         return x.astype(self.dtype)
 
     def contains(self, x):
+        """Whether ``x`` has the box's shape and lies within its bounds."""
         x = _np.asarray(x)
         return x.shape == self.shape and bool(_np.all(x >= self.low) and _np.all(x <= self.high))
 
@@ -383,9 +384,11 @@ class Discrete:
         self._rng = _np.random.default_rng(seed)
 
     def sample(self):
+        """A uniform action index."""
         return int(self._rng.integers(self.n))
 
     def contains(self, x):
+        """Whether ``x`` is an integer action index 0..n-1."""
         return isinstance(x, (int, _np.integer)) and 0 <= int(x) < self.n
 
     def __repr__(self):
