@@ -1,5 +1,8 @@
-// bpql plot: learning curves (evaluation mean, shaded +- std) of several run folders on one
-// picture, drawn by gnuplot (gnuplot.hpp: no user text ever reaches it as code).
+// bpql plot: learning curves of several run folders on one picture, drawn by gnuplot
+// (gnuplot.hpp: no user text ever reaches it as code). A single run: its evaluation mean,
+// shaded +- the std over its evaluation episodes. An experiment over seeds (multi_seed.hpp):
+// the mean over seeds, shaded with the 95 % confidence interval across seeds. The legend says
+// which band each curve has.
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -7,6 +10,7 @@
 
 #include <boost/program_options.hpp>
 
+#include "bpql/deep/training/multi_seed.hpp"
 #include "bpql/deep/training/run_files.hpp"
 #include "bpql/support/file_io.hpp"
 #include "commands.hpp"
@@ -19,17 +23,36 @@ namespace po = boost::program_options;
 
 namespace {
 
+// A curve: at each step the line's value and the band's low and high ends.
+struct CurveRow {
+  long step;
+  double mean, low, high;
+};
 struct Curve {
   std::string label;
-  std::vector<deep::EvalPoint> rows;
+  std::vector<CurveRow> rows;
 };
 
-// Reads DIR/eval.csv; returns an empty message on success.
+// Reads DIR/eval.csv, or for an experiment (DIR/seeds.json) its seeds' curves; returns an
+// empty message on success. The label is the folder's name and what its band is.
 std::string ReadCurve(const std::string& dir, Curve* curve) {
+  std::string name = std::filesystem::path(dir).filename().string();
+  if (name.empty()) name = std::filesystem::path(dir).parent_path().filename().string();
+  if (deep::IsExperimentFolder(dir)) {
+    std::vector<deep::SeedCurvePoint> points;
+    int seeds = 0;
+    if (Status st = deep::ReadSeedCurve(dir, &points, &seeds); !st.ok()) return st.message();
+    for (const auto& p : points) curve->rows.push_back({p.step, p.stat.mean, p.stat.ci_low, p.stat.ci_high});
+    curve->label = seeds == 1 ? name + " (1 seed, no interval)"
+                              : name + " (mean of " + std::to_string(seeds) + " seeds, 95% CI)";
+    if (curve->rows.empty()) return dir + ": the experiment's seeds have no evaluation in common yet";
+    return "";
+  }
   const std::string path = (std::filesystem::path(dir) / "eval.csv").string();
-  if (Status st = deep::ReadEvalCsv(path, &curve->rows); !st.ok()) return st.message();
-  curve->label = std::filesystem::path(dir).filename().string();
-  if (curve->label.empty()) curve->label = std::filesystem::path(dir).parent_path().filename().string();
+  std::vector<deep::EvalPoint> rows;
+  if (Status st = deep::ReadEvalCsv(path, &rows); !st.ok()) return st.message();
+  for (const auto& r : rows) curve->rows.push_back({r.step, r.mean, r.mean - r.std, r.mean + r.std});
+  curve->label = name + " (\u00b1 std over eval episodes)";
   return "";
 }
 
@@ -39,8 +62,10 @@ Status PlotCommand(const std::vector<std::string>& args) {
   std::string out = "curves.png", title = "evaluation return";
   std::vector<std::string> dirs;
   po::options_description desc(
-      "bpql plot: draw the learning curves (evaluation mean +- std against steps) of run folders\n"
-      "written by bpql train on one PNG (needs gnuplot)\n\nusage: bpql plot [--out FILE] DIR...\n\noptions");
+      "bpql plot: draw the learning curves of run folders written by bpql train on one picture\n"
+      "(needs gnuplot): a run's evaluation mean against steps, shaded +- the std over its evaluation\n"
+      "episodes; an experiment's (bpql train --seeds) mean over seeds, shaded with the 95% confidence\n"
+      "interval across seeds\n\nusage: bpql plot [--out FILE] DIR...\n\noptions");
   desc.add_options()("help,h", "print this help")("out", po::value(&out)->default_value(out), "picture to write: .png, .svg or .pdf (from the extension)")(
       "title", po::value(&title)->default_value(title), "plot title")("runs", po::value(&dirs), "run folders");
   po::positional_options_description positional;
@@ -73,14 +98,14 @@ Status PlotCommand(const std::vector<std::string>& args) {
   std::vector<std::string> labels;
   for (std::size_t i = 0; i < curves.size(); ++i) {
     if (i > 0) script << ", ";
-    script << "'-' using 1:($2-$3):($2+$3) with filledcurves lc " << i + 1 << " notitle, "
+    script << "'-' using 1:3:4 with filledcurves lc " << i + 1 << " notitle, "
            << "'-' using 1:2 with linespoints lc " << i + 1 << " pt 7 ps 0.5 title LABEL[" << i + 1 << "]";
     labels.push_back(curves[i].label);
   }
   script << "\n";
   for (const Curve& c : curves)
     for (int copy = 0; copy < 2; ++copy) {
-      for (const auto& r : c.rows) script << r.step << " " << r.mean << " " << r.std << "\n";
+      for (const auto& r : c.rows) script << r.step << " " << r.mean << " " << r.low << " " << r.high << "\n";
       script << "e\n";
     }
   std::string picture;

@@ -9,6 +9,7 @@
 #include <fmt/format.h>
 
 #include "bpql/deep/nn/parallel.hpp"
+#include "bpql/deep/training/multi_seed.hpp"
 #include "bpql/deep/training/run_files.hpp"
 #include "bpql/deep/training/train_options.hpp"
 #include "bpql/deep/training/trainer.hpp"
@@ -16,6 +17,7 @@
 #include "commands.hpp"
 #include "parse_options.hpp"
 #include "problem_options.hpp"
+#include "train_command_seeds.hpp"
 
 namespace bpql::cli {
 
@@ -93,6 +95,8 @@ std::string Show(const nlohmann::json& v) {
 
 bool Given(const po::variables_map& vm, const char* option) { return vm.count(option) > 0 && !vm[option].defaulted(); }
 
+}  // namespace
+
 // Refuses the settings given with --resume that differ from the run's config.json.
 Status CheckResumeSettings(const po::variables_map& vm, const deep::TrainConfig& given, const std::string& dir,
                            const std::string& config_path, const deep::TrainConfig& stored) {
@@ -113,6 +117,8 @@ Status CheckResumeSettings(const po::variables_map& vm, const deep::TrainConfig&
   return Status::Ok();
 }
 
+namespace {
+
 // The whole command: prints its help or its report; the outcome goes to the one exit path.
 Status TrainCommand(const std::vector<std::string>& args) {
   deep::TrainConfig c;
@@ -125,6 +131,7 @@ Status TrainCommand(const std::vector<std::string>& args) {
   desc.add_options()("resume", po::value<std::string>(),
                      "continue the run in this folder exactly, up to --steps in total (its other options come from its "
                      "config.json)");
+  AddSeedsOptions(&desc);
   po::variables_map vm;
   BPQL_RETURN_IF_ERROR(ParseArguments("train", desc, args, &vm));
   if (vm.count("help")) {
@@ -138,6 +145,7 @@ Status TrainCommand(const std::vector<std::string>& args) {
   Status s = ApplyOptionTexts(vm, &c);
   if (!s.ok()) return s;
   const int threads = c.agent.threads;
+  if (UsesSeeds(vm)) return TrainSeedsCommand(vm, &c);
   if (vm.count("resume")) {
     const std::string dir = vm["resume"].as<std::string>();
     const std::string config_path = (std::filesystem::path(dir) / "config.json").string();

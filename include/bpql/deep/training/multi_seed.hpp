@@ -1,0 +1,156 @@
+// An experiment: one training configuration run with several seeds, one run folder per seed
+// (DIR/seed-<S>, each exactly the run `bpql train --seed S --out DIR/seed-S` with the same
+// other settings would write), a record of the experiment (DIR/seeds.json: the seeds and the
+// shared settings) and its summary over seeds (DIR/summary.csv, DIR/summary.json).
+//
+// The seeds run as threads of the calling process, `jobs` at a time. Why threads and not child
+// processes: Train keeps no process-wide state that two runs share (the generators, the agent,
+// the environment and the run folder are the run's own; the only static state is read-only
+// once initialised), and the parallel runtime (bpql/support/parallel.hpp) runs a loop on the
+// calling thread alone while another thread of the program holds its team, so one run's
+// products never wait for another's. Each run has one thread (AgentConfig::threads 1): that is
+// what makes `jobs` runs use `jobs` cores. Threads also need no argv to be rebuilt, no
+// executable to be found and no exit status to be decoded.
+//
+// An experiment folder survives a kill like a run folder does: seeds.json and the summary are
+// written atomically, each seed's folder is a run folder (run_folder.hpp), and ResumeSeeds
+// finishes what a kill left: complete seeds untouched, half-done ones resumed exactly
+// (ResumeTraining), missing ones started; the result is byte-identical to an uninterrupted
+// experiment.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "bpql/deep/training/trainer.hpp"
+#include "bpql/support/status.hpp"
+
+namespace bpql::deep {
+
+/// Parses a seed list as the command line gives it, "0,1,2,3,4": comma-separated decimal
+/// integers in [0, 2^63), at least one, none repeated (order kept). `option` names the option
+/// in the message: "--seeds: '1,,2' has an empty entry", "--seeds: '-1' is not an integer
+/// >= 0", "--seeds: seed 3 is given twice". InvalidArgument otherwise.
+[[nodiscard]] Status ParseSeedList(const std::string& text, const std::string& option, std::vector<std::uint64_t>* seeds);
+
+/// The run folder of `seed` in the experiment folder `dir`: DIR/seed-<seed>.
+std::string SeedFolder(const std::string& dir, std::uint64_t seed);
+
+/// True when `dir` holds an experiment (a DIR/seeds.json).
+bool IsExperimentFolder(const std::string& dir);
+
+/// Reads DIR/seeds.json: the shared settings into `config` (its seed set to the first seed,
+/// run_dir to `dir`; the fields config.json does not store are left as they are) and the
+/// seeds. InvalidArgument naming the file for anything malformed.
+[[nodiscard]] Status ReadExperiment(const std::string& dir, TrainConfig* config, std::vector<std::uint64_t>* seeds);
+
+/// How an experiment runs (what is not a setting of its runs).
+struct MultiSeedOptions {
+  /// Runs at once, >= 1 (at most the number of seeds is used). More than one needs
+  /// config.agent.threads == 1 (the parallel runtime's workers serve one run at a time).
+  int jobs = 1;
+  /// Called with one line (no end of line) as each seed finishes or is found complete, never
+  /// from two threads at once; may be empty. Per-run progress lines are shown only with
+  /// jobs == 1 and config.progress (one run at a time: they cannot interleave).
+  std::function<void(const std::string&)> report;
+};
+
+/// What became of one seed.
+struct SeedOutcome {
+  std::uint64_t seed = 0;
+  bool was_complete = false;  // found complete (ResumeSeeds) and left untouched
+  bool resumed = false;       // continued from its resume point (ResumeSeeds)
+  TrainResult result;         // of the run (empty when was_complete)
+};
+
+/// Over seeds, one statistic (per-seed values x_1..x_n): the mean, the sample standard
+/// deviation s = sqrt(sum (x_i - mean)^2 / (n - 1)) and the 95 % confidence interval of the
+/// mean, mean +- t * s / sqrt(n) with t the 0.975 quantile of Student's t with n - 1 degrees
+/// of freedom (StudentT975). With n = 1 there is no spread: std, t, ci_low and ci_high are NaN.
+struct SeedStatistic {
+  int n = 0;
+  double mean = 0, std = 0, t = 0, ci_low = 0, ci_high = 0;
+};
+
+/// The 0.975 quantile of Student's t distribution with `dof` >= 1 degrees of freedom,
+/// computed, not tabled: P(|T| <= t) has a closed form for integer dof (Abramowitz & Stegun
+/// 26.7.3 and 26.7.4, a finite sum in cos^2 of theta = atan(t / sqrt(dof))), increasing in t,
+/// solved for 0.95 by bisection to about 1e-12 (12.706 for dof 1, 2.776 for 4, 1.960 as dof
+/// grows). NaN for dof < 1.
+double StudentT975(int dof);
+
+/// SeedStatistic of `values` (n >= 1; n = 0 gives n = 0 and NaN everywhere).
+SeedStatistic SummarizeValues(std::span<const double> values);
+
+/// One seed's row of the summary, from its eval.csv.
+struct SeedSummary {
+  std::uint64_t seed = 0;
+  long final_step = 0;
+  double final_eval = 0;  // mean return of the last evaluation
+  double last3_mean = 0;  // mean of the mean returns of the last three evaluations (all, if fewer)
+  int last3_count = 0;    // how many evaluations last3_mean averages (3, or fewer)
+};
+
+struct ExperimentSummary {
+  std::vector<SeedSummary> seeds;
+  SeedStatistic final_eval, last3_mean;
+};
+
+/// Reads each seed's eval.csv in `dir` (ReadEvalCsv) and computes the summary. InvalidArgument
+/// naming the file when one cannot be read.
+[[nodiscard]] Status SummarizeExperiment(const std::string& dir, const std::vector<std::uint64_t>& seeds,
+                                         ExperimentSummary* summary);
+
+/// Writes DIR/summary.csv and DIR/summary.json, both atomically and together (StagedOutputs).
+/// summary.csv: header `seed,final_step,final_eval,last3_mean`, a row per seed, then rows whose
+/// first field is `mean`, `std`, `ci95_low`, `ci95_high` (the step field empty); with one seed
+/// the last three have empty values and a line `# one seed: no standard deviation or
+/// confidence interval` follows. summary.json holds the same and says how the interval is made.
+[[nodiscard]] Status WriteExperimentSummary(const std::string& dir, const ExperimentSummary& summary);
+
+/// Runs `config` once per seed in `seeds` into SeedFolder(config.run_dir, seed), after
+/// writing DIR/seeds.json (atomically, first: a kill at any later instant leaves an
+/// experiment that ResumeSeeds finishes), then writes the summary. Each seed's run is Train
+/// with config.seed = seed and config.run_dir = its folder; memory: the limit (or the
+/// machine's available memory) is shared by the `jobs` runs at once, each held to its share.
+/// Refused before anything is written (InvalidArgument): an empty or repeated seed list,
+/// jobs < 1, jobs > 1 with threads > 1, config.run_dir empty, or a run_dir that already holds
+/// an experiment, a run, or seed folders with run files, unless config.overwrite (then those
+/// files are removed first); another process holding DIR/.lock (held for the whole
+/// experiment). A failing seed does not stop the others; the first failure (in seed order)
+/// is returned as "seed S: message" and no summary is written. `outcomes` (if not null) gets
+/// one entry per seed, in seed order.
+[[nodiscard]] Status TrainSeeds(const TrainConfig& config, const std::vector<std::uint64_t>& seeds,
+                                const MultiSeedOptions& options, std::vector<SeedOutcome>* outcomes);
+
+/// Finishes the experiment in `dir`: seeds whose run folder is complete (its eval.csv ends
+/// with the evaluation at the experiment's last step, config.json holds the experiment's
+/// settings and no staged folder of a save is left) are untouched; seeds with run files are
+/// continued by ResumeTraining; seeds without are started by Train. `resume` gives the
+/// settings seeds.json does not store: steps (0: seeds.json's; more extends every seed, and
+/// seeds.json is rewritten with them), progress, threads and the memory limit. A seed folder
+/// whose config.json holds other settings than the experiment's is refused naming it. Then
+/// writes the summary (also when every seed was complete). Locks DIR/.lock first. Failures as
+/// for TrainSeeds.
+[[nodiscard]] Status ResumeSeeds(const std::string& dir, const ResumeOptions& resume, const MultiSeedOptions& options,
+                                 std::vector<SeedOutcome>* outcomes);
+
+/// One evaluation step of the curve over seeds: the mean over seeds of the mean returns there
+/// and its 95 % interval across seeds (SeedStatistic; ci_low = ci_high = mean when n is 1).
+struct SeedCurvePoint {
+  long step = 0;
+  SeedStatistic stat;
+};
+
+/// The curve over seeds of the experiment in `dir` (for `bpql plot`): at each evaluation step
+/// every seed's eval.csv has, the statistic of the seeds' mean returns. Seeds still running
+/// give the steps they all reached. InvalidArgument naming the file when an eval.csv cannot be
+/// read or its steps differ from the first seed's.
+[[nodiscard]] Status ReadSeedCurve(const std::string& dir, std::vector<SeedCurvePoint>* curve, int* seeds);
+
+}  // namespace bpql::deep

@@ -1,0 +1,495 @@
+// Experiments over seeds (multi_seed.hpp): the seed list, seeds.json, the runs on a few
+// threads, the completeness of a seed's folder, and the summary over seeds.
+#include "bpql/deep/training/multi_seed.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <filesystem>
+#include <limits>
+#include <mutex>
+#include <numbers>
+#include <set>
+#include <thread>
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include "bpql/deep/io/run_folder.hpp"
+#include "bpql/deep/training/run_files.hpp"
+#include "bpql/deep/training/train_options.hpp"
+#include "bpql/support/file_io.hpp"
+#include "bpql/support/memory.hpp"
+#include "training/train_folder.hpp"
+
+namespace bpql::deep {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr const char* kExperimentFile = "seeds.json";
+constexpr const char* kFormat = "bpql-seeds 1";
+constexpr const char* kIntervalText =
+    "95% confidence interval of the mean over seeds: mean +- t * std / sqrt(n), std the sample standard deviation "
+    "(n - 1), t the 0.975 quantile of Student's t with n - 1 degrees of freedom";
+
+std::string InFolder(const std::string& dir, const char* name) { return (fs::path(dir) / name).string(); }
+
+// seeds.json: the seeds and the settings every seed's run shares (config.json's keys but the seed).
+std::string ExperimentText(const TrainConfig& config, const std::vector<std::uint64_t>& seeds) {
+  nlohmann::json settings = TrainConfigToJson(config);
+  settings.erase("seed");
+  nlohmann::json doc = {{"format", kFormat}, {"seeds", seeds}, {"settings", settings}};
+  return doc.dump(2) + "\n";
+}
+
+// The seed's own configuration in the experiment `config`.
+TrainConfig SeedConfig(const TrainConfig& config, const std::string& dir, std::uint64_t seed) {
+  TrainConfig c = config;
+  c.seed = seed;
+  c.run_dir = SeedFolder(dir, seed);
+  c.overwrite = false;
+  return c;
+}
+
+// True when the seed's folder holds its finished run: config.json with the experiment's
+// settings (else `*mismatch` says so), an eval.csv ending at the last step, and no half-done save.
+bool SeedComplete(const TrainConfig& seed_config, std::string* mismatch) {
+  const std::string& dir = seed_config.run_dir;
+  TrainConfig stored;
+  if (!ReadTrainConfigFile(InFolder(dir, "config.json"), &stored).ok()) return false;
+  if (FixedSettings(stored) != FixedSettings(seed_config)) {
+    *mismatch = fmt::format("{}: its settings are not the experiment's (seeds.json); refusing to touch it",
+                            PrintableText(InFolder(dir, "config.json")));
+    return false;
+  }
+  if (stored.steps != seed_config.steps) return false;
+  for (const char* staged : {"checkpoint.tmp", "checkpoint.old", "resume.tmp", "resume.old"}) {
+    std::error_code ec;
+    if (fs::exists(InFolder(dir, staged), ec) || ec) return false;
+  }
+  std::vector<EvalPoint> rows;
+  if (!ReadEvalCsv(InFolder(dir, "eval.csv"), &rows).ok()) return false;
+  return !rows.empty() && rows.back().step == seed_config.steps;
+}
+
+// One pending seed: a fresh run or a resumed one.
+struct SeedJob {
+  TrainConfig config;
+  bool resume = false;
+  std::size_t outcome = 0;
+};
+
+// Runs `jobs` on options.jobs threads, a job at a time per thread, in list order; the
+// statuses go to `statuses` by job index.
+void RunJobs(const std::vector<SeedJob>& jobs, const MultiSeedOptions& options, std::size_t total,
+             std::vector<SeedOutcome>* outcomes, std::vector<Status>* statuses) {
+  std::atomic<std::size_t> next{0};
+  std::mutex report_mutex;
+  std::size_t finished = total - jobs.size();
+  auto work = [&] {
+    for (std::size_t i = next.fetch_add(1); i < jobs.size(); i = next.fetch_add(1)) {
+      const SeedJob& job = jobs[i];
+      SeedOutcome& out = (*outcomes)[job.outcome];
+      Status s;
+      if (job.resume) {
+        ResumeOptions r;
+        r.steps = job.config.steps;
+        r.progress = job.config.progress;
+        r.threads = job.config.agent.threads;
+        r.memory_limit_bytes = job.config.memory_limit_bytes;
+        s = ResumeTraining(job.config.run_dir, r, &out.result);
+      } else {
+        s = Train(job.config, &out.result);
+      }
+      out.resumed = job.resume;
+      (*statuses)[i] = s;
+      if (!options.report) continue;
+      const std::lock_guard<std::mutex> hold(report_mutex);
+      ++finished;
+      if (s.ok() && !out.result.evals.empty()) {
+        const EvalPoint& last = out.result.evals.back();
+        options.report(fmt::format("seed {} {} ({}/{}): final eval {:.1f} +- {:.1f} at step {}; {:.1f} s ({:.0f} steps/s)",
+                                   out.seed, job.resume ? "resumed and done" : "done", finished, total, last.mean,
+                                   last.std, last.step, out.result.seconds, out.result.steps_per_second));
+      } else {
+        options.report(fmt::format("seed {} failed ({}/{}): {}", out.seed, finished, total, s.message()));
+      }
+    }
+  };
+  const int threads = std::max(1, std::min<int>(options.jobs, static_cast<int>(jobs.size())));
+  std::vector<std::thread> team;
+  for (int t = 1; t < threads; ++t) team.emplace_back(work);
+  work();
+  for (std::thread& t : team) t.join();
+}
+
+// Checks shared by TrainSeeds and ResumeSeeds, and the share of memory each run may take.
+Status CheckJobs(const TrainConfig& config, const MultiSeedOptions& options, std::size_t running, TrainConfig* each) {
+  if (options.jobs < 1) return Status::InvalidArgument(fmt::format("--jobs: {} is not >= 1", options.jobs));
+  if (options.jobs > 1 && config.agent.threads > 1)
+    return Status::InvalidArgument(fmt::format(
+        "--threads {} with --jobs {}: the parallel runtime's workers serve one run at a time, so several runs "
+        "at once take one thread each (give --threads 1, or --jobs 1 for two threads per run)",
+        config.agent.threads, options.jobs));
+  *each = config;
+  const std::uint64_t at_once = std::max<std::uint64_t>(1, std::min<std::uint64_t>(options.jobs, running));
+  if (at_once > 1) {
+    const std::uint64_t limit = config.memory_limit_bytes > 0 ? config.memory_limit_bytes : AvailableMemoryBytes();
+    each->memory_limit_bytes = std::max<std::uint64_t>(1, limit / at_once);
+  }
+  const Status valid = ValidateTrainConfig(*each);
+  if (!valid.ok() && at_once > 1 && valid.code() == StatusCode::kResourceExhausted)
+    return Status(valid.code(), fmt::format("{} runs at once (--jobs), each within 1/{} of the memory: {}", at_once,
+                                            at_once, valid.message()));
+  return valid;
+}
+
+// The runs of `jobs`, then the summary when all of them (and the complete ones) are done.
+Status RunAndSummarize(const std::string& dir, const std::vector<std::uint64_t>& seeds, std::vector<SeedJob> jobs,
+                       const TrainConfig& each, const MultiSeedOptions& options, std::vector<SeedOutcome>* all) {
+  for (SeedJob& job : jobs) {
+    job.config.memory_limit_bytes = each.memory_limit_bytes;
+    // Several runs at once would interleave their progress lines: the report lines stand for them.
+    if (options.jobs > 1 && jobs.size() > 1) job.config.progress = false;
+  }
+  std::vector<Status> statuses(jobs.size());
+  RunJobs(jobs, options, seeds.size(), all, &statuses);
+  for (std::size_t i = 0; i < jobs.size(); ++i)
+    if (!statuses[i].ok())
+      return Status(statuses[i].code(), fmt::format("seed {}: {}", jobs[i].config.seed, statuses[i].message()));
+  ExperimentSummary summary;
+  BPQL_RETURN_IF_ERROR(SummarizeExperiment(dir, seeds, &summary));
+  return WriteExperimentSummary(dir, summary);
+}
+
+// The summary's files, removed when seeds are about to run (a summary never describes runs
+// that have changed since).
+Status RemoveSummary(const std::string& dir) {
+  for (const char* name : {"summary.csv", "summary.json"}) {
+    std::error_code ec;
+    fs::remove(InFolder(dir, name), ec);
+    if (ec) return Status::IoError(fmt::format("{}: cannot remove ({})", PrintableText(InFolder(dir, name)), ec.message()));
+  }
+  return Status::Ok();
+}
+
+// A number for the summary's CSV: shortest round-trip text, empty when NaN.
+std::string CsvNumber(double v) { return std::isnan(v) ? "" : fmt::format("{}", v); }
+nlohmann::json JsonNumber(double v) { return std::isnan(v) ? nlohmann::json(nullptr) : nlohmann::json(v); }
+
+nlohmann::json StatisticJson(const SeedStatistic& s) {
+  return {{"mean", JsonNumber(s.mean)},
+          {"std", JsonNumber(s.std)},
+          {"t_quantile", JsonNumber(s.t)},
+          {"ci95", s.n >= 2 ? nlohmann::json::array({s.ci_low, s.ci_high}) : nlohmann::json(nullptr)}};
+}
+
+}  // namespace
+
+Status ParseSeedList(const std::string& text, const std::string& option, std::vector<std::uint64_t>* seeds) {
+  seeds->clear();
+  if (text.empty()) return Status::InvalidArgument(option + ": the seed list is empty (e.g. 0,1,2)");
+  std::set<std::uint64_t> seen;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t comma = text.find(',', start);
+    const std::string entry = text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    if (entry.empty())
+      return Status::InvalidArgument(fmt::format("{}: '{}' has an empty entry", option, PrintableText(text)));
+    std::uint64_t v = 0;
+    bool ok = entry.size() <= 19;
+    for (char ch : entry) {
+      if (ch < '0' || ch > '9') ok = false;
+      else v = v * 10 + static_cast<std::uint64_t>(ch - '0');
+    }
+    if (!ok || v > static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max()))
+      return Status::InvalidArgument(
+          fmt::format("{}: '{}' is not an integer in [0, 2^63) (seeds are comma separated: 0,1,2)", option, PrintableText(entry)));
+    if (!seen.insert(v).second) return Status::InvalidArgument(fmt::format("{}: seed {} is given twice", option, v));
+    seeds->push_back(v);
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  return Status::Ok();
+}
+
+std::string SeedFolder(const std::string& dir, std::uint64_t seed) {
+  return (fs::path(dir) / fmt::format("seed-{}", seed)).string();
+}
+
+bool IsExperimentFolder(const std::string& dir) {
+  std::error_code ec;
+  return fs::is_regular_file(InFolder(dir, kExperimentFile), ec);
+}
+
+Status ReadExperiment(const std::string& dir, TrainConfig* config, std::vector<std::uint64_t>* seeds) {
+  const std::string path = InFolder(dir, kExperimentFile);
+  std::string text;
+  BPQL_RETURN_IF_ERROR(ReadRegularFile(path, &text));
+  nlohmann::json doc;
+  try {
+    doc = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::exception& e) {
+    return Status::InvalidArgument(fmt::format("{}: malformed JSON: {}", PrintableText(path), e.what()));
+  }
+  const std::string source = PrintableText(path);
+  if (!doc.is_object() || doc.value("format", std::string()) != kFormat)
+    return Status::InvalidArgument(fmt::format("{}: not an experiment file (no \"format\": \"{}\")", source, kFormat));
+  if (!doc.contains("seeds") || !doc.at("seeds").is_array() || doc.at("seeds").empty())
+    return Status::InvalidArgument(source + ": key 'seeds' must be a non-empty array of seeds");
+  std::string list;
+  for (const nlohmann::json& s : doc.at("seeds")) {
+    if (!s.is_number_unsigned()) return Status::InvalidArgument(fmt::format("{}: seed {} is not an integer >= 0", source, s.dump()));
+    if (!list.empty()) list += ',';
+    list += std::to_string(s.get<std::uint64_t>());
+  }
+  BPQL_RETURN_IF_ERROR(ParseSeedList(list, source, seeds));
+  if (!doc.contains("settings") || !doc.at("settings").is_object())
+    return Status::InvalidArgument(source + ": key 'settings' must be an object");
+  nlohmann::json settings = doc.at("settings");
+  settings["seed"] = seeds->front();
+  BPQL_RETURN_IF_ERROR(ParseTrainConfig(settings, source, config));
+  config->run_dir = dir;
+  return Status::Ok();
+}
+
+double StudentT975(int dof) {
+  if (dof < 1) return std::numeric_limits<double>::quiet_NaN();
+  // P(|T| <= t) for integer dof (Abramowitz & Stegun 26.7.3, 26.7.4), theta = atan(t / sqrt(dof)),
+  // c = cos^2(theta):
+  //   dof 1:        2 theta / pi
+  //   odd dof > 1:  (2/pi) (theta + sin(theta) cos(theta) (1 + 2/3 c + 2*4/(3*5) c^2 + ... up to c^((dof-3)/2)))
+  //   even dof:     sin(theta) (1 + 1/2 c + 1*3/(2*4) c^2 + ... up to c^((dof-2)/2))
+  auto two_sided = [dof](double t) {
+    const double theta = std::atan(t / std::sqrt(static_cast<double>(dof)));
+    const double s = std::sin(theta), c = std::cos(theta), c2 = c * c;
+    double sum = 0, term = 1;
+    if (dof % 2 == 1) {
+      if (dof == 1) return 2 * theta / std::numbers::pi;
+      for (int k = 1; 2 * k + 1 <= dof; ++k) {  // terms in c^(k-1), k = 1 .. (dof-1)/2
+        sum += term;
+        term *= c2 * (2.0 * k) / (2.0 * k + 1);
+      }
+      return 2 / std::numbers::pi * (theta + s * c * sum);
+    }
+    for (int k = 0; 2 * k + 2 <= dof; ++k) {  // terms in c^k, k = 0 .. dof/2 - 1
+      sum += term;
+      term *= c2 * (2.0 * k + 1) / (2.0 * k + 2);
+    }
+    return s * sum;
+  };
+  double lo = 0, hi = 1e3;  // t(0.975, 1) = 12.71: every dof's quantile is below 1e3
+  for (int i = 0; i < 100 && hi - lo > 1e-13; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (two_sided(mid) < 0.95 ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
+SeedStatistic SummarizeValues(std::span<const double> values) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  SeedStatistic s;
+  s.n = static_cast<int>(values.size());
+  if (values.empty()) return {0, nan, nan, nan, nan, nan};
+  double sum = 0;
+  for (double v : values) sum += v;
+  s.mean = sum / static_cast<double>(s.n);
+  if (s.n == 1) {
+    s.std = s.t = s.ci_low = s.ci_high = nan;
+    return s;
+  }
+  double squares = 0;
+  for (double v : values) squares += (v - s.mean) * (v - s.mean);
+  s.std = std::sqrt(squares / static_cast<double>(s.n - 1));
+  s.t = StudentT975(s.n - 1);
+  const double half = s.t * s.std / std::sqrt(static_cast<double>(s.n));
+  s.ci_low = s.mean - half;
+  s.ci_high = s.mean + half;
+  return s;
+}
+
+Status SummarizeExperiment(const std::string& dir, const std::vector<std::uint64_t>& seeds, ExperimentSummary* summary) {
+  *summary = ExperimentSummary();
+  std::vector<double> finals, last3s;
+  for (std::uint64_t seed : seeds) {
+    std::vector<EvalPoint> rows;
+    BPQL_RETURN_IF_ERROR(ReadEvalCsv(InFolder(SeedFolder(dir, seed), "eval.csv"), &rows));
+    SeedSummary s;
+    s.seed = seed;
+    s.final_step = rows.back().step;
+    s.final_eval = rows.back().mean;
+    s.last3_count = static_cast<int>(std::min<std::size_t>(3, rows.size()));
+    double sum = 0;
+    for (std::size_t i = rows.size() - static_cast<std::size_t>(s.last3_count); i < rows.size(); ++i) sum += rows[i].mean;
+    s.last3_mean = sum / s.last3_count;
+    finals.push_back(s.final_eval);
+    last3s.push_back(s.last3_mean);
+    summary->seeds.push_back(s);
+  }
+  summary->final_eval = SummarizeValues(finals);
+  summary->last3_mean = SummarizeValues(last3s);
+  return Status::Ok();
+}
+
+Status WriteExperimentSummary(const std::string& dir, const ExperimentSummary& summary) {
+  std::string csv = "seed,final_step,final_eval,last3_mean\n";
+  nlohmann::json rows = nlohmann::json::array();
+  for (const SeedSummary& s : summary.seeds) {
+    csv += fmt::format("{},{},{},{}\n", s.seed, s.final_step, CsvNumber(s.final_eval), CsvNumber(s.last3_mean));
+    rows.push_back({{"seed", s.seed}, {"final_step", s.final_step}, {"final_eval", s.final_eval},
+                    {"last3_mean", s.last3_mean}, {"last3_count", s.last3_count}});
+  }
+  const SeedStatistic &f = summary.final_eval, &l = summary.last3_mean;
+  csv += fmt::format("mean,,{},{}\n", CsvNumber(f.mean), CsvNumber(l.mean));
+  csv += fmt::format("std,,{},{}\n", CsvNumber(f.std), CsvNumber(l.std));
+  csv += fmt::format("ci95_low,,{},{}\n", CsvNumber(f.ci_low), CsvNumber(l.ci_low));
+  csv += fmt::format("ci95_high,,{},{}\n", CsvNumber(f.ci_high), CsvNumber(l.ci_high));
+  nlohmann::json doc = {{"n", summary.seeds.size()},
+                        {"seeds", rows},
+                        {"final_eval", StatisticJson(f)},
+                        {"last3_mean", StatisticJson(l)},
+                        {"interval", kIntervalText}};
+  if (summary.seeds.size() < 2) {
+    csv += "# one seed: no standard deviation or confidence interval\n";
+    doc["note"] = "one seed: no standard deviation or confidence interval";
+  }
+  StagedOutputs out;
+  BPQL_RETURN_IF_ERROR(out.Stage(InFolder(dir, "summary.csv"), csv));
+  BPQL_RETURN_IF_ERROR(out.Stage(InFolder(dir, "summary.json"), doc.dump(2) + "\n"));
+  return out.Commit();
+}
+
+Status TrainSeeds(const TrainConfig& config, const std::vector<std::uint64_t>& seeds, const MultiSeedOptions& options,
+                  std::vector<SeedOutcome>* outcomes) {
+  std::vector<SeedOutcome> local;
+  std::vector<SeedOutcome>& all = outcomes != nullptr ? *outcomes : local;
+  all.clear();
+  if (seeds.empty()) return Status::InvalidArgument("--seeds: the seed list is empty");
+  if (std::set<std::uint64_t>(seeds.begin(), seeds.end()).size() != seeds.size())
+    return Status::InvalidArgument("--seeds: a seed is given twice");
+  if (config.run_dir.empty()) return Status::InvalidArgument("--out is required (the experiment folder to write)");
+  TrainConfig each;
+  BPQL_RETURN_IF_ERROR(CheckJobs(config, options, seeds.size(), &each));
+  const std::string& dir = config.run_dir;
+  std::error_code ec;
+  if (fs::exists(dir, ec) && !fs::is_directory(dir, ec))
+    return Status::InvalidArgument(fmt::format("--out {}: not a folder", PrintableText(dir)));
+  // What the folder already holds: an experiment, a single run, or seed folders with runs.
+  std::vector<std::string> held;
+  if (IsExperimentFolder(dir)) held.push_back(InFolder(dir, kExperimentFile));
+  std::string found;
+  if (HoldsRunFiles(dir, &found)) held.push_back(found);
+  std::vector<std::string> seed_dirs;
+  if (fs::is_directory(dir, ec))
+    for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
+      const std::string name = e.path().filename().string();
+      if (name.rfind("seed-", 0) == 0 && e.is_directory(ec) && HoldsRunFiles(e.path().string(), &found)) {
+        seed_dirs.push_back(e.path().string());
+        held.push_back(name + "/");
+      }
+    }
+  std::sort(held.begin(), held.end());
+  if (!held.empty() && !config.overwrite)
+    return Status::InvalidArgument(fmt::format(
+        "--out {} already holds an experiment or runs ({}); give --overwrite to replace them, or --resume {} to finish it",
+        PrintableText(dir), PrintableText(fmt::format("{}", fmt::join(held, ", "))),
+        PrintableText(dir)));
+  fs::create_directories(dir, ec);
+  if (ec) return Status::IoError(fmt::format("--out {}: cannot create the folder ({})", PrintableText(dir), ec.message()));
+  RunFolderLock lock;
+  BPQL_RETURN_IF_ERROR(lock.Acquire(dir));
+  if (config.overwrite) {
+    BPQL_RETURN_IF_ERROR(RemoveRunFiles(dir));
+    for (const std::string& d : seed_dirs) BPQL_RETURN_IF_ERROR(RemoveRunFiles(d));
+  }
+  BPQL_RETURN_IF_ERROR(RemoveSummary(dir));
+  BPQL_RETURN_IF_ERROR(WriteFileAtomically(InFolder(dir, kExperimentFile), ExperimentText(config, seeds)));
+  std::vector<SeedJob> jobs;
+  for (std::uint64_t seed : seeds) {
+    all.emplace_back();
+    all.back().seed = seed;
+    jobs.push_back(SeedJob{SeedConfig(config, dir, seed), false, all.size() - 1});
+  }
+  return RunAndSummarize(dir, seeds, std::move(jobs), each, options, &all);
+}
+
+Status ResumeSeeds(const std::string& dir, const ResumeOptions& resume, const MultiSeedOptions& options,
+                   std::vector<SeedOutcome>* outcomes) {
+  std::vector<SeedOutcome> local;
+  std::vector<SeedOutcome>& all = outcomes != nullptr ? *outcomes : local;
+  all.clear();
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return Status::InvalidArgument(PrintableText(dir) + ": not an experiment folder (no such folder)");
+  RunFolderLock lock;
+  BPQL_RETURN_IF_ERROR(lock.Acquire(dir));
+  TrainConfig config;
+  std::vector<std::uint64_t> seeds;
+  BPQL_RETURN_IF_ERROR(ReadExperiment(dir, &config, &seeds));
+  const bool longer = resume.steps > 0 && resume.steps != config.steps;
+  if (resume.steps > 0) config.steps = resume.steps;
+  config.progress = resume.progress;
+  config.agent.threads = resume.threads;
+  config.memory_limit_bytes = resume.memory_limit_bytes;
+  BPQL_RETURN_IF_ERROR(ValidateTrainConfig(config));
+  std::vector<SeedJob> jobs;
+  for (std::uint64_t seed : seeds) {
+    all.emplace_back();
+    all.back().seed = seed;
+    const TrainConfig c = SeedConfig(config, dir, seed);
+    std::string mismatch;
+    if (SeedComplete(c, &mismatch)) {
+      all.back().was_complete = true;
+      continue;
+    }
+    if (!mismatch.empty()) return Status::InvalidArgument(mismatch);
+    std::string found;
+    jobs.push_back(SeedJob{c, HoldsRunFiles(c.run_dir, &found), all.size() - 1});
+    if (jobs.back().resume) {
+      TrainConfig stored;
+      if (ReadTrainConfigFile(InFolder(c.run_dir, "config.json"), &stored).ok() && FixedSettings(stored) != FixedSettings(c))
+        return Status::InvalidArgument(fmt::format("{}: its settings are not the experiment's (seeds.json); refusing to touch it",
+                                                   PrintableText(InFolder(c.run_dir, "config.json"))));
+    }
+  }
+  TrainConfig each;
+  BPQL_RETURN_IF_ERROR(CheckJobs(config, options, std::max<std::size_t>(1, jobs.size()), &each));
+  if (options.report) {
+    std::size_t done = 0;
+    for (const SeedOutcome& o : all)
+      if (o.was_complete) options.report(fmt::format("seed {} complete already ({}/{})", o.seed, ++done, seeds.size()));
+  }
+  if (!jobs.empty()) BPQL_RETURN_IF_ERROR(RemoveSummary(dir));
+  if (longer) BPQL_RETURN_IF_ERROR(WriteFileAtomically(InFolder(dir, kExperimentFile), ExperimentText(config, seeds)));
+  return RunAndSummarize(dir, seeds, std::move(jobs), each, options, &all);
+}
+
+Status ReadSeedCurve(const std::string& dir, std::vector<SeedCurvePoint>* curve, int* seed_count) {
+  curve->clear();
+  TrainConfig config;
+  std::vector<std::uint64_t> seeds;
+  BPQL_RETURN_IF_ERROR(ReadExperiment(dir, &config, &seeds));
+  std::vector<std::vector<EvalPoint>> runs(seeds.size());
+  std::size_t common = std::numeric_limits<std::size_t>::max();
+  for (std::size_t i = 0; i < seeds.size(); ++i) {
+    const std::string path = InFolder(SeedFolder(dir, seeds[i]), "eval.csv");
+    BPQL_RETURN_IF_ERROR(ReadEvalCsv(path, &runs[i]));
+    common = std::min(common, runs[i].size());
+    for (std::size_t k = 0; k < std::min(runs[i].size(), runs[0].size()); ++k)
+      if (runs[i][k].step != runs[0][k].step)
+        return Status::InvalidArgument(fmt::format("{}: row {} is step {} where seed {} has step {}", PrintableText(path),
+                                                   k + 1, runs[i][k].step, seeds[0], runs[0][k].step));
+  }
+  for (std::size_t k = 0; k < common; ++k) {
+    std::vector<double> means;
+    for (const auto& run : runs) means.push_back(run[k].mean);
+    SeedCurvePoint p{runs[0][k].step, SummarizeValues(means)};
+    if (p.stat.n < 2) p.stat.ci_low = p.stat.ci_high = p.stat.mean;
+    curve->push_back(p);
+  }
+  *seed_count = static_cast<int>(seeds.size());
+  return Status::Ok();
+}
+
+}  // namespace bpql::deep
