@@ -186,7 +186,8 @@ TEST_F(TrainInputCommandTest, ResumeChecksConfigJsonFieldsForTypeRangeAndFiniten
 }
 
 // The options of `bpql train --help` are the table's (bpql/deep/training/train_options.hpp),
-// plus --help and --resume, each with the table's default where it shows one.
+// plus --help, --resume and the experiment's --seeds and --jobs (train_command_seeds.cpp), each
+// with the table's default where it shows one.
 TEST(TrainOptionsCommandTest, HelpListsExactlyTheTablesOptionsWithTheirDefaults) {
   const CliRun r = Cli("train --help");
   ASSERT_EQ(r.status, 0) << r.output;
@@ -198,7 +199,7 @@ TEST(TrainOptionsCommandTest, HelpListsExactlyTheTablesOptionsWithTheirDefaults)
     const std::size_t end = line.find_first_of(" ]", at);
     listed.insert(line.substr(at + 2, end - at - 2));
   }
-  std::set<std::string> table = {"help", "resume"};
+  std::set<std::string> table = {"help", "resume", "seeds", "jobs"};
   const bpql::deep::TrainConfig defaults;
   for (const bpql::deep::TrainOption& o : bpql::deep::TrainOptions()) {
     table.insert(o.name);
