@@ -86,15 +86,23 @@ std::string GnuplotSplitLabels(std::size_t count) {
 }
 
 Status RunGnuplot(const std::string& script, const std::vector<std::string>& args, const std::string& out_path,
-                  std::string* picture_bytes) {
-  if (args.size() > 8) return Status::InvalidArgument("gnuplot takes at most 8 string arguments besides the output");
+                  std::string* picture_bytes, const std::string& data) {
+  if (args.size() + (data.empty() ? 0 : 1) > 8)
+    return Status::InvalidArgument("gnuplot takes at most 8 string arguments besides the output");
   TemporaryFolder tmp;
   if (tmp.path().empty()) return Status::IoError(fmt::format("cannot create a temporary folder ({})", std::strerror(errno)));
   const std::string script_path = tmp.path() + "/plot.gp", picture = tmp.path() + "/picture",
                     log_path = tmp.path() + "/gnuplot.log";
-  BPQL_RETURN_IF_ERROR(WriteFileAtomically(script_path, "OUTPUT = ARG1\n" + script));
+  const std::string data_path = tmp.path() + "/data.txt";
   std::vector<std::string> argv_text = {"gnuplot", "-c", script_path, picture};
   argv_text.insert(argv_text.end(), args.begin(), args.end());
+  std::string head = "OUTPUT = ARG1\n";
+  if (!data.empty()) {
+    BPQL_RETURN_IF_ERROR(WriteFileAtomically(data_path, data));
+    argv_text.push_back(data_path);  // ARG(2 + args.size()): a number this code writes
+    head += fmt::format("DATA = ARG{}\n", 2 + args.size());
+  }
+  BPQL_RETURN_IF_ERROR(WriteFileAtomically(script_path, head + script));
   std::vector<char*> argv;
   for (std::string& a : argv_text) argv.push_back(a.data());
   argv.push_back(nullptr);

@@ -29,9 +29,12 @@ std::string GnuplotSplitLabels(std::size_t count);
 
 /// Runs gnuplot on `script`, which must be built from constants (and GnuplotTerminalFor's
 /// terminal) only, must `set output OUTPUT`, and may read ARG2..ARG9 = `args[0..7]` as
-/// strings. Returns the picture's bytes in `picture` (the caller stages them with its other
-/// outputs); IoError with gnuplot's first error line, naming `out_path`, on failure.
+/// strings. `data`, when not empty, is written to a file of gnuplot's private folder whose
+/// name the script reads as the string DATA (`plot DATA index 0 using 1:2`; then at most 7
+/// args): numbers reach gnuplot as a data file, never as script text. Returns the picture's
+/// bytes in `picture` (the caller stages them with its other outputs); IoError with gnuplot's
+/// first error line, naming `out_path`, on failure.
 [[nodiscard]] Status RunGnuplot(const std::string& script, const std::vector<std::string>& args,
-                                const std::string& out_path, std::string* picture);
+                                const std::string& out_path, std::string* picture, const std::string& data = "");
 
 }  // namespace bpql::cli

@@ -87,29 +87,30 @@ Status PlotCommand(const std::vector<std::string>& args) {
   std::string terminal;
   BPQL_RETURN_IF_ERROR(GnuplotTerminalFor(out, "--out", &terminal));
   BPQL_RETURN_IF_ERROR(CheckWritableOutput(out, "--out"));
-  // The script is constants and numbers only: the title and the labels are ARG2 and ARG3.
+  // The script is constants only: the title and the labels are ARG2 and ARG3, the curves DATA.
   std::ostringstream script;
   script.precision(17);
   script << "set terminal " << terminal << "\nset output OUTPUT\n"
          << "set title ARG2\nset xlabel 'agent steps'\nset ylabel 'return'\n"
          << "set key outside right\nset grid\nset style fill transparent solid 0.15 noborder\n"
          << GnuplotSplitLabels(curves.size());
+  // The curves are blocks of one data file (gnuplot's `index`), never script text.
   script << "plot ";
   std::vector<std::string> labels;
+  std::ostringstream data;
+  data.precision(17);
   for (std::size_t i = 0; i < curves.size(); ++i) {
     if (i > 0) script << ", ";
-    script << "'-' using 1:3:4 with filledcurves lc " << i + 1 << " notitle, "
-           << "'-' using 1:2 with linespoints lc " << i + 1 << " pt 7 ps 0.5 title LABEL[" << i + 1 << "]";
+    script << "DATA index " << i << " using 1:3:4 with filledcurves lc " << i + 1 << " notitle, "
+           << "DATA index " << i << " using 1:2 with linespoints lc " << i + 1 << " pt 7 ps 0.5 title LABEL[" << i + 1
+           << "]";
     labels.push_back(curves[i].label);
+    for (const auto& r : curves[i].rows) data << r.step << " " << r.mean << " " << r.low << " " << r.high << "\n";
+    data << "\n\n";
   }
   script << "\n";
-  for (const Curve& c : curves)
-    for (int copy = 0; copy < 2; ++copy) {
-      for (const auto& r : c.rows) script << r.step << " " << r.mean << " " << r.low << " " << r.high << "\n";
-      script << "e\n";
-    }
   std::string picture;
-  BPQL_RETURN_IF_ERROR(RunGnuplot(script.str(), {PrintableText(title), JoinGnuplotLabels(labels)}, out, &picture));
+  BPQL_RETURN_IF_ERROR(RunGnuplot(script.str(), {PrintableText(title), JoinGnuplotLabels(labels)}, out, &picture, data.str()));
   BPQL_RETURN_IF_ERROR(WriteFileAtomically(out, picture));
   std::printf("wrote %s (%zu runs)\n", PrintableText(out).c_str(), curves.size());
   return Status::Ok();

@@ -80,6 +80,19 @@ TEST_F(GnuplotTest, StringArgumentsArriveAsTheSameBytesAndRunNothing) {
   EXPECT_FALSE(Pwned());
 }
 
+// Data travel as a file the script names DATA, after the string arguments: its numbers are
+// read as data, blocks by `index`; with data, at most seven string arguments.
+TEST_F(GnuplotTest, DataArriveAsAFileAfterTheArguments) {
+  std::string printed;
+  const Status st = RunGnuplot(
+      "set print OUTPUT\nstats DATA index 1 using 2 nooutput\nprint STATS_records, STATS_sum\nprint ARG2\n",
+      {"title"}, "o.png", &printed, "1 10\n2 20\n\n\n3 30\n4 40\n5 50\n");
+  ASSERT_TRUE(st.ok()) << st.message();
+  EXPECT_EQ(printed, "3 120.0\ntitle\n");
+  const std::vector<std::string> eight(8, "x");
+  EXPECT_EQ(RunGnuplot("set print OUTPUT\n", eight, "o.png", &printed, "1\n").code(), StatusCode::kInvalidArgument);
+}
+
 // Labels joined by JoinGnuplotLabels and split by GnuplotSplitLabels come back as the
 // labels made printable, one each, whatever bytes they held (the separator among them).
 TEST_F(GnuplotTest, LabelsSplitBackIntoThemselvesWhateverTheirBytes) {
