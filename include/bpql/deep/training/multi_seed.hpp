@@ -6,7 +6,9 @@
 // The seeds run as threads of the calling process, `jobs` at a time. Why threads and not child
 // processes: Train keeps no process-wide state that two runs share (the generators, the agent,
 // the environment and the run folder are the run's own; the only static state is read-only
-// once initialised), and the parallel runtime (bpql/support/parallel.hpp) runs a loop on the
+// once initialised, but for the tests' fault-injection hook, whose arrivals are counted for the
+// whole process: tests that kill an experiment at the n-th arrival run it with one job), and
+// the parallel runtime (bpql/support/parallel.hpp) runs a loop on the
 // calling thread alone while another thread of the program holds its team, so one run's
 // products never wait for another's. Each run has one thread (AgentConfig::threads 1): that is
 // what makes `jobs` runs use `jobs` cores. Threads also need no argv to be rebuilt, no
