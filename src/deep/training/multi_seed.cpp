@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <exception>
 #include <filesystem>
 #include <limits>
 #include <mutex>
@@ -82,26 +83,34 @@ struct SeedJob {
 };
 
 // Runs `jobs` on options.jobs threads, a job at a time per thread, in list order; the
-// statuses go to `statuses` by job index.
+// statuses go to `statuses` by job index. An exception of a run (std::bad_alloc) would end the
+// process from a worker thread: it is kept and rethrown here, on the calling thread, once every
+// thread has ended, so that the command ends as a single run's would.
 void RunJobs(const std::vector<SeedJob>& jobs, const MultiSeedOptions& options, std::size_t total,
              std::vector<SeedOutcome>* outcomes, std::vector<Status>* statuses) {
   std::atomic<std::size_t> next{0};
   std::mutex report_mutex;
   std::size_t finished = total - jobs.size();
+  std::vector<std::exception_ptr> thrown(jobs.size());
   auto work = [&] {
     for (std::size_t i = next.fetch_add(1); i < jobs.size(); i = next.fetch_add(1)) {
       const SeedJob& job = jobs[i];
       SeedOutcome& out = (*outcomes)[job.outcome];
       Status s;
-      if (job.resume) {
-        ResumeOptions r;
-        r.steps = job.config.steps;
-        r.progress = job.config.progress;
-        r.threads = job.config.agent.threads;
-        r.memory_limit_bytes = job.config.memory_limit_bytes;
-        s = ResumeTraining(job.config.run_dir, r, &out.result);
-      } else {
-        s = Train(job.config, &out.result);
+      try {
+        if (job.resume) {
+          ResumeOptions r;
+          r.steps = job.config.steps;
+          r.progress = job.config.progress;
+          r.threads = job.config.agent.threads;
+          r.memory_limit_bytes = job.config.memory_limit_bytes;
+          s = ResumeTraining(job.config.run_dir, r, &out.result);
+        } else {
+          s = Train(job.config, &out.result);
+        }
+      } catch (...) {
+        thrown[i] = std::current_exception();
+        s = Status::IoError("ended by an exception");
       }
       out.resumed = job.resume;
       (*statuses)[i] = s;
@@ -120,9 +129,20 @@ void RunJobs(const std::vector<SeedJob>& jobs, const MultiSeedOptions& options, 
   };
   const int threads = std::max(1, std::min<int>(options.jobs, static_cast<int>(jobs.size())));
   std::vector<std::thread> team;
-  for (int t = 1; t < threads; ++t) team.emplace_back(work);
-  work();
+  std::vector<std::exception_ptr> reporting(static_cast<std::size_t>(threads));  // the report callback's
+  auto guarded = [&](int t) {
+    try {
+      work();
+    } catch (...) {
+      reporting[static_cast<std::size_t>(t)] = std::current_exception();
+    }
+  };
+  for (int t = 1; t < threads; ++t) team.emplace_back(guarded, t);
+  guarded(0);
   for (std::thread& t : team) t.join();
+  for (const auto* list : {&thrown, &reporting})
+    for (const std::exception_ptr& e : *list)
+      if (e) std::rethrow_exception(e);
 }
 
 // Checks shared by TrainSeeds and ResumeSeeds, and the share of memory each run may take.

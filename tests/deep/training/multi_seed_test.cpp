@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <stdexcept>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -271,6 +272,17 @@ TEST_F(MultiSeedRunTest, ResumeFinishesTheSeedsThatAreNotComplete) {
   ASSERT_TRUE(ResumeSeeds(dir, resume, options, &outcomes).ok());
   for (const SeedOutcome& o : outcomes) EXPECT_TRUE(o.was_complete);
   EXPECT_EQ(Differences(Tree(base_ / "straight"), Tree(dir)), "");
+}
+
+// An exception on a worker thread does not end the process there: it reaches the caller once
+// every run has ended (here one thrown by the report callback of each finished seed).
+TEST_F(MultiSeedRunTest, AnExceptionOfARunReachesTheCaller) {
+  MultiSeedOptions options;
+  options.jobs = 2;
+  options.report = [](const std::string& line) { throw std::runtime_error("report: " + line); };
+  EXPECT_THROW((void)TrainSeeds(Tiny(base_), {0, 1}, options, nullptr), std::runtime_error);
+  EXPECT_TRUE(fs::exists(base_ / "seed-0" / "eval.csv"));
+  EXPECT_TRUE(fs::exists(base_ / "seed-1" / "eval.csv"));
 }
 
 // A seed folder whose settings are not the experiment's is refused, named, and not touched.

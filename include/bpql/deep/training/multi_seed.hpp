@@ -125,8 +125,9 @@ struct ExperimentSummary {
 /// an experiment, a run, or seed folders with run files, unless config.overwrite (then those
 /// files are removed first); another process holding DIR/.lock (held for the whole
 /// experiment). A failing seed does not stop the others; the first failure (in seed order)
-/// is returned as "seed S: message" and no summary is written. `outcomes` (if not null) gets
-/// one entry per seed, in seed order.
+/// is returned as "seed S: message" and no summary is written. An exception of a run (such as
+/// std::bad_alloc) is rethrown on the calling thread once every run has ended, as a single run
+/// would throw it. `outcomes` (if not null) gets one entry per seed, in seed order.
 [[nodiscard]] Status TrainSeeds(const TrainConfig& config, const std::vector<std::uint64_t>& seeds,
                                 const MultiSeedOptions& options, std::vector<SeedOutcome>* outcomes);
 
