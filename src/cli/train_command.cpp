@@ -9,7 +9,6 @@
 #include <fmt/format.h>
 
 #include "bpql/deep/nn/parallel.hpp"
-#include "bpql/deep/training/multi_seed.hpp"
 #include "bpql/deep/training/run_files.hpp"
 #include "bpql/deep/training/train_options.hpp"
 #include "bpql/deep/training/trainer.hpp"
