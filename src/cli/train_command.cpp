@@ -23,29 +23,14 @@ namespace po = boost::program_options;
 
 namespace {
 
-// Registers `option` (a row of deep::TrainOptions()) in `desc`: a number or a text straight
-// into its field of `config`, the other forms as their text, turned into the field by
-// ApplyOptionTexts once parsed. The help shows the default as OptionText writes it.
+// Registers `option` (a row of deep::TrainOptions()) in `desc`: a switch, or its text,
+// turned into the field by ApplyOptionTexts once parsed (deep::ParseOptionText: numbers with
+// exponents, words, canonical names). The help shows the default as OptionText writes it.
 void AddOption(const deep::TrainOption& option, deep::TrainConfig* config, po::options_description* desc) {
   using deep::OptionForm;
   po::value_semantic* value = nullptr;
   if (option.form == OptionForm::kSwitch) {
     value = po::bool_switch();
-  } else if (option.form == OptionForm::kInteger || option.form == OptionForm::kReal || option.form == OptionForm::kText) {
-    value = std::visit(
-        [&](auto field) -> po::value_semantic* {
-          auto& v = field(*config);
-          using T = std::decay_t<decltype(v)>;
-          if constexpr ((std::is_arithmetic_v<T> && !std::is_same_v<T, bool>) || std::is_same_v<T, std::string>) {
-            auto* typed = po::value<T>(&v);
-            if (option.show_default) typed->default_value(v, deep::OptionText(option, *config));
-            if (option.value_name != nullptr) typed->value_name(option.value_name);
-            return typed;
-          } else {
-            return nullptr;
-          }
-        },
-        option.field);
   } else {
     auto* typed = po::value<std::string>();
     if (option.show_default) typed->default_value(deep::OptionText(option, *config));
@@ -55,10 +40,26 @@ void AddOption(const deep::TrainOption& option, deep::TrainConfig* config, po::o
   desc->add_options()(option.name, value, option.help);
 }
 
-// After parsing: the switches, and the options given as text (layer sizes, words, sizes),
-// into `config`, with the command line's messages.
+bool Given(const po::variables_map& vm, const char* option) { return vm.count(option) > 0 && !vm[option].defaulted(); }
+
+// The row named `option` given, under its name or an alias.
+bool GivenSetting(const po::variables_map& vm, const char* option) {
+  if (Given(vm, option)) return true;
+  for (const deep::TrainAlias& a : deep::TrainAliases())
+    for (const char* target : a.options)
+      if (target != nullptr && std::string(target) == option && Given(vm, a.name)) return true;
+  return false;
+}
+
+// After parsing: the switches, and the options given as text, into `config`, with the
+// command line's messages; then the aliases (refused together with what they stand for).
 Status ApplyOptionTexts(const po::variables_map& vm, deep::TrainConfig* config) {
   using deep::OptionForm;
+  for (const deep::TrainAlias& a : deep::TrainAliases())
+    for (const char* target : a.options)
+      if (target != nullptr && Given(vm, a.name) && Given(vm, target))
+        return Status::InvalidArgument(
+            fmt::format("--{} and --{} set the same setting: give one of them", a.name, target));
   for (const deep::TrainOption& o : deep::TrainOptions()) {
     if (o.form == OptionForm::kSwitch) {
       const bool given = vm[o.name].as<bool>();
@@ -73,10 +74,14 @@ Status ApplyOptionTexts(const po::variables_map& vm, deep::TrainConfig* config) 
       auto* bytes = std::get_if<deep::OptionFieldOf<std::uint64_t>>(&o.field);
       if (bytes != nullptr)
         BPQL_RETURN_IF_ERROR(ParseByteSize(vm[o.name].as<std::string>(), std::string("--") + o.name, &(*bytes)(*config)));
-    } else if (o.form == OptionForm::kSizes || o.form == OptionForm::kWord || o.form == OptionForm::kAlgorithm) {
+    } else if (o.form == OptionForm::kWord) {
       if (vm.count(o.name)) BPQL_RETURN_IF_ERROR(deep::ParseOptionText(o, vm[o.name].as<std::string>(), config));
+    } else if (Given(vm, o.name)) {  // a default stays the field's own value, bit for bit
+      BPQL_RETURN_IF_ERROR(deep::ParseOptionText(o, vm[o.name].as<std::string>(), config));
     }
   }
+  for (const deep::TrainAlias& a : deep::TrainAliases())
+    if (Given(vm, a.name)) BPQL_RETURN_IF_ERROR(deep::ParseAliasText(a, vm[a.name].as<std::string>(), config));
   return Status::Ok();
 }
 
@@ -91,14 +96,13 @@ std::string Show(const nlohmann::json& v) {
   return PrintableText(v.dump());
 }
 
-bool Given(const po::variables_map& vm, const char* option) { return vm.count(option) > 0 && !vm[option].defaulted(); }
 
 // Refuses the settings given with --resume that differ from the run's config.json.
 Status CheckResumeSettings(const po::variables_map& vm, const deep::TrainConfig& given, const std::string& dir,
                            const std::string& config_path, const deep::TrainConfig& stored) {
   const nlohmann::json mine = deep::TrainConfigToJson(given), theirs = deep::TrainConfigToJson(stored);
   for (const deep::TrainOption& o : deep::TrainOptions()) {
-    if (o.key == nullptr || !o.fixed_on_resume || !Given(vm, o.name) || mine.at(o.key) == theirs.at(o.key)) continue;
+    if (o.key == nullptr || !o.fixed_on_resume || !GivenSetting(vm, o.name) || mine.at(o.key) == theirs.at(o.key)) continue;
     return Status::InvalidArgument(fmt::format("--{} {} differs from the run's {} ({}); a resumed run keeps its settings "
                                                "(only --steps, --threads, --quiet, --memory-limit may be given)",
                                                o.name, Show(mine.at(o.key)), Show(theirs.at(o.key)), config_path));
@@ -122,6 +126,8 @@ Status TrainCommand(const std::vector<std::string>& args) {
       "defaults: the paper's Table 3 and the official code's protocol\n\noptions");
   desc.add_options()("help,h", "print this help");
   for (const deep::TrainOption& option : deep::TrainOptions()) AddOption(option, &c, &desc);
+  for (const deep::TrainAlias& alias : deep::TrainAliases())
+    desc.add_options()(alias.name, po::value<std::string>(), alias.help);
   desc.add_options()("resume", po::value<std::string>(),
                      "continue the run in this folder exactly, up to --steps in total (its other options come from its "
                      "config.json)");
@@ -153,7 +159,7 @@ Status TrainCommand(const std::vector<std::string>& args) {
     }
     deep::TrainResult result;
     deep::ResumeOptions options;
-    options.steps = vm["steps"].defaulted() ? 0 : c.steps;
+    options.steps = GivenSetting(vm, "steps") ? c.steps : 0;
     options.progress = c.progress;
     options.threads = threads;
     options.memory_limit_bytes = c.memory_limit_bytes;

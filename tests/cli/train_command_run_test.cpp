@@ -266,9 +266,10 @@ TEST(TrainCommandTest, BadInputExitsWithTwoAndNamesTheOption) {
   r = Cli("train --hidden 64,x --out /tmp/x");
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.output.find("--hidden"), std::string::npos) << r.output;
-  r = Cli("train --env hopper --out /tmp/x");
+  // Names are case-insensitive now (hopper is Hopper): an unknown one is refused, named.
+  r = Cli("train --env hoper --out /tmp/x");
   EXPECT_EQ(r.status, 2);
-  EXPECT_NE(r.output.find("hopper"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("unknown environment 'hoper'"), std::string::npos) << r.output;
   r = Cli("train --obs-delay three --out /tmp/x");
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.output.find("obs-delay"), std::string::npos) << r.output;

@@ -109,6 +109,62 @@ TEST_F(TrainInputCommandTest, NonFiniteAndOutOfRangeSettingsAreRefusedNamingTheO
   ExpectRefused("--batch 0", "--batch: 0 is not positive");
   ExpectRefused("--replay 0", "--replay: 0 is not positive");
   ExpectRefused("--start-actions sometimes", "--start-actions must be noop or random");
+  // Integers: whole values only, in their type; a negative seed is not wrapped to 2^64 - 1.
+  ExpectRefused("--seed -1", "--seed: -1 is not an integer in [0, 18446744073709551615]");
+  ExpectRefused("--steps 1.5", "--steps: '1.5' is not a whole number");
+  ExpectRefused("--obs-delay 3000000000", "--obs-delay: 3000000000 is not an integer in [-2147483648, 2147483647]");
+  ExpectRefused("--lr fast", "--lr: 'fast' is not a number");
+  // A polyak that is a tau, an alias given with its setting, a task of another version.
+  ExpectRefused("--polyak 0.005", "--polyak: 0.005 is below 0.5, which looks like a tau");
+  ExpectRefused("--tau 0.9", "--polyak: 0.1 is below 0.5, which looks like a tau");
+  ExpectRefused("--tau 2", "--tau: 2 is not in [0, 1]");
+  ExpectRefused("--tau 0.005 --polyak 0.995", "--tau and --polyak set the same setting: give one of them");
+  ExpectRefused("--total-timesteps 100 --steps 100", "--total-timesteps and --steps set the same setting");
+  ExpectRefused("--learning-starts 100 --update-after 100", "--learning-starts and --update-after set the same setting");
+  ExpectRefused("--learning-starts 100 --warmup 100", "--learning-starts and --warmup set the same setting");
+  ExpectRefused("--batch-size 512 --buffer-size 100", "--batch 512 is larger than --replay 100");
+  ExpectRefused("--env Hopper-v5", "--env: 'Hopper-v5' is not the task here");
+  ExpectRefused("--actor-lr 0", "--actor-lr: 0 is not a finite positive number");
+  ExpectRefused("--target-entropy nan", "--target-entropy: nan is not a finite number (or auto)");
+  ExpectRefused("--critic-lr nan", "--critic-lr: nan is not a finite positive number (or lr)");
+}
+
+// The names RL users know give the same run as the project's own: the same config.json and
+// the same curve, bit for bit (--tau 0.005 is the default --polyak 0.995).
+TEST_F(TrainInputCommandTest, AliasesAndGymnasiumIdsGiveTheSameRunAsTheProjectsNames) {
+  const std::filesystem::path mine = TempPath("names"), theirs = TempPath("aliases");
+  std::filesystem::remove_all(mine);
+  std::filesystem::remove_all(theirs);
+  const std::string common = " --obs-delay 1 --eval-every 50 --eval-episodes 1 --hidden 8 --update-every 10 --quiet";
+  CliRun r = Cli("train --env cartpole --steps 100 --warmup 20 --update-after 20 --batch 8 --replay 200 --polyak 0.995" +
+                 common + " --out " + mine.string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  r = Cli("train --env CartPole-v1 --total-timesteps 1e2 --learning-starts 20 --batch-size 8 --buffer-size 2e2 --tau 0.005"
+          " --actor-lr 0.0003 --critic-lr 3e-4 --alpha-lr lr --target-entropy auto" + common + " --out " + theirs.string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  auto read = [](const std::filesystem::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  };
+  for (const char* file : {"eval.csv", "losses.csv", "checkpoint/actor.bin", "checkpoint/critic1.bin"})
+    EXPECT_EQ(read(mine / file), read(theirs / file)) << file;
+  nlohmann::json a = nlohmann::json::parse(read(mine / "config.json")), b = nlohmann::json::parse(read(theirs / "config.json"));
+  EXPECT_EQ(b.at("env"), "cartpole");
+  EXPECT_EQ(b.at("steps"), 100);
+  EXPECT_EQ(b.at("polyak").dump(), "0.995");
+  for (const char* key : {"command_line", "start_time"}) {  // what differs between two runs by design
+    a.erase(key);
+    b.erase(key);
+  }
+  EXPECT_EQ(a, b);
+  // --resume compares the canonical name and the aliases' settings too.
+  dir_ = theirs;
+  r = Resume("--env cartpole-V1 --total-timesteps 150 --learning-starts 20 --tau 0.005");
+  EXPECT_EQ(r.status, 0) << r.output;
+  r = Resume("--learning-starts 30");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("--warmup 30 differs from the run's 20"), std::string::npos) << r.output;
+  std::filesystem::remove_all(mine);
 }
 
 TEST_F(TrainInputCommandTest, StrayWordsAreRefusedByEveryCommandWithoutPositionals) {
@@ -199,6 +255,7 @@ TEST(TrainOptionsCommandTest, HelpListsExactlyTheTablesOptionsWithTheirDefaults)
     listed.insert(line.substr(at + 2, end - at - 2));
   }
   std::set<std::string> table = {"help", "resume"};
+  for (const bpql::deep::TrainAlias& a : bpql::deep::TrainAliases()) table.insert(a.name);
   const bpql::deep::TrainConfig defaults;
   for (const bpql::deep::TrainOption& o : bpql::deep::TrainOptions()) {
     table.insert(o.name);
@@ -211,6 +268,9 @@ TEST(TrainOptionsCommandTest, HelpListsExactlyTheTablesOptionsWithTheirDefaults)
   EXPECT_EQ(listed, table);
   EXPECT_NE(r.output.find("--lr arg (=0.0003)"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("--threads arg (=1)"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("--actor-lr arg (=lr)"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("--target-entropy arg (=auto)"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("--tau arg "), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("--memory-limit SIZE"), std::string::npos) << r.output;
 }
 

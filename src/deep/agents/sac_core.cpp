@@ -34,10 +34,10 @@ class SacAgent final : public Agent {
     n.q2_target = n.q2;
     n.log_alpha = Vector::Constant(1, std::log(c.initial_alpha));
     n.g_log_alpha = Vector::Zero(1);
-    n.adam_actor = Adam(n.actor.num_params(), c.lr);
-    n.adam_q1 = Adam(n.q1.num_params(), c.lr);
-    n.adam_q2 = Adam(n.q2.num_params(), c.lr);
-    n.adam_alpha = Adam(1, c.lr);
+    n.adam_actor = Adam(n.actor.num_params(), LearningRate(c.actor_lr, c.lr));
+    n.adam_q1 = Adam(n.q1.num_params(), LearningRate(c.critic_lr, c.lr));
+    n.adam_q2 = Adam(n.q2.num_params(), LearningRate(c.critic_lr, c.lr));
+    n.adam_alpha = Adam(1, LearningRate(c.alpha_lr, c.lr));
     for (Adam* adam : {&n.adam_actor, &n.adam_q1, &n.adam_q2, &n.adam_alpha}) adam->set_threads(n.threads);
     n.g_actor = Vector::Zero(n.actor.num_params());
     n.g_q1 = Vector::Zero(n.q1.num_params());

@@ -31,6 +31,17 @@ std::string Under(const std::string& dir, const char* name) { return (std::files
 
 }  // namespace
 
+bool SameFixedSettings(const nlohmann::json& recorded, const TrainConfig& config) {
+  if (!recorded.is_object()) return false;
+  // The recorded settings read as config.json is read (an older build wrote floats as their
+  // double expansions and lacked the keys that are optional_in_json), then written as this
+  // build writes them.
+  TrainConfig read = config;
+  for (const TrainOption& o : TrainOptions())
+    if (o.key != nullptr && o.fixed_on_resume && !ReadOptionJson(o, recorded, "", &read).ok()) return false;
+  return FixedSettings(read) == FixedSettings(config);
+}
+
 nlohmann::json FixedSettings(const TrainConfig& config) {
   nlohmann::json j = TrainConfigToJson(config);
   for (const TrainOption& o : TrainOptions())
@@ -94,7 +105,7 @@ Status TrainFolder::Restore(Agent& agent, ActuatorNoise* noisy, LoopState* state
   const std::string state_path = Under(point, "state.json");
   nlohmann::json body;
   BPQL_RETURN_IF_ERROR(ReadResumeState(state_path, &body));
-  if (!body.contains("settings") || body.at("settings") != FixedSettings(config_))
+  if (!body.contains("settings") || !SameFixedSettings(body.at("settings"), config_))
     return Status::InvalidArgument(
         fmt::format("{}: config.json does not match the settings of its resume point {}", dir_, state_path));
   LoopState loaded;

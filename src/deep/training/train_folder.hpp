@@ -66,4 +66,10 @@ class TrainFolder {
 /// The settings that must not change between a run and its resumption (all but the length).
 nlohmann::json FixedSettings(const TrainConfig& config);
 
+/// Whether the settings a resume point recorded (`recorded`, FixedSettings of its run) are
+/// those of `config`, compared by value: read as config.json is read, so that a resume point
+/// of an older build (floats written as their double expansion, 0.9900000095367432; no
+/// actor_lr, critic_lr, alpha_lr or target_entropy) still resumes.
+bool SameFixedSettings(const nlohmann::json& recorded, const TrainConfig& config);
+
 }  // namespace bpql::deep

@@ -1,13 +1,18 @@
 #include "bpql/deep/training/train_options.hpp"
 
 #include <algorithm>
+#include <cctype>
+#include <cerrno>
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
 #include <sstream>
 #include <type_traits>
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include "bpql/deep/envs/environment_names.hpp"
 #include "bpql/deep/training/train_memory.hpp"
 #include "bpql/support/file_io.hpp"
 #include "bpql/support/parallel.hpp"
@@ -34,14 +39,32 @@ constexpr OptionWord kThreadWords[] = {{"1", 1}, {"2", 2}, {"auto", kAutoThreads
 
 using F = OptionForm;
 
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+// --env's canonical spelling (environment_names.hpp).
+Status CanonicalEnv(std::string* text) { return CanonicalEnvironmentName(text); }
+
+// --model as an absolute path, so that --resume finds it from any folder. A config.json's
+// path is kept as written (a resume point recorded it so).
+Status AbsolutePath(std::string* text) {
+  if (text->empty()) return Status::Ok();
+  std::error_code ec;
+  const std::filesystem::path absolute = std::filesystem::absolute(*text, ec);
+  if (ec) return Status::InvalidArgument(fmt::format("cannot resolve '{}' ({})", *text, ec.message()));
+  *text = absolute.lexically_normal().string();
+  return Status::Ok();
+}
+
 // The rows, in the order of `bpql train --help`. Defaults: TrainConfig's initial values.
 const TrainOption kOptions[] = {
     {.name = "env", .key = "env", .form = F::kText, .field = Of<&TrainConfig::env>(),
      .help = "task: pendulum, mountaincar (continuous), cartpole (discrete: discrete SAC agents); MuJoCo: "
-             "InvertedPendulum, HalfCheetah, Hopper, Walker2d, Swimmer, Reacher"},
+             "InvertedPendulum, HalfCheetah, Hopper, Walker2d, Swimmer, Reacher; any case, or the Gymnasium id "
+             "(Pendulum-v1, MountainCarContinuous-v0, CartPole-v1, Hopper-v4, ...)",
+     .canonical = CanonicalEnv},
     {.name = "model", .key = "model", .form = F::kText, .field = Of<&TrainConfig::model_file>(),
      .help = "MuJoCo tasks: load this MJCF file instead of the built-in model (e.g. Gymnasium's asset)",
-     .show_default = false, .optional_in_json = true},
+     .show_default = false, .optional_in_json = true, .canonical = AbsolutePath, .canonical_in_json = false},
     {.name = "algo", .key = "algo", .form = F::kAlgorithm, .field = InAgent<&AgentConfig::algorithm>(),
      .help = "agent: bpql, augmented-sac, normal-sac, delayed-sac, sac (sac needs zero delay)"},
     {.name = "obs-delay", .key = "obs_delay", .field = Of<&TrainConfig::obs_delay>(),
@@ -76,15 +99,31 @@ const TrainOption kOptions[] = {
     {.name = "batch", .key = "batch_size", .field = InAgent<&AgentConfig::batch_size>(), .help = "minibatch size",
      .low = 1},
     {.name = "lr", .key = "lr", .form = F::kReal, .field = InAgent<&AgentConfig::lr>(),
-     .help = "Adam learning rate of actor, critics, temperature", .low = 0, .low_open = true},
+     .help = "Adam learning rate of actor, critics, temperature (unless --actor-lr, --critic-lr, --alpha-lr)",
+     .low = 0, .low_open = true},
+    {.name = "actor-lr", .key = "actor_lr", .form = F::kReal, .field = InAgent<&AgentConfig::actor_lr>(),
+     .help = "Adam learning rate of the actor (lr: --lr's value)", .low = 0, .low_open = true, .optional_in_json = true,
+     .nan_word = "lr", .nan_follows = "lr"},
+    {.name = "critic-lr", .key = "critic_lr", .form = F::kReal, .field = InAgent<&AgentConfig::critic_lr>(),
+     .help = "Adam learning rate of the twin critics (lr: --lr's value)", .low = 0, .low_open = true,
+     .optional_in_json = true, .nan_word = "lr", .nan_follows = "lr"},
+    {.name = "alpha-lr", .key = "alpha_lr", .form = F::kReal, .field = InAgent<&AgentConfig::alpha_lr>(),
+     .help = "Adam learning rate of the temperature (lr: --lr's value)", .low = 0, .low_open = true,
+     .optional_in_json = true, .nan_word = "lr", .nan_follows = "lr"},
     {.name = "gamma", .key = "gamma", .form = F::kReal, .field = InAgent<&AgentConfig::gamma>(),
      .help = "discount factor", .low = 0, .high = 1},
     {.name = "polyak", .key = "polyak", .form = F::kReal, .field = InAgent<&AgentConfig::polyak>(),
-     .help = "target smoothing coefficient (target <- p target + (1-p) online)", .low = 0, .high = 1},
+     .help = "target smoothing coefficient (target <- p target + (1-p) online; 1 - tau, see --tau); values below "
+             "0.5 are refused as a likely tau",
+     .low = 0, .high = 1},
     {.name = "replay", .key = "replay_capacity", .field = InAgent<&AgentConfig::replay_capacity>(),
      .help = "replay memory capacity", .low = 1},
     {.name = "alpha", .key = "initial_alpha", .form = F::kReal, .field = InAgent<&AgentConfig::initial_alpha>(),
-     .help = "initial temperature (tuned towards entropy -|A|)", .low = 0, .low_open = true},
+     .help = "initial temperature (tuned towards --target-entropy)", .low = 0, .low_open = true},
+    {.name = "target-entropy", .key = "target_entropy", .form = F::kReal, .field = InAgent<&AgentConfig::target_entropy>(),
+     .help = "entropy the temperature is tuned towards (auto: -|A| for continuous actions, 0.5 log K for K discrete "
+             "ones)",
+     .optional_in_json = true, .nan_word = "auto"},
     {.name = "out", .form = F::kText, .field = Of<&TrainConfig::run_dir>(),
      .help = "run folder to write (required unless --resume)", .show_default = false},
     {.name = "overwrite", .form = F::kSwitch, .field = Of<&TrainConfig::overwrite>(),
@@ -98,6 +137,19 @@ const TrainOption kOptions[] = {
      .show_default = false, .value_name = "SIZE"},
     {.name = "quiet", .form = F::kSwitch, .field = Of<&TrainConfig::progress>(), .help = "no progress line",
      .switch_value = false},
+};
+
+// The names of Stable-Baselines3 and CleanRL where they differ from the rows'.
+const TrainAlias kAliases[] = {
+    {.name = "total-timesteps", .options = {"steps", nullptr}, .help = "the same as --steps (Stable-Baselines3's name)"},
+    {.name = "batch-size", .options = {"batch", nullptr}, .help = "the same as --batch"},
+    {.name = "buffer-size", .options = {"replay", nullptr}, .help = "the same as --replay (replay memory capacity)"},
+    {.name = "learning-starts", .options = {"warmup", "update-after"},
+     .help = "--warmup and --update-after both (as in Stable-Baselines3 and CleanRL: random actions and no "
+             "gradient steps before this step)"},
+    {.name = "tau", .options = {"polyak", nullptr}, .complement = true,
+     .help = "target smoothing as Stable-Baselines3 and CleanRL write it: --polyak 1 - tau (--tau 0.005 is --polyak "
+             "0.995)"},
 };
 
 // "a or b", "a, b or c".
@@ -129,6 +181,7 @@ bool ParseSizes(const std::string& text, std::vector<int>* sizes) {
 
 // The range a row's message states: "positive", ">= 0", "a finite positive number", ...
 std::string RangeText(const TrainOption& o, bool real) {
+  if (real && o.low == -kInf && o.high == kInf) return "a finite number";
   if (o.high == kInf) {
     if (real)
       return o.low_open ? (o.low == 0 ? std::string("a finite positive number") : fmt::format("a finite number > {}", o.low))
@@ -200,6 +253,112 @@ class JsonValue {
 template <typename T>
 constexpr bool kIsNumber = std::is_arithmetic_v<T> && !std::is_same_v<T, bool>;
 
+// A float setting as config.json records it: the shortest decimal that reads back as the
+// same float (0.99, not the 0.9900000095367432 its double is), so a value given with up to
+// 7 significant digits is recorded as it was given and reads back as the float the run used.
+double RecordedReal(float f) { return std::strtod(fmt::format("{}", f).c_str(), nullptr); }
+
+// An integer's text: digits with an optional sign, fraction and exponent ("1e6", "2.5e5"),
+// whose value must be whole. Exact (no floating point): *negative and the magnitude.
+enum class WholeText { kOk, kNotNumber, kNotWhole, kTooLarge };
+WholeText ParseWholeText(const std::string& t, bool* negative, std::uint64_t* magnitude) {
+  std::size_t i = 0;
+  *negative = false;
+  if (i < t.size() && (t[i] == '+' || t[i] == '-')) *negative = t[i++] == '-';
+  auto digit = [&](std::size_t k) { return k < t.size() && std::isdigit(static_cast<unsigned char>(t[k])); };
+  std::string digits;
+  long exponent = 0;
+  while (digit(i)) digits += t[i++];
+  if (i < t.size() && t[i] == '.') {
+    ++i;
+    while (digit(i)) {
+      digits += t[i++];
+      --exponent;
+    }
+  }
+  if (digits.empty()) return WholeText::kNotNumber;
+  if (i < t.size() && (t[i] == 'e' || t[i] == 'E')) {
+    ++i;
+    bool minus = false;
+    if (i < t.size() && (t[i] == '+' || t[i] == '-')) minus = t[i++] == '-';
+    if (!digit(i)) return WholeText::kNotNumber;
+    long e = 0;
+    while (digit(i)) {
+      if (e < 1000000) e = e * 10 + (t[i] - '0');
+      ++i;
+    }
+    exponent += minus ? -e : e;
+  }
+  if (i != t.size()) return WholeText::kNotNumber;
+  const std::size_t first = digits.find_first_not_of('0');
+  if (first == std::string::npos) {
+    *magnitude = 0;
+    return WholeText::kOk;
+  }
+  digits.erase(0, first);
+  while (exponent < 0 && digits.back() == '0') {
+    digits.pop_back();
+    ++exponent;
+  }
+  if (exponent < 0) return WholeText::kNotWhole;
+  if (static_cast<long>(digits.size()) + exponent > 20) return WholeText::kTooLarge;
+  constexpr std::uint64_t kTop = std::numeric_limits<std::uint64_t>::max();
+  std::uint64_t v = 0;
+  digits.append(static_cast<std::size_t>(exponent), '0');
+  for (char c : digits) {
+    const auto d = static_cast<std::uint64_t>(c - '0');
+    if (v > (kTop - d) / 10) return WholeText::kTooLarge;
+    v = v * 10 + d;
+  }
+  *magnitude = v;
+  return WholeText::kOk;
+}
+
+// An integer field from its command-line text; `name` is the option as given.
+template <typename Int>
+Status ParseIntegerText(const char* name, const std::string& text, Int* out) {
+  bool negative = false;
+  std::uint64_t magnitude = 0;
+  const WholeText parsed = ParseWholeText(text, &negative, &magnitude);
+  if (parsed == WholeText::kNotNumber || parsed == WholeText::kNotWhole)
+    return Status::InvalidArgument(fmt::format("--{}: '{}' is not a whole number", name, PrintableText(text)));
+  constexpr auto kLow = std::numeric_limits<Int>::min();
+  constexpr auto kHigh = std::numeric_limits<Int>::max();
+  bool fits = parsed == WholeText::kOk;
+  if (fits && negative) {
+    fits = magnitude == 0 || (std::is_signed_v<Int> && magnitude - 1 <= static_cast<std::uint64_t>(kHigh));
+  } else if (fits) {
+    fits = magnitude <= static_cast<std::uint64_t>(kHigh);
+  }
+  if (!fits)
+    return Status::InvalidArgument(
+        fmt::format("--{}: {} is not an integer in [{}, {}]", name, PrintableText(text), kLow, kHigh));
+  if (negative && magnitude > 0) {
+    // -(magnitude - 1) - 1 stays inside Int for its minimum too.
+    *out = static_cast<Int>(-static_cast<Int>(magnitude - 1) - 1);
+  } else {
+    *out = static_cast<Int>(magnitude);
+  }
+  return Status::Ok();
+}
+
+// A real field from its text, as its own type reads it (strtof for a float), "inf" and "nan"
+// included; the whole text must be the number.
+template <typename Real>
+Status ParseRealText(const char* name, const std::string& text, Real* out) {
+  const char* begin = text.c_str();
+  char* end = nullptr;
+  errno = 0;
+  Real v;
+  if constexpr (std::is_same_v<Real, float>) v = std::strtof(begin, &end);
+  else v = static_cast<Real>(std::strtod(begin, &end));
+  const bool blank = text.empty() || std::isspace(static_cast<unsigned char>(text[0]));
+  if (blank || end != begin + text.size())
+    return Status::InvalidArgument(fmt::format("--{}: '{}' is not a number", name, PrintableText(text)));
+  *out = v;  // out of range: +-inf or a denormal, which the range check refuses or accepts
+  return Status::Ok();
+}
+
 // Sets a kWord row's field to `value`.
 template <typename T>
 void SetWordValue(T& field, int value) {
@@ -209,6 +368,8 @@ void SetWordValue(T& field, int value) {
 }  // namespace
 
 std::span<const TrainOption> TrainOptions() { return kOptions; }
+
+std::span<const TrainAlias> TrainAliases() { return kAliases; }
 
 const TrainOption* FindTrainOption(const std::string& name) {
   for (const TrainOption& o : kOptions)
@@ -231,6 +392,8 @@ std::string OptionText(const TrainOption& o, const TrainConfig& c) {
           if (o.form == OptionForm::kWord)
             for (const OptionWord& w : o.words)
               if (w.value == static_cast<int>(v)) return w.text;
+          if constexpr (std::is_floating_point_v<T>)
+            if (std::isnan(v) && o.nan_word != nullptr) return o.nan_word;
           if constexpr (std::is_same_v<T, bool>) return v ? "true" : "false";
           else return fmt::format("{}", v);
         }
@@ -252,9 +415,11 @@ Status CheckOptionRange(const TrainOption& o, const TrainConfig& c) {
             if (h <= 0) return Status::InvalidArgument(fmt::format("--{}: layer size {} is not positive", o.name, h));
           return Status::Ok();
         } else if constexpr (kIsNumber<T>) {
-          if (o.low == -kInf && o.high == kInf) return Status::Ok();
-          // The negated comparisons refuse NaN.
           constexpr bool real = std::is_floating_point_v<T>;
+          if constexpr (real)
+            if (std::isnan(v) && o.nan_word != nullptr) return Status::Ok();  // the word's value
+          if (o.low == -kInf && o.high == kInf && (!real || std::isfinite(static_cast<double>(v)))) return Status::Ok();
+          // The negated comparisons refuse NaN.
           const double x = static_cast<double>(v);
           const bool inside = (o.low_open ? x > o.low : x >= o.low) && x <= o.high && (!real || std::isfinite(x));
           if (inside) return Status::Ok();
@@ -273,9 +438,26 @@ void WriteOptionJson(const TrainOption& o, const TrainConfig& c, nlohmann::json*
       [&](auto field) {
         const auto& v = OptionValue(field, c);
         using T = std::decay_t<decltype(v)>;
-        if constexpr (std::is_same_v<T, Algorithm>) j = AlgorithmName(v);
-        else if (o.form == OptionForm::kWord) j = OptionText(o, c);
-        else j = v;
+        if constexpr (std::is_same_v<T, Algorithm>) {
+          j = AlgorithmName(v);
+        } else if constexpr (std::is_same_v<T, float>) {
+          // NaN: the followed row's value, or the word.
+          float f = v;
+          if (std::isnan(f) && o.nan_word != nullptr) {
+            const TrainOption* follows = o.nan_follows != nullptr ? FindTrainOption(o.nan_follows) : nullptr;
+            const auto* followed = follows != nullptr ? std::get_if<OptionFieldOf<float>>(&follows->field) : nullptr;
+            if (followed == nullptr) {
+              j = o.nan_word;
+              return;
+            }
+            f = OptionValue(*followed, c);
+          }
+          j = RecordedReal(f);
+        } else if (o.form == OptionForm::kWord) {
+          j = OptionText(o, c);
+        } else {
+          j = v;
+        }
       },
       o.field);
 }
@@ -294,7 +476,10 @@ Status ReadOptionJson(const TrainOption& o, const nlohmann::json& doc, const std
         auto& v = field(*c);
         using T = std::decay_t<decltype(v)>;
         if constexpr (std::is_same_v<T, std::string>) {
-          return value.Text(&v);
+          BPQL_RETURN_IF_ERROR(value.Text(&v));
+          if (o.canonical != nullptr && o.canonical_in_json)
+            if (Status s = o.canonical(&v); !s.ok()) return value.Bad(s.message());
+          return Status::Ok();
         } else if constexpr (std::is_same_v<T, std::vector<int>>) {
           return value.Sizes(&v);
         } else if constexpr (std::is_same_v<T, Algorithm>) {
@@ -313,15 +498,25 @@ Status ReadOptionJson(const TrainOption& o, const nlohmann::json& doc, const std
               }
             return value.Bad(fmt::format("'{}' is not {}", word, WordList(o.words)));
           }
-          if constexpr (std::is_floating_point_v<T>) return value.Number(&v);
-          else if constexpr (kIsNumber<T>) return value.Integer(&v);
+          if constexpr (std::is_floating_point_v<T>) {
+            if (o.nan_word != nullptr && it->is_string() && it->get<std::string>() == o.nan_word) {
+              v = std::numeric_limits<T>::quiet_NaN();
+              return Status::Ok();
+            }
+            return value.Number(&v);
+          } else if constexpr (kIsNumber<T>) {
+            return value.Integer(&v);
+          }
           else return value.Bad("is not stored in config.json");
         }
       },
       o.field);
 }
 
-Status ParseOptionText(const TrainOption& o, const std::string& text, TrainConfig* c) {
+namespace {
+
+// ParseOptionText with the option named `name` in its messages (a row's name or an alias).
+Status ParseOptionTextAs(const TrainOption& o, const char* name, const std::string& text, TrainConfig* c) {
   return std::visit(
       [&](auto field) -> Status {
         auto& v = field(*c);
@@ -335,9 +530,31 @@ Status ParseOptionText(const TrainOption& o, const std::string& text, TrainConfi
             return Status::InvalidArgument(fmt::format("--{}: {}", o.name, PrintableText(s.message())));
           return Status::Ok();
         } else if constexpr (std::is_same_v<T, std::string>) {
-          v = text;
+          std::string given = text;
+          if (o.canonical != nullptr)
+            if (Status s = o.canonical(&given); !s.ok())
+              return Status::InvalidArgument(fmt::format("--{}: {}", name, PrintableText(s.message())));
+          v = given;
           return Status::Ok();
         } else {
+          if constexpr (kIsNumber<T>) {
+            if (o.form != OptionForm::kWord) {
+              if constexpr (std::is_floating_point_v<T>) {
+                if (o.nan_word != nullptr && text == o.nan_word) {
+                  v = std::numeric_limits<T>::quiet_NaN();
+                  return Status::Ok();
+                }
+                BPQL_RETURN_IF_ERROR(ParseRealText(name, text, &v));
+                // NaN is the word's value: "nan" itself is not a value of the setting.
+                if (o.nan_word != nullptr && std::isnan(v))
+                  return Status::InvalidArgument(fmt::format("--{}: {} is not {} (or {})", name, PrintableText(text),
+                                                             RangeText(o, true), o.nan_word));
+                return Status::Ok();
+              } else {
+                return ParseIntegerText(name, text, &v);
+              }
+            }
+          }
           for (const OptionWord& w : o.words)
             if (text == w.text) {
               SetWordValue(v, w.value == kAutoThreadsWord ? std::min(2, AutoParallelThreads()) : w.value);
@@ -350,10 +567,47 @@ Status ParseOptionText(const TrainOption& o, const std::string& text, TrainConfi
       o.field);
 }
 
+}  // namespace
+
+Status ParseOptionText(const TrainOption& o, const std::string& text, TrainConfig* c) {
+  return ParseOptionTextAs(o, o.name, text, c);
+}
+
+Status ParseAliasText(const TrainAlias& alias, const std::string& text, TrainConfig* c) {
+  for (const char* name : alias.options) {
+    if (name == nullptr) continue;
+    const TrainOption* o = FindTrainOption(name);
+    if (o == nullptr) return Status::InvalidArgument(fmt::format("--{}: no setting --{}", alias.name, name));
+    if (!alias.complement) {
+      BPQL_RETURN_IF_ERROR(ParseOptionTextAs(*o, alias.name, text, c));
+      continue;
+    }
+    // 1 - the value, computed in double from the text, then stored as the field's type.
+    double x = 0;
+    BPQL_RETURN_IF_ERROR(ParseRealText(alias.name, text, &x));
+    if (!(x >= 0 && x <= 1)) return Status::InvalidArgument(fmt::format("--{}: {} is not in [0, 1]", alias.name, PrintableText(text)));
+    std::visit(
+        [&](auto field) {
+          auto& v = field(*c);
+          using T = std::decay_t<decltype(v)>;
+          if constexpr (std::is_floating_point_v<T>) v = static_cast<T>(1.0 - x);
+        },
+        o->field);
+  }
+  return Status::Ok();
+}
+
 namespace {
 
 // The checks that involve several settings or the task, after every row's own.
 Status CheckAcrossOptions(const TrainConfig& c) {
+  // A polyak below 0.5 keeps less of the target than it replaces: a tau given as --polyak
+  // (--polyak 0.005 for SB3's tau 0.005) would otherwise train with a target that barely lags.
+  if (c.agent.polyak < 0.5f)
+    return Status::InvalidArgument(fmt::format(
+        "--polyak: {} is below 0.5, which looks like a tau: polyak is the share of the target kept per update "
+        "(target <- p target + (1-p) online) and is 1 - tau; --tau {} gives --polyak {}",
+        c.agent.polyak, c.agent.polyak, RecordedReal(1.0f - c.agent.polyak)));
   if (c.agent.batch_size > c.agent.replay_capacity)
     return Status::InvalidArgument(fmt::format("--batch {} is larger than --replay {} (the minibatch is drawn from the replay memory)",
                                                c.agent.batch_size, c.agent.replay_capacity));

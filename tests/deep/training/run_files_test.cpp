@@ -31,7 +31,11 @@ TEST(RunFilesTest, ConfigJsonRoundTripsAndKeepsFloatsAsTheyAre) {
   const nlohmann::json j = TrainConfigToJson(c);
   EXPECT_EQ(j.at("algo"), "augmented-sac");
   EXPECT_EQ(j.at("start_actions"), "random");
-  EXPECT_EQ(j.at("lr").get<double>(), static_cast<double>(0.001f));
+  // Recorded as given (0.001, not the 0.0010000000474974513 of the float), read back as the
+  // same float.
+  EXPECT_EQ(j.at("lr").get<double>(), 0.001);
+  EXPECT_EQ(j.at("gamma").dump(), "0.99");
+  EXPECT_EQ(j.at("polyak").dump(), "0.995");
   EXPECT_FALSE(j.contains("steps_per_second"));
   const std::filesystem::path path = Scratch("config.json");
   Write(path, j.dump(2) + "\n");

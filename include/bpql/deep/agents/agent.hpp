@@ -54,6 +54,11 @@ struct AgentConfig {
   std::vector<int> model_hidden = {256, 256};  // delayed-sac forward model
   float gamma = 0.99f;
   float lr = 3e-4f;
+  /// Adam learning rates of the actor, the twin critics and the temperature; NaN (the
+  /// default) means `lr` (LearningRate below), so that one lr sets all three.
+  float actor_lr = std::numeric_limits<float>::quiet_NaN();
+  float critic_lr = std::numeric_limits<float>::quiet_NaN();
+  float alpha_lr = std::numeric_limits<float>::quiet_NaN();
   float polyak = 0.995f;  // target smoothing coefficient
   int batch_size = 256;
   long replay_capacity = 1000000;
@@ -64,6 +69,10 @@ struct AgentConfig {
   float log_scale_sum = 0.0f;
   int threads = 1;  // threads of this agent's products and replay sampling: 1 or 2 (parallel.hpp)
 };
+
+/// The learning rate an optimiser uses: `specific` (actor_lr, critic_lr, alpha_lr), or the
+/// common `lr` where it is NaN.
+inline float LearningRate(float specific, float lr) { return specific != specific ? lr : specific; }
 
 /// What one agent step contributes to learning (pointers valid during Observe only).
 struct AgentStep {

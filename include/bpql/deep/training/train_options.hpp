@@ -66,7 +66,33 @@ struct TrainOption {
   const char* value_name = nullptr;     // the help's name of the value (nullptr: "arg")
   bool optional_in_json = false;        // config.json may lack it (older files): the default
   bool fixed_on_resume = true;          // stored settings: --resume refuses a different value
+  /// kReal: a NaN field stands for this word ("lr": the value of --lr; "auto": the agent's
+  /// default), which the command line accepts and the help shows as the default.
+  const char* nan_word = nullptr;
+  /// kReal with a nan_word: config.json stores a NaN field as the value of the row named so
+  /// (the learning rates store --lr's value: config.json always holds the numbers the run
+  /// used); without it, as the nan_word itself.
+  const char* nan_follows = nullptr;
+  /// kText: turns the given text into the setting's canonical spelling (the environment's
+  /// Gymnasium ids and any case; the model file's absolute path), or refuses it; the
+  /// message is the option's.
+  Status (*canonical)(std::string* text) = nullptr;
+  bool canonical_in_json = true;  // config.json's value goes through `canonical` too
 };
+
+/// A name that RL users know for a setting whose name here differs (Stable-Baselines3,
+/// CleanRL): `bpql train` accepts it as well, and refuses it given with the setting it
+/// stands for. An alias sets every row of `options`; with `complement` it sets the row to
+/// 1 - the value (--tau 0.005 is --polyak 0.995).
+struct TrainAlias {
+  const char* name;
+  const char* options[2];  // the rows it sets (the second may be nullptr)
+  bool complement = false;
+  const char* help = "";
+};
+
+/// The aliases, in the order of `bpql train --help`.
+std::span<const TrainAlias> TrainAliases();
 
 /// The table, in the order of `bpql train --help`.
 std::span<const TrainOption> TrainOptions();
@@ -102,11 +128,20 @@ void WriteOptionJson(const TrainOption& option, const TrainConfig& config, nlohm
 [[nodiscard]] Status ReadOptionJson(const TrainOption& option, const nlohmann::json& doc, const std::string& source,
                                     TrainConfig* config);
 
-/// Sets `option`'s field of `config` from its command-line text (kSizes, kWord, kAlgorithm
-/// rows), with the command line's messages: "--hidden '64,x' is not a list of positive
-/// sizes", "--start-actions must be noop or random, not 'x'", "--algo: unknown algorithm
-/// ...". InvalidArgument otherwise.
+/// Sets `option`'s field of `config` from its command-line text, with the command line's
+/// messages: "--hidden '64,x' is not a list of positive sizes", "--start-actions must be
+/// noop or random, not 'x'", "--algo: unknown algorithm ...", "--steps: '1.5' is not a
+/// whole number". An integer may be written with an exponent when its value is whole (1e6,
+/// 1E5, 2.5e5) and must fit its field ("--seed: -1 is not an integer in [0, ...]"); a real
+/// is read as its field's type reads it (strtof for a float), "inf" and "nan" included (the
+/// range check refuses them); a kText row with `canonical` is turned into its canonical
+/// spelling. Ranges are CheckOptionRange's business. InvalidArgument otherwise.
 [[nodiscard]] Status ParseOptionText(const TrainOption& option, const std::string& text, TrainConfig* config);
+
+/// Sets the rows `alias` stands for from its command-line text, with its name in the
+/// messages ("--total-timesteps: '1.5' is not a whole number"); a complement alias stores
+/// 1 - the value ("--tau: 2 is not in [0, 1]"). InvalidArgument otherwise.
+[[nodiscard]] Status ParseAliasText(const TrainAlias& alias, const std::string& text, TrainConfig* config);
 
 /// A kWord value that stands for "as many threads as suit this process": ParseOptionText
 /// turns it into min(2, AutoParallelThreads()).
