@@ -390,7 +390,10 @@ TEST(MujocoModelCommandTest, BadModelsAreRefusedAndUnstableRunsEndWithStatus3) {
   for (const Case& k : cases) {
     const bpql::testing::CliRun r = run(k.model);
     EXPECT_EQ(r.status, k.status) << k.model << ": " << r.output;
-    EXPECT_EQ(r.output.find(k.expected), 0u) << k.model << ": " << r.output;
+    // A relative --model is resolved to its absolute path (so that --resume finds it).
+    std::string expected = k.expected;
+    if (k.model[0] != '/') expected.replace(expected.find(k.model), std::string(k.model).size(), (dir / k.model).string());
+    EXPECT_EQ(r.output.find(expected), 0u) << k.model << ": " << r.output;
     EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
     EXPECT_EQ(r.output.find("WARNING"), std::string::npos) << r.output;
     EXPECT_FALSE(std::filesystem::exists(dir / "MUJOCO_LOG.TXT")) << k.model;
