@@ -8,6 +8,8 @@
 #include <memory>
 #include <vector>
 
+#include <Eigen/Dense>
+
 #include "bpql/deep/agents/agent.hpp"
 #include "bpql/deep/agents/registry.hpp"
 
@@ -93,6 +95,21 @@ void FmaPeak(benchmark::State& state) {
 #endif
 }
 BENCHMARK(FmaPeak)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// Eigen's own float product, 256 x 256 x 256 on one thread: the reference the MLP's products
+// are compared with in docs/benchmarks-deep.md.
+void EigenGemm256(benchmark::State& state) {
+  const Eigen::MatrixXf a = Eigen::MatrixXf::Random(256, 256), b = Eigen::MatrixXf::Random(256, 256);
+  Eigen::MatrixXf c(256, 256);
+  for (auto _ : state) {
+    c.noalias() = a * b;
+    benchmark::DoNotOptimize(c.data());
+    benchmark::ClobberMemory();
+  }
+  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * 256 * 256 * 256 * 1e-9 * static_cast<double>(state.iterations()),
+                                                 benchmark::Counter::kIsRate);
+}
+BENCHMARK(EigenGemm256)->Unit(benchmark::kMicrosecond)->UseRealTime();
 
 }  // namespace
 

@@ -11,7 +11,7 @@ tasks so a change of the machine's speed hits all; prints the median seconds per
 the extra microseconds per step against the built-in task, and the ratio.
 
 usage: PYTHONPATH=build/python /usr/bin/python3 bench/python_env_step.py [--steps 20000]
-       [--repeats 3]
+       [--update-steps 3000] [--repeats 3]
 """
 import argparse
 import statistics
@@ -83,22 +83,24 @@ def run(env, steps, updates):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=20000)
+    parser.add_argument("--update-steps", type=int, default=3000, help="steps of the protocol with updates")
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     tasks = [("built-in pendulum", "pendulum"), ("built-in through Python", BuiltInThroughPython),
              ("numpy pendulum", NumpyPendulum)]
     for updates in (False, True):
+        steps = args.update_steps if updates else args.steps
         times = {name: [] for name, _ in tasks}
         for _ in range(args.repeats):
             for name, env in tasks:
-                times[name].append(run(env, args.steps, updates))
+                times[name].append(run(env, steps, updates))
         base = statistics.median(times[tasks[0][0]])
-        print(f"\n{'paper protocol (updates)' if updates else 'warm-up only (no updates)'}, {args.steps} steps, "
+        print(f"\n{'paper protocol (updates)' if updates else 'warm-up only (no updates)'}, {steps} steps, "
               f"d = 3, median of {args.repeats}:")
         for name, _ in tasks:
             t = statistics.median(times[name])
-            extra = (t - base) / args.steps * 1e6
-            print(f"  {name:26s} {1000 * t / args.steps:8.3f} s/1000 steps   {extra:+8.1f} us/step   x{t / base:.2f}")
+            extra = (t - base) / steps * 1e6
+            print(f"  {name:26s} {1000 * t / steps:8.3f} s/1000 steps   {extra:+8.1f} us/step   x{t / base:.2f}")
     sys.stdout.flush()
 
 

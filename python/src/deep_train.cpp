@@ -267,15 +267,47 @@ T IntegerSetting(const std::string& key, const py::handle& value) {
   return static_cast<T>(v);
 }
 
-/// Sets the settings `settings` (bpql train's option names with "_" for "-") in `config`;
-/// the values are checked afterwards by ValidateTrainConfig, as the CLI's are.
+// A Python number as the command line's text: an int as its digits, a float as its shortest
+// round-trip decimal (repr), so that the options table reads it as the CLI reads an option.
+std::string NumberText(const std::string& key, const py::handle& value) {
+  if (py::isinstance<py::bool_>(value) || !(py::isinstance<py::int_>(value) || py::isinstance<py::float_>(value)))
+    throw py::type_error(fmt::format("{}: expected a number, got {}", key, py::str(value.get_type()).cast<std::string>()));
+  return py::repr(value).cast<std::string>();
+}
+
+// A setting's value as the command line's text for its row (or alias).
+std::string SettingText(const std::string& key, OptionForm form, const py::handle& value) {
+  switch (form) {
+    case OptionForm::kInteger:
+    case OptionForm::kReal:
+      return NumberText(key, value);
+    case OptionForm::kSizes: {
+      if (py::isinstance<py::str>(value)) return value.cast<std::string>();
+      std::string text;
+      for (const auto& size : value) {
+        if (!text.empty()) text += ',';
+        text += NumberText(key, size);
+      }
+      return text;
+    }
+    default:
+      return py::str(value).cast<std::string>();
+  }
+}
+
+/// Sets the settings `settings` (bpql train's option names, and the aliases RL users know,
+/// with "_" for "-") in `config` through the options table, as the command line does; the
+/// values are checked afterwards by ValidateTrainConfig, as the CLI's are.
 void ApplySettings(const py::dict& settings, TrainConfig* config) {
   for (const auto& [k, value] : settings) {
     const std::string key = py::str(k).cast<std::string>();
     std::string name = key;
     std::replace(name.begin(), name.end(), '_', '-');
     const TrainOption* option = FindTrainOption(name);
-    if (option == nullptr || name == "env" || name == "out") {
+    const TrainAlias* alias = nullptr;
+    for (const TrainAlias& a : TrainAliases())
+      if (name == a.name) alias = &a;
+    if ((option == nullptr && alias == nullptr) || name == "env" || name == "out") {
       std::string known;
       for (const TrainOption& o : TrainOptions()) {
         std::string n = o.name;
@@ -285,59 +317,28 @@ void ApplySettings(const py::dict& settings, TrainConfig* config) {
       }
       throw py::type_error(fmt::format("unknown setting '{}' (the settings are bpql train's options: {})", key, known));
     }
-    switch (option->form) {
-      case OptionForm::kSwitch:
-        std::visit(
-            [&](auto field) {
-              if constexpr (std::is_same_v<std::decay_t<decltype(field(*config))>, bool>)
-                field(*config) = py::bool_(py::reinterpret_borrow<py::object>(value)) ? option->switch_value : !option->switch_value;
-            },
-            option->field);
-        break;
-      case OptionForm::kInteger:
-      case OptionForm::kByteSize:
-        std::visit(
-            [&](auto field) {
-              using T = std::decay_t<decltype(field(*config))>;
-              if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) field(*config) = IntegerSetting<T>(key, value);
-            },
-            option->field);
-        break;
-      case OptionForm::kReal:
-        if (!py::isinstance<py::int_>(value) && !py::isinstance<py::float_>(value))
-          throw py::type_error(fmt::format("{}: expected a number", key));
-        std::visit(
-            [&](auto field) {
-              using T = std::decay_t<decltype(field(*config))>;
-              if constexpr (std::is_floating_point_v<T>) field(*config) = static_cast<T>(value.cast<double>());
-            },
-            option->field);
-        break;
-      case OptionForm::kText:
-        std::visit(
-            [&](auto field) {
-              if constexpr (std::is_same_v<std::decay_t<decltype(field(*config))>, std::string>)
-                field(*config) = py::str(value).cast<std::string>();
-            },
-            option->field);
-        break;
-      case OptionForm::kSizes: {
-        std::string text;
-        if (py::isinstance<py::str>(value)) {
-          text = value.cast<std::string>();
-        } else {
-          for (const auto& size : value) {
-            if (!text.empty()) text += ',';
-            text += std::to_string(IntegerSetting<long>(key, size));
-          }
-        }
-        ThrowIfError(ParseOptionText(*option, text, config));
-        break;
-      }
-      case OptionForm::kWord:
-      case OptionForm::kAlgorithm:
-        ThrowIfError(ParseOptionText(*option, py::str(value).cast<std::string>(), config));
-        break;
+    if (alias != nullptr) {
+      const TrainOption* target = FindTrainOption(alias->options[0]);
+      ThrowIfError(ParseAliasText(*alias, SettingText(key, target->form, value), config));
+      continue;
+    }
+    if (option->form == OptionForm::kSwitch) {
+      std::visit(
+          [&](auto field) {
+            if constexpr (std::is_same_v<std::decay_t<decltype(field(*config))>, bool>)
+              field(*config) = py::bool_(py::reinterpret_borrow<py::object>(value)) ? option->switch_value
+                                                                                     : !option->switch_value;
+          },
+          option->field);
+    } else if (option->form == OptionForm::kByteSize) {
+      std::visit(
+          [&](auto field) {
+            using T = std::decay_t<decltype(field(*config))>;
+            if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) field(*config) = IntegerSetting<T>(key, value);
+          },
+          option->field);
+    } else {
+      ThrowIfError(ParseOptionText(*option, SettingText(key, option->form, value), config));
     }
   }
 }
@@ -378,7 +379,7 @@ std::unique_ptr<PythonTaskRegistration> MaybeRegister(const py::object& factory,
 py::dict TrainPython(const std::string& env, const py::object& factory, const py::object& spec, const std::string& run_dir,
                      const py::dict& settings) {
   TrainConfig config;
-  config.env = env;
+  ThrowIfError(ParseOptionText(*FindTrainOption("env"), env, &config));  // Gymnasium ids, any case
   config.run_dir = run_dir;
   config.progress = false;
   ApplySettings(settings, &config);

@@ -242,3 +242,13 @@ def test_settings_are_checked_as_the_cli_checks_them(tmp_path):
         bpql.train("pendulum", steps=300, out=tmp_path / "run", **dict(TINY, eval_every=300))
     assert bpql.train("pendulum", steps=3e2, out=tmp_path / "run", overwrite=True,
                       **dict(TINY, eval_every=300)).final["step"] == 300
+    # The names RL users know, and Gymnasium's ids, as on the command line.
+    settings = {k: v for k, v in TINY.items() if k not in ("batch", "replay")}
+    bpql.train("Pendulum-v1", steps=300, out=tmp_path / "alias", batch_size=32, buffer_size=10000, tau=0.005,
+               **dict(settings, eval_every=300))
+    import json
+    config = json.loads(read(tmp_path / "alias" / "config.json"))
+    assert (config["env"], config["batch_size"], config["replay_capacity"], config["polyak"]) == \
+        ("pendulum", 32, 10000, 0.995)
+    with pytest.raises(ValueError, match="--tau"):
+        bpql.train("pendulum", steps=300, polyak=0.005)

@@ -74,7 +74,8 @@ Status PlotCommand(const std::vector<std::string>& args) {
   BPQL_RETURN_IF_ERROR(ParseArguments("plot", desc, args, &vm, &positional));
   if (vm.count("help")) {
     std::ostringstream text;
-    text << desc;
+    text << desc << "\nExit status: 0 success, 2 bad input (a missing or damaged eval.csv, an output format other than "
+                    "png, svg\nor pdf), 1 a failure while running (gnuplot missing or failing).\n";
     std::printf("%s", text.str().c_str());
     return Status::Ok();
   }

@@ -85,7 +85,7 @@ Status Sweep(const std::vector<std::string>& argv) {
        "which delay is swept: observation (plus a fixed --action-delay) or action (no observation delay)")
       ("seeds", po::value(&seeds)->default_value(seeds), "runs per (algorithm, delay), seeded 0..K-1")
       ("algos", po::value(&algos_text)->default_value(algos_text), "comma-separated learners")
-      ("pi-alpha", po::value(&pi_alpha)->default_value(pi_alpha), "temperature of the exact BPQL policy iteration columns")
+      ("pi-alpha", RealOption(&pi_alpha), "temperature of the exact BPQL policy iteration columns")
       ("csv", po::value(&csv_path)->value_name("OUT"), "write the results as CSV")
       ("plot", po::value(&plot_path)->value_name("FILE"), "plot return against delay with gnuplot (.png, .svg or .pdf)")
       ("quiet", po::bool_switch(&quiet), "no table on stdout")

@@ -128,7 +128,10 @@ Status TrainCommand(const std::vector<std::string>& args) {
   po::options_description desc(
       "bpql train: learn a policy in a delayed environment and write a run folder\n"
       "(config.json, eval.csv with step,mean,std,min,max, losses.csv, checkpoint/, resume/)\n"
-      "defaults: the paper's Table 3 and the official code's protocol\n\noptions");
+      "defaults: the paper's Table 3 and the official code's protocol\n\n"
+      "usage: bpql train --env NAME --out DIR [OPTIONS]\n"
+      "       bpql train --seeds 0,1,2 --out DIR [--jobs N] [OPTIONS]\n"
+      "       bpql train --resume DIR [--steps N] [--threads N]\n\noptions");
   desc.add_options()("help,h", "print this help");
   for (const deep::TrainOption& option : deep::TrainOptions()) AddOption(option, &c, &desc);
   for (const deep::TrainAlias& alias : deep::TrainAliases())
@@ -141,7 +144,9 @@ Status TrainCommand(const std::vector<std::string>& args) {
   BPQL_RETURN_IF_ERROR(ParseArguments("train", desc, args, &vm));
   if (vm.count("help")) {
     std::ostringstream text;
-    text << desc;
+    text << desc << "\nExit status: 0 success, 2 bad input or a request refused up front (a run folder that holds a "
+                    "run,\na memory estimate that does not fit), 1 a failure while running, 3 a non-finite loss or "
+                    "return.\n";
     std::printf("%s", text.str().c_str());
     return Status::Ok();
   }

@@ -3,6 +3,10 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
+#include <iostream>
+#include <regex>
+
 #include <algorithm>
 #include <set>
 #include <string>
@@ -111,4 +115,23 @@ TEST(CommandsTest, EveryCommandRefusesAMalformedOptionWithOneLineAndStatus2) {
 }
 
 }  // namespace
+// Every command's --help (printed in-process) has a usage line, says its exit statuses and
+// writes its defaults as a user would: 0.05, never 0.050000000000000003.
+TEST(CommandsTest, EveryHelpShowsUsageExitStatusesAndReadableDefaults) {
+  const std::regex long_decimal("[0-9]\\.[0-9]{9,}");
+  for (const Command& c : Commands()) {
+    SCOPED_TRACE(c.name);
+    ::testing::internal::CaptureStdout();
+    const int status = c.run({"--help"});
+    std::fflush(stdout);
+    std::cout.flush();
+    const std::string text = ::testing::internal::GetCapturedStdout();
+    EXPECT_EQ(status, 0);
+    EXPECT_NE(text.find(std::string("usage: bpql ") + c.name), std::string::npos) << text;
+    EXPECT_NE(text.find("Exit status: 0 success, 2 bad input"), std::string::npos) << text;
+    std::smatch m;
+    EXPECT_FALSE(std::regex_search(text, m, long_decimal)) << m.str(0);
+  }
+}
+
 }  // namespace bpql::cli

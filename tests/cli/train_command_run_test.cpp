@@ -38,6 +38,20 @@ TEST(TrainCommandTest, WritesRunFolderAndReportsFinalEvaluation) {
   std::filesystem::remove_all(dir);
 }
 
+// Without a terminal (here, a pipe) the progress line is plain lines, never carriage returns,
+// with the elapsed time and the time left; the last step always has one.
+TEST(TrainCommandTest, ProgressIsPlainLinesWithElapsedTimeAndEtaWhenStderrIsNoTerminal) {
+  const auto dir = std::filesystem::temp_directory_path() / ("bpql_cli_progress_" + std::to_string(getpid()));
+  const CliRun r = Cli("train --env pendulum --obs-delay 1 --steps 300 --warmup 100 --update-after 100 "
+                       "--eval-every 150 --eval-episodes 1 --hidden 8 --batch 16 --out " + dir.string());
+  EXPECT_EQ(r.status, 0) << r.output;
+  EXPECT_EQ(r.output.find('\r'), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("[bpql pendulum d=1] step 300/300 (100%)"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("elapsed 0:0"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("eta 0:00  last eval"), std::string::npos) << r.output;
+  std::filesystem::remove_all(dir);
+}
+
 TEST(TrainCommandTest, MujocoTasksTrainWithDelayAndModelFilesAreChecked) {
   const auto dir = std::filesystem::temp_directory_path() / ("bpql_cli_mujoco_" + std::to_string(getpid()));
   CliRun r = Cli("train --env HalfCheetah --algo augmented-sac --obs-delay 2 --action-delay 1 --steps 200 --warmup 100 "

@@ -10,6 +10,8 @@
 #include <filesystem>
 #include <utility>
 
+#include <unistd.h>
+
 #include <fmt/format.h>
 
 #include "bpql/deep/agents/delayed_environment.hpp"
@@ -99,28 +101,47 @@ Status Update(const TrainConfig& config, long step, Agent& agent, LoopState& sta
   return Status::Ok();
 }
 
-// The progress line on stderr, about once a second and at the last step.
+// The progress line on stderr, with the elapsed time and the time left at the current rate.
+// On a terminal it is one line rewritten about once a second; otherwise (a log file, a pipe, a
+// notebook's captured stream) a plain line every 10 seconds, so that a log holds lines and not
+// carriage returns. Both show the last step.
 class ProgressLine {
  public:
   ProgressLine(const TrainConfig& config, int delay, long first_step)
-      : config_(config), delay_(delay), first_step_(first_step), start_(std::chrono::steady_clock::now()), last_(start_) {}
+      : config_(config),
+        delay_(delay),
+        first_step_(first_step),
+        terminal_(isatty(fileno(stderr)) == 1),
+        start_(std::chrono::steady_clock::now()),
+        last_(start_) {}
   void Show(long step, double last_eval) {
     const auto now = std::chrono::steady_clock::now();
-    if (now - last_ < std::chrono::seconds(1) && step != config_.steps) return;
+    if (now - last_ < std::chrono::seconds(terminal_ ? 1 : 10) && step != config_.steps) return;
     last_ = now;
     const double secs = std::chrono::duration<double>(now - start_).count();
-    std::fprintf(stderr, "\r[%s %s d=%d] step %ld/%ld (%3.0f%%)  %.0f steps/s  last eval %s   ",
-                 AlgorithmName(config_.agent.algorithm).c_str(), config_.env.c_str(), delay_, step, config_.steps,
-                 100.0 * static_cast<double>(step) / static_cast<double>(config_.steps),
-                 static_cast<double>(step - first_step_ + 1) / std::max(secs, 1e-9),
-                 std::isnan(last_eval) ? "-" : fmt::format("{:.1f}", last_eval).c_str());
-    if (step == config_.steps) std::fprintf(stderr, "\n");
+    const double rate = static_cast<double>(step - first_step_ + 1) / std::max(secs, 1e-9);
+    const std::string line = fmt::format(
+        "[{} {} d={}] step {}/{} ({:3.0f}%)  {:.0f} steps/s  elapsed {}  eta {}  last eval {}",
+        AlgorithmName(config_.agent.algorithm), config_.env, delay_, step, config_.steps,
+        100.0 * static_cast<double>(step) / static_cast<double>(config_.steps), rate, Clock(secs),
+        Clock(static_cast<double>(config_.steps - step) / std::max(rate, 1e-9)),
+        std::isnan(last_eval) ? std::string("-") : fmt::format("{:.1f}", last_eval));
+    if (terminal_)
+      std::fprintf(stderr, "\r%s   %s", line.c_str(), step == config_.steps ? "\n" : "");
+    else
+      std::fprintf(stderr, "%s\n", line.c_str());
   }
 
  private:
+  // Seconds as m:ss, or h:mm:ss from an hour on.
+  static std::string Clock(double seconds) {
+    const long s = static_cast<long>(std::min(seconds, 1e9) + 0.5);
+    return s >= 3600 ? fmt::format("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60) : fmt::format("{}:{:02}", s / 60, s % 60);
+  }
   const TrainConfig& config_;
   int delay_;
   long first_step_;
+  bool terminal_;
   std::chrono::steady_clock::time_point start_, last_;
 };
 
