@@ -159,15 +159,8 @@ Status Sweep(const std::vector<std::string>& argv) {
     BPQL_RETURN_IF_ERROR(ExactReturn(mdp, space, UniformPolicy(space), 0.0, law, &uniform));
     row.push_back(Summarise({from_start(uniform)}));
     for (BetaCritic critic : {BetaCritic::kSampled, BetaCritic::kProjected}) {
-      BpqlPolicyIterationOptions pio;
-      pio.critic = critic;
-      pio.alpha = pi_alpha;
-      pio.initial_law = law;
-      pio.max_iterations = 100;
-      BpqlPolicyIterationResult pir;
-      BPQL_RETURN_IF_ERROR(BpqlPolicyIteration(mdp, space, pio, &pir));
       double value = 0.0;
-      BPQL_RETURN_IF_ERROR(ExactReturn(mdp, space, pir.policy, 0.0, law, &value));
+      BPQL_RETURN_IF_ERROR(BpqlPolicyIterationReturn(mdp, space, critic, pi_alpha, law, &value, nullptr));
       row.push_back(Summarise({from_start(value)}));
     }
     for (LearnerKind kind : kinds) {

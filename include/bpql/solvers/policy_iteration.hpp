@@ -80,4 +80,12 @@ struct BpqlPolicyIterationResult {
 Status BpqlPolicyIteration(const FiniteMdp& mdp, const AugmentedSpace& space,
                            const BpqlPolicyIterationOptions& options, BpqlPolicyIterationResult* result);
 
+/// What exact BPQL policy iteration with `critic` at temperature `alpha` (> 0) reaches from
+/// the uniform policy in at most 100 improvements: the plain return (alpha 0) of its last
+/// policy from the augmented law `law`, J = law · V̄ (the filler steps before s̄_0 not
+/// included), and the improvements it took. BpqlPolicyIteration's errors.
+[[nodiscard]] Status BpqlPolicyIterationReturn(const FiniteMdp& mdp, const AugmentedSpace& space, BetaCritic critic,
+                                               double alpha, const Eigen::VectorXd& law, double* value,
+                                               int* iterations);
+
 }  // namespace bpql

@@ -186,4 +186,17 @@ Status BpqlPolicyIteration(const FiniteMdp& mdp, const AugmentedSpace& space,
   return Status::Ok();
 }
 
+Status BpqlPolicyIterationReturn(const FiniteMdp& mdp, const AugmentedSpace& space, BetaCritic critic, double alpha,
+                                 const Eigen::VectorXd& law, double* value, int* iterations) {
+  BpqlPolicyIterationOptions options;
+  options.critic = critic;
+  options.alpha = alpha;
+  options.initial_law = law;
+  options.max_iterations = 100;
+  BpqlPolicyIterationResult result;
+  BPQL_RETURN_IF_ERROR(BpqlPolicyIteration(mdp, space, options, &result));
+  if (iterations != nullptr) *iterations = result.iterations;
+  return ExactReturn(mdp, space, result.policy, 0.0, law, value);
+}
+
 }  // namespace bpql

@@ -190,19 +190,13 @@ Status RunLearnExperiment(const FiniteMdp& mdp, const LearnExperimentOptions& op
   if (!evaluation && lo.kind == LearnerKind::kBpql && learner.alpha() > 0.0) {
     // What the same improvement reaches with an exact critic, at the final temperature.
     for (BetaCritic critic : {BetaCritic::kSampled, BetaCritic::kProjected}) {
-      BpqlPolicyIterationOptions pio;
-      pio.critic = critic;
-      pio.alpha = learner.alpha();
-      pio.initial_law = law;
-      pio.max_iterations = 100;
-      BpqlPolicyIterationResult pir;
-      BPQL_RETURN_IF_ERROR(BpqlPolicyIteration(mdp, space, pio, &pir));
       double value = 0.0;
-      BPQL_RETURN_IF_ERROR(ExactReturn(mdp, space, pir.policy, 0.0, law, &value));
+      int iterations = 0;
+      BPQL_RETURN_IF_ERROR(BpqlPolicyIterationReturn(mdp, space, critic, learner.alpha(), law, &value, &iterations));
       value = filler + scale * value;
       doc[fmt::format("bpql_pi_{}_return", BetaCriticName(critic))] = value;
       (critic == BetaCritic::kSampled ? out.pi_return_sampled : out.pi_return_projected) = value;
-      (critic == BetaCritic::kSampled ? out.pi_iterations_sampled : out.pi_iterations_projected) = pir.iterations;
+      (critic == BetaCritic::kSampled ? out.pi_iterations_sampled : out.pi_iterations_projected) = iterations;
     }
   }
   // A learned return or temperature that is not finite is a failure, not a result.
