@@ -16,6 +16,7 @@
 
 #include "bpql/deep/training/run_files.hpp"
 #include "run_folder_files.hpp"
+#include "tiny_train_run.hpp"
 
 namespace bpql::deep {
 namespace {
@@ -103,24 +104,10 @@ class MultiSeedRunTest : public ::testing::Test {
   void TearDown() override { fs::remove_all(base_); }
 
   // A run of a few hundred steps with three evaluations and a resume point after the first
-  // two (as trainer_test's TinyRun; about 0.1 s).
+  // two (the deep tests' tiny run, tests/tiny_train_run.hpp; about 0.1 s).
   static TrainConfig Tiny(const fs::path& dir) {
-    TrainConfig c;
-    c.env = "pendulum";
-    c.agent.algorithm = Algorithm::kBpql;
-    c.obs_delay = 1;
-    c.steps = 600;
-    c.warmup_steps = 100;
-    c.update_after = 100;
-    c.update_every = 50;
-    c.eval_every = 200;
-    c.eval_episodes = 1;
-    c.log_every = 100;
-    c.agent.hidden = {16, 16};
+    TrainConfig c = bpql::testing::TinyTrainRun(dir);
     c.agent.model_hidden = {16, 16};
-    c.agent.batch_size = 32;
-    c.agent.replay_capacity = 10000;
-    c.run_dir = dir.string();
     return c;
   }
   fs::path base_;

@@ -11,6 +11,7 @@
 #include "bpql/deep/training/run_files.hpp"
 #include "bpql/deep/training/trainer.hpp"
 #include "run_folder_files.hpp"
+#include "tiny_train_run.hpp"
 
 namespace bpql::deep {
 namespace {
@@ -23,23 +24,15 @@ fs::path Scratch(const std::string& name) {
   return dir;
 }
 
-// A run small enough for a test: 600 steps, two evaluations of two episodes.
+// The deep tests' tiny run on `env` with these delays, evaluated at 300 and 600 steps on two
+// episodes.
 TrainConfig TinyRun(const std::string& env, int obs_delay, int action_delay, const fs::path& dir) {
-  TrainConfig c;
+  TrainConfig c = testing::TinyTrainRun(dir);
   c.env = env;
   c.obs_delay = obs_delay;
   c.action_delay = action_delay;
-  c.steps = 600;
-  c.warmup_steps = 100;
-  c.update_after = 100;
-  c.update_every = 50;
   c.eval_every = 300;
   c.eval_episodes = 2;
-  c.log_every = 100;
-  c.agent.hidden = {16, 16};
-  c.agent.batch_size = 32;
-  c.agent.replay_capacity = 10000;
-  c.run_dir = dir.string();
   return c;
 }
 

@@ -16,6 +16,7 @@
 #include <gtest/gtest.h>
 
 #include "run_folder_files.hpp"
+#include "tiny_train_run.hpp"
 
 #include "bpql/deep/training/run_files.hpp"
 
@@ -189,20 +190,7 @@ using bpql::testing::ReadFile;
 using bpql::testing::Tree;
 
 // A run of a few hundred steps with three evaluations and resume points (about 0.1 s).
-TrainConfig TinyRun(const std::filesystem::path& dir) {
-  TrainConfig c = SmallPendulum(Algorithm::kBpql, 1, 600);
-  c.warmup_steps = 100;
-  c.update_after = 100;
-  c.update_every = 50;
-  c.eval_every = 200;
-  c.eval_episodes = 1;
-  c.log_every = 100;
-  c.agent.hidden = {16, 16};
-  c.agent.batch_size = 32;
-  c.agent.replay_capacity = 10000;
-  c.run_dir = dir.string();
-  return c;
-}
+TrainConfig TinyRun(const std::filesystem::path& dir) { return bpql::testing::TinyTrainRun(dir); }
 
 // An interrupted run continued with ResumeTraining writes the same curve and losses as an
 // uninterrupted run of the same length, for the continuous and the discrete agents.
