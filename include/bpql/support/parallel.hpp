@@ -91,9 +91,12 @@ struct ParallelCounters {
   std::int64_t caller_chunks = 0;  // chunks run by callers of shared loops
   std::int64_t blocked_waits = 0;  // times a caller blocked for a worker's chunk
   std::int64_t fallbacks = 0;      // times the team fell back to one thread
+  std::int64_t speed_fallbacks = 0;  // of these, because sharing measured no faster than alone
+  std::int64_t solo_probes = 0;    // short solo runs that measure the caller alone
 };
 ParallelCounters GetParallelCounters();
-/// Zeroes the counters and ends a fall-back in progress (for tests: the next loop is shared).
+/// Zeroes the counters, ends a fall-back in progress and forgets the measured speeds (for
+/// tests: the next loop is shared, and the speed fall-back starts from a probe).
 void ResetParallelCounters();
 
 /// One-line description of the runtime's setting for reports, e.g. "2 threads (auto)".

@@ -84,7 +84,7 @@ thread_local bool t_in_chunk = false;
 
 struct Counters {
   std::atomic<std::int64_t> loops{0}, solo_loops{0}, worker_chunks{0}, caller_chunks{0}, blocked_waits{0},
-      fallbacks{0};
+      fallbacks{0}, speed_fallbacks{0}, solo_probes{0};
 };
 
 class Team {
@@ -94,14 +94,18 @@ class Team {
     bool expected = false;
     if (!busy_.compare_exchange_strong(expected, true, std::memory_order_acquire)) return false;
     EnsureWorkers(threads - 1);
+    if (forget_.exchange(false, std::memory_order_acquire)) ForgetSpeeds();
     counters_.loops.fetch_add(1, std::memory_order_relaxed);
     const auto start = Clock::now();
     if (start.time_since_epoch().count() < solo_until_.load(std::memory_order_relaxed)) {
       counters_.solo_loops.fetch_add(1, std::memory_order_relaxed);
       RunAlone(chunks, body);
+      solo_time_ += Clock::now() - start;
+      ++solo_count_;
       busy_.store(false, std::memory_order_release);
       return true;
     }
+    if (solo_count_ > 0) EndSoloPeriod();
     body_ = body;
     completed_.store(0, std::memory_order_relaxed);
     loop_id_ = (loop_id_ + 1) & ((1ULL << (64 - kNextBits - kChunksBits - kThreadsBits)) - 1);
@@ -132,7 +136,12 @@ class Team {
 
   const Counters& counters() const { return counters_; }
   Counters& counters() { return counters_; }
-  void EndFallback() { solo_until_.store(0); }
+  // Ends a fall-back and forgets the measured speeds; the caller state is reset by the next
+  // caller, which holds the team (so the reset needs no lock).
+  void EndFallback() {
+    solo_until_.store(0);
+    forget_.store(true, std::memory_order_release);
+  }
 
  private:
   static void RunAlone(std::int64_t chunks, ChunkFunction body) {
@@ -191,35 +200,89 @@ class Team {
     }
   }
 
-  // The fall-back: over windows of loops, if the caller spent more than a quarter of the
-  // time waiting for workers' chunks, the hand-offs cost more than the second thread gives
-  // (the machine has more runnable threads than cores): run alone for a while, twice as long
-  // after each further fall-back, and try again.
+  // The fall-back has two triggers, both checked at the end of a window of loops.
+  // 1. Hand-offs that keep waiting: the caller spent more than a quarter of the window waiting
+  //    for workers' chunks (the machine has more runnable threads than cores).
+  // 2. Measured speed: the loops of the last kCompareTime of shared running took, per loop,
+  //    more than kKeepShared times what they took on the caller alone in the last solo
+  //    period. This catches the case the waits miss: two programs, each with a team, on two
+  //    cores (every thread gets half a core, the caller seldom waits for long, and the
+  //    second thread only adds hand-offs and spinning). The solo figure is refreshed by a
+  //    short solo probe every kReprobe of shared running. Per-loop times mix loops of
+  //    different sizes, which is why both sides are averaged over tens of milliseconds.
+  // A fall-back runs alone for the back-off, twice as long after each further fall-back
+  // (halving when sharing pays again), then shares again.
   void Account(Clock::duration job, Clock::duration wait, Clock::time_point now) {
     window_job_ += job;
     window_wait_ += wait;
+    compare_job_ += job;
+    ++compare_loops_;
+    since_probe_ += job;
     if (++window_loops_ < kWindowLoops && window_job_ < kWindowTime) return;
-    if (window_wait_ * 4 > window_job_) {
-      solo_until_.store((now + backoff_).time_since_epoch().count(), std::memory_order_relaxed);
-      backoff_ = std::min(backoff_ * 2, kMaxBackoff);
-      counters_.fallbacks.fetch_add(1, std::memory_order_relaxed);
+    const bool waits = window_wait_ * 4 > window_job_;
+    window_loops_ = 0;
+    window_job_ = window_wait_ = Clock::duration::zero();
+    if (waits) {
+      FallBack(now, backoff_);
+      return;
+    }
+    if (compare_job_ < kCompareTime) return;
+    const Clock::duration shared_per_loop = compare_job_ / compare_loops_;
+    compare_job_ = Clock::duration::zero();
+    compare_loops_ = 0;
+    if (solo_per_loop_ == Clock::duration::zero() || since_probe_ >= kReprobe) {
+      // No solo figure yet, or an old one: measure the caller alone for a moment.
+      since_probe_ = Clock::duration::zero();
+      counters_.solo_probes.fetch_add(1, std::memory_order_relaxed);
+      solo_until_.store((now + kProbe).time_since_epoch().count(), std::memory_order_relaxed);
+      return;
+    }
+    if (shared_per_loop > solo_per_loop_ * kKeepShared) {
+      counters_.speed_fallbacks.fetch_add(1, std::memory_order_relaxed);
+      FallBack(now, std::max(backoff_, kProbe));
     } else {
       backoff_ = std::max(backoff_ / 2, kMinBackoff);
     }
+  }
+
+  void FallBack(Clock::time_point now, Clock::duration length) {
+    solo_until_.store((now + length).time_since_epoch().count(), std::memory_order_relaxed);
+    backoff_ = std::min(length * 2, kMaxBackoff);
+    counters_.fallbacks.fetch_add(1, std::memory_order_relaxed);
+    compare_job_ = Clock::duration::zero();
+    compare_loops_ = 0;
+  }
+
+  void ForgetSpeeds() {
     window_loops_ = 0;
-    window_job_ = window_wait_ = Clock::duration::zero();
+    compare_loops_ = solo_count_ = 0;
+    window_job_ = window_wait_ = compare_job_ = since_probe_ = solo_time_ = solo_per_loop_ = Clock::duration::zero();
+    backoff_ = kMinBackoff;
+  }
+
+  // The first shared loop after a solo period: its loops' mean time is the solo figure.
+  void EndSoloPeriod() {
+    if (solo_time_ >= kProbe / 2) solo_per_loop_ = solo_time_ / solo_count_;
+    solo_time_ = Clock::duration::zero();
+    solo_count_ = 0;
   }
 
   static constexpr int kWindowLoops = 32;
   static constexpr Clock::duration kWindowTime = std::chrono::milliseconds(20);
   static constexpr Clock::duration kMinBackoff = std::chrono::milliseconds(5);
   static constexpr Clock::duration kMaxBackoff = std::chrono::milliseconds(640);
+  static constexpr Clock::duration kCompareTime = std::chrono::milliseconds(50);
+  static constexpr Clock::duration kProbe = std::chrono::milliseconds(40);
+  static constexpr Clock::duration kReprobe = std::chrono::seconds(2);
+  static constexpr int kKeepSharedPercent = 95;
+  static constexpr double kKeepShared = kKeepSharedPercent / 100.0;
 
   std::atomic<bool> busy_{false};
   std::atomic<std::uint64_t> claim_{0};
   std::atomic<std::uint32_t> generation_{0}, completed_{0};
   std::atomic<int> sleepers_{0}, workers_{0};
   std::atomic<bool> caller_sleeping_{false};
+  std::atomic<bool> forget_{false};
   ChunkFunction body_{nullptr, nullptr};
   std::uint64_t loop_id_ = 0;
   std::mutex grow_;
@@ -229,6 +292,8 @@ class Team {
   Clock::duration window_job_{}, window_wait_{};
   std::atomic<Clock::rep> solo_until_{0};  // loops run alone until this time (a fall-back)
   Clock::duration backoff_ = kMinBackoff;
+  Clock::duration compare_job_{}, since_probe_{}, solo_time_{}, solo_per_loop_{};
+  std::int64_t compare_loops_ = 0, solo_count_ = 0;
 };
 
 Team& TheTeam() {
@@ -337,12 +402,14 @@ ParallelCounters GetParallelCounters() {
   out.caller_chunks = c.caller_chunks.load();
   out.blocked_waits = c.blocked_waits.load();
   out.fallbacks = c.fallbacks.load();
+  out.speed_fallbacks = c.speed_fallbacks.load();
+  out.solo_probes = c.solo_probes.load();
   return out;
 }
 
 void ResetParallelCounters() {
   Counters& c = TheTeam().counters();
-  for (auto* a : {&c.loops, &c.solo_loops, &c.worker_chunks, &c.caller_chunks, &c.blocked_waits, &c.fallbacks})
+  for (auto* a : {&c.loops, &c.solo_loops, &c.worker_chunks, &c.caller_chunks, &c.blocked_waits, &c.fallbacks, &c.speed_fallbacks, &c.solo_probes})
     a->store(0);
   TheTeam().EndFallback();
 }

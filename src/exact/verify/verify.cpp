@@ -118,10 +118,12 @@ class PhaseClock {
 void PrintParallelCounters(const std::string& threads) {
   const ParallelCounters pc = GetParallelCounters();
   std::fprintf(stderr,
-               "bpql verify: %s: %lld shared loops (%lld alone during %lld fall-backs), chunks %lld by workers and "
+               "bpql verify: %s: %lld shared loops (%lld alone during %lld fall-backs and %lld probes), chunks %lld by "
+               "workers and "
                "%lld by the caller, %lld blocking waits\n",
                threads.c_str(), static_cast<long long>(pc.loops), static_cast<long long>(pc.solo_loops),
-               static_cast<long long>(pc.fallbacks), static_cast<long long>(pc.worker_chunks),
+               static_cast<long long>(pc.fallbacks), static_cast<long long>(pc.solo_probes),
+               static_cast<long long>(pc.worker_chunks),
                static_cast<long long>(pc.caller_chunks), static_cast<long long>(pc.blocked_waits));
 }
 

@@ -141,6 +141,46 @@ TEST(ParallelTest, FallsBackToOneThreadWhenHandOffsKeepWaiting) {
   ResetParallelCounters();  // ends the fall-back for the tests after this one
 }
 
+// The speed fall-back: chunks that each take 3x as long while the other runs at the same
+// time (two threads sharing one core's worth of time, as beside a second copy of the
+// program), so a shared loop is slower than the caller alone although nobody waits long.
+// After a solo probe has measured the caller alone, the team falls back because of speed,
+// and every chunk is still run exactly once per loop.
+TEST(ParallelTest, FallsBackToOneThreadWhenSharingIsNoFaster) {
+  ResetParallelCounters();
+  std::atomic<int> running{0};
+  std::atomic<std::int64_t> runs{0};
+  auto spin_for = [](std::chrono::microseconds length) {
+    const auto until = std::chrono::steady_clock::now() + length;
+    while (std::chrono::steady_clock::now() < until) {
+    }
+  };
+  int loops = 0;
+  // About 0.15 s on a quiet machine (a 50 ms comparison, a 40 ms probe, a 50 ms comparison).
+  // Bounded by 10 s, several re-probes (every 2 s of sharing): on a loaded machine a probe
+  // during which the caller lost its core makes sharing look faster until the next one.
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  for (; std::chrono::steady_clock::now() < give_up; ++loops) {
+    if (GetParallelCounters().speed_fallbacks >= 1) break;
+    ParallelFor(2, 2, [&](std::int64_t, int) {
+      running.fetch_add(1);
+      // 50 steps of 1 us alone or 3 us while the other chunk runs: two concurrent chunks end
+      // together (so the caller hardly waits) and the loop takes 1.5x the caller alone.
+      for (int step = 0; step < 50; ++step) spin_for(std::chrono::microseconds(running.load() > 1 ? 3 : 1));
+      running.fetch_sub(1);
+      runs.fetch_add(1);
+    });
+  }
+  const ParallelCounters c = GetParallelCounters();
+  EXPECT_EQ(runs.load(), 2 * loops);
+  EXPECT_GE(c.solo_probes, 1);
+  EXPECT_GE(c.speed_fallbacks, 1) << c.loops << " loops, " << c.solo_loops << " alone, " << c.fallbacks
+                                  << " fall-backs, " << c.blocked_waits << " blocking waits, " << c.solo_probes
+                                  << " probes";
+  EXPECT_GE(c.fallbacks, c.speed_fallbacks);
+  ResetParallelCounters();
+}
+
 TEST(ParallelTest, ThreadCountsParseAutoAndBoundedIntegers) {
   int threads = 0;
   ASSERT_TRUE(ParseThreadCount("auto", "--threads", &threads).ok());
