@@ -11,6 +11,7 @@
 #include "bpql/support/file_io.hpp"
 #include "bpql/io/mdp_io.hpp"
 #include "bpql/support/parallel.hpp"
+#include "bpql/verify/aux_delay_verify.hpp"
 #include "bpql/verify/verify.hpp"
 #include "commands.hpp"
 #include "parse_options.hpp"
@@ -39,6 +40,8 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
   std::string weights = "stationary", json_path, method = "auto", memory_limit, write_mdp, write_policy,
               engine = "auto", progress = "auto", threads;
   double alpha = 0.0;
+  int aux_delay = 0;
+  std::int64_t aux_dense_limit = 2000;
   VerifyOptions options;
   bool quiet = false, help = false;
   po::options_description desc(
@@ -72,6 +75,11 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
        "error tolerance of the projected iterations: stop when the step times gamma/(1-gamma) is below it (relative to the iterate)")
       ("max-iterations", po::value(&options.iteration.max_iterations)->default_value(options.iteration.max_iterations),
        "iteration cap of the projected iterations")
+      ("aux-delay", po::value(&aux_delay)->value_name("N"),
+       "also compute the auxiliary-delay objects for a critic on the N-delayed augmented state, 0 <= N <= --delay "
+       "(docs/aux-delay.md; explicit engine only): adds the aux_delay object to the JSON and a few report lines")
+      ("aux-dense-limit", po::value(&aux_dense_limit)->default_value(aux_dense_limit),
+       "largest number of N-delayed states for which --aux-delay computes the (dense) contraction numbers")
       ("memory-limit", po::value(&memory_limit)->value_name("SIZE"),
        "refuse requests estimated above SIZE (e.g. 8G); default: the machine's available memory")
       ("write-mdp", po::value(&write_mdp)->value_name("FILE"), "also write the MDP as bpql-mdp/1")
@@ -87,6 +95,10 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
     return Status::Ok();
   }
   problem.discount_given = vm.count("discount") > 0;
+  const bool with_aux = vm.count("aux-delay") > 0;
+  if (with_aux && (aux_delay < 0 || aux_delay > problem.delay))
+    return Status::InvalidArgument(
+        fmt::format("--aux-delay: {} is not in 0..{} (0 <= n <= --delay)", aux_delay, problem.delay));
   if (problem.mdp_file.empty() && problem.garnet.empty() && problem.toy.empty()) problem.toy = "two-state";
 
   if (!memory_limit.empty())
@@ -130,6 +142,7 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
   BPQL_RETURN_IF_ERROR(LoadProblemMdp(problem, &mdp));
   // Refuses oversized requests before building the policy (itself j x m).
   BPQL_RETURN_IF_ERROR(request.SetMdp(mdp));
+  if (with_aux) BPQL_RETURN_IF_ERROR(CheckAuxDelayRequest(request, aux_delay, aux_dense_limit));
   const AugmentedSpace& space = request.space();
   request.set_progress(progress == "yes" || (progress == "auto" && space.size() >= 1000000 && ::isatty(2)));
   RowMatrix policy;
@@ -142,17 +155,25 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
   BPQL_RETURN_IF_ERROR(request.SetPolicy(policy));
   VerifyResult result;
   BPQL_RETURN_IF_ERROR(bpql::RunVerify(request, &result));
+  AuxDelayResult aux;
+  if (with_aux) BPQL_RETURN_IF_ERROR(RunAuxDelay(request, result, aux_delay, aux_dense_limit, &aux));
   // All outputs appear together, or none does (a later one failing removes nothing, and
   // nothing is renamed into place before every one has been written).
   StagedOutputs outputs;
-  if (!json_path.empty())
-    BPQL_RETURN_IF_ERROR(StageVerifyResult(&outputs, json_path, mdp, result));
+  if (!json_path.empty()) {
+    if (with_aux)
+      BPQL_RETURN_IF_ERROR(
+          StageVerifyResult(&outputs, json_path, mdp, result, nlohmann::json{{"aux_delay", AuxDelayJson(aux)}}));
+    else
+      BPQL_RETURN_IF_ERROR(StageVerifyResult(&outputs, json_path, mdp, result));
+  }
   if (!write_mdp.empty())
     BPQL_RETURN_IF_ERROR(outputs.Stage(write_mdp, MdpToJson(mdp).dump(1) + "\n"));
   if (!write_policy.empty())
     BPQL_RETURN_IF_ERROR(StagePolicyFile(&outputs, write_policy, space, policy));
   BPQL_RETURN_IF_ERROR(outputs.Commit());
   if (!quiet) std::fputs(VerifyReport(mdp, result).c_str(), stdout);
+  if (!quiet && with_aux) std::fputs(AuxDelayReport(aux, result.gamma).c_str(), stdout);
   return Status::Ok();
 }
 

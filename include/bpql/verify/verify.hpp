@@ -73,6 +73,10 @@ nlohmann::json VerifyResultToJson(const FiniteMdp& mdp, const VerifyResult& resu
 /// The same, staged among other outputs; `result` must stay alive until outputs->Commit().
 [[nodiscard]] Status StageVerifyResult(StagedOutputs* outputs, const std::string& path, const FiniteMdp& mdp,
                                        const VerifyResult& result);
+/// The same with the members of the object `additions` added to the document (e.g. the
+/// `aux_delay` object of `bpql verify --aux-delay`); its keys must not be the document's own.
+[[nodiscard]] Status StageVerifyResult(StagedOutputs* outputs, const std::string& path, const FiniteMdp& mdp,
+                                       const VerifyResult& result, const nlohmann::json& additions);
 /// NonFinite naming the first quantity that is NaN or infinite where the contract has a
 /// number: ρ, the weights, V̄, Q̄, beta values, beta Q projected, the residuals and the
 /// contraction numbers. (beta_q_sampled is NaN by definition where its weight is zero, and

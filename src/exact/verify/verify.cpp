@@ -274,6 +274,16 @@ Status StageVerifyResult(StagedOutputs* outputs, const std::string& path, const 
   });
 }
 
+Status StageVerifyResult(StagedOutputs* outputs, const std::string& path, const FiniteMdp& mdp, const VerifyResult& r,
+                         const nlohmann::json& additions) {
+  BPQL_RETURN_IF_ERROR(CheckVerifyResultFinite(r));
+  nlohmann::json head = VerifyScalarsJson(mdp, r);
+  for (const auto& [key, value] : additions.items()) head[key] = value;
+  return outputs->Stage(path, [head = std::move(head), tail = VerifyArrayWriters(r)](std::ostream& out) {
+    WriteJsonObject(out, head, tail);
+  });
+}
+
 Status WriteVerifyResultFile(const std::string& path, const FiniteMdp& mdp, const VerifyResult& r) {
   StagedOutputs outputs;
   BPQL_RETURN_IF_ERROR(StageVerifyResult(&outputs, path, mdp, r));
