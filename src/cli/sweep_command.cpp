@@ -18,6 +18,7 @@
 #include "bpql/tabular/tabular_learners.hpp"
 #include "bpql/verify/verify.hpp"
 #include "bpql/support/file_io.hpp"
+#include "aux_sweep.hpp"
 #include "commands.hpp"
 #include "gnuplot.hpp"
 #include "parse_options.hpp"
@@ -73,6 +74,7 @@ Status Sweep(const std::vector<std::string>& argv) {
   double pi_alpha = 0.05;
   std::string delay_kind = "observation";
   bool quiet = false, help = false;
+  AuxTableArgs aux_table;
   po::options_description desc(
       "bpql sweep: over delays 0..D (observation or action) and several seeds, every learner's final exact return\n"
       "(mean +- std over seeds) beside the optimal augmented return and exact BPQL policy iteration.\n\n"
@@ -88,10 +90,26 @@ Status Sweep(const std::vector<std::string>& argv) {
       ("pi-alpha", RealOption(&pi_alpha), "temperature of the exact BPQL policy iteration columns")
       ("csv", po::value(&csv_path)->value_name("OUT"), "write the results as CSV")
       ("plot", po::value(&plot_path)->value_name("FILE"), "plot return against delay with gnuplot (.png, .svg or .pdf)")
+      ("aux-table", po::value(&aux_table.sizes)->value_name("N,M,D"),
+       "instead of the learners: the auxiliary-delay table (docs/aux-delay.md) on Garnet(N, M, b) at delay D, the "
+       "gap to the optimum of exact policy iteration from each auxiliary delay n = 0..D, over --branchings and --seeds")
+      ("branchings", po::value(&aux_table.branchings)->default_value("1,2,3,4")->value_name("B,..."),
+       "--aux-table: the Garnet branchings swept (the stochasticity knob)")
       ("quiet", po::bool_switch(&quiet), "no table on stdout")
       ("help,h", po::bool_switch(&help), "show this help");
   po::variables_map vm;
   BPQL_RETURN_IF_ERROR(ParseArguments("sweep", desc, argv, &vm));
+  if (!help && vm.count("aux-table")) {
+    for (const char* unused : {"mdp", "garnet", "toy", "max-delay", "algos", "plot", "delay-kind"})
+      if (vm.count(unused) && !vm[unused].defaulted())
+        return Status::InvalidArgument(fmt::format("--{}: not used with --aux-table", unused));
+    aux_table.seeds = seeds;
+    aux_table.discount = problem.discount;
+    aux_table.alpha = pi_alpha;
+    aux_table.csv_path = csv_path;
+    aux_table.quiet = quiet;
+    return AuxDelayTable(aux_table);
+  }
   if (help) {
     std::cout << desc
               << "\nReturns are exact: the discounted return from the CDMDP's first step (the d filler steps, then\n"
