@@ -67,6 +67,29 @@ set(BPQL_EXACT_LAYERS support mdp delay io operators solvers verify tabular)
 set(BPQL_DEEP_LAYERS io nn envs agents training)
 file(GLOB_RECURSE BPQL_EXACT_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/exact/*.cpp)
 file(GLOB_RECURSE BPQL_DEEP_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/deep/*.cpp)
+# The build's provenance, recorded in every run folder's run_info.json: the project version and
+# the git commit the build was configured from ("unknown" outside a git checkout). CMake
+# configures again when HEAD or the checked-out branch moves, so a commit does not go stale.
+set(BPQL_GIT_COMMIT "unknown")
+find_package(Git QUIET)
+if(GIT_FOUND)
+  execute_process(COMMAND ${GIT_EXECUTABLE} rev-parse HEAD WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+    OUTPUT_VARIABLE bpql_head RESULT_VARIABLE bpql_git_rc OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+  if(bpql_git_rc EQUAL 0 AND bpql_head MATCHES "^[0-9a-f]+$")
+    set(BPQL_GIT_COMMIT ${bpql_head})
+    execute_process(COMMAND ${GIT_EXECUTABLE} symbolic-ref -q HEAD WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+      OUTPUT_VARIABLE bpql_ref OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+    foreach(bpql_git_file HEAD packed-refs ${bpql_ref})
+      execute_process(COMMAND ${GIT_EXECUTABLE} rev-parse --path-format=absolute --git-path ${bpql_git_file}
+        WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} OUTPUT_VARIABLE bpql_git_path OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+      if(bpql_git_path AND EXISTS "${bpql_git_path}")
+        set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${bpql_git_path}")
+      endif()
+    endforeach()
+  endif()
+endif()
+set_source_files_properties(${PROJECT_SOURCE_DIR}/src/deep/training/run_info.cpp PROPERTIES COMPILE_DEFINITIONS
+  "BPQL_VERSION=\"${PROJECT_VERSION}\";BPQL_GIT_COMMIT=\"${BPQL_GIT_COMMIT}\"")
 # bpql_check_layers(SIDE LAYERS...): SIDE is "exact" or "deep"; every file under the side's layer
 # folders is checked against the layers after its own (and, for the exact side, against the deep
 # side and MuJoCo).

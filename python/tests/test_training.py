@@ -72,6 +72,18 @@ def read(path):
         return f.read()
 
 
+# The columns of a run folder's CSVs that hold wall times (they differ from run to run).
+WALL_TIME_COLUMNS = ("wall_time_s", "steps_per_second")
+
+
+def deterministic(path):
+    """A CSV of a run folder without its wall-time columns (everything else byte for byte)."""
+    lines = read(path).decode().split("\n")
+    header = lines[0].split(",")
+    keep = [i for i, name in enumerate(header) if name not in WALL_TIME_COLUMNS]
+    return "\n".join(",".join(line.split(",")[i] for i in keep) if line else line for line in lines)
+
+
 @pytest.mark.parametrize("name", ["pendulum", "cartpole"])
 def test_a_python_environment_trains_exactly_as_the_builtin_task(tmp_path, name):
     # Same seeds, actions, observations, rewards and flags: the same curve and losses, byte for
@@ -79,8 +91,9 @@ def test_a_python_environment_trains_exactly_as_the_builtin_task(tmp_path, name)
     python_run = bpql.train(BuiltInThroughPython(name), obs_delay=1, action_delay=1, steps=600,
                             out=tmp_path / "python", **TINY)
     builtin_run = bpql.train(name, obs_delay=1, action_delay=1, steps=600, out=tmp_path / "builtin", **TINY)
-    for f in ("eval.csv", "losses.csv"):
-        assert read(tmp_path / "python" / f) == read(tmp_path / "builtin" / f), f
+    assert read(tmp_path / "python" / "eval.csv") == read(tmp_path / "builtin" / "eval.csv")
+    for f in ("losses.csv", "episodes.csv"):
+        assert deterministic(tmp_path / "python" / f) == deterministic(tmp_path / "builtin" / f), f
     assert np.array_equal(python_run.evals, builtin_run.evals)
     assert python_run.evals.shape == (2, 5)
     assert python_run.final["step"] == 600
@@ -157,8 +170,10 @@ def test_resume_of_a_python_run_continues_it_exactly(tmp_path):
         bpql.resume(tmp_path / "part", steps=600)
     resumed = bpql.resume(tmp_path / "part", env=NumpyPendulum, steps=600)
     assert resumed.final["step"] == 600
-    for f in ("eval.csv", "losses.csv", "config.json"):
+    for f in ("eval.csv", "config.json"):
         assert read(tmp_path / "whole" / f) == read(tmp_path / "part" / f), f
+    for f in ("losses.csv", "episodes.csv"):
+        assert deterministic(tmp_path / "whole" / f) == deterministic(tmp_path / "part" / f), f
     agent = bpql.load_agent(tmp_path / "part", env=NumpyPendulum)
     assert agent.evaluate()["mean"] == pytest.approx(resumed.final["mean"], abs=0)
 

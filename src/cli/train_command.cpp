@@ -127,7 +127,8 @@ Status TrainCommand(const std::vector<std::string>& args) {
   deep::TrainConfig c;
   po::options_description desc(
       "bpql train: learn a policy in a delayed environment and write a run folder\n"
-      "(config.json, eval.csv with step,mean,std,min,max, losses.csv, checkpoint/, resume/)\n"
+      "(config.json, run_info.json, eval.csv with step,mean,std,min,max, losses.csv, episodes.csv,\n"
+      "checkpoint/, resume/, run_summary.json)\n"
       "defaults: the paper's Table 3 and the official code's protocol\n\n"
       "usage: bpql train --env NAME --out DIR [OPTIONS]\n"
       "       bpql train --seeds 0,1,2 --out DIR [--jobs N] [OPTIONS]\n"
@@ -154,6 +155,8 @@ Status TrainCommand(const std::vector<std::string>& args) {
   // they are compared with the run's own).
   Status s = ApplyOptionTexts(vm, &c);
   if (!s.ok()) return s;
+  c.command_line = {"bpql", "train"};
+  c.command_line.insert(c.command_line.end(), args.begin(), args.end());
   const int threads = c.agent.threads;
   if (UsesSeeds(vm)) return TrainSeedsCommand(vm, &c);
   if (vm.count("resume")) {
@@ -175,6 +178,7 @@ Status TrainCommand(const std::vector<std::string>& args) {
     options.progress = c.progress;
     options.threads = threads;
     options.memory_limit_bytes = c.memory_limit_bytes;
+    options.command_line = c.command_line;
     if (s.ok()) s = deep::ResumeTraining(dir, options, &result);
     if (!s.ok()) return Status(s.code(), "--resume: " + s.message());
     const deep::EvalPoint& last = result.evals.back();

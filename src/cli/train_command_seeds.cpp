@@ -77,6 +77,7 @@ Status TrainSeedsCommand(const po::variables_map& vm, deep::TrainConfig* config)
     r.progress = config->progress;
     r.threads = config->agent.threads;
     r.memory_limit_bytes = config->memory_limit_bytes;
+    r.command_line = config->command_line;
     if (s.ok()) s = deep::ResumeSeeds(dir, r, options, &outcomes);
     if (!s.ok()) return Status(s.code(), "--resume: " + s.message());
   } else {

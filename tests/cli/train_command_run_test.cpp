@@ -11,11 +11,13 @@
 #include <iterator>
 #include <map>
 #include <random>
+#include <regex>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "bpql/support/parallel.hpp"
 #include "cli_run.hpp"
@@ -87,6 +89,7 @@ std::filesystem::path ScratchRoot() {
 
 using bpql::testing::Differences;
 using bpql::testing::ReadFile;
+using bpql::testing::ComparableTree;
 using bpql::testing::Tree;
 
 std::vector<std::string> Words(const std::string& text) {
@@ -145,11 +148,13 @@ class TrainRunFolderCliTest : public ::testing::Test {
     fs::remove_all(base_);
     fs::create_directories(base_);
     ASSERT_EQ(RunCli("train " + kTiny + " --out " + (base_ / "straight").string(), "", base_ / "log"), 0) << ReadFile(base_ / "log");
-    straight_ = Tree(base_ / "straight");
+    straight_ = ComparableTree(base_ / "straight");
+    straight_bytes_ = Tree(base_ / "straight");
   }
   void TearDown() override { fs::remove_all(base_); }
   fs::path base_;
-  std::map<std::string, std::string> straight_;
+  std::map<std::string, std::string> straight_;        // compared with other runs (ComparableTree)
+  std::map<std::string, std::string> straight_bytes_;  // compared with itself, after a refusal
 };
 
 // A kill (_exit(137), as kill -9) at each step of a resume-point save, a checkpoint save, a
@@ -164,7 +169,7 @@ TEST_F(TrainRunFolderCliTest, AKillAtEverySavePointThenResumeGivesTheUninterrupt
     fs::remove_all(dir);
     ASSERT_EQ(RunCli("train " + kTiny + " --out " + dir.string(), point, log), 137) << point << ": " << ReadFile(log);
     ASSERT_EQ(RunCli("train --quiet --resume " + dir.string(), "", log), 0) << point << ": " << ReadFile(log);
-    EXPECT_EQ(Differences(straight_, Tree(dir)), "") << point;
+    EXPECT_EQ(Differences(straight_, ComparableTree(dir)), "") << point;
   }
   // Killed while a resume rewrites the CSVs, and while it saves: resumed again, still the same.
   fs::remove_all(dir);
@@ -173,7 +178,7 @@ TEST_F(TrainRunFolderCliTest, AKillAtEverySavePointThenResumeGivesTheUninterrupt
   ASSERT_EQ(RunCli("train --quiet --resume " + dir.string(), "checkpoint-swapped:1", log), 137);
   ASSERT_EQ(RunCli("train --quiet --resume " + dir.string(), "csv-row:2", log), 137);
   ASSERT_EQ(RunCli("train --quiet --resume " + dir.string(), "", log), 0) << ReadFile(log);
-  EXPECT_EQ(Differences(straight_, Tree(dir)), "");
+  EXPECT_EQ(Differences(straight_, ComparableTree(dir)), "");
   // Killed right after taking the lock: nothing to resume (said so), and the folder is free
   // for a new run without --overwrite.
   fs::remove_all(dir);
@@ -181,7 +186,36 @@ TEST_F(TrainRunFolderCliTest, AKillAtEverySavePointThenResumeGivesTheUninterrupt
   EXPECT_EQ(RunCli("train --quiet --resume " + dir.string(), "", log), 2);
   EXPECT_NE(ReadFile(log).find("config.json"), std::string::npos) << ReadFile(log);
   ASSERT_EQ(RunCli("train " + kTiny + " --out " + dir.string(), "", log), 0) << ReadFile(log);
-  EXPECT_EQ(Differences(straight_, Tree(dir)), "");
+  EXPECT_EQ(Differences(straight_, ComparableTree(dir)), "");
+}
+
+// run_info.json records each launch with the command line as given (the start, then each
+// resume), the build and a UTC start time; the other files are the uninterrupted run's.
+TEST_F(TrainRunFolderCliTest, RunInfoRecordsEveryLaunchWithItsCommandLine) {
+  const fs::path dir = base_ / "run", log = base_ / "log";
+  const std::string start = "train " + kTiny + " --out " + dir.string(), resume = "train --quiet --resume " + dir.string();
+  ASSERT_EQ(RunCli(start, "resume-swapped:2", log), 137) << ReadFile(log);
+  ASSERT_EQ(RunCli(resume, "", log), 0) << ReadFile(log);
+  EXPECT_EQ(Differences(straight_, ComparableTree(dir)), "");
+  const nlohmann::json info = nlohmann::json::parse(ReadFile(dir / "run_info.json"));
+  ASSERT_EQ(info.at("launches").size(), 2u) << info.dump();
+  const nlohmann::json &first = info.at("launches")[0], &second = info.at("launches")[1];
+  std::vector<std::string> words = {"bpql"};
+  for (const std::string& w : Words(start)) words.push_back(w);
+  EXPECT_EQ(first.at("kind"), "start");
+  EXPECT_EQ(first.at("command_line").get<std::vector<std::string>>(), words);
+  words = {"bpql"};
+  for (const std::string& w : Words(resume)) words.push_back(w);
+  EXPECT_EQ(second.at("kind"), "resume");
+  EXPECT_EQ(second.at("command_line").get<std::vector<std::string>>(), words);
+  EXPECT_GT(second.at("from_step").get<long>(), 0);
+  for (const auto& l : {first, second}) {
+    EXPECT_EQ(l.at("version"), "0.1.0");
+    EXPECT_EQ(l.at("threads"), 1);
+    EXPECT_EQ(l.at("steps"), 600);
+    EXPECT_TRUE(std::regex_match(l.at("git_commit").get<std::string>(), std::regex("[0-9a-f]{40}|unknown")));
+  }
+  EXPECT_LE(first.at("start_time").get<std::string>(), second.at("start_time").get<std::string>());
 }
 
 // A real kill -9 at random moments (three in a row, each after the run has started), then
@@ -203,7 +237,7 @@ TEST_F(TrainRunFolderCliTest, KillNineAtRandomMomentsThenResumeGivesTheUninterru
     args = "train --quiet --resume " + dir.string();
   }
   ASSERT_EQ(RunCli(args, "", log), 0) << ReadFile(log) << " (killed after " << delays << ")";
-  EXPECT_EQ(Differences(straight_, Tree(dir)), "") << "killed after " << delays;
+  EXPECT_EQ(Differences(straight_, ComparableTree(dir)), "") << "killed after " << delays;
 }
 
 // --out on an existing run is refused (exit 2) unless --overwrite, which leaves no stale file.
@@ -213,12 +247,12 @@ TEST_F(TrainRunFolderCliTest, AnExistingRunNeedsOverwrite) {
   EXPECT_EQ(r.status, 2) << r.output;
   EXPECT_NE(r.output.find("already holds a run"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("--overwrite"), std::string::npos) << r.output;
-  EXPECT_EQ(Differences(straight_, Tree(dir)), "");
+  EXPECT_EQ(Differences(straight_bytes_, Tree(dir)), "");
   std::ofstream(dir / "checkpoint" / "stale.bin") << "x";
   fs::create_directories(dir / "resume.tmp");
   r = Cli("train " + kTiny + " --overwrite --out " + dir.string());
   EXPECT_EQ(r.status, 0) << r.output;
-  EXPECT_EQ(Differences(straight_, Tree(dir)), "");
+  EXPECT_EQ(Differences(straight_, ComparableTree(dir)), "");
   EXPECT_FALSE(fs::exists(dir / "resume.tmp"));
 }
 
@@ -238,7 +272,7 @@ TEST_F(TrainRunFolderCliTest, ASecondTrainOnTheSameFolderIsRefused) {
   EXPECT_NE(r.output.find("is locked"), std::string::npos) << r.output;
   kill(first, SIGCONT);
   EXPECT_EQ(Wait(first), 0) << ReadFile(log);
-  EXPECT_EQ(Differences(straight_, Tree(dir)), "");
+  EXPECT_EQ(Differences(straight_, ComparableTree(dir)), "");
 }
 
 // A full disk (a file-size limit) fails with exit 1 and the file named; the previous resume
@@ -252,7 +286,7 @@ TEST_F(TrainRunFolderCliTest, AFullDiskNamesTheFileAndKeepsTheLastResumePoint) {
   EXPECT_NE(said.find((dir / "resume.tmp" / "replay.bin").string() + ": write failed (File too large)"), std::string::npos)
       << said;
   ASSERT_EQ(RunCli("train --quiet --resume " + dir.string(), "", log), 0) << ReadFile(log);
-  EXPECT_EQ(Differences(straight_, Tree(dir)), "");
+  EXPECT_EQ(Differences(straight_, ComparableTree(dir)), "");
 }
 
 // Damaged resume files are refused with exit 2 and the file named; a non-finite loss stops

@@ -24,6 +24,7 @@ using bpql::testing::Cli;
 using bpql::testing::CliRun;
 using bpql::testing::Differences;
 using bpql::testing::ReadFile;
+using bpql::testing::ComparableTree;
 using bpql::testing::Tree;
 
 // train_command_run_test's tiny run: 600 steps, evaluations at 200, 400, 600.
@@ -78,9 +79,10 @@ TEST_F(TrainSeedsCliTest, EachSeedIsTheSingleRunWithOneLinePerSeed) {
   const std::string log = ReadFile(base_ / "log");
   ASSERT_EQ(status, 0) << log;
   ASSERT_EQ(RunWithFault("train " + kTiny + " --quiet --seed 1 --out " + P("single"), "", base_ / "log1"), 0);
-  for (const char* file : {"eval.csv", "config.json", "losses.csv"})
+  for (const char* file : {"eval.csv", "config.json"})
     EXPECT_EQ(ReadFile(base_ / "exp" / "seed-1" / file), ReadFile(base_ / "single" / file)) << file;
-  EXPECT_EQ(Differences(Tree(base_ / "exp" / "seed-1"), Tree(base_ / "single")), "");
+  EXPECT_EQ(ComparableTree(base_ / "exp" / "seed-1").at("losses.csv"), ComparableTree(base_ / "single").at("losses.csv"));
+  EXPECT_EQ(Differences(ComparableTree(base_ / "exp" / "seed-1"), ComparableTree(base_ / "single")), "");
   std::istringstream lines(log);
   int seed_lines = 0, summary_lines = 0;
   const std::regex seed_line(R"(seed [01] done \([12]/2\): final eval -?[0-9.]+ \+- [0-9.]+ at step 600; .*)");
@@ -107,10 +109,11 @@ TEST_F(TrainSeedsCliTest, EachSeedIsTheSingleRunWithOneLinePerSeed) {
 TEST_F(TrainSeedsCliTest, AKilledExperimentResumesToTheUninterruptedOne) {
   const std::string args = "train " + kTiny + " --quiet --seeds 0,1,2 --jobs 1 --out ";
   ASSERT_EQ(RunWithFault(args + P("straight"), "", base_ / "log"), 0) << ReadFile(base_ / "log");
-  // csv-row arrivals per seed: losses at 100, 200, eval 200, losses 300, 400, eval 400,
-  // losses 500, 600, eval 600 (9); the 15th is seed 1's eval row at 400, cut in half.
-  ASSERT_EQ(RunWithFault(args + P("run"), "csv-row:15", base_ / "log"), 137) << ReadFile(base_ / "log");
-  EXPECT_EQ(Differences(Tree(base_ / "straight" / "seed-0"), Tree(base_ / "run" / "seed-0")), "");
+  // csv-row arrivals per seed: losses at 100, episode 200, losses 200, eval 200, losses 300,
+  // episode 400, losses 400, eval 400, losses 500, episode 600, losses 600, eval 600 (12); the
+  // 20th is seed 1's eval row at 400, cut in half.
+  ASSERT_EQ(RunWithFault(args + P("run"), "csv-row:20", base_ / "log"), 137) << ReadFile(base_ / "log");
+  EXPECT_EQ(Differences(ComparableTree(base_ / "straight" / "seed-0"), ComparableTree(base_ / "run" / "seed-0")), "");
   EXPECT_TRUE(fs::exists(base_ / "run" / "seed-1" / "resume" / "state.json"));
   EXPECT_NE(ReadFile(base_ / "run" / "seed-1" / "eval.csv"), ReadFile(base_ / "straight" / "seed-1" / "eval.csv"));
   EXPECT_FALSE(fs::exists(base_ / "run" / "seed-2" / "config.json"));
@@ -122,7 +125,7 @@ TEST_F(TrainSeedsCliTest, AKilledExperimentResumesToTheUninterruptedOne) {
   EXPECT_NE(log.find("seed 1 resumed and done"), std::string::npos) << log;
   EXPECT_NE(log.find("seed 2 done"), std::string::npos) << log;
   EXPECT_EQ(fs::last_write_time(base_ / "run" / "seed-0" / "eval.csv"), seed0);
-  EXPECT_EQ(Differences(Tree(base_ / "straight"), Tree(base_ / "run")), "");
+  EXPECT_EQ(Differences(ComparableTree(base_ / "straight"), ComparableTree(base_ / "run")), "");
   // Settings given with --resume that differ from the experiment's are refused.
   for (const std::string& bad : {std::string("--lr 0.01"), std::string("--seeds 0,1"), std::string("--seed 5")}) {
     const CliRun r = Cli("train --resume " + P("run") + " " + bad);
@@ -131,7 +134,7 @@ TEST_F(TrainSeedsCliTest, AKilledExperimentResumesToTheUninterruptedOne) {
   }
   const CliRun lr = Cli("train --resume " + P("run") + " --lr 0.01");
   EXPECT_NE(lr.output.find("seeds.json"), std::string::npos) << lr.output;
-  EXPECT_EQ(Differences(Tree(base_ / "straight"), Tree(base_ / "run")), "");
+  EXPECT_EQ(Differences(ComparableTree(base_ / "straight"), ComparableTree(base_ / "run")), "");
 }
 
 // Bad seed lists and job counts: exit 2, one line naming the option, nothing written.

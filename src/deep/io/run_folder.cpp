@@ -381,8 +381,9 @@ Status RepairFolder(const std::string& target, std::string* actions) {
 }
 
 namespace {
-const char* const kRunEntries[] = {"config.json", "eval.csv",       "losses.csv",     "checkpoint",  "resume",
-                                   "checkpoint.tmp", "checkpoint.old", "resume.tmp", "resume.old"};
+const char* const kRunEntries[] = {"config.json",    "eval.csv",       "losses.csv",    "checkpoint",    "resume",
+                                   "checkpoint.tmp", "checkpoint.old", "resume.tmp",    "resume.old",    "episodes.csv",
+                                   "run_info.json",  "run_summary.json"};
 }  // namespace
 
 bool HoldsRunFiles(const std::string& dir, std::string* found) {

@@ -104,6 +104,7 @@ void RunJobs(const std::vector<SeedJob>& jobs, const MultiSeedOptions& options, 
           r.progress = job.config.progress;
           r.threads = job.config.agent.threads;
           r.memory_limit_bytes = job.config.memory_limit_bytes;
+          r.command_line = job.config.command_line;
           s = ResumeTraining(job.config.run_dir, r, &out.result);
         } else {
           s = Train(job.config, &out.result);
@@ -452,6 +453,7 @@ Status ResumeSeeds(const std::string& dir, const ResumeOptions& resume, const Mu
   config.progress = resume.progress;
   config.agent.threads = resume.threads;
   config.memory_limit_bytes = resume.memory_limit_bytes;
+  config.command_line = resume.command_line;
   BPQL_RETURN_IF_ERROR(ValidateTrainConfig(config));
   std::vector<SeedJob> jobs;
   for (std::uint64_t seed : seeds) {

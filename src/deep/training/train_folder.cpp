@@ -1,7 +1,10 @@
 #include "training/train_folder.hpp"
 
+#include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 
 #include <fmt/format.h>
@@ -15,8 +18,14 @@ namespace bpql::deep {
 namespace {
 
 constexpr const char* kEvalHeader = "step,mean,std,min,max";
-constexpr const char* kLossHeader = "step,critic_loss,actor_loss,alpha,entropy,model_loss,episodes,train_return";
-constexpr int kLossFields = 8;
+constexpr const char* kLossHeader =
+    "step,critic_loss,actor_loss,alpha,entropy,model_loss,episodes,train_return,wall_time_s,steps_per_second";
+constexpr int kLossFields = 10;
+// losses.csv as builds before the wall-time columns wrote it: such a run keeps this format.
+constexpr const char* kLossHeaderWithoutWallTime = "step,critic_loss,actor_loss,alpha,entropy,model_loss,episodes,train_return";
+constexpr int kLossFieldsWithoutWallTime = 8;
+constexpr const char* kEpisodeHeader = "step,return,length,wall_time_s";
+constexpr int kEpisodeFields = 4;
 
 std::string EvalRow(const EvalPoint& p) {
   return fmt::format("{},{:.6g},{:.6g},{:.6g},{:.6g}\n", p.step, p.mean, p.std, p.min, p.max);
@@ -28,6 +37,26 @@ Status AtStep(long step, const Status& s) {
 }
 
 std::string Under(const std::string& dir, const char* name) { return (std::filesystem::path(dir) / name).string(); }
+
+// The first line of `text` (without its end of line).
+std::string FirstLine(const std::string& text) { return text.substr(0, text.find('\n')); }
+
+// The last field of the last row of `kept` (a CSV KeepCsvRows returned, with at least one row):
+// a wall time, finite and >= 0, or InvalidArgument naming `path`.
+Status LastWallTime(const std::string& path, const std::string& kept, double* seconds) {
+  const std::size_t end = kept.size() - 1;  // the row's '\n'
+  const std::size_t start = kept.rfind('\n', end - 1) + 1;
+  const std::size_t comma = kept.rfind(',', end);
+  const std::string field = kept.substr(comma + 1, end - comma - 1);
+  char* stop = nullptr;
+  errno = 0;
+  const double v = std::strtod(field.c_str(), &stop);
+  if (comma < start || field.empty() || *stop != '\0' || errno == ERANGE || !std::isfinite(v) || v < 0)
+    return Status::InvalidArgument(fmt::format("{}: the wall time '{}' of its last row is not a number of seconds >= 0", path,
+                                               PrintableText(field)));
+  *seconds = v;
+  return Status::Ok();
+}
 
 }  // namespace
 
@@ -55,17 +84,21 @@ TrainFolder::TrainFolder(const TrainConfig& config)
       dir_(config.run_dir),
       eval_path_(Under(dir_, "eval.csv")),
       loss_path_(Under(dir_, "losses.csv")),
+      episode_path_(Under(dir_, "episodes.csv")),
       config_path_(Under(dir_, "config.json")),
+      info_path_(Under(dir_, "run_info.json")),
+      summary_path_(Under(dir_, "run_summary.json")),
       checkpoint_tmp_(Under(dir_, "checkpoint.tmp")),
       resume_tmp_(Under(dir_, "resume.tmp")) {}
 
 Status TrainFolder::WriteHeadersAndConfig() const {
   BPQL_RETURN_IF_ERROR(WriteFileAtomically(eval_path_, std::string(kEvalHeader) + "\n"));
   BPQL_RETURN_IF_ERROR(WriteFileAtomically(loss_path_, std::string(kLossHeader) + "\n"));
+  BPQL_RETURN_IF_ERROR(WriteFileAtomically(episode_path_, std::string(kEpisodeHeader) + "\n"));
   return WriteFileAtomically(config_path_, TrainConfigToJson(config_).dump(2) + "\n");
 }
 
-Status TrainFolder::Create() {
+Status TrainFolder::Create(const RunLaunch& launch) {
   if (!files_) return Status::Ok();
   std::error_code ec;
   std::filesystem::create_directories(dir_, ec);
@@ -79,12 +112,15 @@ Status TrainFolder::Create() {
     BPQL_RETURN_IF_ERROR(RemoveRunFiles(dir_));
   }
   BPQL_RETURN_IF_ERROR(WriteFileAtomically(config_path_, TrainConfigToJson(config_).dump(2) + "\n"));
+  BPQL_RETURN_IF_ERROR(AppendRunLaunch(info_path_, launch, /*fresh=*/true));
   FaultPoint("config-written");
   BPQL_RETURN_IF_ERROR(WriteFileAtomically(eval_path_, std::string(kEvalHeader) + "\n"));
-  return WriteFileAtomically(loss_path_, std::string(kLossHeader) + "\n");
+  BPQL_RETURN_IF_ERROR(WriteFileAtomically(loss_path_, std::string(kLossHeader) + "\n"));
+  return WriteFileAtomically(episode_path_, std::string(kEpisodeHeader) + "\n");
 }
 
-Status TrainFolder::Restore(Agent& agent, ActuatorNoise* noisy, LoopState* state, std::string* repairs, bool* restart) {
+Status TrainFolder::Restore(Agent& agent, ActuatorNoise* noisy, LoopState* state, std::string* repairs, bool* restart,
+                            RunLaunch launch) {
   // A run folder's leftovers from a kill, repaired before anything reads it.
   std::string actions;
   BPQL_RETURN_IF_ERROR(RepairFolder(Under(dir_, "resume"), &actions));
@@ -94,13 +130,21 @@ Status TrainFolder::Restore(Agent& agent, ActuatorNoise* noisy, LoopState* state
   const std::string point = Under(dir_, "resume");
   std::error_code ec;
   *restart = !std::filesystem::exists(point, ec);
+  // Provenance first: a run_info.json that does not read is refused before anything changes.
+  std::vector<RunLaunch> launches;
+  if (std::filesystem::exists(info_path_, ec)) BPQL_RETURN_IF_ERROR(ReadRunInfo(info_path_, &launches));
+  // The summary is of a finished run; the run goes on.
+  if (std::filesystem::exists(summary_path_, ec) && !std::filesystem::remove(summary_path_, ec))
+    return Status::IoError(fmt::format("{}: cannot be removed ({})", summary_path_, ec.message()));
   if (*restart) {
     // config.json is there but no resume point yet: the run was killed while starting. It
     // starts again from step 0 (what it did so far is determined by config.json alone).
     const std::string note = dir_ + ": no resume point yet (stopped while starting): the run starts again from step 0\n";
     if (config_.progress) std::fprintf(stderr, "%s", note.c_str());
     *repairs += note;
-    return WriteHeadersAndConfig();
+    BPQL_RETURN_IF_ERROR(WriteHeadersAndConfig());
+    launch.from_step = 0;
+    return AppendRunLaunch(info_path_, launch, /*fresh=*/false);
   }
   const std::string state_path = Under(point, "state.json");
   nlohmann::json body;
@@ -124,19 +168,50 @@ Status TrainFolder::Restore(Agent& agent, ActuatorNoise* noisy, LoopState* state
   // from the evaluations the resume point holds, losses.csv by its whole rows up to it.
   std::string eval_text = std::string(kEvalHeader) + "\n";
   for (const EvalPoint& e : loaded.evals) eval_text += EvalRow(e);
+  // losses.csv in its own format: with the wall-time columns, or as an earlier build wrote it
+  // (then there is no episodes.csv either).
   std::string loss_text;
   const Status loss_read = ReadRegularFile(loss_path_, &loss_text);
   if (!loss_read.ok()) return Status::InvalidArgument(loss_read.message());
+  wall_columns_ = FirstLine(loss_text) != kLossHeaderWithoutWallTime;
   std::string kept;
   long rows = 0;
-  BPQL_RETURN_IF_ERROR(KeepCsvRows(loss_path_, loss_text, kLossHeader, kLossFields, loaded.step, &kept, &rows));
+  BPQL_RETURN_IF_ERROR(KeepCsvRows(loss_path_, loss_text, wall_columns_ ? kLossHeader : kLossHeaderWithoutWallTime,
+                                   wall_columns_ ? kLossFields : kLossFieldsWithoutWallTime, loaded.step, &kept, &rows));
   if (rows != loaded.step / config_.log_every)
     return Status::InvalidArgument(fmt::format("{}: {} rows up to step {}, {} expected (rows are missing)", loss_path_, rows,
                                                loaded.step, loaded.step / config_.log_every));
+  // episodes.csv: a row per episode ended by the resume point (which is at an episode's end);
+  // the last one's wall time is the run's at the resume point, where its clock goes on.
+  std::string episode_kept;
+  const bool has_episodes = std::filesystem::exists(episode_path_, ec);
+  if (has_episodes != wall_columns_)
+    return Status::InvalidArgument(
+        wall_columns_ ? fmt::format("{}: missing (losses.csv has wall-time columns, so the run wrote one)", episode_path_)
+                      : fmt::format("{}: a run whose losses.csv has no wall-time columns has no episodes.csv", episode_path_));
+  clock_start_ = 0.0;
+  clock_from_step_ = 0;
+  if (has_episodes) {
+    std::string episode_text;
+    const Status episode_read = ReadRegularFile(episode_path_, &episode_text);
+    if (!episode_read.ok()) return Status::InvalidArgument(episode_read.message());
+    long episodes = 0;
+    BPQL_RETURN_IF_ERROR(
+        KeepCsvRows(episode_path_, episode_text, kEpisodeHeader, kEpisodeFields, loaded.step, &episode_kept, &episodes));
+    if (episodes != loaded.episode)
+      return Status::InvalidArgument(fmt::format("{}: {} rows up to step {}, {} expected (rows are missing)", episode_path_,
+                                                 episodes, loaded.step, loaded.episode));
+    if (episodes > 0) BPQL_RETURN_IF_ERROR(LastWallTime(episode_path_, episode_kept, &clock_start_));
+  } else {
+    clock_from_step_ = loaded.step;  // an earlier build's run: no wall time before the resume point
+  }
   BPQL_RETURN_IF_ERROR(WriteFileAtomically(eval_path_, eval_text));
   FaultPoint("resume-csv-rewritten");
   BPQL_RETURN_IF_ERROR(WriteFileAtomically(loss_path_, kept));
+  if (has_episodes) BPQL_RETURN_IF_ERROR(WriteFileAtomically(episode_path_, episode_kept));
   BPQL_RETURN_IF_ERROR(WriteFileAtomically(config_path_, TrainConfigToJson(config_).dump(2) + "\n"));
+  launch.from_step = loaded.step;
+  BPQL_RETURN_IF_ERROR(AppendRunLaunch(info_path_, launch, /*fresh=*/false));
   *state = std::move(loaded);
   return Status::Ok();
 }
@@ -144,17 +219,32 @@ Status TrainFolder::Restore(Agent& agent, ActuatorNoise* noisy, LoopState* state
 Status TrainFolder::OpenCsvs() {
   if (!files_) return Status::Ok();
   BPQL_RETURN_IF_ERROR(eval_csv_.Open(eval_path_));
-  return loss_csv_.Open(loss_path_);
+  BPQL_RETURN_IF_ERROR(loss_csv_.Open(loss_path_));
+  return wall_columns_ ? episode_csv_.Open(episode_path_) : Status::Ok();
 }
 
-Status TrainFolder::AppendLosses(const LoopState& s) {
+Status TrainFolder::AppendLosses(const LoopState& s, double wall_time_s) {
   if (!files_) return Status::Ok();
   const float n = s.stat_count > 0 ? static_cast<float>(s.stat_count) : 1.0f;
-  return loss_csv_.Append(fmt::format("{},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{},{:.6g}\n", s.step, s.sum.critic_loss / n,
-                                      s.sum.actor_loss / n, s.sum.alpha / n, s.sum.entropy / n, s.sum.model_loss / n,
-                                      s.episodes_in_log,
-                                      s.episodes_in_log > 0 ? s.returns_in_log / static_cast<double>(s.episodes_in_log)
-                                                            : std::nan("")));
+  std::string row = fmt::format("{},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{},{:.6g}", s.step, s.sum.critic_loss / n,
+                                s.sum.actor_loss / n, s.sum.alpha / n, s.sum.entropy / n, s.sum.model_loss / n,
+                                s.episodes_in_log,
+                                s.episodes_in_log > 0 ? s.returns_in_log / static_cast<double>(s.episodes_in_log)
+                                                      : std::nan(""));
+  if (wall_columns_)
+    row += fmt::format(",{:.3f},{:.1f}", wall_time_s,
+                       static_cast<double>(s.step - clock_from_step_) / std::max(wall_time_s, 1e-3));
+  return loss_csv_.Append(row + "\n");
+}
+
+Status TrainFolder::AppendEpisode(long step, double true_return, long length, double wall_time_s) {
+  if (!files_ || !wall_columns_) return Status::Ok();
+  return episode_csv_.Append(fmt::format("{},{:.6g},{},{:.3f}\n", step, true_return, length, wall_time_s));
+}
+
+Status TrainFolder::WriteSummary(const RunSummary& summary) {
+  if (!files_) return Status::Ok();
+  return WriteRunSummary(summary_path_, summary);
 }
 
 Status TrainFolder::SaveEvaluation(const Agent& agent, const EvalPoint& point) {
@@ -170,6 +260,7 @@ Status TrainFolder::SaveResumePoint(const Agent& agent, const LoopState& state) 
   // The rows the resume point counts on reach the disk before it does.
   BPQL_RETURN_IF_ERROR(eval_csv_.Sync());
   BPQL_RETURN_IF_ERROR(loss_csv_.Sync());
+  if (episode_csv_.is_open()) BPQL_RETURN_IF_ERROR(episode_csv_.Sync());
   BPQL_RETURN_IF_ERROR(StageFolder(resume_tmp_));  // whatever a failed save left there goes
   BPQL_RETURN_IF_ERROR(StageFolder(resume_tmp_ + "/agent"));
   BPQL_RETURN_IF_ERROR(AtStep(state.step, agent.Save(resume_tmp_ + "/agent")));

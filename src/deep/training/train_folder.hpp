@@ -1,5 +1,5 @@
-// A training run's folder (trainer.hpp describes it): config.json, eval.csv, losses.csv,
-// checkpoint/ and resume/, made for a fresh run, brought back to its resume point for a
+// A training run's folder (trainer.hpp describes it): config.json, run_info.json, eval.csv,
+// losses.csv, episodes.csv, checkpoint/, resume/ and run_summary.json, made for a fresh run, brought back to its resume point for a
 // resumed one, and written as the loop goes on. Every write is atomic or a whole appended
 // row; folders are staged aside and swapped in whole (bpql/deep/io/run_folder.hpp).
 #pragma once
@@ -9,6 +9,7 @@
 #include "bpql/deep/agents/agent.hpp"
 #include "bpql/deep/envs/env.hpp"
 #include "bpql/deep/io/run_folder.hpp"
+#include "bpql/deep/training/run_info.hpp"
 #include "bpql/deep/training/trainer.hpp"
 #include "loop_state.hpp"  // beside this header (tests include it as deep/training/...)
 
@@ -25,25 +26,46 @@ class TrainFolder {
   bool has_files() const { return files_; }
 
   /// A fresh run: creates the folder, takes its lock, refuses a folder that holds a run
-  /// unless config.overwrite (then removes its run files), and writes config.json and the
-  /// CSV headers. InvalidArgument for a refusal, IoError naming the file for a write.
-  [[nodiscard]] Status Create();
+  /// unless config.overwrite (then removes its run files), and writes config.json,
+  /// run_info.json (with `launch` alone) and the CSV headers. InvalidArgument for a refusal,
+  /// IoError naming the file for a write.
+  [[nodiscard]] Status Create(const RunLaunch& launch);
 
   /// A resumed run (the caller holds the folder's lock): repairs what a kill left half done
   /// (a line per repair into *repairs, printed too when config.progress), then either starts
   /// again (no resume point yet: *restart is true, the CSV headers and config.json are
   /// written again and `state` stays as it is) or loads the resume point: `state` as a whole,
   /// the agent and its replay memory, the actuator noise's generator into `noisy` (when the
-  /// task has one), and eval.csv, losses.csv and config.json rewritten atomically up to it.
-  /// Refused (InvalidArgument naming the file): damaged or mismatched resume files, missing
-  /// CSV rows, config.steps before the resume point.
-  [[nodiscard]] Status Restore(Agent& agent, ActuatorNoise* noisy, LoopState* state, std::string* repairs, bool* restart);
+  /// task has one), and eval.csv, losses.csv, episodes.csv and config.json rewritten
+  /// atomically up to it. Then run_summary.json is removed and `launch` (its from_step set
+  /// here) appended to run_info.json. The wall time at the resume point (clock_start()) is
+  /// episodes.csv's at the episode that ended there. A folder of an earlier build (losses.csv
+  /// without the wall-time columns, no episodes.csv) keeps its format; its clock starts at the
+  /// resume point (clock_from_step()). Refused (InvalidArgument naming the file): damaged or
+  /// mismatched resume files, missing CSV rows, a losses.csv with wall-time columns but no
+  /// episodes.csv (or the reverse), a run_info.json that does not read, config.steps before
+  /// the resume point.
+  [[nodiscard]] Status Restore(Agent& agent, ActuatorNoise* noisy, LoopState* state, std::string* repairs, bool* restart,
+                               RunLaunch launch);
 
-  /// Opens eval.csv and losses.csv for appending (after Create or Restore).
+  /// Opens eval.csv, losses.csv and episodes.csv for appending (after Create or Restore).
   [[nodiscard]] Status OpenCsvs();
 
-  /// A losses.csv row at `state.step`: the means of the diagnostics summed since the last row.
-  [[nodiscard]] Status AppendLosses(const LoopState& state);
+  /// The run's wall time, in seconds, at the step the loop starts from (0 for a fresh run),
+  /// and the step the run's wall time counts from (0 but for a folder of an earlier build).
+  double clock_start() const { return clock_start_; }
+  long clock_from_step() const { return clock_from_step_; }
+
+  /// A losses.csv row at `state.step`: the means of the diagnostics summed since the last row,
+  /// then the run's wall time `wall_time_s` and steps per second since the clock's start.
+  [[nodiscard]] Status AppendLosses(const LoopState& state, double wall_time_s);
+
+  /// An episodes.csv row: the episode that ended at agent step `step`, its true return, its
+  /// length in agent steps and the run's wall time then.
+  [[nodiscard]] Status AppendEpisode(long step, double true_return, long length, double wall_time_s);
+
+  /// Writes run_summary.json (atomically), at the end of a run.
+  [[nodiscard]] Status WriteSummary(const RunSummary& summary);
 
   /// The checkpoint of an evaluation: the agent staged (a diverged agent refused there), the
   /// eval.csv row appended, then checkpoint/ swapped in whole.
@@ -58,9 +80,13 @@ class TrainFolder {
 
   const TrainConfig& config_;
   bool files_;
-  std::string dir_, eval_path_, loss_path_, config_path_, checkpoint_tmp_, resume_tmp_;
+  std::string dir_, eval_path_, loss_path_, episode_path_, config_path_, info_path_, summary_path_, checkpoint_tmp_,
+      resume_tmp_;
+  bool wall_columns_ = true;  // losses.csv has the wall-time columns and episodes.csv is written
+  double clock_start_ = 0.0;
+  long clock_from_step_ = 0;
   RunFolderLock lock_;  // a fresh run's (a resumed run's is held by ResumeTraining)
-  CsvAppender eval_csv_, loss_csv_;
+  CsvAppender eval_csv_, loss_csv_, episode_csv_;
 };
 
 /// The settings that must not change between a run and its resumption (all but the length).

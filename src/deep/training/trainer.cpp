@@ -20,6 +20,7 @@
 #include "bpql/deep/io/run_folder.hpp"
 #include "bpql/deep/nn/parallel.hpp"
 #include "bpql/deep/training/run_files.hpp"
+#include "bpql/deep/training/run_info.hpp"
 #include "training/evaluation.hpp"
 #include "training/loop_state.hpp"
 #include "training/train_folder.hpp"
@@ -145,9 +146,23 @@ class ProgressLine {
   std::chrono::steady_clock::time_point start_, last_;
 };
 
+// The run's wall time: seconds since this launch started, plus the run's wall time at the
+// point it started from (0 for a fresh run; a resume point's, from episodes.csv).
+class WallClock {
+ public:
+  explicit WallClock(std::chrono::steady_clock::time_point start) : start_(start) {}
+  void set_offset(double seconds) { offset_ = seconds; }
+  double launch_seconds() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count(); }
+  double operator()() const { return offset_ + launch_seconds(); }
+
+ private:
+  std::chrono::steady_clock::time_point start_;
+  double offset_ = 0.0;
+};
+
 // The loop from state.step + 1 to config.steps, then the final evaluation (unless the last
 // step had one). `state` is the loop's whole state: what a resume point saves.
-Status RunLoop(const TrainConfig& config, TrainingTask& task, TrainFolder& folder, LoopState& state) {
+Status RunLoop(const TrainConfig& config, TrainingTask& task, TrainFolder& folder, LoopState& state, const WallClock& clock) {
   Agent& agent = *task.agent;
   DelayedEnvironment& delayed = *task.delayed;
   const ActionCodec& codec = *task.codec;
@@ -163,6 +178,7 @@ Status RunLoop(const TrainConfig& config, TrainingTask& task, TrainFolder& folde
   const long first_step = state.step + 1;
   ProgressLine progress(config, task.d, first_step);
   bool resume_point_due = false;
+  long episode_start = state.step;  // the loop starts at an episode's start (step 0 or a resume point)
   for (long step = first_step; step <= config.steps; ++step) {
     state.step = step;
     if (step <= config.warmup_steps) {
@@ -186,8 +202,9 @@ Status RunLoop(const TrainConfig& config, TrainingTask& task, TrainFolder& folde
     s.tuple = formed ? &buffer.transition() : nullptr;
     agent.Observe(s);
     const bool episode_ended = f.done();
+    const double episode_return = delayed.true_return();
     if (episode_ended) {
-      state.returns_in_log += delayed.true_return();
+      state.returns_in_log += episode_return;
       ++state.episodes_in_log;
       ++state.episode;
       if (task.noisy != nullptr) state.noise_rng = task.noisy->noise_rng().state();
@@ -196,8 +213,12 @@ Status RunLoop(const TrainConfig& config, TrainingTask& task, TrainFolder& folde
 
     if (step >= config.update_after && step % config.update_every == 0 && agent.replay_size() > 0)
       BPQL_RETURN_IF_ERROR(Update(config, step, agent, state));
+    if (episode_ended) {  // after the step's updates: nothing of a step that diverged is written
+      BPQL_RETURN_IF_ERROR(folder.AppendEpisode(step, episode_return, step - episode_start, clock()));
+      episode_start = step;
+    }
     if (step % config.log_every == 0) {
-      BPQL_RETURN_IF_ERROR(folder.AppendLosses(state));
+      BPQL_RETURN_IF_ERROR(folder.AppendLosses(state, clock()));
       state.sum = UpdateStats();
       state.stat_count = 0;
       state.episodes_in_log = 0;
@@ -224,6 +245,15 @@ Status RunLoop(const TrainConfig& config, TrainingTask& task, TrainFolder& folde
 // held, when resuming).
 Status RunTraining(const TrainConfig& config, RunFolderLock* held, TrainResult* result) {
   const bool resume = held != nullptr;
+  WallClock clock(std::chrono::steady_clock::now());
+  RunLaunch launch;
+  launch.kind = resume ? "resume" : "start";
+  launch.command_line = config.command_line;
+  launch.version = BuildVersion();
+  launch.commit = BuildCommit();
+  launch.start_time = UtcTimestamp(std::chrono::system_clock::now());
+  launch.threads = config.agent.threads;
+  launch.steps = config.steps;
   BPQL_RETURN_IF_ERROR(ValidateTrainConfig(config));
   ConfigureAllocator();
   *result = TrainResult();
@@ -234,10 +264,11 @@ Status RunTraining(const TrainConfig& config, RunFolderLock* held, TrainResult* 
   TrainFolder folder(config);
   bool restart = false;  // resuming a run that has no resume point yet
   if (resume && folder.has_files()) {
-    BPQL_RETURN_IF_ERROR(folder.Restore(*task.agent, task.noisy, &state, &result->repairs, &restart));
+    BPQL_RETURN_IF_ERROR(folder.Restore(*task.agent, task.noisy, &state, &result->repairs, &restart, launch));
   } else {
-    BPQL_RETURN_IF_ERROR(folder.Create());
+    BPQL_RETURN_IF_ERROR(folder.Create(launch));
   }
+  clock.set_offset(folder.clock_start());
   BPQL_RETURN_IF_ERROR(folder.OpenCsvs());
   // A fresh run's first resume point, at step 0: a run killed before its first evaluation
   // resumes too.
@@ -245,13 +276,15 @@ Status RunTraining(const TrainConfig& config, RunFolderLock* held, TrainResult* 
 
   const long first_step = state.step + 1;
   const auto start = std::chrono::steady_clock::now();
-  const Status run = RunLoop(config, task, folder, state);
+  const Status run = RunLoop(config, task, folder, state, clock);
   result->evals = state.evals;
   result->updates = state.updates;
   BPQL_RETURN_IF_ERROR(run);
   result->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   result->steps_per_second = static_cast<double>(config.steps - first_step + 1) / std::max(result->seconds, 1e-9);
-  return Status::Ok();
+  result->wall_time_s = clock();
+  return folder.WriteSummary(SummarizeRun(state.evals, config.steps, state.updates, state.episode, result->wall_time_s,
+                                          folder.clock_from_step()));
 }
 
 }  // namespace
@@ -272,6 +305,7 @@ Status ResumeTraining(const std::string& run_dir, const ResumeOptions& options, 
   config.progress = options.progress;
   config.agent.threads = options.threads;
   config.memory_limit_bytes = options.memory_limit_bytes;
+  config.command_line = options.command_line;
   return RunTraining(config, &lock, result);
 }
 

@@ -24,6 +24,7 @@ namespace {
 namespace fs = std::filesystem;
 using bpql::testing::Differences;
 using bpql::testing::ReadFile;
+using bpql::testing::ComparableTree;
 using bpql::testing::Tree;
 
 // t(0.975, dof) as printed in standard tables (e.g. NIST/SEMATECH e-Handbook, table 1.4.2.7.3.1
@@ -135,7 +136,7 @@ TEST_F(MultiSeedRunTest, EachSeedIsTheSingleRunAndTheSummaryIsItsStatistics) {
     ASSERT_TRUE(Train(single, &r).ok());
     const fs::path mine = SeedFolder((base_ / "exp").string(), seeds[i]);
     EXPECT_EQ(mine.filename().string(), "seed-" + std::to_string(seeds[i]));
-    EXPECT_EQ(Differences(Tree(mine), Tree(single.run_dir)), "") << seeds[i];
+    EXPECT_EQ(Differences(ComparableTree(mine), ComparableTree(single.run_dir)), "") << seeds[i];
     EXPECT_FALSE(ReadFile(mine / "eval.csv").empty());
     // The summary is made of eval.csv's numbers (as written, not the run's doubles).
     std::vector<EvalPoint> rows;
@@ -254,11 +255,11 @@ TEST_F(MultiSeedRunTest, ResumeFinishesTheSeedsThatAreNotComplete) {
   ASSERT_EQ(lines.size(), 3u);
   EXPECT_NE(lines[0].find("seed 0 complete already"), std::string::npos) << lines[0];
   EXPECT_EQ(fs::last_write_time(fs::path(SeedFolder(dir, 0)) / "eval.csv"), complete_before);
-  EXPECT_EQ(Differences(Tree(base_ / "straight"), Tree(dir)), "");
+  EXPECT_EQ(Differences(ComparableTree(base_ / "straight"), ComparableTree(dir)), "");
   // Everything complete: a resume touches no seed and writes the same summary again.
   ASSERT_TRUE(ResumeSeeds(dir, resume, options, &outcomes).ok());
   for (const SeedOutcome& o : outcomes) EXPECT_TRUE(o.was_complete);
-  EXPECT_EQ(Differences(Tree(base_ / "straight"), Tree(dir)), "");
+  EXPECT_EQ(Differences(ComparableTree(base_ / "straight"), ComparableTree(dir)), "");
 }
 
 // An exception on a worker thread does not end the process there: it reaches the caller once

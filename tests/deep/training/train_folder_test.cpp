@@ -13,6 +13,9 @@
 namespace bpql::deep {
 namespace {
 
+const RunLaunch kLaunch{.kind = "start", .command_line = {}, .version = "0.1.0", .commit = "unknown",
+                        .start_time = "2026-12-17T19:00:00Z", .threads = 1, .from_step = 0, .steps = 100};
+
 TEST(TrainFolderTest, FixedSettingsAreTheStoredOnesButTheLength) {
   TrainConfig c;
   const nlohmann::json fixed = FixedSettings(c), all = TrainConfigToJson(c);
@@ -31,7 +34,7 @@ TEST(TrainFolderTest, CreateWritesConfigAndHeadersAndRefusesAnExistingRun) {
   {
     TrainFolder folder(c);
     ASSERT_TRUE(folder.has_files());
-    ASSERT_TRUE(folder.Create().ok());
+    ASSERT_TRUE(folder.Create(kLaunch).ok());
     ASSERT_TRUE(folder.OpenCsvs().ok());
   }
   TrainConfig read;
@@ -39,22 +42,27 @@ TEST(TrainFolderTest, CreateWritesConfigAndHeadersAndRefusesAnExistingRun) {
   EXPECT_EQ(TrainConfigToJson(read), TrainConfigToJson(c));
   EXPECT_TRUE(std::filesystem::exists(dir / "eval.csv"));
   EXPECT_TRUE(std::filesystem::exists(dir / "losses.csv"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "episodes.csv"));
+  std::vector<RunLaunch> launches;
+  ASSERT_TRUE(ReadRunInfo((dir / "run_info.json").string(), &launches).ok());
+  ASSERT_EQ(launches.size(), 1u);
+  EXPECT_EQ(launches[0].start_time, kLaunch.start_time);
   {
     TrainFolder again(c);
-    const Status s = again.Create();
+    const Status s = again.Create(kLaunch);
     EXPECT_NE(s.message().find("already holds a run"), std::string::npos) << s.message();
   }
   c.overwrite = true;
   {
     TrainFolder over(c);
-    EXPECT_TRUE(over.Create().ok());
+    EXPECT_TRUE(over.Create(kLaunch).ok());
   }
   std::filesystem::remove_all(dir);
   TrainConfig none;
   TrainFolder nothing(none);
   EXPECT_FALSE(nothing.has_files());
-  EXPECT_TRUE(nothing.Create().ok());
-  EXPECT_TRUE(nothing.AppendLosses(LoopState()).ok());
+  EXPECT_TRUE(nothing.Create(kLaunch).ok());
+  EXPECT_TRUE(nothing.AppendLosses(LoopState(), 0.0).ok());
 }
 
 }  // namespace

@@ -181,8 +181,9 @@ TEST(TrainedAgentTest, RegisteredTaskTrainsLikeTheBuiltInOne) {
   TrainResult r;
   ASSERT_TRUE(Train(TinyRun("pendulum", 1, 1, built_in), &r).ok());
   ASSERT_TRUE(Train(TinyRun("test:pendulum", 1, 1, registered), &r).ok());
-  for (const char* file : {"eval.csv", "losses.csv"})
-    EXPECT_EQ(testing::ReadFile(built_in / file), testing::ReadFile(registered / file)) << file;
+  EXPECT_EQ(testing::ReadFile(built_in / "eval.csv"), testing::ReadFile(registered / "eval.csv"));
+  for (const char* file : {"losses.csv", "episodes.csv"})  // but for their wall-time columns
+    EXPECT_EQ(testing::ComparableTree(built_in).at(file), testing::ComparableTree(registered).at(file)) << file;
   std::unique_ptr<TrainedAgent> agent;
   ASSERT_TRUE(TrainedAgent::Load(registered.string(), 1, &agent).ok());
   UnregisterEnvironment("test:pendulum");

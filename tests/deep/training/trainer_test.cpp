@@ -187,6 +187,7 @@ void WriteFile(const std::filesystem::path& path, const std::string& text) {
 
 using bpql::testing::Differences;
 using bpql::testing::ReadFile;
+using bpql::testing::ComparableTree;
 using bpql::testing::Tree;
 
 // A run of a few hundred steps with three evaluations and resume points (about 0.1 s).
@@ -219,10 +220,12 @@ TEST(TrainerTest, ResumeContinuesARunExactly) {
     const Status s = ResumeTraining(c.run_dir, 1200, false, &resumed);
     ASSERT_TRUE(s.ok()) << s.message();
     EXPECT_EQ(ReadFile(base / "straight" / "eval.csv"), ReadFile(base / "interrupted" / "eval.csv")) << env;
-    EXPECT_EQ(ReadFile(base / "straight" / "losses.csv"), ReadFile(base / "interrupted" / "losses.csv")) << env;
+    // losses.csv and episodes.csv but for their wall-time columns (ComparableTree checks and removes them).
+    EXPECT_EQ(ComparableTree(base / "straight").at("losses.csv"), ComparableTree(base / "interrupted").at("losses.csv")) << env;
+    EXPECT_EQ(ComparableTree(base / "straight").at("episodes.csv"), ComparableTree(base / "interrupted").at("episodes.csv"));
     EXPECT_EQ(ReadFile(base / "straight" / "config.json"), ReadFile(base / "interrupted" / "config.json"));
     // Every file: checkpoint/ and resume/ (state.json, networks, replay) included.
-    EXPECT_EQ(Differences(Tree(base / "straight"), Tree(base / "interrupted")), "") << env;
+    EXPECT_EQ(Differences(ComparableTree(base / "straight"), ComparableTree(base / "interrupted")), "") << env;
     EXPECT_EQ(Tree(base / "straight").count("checkpoint/actor.bin"), 1u);
     ASSERT_EQ(resumed.evals.size(), straight.evals.size());
     EXPECT_EQ(resumed.evals.back().mean, straight.evals.back().mean);
@@ -243,7 +246,7 @@ TEST(TrainerTest, ActuatorNoiseRunResumesExactlyAndStateFilesAreReproducible) {
   ASSERT_TRUE(Train(c, &a).ok());
   c.run_dir = (base / "b").string();
   ASSERT_TRUE(Train(c, &b).ok());
-  EXPECT_EQ(Differences(Tree(base / "a"), Tree(base / "b")), "");
+  EXPECT_EQ(Differences(ComparableTree(base / "a"), ComparableTree(base / "b")), "");
   const std::string state = ReadFile(base / "a" / "resume" / "state.json");
   EXPECT_NE(state.find("\"noise_rng\":{"), std::string::npos) << state;
   c.run_dir = (base / "interrupted").string();
@@ -251,7 +254,7 @@ TEST(TrainerTest, ActuatorNoiseRunResumesExactlyAndStateFilesAreReproducible) {
   ASSERT_TRUE(Train(c, &first).ok());
   const Status s = ResumeTraining(c.run_dir, 600, false, &resumed);
   ASSERT_TRUE(s.ok()) << s.message();
-  EXPECT_EQ(Differences(Tree(base / "a"), Tree(base / "interrupted")), "");
+  EXPECT_EQ(Differences(ComparableTree(base / "a"), ComparableTree(base / "interrupted")), "");
   EXPECT_EQ(resumed.evals.back().mean, a.evals.back().mean);
   std::filesystem::remove_all(base);
 }
@@ -269,7 +272,8 @@ TEST(TrainerTest, AnExistingRunIsRefusedUnlessOverwriteAndOverwriteLeavesNoStale
   c.agent.algorithm = Algorithm::kBpql;
   Status s = Train(c, &r);
   EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
-  EXPECT_NE(s.message().find("already holds a run (config.json, eval.csv, losses.csv, checkpoint, resume)"),
+  EXPECT_NE(s.message().find("already holds a run (config.json, eval.csv, losses.csv, checkpoint, resume, episodes.csv, run_info.json, "
+                             "run_summary.json)"),
             std::string::npos) << s.message();
   EXPECT_NE(s.message().find("--overwrite"), std::string::npos);
   EXPECT_EQ(Differences(before, Tree(base / "run")), "");
@@ -278,7 +282,7 @@ TEST(TrainerTest, AnExistingRunIsRefusedUnlessOverwriteAndOverwriteLeavesNoStale
   c.overwrite = false;
   c.run_dir = (base / "fresh").string();
   ASSERT_TRUE(Train(c, &r).ok());
-  EXPECT_EQ(Differences(Tree(base / "fresh"), Tree(base / "run")), "");
+  EXPECT_EQ(Differences(ComparableTree(base / "fresh"), ComparableTree(base / "run")), "");
   EXPECT_FALSE(std::filesystem::exists(base / "run" / "checkpoint" / "model.bin"));
   std::filesystem::remove_all(base);
 }
@@ -315,7 +319,7 @@ TEST(TrainerTest, NonFiniteTrainingStopsAndKeepsTheLastGoodFiles) {
     TrainResult resumed;
     const Status again = ResumeTraining(dir.string(), 0, false, &resumed);
     ASSERT_TRUE(again.ok()) << again.message();
-    EXPECT_EQ(Differences(Tree(base / "straight"), Tree(dir)), "") << k.fault;
+    EXPECT_EQ(Differences(ComparableTree(base / "straight"), ComparableTree(dir)), "") << k.fault;
   }
   std::filesystem::remove_all(base);
 }
@@ -396,7 +400,7 @@ TEST(TrainerTest, ResumeRepairsAFolderLeftBetweenTwoRenames) {
   ASSERT_TRUE(s.ok()) << s.message();
   EXPECT_NE(r.repairs.find("resume: the interrupted replacement completed"), std::string::npos) << r.repairs;
   EXPECT_NE(r.repairs.find("checkpoint.tmp: removed"), std::string::npos) << r.repairs;
-  EXPECT_EQ(Differences(Tree(base / "straight"), Tree(dir)), "");
+  EXPECT_EQ(Differences(ComparableTree(base / "straight"), ComparableTree(dir)), "");
   std::filesystem::remove_all(base);
 }
 

@@ -27,7 +27,7 @@ namespace bpql::deep {
 /// <count>-th arrival (default 1) at the point <name> end the process at once with _exit(137),
 /// as a kill -9 would, or, with ":stop", stop it (SIGSTOP) so a test can act while it holds
 /// its run folder. The points:
-///   config-written       a fresh run: config.json written, the CSV headers and the first resume point not yet
+///   config-written       a fresh run: config.json and run_info.json written, the CSV headers and the first resume point not yet
 ///   file                 after each checksummed file is written (any folder)
 ///   checkpoint-staged    checkpoint.tmp/ complete, before it is swapped in
 ///   checkpoint-swapped   swapped: the old checkpoint is in checkpoint.tmp/, not yet removed
@@ -115,7 +115,8 @@ class RunFolderLock {
 [[nodiscard]] Status RepairFolder(const std::string& target, std::string* actions);
 
 /// The entries of a run folder that `bpql train` writes (config.json, eval.csv, losses.csv,
-/// checkpoint/, resume/ and their staging names), for refusing or clearing an existing run.
+/// checkpoint/, resume/ and their staging names, episodes.csv, run_info.json,
+/// run_summary.json), for refusing or clearing an existing run.
 /// `dir` holding any of them: their names, comma separated, in `*found`.
 bool HoldsRunFiles(const std::string& dir, std::string* found);
 /// Removes those entries (not .lock, nor files bpql did not write).

@@ -36,6 +36,9 @@ struct TrainConfig {
   /// anything is allocated; 0: the machine's available memory. Not a setting of the run
   /// (config.json does not store it, nor agent.threads, run_dir, overwrite and progress).
   std::uint64_t memory_limit_bytes = 0;
+  /// The command line that started the run, word by word, for run_info.json (empty: started
+  /// from the library, recorded as null). Not a setting of the run.
+  std::vector<std::string> command_line;
 };
 // The command line's options, config.json's keys and the ranges of these fields are one
 // table, train_options.hpp; a new setting is a field here and a row there.
@@ -50,8 +53,9 @@ struct EvalPoint {
 struct TrainResult {
   std::vector<EvalPoint> evals;
   long updates = 0;
-  double seconds = 0.0;
-  double steps_per_second = 0.0;
+  double seconds = 0.0;           // of this launch (a resume: since the resume started)
+  double steps_per_second = 0.0;  // this launch's steps over `seconds`
+  double wall_time_s = 0.0;       // the run's wall time, counted across resumes (run_summary.json)
   std::string repairs;  // ResumeTraining: what it found half done by a kill and repaired, a line each
 };
 
@@ -68,8 +72,11 @@ struct TrainResult {
 Status ValidateTrainConfig(const TrainConfig& config);
 
 /// Runs the protocol above. Writes the run folder when config.run_dir is not empty, creating
-/// it. The folder survives a kill at any instant (see run_folder.hpp): config.json and the
-/// CSV headers are written atomically, CSV rows are appended whole, checkpoint/ (at each
+/// it: config.json, run_info.json (this launch's provenance), eval.csv, losses.csv,
+/// episodes.csv (a row per training episode), checkpoint/, resume/, and at the end
+/// run_summary.json (run_info.hpp). The folder survives a kill at any instant (see
+/// run_folder.hpp): config.json, run_info.json and the CSV headers are written atomically,
+/// CSV rows are appended whole, checkpoint/ (at each
 /// evaluation) and resume/ (a first one at step 0, then at the first episode boundary after
 /// each evaluation) are staged aside and swapped in whole, every binary file has a checksum.
 /// Refusals (InvalidArgument): run_dir already holds a run and config.overwrite is false
@@ -86,11 +93,15 @@ Status Train(const TrainConfig& config, TrainResult* result);
 /// at step 0 and at the first episode boundary after each evaluation (run_dir/resume/); the
 /// steps after it are run again, deterministically (the generators of actions, updates and
 /// actuator noise included), so the run folder ends up byte-identical to that of an
-/// uninterrupted run of the same length. Takes the folder's lock, then repairs what a kill
+/// uninterrupted run of the same length (but for the times and command lines, which only
+/// run_info.json, run_summary.json and the wall-time columns of losses.csv and episodes.csv
+/// hold; the wall time goes on from the resume point's). Takes the folder's lock, then repairs what a kill
 /// left half done (result->repairs says what; also printed when `progress`; a run killed
 /// after writing config.json but before its first resume point starts again), then rewrites
-/// eval.csv, losses.csv and config.json atomically back to the resume point (a row cut by
-/// a kill is dropped). A damaged, truncated or non-finite resume file, or missing CSV rows,
+/// eval.csv, losses.csv, episodes.csv and config.json atomically back to the resume point (a
+/// row cut by a kill is dropped), removes run_summary.json and appends this launch to
+/// run_info.json. A run folder of an earlier build (losses.csv without the wall-time columns,
+/// no episodes.csv) resumes in its own format. A damaged, truncated or non-finite resume file, or missing CSV rows,
 /// is refused with InvalidArgument naming the file. Runs on one thread (the ResumeOptions
 /// form below takes the thread count, which config.json does not store).
 Status ResumeTraining(const std::string& run_dir, long steps, bool progress, TrainResult* result);
@@ -101,6 +112,7 @@ struct ResumeOptions {
   bool progress = false;                // the progress line (TrainConfig::progress)
   int threads = 1;                      // AgentConfig::threads
   std::uint64_t memory_limit_bytes = 0; // TrainConfig::memory_limit_bytes
+  std::vector<std::string> command_line; // TrainConfig::command_line (of the resume)
 };
 
 /// ResumeTraining as above, with the settings config.json does not store from `options`.
