@@ -133,15 +133,19 @@ Status TrainFolder::Restore(Agent& agent, ActuatorNoise* noisy, LoopState* state
   // Provenance first: a run_info.json that does not read is refused before anything changes.
   std::vector<RunLaunch> launches;
   if (std::filesystem::exists(info_path_, ec)) BPQL_RETURN_IF_ERROR(ReadRunInfo(info_path_, &launches));
-  // The summary is of a finished run; the run goes on.
-  if (std::filesystem::exists(summary_path_, ec) && !std::filesystem::remove(summary_path_, ec))
-    return Status::IoError(fmt::format("{}: cannot be removed ({})", summary_path_, ec.message()));
+  // The summary is of a finished run; once the files change, the run goes on without one.
+  auto remove_summary = [&]() -> Status {
+    if (std::filesystem::exists(summary_path_, ec) && !std::filesystem::remove(summary_path_, ec))
+      return Status::IoError(fmt::format("{}: cannot be removed ({})", summary_path_, ec.message()));
+    return Status::Ok();
+  };
   if (*restart) {
     // config.json is there but no resume point yet: the run was killed while starting. It
     // starts again from step 0 (what it did so far is determined by config.json alone).
     const std::string note = dir_ + ": no resume point yet (stopped while starting): the run starts again from step 0\n";
     if (config_.progress) std::fprintf(stderr, "%s", note.c_str());
     *repairs += note;
+    BPQL_RETURN_IF_ERROR(remove_summary());
     BPQL_RETURN_IF_ERROR(WriteHeadersAndConfig());
     launch.from_step = 0;
     return AppendRunLaunch(info_path_, launch, /*fresh=*/false);
@@ -205,6 +209,7 @@ Status TrainFolder::Restore(Agent& agent, ActuatorNoise* noisy, LoopState* state
   } else {
     clock_from_step_ = loaded.step;  // an earlier build's run: no wall time before the resume point
   }
+  BPQL_RETURN_IF_ERROR(remove_summary());
   BPQL_RETURN_IF_ERROR(WriteFileAtomically(eval_path_, eval_text));
   FaultPoint("resume-csv-rewritten");
   BPQL_RETURN_IF_ERROR(WriteFileAtomically(loss_path_, kept));

@@ -135,6 +135,15 @@ TEST_F(RunInfoTest, ADamagedRunInfoIsRefusedBeforeAnythingChanges) {
     EXPECT_NE(s.message().find((base_ / "run" / "run_info.json").string()), std::string::npos) << s.message();
     EXPECT_EQ(Differences(before, Tree(base_ / "run")), "") << bad;
   }
+  // A resume refused for a damaged resume point leaves the finished run's summary too.
+  fs::remove(base_ / "run" / "run_info.json");
+  ASSERT_TRUE(fs::exists(base_ / "run" / "run_summary.json"));
+  std::string state = ReadFile(base_ / "run" / "resume" / "state.json");
+  state[state.size() / 2] ^= 0x10;
+  WriteFile(base_ / "run" / "resume" / "state.json", state);
+  const auto before = Tree(base_ / "run");
+  EXPECT_EQ(ResumeTraining((base_ / "run").string(), 600, false, &r).code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(Differences(before, Tree(base_ / "run")), "");
 }
 
 // episodes.csv: a row per training episode, whose steps add up (each length is the distance to
