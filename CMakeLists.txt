@@ -17,6 +17,10 @@ option(BPQL_BUILD_CLI "Build the bpql command-line tool" ON)
 option(BPQL_BUILD_TESTS "Build the GoogleTest suite (needs BPQL_BUILD_CLI: the CLI tests run it)" ON)
 option(BPQL_BUILD_BENCHMARKS "Build the Google Benchmark suite" ON)
 option(BPQL_PYTHON "Build the Python package bpql (python/; needs pybind11-dev and python3-dev)" ON)
+# The distributed verify engine (`bpql verify --engine petsc`, issue 15): AUTO builds it when
+# pkg-config finds Debian's 64-bit-index PETSc (PETSc64) and MPI, ON requires them, OFF leaves it out.
+set(BPQL_PETSC AUTO CACHE STRING "Build the PETSc/MPI verify engine: AUTO, ON or OFF")
+set_property(CACHE BPQL_PETSC PROPERTY STRINGS AUTO ON OFF)
 
 include(GNUInstallDirs)
 include(${PROJECT_SOURCE_DIR}/cmake/bpqlDependencies.cmake)
@@ -66,6 +70,10 @@ set(BPQL_EIGEN_ABI_DEFINES EIGEN_MAX_ALIGN_BYTES=64 EIGEN_MAX_STATIC_ALIGN_BYTES
 set(BPQL_EXACT_LAYERS support mdp delay io operators solvers verify tabular)
 set(BPQL_DEEP_LAYERS io nn envs agents training)
 file(GLOB_RECURSE BPQL_EXACT_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/exact/*.cpp)
+# The PETSc engine's sources (src/exact/verify/petsc_*.cpp) are the library bpql_petsc, never bpql_exact.
+set(BPQL_PETSC_SOURCES ${BPQL_EXACT_SOURCES})
+list(FILTER BPQL_PETSC_SOURCES INCLUDE REGEX "/src/exact/verify/petsc_[^/]*\\.cpp$")
+list(FILTER BPQL_EXACT_SOURCES EXCLUDE REGEX "/src/exact/verify/petsc_[^/]*\\.cpp$")
 file(GLOB_RECURSE BPQL_DEEP_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/deep/*.cpp)
 # bpql_check_layers(SIDE LAYERS...): SIDE is "exact" or "deep"; every file under the side's layer
 # folders is checked against the layers after its own (and, for the exact side, against the deep
@@ -169,6 +177,32 @@ else()
   set(BPQL_ALL bpql_exact)
 endif()
 
+# bpql_petsc: the PETSc engine as its own static library, linked into the CLI and the tests and
+# not installed, so bpql_exact and the installed package stay free of MPI. It registers the
+# engine with bpql_exact's registry when the runtime starts (StartPetscRuntime).
+set(BPQL_PETSC_ENABLED OFF)
+if(NOT BPQL_PETSC STREQUAL "OFF")
+  find_package(PkgConfig QUIET)
+  if(PKG_CONFIG_FOUND)
+    pkg_check_modules(BPQL_PETSC_PKG QUIET IMPORTED_TARGET PETSc64)
+    pkg_check_modules(BPQL_MPI_PKG QUIET IMPORTED_TARGET mpi)
+  endif()
+  if(BPQL_PETSC_PKG_FOUND AND BPQL_MPI_PKG_FOUND)
+    set(BPQL_PETSC_ENABLED ON)
+    message(STATUS "BPQL_PETSC: PETSc64 ${BPQL_PETSC_PKG_VERSION} and MPI found: building the petsc verify engine and its tests")
+  elseif(BPQL_PETSC STREQUAL "ON")
+    message(FATAL_ERROR "BPQL_PETSC=ON but pkg-config finds no PETSc64 and MPI (Debian: libpetsc64-real-dev libopenmpi-dev)")
+  else()
+    message(STATUS "BPQL_PETSC: no PETSc64 + MPI found by pkg-config: the petsc verify engine and its tests are left out")
+  endif()
+endif()
+if(BPQL_PETSC_ENABLED)
+  add_library(bpql_petsc STATIC ${BPQL_PETSC_SOURCES})
+  target_link_libraries(bpql_petsc PUBLIC bpql_exact PRIVATE PkgConfig::BPQL_PETSC_PKG PkgConfig::BPQL_MPI_PKG)
+  target_include_directories(bpql_petsc PRIVATE ${PROJECT_SOURCE_DIR}/src/exact)
+  target_compile_options(bpql_petsc PRIVATE ${BPQL_WARNINGS} ${BPQL_SIMD_FLAGS} ${BPQL_ARCH_FLAGS})
+endif()
+
 if(BPQL_BUILD_TESTS AND NOT BPQL_BUILD_CLI)
   message(FATAL_ERROR "BPQL_BUILD_TESTS needs BPQL_BUILD_CLI (the CLI tests run the executable)")
 endif()
@@ -186,7 +220,10 @@ list(REMOVE_ITEM BPQL_CLI_LIBRARY_SOURCES ${BPQL_CLI_MAIN})
 if(BPQL_BUILD_CLI)
   add_library(bpql_cli STATIC ${BPQL_CLI_LIBRARY_SOURCES})
   target_link_libraries(bpql_cli PUBLIC ${BPQL_ALL} Boost::program_options)
-  target_compile_definitions(bpql_cli PRIVATE BPQL_DEEP=$<BOOL:${BPQL_DEEP}>)
+  target_compile_definitions(bpql_cli PRIVATE BPQL_DEEP=$<BOOL:${BPQL_DEEP}> BPQL_PETSC=$<BOOL:${BPQL_PETSC_ENABLED}>)
+  if(BPQL_PETSC_ENABLED)
+    target_link_libraries(bpql_cli PUBLIC bpql_petsc)
+  endif()
   bpql_private_flags(bpql_cli)
   add_executable(bpql ${BPQL_CLI_MAIN})
   target_link_libraries(bpql PRIVATE bpql_cli)
@@ -200,6 +237,8 @@ if(BPQL_BUILD_TESTS)
   if(NOT BPQL_DEEP)
     list(FILTER BPQL_TEST_SOURCES EXCLUDE REGEX "/tests/deep/|/tests/cli/(train|plot|eval)_command[a-z_]*_test\\.cpp$")
   endif()
+  # The PETSc engine's tests are their own executable (below), never part of bpql_tests.
+  list(FILTER BPQL_TEST_SOURCES EXCLUDE REGEX "/tests/exact/verify/petsc_[^/]*\\.cpp$")
   add_executable(bpql_tests ${BPQL_TEST_SOURCES})
   target_link_libraries(bpql_tests PRIVATE bpql_cli ${BPQL_ALL} GTest::gtest GTest::gtest_main)
   # src/ for the private headers that tests exercise directly (deep/nn/gemm.hpp, cli/*.hpp).
@@ -212,6 +251,30 @@ if(BPQL_BUILD_TESTS)
   add_dependencies(bpql_tests bpql)
   include(GoogleTest)
   gtest_discover_tests(bpql_tests DISCOVERY_TIMEOUT 60)
+
+  # The PETSc engine against the single-process engines under mpiexec with 1, 2 and 3 ranks
+  # (tests/exact/verify/petsc_engine_test.cpp has its own main: PetscInitialize).
+  if(BPQL_PETSC_ENABLED)
+    add_executable(bpql_petsc_tests ${PROJECT_SOURCE_DIR}/tests/exact/verify/petsc_engine_test.cpp)
+    target_link_libraries(bpql_petsc_tests PRIVATE bpql_petsc bpql_exact GTest::gtest PkgConfig::BPQL_PETSC_PKG
+      PkgConfig::BPQL_MPI_PKG)
+    target_include_directories(bpql_petsc_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests ${PROJECT_SOURCE_DIR}/src/exact)
+    target_compile_definitions(bpql_petsc_tests PRIVATE BPQL_CLI_PATH="$<TARGET_FILE:bpql>")
+    bpql_private_flags(bpql_petsc_tests)
+    add_dependencies(bpql_petsc_tests bpql)
+    find_program(BPQL_MPIEXEC NAMES mpiexec mpirun REQUIRED)
+    foreach(ranks IN ITEMS 1 2 3)
+      add_test(NAME petsc_engine_${ranks}_ranks
+        COMMAND ${BPQL_MPIEXEC} -q --oversubscribe --allow-run-as-root -n ${ranks} $<TARGET_FILE:bpql_petsc_tests>)
+      set_tests_properties(petsc_engine_${ranks}_ranks PROPERTIES LABELS petsc TIMEOUT 300
+        ENVIRONMENT "OMPI_MCA_rmaps_base_oversubscribe=1;OMPI_MCA_btl_vader_single_copy_mechanism=none")
+    endforeach()
+    # The CLI under mpiexec: refusals (one line, exit 2, from rank 0) and a 2-rank document.
+    add_test(NAME verify_petsc_cli
+      COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/verify_petsc_cli_test.sh $<TARGET_FILE:bpql> ${BPQL_MPIEXEC})
+    set_tests_properties(verify_petsc_cli PROPERTIES LABELS petsc TIMEOUT 600
+      ENVIRONMENT "OMPI_MCA_btl_vader_single_copy_mechanism=none")
+  endif()
 
   if(BPQL_DEEP)
     # The installed package as a consumer sees it, and the exact library configured and built
@@ -346,19 +409,20 @@ if(BPQL_BUILD_BENCHMARKS)
   endif()
 endif()
 
-# Installation: public headers (include/bpql/; private headers live beside the sources), both
+# Installation: public headers (include/bpql/; private headers live beside the sources; the
+# PETSc engine's runtime header is left out with bpql_petsc, which is not installed), both
 # libraries, the CLI, a CMake package (find_package(bpql CONFIG COMPONENTS exact deep)) and one
 # pkg-config file per library. The packages carry the Eigen ABI definitions, never -march.
 include(CMakePackageConfigHelpers)
 set(BPQL_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/bpql)
 if(BPQL_DEEP)
   install(DIRECTORY ${PROJECT_SOURCE_DIR}/include/bpql DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
-          FILES_MATCHING PATTERN "*.hpp")
+          FILES_MATCHING PATTERN "*.hpp" PATTERN "petsc_runtime.hpp" EXCLUDE)
   install(TARGETS bpql_deep EXPORT bpqlDeepTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
   install(EXPORT bpqlDeepTargets NAMESPACE bpql:: DESTINATION ${BPQL_CMAKE_DIR})
 else()
   install(DIRECTORY ${PROJECT_SOURCE_DIR}/include/bpql DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
-          FILES_MATCHING PATTERN "*.hpp" PATTERN "deep" EXCLUDE)
+          FILES_MATCHING PATTERN "*.hpp" PATTERN "deep" EXCLUDE PATTERN "petsc_runtime.hpp" EXCLUDE)
 endif()
 install(TARGETS bpql_exact EXPORT bpqlExactTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(EXPORT bpqlExactTargets NAMESPACE bpql:: DESTINATION ${BPQL_CMAKE_DIR})

@@ -13,12 +13,27 @@ missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
-if [ ${#missing[@]} -eq 0 ]; then
-  exit 0
-fi
-echo "setup: installing ${missing[*]}"
 sudo_cmd=()
 [ "$(id -u)" -eq 0 ] || sudo_cmd=(sudo)
 export DEBIAN_FRONTEND=noninteractive
-"${sudo_cmd[@]}" apt-get update -qq
-"${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"
+updated=no
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "setup: installing ${missing[*]}"
+  "${sudo_cmd[@]}" apt-get update -qq
+  updated=yes
+  "${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+# Optional: the distributed verify engine (`bpql verify --engine petsc`, BPQL_PETSC=AUTO builds
+# it when these are present). A failure to install them does not fail set-up.
+optional=(libpetsc64-real-dev libslepc64-real-dev libopenmpi-dev openmpi-bin python3-petsc4py)
+missing_optional=()
+for p in "${optional[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing_optional+=("$p")
+done
+if [ ${#missing_optional[@]} -gt 0 ]; then
+  echo "setup: installing the optional ${missing_optional[*]} (the petsc verify engine)"
+  { [ "$updated" = yes ] || "${sudo_cmd[@]}" apt-get update -qq; } &&
+    "${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing_optional[@]}" ||
+    echo "setup: the optional PETSc/MPI packages did not install: the petsc verify engine is left out of the build"
+fi

@@ -1,6 +1,7 @@
 #include "commands.hpp"
 
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 #include <new>
 
@@ -21,8 +22,22 @@ int ExitStatus(const Status& status) {
   return kExitFailure;
 }
 
+namespace {
+
+// The rank an MPI launcher (mpirun, mpiexec) gave this process, from its environment (Open MPI,
+// PMIx, MPICH's PMI), or 0 when not launched by one. Known before MPI starts, so that a refusal
+// found on every rank alike is printed once, by rank 0.
+int LaunchRank() {
+  for (const char* name : {"OMPI_COMM_WORLD_RANK", "PMIX_RANK", "PMI_RANK"})
+    if (const char* value = std::getenv(name); value != nullptr && *value != '\0') return std::atoi(value);
+  return 0;
+}
+
+}  // namespace
+
 int ReportFailure(const char* name, const Status& status) {
-  if (!status.ok()) std::fprintf(stderr, "bpql %s: %s\n", name, PrintableText(status.message()).c_str());
+  if (!status.ok() && LaunchRank() == 0)
+    std::fprintf(stderr, "bpql %s: %s\n", name, PrintableText(status.message()).c_str());
   return ExitStatus(status);
 }
 

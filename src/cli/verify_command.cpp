@@ -12,6 +12,9 @@
 #include "bpql/io/mdp_io.hpp"
 #include "bpql/support/parallel.hpp"
 #include "bpql/verify/verify.hpp"
+#if BPQL_PETSC
+#include "bpql/verify/petsc_runtime.hpp"
+#endif
 #include "commands.hpp"
 #include "parse_options.hpp"
 #include "problem_options.hpp"
@@ -32,6 +35,32 @@ SolveMethod ParseMethod(const std::string& text, bool* ok) {
   return SolveMethod::kAuto;
 }
 
+
+// The PETSc runtime for one command (a no-op in a build without BPQL_PETSC, where
+// --engine petsc is refused by the request itself): started on demand, stopped on return.
+class PetscSession {
+ public:
+  PetscSession() = default;
+  PetscSession(const PetscSession&) = delete;
+  PetscSession& operator=(const PetscSession&) = delete;
+#if BPQL_PETSC
+  ~PetscSession() {
+    if (started_) StopPetscRuntime();
+  }
+  Status Start() {
+    BPQL_RETURN_IF_ERROR(StartPetscRuntime());
+    started_ = true;
+    return Status::Ok();
+  }
+  int rank() const { return started_ ? PetscRank() : 0; }
+
+ private:
+  bool started_ = false;
+#else
+  Status Start() { return Status::Ok(); }
+  int rank() const { return 0; }
+#endif
+};
 
 // The whole command: prints its help or its report; the outcome goes to the one exit path.
 Status VerifyCommand(const std::vector<std::string>& argv) {
@@ -58,7 +87,9 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
        "largest j solved by sparse LU under --method auto")
       ("engine", po::value(&engine)->default_value("auto"),
        "explicit (forms B and P-bar; the reference), matrix-free (O(j) memory, Krylov solves, streamed "
-       "beliefs, power-method modulus), or auto (matrix-free above --explicit-limit augmented states)")
+       "beliefs, power-method modulus), petsc (the matrix-free computation over MPI ranks: mpirun -n K bpql "
+       "verify --engine petsc ...; PETSc options in PETSC_OPTIONS; docs/distributed.md), or auto (matrix-free "
+       "above --explicit-limit augmented states)")
       ("threads", po::value(&threads)->value_name("N"),
        "threads of the matrix-free engine: auto (every CPU this process may use) or a count; "
        "default: OMP_NUM_THREADS when set, auto otherwise")
@@ -98,8 +129,14 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
   }
   if (engine == "explicit") options.engine = VerifyEngine::kExplicit;
   else if (engine == "matrix-free") options.engine = VerifyEngine::kMatrixFree;
+  else if (engine == "petsc") options.engine = VerifyEngine::kPetsc;
   else if (engine != "auto")
-    return Status::InvalidArgument(fmt::format("--engine: '{}' is not auto, explicit or matrix-free", engine));
+    return Status::InvalidArgument(fmt::format("--engine: '{}' is not auto, explicit, matrix-free or petsc", engine));
+  // The petsc engine's runtime (MPI through PETSc) lives until the command returns, on every
+  // rank; only rank 0 writes outputs (and ReportFailure prints from rank 0 only).
+  PetscSession petsc_session;
+  if (options.engine == VerifyEngine::kPetsc) BPQL_RETURN_IF_ERROR(petsc_session.Start());
+  const bool writer = petsc_session.rank() == 0;
   options.delay = problem.delay;
   options.alpha = alpha;
   bool method_ok;
@@ -131,7 +168,7 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
   // Refuses oversized requests before building the policy (itself j x m).
   BPQL_RETURN_IF_ERROR(request.SetMdp(mdp));
   const AugmentedSpace& space = request.space();
-  request.set_progress(progress == "yes" || (progress == "auto" && space.size() >= 1000000 && ::isatty(2)));
+  request.set_progress(writer && (progress == "yes" || (progress == "auto" && space.size() >= 1000000 && ::isatty(2))));
   RowMatrix policy;
   BPQL_RETURN_IF_ERROR(LoadProblemPolicy(problem, mdp, space, &policy));
   if (request.options().weight_kind == WeightKind::kFile) {
@@ -142,6 +179,7 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
   BPQL_RETURN_IF_ERROR(request.SetPolicy(policy));
   VerifyResult result;
   BPQL_RETURN_IF_ERROR(bpql::RunVerify(request, &result));
+  if (!writer) return Status::Ok();  // the petsc engine gathered the results on rank 0
   // All outputs appear together, or none does (a later one failing removes nothing, and
   // nothing is renamed into place before every one has been written).
   StagedOutputs outputs;

@@ -18,8 +18,11 @@ namespace bpql {
 
 /// kExplicit forms B (j x n) and P̄_π (sparse j x j) and is the reference; kMatrixFree uses
 /// AugmentedOperators, Krylov solves and streamed beliefs (O(j) memory, for large j, d >= 1).
-/// kAuto picks kMatrixFree above `explicit_limit` augmented states.
-enum class VerifyEngine { kAuto, kExplicit, kMatrixFree };
+/// kAuto picks kMatrixFree above `explicit_limit` augmented states. kPetsc distributes the
+/// matrix-free computation over MPI ranks with PETSc (docs/distributed.md); it exists only in a
+/// process that linked bpql_petsc and started its runtime (bpql/verify/petsc_runtime.hpp),
+/// and is never chosen by kAuto.
+enum class VerifyEngine { kAuto, kExplicit, kMatrixFree, kPetsc };
 
 struct VerifyOptions {
   int delay = 0;

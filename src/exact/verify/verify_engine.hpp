@@ -75,5 +75,9 @@ double DenseWorkBytes(const AugmentedSpace& space, double partial_blocks);
 /// The engines' entries (one file each).
 const VerifyEngineEntry& ExplicitEngineEntry();
 const VerifyEngineEntry& MatrixFreeEngineEntry();
+/// The PETSc engine's slot: the entry RegisterPetscEngine gave (bpql_petsc, when its runtime
+/// starts), else one that refuses every delay ("--engine petsc: ... not available").
+const VerifyEngineEntry& PetscEngineEntry();
+void RegisterPetscEngine(const VerifyEngineEntry* entry);
 
 }  // namespace bpql

@@ -1,0 +1,202 @@
+// The petsc engine against the single-process engines, run under mpiexec with 1, 2 and 3 ranks
+// (CTest petsc_engine_*_ranks). Its own main starts PETSc (StartPetscRuntime), prints from rank
+// 0 only and fails when any rank fails. Every rank runs the petsc engine collectively and the
+// single-process engines on its own; the j-sized results (gathered on rank 0) are compared on
+// rank 0, the n-sized ones on every rank.
+#include <gtest/gtest.h>
+#include <petscsys.h>
+
+#include <cmath>
+#include <string>
+
+#include "bpql/delay/policy.hpp"
+#include "bpql/verify/petsc_runtime.hpp"
+#include "bpql/verify/verify.hpp"
+#include "random_cases.hpp"
+#include "test_util.hpp"
+#include "verify/verify_engine.hpp"
+
+namespace bpql {
+namespace {
+
+using testing::MaxAbsDifference;
+using testing::Tolerance;
+
+// The comparison's tolerance: 1e-9 relative to the reference's largest magnitude (at least 1).
+template <typename A>
+double Relative(const A& reference) {
+  const double scale = reference.size() == 0 ? 0.0 : reference.cwiseAbs().maxCoeff();
+  return Tolerance(1e-9) * std::max(1.0, std::isfinite(scale) ? scale : 1.0);
+}
+
+VerifyOptions Options(int delay, double alpha, VerifyEngine engine, WeightKind weights) {
+  VerifyOptions o;
+  o.delay = delay;
+  o.alpha = alpha;
+  o.engine = engine;
+  o.weight_kind = weights;
+  o.weight_source = weights == WeightKind::kUniform ? "uniform" : "stationary";
+  o.krylov_tolerance = 1e-13;
+  o.krylov_max_iterations = 5000;
+  // The same capped power method in both engines, from the same start: equal to rounding.
+  o.modulus_iterations = 200;
+  o.modulus_tolerance = 1e-13;
+  return o;
+}
+
+struct Counts {
+  int compared = 0, with_explicit = 0, transient = 0, alpha = 0, uniform = 0, ranks_seen = 0;
+};
+
+// Every quantity of the petsc result against the matrix-free engine (the same algorithm: the
+// power-method modulus included), and, where ρ is unique (one closed class), against the
+// explicit engine (all but the modulus, which is exact there).
+void Compare(const FiniteMdp& mdp, const AugmentedSpace& space, const RowMatrix& policy, double alpha,
+             WeightKind weights, Counts* counts) {
+  const bool root = PetscRank() == 0;
+  VerifyResult p, f, e;
+  const Status sp = RunVerify(mdp, policy, Options(space.delay(), alpha, VerifyEngine::kPetsc, weights), &p);
+  const Status sf = RunVerify(mdp, policy, Options(space.delay(), alpha, VerifyEngine::kMatrixFree, weights), &f);
+  ASSERT_EQ(sp.code(), sf.code()) << sp.message() << " | " << sf.message();
+  if (!sf.ok()) return;
+  ++counts->compared;
+  if (weights == WeightKind::kUniform) ++counts->uniform;
+  if (alpha > 0.0) ++counts->alpha;
+  if (f.stationary.classes.num_transient > 0) ++counts->transient;
+  EXPECT_EQ(p.engine, "petsc");
+  EXPECT_EQ(p.stationary.irreducible, f.stationary.irreducible);
+  EXPECT_EQ(p.stationary.classes.num_closed_classes(), f.stationary.classes.num_closed_classes());
+  EXPECT_EQ(p.stationary.classes.num_transient, f.stationary.classes.num_transient);
+  // ρ and the weights are whole on every rank; V̄ and Q̄ on rank 0 only.
+  EXPECT_LE(MaxAbsDifference(p.stationary.distribution, f.stationary.distribution), Tolerance(1e-9));
+  EXPECT_LE(MaxAbsDifference(p.weights, f.weights), Tolerance(1e-9));
+  if (root) {
+    EXPECT_LE(MaxAbsDifference(p.augmented.values, f.augmented.values), Relative(f.augmented.values));
+    EXPECT_LE(MaxAbsDifference(p.augmented.q, f.augmented.q), Relative(f.augmented.q));
+  } else {
+    EXPECT_EQ(p.augmented.values.size(), 0);
+  }
+  const auto n_sized = [&](const VerifyResult& ref) {
+    EXPECT_EQ(p.gram.rank, ref.gram.rank);
+    EXPECT_LE(MaxAbsDifference(p.gram.inverse, ref.gram.inverse), Relative(ref.gram.inverse));
+    EXPECT_LE(MaxAbsDifference(p.beta_values.m, ref.beta_values.m), Relative(ref.beta_values.m));
+    EXPECT_LE(MaxAbsDifference(p.beta_values.direct, ref.beta_values.direct), Relative(ref.beta_values.direct));
+    EXPECT_LE(MaxAbsDifference(p.beta_values.iterated, ref.beta_values.iterated), Relative(ref.beta_values.direct));
+    EXPECT_LE(MaxAbsDifference(p.beta_values_least_squares, ref.beta_values_least_squares),
+              Relative(ref.beta_values_least_squares));
+    EXPECT_LE(MaxAbsDifference(p.beta_q_projected.direct, ref.beta_q_projected.direct),
+              Relative(ref.beta_q_projected.direct));
+    EXPECT_EQ(p.beta_q_projected.gram_ranks, ref.beta_q_projected.gram_ranks);
+    // NaN where the sampled pair has no weight, in both.
+    EXPECT_LE(MaxAbsDifference(p.beta_q_sampled.q, ref.beta_q_sampled.q), Relative(ref.beta_q_projected.direct));
+    EXPECT_LE(MaxAbsDifference(p.beta_q_sampled.weight, ref.beta_q_sampled.weight), Tolerance(1e-9));
+    EXPECT_NEAR(p.contraction.spectral_radius, ref.contraction.spectral_radius, Tolerance(1e-9));
+    const double scale = 1.0 + ref.augmented.values.cwiseAbs().maxCoeff();
+    EXPECT_NEAR(p.residual_w_norm, ref.residual_w_norm, Tolerance(1e-9) * scale);
+    EXPECT_NEAR(p.projection_w_error, ref.projection_w_error, Tolerance(1e-9) * scale);
+    EXPECT_NEAR(p.q_residual_w_norm, ref.q_residual_w_norm, Tolerance(1e-9) * scale);
+  };
+  n_sized(f);
+  EXPECT_FALSE(p.modulus_exact);
+  EXPECT_NEAR(p.contraction.modulus, f.contraction.modulus, Tolerance(1e-9) * f.contraction.modulus);
+  EXPECT_EQ(p.contraction.bounded, f.contraction.bounded);
+  if (f.stationary.classes.num_closed_classes() != 1) return;
+  VerifyOptions explicit_options = Options(space.delay(), alpha, VerifyEngine::kExplicit, weights);
+  explicit_options.solve.method = SolveMethod::kDirect;
+  explicit_options.stationary.method = SolveMethod::kDirect;
+  ASSERT_TRUE(RunVerify(mdp, policy, explicit_options, &e).ok());
+  ++counts->with_explicit;
+  EXPECT_LE(MaxAbsDifference(p.stationary.distribution, e.stationary.distribution), Tolerance(1e-9));
+  if (root) {
+    EXPECT_LE(MaxAbsDifference(p.augmented.values, e.augmented.values), Relative(e.augmented.values));
+    EXPECT_LE(MaxAbsDifference(p.augmented.q, e.augmented.q), Relative(e.augmented.q));
+  }
+  n_sized(e);
+  // The power method approaches the exact modulus from below.
+  EXPECT_LE(p.contraction.modulus, e.contraction.modulus * (1 + Tolerance(1e-9)));
+}
+
+TEST(PetscEngineTest, IsRegisteredOnceStartedAndRefusesDelayZero) {
+  const VerifyEngineEntry& entry = FindVerifyEngine(VerifyEngine::kPetsc);
+  EXPECT_EQ(std::string(entry.name), "petsc");
+  EXPECT_TRUE(entry.takes_delay(1).ok());
+  EXPECT_EQ(entry.takes_delay(0).message(), "--engine petsc: needs --delay >= 1");
+  const auto b = testing::BuildCase(testing::MakeRandomCases(1, 200, std::int64_t{1} << 40, 3, 2)[0]);
+  VerifyRequest request;
+  VerifyOptions o = Options(0, 0.0, VerifyEngine::kPetsc, WeightKind::kStationary);
+  const Status s = VerifyRequest::Create(o, &request);
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(s.message(), "--engine petsc: needs --delay >= 1");
+}
+
+// The per-rank estimate refuses up front (before any collective work), alike on every rank;
+// it shrinks with more ranks only in its local part, and names the ranks.
+TEST(PetscEngineTest, RefusesARequestThatWouldNotFitAlikeOnEveryRank) {
+  const auto b = testing::BuildCase(testing::MakeRandomCases(1, 2000, std::int64_t{1} << 40, 5, 2)[0]);
+  VerifyOptions o = Options(std::max(1, b.space.delay()), 0.0, VerifyEngine::kPetsc, WeightKind::kStationary);
+  AugmentedSpace space;
+  ASSERT_TRUE(AugmentedSpace::Create(b.mdp.num_states, b.mdp.num_actions, o.delay, &space).ok());
+  const RowMatrix policy = SoftmaxPolicy(space, 3, 1.0);
+  o.memory_limit_bytes = 1000;
+  VerifyRequest request;
+  const Status s = BuildVerifyRequest(b.mdp, policy, o, &request);
+  EXPECT_EQ(s.code(), StatusCode::kResourceExhausted);
+  EXPECT_NE(s.message().find(fmt::format("petsc, per rank of {}", PetscRanks())), std::string::npos) << s.message();
+  int refused = s.code() == StatusCode::kResourceExhausted ? 1 : 0, everywhere = 0;
+  MPI_Allreduce(&refused, &everywhere, 1, MPI_INT, MPI_MIN, PETSC_COMM_WORLD);
+  EXPECT_EQ(everywhere, 1);
+}
+
+// Random Garnets (branching from 1: reducible chains, several closed classes and transient
+// states among them) with d = 1..4, stationary and uniform weights, α = 0 and α > 0.
+TEST(PetscEngineTest, AgreesWithTheSingleProcessEnginesOnRandomGarnets) {
+  Counts counts;
+  for (const auto& c : testing::MakeRandomCases(20, 1500, std::int64_t{1} << 40, 41, 1)) {
+    if (c.delay == 0) continue;
+    const auto b = testing::BuildCase(c);
+    SCOPED_TRACE(c.Describe());
+    for (WeightKind weights : {WeightKind::kStationary, WeightKind::kUniform})
+      Compare(b.mdp, b.space, b.policy, c.alpha, weights, &counts);
+  }
+  EXPECT_GE(counts.compared, 20);
+  EXPECT_GE(counts.with_explicit, 8);
+  EXPECT_GE(counts.transient, 2);
+  EXPECT_GE(counts.alpha, 8);
+  EXPECT_GE(counts.uniform, 8);
+}
+
+// The toys with d = 1..4 (α = 0.5 at odd d, 0 at even d), stationary and uniform weights.
+TEST(PetscEngineTest, AgreesWithTheSingleProcessEnginesOnTheToys) {
+  Counts counts;
+  for (const std::string& name : ToyMdpNames()) {
+    FiniteMdp mdp;
+    ASSERT_TRUE(MakeToyMdp(name, 0.9, &mdp).ok());
+    for (int d = 1; d <= 4; ++d) {
+      AugmentedSpace space;
+      ASSERT_TRUE(AugmentedSpace::Create(mdp.num_states, mdp.num_actions, d, &space).ok());
+      if (space.size() > 1500) continue;
+      const RowMatrix policy = SoftmaxPolicy(space, 7 + d, 1.0);
+      SCOPED_TRACE(fmt::format("{} d={}", name, d));
+      for (WeightKind weights : {WeightKind::kStationary, WeightKind::kUniform})
+        Compare(mdp, space, policy, d % 2 == 1 ? 0.5 : 0.0, weights, &counts);
+    }
+  }
+  EXPECT_GE(counts.compared, 12);
+  EXPECT_GE(counts.alpha, 6);
+}
+
+}  // namespace
+}  // namespace bpql
+
+int main(int argc, char** argv) {
+  ::testing::InitGoogleTest(&argc, argv);
+  if (!bpql::StartPetscRuntime().ok()) return 1;
+  if (bpql::PetscRank() != 0) {
+    ::testing::TestEventListeners& listeners = ::testing::UnitTest::GetInstance()->listeners();
+    delete listeners.Release(listeners.default_result_printer());
+  }
+  int failed = RUN_ALL_TESTS() != 0 ? 1 : 0, any = 0;
+  MPI_Allreduce(&failed, &any, 1, MPI_INT, MPI_MAX, PETSC_COMM_WORLD);
+  bpql::StopPetscRuntime();
+  return any;
+}
