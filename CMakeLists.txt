@@ -267,7 +267,7 @@ if(BPQL_BUILD_TESTS)
       add_test(NAME petsc_engine_${ranks}_ranks
         COMMAND ${BPQL_MPIEXEC} -q --oversubscribe --allow-run-as-root -n ${ranks} $<TARGET_FILE:bpql_petsc_tests>)
       set_tests_properties(petsc_engine_${ranks}_ranks PROPERTIES LABELS petsc TIMEOUT 300
-        ENVIRONMENT "OMPI_MCA_rmaps_base_oversubscribe=1;OMPI_MCA_btl_vader_single_copy_mechanism=none")
+        ENVIRONMENT "OMPI_MCA_mpi_yield_when_idle=1;OMPI_MCA_btl_vader_single_copy_mechanism=none")
     endforeach()
     # The CLI under mpiexec: refusals (one line, exit 2, from rank 0) and a 2-rank document.
     add_test(NAME verify_petsc_cli

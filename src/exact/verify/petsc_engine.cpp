@@ -673,37 +673,72 @@ class PetscEngine final : public VerifyEnginePhases {
     return 0;
   }
 
-  // This rank's rows of B v.
+  // This rank's rows of B v and B V (k columns) by suffix products: S_L holds P_{a_{d-L+1}} ..
+  // P_{a_d} V for every suffix of L actions (n x k blocks, replicated work O(j b k / m)); row
+  // (s, w) is row s of P_{a_1} S_{d-1}[a_2..a_d] (this rank's rows only, O(j_local b k)).
   Eigen::VectorXd Belief(const Eigen::VectorXd& v) const {
-    Eigen::VectorXd out(jl_);
-    ForEachLocalBelief(mdp_, space_, lo_, hi_, [&](std::int64_t first, const RowMatrix& rows, int count) {
-      out.segment(first - lo_, count).noalias() = rows.topRows(count) * v;
-    });
-    return out;
+    RowMatrix out;
+    BeliefColumns(v, &out);
+    return Eigen::Map<const Eigen::VectorXd>(out.data(), jl_);
   }
-  // This rank's rows of B V (k columns).
   void BeliefColumns(const Eigen::MatrixXd& v, RowMatrix* out) const {
-    out->resize(jl_, v.cols());
-    ForEachLocalBelief(mdp_, space_, lo_, hi_, [&](std::int64_t first, const RowMatrix& rows, int count) {
-      out->middleRows(first - lo_, count).noalias() = rows.topRows(count) * v;
-    });
+    const int n = n_, m = m_, d = space_.delay();
+    const Eigen::Index k = v.cols();
+    Eigen::MatrixXd level = v, next;
+    std::int64_t count = 1;  // suffix windows at the current level
+    for (int length = 1; length < d; ++length) {
+      next.resize(n, k * count * m);
+      for (int a = 0; a < m; ++a)
+        for (std::int64_t c = 0; c < count; ++c)
+          next.middleCols((a * count + c) * k, k).noalias() = mdp_.P(a) * level.middleCols(c * k, k);
+      level.swap(next);
+      count *= m;
+    }
+    const std::int64_t windows = space_.num_windows(), lead = windows / m;
+    out->resize(jl_, k);
+    for (std::int64_t i = lo_; i < hi_; ++i) {
+      const int s = static_cast<int>(i / windows);
+      const std::int64_t w = i % windows;
+      const int a1 = static_cast<int>(w / lead);
+      const std::int64_t block = (w % lead) * k;
+      auto row = out->row(i - lo_);
+      row.setZero();
+      for (SparseRowMatrix::InnerIterator it(mdp_.P(a1), s); it; ++it)
+        for (Eigen::Index c = 0; c < k; ++c) row[c] += it.value() * level(it.col(), block + c);
+    }
   }
-  // Bᵀx over all ranks (x: this rank's rows), replicated.
+  // Bᵀx and BᵀX over all ranks (x: this rank's rows), replicated: the first action reduced on
+  // this rank's rows, T[a_2..a_d] += P_{a_1}(s, ·)ᵀ x(s, w), then one action per level,
+  // T[a_{L+1}..] += P_{a_L}ᵀ T[a_L a_{L+1}..], and one all-reduce of the n x k result.
   Eigen::VectorXd BeliefTranspose(const Eigen::VectorXd& x) const {
-    Eigen::VectorXd out = Eigen::VectorXd::Zero(n_);
-    ForEachLocalBelief(mdp_, space_, lo_, hi_, [&](std::int64_t first, const RowMatrix& rows, int count) {
-      out.noalias() += rows.topRows(count).transpose() * x.segment(first - lo_, count);
-    });
-    AllreduceSum(&out);
-    return out;
+    RowMatrix columns = Eigen::Map<const RowMatrix>(x.data(), jl_, 1);
+    return BeliefTransposeColumns(columns);
   }
   Eigen::MatrixXd BeliefTransposeColumns(const RowMatrix& x) const {
-    Eigen::MatrixXd out = Eigen::MatrixXd::Zero(n_, x.cols());
-    ForEachLocalBelief(mdp_, space_, lo_, hi_, [&](std::int64_t first, const RowMatrix& rows, int count) {
-      out.noalias() += rows.topRows(count).transpose() * x.middleRows(first - lo_, count);
-    });
-    AllreduceSum(&out);
-    return out;
+    const int n = n_, m = m_, d = space_.delay();
+    const Eigen::Index k = x.cols();
+    const std::int64_t windows = space_.num_windows(), lead = windows / m;
+    Eigen::MatrixXd level = Eigen::MatrixXd::Zero(n, k * lead), next;
+    for (std::int64_t i = lo_; i < hi_; ++i) {
+      const int s = static_cast<int>(i / windows);
+      const std::int64_t w = i % windows;
+      const int a1 = static_cast<int>(w / lead);
+      const std::int64_t block = (w % lead) * k;
+      const auto row = x.row(i - lo_);
+      for (SparseRowMatrix::InnerIterator it(mdp_.P(a1), s); it; ++it)
+        for (Eigen::Index c = 0; c < k; ++c) level(it.col(), block + c) += it.value() * row[c];
+    }
+    std::int64_t count = lead;
+    for (int length = d - 1; length >= 1; --length) {
+      count /= m;
+      next = Eigen::MatrixXd::Zero(n, k * count);
+      for (int a = 0; a < m; ++a)
+        for (std::int64_t c = 0; c < count; ++c)
+          next.middleCols(c * k, k).noalias() += mdp_.P(a).transpose() * level.middleCols((a * count + c) * k, k);
+      level.swap(next);
+    }
+    AllreduceSum(&level);
+    return level;
   }
 
   // The ranks' pieces (`width` numbers per augmented state), concatenated in rank order on
@@ -775,7 +810,8 @@ MemoryEstimate EstimatePetsc(int max_branching, const AugmentedSpace& space) {
   const double ghost = std::min(j, local * b * m) * 24.0;
   // Whole on every rank: the policy (the CLI's input, 8 m), ρ and the weights (16), the chain
   // classes (about 20 while they are found); rank 0 also gathers V̄ and Q̄ (8 (m + 1)).
-  const double whole = j * (8.0 * m + 16.0 + 20.0 + 8.0 * (m + 1.0)) + j / m * 4.0;
+  // The belief trees' suffix levels (m columns at most): 8 m (j/m + j/m²) bytes per rank.
+  const double whole = j * (8.0 * m + 16.0 + 20.0 + 8.0 * (m + 1.0)) + j / m * 4.0 + 8.0 * j * (1.0 + 1.0 / m);
   const double dense_nn = DenseWorkBytes(space, 2.0 * m) + 8.0 * n * m * (m + 2.0);
   const double total = local * per_local + ghost + whole + dense_nn;
   MemoryEstimate e;
