@@ -694,17 +694,30 @@ class PetscEngine final : public VerifyEnginePhases {
       level.swap(next);
       count *= m;
     }
-    const std::int64_t windows = space_.num_windows(), lead = windows / m;
     out->resize(jl_, k);
-    for (std::int64_t i = lo_; i < hi_; ++i) {
-      const int s = static_cast<int>(i / windows);
-      const std::int64_t w = i % windows;
-      const int a1 = static_cast<int>(w / lead);
-      const std::int64_t block = (w % lead) * k;
+    ForEachLocalWindow([&](std::int64_t i, int s, int a1, std::int64_t suffix) {
+      const std::int64_t block = suffix * k;
       auto row = out->row(i - lo_);
       row.setZero();
       for (SparseRowMatrix::InnerIterator it(mdp_.P(a1), s); it; ++it)
         for (Eigen::Index c = 0; c < k; ++c) row[c] += it.value() * level(it.col(), block + c);
+    });
+  }
+  // visit(i, s, a_1, suffix) for this rank's rows i = (s, w), windows outer and states inner,
+  // so that each n x k block of a belief tree's top level is read once per product (index
+  // order would stream the whole level once per state and action).
+  template <typename Visit>
+  void ForEachLocalWindow(Visit&& visit) const {
+    const std::int64_t windows = space_.num_windows(), lead = windows / m_;
+    const int s_first = static_cast<int>(lo_ / windows), s_last = static_cast<int>((hi_ - 1) / windows);
+    if (jl_ == 0) return;
+    for (std::int64_t w = 0; w < windows; ++w) {
+      const int a1 = static_cast<int>(w / lead);
+      const std::int64_t suffix = w % lead;
+      for (int s = s_first; s <= s_last; ++s) {
+        const std::int64_t i = s * windows + w;
+        if (i >= lo_ && i < hi_) visit(i, s, a1, suffix);
+      }
     }
   }
   // Bᵀx and BᵀX over all ranks (x: this rank's rows), replicated: the first action reduced on
@@ -717,17 +730,14 @@ class PetscEngine final : public VerifyEnginePhases {
   Eigen::MatrixXd BeliefTransposeColumns(const RowMatrix& x) const {
     const int n = n_, m = m_, d = space_.delay();
     const Eigen::Index k = x.cols();
-    const std::int64_t windows = space_.num_windows(), lead = windows / m;
+    const std::int64_t lead = space_.num_windows() / m;
     Eigen::MatrixXd level = Eigen::MatrixXd::Zero(n, k * lead), next;
-    for (std::int64_t i = lo_; i < hi_; ++i) {
-      const int s = static_cast<int>(i / windows);
-      const std::int64_t w = i % windows;
-      const int a1 = static_cast<int>(w / lead);
-      const std::int64_t block = (w % lead) * k;
+    ForEachLocalWindow([&](std::int64_t i, int s, int a1, std::int64_t suffix) {
+      const std::int64_t block = suffix * k;
       const auto row = x.row(i - lo_);
       for (SparseRowMatrix::InnerIterator it(mdp_.P(a1), s); it; ++it)
         for (Eigen::Index c = 0; c < k; ++c) level(it.col(), block + c) += it.value() * row[c];
-    }
+    });
     std::int64_t count = lead;
     for (int length = d - 1; length >= 1; --length) {
       count /= m;
