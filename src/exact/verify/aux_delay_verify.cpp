@@ -46,9 +46,9 @@ Status CheckAuxDelayRequest(const VerifyRequest& request, int aux_delay, std::in
     return Status::InvalidArgument(fmt::format("--aux-dense-limit: {} is negative", dense_limit));
   if (request.engine() != VerifyEngine::kExplicit)
     return Status::InvalidArgument(fmt::format(
-        "--aux-delay: needs the explicit engine, and j = {} runs on the matrix-free engine (pass --engine explicit "
+        "--aux-delay: needs the explicit engine, and j = {} runs on the {} engine (pass --engine explicit "
         "if it fits in memory)",
-        space.size()));
+        space.size(), request.engine() == VerifyEngine::kPetsc ? "petsc" : "matrix-free"));
   MemoryEstimate e = EstimateAuxDelayMemory(space, aux_delay, request.mdp().MaxBranching(), dense_limit);
   e.bytes = SaturatedBytes(static_cast<double>(e.bytes) + static_cast<double>(request.memory().bytes));
   e.breakdown = "verify: " + request.memory().breakdown + "; " + e.breakdown;

@@ -124,27 +124,10 @@ class MatrixFreeEngine final : public VerifyEnginePhases {
   // Beta values: M = G⁺ sum_a G_a P_a, c = G⁺(sum_a G_a R(:, a) + α Bᵀ(w ∘ H)), and the
   // projected iteration in its exact n-dimensional form V ← c + γ M V.
   Status BetaValues(VerifyResult* r) override {
-    const int n = n_;
-    const Eigen::MatrixXd& g_pinv = r->gram.inverse;
     Eigen::VectorXd bt;
     ops_->ApplyBeliefTranspose(Eigen::VectorXd(r->weights.cwiseProduct(entropy_)), &bt);
-    Eigen::MatrixXd moved = Eigen::MatrixXd::Zero(n, n);
-    Eigen::VectorXd weighted_reward = alpha_ * bt;
-    for (int a = 0; a < m_; ++a) {
-      moved += gram_a_[a] * mdp_.P(a);
-      weighted_reward += gram_a_[a] * mdp_.rewards.col(a);
-    }
-    bpql::BetaValues& bv = r->beta_values;
-    bv.m = g_pinv * moved;
-    const Eigen::VectorXd c = g_pinv * weighted_reward;
-    Eigen::FullPivLU<Eigen::MatrixXd> lu(Eigen::MatrixXd::Identity(n, n) - gamma_ * bv.m);
-    if (!lu.isInvertible()) return Status::NumericalError("beta values: I - γ G⁺BᵀD P̄ B is singular");
-    bv.direct = lu.solve(c);
-    bv.iterated = Eigen::VectorXd::Zero(n);
-    const auto step = [&](const Eigen::VectorXd& v, Eigen::VectorXd* next) { *next = c + gamma_ * (bv.m * v); };
-    RunProjectedIteration(step, gamma_, options_.iteration, &bv.iterated, &bv.iterations, &bv.converged);
-    bv.max_difference = (bv.direct - bv.iterated).lpNorm<Eigen::Infinity>();
-    return Status::Ok();
+    return BetaValuesFromGramBlocks(mdp_, gram_a_, r->gram.inverse, bt, alpha_, gamma_, options_.iteration,
+                                    &r->beta_values);
   }
 
   // Exact augmented evaluation by BiCGSTAB on (I - γP̄_π)V̄ = R̄soft, then Q̄ and G⁺BᵀD V̄.

@@ -1,5 +1,7 @@
 #include "verify/verify_engine.hpp"
 
+#include <Eigen/LU>
+
 #include <cstdio>
 #include <cstdlib>
 
@@ -42,6 +44,29 @@ void RegisterPetscEngine(const VerifyEngineEntry* entry) { g_petsc_entry = entry
 double DenseWorkBytes(const AugmentedSpace& space, double partial_blocks) {
   const double n = space.num_states(), m = space.num_actions();
   return 8.0 * n * n * (5.0 + 5.0 * m + 3.0 + 4.0 + partial_blocks);
+}
+
+Status BetaValuesFromGramBlocks(const FiniteMdp& mdp, const std::vector<Eigen::MatrixXd>& gram_a,
+                                const Eigen::MatrixXd& gram_inverse, const Eigen::VectorXd& belief_weighted_entropy,
+                                double alpha, double gamma, const ProjectedIterationOptions& iteration,
+                                BetaValues* out) {
+  const Eigen::Index n = gram_inverse.rows();
+  Eigen::MatrixXd moved = Eigen::MatrixXd::Zero(n, n);
+  Eigen::VectorXd weighted_reward = alpha * belief_weighted_entropy;
+  for (std::size_t a = 0; a < gram_a.size(); ++a) {
+    moved += gram_a[a] * mdp.P(static_cast<int>(a));
+    weighted_reward += gram_a[a] * mdp.rewards.col(static_cast<Eigen::Index>(a));
+  }
+  out->m = gram_inverse * moved;
+  const Eigen::VectorXd c = gram_inverse * weighted_reward;
+  Eigen::FullPivLU<Eigen::MatrixXd> lu(Eigen::MatrixXd::Identity(n, n) - gamma * out->m);
+  if (!lu.isInvertible()) return Status::NumericalError("beta values: I - γ G⁺BᵀD P̄ B is singular");
+  out->direct = lu.solve(c);
+  out->iterated = Eigen::VectorXd::Zero(n);
+  const auto step = [&](const Eigen::VectorXd& v, Eigen::VectorXd* next) { *next = c + gamma * (out->m * v); };
+  RunProjectedIteration(step, gamma, iteration, &out->iterated, &out->iterations, &out->converged);
+  out->max_difference = (out->direct - out->iterated).lpNorm<Eigen::Infinity>();
+  return Status::Ok();
 }
 
 }  // namespace bpql

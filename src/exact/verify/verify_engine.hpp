@@ -10,6 +10,7 @@
 #pragma once
 
 #include <memory>
+#include <vector>
 
 #include "bpql/verify/verify.hpp"
 
@@ -71,6 +72,18 @@ const VerifyEngineEntry& FindVerifyEngine(VerifyEngine engine);
 /// vectors and workspace), the LU of I - γ G⁺M and M itself, the modulus' eigen-solver
 /// (complex), plus `partial_blocks` further n x n blocks (per-thread partial sums).
 double DenseWorkBytes(const AugmentedSpace& space, double partial_blocks);
+
+/// The beta values of an engine that holds the Gram blocks G_a = Bᵀ D_a B (D_a: the weights
+/// times π̄(a|·)) rather than B: M = G⁺ Σ_a G_a P_a and c = G⁺(α BᵀD h + Σ_a G_a r_a), where
+/// `belief_weighted_entropy` is BᵀD h (h the policy's entropy per augmented state); then
+/// V_β directly (LU of I − γM) and by the projected iteration V ← c + γ M V from 0, which is
+/// the iteration of equation (10) in its exact n-dimensional form. NumericalError when
+/// I − γM is singular.
+[[nodiscard]] Status BetaValuesFromGramBlocks(const FiniteMdp& mdp, const std::vector<Eigen::MatrixXd>& gram_a,
+                                              const Eigen::MatrixXd& gram_inverse,
+                                              const Eigen::VectorXd& belief_weighted_entropy, double alpha,
+                                              double gamma, const ProjectedIterationOptions& iteration,
+                                              BetaValues* out);
 
 /// The engines' entries (one file each).
 const VerifyEngineEntry& ExplicitEngineEntry();
