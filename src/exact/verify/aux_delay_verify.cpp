@@ -12,19 +12,19 @@ namespace bpql {
 
 namespace {
 
-nlohmann::json NumberOrNull(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+nlohmann::json AuxNumberOrNull(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
-nlohmann::json VectorJson(const Eigen::VectorXd& v) {
+nlohmann::json AuxVectorJson(const Eigen::VectorXd& v) {
   nlohmann::json a = nlohmann::json::array();
-  for (Eigen::Index i = 0; i < v.size(); ++i) a.push_back(NumberOrNull(v[i]));
+  for (Eigen::Index i = 0; i < v.size(); ++i) a.push_back(AuxNumberOrNull(v[i]));
   return a;
 }
 
-nlohmann::json MatrixJson(const Eigen::MatrixXd& x) {
+nlohmann::json AuxMatrixJson(const Eigen::MatrixXd& x) {
   nlohmann::json a = nlohmann::json::array();
   for (Eigen::Index i = 0; i < x.rows(); ++i) {
     nlohmann::json row = nlohmann::json::array();
-    for (Eigen::Index k = 0; k < x.cols(); ++k) row.push_back(NumberOrNull(x(i, k)));
+    for (Eigen::Index k = 0; k < x.cols(); ++k) row.push_back(AuxNumberOrNull(x(i, k)));
     a.push_back(std::move(row));
   }
   return a;
@@ -103,32 +103,32 @@ nlohmann::json AuxDelayJson(const AuxDelayResult& r) {
   const AuxContraction& c = r.contraction;
   nlohmann::json contraction = {{"gamma", c.check.gamma},
                                 {"computed", c.computed},
-                                {"modulus", c.computed ? NumberOrNull(c.check.modulus) : nlohmann::json(nullptr)},
-                                {"spectral_radius", c.computed ? NumberOrNull(c.check.spectral_radius) : nlohmann::json(nullptr)},
+                                {"modulus", c.computed ? AuxNumberOrNull(c.check.modulus) : nlohmann::json(nullptr)},
+                                {"spectral_radius", c.computed ? AuxNumberOrNull(c.check.spectral_radius) : nlohmann::json(nullptr)},
                                 {"bounded", c.check.bounded}};
   if (!c.computed) contraction["skipped"] = c.skipped_reason;
   return {{"aux_delay", r.aux_delay},
           {"augmented_states", r.aux_space.size()},
-          {"values", VectorJson(r.values.direct)},
-          {"values_iterated", VectorJson(r.values.iterated)},
-          {"q_projected", MatrixJson(r.q_projected.direct)},
-          {"q_sampled", MatrixJson(r.q_sampled.q)},
-          {"q_sampled_weight", MatrixJson(r.q_sampled.weight)},
+          {"values", AuxVectorJson(r.values.direct)},
+          {"values_iterated", AuxVectorJson(r.values.iterated)},
+          {"q_projected", AuxMatrixJson(r.q_projected.direct)},
+          {"q_sampled", AuxMatrixJson(r.q_sampled.q)},
+          {"q_sampled_weight", AuxMatrixJson(r.q_sampled.weight)},
           {"residual_w_norm", r.residual_w_norm},
           {"projection_w_error", r.projection_w_error},
           {"q_residual_w_norm", r.q_residual_w_norm},
           {"contraction", contraction},
           {"diagnostics",
            {{"gram_rank", r.gram_rank},
-            {"gram_condition", NumberOrNull(r.gram_condition)},
+            {"gram_condition", AuxNumberOrNull(r.gram_condition)},
             {"values_method", SolveMethodName(r.values.method_used)},
             {"values_iterations", r.values.iterations},
             {"values_iteration_converged", r.values.converged},
-            {"values_iteration_difference", NumberOrNull(r.values.max_difference)},
+            {"values_iteration_difference", AuxNumberOrNull(r.values.max_difference)},
             {"q_method", SolveMethodName(r.q_projected.method_used)},
             {"q_iterations", r.q_projected.iterations},
             {"q_iteration_converged", r.q_projected.converged},
-            {"q_iteration_difference", NumberOrNull(r.q_projected.max_difference)},
+            {"q_iteration_difference", AuxNumberOrNull(r.q_projected.max_difference)},
             {"q_sampled_residual", r.q_sampled.bellman_residual},
             {"seconds", r.seconds}}}};
 }
