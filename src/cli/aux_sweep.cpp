@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <sstream>
+#include <string>
 #include <vector>
 
 #include "bpql/delay/simulator.hpp"
@@ -19,6 +20,21 @@
 namespace bpql::cli {
 
 namespace {
+
+// A distinct colour per table row however many rows there are (gnuplot's numbered line types
+// repeat after eight): hues a golden-ratio step apart, as "#rrggbb".
+std::string RowColour(std::size_t row) {
+  const double hue = std::fmod(0.07 + 0.618033988749895 * static_cast<double>(row), 1.0) * 6.0;
+  const double value = 0.85, chroma = value * 0.75, x = chroma * (1 - std::abs(std::fmod(hue, 2.0) - 1));
+  double rgb[3] = {0, 0, 0};
+  const int sector = static_cast<int>(hue) % 6;
+  const int big[6] = {0, 1, 1, 2, 2, 0}, small[6] = {1, 0, 2, 1, 0, 2};
+  rgb[big[sector]] = chroma;
+  rgb[small[sector]] = x;
+  const double lift = value - chroma;
+  const auto byte = [&](double c) { return static_cast<int>(std::lround((c + lift) * 255)); };
+  return fmt::format("#{:02x}{:02x}{:02x}", byte(rgb[0]), byte(rgb[1]), byte(rgb[2]));
+}
 
 // Comma-separated decimal integers, nothing else; false on any other text.
 bool ParseIntegers(const std::string& text, std::vector<int>* out) {
@@ -163,14 +179,17 @@ Status AuxDelayTable(const AuxTableArgs& args) {
     for (std::size_t bi = 0; bi < rows.size(); ++bi) {
       text += dirichlet ? fmt::format("{:>4} {:>8g} {:>10.4f}", rows[bi].branching, rows[bi].concentration, optimum[bi])
                         : fmt::format("{:>4} {:>10.4f}", rows[bi].branching, optimum[bi]);
+      // A gap that rounds to zero prints as 0.0000, not -0.0000 (round-off of an exact 0).
+      const auto shown = [](double v) { return std::abs(v) < 5e-5 ? 0.0 : v; };
       for (int aux = 0; aux <= d; ++aux)
-        text += fmt::format(" {:>9.4f} {:>9.4f}", values[bi][static_cast<std::size_t>(aux)][0],
-                            values[bi][static_cast<std::size_t>(aux)][1]);
+        text += fmt::format(" {:>9.4f} {:>9.4f}", shown(values[bi][static_cast<std::size_t>(aux)][0]),
+                            shown(values[bi][static_cast<std::size_t>(aux)][1]));
       text += "\n";
     }
   };
   table(gap, "plain return (alpha = 0): optimal augmented return - return of the improved policy\n");
-  table(soft_gap, fmt::format("soft return at alpha = {}: soft optimum - soft return of the improved policy (0 at n = D)\n",
+  table(soft_gap, fmt::format("soft return at alpha = {}: soft optimum - soft return of the improved policy "
+                              "(0 at n = D when every augmented state is recurrent)\n",
                               args.alpha)
                       .c_str());
   StagedOutputs outputs;  // the CSV and the picture appear together or not at all
@@ -191,8 +210,8 @@ Status AuxDelayTable(const AuxTableArgs& args) {
        << GnuplotSplitLabels(labels.size()) << "plot ";
     for (std::size_t k = 0; k < labels.size(); ++k) {
       if (k > 0) gp << ", \\\n     ";
-      gp << "'-' using 1:2 with linespoints lc " << k / 2 + 1 << " dt " << (k % 2 == 0 ? 1 : 2) << " lw 2 title LABEL["
-         << k + 1 << "]";
+      gp << "'-' using 1:2 with linespoints lc rgb '" << RowColour(k / 2) << "' pt " << k / 2 % 13 + 1 << " dt "
+         << (k % 2 == 0 ? 1 : 2) << " lw 2 title LABEL[" << k + 1 << "]";
     }
     gp << "\n";
     for (std::size_t bi = 0; bi < rows.size(); ++bi)
@@ -200,8 +219,8 @@ Status AuxDelayTable(const AuxTableArgs& args) {
         for (int aux = 0; aux <= d; ++aux) gp << aux << " " << soft_gap[bi][static_cast<std::size_t>(aux)][c] << "\n";
         gp << "e\n";
       }
-    const std::string title = fmt::format("Garnet({}, {}, b), d = {}, alpha = {}: policy iteration from each n ({} seeds)",
-                                          n, m, d, args.alpha, args.seeds);
+    const std::string title = fmt::format("Garnet({}, {}, b), d = {}, alpha = {}: policy iteration from each n ({} seed{})",
+                                          n, m, d, args.alpha, args.seeds, args.seeds == 1 ? "" : "s");
     std::string picture;
     BPQL_RETURN_IF_ERROR(RunGnuplot(gp.str(), {title, JoinGnuplotLabels(labels)}, args.plot_path, &picture));
     BPQL_RETURN_IF_ERROR(outputs.Stage(args.plot_path, picture));

@@ -32,6 +32,8 @@ TEST(AuxSweepTest, OneRowPerRunAndNoPolicyAboveTheOptimum) {
       testing::Cli("sweep --aux-table 4,2,2 --branchings 1,4 --seeds 2 --pi-alpha 0.2 --csv " + csv);
   ASSERT_EQ(run.status, 0) << run.output;
   EXPECT_NE(run.output.find("P n=2"), std::string::npos) << run.output;
+  // Gaps that are 0 up to round-off (b = 4 at n = D) print as 0.0000, never -0.0000.
+  EXPECT_EQ(run.output.find("-0.0000"), std::string::npos) << run.output;
   std::ifstream in(csv);
   std::string line;
   std::getline(in, line);
