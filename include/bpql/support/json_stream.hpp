@@ -8,6 +8,8 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <cstdint>
 #include <functional>
 #include <ostream>
 #include <string>
@@ -24,25 +26,32 @@ void AppendJsonNumber(double v, fmt::memory_buffer* out);
 /// Writes `values` as one JSON array on one line; entries as AppendJsonNumber.
 void WriteJsonNumbers(std::ostream& out, const Eigen::Ref<const Eigen::VectorXd>& values);
 
+/// Formats items [0, count) in batches of `batch` and writes them to `out` in order.
+/// `format(begin, end, buf)` appends items [begin, end) to `buf`, each with the separator that
+/// precedes it (none before item 0). Batches are formatted on the parallel runtime's threads
+/// (ParallelThreads()) a group at a time and written in item order, so the bytes do not depend
+/// on the thread count; `format` must be safe to call from several threads at once.
+void WriteFormattedInOrder(std::ostream& out, std::int64_t count, std::int64_t batch,
+                           const std::function<void(std::int64_t, std::int64_t, fmt::memory_buffer*)>& format);
+
 /// Writes `x` as a JSON array of its rows, one row per line; entries as AppendJsonNumber.
 template <typename Derived>
 void WriteJsonRows(std::ostream& out, const Eigen::DenseBase<Derived>& x) {
-  fmt::memory_buffer buf;
   out.put('[');
-  for (Eigen::Index i = 0; i < x.rows(); ++i) {
-    if (i > 0) buf.append(std::string_view(",\n"));
-    buf.push_back('[');
-    for (Eigen::Index k = 0; k < x.cols(); ++k) {
-      if (k > 0) buf.push_back(',');
-      AppendJsonNumber(x(i, k), &buf);
+  // About 4096 numbers per batch: long enough that a hand-off costs nothing, short enough
+  // that a group of batches per thread stays a few megabytes.
+  const std::int64_t batch = std::max<std::int64_t>(1, 4096 / std::max<Eigen::Index>(1, x.cols()));
+  WriteFormattedInOrder(out, x.rows(), batch, [&x](std::int64_t begin, std::int64_t end, fmt::memory_buffer* buf) {
+    for (std::int64_t i = begin; i < end; ++i) {
+      if (i > 0) buf->append(std::string_view(",\n"));
+      buf->push_back('[');
+      for (Eigen::Index k = 0; k < x.cols(); ++k) {
+        if (k > 0) buf->push_back(',');
+        AppendJsonNumber(x(i, k), buf);
+      }
+      buf->push_back(']');
     }
-    buf.push_back(']');
-    if (buf.size() > (1 << 16)) {
-      out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
-      buf.clear();
-    }
-  }
-  out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
+  });
   out.put(']');
 }
 

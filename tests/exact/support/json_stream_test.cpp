@@ -10,6 +10,8 @@
 #include <random>
 #include <sstream>
 
+#include "bpql/support/parallel.hpp"
+
 namespace bpql {
 namespace {
 
@@ -71,6 +73,56 @@ TEST(JsonStreamTest, StreamedObjectParsesToTheSameTree) {
     expected["empty"] = nlohmann::json::array();
     EXPECT_EQ(doc, expected) << "with_head " << with_head;
   }
+}
+
+// The writers format batches on several threads and write them in order: the bytes are those
+// of a plain one-element-at-a-time loop for every size around the batch and group boundaries,
+// on 1 thread and on more threads than this machine has cores.
+TEST(JsonStreamTest, ParallelFormattingWritesTheSameBytesOnAnyThreadCount) {
+  const auto reference_numbers = [](const Eigen::VectorXd& v) {
+    fmt::memory_buffer buf;
+    buf.push_back('[');
+    for (Eigen::Index i = 0; i < v.size(); ++i) {
+      if (i > 0) buf.push_back(',');
+      AppendJsonNumber(v[i], &buf);
+    }
+    buf.push_back(']');
+    return std::string(buf.data(), buf.size());
+  };
+  const auto reference_rows = [](const Eigen::MatrixXd& x) {
+    fmt::memory_buffer buf;
+    buf.push_back('[');
+    for (Eigen::Index i = 0; i < x.rows(); ++i) {
+      if (i > 0) buf.append(std::string_view(",\n"));
+      buf.push_back('[');
+      for (Eigen::Index k = 0; k < x.cols(); ++k) {
+        if (k > 0) buf.push_back(',');
+        AppendJsonNumber(x(i, k), &buf);
+      }
+      buf.push_back(']');
+    }
+    buf.push_back(']');
+    return std::string(buf.data(), buf.size());
+  };
+  const int saved = ParallelThreads();
+  for (const Eigen::Index size : {0, 1, 1365, 1366, 4095, 4096, 4097, 2 * 8 * 4 * 4096 + 3}) {
+    Eigen::VectorXd v = Eigen::VectorXd::Random(size);
+    if (size > 7) v[7] = std::numeric_limits<double>::infinity();
+    Eigen::MatrixXd cols = Eigen::MatrixXd::Random(size, 3);  // column-major, as Q-bar
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rows = cols;
+    if (size > 2) rows(size - 1, 2) = std::numeric_limits<double>::quiet_NaN();
+    for (const int threads : {1, 2, 4}) {
+      SetParallelThreads(threads);
+      std::ostringstream a, b, c;
+      WriteJsonNumbers(a, v);
+      WriteJsonRows(b, cols);
+      WriteJsonRows(c, rows);
+      EXPECT_EQ(a.str(), reference_numbers(v)) << "size " << size << ", threads " << threads;
+      EXPECT_EQ(b.str(), reference_rows(cols)) << "size " << size << ", threads " << threads;
+      EXPECT_EQ(c.str(), reference_rows(rows)) << "size " << size << ", threads " << threads;
+    }
+  }
+  SetParallelThreads(saved);
 }
 
 }  // namespace
