@@ -6,18 +6,24 @@
 
 #include <cmath>
 
+#include "support/parallel_ranges.hpp"
+
 namespace bpql {
 
 Eigen::VectorXd SoftPolicyReward(const RowMatrix& augmented_rewards, const RowMatrix& policy, double alpha) {
   Eigen::VectorXd r(policy.rows());
-  for (Eigen::Index i = 0; i < policy.rows(); ++i) {
-    double v = 0.0;
-    for (Eigen::Index a = 0; a < policy.cols(); ++a) {
-      const double p = policy(i, a);
-      if (p > 0.0) v += p * (augmented_rewards(i, a) - alpha * std::log(p));
+  // j x m logarithms: threaded, since at large d this pass is as long as a Krylov iteration.
+  // Each entry is summed in one order, so the result does not depend on the threads.
+  ElementwiseFor(policy.rows(), [&](std::int64_t begin, std::int64_t end) {
+    for (std::int64_t i = begin; i < end; ++i) {
+      double v = 0.0;
+      for (Eigen::Index a = 0; a < policy.cols(); ++a) {
+        const double p = policy(i, a);
+        if (p > 0.0) v += p * (augmented_rewards(i, a) - alpha * std::log(p));
+      }
+      r[i] = v;
     }
-    r[i] = v;
-  }
+  });
   return r;
 }
 

@@ -9,9 +9,11 @@
 //    s̄_{t+1} weighted by ρ(s̄_{t+1}) (stationarity), O(j n m) instead of O(j b n m²).
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <memory>
+#include <vector>
 
 #include "bpql/delay/policy.hpp"
 #include "bpql/operators/matrix_free.hpp"
@@ -154,11 +156,32 @@ class MatrixFreeEngine final : public VerifyEnginePhases {
     ev.iterations = r->krylov_iterations_values = report.iterations;
     Eigen::VectorXd pv;
     ops_->ApplyChain(ev.values, &pv);
-    ev.bellman_residual = (ev.values - ev.soft_reward - gamma * pv).lpNorm<Eigen::Infinity>();
+    // The passes after the solve are threaded too (a maximum is exact in any order).
+    {
+      const double* v = ev.values.data();
+      const double* rs = ev.soft_reward.data();
+      const double* p = pv.data();
+      const int threads = ParallelThreads();
+      const std::int64_t ranges = ChunkCount(j, kElementwiseMinRange, threads);
+      std::vector<double> range_max(static_cast<std::size_t>(ranges), 0.0);
+      ParallelFor(ranges, threads, [&](std::int64_t c, int) {
+        double worst = 0.0;
+        for (std::int64_t i = j * c / ranges; i < j * (c + 1) / ranges; ++i)
+          worst = std::max(worst, std::abs(v[i] - rs[i] - gamma * p[i]));
+        range_max[static_cast<std::size_t>(c)] = worst;
+      });
+      ev.bellman_residual = *std::max_element(range_max.begin(), range_max.end());
+    }
     ev.q.resize(j, m_);
     for (int a = 0; a < m_; ++a) {
       ops_->ApplyActionTransition(a, ev.values, &pv);
-      ev.q.col(a) = rewards_.col(a) + gamma * pv;
+      const double* p = pv.data();
+      const double* rw = rewards_.data();
+      double* q = ev.q.data();
+      const int m = m_;
+      ElementwiseFor(j, [=](std::int64_t begin, std::int64_t end) {
+        for (std::int64_t i = begin; i < end; ++i) q[i * m + a] = rw[i * m + a] + gamma * p[i];
+      });
     }
     rewards_.resize(0, 0);  // R̄ is not needed past Q̄: free it before the largest work arrays
     Eigen::VectorXd tmp;
