@@ -324,24 +324,45 @@ class MatrixFreeEngine final : public VerifyEnginePhases {
     for (auto& e : x) e = rng.Uniform(0.5, 1.5);
     double estimate = 0.0;
     x /= WNorm(x, w);
+    // The elementwise passes between the products are threaded (each entry in one order: the
+    // same bits on any thread count); the W-norms stay serial sums for the same reason.
+    const auto weighted = [&](const Eigen::VectorXd& from, Eigen::VectorXd* to) {
+      const double* wd = w.data();
+      const double* f = from.data();
+      double* t = to->data();
+      ElementwiseFor(j, [=](std::int64_t begin, std::int64_t end) {
+        for (std::int64_t i = begin; i < end; ++i) t[i] = wd[i] * f[i];
+      });
+    };
     for (int k = 1; k <= options_.modulus_iterations; ++k) {
       ops_->ApplyChain(x, &y);  // P̄ x
-      scratch = w.cwiseProduct(y);
+      weighted(y, &scratch);
       ops_->ApplyBeliefTranspose(scratch, &bx);
       coeff = r->gram.inverse * bx;
       ops_->ApplyBelief(coeff, &y);  // Π_W P̄ x = A x / γ
       const double ax = WNorm(y, w);
       // A*(Ax) = γ D⁻¹ P̄ᵀ D Π_W (Ax); Π_W is W-self-adjoint and idempotent, so Π_W(Ax) = Ax.
-      scratch = w.cwiseProduct(y);
+      weighted(y, &scratch);
       ops_->ApplyChainTranspose(scratch, &x);
-      for (std::int64_t i = 0; i < j; ++i) x[i] = w[i] > 0.0 ? x[i] / w[i] : 0.0;
+      {
+        const double* wd = w.data();
+        double* xd = x.data();
+        ElementwiseFor(j, [=](std::int64_t begin, std::int64_t end) {
+          for (std::int64_t i = begin; i < end; ++i) xd[i] = wd[i] > 0.0 ? xd[i] / wd[i] : 0.0;
+        });
+      }
       const double next_estimate = gamma * ax;
       r->modulus_change = estimate > 0 ? std::abs(next_estimate - estimate) / next_estimate : 1.0;
       estimate = next_estimate;
       r->modulus_iterations = k;
       const double norm = WNorm(x, w);
       if (!(norm > 0.0)) break;
-      x /= norm;
+      {
+        double* xd = x.data();
+        ElementwiseFor(j, [=](std::int64_t begin, std::int64_t end) {
+          for (std::int64_t i = begin; i < end; ++i) xd[i] /= norm;
+        });
+      }
       if (r->modulus_change < options_.modulus_tolerance) break;
     }
     r->contraction.modulus = estimate;
