@@ -144,7 +144,7 @@ TEST(ParallelTest, FallsBackToOneThreadWhenHandOffsKeepWaiting) {
 // The speed fall-back: chunks that each take 3x as long while the other runs at the same
 // time (two threads sharing one core's worth of time, as beside a second copy of the
 // program), so a shared loop is slower than the caller alone although nobody waits long.
-// After a solo probe has measured the caller alone, the team falls back because of speed,
+// After a solo period has measured the caller alone, the team falls back because of speed,
 // and every chunk is still run exactly once per loop.
 TEST(ParallelTest, FallsBackToOneThreadWhenSharingIsNoFaster) {
   ResetParallelCounters();
@@ -173,7 +173,9 @@ TEST(ParallelTest, FallsBackToOneThreadWhenSharingIsNoFaster) {
   }
   const ParallelCounters c = GetParallelCounters();
   EXPECT_EQ(runs.load(), 2 * loops);
-  EXPECT_GE(c.solo_probes, 1);
+  // The comparison needs a solo figure: from a probe, or (on a loaded machine, where the
+  // waits trigger may fire first) from the solo period of a waits fall-back.
+  EXPECT_GE(c.solo_probes + (c.fallbacks - c.speed_fallbacks), 1);
   EXPECT_GE(c.speed_fallbacks, 1) << c.loops << " loops, " << c.solo_loops << " alone, " << c.fallbacks
                                   << " fall-backs, " << c.blocked_waits << " blocking waits, " << c.solo_probes
                                   << " probes";
