@@ -5,6 +5,7 @@
 //   build/bpql_bench --benchmark_filter=DeepUpdate   (/1: one thread, /2: two threads)
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <memory>
 #include <vector>
 
@@ -12,6 +13,7 @@
 
 #include "bpql/deep/agents/agent.hpp"
 #include "bpql/deep/agents/registry.hpp"
+#include "bpql/deep/agents/temporary_buffer.hpp"
 
 namespace {
 
@@ -63,6 +65,75 @@ BENCHMARK_CAPTURE(DeepUpdate, augmented_sac, Algorithm::kAugmentedSac)
     ->Arg(2)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
+
+// Long delays (issue 16): one update of bpql, ad-sac and vdpo at d = 25 and 50 with the paper's
+// networks (256x256, batch 256) on Pendulum-sized states (obs 3, act 1: augmented state 28 and
+// 53 values) and HalfCheetah-sized ones (obs 17, act 6: 167 and 317). The replay memory is
+// filled through a real temporary buffer (random observations, episodes of 200 steps), so that
+// ad-sac's n-delayed states (n = d / 5: 5 and 10) are built from it as in training.
+//
+//   build/bpql_bench --benchmark_filter=DeepUpdateLongDelay   (arguments: delay, obs, act, threads)
+void DeepUpdateLongDelay(benchmark::State& state, Algorithm algorithm) {
+  ConfigureAllocator();
+  AgentConfig c;
+  c.algorithm = algorithm;
+  c.delay = static_cast<int>(state.range(0));
+  c.obs_dim = static_cast<int>(state.range(1));
+  c.act_dim = static_cast<int>(state.range(2));
+  c.threads = static_cast<int>(state.range(3));
+  c.aux_delay = algorithm == Algorithm::kAdSac ? c.delay / 5 : 0;
+  c.replay_capacity = 10000;
+  bpql::Rng rng(1);
+  std::unique_ptr<Agent> agent;
+  if (!MakeAgent(c, rng, &agent).ok()) {
+    state.SkipWithError("agent");
+    return;
+  }
+  TemporaryBuffer buffer(c.obs_dim, c.act_dim, c.delay);
+  std::vector<double> y(static_cast<std::size_t>(c.obs_dim));
+  std::vector<float> a(static_cast<std::size_t>(c.act_dim)), observed(y.size()), noop(a.size(), 0.0f);
+  auto fill = [&] {
+    for (double& v : y) v = rng.Normal();
+  };
+  fill();
+  buffer.Reset(y.data(), noop.data());
+  for (int i = 0; agent->replay_size() < 10000; ++i) {
+    for (float& x : a) x = static_cast<float>(rng.Uniform(-1, 1));
+    std::copy(buffer.latest_state(), buffer.latest_state() + c.obs_dim, observed.begin());
+    fill();
+    const bool terminated = i % 200 == 199;
+    const float reward = static_cast<float>(rng.Normal());
+    const bool formed = buffer.Push(a.data(), y.data(), reward, terminated);
+    std::vector<float> arrived(y.begin(), y.end());
+    agent->Observe(AgentStep{observed.data(), a.data(), reward, arrived.data(), terminated,
+                             formed ? &buffer.transition() : nullptr});
+    if (terminated) {
+      fill();
+      buffer.Reset(y.data(), noop.data());
+    }
+  }
+  for (int k = 0; k < 5; ++k) agent->Update(rng);
+  for (auto _ : state) {
+    const UpdateStats u = agent->Update(rng);
+    benchmark::DoNotOptimize(u.critic_loss);
+  }
+  const double flops = agent->FlopsPerUpdate();
+  state.counters["updates/s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["GFLOP/update"] = flops * 1e-9;
+  state.counters["GFLOP/s"] =
+      benchmark::Counter(flops * 1e-9 * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+
+void LongDelayArgs(benchmark::internal::Benchmark* b) {
+  for (int d : {25, 50}) {
+    b->Args({d, 3, 1, 1});   // Pendulum
+    b->Args({d, 17, 6, 1});  // HalfCheetah
+  }
+  b->Unit(benchmark::kMillisecond)->UseRealTime();
+}
+BENCHMARK_CAPTURE(DeepUpdateLongDelay, bpql, Algorithm::kBpql)->Apply(LongDelayArgs);
+BENCHMARK_CAPTURE(DeepUpdateLongDelay, ad_sac, Algorithm::kAdSac)->Apply(LongDelayArgs);
+BENCHMARK_CAPTURE(DeepUpdateLongDelay, vdpo, Algorithm::kVdpo)->Apply(LongDelayArgs);
 
 // The single-precision FMA peak of one core as this machine delivers it now: twelve
 // independent 512-bit FMA chains in registers, nothing loaded. The share of the peak that an

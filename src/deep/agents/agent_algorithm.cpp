@@ -38,7 +38,9 @@ void AgentAlgorithm::ActorInput(const TemporaryBuffer& buffer, Matrix* input) {
   input->col(0) = Eigen::Map<const Vector>(source, input->rows());
 }
 
-float AgentAlgorithm::Learn(const ReplayMemory::Batch&) { return 0.0f; }
+bool AgentAlgorithm::Act(const TemporaryBuffer&, bool, Rng&, float*) { return false; }
+
+float AgentAlgorithm::Learn(const ReplayMemory::Batch&, const SacNetworks&) { return 0.0f; }
 
 Mlp* AgentAlgorithm::model() { return nullptr; }
 

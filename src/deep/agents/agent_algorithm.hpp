@@ -4,7 +4,8 @@
 // normal_sac.cpp, sac.cpp), as an AgentAlgorithm: which state the actor and the critic see
 // (and so what the targets are computed on), what the replay memory stores, what the actor
 // acts on, and what it learns beyond SAC. registry.cpp maps Algorithm to these files
-// (ad_sac.cpp too: AD-SAC's critic on the auxiliary n-delayed augmented state).
+// (ad_sac.cpp too: AD-SAC's critic on the auxiliary n-delayed augmented state; vdpo.cpp:
+// VDPO's delayed actor, which acts, cloned from the SAC actor on true states).
 #pragma once
 
 #include <memory>
@@ -30,6 +31,8 @@ int ViewDim(View view, const AgentConfig& config);
 /// kAuxAugmented; no algorithm uses both); each network reads the slot of its view,
 /// in the update and in the soft target y = r + gamma (1 - done) (min_i Q_i^tar(next critic
 /// view, a') - alpha log pi(a' | next actor view)), a' ~ pi(. | next actor view).
+struct SacNetworks;  // sac_core.hpp
+
 class AgentAlgorithm {
  public:
   virtual ~AgentAlgorithm() = default;
@@ -50,9 +53,16 @@ class AgentAlgorithm {
   /// Writes the actor's input when acting (ViewDim(actor_view()) x 1) from the temporary
   /// buffer. Default: the current augmented state, or the latest observed state y_{j-d}.
   virtual void ActorInput(const TemporaryBuffer& buffer, Matrix* input);
-  /// Learning beyond SAC on the update's minibatch, after the temperature step and before the
-  /// target update; returns UpdateStats::model_loss. Default: nothing, 0. Allocation-free.
-  virtual float Learn(const ReplayMemory::Batch& batch);
+  /// Acting with a network of the algorithm's own instead of the SAC actor: writes the
+  /// action (act_dim values, unit coordinates or one-hot) for the temporary buffer's state and
+  /// returns true, or returns false (the default) to let the SAC actor act on ActorInput.
+  /// Allocation-free (VDPO: its delayed actor acts).
+  virtual bool Act(const TemporaryBuffer& buffer, bool deterministic, Rng& rng, float* action);
+  /// Learning beyond SAC on the update's minibatch (all of it: both replay slots), after the
+  /// temperature step and before the target update, with the SAC networks `sac` as they are
+  /// after this update's steps (read only); returns UpdateStats::model_loss. Default: nothing,
+  /// 0. Allocation-free.
+  virtual float Learn(const ReplayMemory::Batch& batch, const SacNetworks& sac);
   /// The network and optimiser it adds to the checkpoint (agent_state.hpp), or null.
   virtual Mlp* model();
   virtual Adam* model_adam();
@@ -63,7 +73,9 @@ class AgentAlgorithm {
   struct Slots {
     int augmented = 0, state = 0;
   };
-  Slots ReplayDims(const AgentConfig& config) const;
+  /// Default: from the views (above). An algorithm that reads both slots whatever its views
+  /// (VDPO: augmented states for its own actor) overrides it, and Observe with it.
+  virtual Slots ReplayDims(const AgentConfig& config) const;
 };
 
 /// The registry's part for `algorithm` (registry.cpp), or null when it has none.

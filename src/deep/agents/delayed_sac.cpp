@@ -44,7 +44,7 @@ class DelayedSac final : public AgentAlgorithm {
   }
 
   // One step of the forward model on 0.5 ||model(y, c) - (y' - y)||^2 over true transitions.
-  float Learn(const ReplayMemory::Batch& batch) override {
+  float Learn(const ReplayMemory::Batch& batch, const SacNetworks&) override {
     const int n = c_.obs_dim;
     const float inv_b = 1.0f / static_cast<float>(c_.batch_size);
     model_in_.topRows(n) = batch.critic_state;

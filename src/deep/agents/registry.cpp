@@ -14,6 +14,7 @@ std::unique_ptr<AgentAlgorithm> MakeNormalSacAlgorithm();
 std::unique_ptr<AgentAlgorithm> MakeDelayedSacAlgorithm();
 std::unique_ptr<AgentAlgorithm> MakeSacAlgorithm();
 std::unique_ptr<AgentAlgorithm> MakeAdSacAlgorithm();
+std::unique_ptr<AgentAlgorithm> MakeVdpoAlgorithm();
 
 namespace {
 
@@ -31,6 +32,7 @@ constexpr Registration kRegistry[] = {
     {Algorithm::kDelayedSac, "delayed-sac", MakeDelayedSacAlgorithm},
     {Algorithm::kSac, "sac", MakeSacAlgorithm},
     {Algorithm::kAdSac, "ad-sac", MakeAdSacAlgorithm},
+    {Algorithm::kVdpo, "vdpo", MakeVdpoAlgorithm},
 };
 
 const Registration* Find(Algorithm algorithm) {

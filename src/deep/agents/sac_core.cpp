@@ -55,6 +55,7 @@ class SacAgent final : public Agent {
   long replay_size() const override { return replay_.size(); }
 
   void Act(const TemporaryBuffer& buffer, bool deterministic, Rng& rng, float* action) override {
+    if (algorithm_->Act(buffer, deterministic, rng, action)) return;
     algorithm_->ActorInput(buffer, &act_in_);
     losses_->Act(n_, act_in_, deterministic, rng, action);
   }
@@ -72,7 +73,7 @@ class SacAgent final : public Agent {
     // Temperature step on -log_alpha (log pi + target entropy): its gradient is H - target.
     n_.g_log_alpha[0] = stats.entropy - n_.target_entropy;
     n_.adam_alpha.Step(n_.log_alpha, n_.g_log_alpha);
-    stats.model_loss = algorithm_->Learn(batch_);
+    stats.model_loss = algorithm_->Learn(batch_, n_);
     n_.Twin([&](int i) { n_.target_critic(i).PolyakUpdate(n_.critic(i), c_.polyak); });
     return stats;
   }

@@ -100,16 +100,25 @@ Status EstimateTrainMemory(const TrainConfig& c, const TrainShape& shape, TrainM
 
   const bool augmented_actor = algo == Algorithm::kBpql || algo == Algorithm::kAugmentedSac || algo == Algorithm::kAdSac;
   const std::int64_t actor_in = augmented_actor ? aug : obs;
+  // vdpo: the SAC actor is the reference on the observation; its delayed actor (the actor's
+  // layers on the augmented state) and the replay's augmented slot come on top (vdpo.cpp).
+  const bool vdpo = algo == Algorithm::kVdpo;
+  const bool augmented_replay = augmented_actor || vdpo;
   // ad-sac's critic: the n-delayed augmented state (n <= d, so within aug's bound).
   const std::int64_t aux = obs + std::clamp<std::int64_t>(ac.aux_delay, 0, d) * width;
   const std::int64_t critic_state = algo == Algorithm::kAugmentedSac ? aug : algo == Algorithm::kAdSac ? aux : obs;
-  if (actor_in > Mlp::kMaxLayerSize || critic_state + (shape.discrete ? 0 : width) > Mlp::kMaxLayerSize)
+  if ((augmented_replay ? aug : actor_in) > Mlp::kMaxLayerSize ||
+      critic_state + (shape.discrete ? 0 : width) > Mlp::kMaxLayerSize)
     return Status::InvalidArgument(fmt::format("{}: the augmented state of {} values is wider than the {} a network input may have",
                                                DelayOptions(c), aug, Mlp::kMaxLayerSize));
   const int a_in = static_cast<int>(actor_in), c_in = static_cast<int>(critic_state), n = shape.obs_dim,
             k = shape.act_width;
   const std::vector<int> actor = shape.discrete ? Mlp::LayerSizes(a_in, ac.hidden, k) : Mlp::LayerSizes(a_in, ac.hidden, 2 * k);
   const std::vector<int> critic = shape.discrete ? Mlp::LayerSizes(c_in, ac.hidden, k) : Mlp::LayerSizes(c_in + k, ac.hidden, 1);
+  const int d_in = static_cast<int>(aug);  // below kMaxLayerSize when vdpo (checked above)
+  const std::vector<int> delayed = !vdpo            ? std::vector<int>{}
+                                   : shape.discrete ? Mlp::LayerSizes(d_in, ac.hidden, k)
+                                                    : Mlp::LayerSizes(d_in, ac.hidden, 2 * k);
   const bool has_model = algo == Algorithm::kDelayedSac;
   const std::vector<int> model = Mlp::LayerSizes(n + k, ac.model_hidden, n);
   auto hidden_text = [](const std::vector<int>& h) {
@@ -120,7 +129,8 @@ Status EstimateTrainMemory(const TrainConfig& c, const TrainShape& shape, TrainM
     }
     return t;
   };
-  for (const auto* net : {&actor, &critic}) {
+  for (const auto* net : {&actor, &critic, &delayed}) {
+    if (net->empty()) continue;
     const Status s = Mlp::CheckSizes(*net);
     if (!s.ok()) return Status::InvalidArgument(fmt::format("--hidden {}: {}", hidden_text(ac.hidden), s.message()));
   }
@@ -130,8 +140,8 @@ Status EstimateTrainMemory(const TrainConfig& c, const TrainShape& shape, TrainM
       return Status::InvalidArgument(fmt::format("--model-hidden {}: {}", hidden_text(ac.model_hidden), s.message()));
   }
   // Every matrix of a minibatch is (width x batch); the products index them with int.
-  std::int64_t widest = augmented_actor ? aug : obs;  // the replay minibatch's rows
-  for (const auto* net : {&actor, &critic, &model})
+  std::int64_t widest = augmented_replay ? aug : obs;  // the replay minibatch's rows
+  for (const auto* net : {&actor, &critic, &model, &delayed})
     if (net != &model || has_model)
       for (int v : *net) widest = std::max<std::int64_t>(widest, v);
   if (widest * b > kIntMax)  // widest <= 2^31, b < 2^31: no wrap in 64 bits
@@ -146,7 +156,8 @@ Status EstimateTrainMemory(const TrainConfig& c, const TrainShape& shape, TrainM
   const std::uint64_t pm = has_model ? static_cast<std::uint64_t>(Mlp::CountParams(model)) : 0;
   // Actor: parameters, gradient, Adam m and v. Each critic: those and a target copy. Model: as
   // the actor. Plus the temperature and its optimiser.
-  memory->networks = cnt.Mul(kFloat, 4 * pa + 10 * pq + 4 * pm + 4);  // each < 2^31: no wrap
+  const std::uint64_t pd = vdpo ? static_cast<std::uint64_t>(Mlp::CountParams(delayed)) : 0;
+  memory->networks = cnt.Mul(kFloat, 4 * pa + 10 * pq + 4 * pm + 4 * pd + 4);  // each < 2^31: no wrap
 
   // Minibatch caches (MakeCache(batch)) and one-sample caches for acting.
   std::uint64_t floats = 0;
@@ -169,6 +180,16 @@ Status EstimateTrainMemory(const TrainConfig& c, const TrainShape& shape, TrainM
     floats = cnt.Add(floats, cnt.Add(CacheFloats(cnt, model, ub), CacheFloats(cnt, model, 1)));
     floats = cnt.Add(floats, cnt.Mul(static_cast<std::uint64_t>(2 * n + k), ub + 1));  // model_in, model_d, predict_in
   }
+  if (vdpo) {
+    // The delayed actor's minibatch and one-sample caches, the reference's minibatch cache,
+    // d_out (output x batch), the four discrete scratch matrices (A x batch), the acting input
+    // and the one-sample noise, action, log-prob and probabilities.
+    const std::uint64_t out = static_cast<std::uint64_t>(delayed.back());
+    floats = cnt.Add(floats, cnt.Add(CacheFloats(cnt, delayed, ub), CacheFloats(cnt, delayed, 1)));
+    floats = cnt.Add(floats, CacheFloats(cnt, actor, ub));
+    floats = cnt.Add(floats, cnt.Mul(out + 4 * a, ub));
+    floats = cnt.Add(floats, static_cast<std::uint64_t>(aug) + 4 * a + 1);
+  }
   if (algo == Algorithm::kAdSac)  // Observe's two n-delayed augmented states (ad_sac.cpp)
     floats = cnt.Add(floats, 2 * static_cast<std::uint64_t>(aux));
   // Plus malloc's chunk headers and Eigen's alignment padding, about 64 bytes for each of the
@@ -187,11 +208,11 @@ Status EstimateTrainMemory(const TrainConfig& c, const TrainShape& shape, TrainM
   memory->scratch = cnt.Mul(kFloat, cnt.Add(cnt.Mul(2, sampling), 2 * 2 * (mc + nc) * kc));
 
   // Replay memory (delay.cpp): per entry actor state and next actor state (the augmented
-  // state, for bpql, augmented-sac and ad-sac), critic state and next critic state (the
+  // state, for bpql, augmented-sac, ad-sac and vdpo), critic state and next critic state (the
   // observation; ad-sac's n-delayed augmented state; none for augmented-sac), the action, the
   // reward and the terminal flag; the minibatch
   // holds the same per column plus the drawn index.
-  const std::uint64_t ar = augmented_actor ? static_cast<std::uint64_t>(aug) : 0;
+  const std::uint64_t ar = augmented_replay ? static_cast<std::uint64_t>(aug) : 0;
   const std::uint64_t cr = algo == Algorithm::kAugmentedSac ? 0 : static_cast<std::uint64_t>(critic_state);
   const std::uint64_t entry = 2 * ar + 2 * cr + a + 2;
   memory->replay = cnt.Add(cnt.Mul(kFloat, entry, static_cast<std::uint64_t>(ac.replay_capacity)),

@@ -75,7 +75,7 @@ const TrainOption kOptions[] = {
      .show_default = false, .optional_in_json = true, .canonical = AbsolutePath, .canonical_in_json = false},
     {.name = "algo", .key = "algo", .form = F::kAlgorithm, .field = InAgent<&AgentConfig::algorithm>(),
      .help = "agent: bpql, augmented-sac, normal-sac, delayed-sac, sac (sac needs zero delay), ad-sac (see "
-             "--aux-delay)"},
+             "--aux-delay), vdpo (docs/vdpo.md)"},
     {.name = "obs-delay", .key = "obs_delay", .field = Of<&TrainConfig::obs_delay>(),
      .help = "observation (and reward, done) delay in steps", .low = 0},
     {.name = "action-delay", .key = "action_delay", .field = Of<&TrainConfig::action_delay>(),

@@ -1,5 +1,6 @@
 // The seam's defaults (agent_algorithm.cpp), on an algorithm that states only its views.
 #include "deep/agents/agent_algorithm.hpp"  // private header (src/deep)
+#include "deep/agents/sac_core.hpp"  // private header (src/deep)
 
 #include <vector>
 
@@ -84,7 +85,7 @@ TEST(AgentAlgorithmTest, DefaultObserveStoresTheTupleInTheNeededSlots) {
   }
 }
 
-// By default the actor acts on the buffer's augmented state or on its latest state, and
+// By default the SAC actor acts, on the buffer's augmented state or on its latest state, and
 // nothing is added to SAC.
 TEST(AgentAlgorithmTest, DefaultActorInputAndNoAdditions) {
   TemporaryBuffer buffer(3, 2, 4);
@@ -102,7 +103,12 @@ TEST(AgentAlgorithmTest, DefaultActorInputAndNoAdditions) {
     EXPECT_EQ(algorithm.LearnMacsPerSample(), 0.0);
     EXPECT_TRUE(algorithm.Check(Config()).ok());
     ReplayMemory::Batch batch;
-    EXPECT_EQ(algorithm.Learn(batch), 0.0f);
+    EXPECT_EQ(algorithm.Learn(batch, SacNetworks{}), 0.0f);
+    float action[2] = {0.5f, 0.5f};
+    Rng rng(1);
+    EXPECT_FALSE(algorithm.Act(buffer, true, rng, action));  // the SAC actor acts
+    EXPECT_EQ(action[0], 0.5f);
+    EXPECT_EQ(action[1], 0.5f);
   }
 }
 

@@ -2,6 +2,7 @@
 // forward model predicts d steps ahead.
 #include <gtest/gtest.h>
 
+#include "deep/agents/sac_core.hpp"  // private header (src/deep)
 #include "deep/agents/seam_test_util.hpp"
 
 namespace bpql::deep {
@@ -41,9 +42,10 @@ TEST(DelayedSacTest, ModelStepsLowerTheModelLoss) {
   run.replay->MakeBatch(run.config.batch_size, &batch);
   Rng rng(2);
   run.replay->Sample(rng, &batch);
-  const float first = run.algorithm->Learn(batch);
+  const SacNetworks unused;  // Delayed-SAC's model learns from the minibatch alone
+  const float first = run.algorithm->Learn(batch, unused);
   float last = first;
-  for (int k = 0; k < 200; ++k) last = run.algorithm->Learn(batch);
+  for (int k = 0; k < 200; ++k) last = run.algorithm->Learn(batch, unused);
   EXPECT_GT(first, 0.0f);
   EXPECT_LT(last, 0.5f * first);
   // Forward, and backward without the first layer's input gradient: 3 passes less 3 * 8.

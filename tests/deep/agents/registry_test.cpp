@@ -29,7 +29,7 @@ TEST(AgentTest, ConfigurationErrorsAreReported) {
 // Every algorithm's name parses back to it, and the registry has a part for each.
 TEST(RegistryTest, EveryAlgorithmHasANameAndAPart) {
   for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kNormalSac, Algorithm::kDelayedSac,
-                         Algorithm::kSac, Algorithm::kAdSac}) {
+                         Algorithm::kSac, Algorithm::kAdSac, Algorithm::kVdpo}) {
     Algorithm parsed = Algorithm::kSac;
     ASSERT_TRUE(ParseAlgorithm(AlgorithmName(algo), &parsed).ok()) << AlgorithmName(algo);
     EXPECT_EQ(parsed, algo);
@@ -37,7 +37,7 @@ TEST(RegistryTest, EveryAlgorithmHasANameAndAPart) {
   }
   Algorithm algo = Algorithm::kBpql;
   const Status s = ParseAlgorithm("td3", &algo);
-  EXPECT_EQ(s.message(), "unknown algorithm 'td3' (bpql, augmented-sac, normal-sac, delayed-sac, sac, ad-sac)");
+  EXPECT_EQ(s.message(), "unknown algorithm 'td3' (bpql, augmented-sac, normal-sac, delayed-sac, sac, ad-sac, vdpo)");
   EXPECT_EQ(algo, Algorithm::kBpql);  // unchanged
 }
 
@@ -58,7 +58,8 @@ TEST(RegistryTest, RefusesAnUnknownAlgorithm) {
 // 1 and a discrete agent with one action are refused.
 TEST(RegistryTest, BuildsTheAlgorithmAskedForAndChecksThreads) {
   Rng rng(0);
-  for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kNormalSac, Algorithm::kDelayedSac}) {
+  for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kNormalSac, Algorithm::kDelayedSac,
+                         Algorithm::kAdSac, Algorithm::kVdpo}) {
     for (bool discrete : {false, true}) {
       AgentConfig c = SmallConfig(algo, 3, 2, 2);
       c.discrete = discrete;

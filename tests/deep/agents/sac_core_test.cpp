@@ -89,7 +89,7 @@ struct PaperSizedAgent {
 TEST(AgentTest, UpdatesTouchNoNewPagesForEveryAlgorithm) {
   ConfigureAllocator();
   for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kNormalSac,
-                         Algorithm::kDelayedSac}) {
+                         Algorithm::kDelayedSac, Algorithm::kAdSac, Algorithm::kVdpo}) {
     PaperSizedAgent a(algo);
     ASSERT_TRUE(a.ok);
     for (int k = 0; k < 3; ++k) a.agent->Update(a.rng);
@@ -109,7 +109,7 @@ TEST(AgentTest, ActingAndUpdatingCallNoMalloc) {
   if (!GemmAvailable()) GTEST_SKIP() << "AVX-512 kernel not available: Eigen's GEMM mallocs its workspace";
   for (int threads : {1, 2}) {
     for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kNormalSac,
-                           Algorithm::kDelayedSac}) {
+                           Algorithm::kDelayedSac, Algorithm::kAdSac, Algorithm::kVdpo}) {
       PaperSizedAgent a(algo, threads);
       ASSERT_TRUE(a.ok);
       for (int k = 0; k < 3; ++k) a.ActObserveUpdate();
@@ -124,7 +124,7 @@ TEST(AgentTest, ActingAndUpdatingCallNoMalloc) {
 // actor's products are split by rows: the same updates up to float rounding, for every agent.
 TEST(AgentTest, TwoThreadUpdatesMatchOneThread) {
   for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kNormalSac,
-                         Algorithm::kDelayedSac}) {
+                         Algorithm::kDelayedSac, Algorithm::kAdSac, Algorithm::kVdpo}) {
     std::vector<UpdateStats> runs[2];
     for (int threads : {1, 2}) {
       Rng rng(21);

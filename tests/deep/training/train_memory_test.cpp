@@ -94,6 +94,8 @@ TEST(TrainMemoryTest, EstimateBoundsTheBytesTheAgentHoldsWithin10Percent) {
       {Config(Algorithm::kDelayedSac, 4, {128, 128}, 64, 20000), cheetah},
       {Config(Algorithm::kSac, 0, {128, 128, 128}, 64, 20000), pendulum},
       {Config(Algorithm::kBpql, 3, {128, 128}, 64, 20000), cartpole},
+      {Config(Algorithm::kVdpo, 5, {128, 128}, 64, 20000), cheetah},
+      {Config(Algorithm::kVdpo, 3, {128, 128}, 64, 20000), cartpole},
   };
   for (const Case& k : cases) {
     TrainMemory m;

@@ -18,6 +18,11 @@
 //                  the n-delayed augmented state (y_{m-n}, c_{m-n}, ..., c_{m-1}) of the
 //                  auxiliary delay n = aux_delay, formed in hindsight from the tuple's buffer;
 //                  n = 0 is bpql and n = d augmented-sac (docs/ad-sac.md).
+//   vdpo           VDPO (Wu et al., NeurIPS 2024): a delay-free reference (SAC's actor and
+//                  critics on the original state, trained on Algorithm 1's tuples) and a
+//                  delayed actor on the augmented state, fitted to the reference by behaviour
+//                  cloning (KL(pi(.|s̄) || pi_ref(.|s))); only the delayed actor acts
+//                  (docs/vdpo.md).
 //
 // Actions are handled in unit coordinates t in (-1, 1)^A throughout (critic inputs, augmented
 // states, replay); the trainer rescales them to the environment's bounds.
@@ -39,9 +44,9 @@
 
 namespace bpql::deep {
 
-enum class Algorithm { kBpql, kAugmentedSac, kNormalSac, kDelayedSac, kSac, kAdSac };
+enum class Algorithm { kBpql, kAugmentedSac, kNormalSac, kDelayedSac, kSac, kAdSac, kVdpo };
 
-/// Parses "bpql", "augmented-sac", "normal-sac", "delayed-sac", "sac" or "ad-sac" (the names of the
+/// Parses "bpql", "augmented-sac", "normal-sac", "delayed-sac", "sac", "ad-sac" or "vdpo" (the names of the
 /// registry, registry.cpp); an unknown name is InvalidArgument listing the known ones.
 Status ParseAlgorithm(const std::string& name, Algorithm* algorithm);
 /// The registry's name of `algorithm` ("?" for a value that has none).
@@ -97,7 +102,8 @@ struct UpdateStats {
   float actor_loss = 0.0f;   // mean of alpha log pi - min Q
   float alpha = 0.0f;        // temperature used in this step
   float entropy = 0.0f;      // -mean log pi of the fresh actions
-  float model_loss = 0.0f;   // delayed-sac: mean squared error of the forward model
+  float model_loss = 0.0f;   // delayed-sac: mean squared error of the forward model; vdpo: the
+                             // behaviour-cloning loss (mean KL of the delayed actor to the reference)
 };
 
 /// The common interface of the agents.
