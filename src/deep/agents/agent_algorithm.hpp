@@ -25,14 +25,15 @@ enum class View { kAugmented, kState, kAuxAugmented };
 /// The number of values of `view` under `config`.
 int ViewDim(View view, const AgentConfig& config);
 
-/// The algorithm-specific part of an agent. The replay memory has two slots: augmented
-/// states (its "actor" slot, used when either view is kAugmented) and original states or
-/// n-delayed augmented states (its "critic" slot, used when either view is kState or
-/// kAuxAugmented; no algorithm uses both); each network reads the slot of its view,
-/// in the update and in the soft target y = r + gamma (1 - done) (min_i Q_i^tar(next critic
-/// view, a') - alpha log pi(a' | next actor view)), a' ~ pi(. | next actor view).
 struct SacNetworks;  // sac_core.hpp
 
+/// The algorithm-specific part of an agent. The replay memory has two slots: augmented
+/// states (its "actor" slot, used when either view is kAugmented, or when ReplayDims asks
+/// for it: VDPO's delayed actor) and original states or n-delayed augmented states (its
+/// "critic" slot, used when either view is kState or kAuxAugmented; no algorithm has one
+/// view of each of these two); each network reads the slot of its view,
+/// in the update and in the soft target y = r + gamma (1 - done) (min_i Q_i^tar(next critic
+/// view, a') - alpha log pi(a' | next actor view)), a' ~ pi(. | next actor view).
 class AgentAlgorithm {
  public:
   virtual ~AgentAlgorithm() = default;
