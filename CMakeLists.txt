@@ -258,7 +258,7 @@ if(BPQL_BUILD_TESTS)
   enable_testing()
   file(GLOB_RECURSE BPQL_TEST_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/*.cpp)
   if(NOT BPQL_DEEP)
-    list(FILTER BPQL_TEST_SOURCES EXCLUDE REGEX "/tests/deep/|/tests/cli/(train|plot|eval)_command[a-z_]*_test\\.cpp$")
+    list(FILTER BPQL_TEST_SOURCES EXCLUDE REGEX "/tests/deep/|/tests/cli/(train|plot|eval)_[a-z_]*test\\.cpp$")
   endif()
   # The PETSc engine's tests are their own executable (below), never part of bpql_tests.
   list(FILTER BPQL_TEST_SOURCES EXCLUDE REGEX "/tests/exact/verify/petsc_[^/]*\\.cpp$")

@@ -150,7 +150,7 @@ def train(env, algo="bpql", obs_delay=0, action_delay=0, steps=100000, seed=0, o
     ``max_episode_steps``. It is recorded in config.json as ``"python:" + name`` (default: its
     class's name).
 
-    ``algo``: ``bpql``, ``augmented-sac``, ``normal-sac``, ``delayed-sac``, ``sac`` or ``ad-sac``
+    ``algo``: ``bpql``, ``augmented-sac``, ``normal-sac``, ``delayed-sac``, ``sac``, ``ad-sac`` or ``vdpo``
     (with ``aux_delay``, the critic's auxiliary delay n);
     ``obs_delay`` and ``action_delay``: the constant delays; ``steps``: agent steps; ``seed``;
     ``out``: the run folder (config.json, eval.csv, losses.csv, checkpoint/, resume/; None:
