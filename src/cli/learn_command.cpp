@@ -63,7 +63,7 @@ Status Learn(const std::vector<std::string>& argv) {
     return Status::Ok();
   }
   problem.discount_given = vm.count("discount") > 0;
-  if (problem.mdp_file.empty() && problem.garnet.empty() && problem.toy.empty()) problem.toy = "ring";
+  if (!HasProblemSource(problem)) problem.toy = "ring";
 
   LearnerOptions lo;
   BPQL_RETURN_IF_ERROR(ParseLearnerKind(algo, &lo.kind));

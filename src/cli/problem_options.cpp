@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "bpql/io/mdp_io.hpp"
+#include "bpql/io/petsc_binary.hpp"
 #include "bpql/delay/policy.hpp"
 
 namespace po = boost::program_options;
@@ -49,6 +50,15 @@ void AddProblemOptions(po::options_description& desc, ProblemArgs& args, const s
   args.policy = default_policy;
   desc.add_options()
       ("mdp", po::value(&args.mdp_file)->value_name("FILE"), "MDP file in the bpql-mdp/1 format")
+      ("madupite-prob", po::value(&args.madupite_prob)->value_name("P.bin"),
+       "MDP in madupite's layout: the transition tensor, a PETSc binary (n*m) x n matrix, row s*m+a the law "
+       "after action a in state s (with --madupite-cost and --madupite-mode; the discount from --discount; "
+       "docs/madupite.md)")
+      ("madupite-cost", po::value(&args.madupite_cost)->value_name("G.bin"),
+       "MDP in madupite's layout: the stage costs, a PETSc binary n x m matrix")
+      ("madupite-mode", po::value(&args.madupite_mode)->value_name("MODE"),
+       "how to read --madupite-cost, as madupite's -mode: maxreward (rewards as they are) or mincost (costs: "
+       "reward = -cost)")
       ("garnet", po::value(&args.garnet)->value_name("N,M,B"),
        "random Garnet MDP: N states, M actions, B successors per (s, a)")
       ("concentration",
@@ -67,9 +77,19 @@ void AddProblemOptions(po::options_description& desc, ProblemArgs& args, const s
        "lifted-softmax:SEED:TEMP (a random policy on original states, lifted)");
 }
 
+bool HasProblemSource(const ProblemArgs& args) {
+  return !args.mdp_file.empty() || !args.garnet.empty() || !args.toy.empty() || !args.madupite_prob.empty() ||
+         !args.madupite_cost.empty();
+}
+
 Status LoadProblemMdp(const ProblemArgs& args, FiniteMdp* mdp) {
-  const int sources = !args.mdp_file.empty() + !args.garnet.empty() + !args.toy.empty();
-  if (sources > 1) return Status::InvalidArgument("give at most one of --mdp, --garnet and --toy");
+  const bool madupite = !args.madupite_prob.empty() || !args.madupite_cost.empty();
+  const int sources = !args.mdp_file.empty() + !args.garnet.empty() + !args.toy.empty() + madupite;
+  if (sources > 1)
+    return Status::InvalidArgument(
+        "give at most one of --mdp, --garnet and --toy, or the madupite files (--madupite-prob, --madupite-cost)");
+  if (!madupite && !args.madupite_mode.empty())
+    return Status::InvalidArgument("--madupite-mode: only used with --madupite-prob and --madupite-cost");
   if (args.concentration_given && args.garnet.empty())
     return Status::InvalidArgument("--concentration: only used with --garnet");
   if (!args.mdp_file.empty()) {
@@ -78,6 +98,15 @@ Status LoadProblemMdp(const ProblemArgs& args, FiniteMdp* mdp) {
   }
   if (!(args.discount > 0.0 && args.discount < 1.0))
     return Status::InvalidArgument(fmt::format("--discount: {} is not in (0, 1)", args.discount));
+  if (madupite) {
+    if (args.madupite_prob.empty()) return Status::InvalidArgument("--madupite-prob: needed with --madupite-cost");
+    if (args.madupite_cost.empty()) return Status::InvalidArgument("--madupite-cost: needed with --madupite-prob");
+    if (args.madupite_mode.empty())
+      return Status::InvalidArgument("--madupite-mode: needed with the madupite files (maxreward or mincost)");
+    MadupiteMode mode;
+    BPQL_RETURN_IF_ERROR(ParseMadupiteMode(args.madupite_mode, "--madupite-mode", &mode));
+    return ReadMadupiteMdp(args.madupite_prob, args.madupite_cost, mode, args.discount, args.memory_limit_bytes, mdp);
+  }
   if (!args.garnet.empty()) {
     const auto parts = Split(args.garnet, ',');
     int n = 0, m = 0, b = 0;

@@ -13,6 +13,9 @@ namespace bpql::cli {
 
 struct ProblemArgs {
   std::string mdp_file, garnet, toy;
+  /// --madupite-prob / --madupite-cost / --madupite-mode: an MDP in madupite's two PETSc
+  /// binary files (bpql/io/petsc_binary.hpp), its discount from --discount.
+  std::string madupite_prob, madupite_cost, madupite_mode;
   std::uint64_t seed = 0;
   double discount = 0.9;
   bool discount_given = false;
@@ -29,12 +32,21 @@ struct ProblemArgs {
   std::function<Status(int n, int m, int b)> check_request;
 };
 
-/// Adds --mdp, --garnet, --concentration, --seed, --toy, --discount, --delay, --policy.
+/// Adds --mdp, --madupite-prob, --madupite-cost, --madupite-mode, --garnet, --concentration,
+/// --seed, --toy, --discount, --delay, --policy.
 void AddProblemOptions(boost::program_options::options_description& desc, ProblemArgs& args,
                        const std::string& default_toy, int default_delay, const std::string& default_policy);
 
-/// Builds the MDP from at most one of --mdp / --garnet / --toy (the caller sets the default
-/// toy when none is given). --garnet is "N,M,B": three decimal integers, N, M, B >= 1 and
+/// Whether an MDP source is given: --mdp, --garnet, --toy or either madupite file (the commands
+/// fall back to their default toy otherwise).
+bool HasProblemSource(const ProblemArgs& args);
+
+/// Builds the MDP from at most one of --mdp / --madupite-prob with --madupite-cost / --garnet /
+/// --toy (the caller sets the default toy when none is given). The madupite files need both
+/// files and --madupite-mode (maxreward or mincost, madupite's mandatory -mode), take the
+/// discount from --discount (default 0.9; madupite's -discount_factor) and are checked against
+/// `memory_limit_bytes` before allocating (ReadMadupiteMdp); --madupite-mode without the files
+/// is refused. --garnet is "N,M,B": three decimal integers, N, M, B >= 1 and
 /// B <= N, nothing else (no sign, space or extra separator). InvalidArgument naming the
 /// option for two sources, --discount with --mdp, a discount outside (0, 1) with --garnet or
 /// --toy, --concentration without --garnet or not positive and finite, or a malformed spec; ResourceExhausted when the Garnet's estimate exceeds

@@ -151,7 +151,7 @@ Status Sweep(const std::vector<std::string>& argv) {
     BPQL_RETURN_IF_ERROR(CheckWritableOutput(plot_path, "--plot"));
   }
   problem.discount_given = vm.count("discount") > 0;
-  if (problem.mdp_file.empty() && problem.garnet.empty() && problem.toy.empty()) problem.toy = "ring";
+  if (!HasProblemSource(problem)) problem.toy = "ring";
   FiniteMdp mdp;
   BPQL_RETURN_IF_ERROR(LoadProblemMdp(problem, &mdp));
   LearnerOptions base;

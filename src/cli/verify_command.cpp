@@ -14,6 +14,7 @@
 
 #include "bpql/support/file_io.hpp"
 #include "bpql/io/mdp_io.hpp"
+#include "bpql/io/petsc_binary.hpp"
 #include "bpql/support/parallel.hpp"
 #include "bpql/verify/aux_delay_verify.hpp"
 #include "bpql/verify/verify.hpp"
@@ -90,10 +91,16 @@ class PetscSession {
 #endif
 };
 
+// --export-madupite DIR: the augmented MDP in madupite's two files, and its options.
+struct MadupiteExport {
+  std::string dir;  // empty: no export
+  PetscIntBits int_bits = PetscIntBits::k32;
+};
+
 Status WriteVerifyOutputs(const VerifyRequest& request, const FiniteMdp& mdp, const VerifyResult& result,
                           const RowMatrix& policy, const std::string& json_path, const std::string& write_mdp,
                           const std::string& write_policy, bool quiet, bool with_aux, int aux_delay,
-                          std::int64_t aux_dense_limit);
+                          std::int64_t aux_dense_limit, const MadupiteExport& madupite);
 
 // The whole command: prints its help or its report; the outcome goes to the one exit path.
 Status VerifyCommand(const std::vector<std::string>& argv) {
@@ -103,6 +110,8 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
   double alpha = 0.0;
   int aux_delay = 0;
   std::int64_t aux_dense_limit = 2000;
+  MadupiteExport madupite;
+  int madupite_bits = 32;
   VerifyOptions options;
   bool quiet = false, help = false;
   po::options_description desc(
@@ -151,6 +160,12 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
        "refuse requests estimated above SIZE (e.g. 8G); default: the machine's available memory")
       ("write-mdp", po::value(&write_mdp)->value_name("FILE"), "also write the MDP as bpql-mdp/1")
       ("write-policy", po::value(&write_policy)->value_name("FILE"), "also write the augmented policy as bpql-policy/1")
+      ("export-madupite", po::value(&madupite.dir)->value_name("DIR"),
+       "also write the augmented MDP of --delay (n*m^d states; the MDP itself for --delay 0) in madupite's layout "
+       "into the existing directory DIR: P.bin (transitions, PETSc binary (j*m) x j), g.bin (expected rewards, j x m) "
+       "and madupite.options (-mode MAXREWARD -discount_factor GAMMA, for -options_file); docs/madupite.md")
+      ("export-madupite-int", po::value(&madupite_bits)->default_value(32)->value_name("BITS"),
+       "PetscInt width of --export-madupite: 32 (a default PETSc build, madupite's) or 64 (64-bit indices, Debian's petsc64)")
       ("progress", po::value<std::string>(&progress)->default_value("auto"),
        "phase-by-phase progress on stderr: yes, no, or auto (yes for a terminal and j >= 10^6)")
       ("quiet", po::bool_switch(&quiet), "no report on stdout")
@@ -166,7 +181,7 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
   if (with_aux && (aux_delay < 0 || aux_delay > problem.delay))
     return Status::InvalidArgument(
         fmt::format("--aux-delay: {} is not in 0..{} (0 <= n <= --delay)", aux_delay, problem.delay));
-  if (problem.mdp_file.empty() && problem.garnet.empty() && problem.toy.empty()) problem.toy = "two-state";
+  if (!HasProblemSource(problem)) problem.toy = "two-state";
 
   if (!memory_limit.empty())
     BPQL_RETURN_IF_ERROR(ParseByteSize(memory_limit, "--memory-limit", &options.memory_limit_bytes));
@@ -190,6 +205,15 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
     if (petsc_out.empty() || !std::filesystem::is_directory(petsc_out, error) || ::access(petsc_out.c_str(), W_OK) != 0)
       return Status::InvalidArgument(fmt::format("--petsc-out: '{}' is not a writable directory", petsc_out));
   }
+  if (vm.count("export-madupite") > 0) {
+    std::error_code error;
+    if (madupite.dir.empty() || !std::filesystem::is_directory(madupite.dir, error) ||
+        ::access(madupite.dir.c_str(), W_OK) != 0)
+      return Status::InvalidArgument(fmt::format("--export-madupite: '{}' is not a writable directory", madupite.dir));
+  }
+  if (madupite_bits != 32 && madupite_bits != 64)
+    return Status::InvalidArgument(fmt::format("--export-madupite-int: {} is not 32 or 64", madupite_bits));
+  madupite.int_bits = madupite_bits == 64 ? PetscIntBits::k64 : PetscIntBits::k32;
   if (petsc) BPQL_RETURN_IF_ERROR(petsc_session.Start());
   const bool writer = petsc_session.rank() == 0;
   options.delay = problem.delay;
@@ -224,6 +248,13 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
   BPQL_RETURN_IF_ERROR(request.SetMdp(mdp));
   if (with_aux) BPQL_RETURN_IF_ERROR(CheckAuxDelayRequest(request, aux_delay, aux_dense_limit));
   const AugmentedSpace& space = request.space();
+  if (!madupite.dir.empty()) {
+    BPQL_RETURN_IF_ERROR(EstimateMadupiteExport(mdp, space, madupite.int_bits).Check(request.options().memory_limit_bytes));
+    if (madupite.int_bits == PetscIntBits::k32 && space.size() * mdp.num_actions > 2147483647)
+      return Status::InvalidArgument(fmt::format(
+          "--export-madupite: {} x {} augmented (s, a) rows do not fit 32-bit PetscInt: give --export-madupite-int 64",
+          space.size(), mdp.num_actions));
+  }
   request.set_progress(writer && (progress == "yes" || (progress == "auto" && space.size() >= 1000000 && ::isatty(2))));
   request.set_timing_lines(writer);
   // The petsc engine keeps its results split across the ranks (rank 0 gathers them piece by
@@ -255,7 +286,7 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
   if (!petsc_out.empty()) BPQL_RETURN_IF_ERROR(petsc_session.WriteVectors(result, petsc_out, &petsc_files));
   if (!writer) return petsc_session.Serve(result);  // rank 0 asks for our rows as it writes
   Status written = WriteVerifyOutputs(request, mdp, result, policy, json_path, write_mdp, write_policy, quiet,
-                                      with_aux, aux_delay, aux_dense_limit);
+                                      with_aux, aux_delay, aux_dense_limit, madupite);
   if (!petsc_files.empty()) {
     const Status committed = petsc_session.CommitVectors(petsc_files, written.ok());
     if (written.ok()) written = committed;
@@ -267,7 +298,7 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
 Status WriteVerifyOutputs(const VerifyRequest& request, const FiniteMdp& mdp, const VerifyResult& result,
                           const RowMatrix& policy, const std::string& json_path, const std::string& write_mdp,
                           const std::string& write_policy, bool quiet, bool with_aux, int aux_delay,
-                          std::int64_t aux_dense_limit) {
+                          std::int64_t aux_dense_limit, const MadupiteExport& madupite) {
   const AugmentedSpace& space = request.space();
   AuxDelayResult aux;
   if (with_aux) BPQL_RETURN_IF_ERROR(RunAuxDelay(request, result, aux_delay, aux_dense_limit, &aux));
@@ -285,6 +316,18 @@ Status WriteVerifyOutputs(const VerifyRequest& request, const FiniteMdp& mdp, co
     BPQL_RETURN_IF_ERROR(outputs.Stage(write_mdp, MdpToJson(mdp).dump(1) + "\n"));
   if (!write_policy.empty())
     BPQL_RETURN_IF_ERROR(StagePolicyFile(&outputs, write_policy, space, policy));
+  if (!madupite.dir.empty()) {
+    const std::filesystem::path dir(madupite.dir);
+    BPQL_RETURN_IF_ERROR(StageMadupiteFiles(&outputs, (dir / "P.bin").string(), (dir / "g.bin").string(), mdp, space,
+                                            MadupiteMode::kMaxReward, madupite.int_bits,
+                                            request.options().memory_limit_bytes));
+    // A PETSc options file (madupite's mandatory options), for `-options_file DIR/madupite.options`.
+    BPQL_RETURN_IF_ERROR(outputs.Stage(
+        (dir / "madupite.options").string(),
+        fmt::format("# bpql verify --export-madupite: the augmented MDP of delay {} ({} states, {} actions)\n"
+                    "-mode MAXREWARD\n-discount_factor {:.17g}\n",
+                    space.delay(), space.size(), space.num_actions(), mdp.discount)));
+  }
   BPQL_RETURN_IF_ERROR(outputs.Commit());
   if (!quiet) std::fputs(VerifyReport(mdp, result).c_str(), stdout);
   if (!quiet && with_aux) std::fputs(AuxDelayReport(aux, result.gamma).c_str(), stdout);

@@ -6,6 +6,8 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cstring>
+#include <limits>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -416,6 +418,112 @@ TEST_F(CliTest, BothEnginesWriteTheSameDocument) {
   EXPECT_NEAR(docs[0]["residual_w_norm"].get<double>(), docs[1]["residual_w_norm"].get<double>(), tol);
   EXPECT_NEAR(docs[0]["contraction"]["spectral_radius"].get<double>(),
               docs[1]["contraction"]["spectral_radius"].get<double>(), testing::Tolerance(1e-8));
+}
+
+// madupite's two PETSc binary files (docs/madupite.md): bpql verify --export-madupite writes
+// them, and --madupite-prob/--madupite-cost read them back as the same MDP (the JSON result is
+// the one of the bpql-mdp/1 file, bit for bit in its values).
+TEST_F(CliTest, MadupiteFilesRoundTripThroughTheCli) {
+  const std::string mdp = Write("good.json", kGoodMdp);
+  const fs::path dir = dir_ / "madupite";
+  fs::create_directories(dir);
+  RunResult r = Run(fmt::format("verify --mdp {} --delay 0 --export-madupite {} --quiet", mdp, dir.string()));
+  ASSERT_EQ(r.exit_status, 0) << r.err;
+  EXPECT_EQ(fs::file_size(dir / "P.bin"), 16u + 4 * 4 + 6 * 12);  // 32-bit: header, 4 rows, 6 entries
+  EXPECT_EQ(fs::file_size(dir / "g.bin"), 16u + 2 * 4 + 4 * 12);
+  const std::string options = ReadAll(dir / "madupite.options");
+  EXPECT_NE(options.find("\n-mode MAXREWARD\n"), std::string::npos) << options;
+  EXPECT_NE(options.find("\n-discount_factor 0.9"), std::string::npos) << options;
+  const std::string files =
+      fmt::format("--madupite-prob {} --madupite-cost {}", (dir / "P.bin").string(), (dir / "g.bin").string());
+  const std::string a = (dir_ / "a.json").string(), b = (dir_ / "b.json").string();
+  r = Run(fmt::format("verify {} --madupite-mode maxreward --discount 0.9 --delay 2 --policy uniform --json {} --quiet",
+                      files, a));
+  ASSERT_EQ(r.exit_status, 0) << r.err;
+  r = Run(fmt::format("verify --mdp {} --delay 2 --policy uniform --json {} --quiet", mdp, b));
+  ASSERT_EQ(r.exit_status, 0) << r.err;
+  const json ja = json::parse(ReadAll(a)), jb = json::parse(ReadAll(b));
+  for (const char* key : {"augmented_values", "augmented_q", "stationary", "beta_values"}) {
+    if (jb.contains(key)) {
+      EXPECT_EQ(ja.at(key), jb.at(key)) << key;
+    }
+  }
+  EXPECT_EQ(ja.at("augmented_values"), jb.at("augmented_values"));
+  // --delay 1 exports the augmented MDP: j = n·m = 4 states, j·m = 8 rows of P̄.
+  r = Run(fmt::format("verify --mdp {} --delay 1 --export-madupite {} --export-madupite-int 64 --quiet", mdp,
+                      dir.string()));
+  ASSERT_EQ(r.exit_status, 0) << r.err;
+  EXPECT_EQ(fs::file_size(dir / "g.bin"), 32u + 4 * 8 + 8 * 16);
+  r = Run(fmt::format("verify {} --madupite-mode mincost --delay 0 --json {} --quiet", files, a));
+  EXPECT_EQ(r.exit_status, 0) << r.err;
+  EXPECT_EQ(json::parse(ReadAll(a)).at("num_states"), 4);
+}
+
+TEST_F(CliTest, BadMadupiteInputIsRejectedWithOneLineAndStatus2) {
+  const std::string mdp = Write("good.json", kGoodMdp);
+  const fs::path dir = dir_ / "madupite";
+  fs::create_directories(dir);
+  ASSERT_EQ(Run(fmt::format("verify --mdp {} --delay 0 --export-madupite {} --quiet", mdp, dir.string())).exit_status, 0);
+  const std::string good = ReadAll(dir / "P.bin"), cost = (dir / "g.bin").string();
+  // 32-bit layout: header 16 bytes, 4 row counts, 6 column indices, 6 values.
+  const std::size_t counts = 16, columns = 32, values = 56;
+  auto put32 = [](std::string bytes, std::size_t at, std::uint32_t v) {
+    for (int k = 0; k < 4; ++k) bytes[at + k] = static_cast<char>(v >> (8 * (3 - k)));
+    return bytes;
+  };
+  auto put_double = [](std::string bytes, std::size_t at, double v) {
+    std::uint64_t u;
+    std::memcpy(&u, &v, 8);
+    for (int k = 0; k < 8; ++k) bytes[at + k] = static_cast<char>(u >> (8 * (7 - k)));
+    return bytes;
+  };
+  struct Case {
+    const char* name;
+    std::string bytes;  // the P file; empty: the good one
+    std::string options;
+    std::string expect;
+  };
+  const std::string modes = "--madupite-mode maxreward";
+  const std::vector<Case> cases = {
+      {"truncated", good.substr(0, good.size() - 8), modes, "bad.bin: 96 bytes, but the header"},
+      {"class id", put32(good, 0, 42), modes, "bad.bin: class id"},
+      {"negative count", put32(good, counts, static_cast<std::uint32_t>(-2)), modes, "bad.bin: row 0: entry count -2"},
+      {"column range", put32(good, columns + 4, 7), modes, "bad.bin: row 0, entry 1: column 7 is out of range 0..1"},
+      {"non-finite", put_double(good, values + 8, std::numeric_limits<double>::infinity()), modes, "bad.bin: row 0, column 1"},
+      {"not stochastic", put_double(good, values, 0.25), modes, "bad.bin: row 0 (s = 0, a = 0): probabilities sum to"},
+      {"no mode", "", "", "--madupite-mode: needed"},
+      {"bad mode", "", "--madupite-mode max", "--madupite-mode: 'max' is not maxreward or mincost"},
+      {"gamma", "", modes + " --discount 1.5", "--discount"},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.name);
+    const std::string p = Write("bad.bin", c.bytes.empty() ? good : c.bytes);
+    const std::string out = (dir_ / "never.json").string();
+    for (const char* command : {"verify", "learn", "sweep"}) {
+      SCOPED_TRACE(command);
+      const std::string json_option = std::string(command) == "sweep" ? "" : "--json " + out;  // sweep has none
+      const RunResult r = Run(fmt::format("{} --madupite-prob {} --madupite-cost {} {} {}", command, p, cost,
+                                          c.options, json_option));
+      EXPECT_EQ(r.exit_status, 2) << r.err;
+      EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+      EXPECT_NE(r.err.find(c.expect), std::string::npos) << r.err;
+      EXPECT_FALSE(fs::exists(out));
+    }
+  }
+  const std::vector<std::pair<std::string, std::string>> refusals = {
+      {"verify --madupite-prob " + cost + " " + modes, "--madupite-cost: needed"},
+      {"verify --toy ring " + modes, "--madupite-mode: only used with"},
+      {"verify --toy ring --madupite-prob " + cost + " --madupite-cost " + cost + " " + modes, "at most one"},
+      {"verify --export-madupite " + (dir_ / "absent").string(), "--export-madupite: "},
+      {"verify --export-madupite " + dir.string() + " --export-madupite-int 16", "--export-madupite-int: 16"},
+  };
+  for (const auto& [args, expect] : refusals) {
+    SCOPED_TRACE(args);
+    const RunResult r = Run(args);
+    EXPECT_EQ(r.exit_status, 2) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_NE(r.err.find(expect), std::string::npos) << r.err;
+  }
 }
 
 }  // namespace
