@@ -219,6 +219,13 @@ class VerifyResult:
     ``num_states``, ``num_actions``, ``augmented_states``, ``irreducible``, ``weights``
     (the weights' source), ``engine``, ``threads``; ``contraction`` is a dict (``gamma``,
     ``modulus``, ``spectral_radius``, ...). ``to_dict()`` is exactly the JSON document.
+    ``aux``: with ``verify(..., aux_delay=n)``, the auxiliary-delay objects of
+    ``bpql verify --aux-delay n`` (docs/aux-delay.md) as a dict: ``aux_delay``,
+    ``augmented_states`` (j_n), the arrays ``values`` (V_n, j_n), ``values_iterated``,
+    ``q_projected`` and ``q_sampled`` (j_n, m; NaN where undefined), ``q_sampled_weight``, and
+    ``residual_w_norm``, ``projection_w_error``, ``q_residual_w_norm``, ``gram_rank``; the
+    document's ``aux_delay`` object (with the contraction numbers) is ``to_dict()["aux_delay"]``.
+    None without ``aux_delay``.
     """
 
     def __init__(self, core):
@@ -227,6 +234,7 @@ class VerifyResult:
             setattr(self, key, value)
         for key, value in core._scalars.items():
             setattr(self, key, value)
+        self.aux = core._aux
         self._dict = None
 
     def to_dict(self):
@@ -254,7 +262,7 @@ class VerifyResult:
 
 
 def verify(mdp, delay, policy="uniform", alpha=0.0, weights="stationary", engine="auto", memory_limit=None,
-           threads=None):
+           threads=None, aux_delay=None, aux_dense_limit=2000):
     """Every exact quantity of the constant-delay MDP (mdp, delay) under an augmented policy.
 
     mdp: an ``Mdp``. delay: d >= 0 (the observation delay; d = 0 is the plain MDP).
@@ -268,6 +276,11 @@ def verify(mdp, delay, policy="uniform", alpha=0.0, weights="stationary", engine
         default: the machine's available memory. A refusal raises ``MemoryError`` with the
         estimate, before anything is allocated.
     threads: threads of the matrix-free engine (default: the library's choice).
+    aux_delay: n with 0 <= n <= delay to also compute the auxiliary-delay objects of
+        ``bpql verify --aux-delay n`` (a critic on the n-delayed augmented state; explicit
+        engine only): the result's ``aux`` and the document's ``aux_delay`` object. n = 0 gives
+        the beta values, n = delay the augmented values. aux_dense_limit: the largest j_n for
+        which its (dense) contraction numbers are computed (``--aux-dense-limit``).
 
     Returns a ``VerifyResult``. Bad input raises ``ValueError`` naming the entry. The GIL is
     released while the library computes.
@@ -281,6 +294,13 @@ def verify(mdp, delay, policy="uniform", alpha=0.0, weights="stationary", engine
     args.alpha = float(alpha)
     args.engine = str(engine)
     args.memory_limit_bytes = _byte_count(memory_limit)
+    if aux_delay is not None:
+        if isinstance(aux_delay, bool) or int(aux_delay) != aux_delay:
+            raise ValueError(f"aux_delay: {aux_delay!r} is not an integer")
+        if not 0 <= int(aux_delay) <= args.delay:
+            raise ValueError(f"aux_delay: {aux_delay} is not in 0..{args.delay} (0 <= n <= delay)")
+        args.aux_delay = int(aux_delay)
+        args.aux_dense_limit = int(aux_dense_limit)
     if threads is not None:
         if int(threads) < 1:
             raise ValueError(f"threads: {threads} is not a positive count")

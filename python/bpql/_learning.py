@@ -14,7 +14,9 @@ class LearnResult:
     ``bpql learn --json`` writes it (``to_dict()`` gives it too); ``policy``: the final
     augmented policy, shape (j, m), in the contract's index order; ``beta_q`` (bpql: the
     learned Q_beta, (n, m), NaN where never visited) and ``visits`` (its update counts);
-    ``augmented_q`` (augmented learner: its (j, m) table); ``curve``: the learning curve as a
+    ``augmented_q`` (augmented learner: its (j, m) table); ``aux_q`` (ad-ql: the learned Q_n,
+    (j_n, m), NaN where never visited), ``aux_visits`` (its update counts) and, in evaluation
+    mode, ``aux_sampled_q`` (the exact sampled n-critic it is compared with); ``curve``: the learning curve as a
     dict of column arrays (with ``curve_points``; the columns of ``bpql learn --curve``), else
     None. ``return_``, ``optimal_return``, ``uniform_return``: the exact returns from the
     CDMDP's first step."""
@@ -25,6 +27,9 @@ class LearnResult:
         self.beta_q = core.get("beta_q")
         self.visits = core.get("visits")
         self.augmented_q = core.get("augmented_q")
+        self.aux_q = core.get("aux_q")
+        self.aux_visits = core.get("aux_visits")
+        self.aux_sampled_q = core.get("aux_sampled_q")
         self.curve = None
         if core["curve_csv"]:
             text = core["curve_csv"]
@@ -48,13 +53,13 @@ class LearnResult:
 def learn(mdp, delay=2, algo="bpql", policy=None, steps=200000, seed=0, *, action_delay=0, alpha=0.05,
           auto_alpha=False, target_entropy=None, alpha_rate=1e-3, step_scale=1.0, step_offset=10.0,
           step_exponent=0.85, policy_rate=0.05, horizon=0, filler="uniform", counted_model=False, exploration=0.0,
-          curve_points=0):
+          curve_points=0, aux_delay=0):
     """Runs a tabular learner in the CDMDP simulator, as ``bpql learn`` does, and compares it
     with the exact answers; returns a ``LearnResult``.
 
     ``mdp``: a ``bpql.Mdp``; ``delay``: the observation delay (``--delay``), ``action_delay``
     the action delay; the total delay d is their sum. ``algo``: ``bpql``, ``augmented``,
-    ``normal`` or ``model-based``. ``policy``: None to learn a policy (control), or a fixed
+    ``normal``, ``model-based`` or ``ad-ql``. ``policy``: None to learn a policy (control), or a fixed
     policy to evaluate (evaluation mode, bpql and augmented): ``"uniform"``,
     ``"softmax:SEED:TEMP"`` or an array (j, m) over the total delay. ``seed`` seeds the
     learner (and the simulator with seed + 1). The other arguments are ``bpql learn``'s
@@ -63,7 +68,8 @@ def learn(mdp, delay=2, algo="bpql", policy=None, steps=200000, seed=0, *, actio
     sizes ``step_scale * (step_offset / (step_offset + N)) ** step_exponent``, bpql's
     ``policy_rate``, the episode ``horizon`` (0: one stream), the ``filler`` actions
     (``"uniform"`` or an index), ``counted_model`` (model-based), ``exploration``.
-    ``curve_points``: rows of the learning curve (0: none).
+    ``curve_points``: rows of the learning curve (0: none). ``aux_delay``: ad-ql's auxiliary
+    delay n in 0..d (``bpql learn --algo ad-ql --aux-delay n``; 0 for the other learners).
 
     Errors: ``ValueError`` naming the option; ``MemoryError`` (with the estimate) when the
     exact references would not fit, before anything is allocated; ``RuntimeError`` for a
@@ -89,6 +95,7 @@ def learn(mdp, delay=2, algo="bpql", policy=None, steps=200000, seed=0, *, actio
     args.filler = str(filler)
     args.counted_model = bool(counted_model)
     args.exploration = float(exploration)
+    args.aux_delay = int(aux_delay)
     if isinstance(policy, str):
         from . import uniform_policy, softmax_policy, _SOFTMAX  # the same specs as verify's
         total = int(delay) + int(action_delay)

@@ -15,6 +15,7 @@
 #include <cmath>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -28,6 +29,7 @@
 #include "bpql/support/file_io.hpp"
 #include "bpql/support/memory.hpp"
 #include "bpql/support/parallel.hpp"
+#include "bpql/verify/aux_delay_verify.hpp"
 #include "bpql/verify/verify.hpp"
 #include "bpql/verify/verify_request.hpp"
 #include "errors.hpp"
@@ -80,10 +82,19 @@ py::object JsonToPython(const nlohmann::json& value) {
 }
 
 /// A `verify` result together with the MDP it was computed for (the JSON document needs it).
+/// With `aux_delay` given, also the auxiliary-delay objects of `bpql verify --aux-delay n`.
 struct PyVerifyResult {
   FiniteMdp mdp;
   VerifyResult result;
+  std::optional<AuxDelayResult> aux;
 };
+
+/// The document: bpql-verify/1, with the `aux_delay` object of --aux-delay when computed.
+nlohmann::json ResultDocument(const PyVerifyResult& self) {
+  nlohmann::json doc = VerifyResultToJson(self.mdp, self.result);
+  if (self.aux) doc["aux_delay"] = AuxDelayJson(*self.aux);
+  return doc;
+}
 
 /// Copies a (m, n, n) dense array or m CSR triples into the MDP's sparse transitions; exact
 /// zeros are not stored. Sizes are checked before anything is allocated from them.
@@ -187,6 +198,8 @@ struct VerifyArguments {
   std::string engine = "auto";
   std::uint64_t memory_limit_bytes = 0;
   int threads = 0;  // 0: the library's default
+  int aux_delay = -1;  // --aux-delay n (0 <= n <= delay); -1: not computed
+  std::int64_t aux_dense_limit = 2000;  // --aux-dense-limit
 };
 
 py::object Verify(const FiniteMdp& mdp, const VerifyArguments& args, const py::object& policy_array,
@@ -211,6 +224,9 @@ py::object Verify(const FiniteMdp& mdp, const VerifyArguments& args, const py::o
   VerifyRequest request;
   ThrowIfError(VerifyRequest::Create(std::move(options), &request));
   ThrowIfError(request.SetMdp(owner->mdp));
+  // --aux-delay: refused before any work, as the CLI refuses it (the range 0..delay, the
+  // explicit engine only, the memory estimate of both together).
+  if (args.aux_delay != -1) ThrowIfError(CheckAuxDelayRequest(request, args.aux_delay, args.aux_dense_limit));
   const AugmentedSpace& space = request.space();
   RowMatrix policy;
   if (args.policy_name == "uniform") {
@@ -247,6 +263,10 @@ py::object Verify(const FiniteMdp& mdp, const VerifyArguments& args, const py::o
     const int previous = ParallelThreads();
     if (args.threads > 0) SetParallelThreads(args.threads);
     status = RunVerify(request, &owner->result);
+    if (status.ok() && args.aux_delay != -1) {
+      owner->aux.emplace();
+      status = RunAuxDelay(request, owner->result, args.aux_delay, args.aux_dense_limit, &*owner->aux);
+    }
     if (args.threads > 0) SetParallelThreads(previous);
   }
   ThrowIfError(status);
@@ -342,7 +362,9 @@ void BindExact(py::module_& m) {
       .def_readwrite("weights_name", &VerifyArguments::weights_name)
       .def_readwrite("engine", &VerifyArguments::engine)
       .def_readwrite("memory_limit_bytes", &VerifyArguments::memory_limit_bytes)
-      .def_readwrite("threads", &VerifyArguments::threads);
+      .def_readwrite("threads", &VerifyArguments::threads)
+      .def_readwrite("aux_delay", &VerifyArguments::aux_delay)
+      .def_readwrite("aux_dense_limit", &VerifyArguments::aux_dense_limit);
   m.def("_verify", &Verify, py::arg("mdp"), py::arg("args"), py::arg("policy"), py::arg("weights"));
   py::class_<PyVerifyResult>(m, "_VerifyResult")
       .def_property_readonly("_vectors", [](py::object self) {
@@ -378,11 +400,43 @@ void BindExact(py::module_& m) {
         d["seconds"] = r.seconds_total;
         return d;
       })
-      .def("to_dict", [](const PyVerifyResult& self) { return JsonToPython(VerifyResultToJson(self.mdp, self.result)); })
-      .def("write_json", [](const PyVerifyResult& self, const std::string& path) {
-        ThrowIfError(WriteVerifyResultFile(path, self.mdp, self.result));
+      // The auxiliary-delay objects (None without aux_delay): the arrays as views, the
+      // numbers as in the document's `aux_delay` object.
+      .def_property_readonly("_aux", [](py::object self) -> py::object {
+        const PyVerifyResult& r = self.cast<const PyVerifyResult&>();
+        if (!r.aux) return py::none();
+        const AuxDelayResult& a = *r.aux;
+        py::dict d;
+        d["aux_delay"] = a.aux_delay;
+        d["augmented_states"] = a.aux_space.size();
+        d["values"] = VectorView(a.values.direct, self);
+        d["values_iterated"] = VectorView(a.values.iterated, self);
+        d["q_projected"] = ColMatrixView(a.q_projected.direct, self);
+        d["q_sampled"] = ColMatrixView(a.q_sampled.q, self);
+        d["q_sampled_weight"] = ColMatrixView(a.q_sampled.weight, self);
+        d["residual_w_norm"] = a.residual_w_norm;
+        d["projection_w_error"] = a.projection_w_error;
+        d["q_residual_w_norm"] = a.q_residual_w_norm;
+        d["gram_rank"] = a.gram_rank;
+        return d;
       })
-      .def("report", [](const PyVerifyResult& self) { return VerifyReport(self.mdp, self.result); });
+      .def("to_dict", [](const PyVerifyResult& self) { return JsonToPython(ResultDocument(self)); })
+      .def("write_json", [](const PyVerifyResult& self, const std::string& path) {
+        if (!self.aux) {
+          ThrowIfError(WriteVerifyResultFile(path, self.mdp, self.result));
+          return;
+        }
+        // As `bpql verify --aux-delay n --json`: the document with its `aux_delay` object.
+        StagedOutputs outputs;
+        ThrowIfError(StageVerifyResult(&outputs, path, self.mdp, self.result,
+                                       nlohmann::json{{"aux_delay", AuxDelayJson(*self.aux)}}));
+        ThrowIfError(outputs.Commit());
+      })
+      .def("report", [](const PyVerifyResult& self) {
+        std::string text = VerifyReport(self.mdp, self.result);
+        if (self.aux) text += AuxDelayReport(*self.aux, self.result.gamma);
+        return text;
+      });
 
   // The operators of one (MDP, delay, policy) as matvecs; Python wraps them in LinearOperators.
   struct PyOperators {

@@ -73,6 +73,13 @@ py::dict Learn(const FiniteMdp& mdp, const LearnArguments& args, const py::objec
     out["visits"] = Eigen::MatrixXd(b->visits().cast<double>());
   }
   if (const auto* a = dynamic_cast<const AugmentedLearner*>(result.learner.get())) out["augmented_q"] = a->augmented_q();
+  // ad-ql (`bpql learn --algo ad-ql --aux-delay n`): the learned Q_n, its visits and, in
+  // evaluation mode, the exact sampled n-critic it is compared with.
+  if (const auto* a = dynamic_cast<const AuxDelayLearner*>(result.learner.get())) {
+    out["aux_q"] = result.aux_q;
+    out["aux_visits"] = Eigen::MatrixXd(a->visits().cast<double>());
+    if (options.learner.evaluation_mode) out["aux_sampled_q"] = result.aux_sampled.q;
+  }
   return out;
 }
 
@@ -126,6 +133,9 @@ void BindLearn(py::module_& m) {
       .def_property(
           "counted_model", [](const LearnArguments& a) { return a.settings.counted_model; },
           [](LearnArguments& a, bool v) { a.settings.counted_model = v; })
+      .def_property(
+          "aux_delay", [](const LearnArguments& a) { return a.settings.aux_delay; },
+          [](LearnArguments& a, int v) { a.settings.aux_delay = v; })
       .def_property(
           "exploration", [](const LearnArguments& a) { return a.settings.exploration; },
           [](LearnArguments& a, double v) { a.settings.exploration = v; });
