@@ -103,7 +103,8 @@ Status Sweep(const std::vector<std::string>& argv) {
   po::variables_map vm;
   BPQL_RETURN_IF_ERROR(ParseArguments("sweep", desc, argv, &vm));
   if (!help && vm.count("aux-table")) {
-    for (const char* unused : {"mdp", "garnet", "concentration", "toy", "max-delay", "algos", "delay-kind"})
+    for (const char* unused : {"mdp", "madupite-prob", "madupite-cost", "madupite-mode", "garnet", "concentration", "toy",
+                               "max-delay", "algos", "delay-kind"})
       if (vm.count(unused) && !vm[unused].defaulted())
         return Status::InvalidArgument(fmt::format("--{}: not used with --aux-table", unused));
     aux_table.seeds = seeds;
