@@ -210,6 +210,9 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
     if (madupite.dir.empty() || !std::filesystem::is_directory(madupite.dir, error) ||
         ::access(madupite.dir.c_str(), W_OK) != 0)
       return Status::InvalidArgument(fmt::format("--export-madupite: '{}' is not a writable directory", madupite.dir));
+    for (const char* name : {"P.bin", "g.bin", "madupite.options"})
+      BPQL_RETURN_IF_ERROR(
+          CheckWritableOutput((std::filesystem::path(madupite.dir) / name).string(), "--export-madupite"));
   }
   if (madupite_bits != 32 && madupite_bits != 64)
     return Status::InvalidArgument(fmt::format("--export-madupite-int: {} is not 32 or 64", madupite_bits));
@@ -249,7 +252,11 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
   if (with_aux) BPQL_RETURN_IF_ERROR(CheckAuxDelayRequest(request, aux_delay, aux_dense_limit));
   const AugmentedSpace& space = request.space();
   if (!madupite.dir.empty()) {
-    BPQL_RETURN_IF_ERROR(EstimateMadupiteExport(mdp, space, madupite.int_bits).Check(request.options().memory_limit_bytes));
+    // The export is written while the result is alive: both estimates together.
+    MemoryEstimate both = EstimateMadupiteExport(mdp, space, madupite.int_bits);
+    both.bytes = SaturatedBytes(static_cast<double>(both.bytes) + static_cast<double>(request.memory().bytes));
+    both.breakdown = request.memory().breakdown + "; then " + both.breakdown;
+    BPQL_RETURN_IF_ERROR(both.Check(request.options().memory_limit_bytes));
     if (madupite.int_bits == PetscIntBits::k32 && space.size() * mdp.num_actions > 2147483647)
       return Status::InvalidArgument(fmt::format(
           "--export-madupite: {} x {} augmented (s, a) rows do not fit 32-bit PetscInt: give --export-madupite-int 64",

@@ -459,6 +459,32 @@ TEST_F(CliTest, MadupiteFilesRoundTripThroughTheCli) {
   EXPECT_EQ(json::parse(ReadAll(a)).at("num_states"), 4);
 }
 
+// The export is one of the run's outputs: all of them appear, or none does. A g.bin that
+// cannot be replaced (a folder is in its place) is refused before the run, leaving no P.bin,
+// options file or JSON behind; so is an export over the memory limit.
+TEST_F(CliTest, MadupiteExportIsAllOrNothingWithTheOtherOutputs) {
+  const fs::path dir = dir_ / "madupite";
+  fs::create_directories(dir / "g.bin");
+  const std::string out = (dir_ / "v.json").string();
+  RunResult r = Run(fmt::format("verify --toy ring --delay 1 --export-madupite {} --json {} --quiet", dir.string(), out));
+  EXPECT_EQ(r.exit_status, 2) << r.err;
+  EXPECT_NE(r.err.find("g.bin"), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_FALSE(fs::exists(dir / "P.bin"));
+  EXPECT_FALSE(fs::exists(dir / "madupite.options"));
+  EXPECT_TRUE(fs::is_directory(dir / "g.bin"));
+  fs::remove(dir / "g.bin");
+  // j = 17496: the run alone needs about 3.6 MiB, with the export (B, R-bar, the files) 7.1 MiB.
+  const std::string big = "verify --garnet 8,3,2 --delay 7 --engine matrix-free --memory-limit 5M --quiet";
+  EXPECT_EQ(Run(big).exit_status, 0);
+  r = Run(fmt::format("{} --export-madupite {} --json {}", big, dir.string(), out));
+  EXPECT_EQ(r.exit_status, 2) << r.err;
+  EXPECT_NE(r.err.find("then exporting the augmented MDP for madupite"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_TRUE(fs::is_empty(dir));
+}
+
 TEST_F(CliTest, BadMadupiteInputIsRejectedWithOneLineAndStatus2) {
   const std::string mdp = Write("good.json", kGoodMdp);
   const fs::path dir = dir_ / "madupite";
