@@ -103,7 +103,8 @@ Status Sweep(const std::vector<std::string>& argv) {
   po::variables_map vm;
   BPQL_RETURN_IF_ERROR(ParseArguments("sweep", desc, argv, &vm));
   if (!help && vm.count("aux-table")) {
-    for (const char* unused : {"mdp", "garnet", "concentration", "toy", "max-delay", "algos", "delay-kind"})
+    for (const char* unused : {"mdp", "madupite-prob", "madupite-cost", "madupite-mode", "garnet", "concentration", "toy",
+                               "max-delay", "algos", "delay-kind"})
       if (vm.count(unused) && !vm[unused].defaulted())
         return Status::InvalidArgument(fmt::format("--{}: not used with --aux-table", unused));
     aux_table.seeds = seeds;
@@ -151,7 +152,7 @@ Status Sweep(const std::vector<std::string>& argv) {
     BPQL_RETURN_IF_ERROR(CheckWritableOutput(plot_path, "--plot"));
   }
   problem.discount_given = vm.count("discount") > 0;
-  if (problem.mdp_file.empty() && problem.garnet.empty() && problem.toy.empty()) problem.toy = "ring";
+  if (!HasProblemSource(problem)) problem.toy = "ring";
   FiniteMdp mdp;
   BPQL_RETURN_IF_ERROR(LoadProblemMdp(problem, &mdp));
   LearnerOptions base;
