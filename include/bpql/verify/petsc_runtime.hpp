@@ -25,8 +25,9 @@ void StopPetscRuntime();
 int PetscRank();
 int PetscRanks();
 /// The rows [first, last) of `size` that this rank owns in PETSc's default split
-/// (PetscSplitOwnership: the petsc engine's layout of the augmented states); [0, size) when
-/// the runtime is not started.
+/// (PetscSplitOwnership): the contract-ordered rows of the augmented states at the petsc
+/// engine's edges (the policy rows it is given, the split results it returns; inside it the
+/// same split of its own layout order); [0, size) when the runtime is not started.
 void PetscOwnedRange(std::int64_t size, std::int64_t* first, std::int64_t* last);
 
 struct VerifyResult;

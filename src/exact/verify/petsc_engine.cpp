@@ -1,14 +1,22 @@
 // The petsc engine of `bpql verify` (docs/distributed.md): the matrix-free engine's algorithm
 // with the augmented states split across MPI ranks.
 //
-//  * Layout: PETSc's default split of the j augmented states into contiguous index ranges
-//    (PetscSplitOwnership); the MDP, the n x n matrices and the n-vectors are replicated. Each
-//    rank builds only its own rows: belief rows b(s̄) = e_s P_{a_1}..P_{a_d} by prefix products
-//    over its range, its rows of R̄, H, R̄soft, V̄, Q̄.
-//  * P̄_π and P̄_πᵀ are one MATSHELL (MatMult, MatMultTranspose). Row s̄ = (s, w) of P̄_π reads
-//    the m contiguous entries (s', next(w, ·)) for each s' with P_{a_1}(s, s') > 0: one
-//    VecScatter brings exactly those entries (in blocks of m) into a local ghost array; the
-//    transpose adds into the ghost array and scatters it back in reverse (ADD_VALUES).
+//  * Layout: the augmented states in the layout order (PetscLayoutIndex: digits a_d, ..., a_1,
+//    s, the newest action most significant, s fastest) split into PETSc's default contiguous
+//    ranges (PetscSplitOwnership, the same split as the contract's order at the edges); the
+//    MDP, the n x n matrices and the n-vectors are replicated. Each rank builds only its own
+//    rows: belief rows, P_{a_1} M per group g = p div n m (its digits a_2..a_d) with the
+//    group products M = P_{a_2}..P_{a_d} kept along one path of the tree (ForEachGroupProduct),
+//    its rows of R̄, H, R̄soft, V̄, Q̄.
+//  * P̄_π and P̄_πᵀ are one MATSHELL (MatMult, MatMultTranspose). Row (s, a_1, g) of P̄_π reads
+//    the entries s' + n g + a' j/m (each s' with P_{a_1}(s, s') > 0, every a'): for a range of
+//    the layout, m ranges of about 1/m its length, partly local. The n-blocks not held whole
+//    come in one VecScatter into a local ghost array; the transpose adds into the local rows
+//    and the ghost array and scatters the ghost array back in reverse (ADD_VALUES).
+//  * The edges are in the contract's order: the policy rows the CLI builds (a contract range)
+//    and the results (ρ, the weights, V̄, Q̄) are permuted by one VecScatter each (PermuteRows,
+//    this rank's rows only), so the document, --petsc-out and the report see the contract's
+//    rows lo..hi - 1 on each rank.
 //  * B v and Bᵀx: local rows times v; Bᵀx is a local sum then one MPI_Allreduce of n (or n x k)
 //    numbers. The Gram blocks G_a = BᵀD_aB reduce with one MPI_Allreduce of m n² numbers.
 //  * The stationary law, V̄ and the projected beta Q are KSP solves on shell operators
@@ -30,6 +38,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <functional>
 #include <limits>
 #include <memory>
@@ -60,55 +69,30 @@ void DefaultRange(std::int64_t size, int rank, int ranks, std::int64_t* first, s
   *last = *first + base + (rank < extra ? 1 : 0);
 }
 
-// Calls visit(first_index, rows, count) for consecutive blocks of the belief rows of the
-// indices [first, last) of `space`, in index order. The prefix products e_s P_{a_1}..P_{a_k}
-// are kept per level and recomputed from the first action that changes, O(n b) per row.
-template <typename Visit>
-void ForEachLocalBelief(const FiniteMdp& mdp, const AugmentedSpace& space, std::int64_t first, std::int64_t last,
-                        Visit&& visit) {
-  const int n = space.num_states(), m = space.num_actions(), d = space.delay();
-  const std::int64_t windows = space.num_windows();
-  constexpr int kBlock = 256;
-  RowMatrix rows(kBlock, n);
-  std::vector<Eigen::VectorXd> prefix(d + 1, Eigen::VectorXd::Zero(n));
-  std::vector<int> actions(d, -1), next(d, 0);
-  int state = -1, count = 0;
-  std::int64_t block_first = first;
-  for (std::int64_t i = first; i < last; ++i) {
-    const int s = static_cast<int>(i / windows);
-    std::int64_t w = i % windows;
-    for (int k = d - 1; k >= 0; --k) {
-      next[k] = static_cast<int>(w % m);
-      w /= m;
-    }
-    int level = 0;  // prefix[level] is still valid
-    if (s != state) {
-      prefix[0].setZero();
-      prefix[0][s] = 1.0;
-      state = s;
-    } else {
-      while (level < d && actions[level] == next[level]) ++level;
-    }
-    for (int k = level; k < d; ++k) {
-      actions[k] = next[k];
-      const SparseRowMatrix& p = mdp.P(next[k]);
-      Eigen::VectorXd& out = prefix[k + 1];
-      out.setZero();
-      const Eigen::VectorXd& in = prefix[k];
-      for (int r = 0; r < n; ++r) {
-        const double x = in[r];
-        if (x == 0.0) continue;
-        for (SparseRowMatrix::InnerIterator it(p, r); it; ++it) out[it.col()] += x * it.value();
-      }
-    }
-    rows.row(count++) = prefix[d].transpose();
-    if (count == kBlock) {
-      visit(block_first, rows, count);
-      block_first = i + 1;
-      count = 0;
-    }
+// The d base-m digits of x in reverse order.
+std::int64_t ReverseDigits(std::int64_t x, int m, int d) {
+  std::int64_t r = 0;
+  for (int k = 0; k < d; ++k) {
+    r = r * m + x % m;
+    x /= m;
   }
-  if (count > 0) visit(block_first, rows, count);
+  return r;
+}
+
+// visit(a', g, r, whole) for each n-block r = g + a' m^(d-1) that the rows [first, last) of the
+// layout read (every local group g = p div n m, every action a'), a' outer and g inner (r
+// increasing); whole: [first, last) holds the block whole.
+template <typename Visit>
+void ForEachNeededBlock(const AugmentedSpace& space, std::int64_t first, std::int64_t last, Visit&& visit) {
+  if (last <= first) return;
+  const std::int64_t n = space.num_states(), m = space.num_actions();
+  const std::int64_t lead = space.num_windows() / m, group = n * m;
+  const std::int64_t g_first = first / group, g_last = (last - 1) / group;
+  for (int a = 0; a < m; ++a)
+    for (std::int64_t g = g_first; g <= g_last; ++g) {
+      const std::int64_t r = g + a * lead;
+      visit(a, g, r, r * n >= first && (r + 1) * n <= last);
+    }
 }
 
 // A PETSc Vec over Eigen storage (the local part of a distributed vector), destroyed with it.
@@ -199,6 +183,53 @@ Status SolveShell(const char* what, std::int64_t local, std::int64_t global, std
   return status;
 }
 
+// The rows [first, last) of one order from the same rows of the other (both orders split alike:
+// DefaultRange): to_contract, `to` gets the contract rows first.. of the layout rows in `from`;
+// otherwise the layout rows of the contract rows. `width` numbers a row. VecScatters on block
+// index sets (a row a block), collective, in rounds of at most kPermuteRows rows per rank, so
+// that PETSc's indices and buffers stay bounded beside the two arrays.
+constexpr std::int64_t kPermuteRows = std::int64_t{1} << 18;
+Status PermuteRows(const AugmentedSpace& space, std::int64_t first, std::int64_t last, const double* from, double* to,
+                   int width, bool to_contract) {
+  const std::int64_t rows = last - first, j = space.size();
+  std::int64_t rounds = (rows + kPermuteRows - 1) / kPermuteRows;
+  MPI_Allreduce(MPI_IN_PLACE, &rounds, 1, MPI_INT64_T, MPI_MAX, PETSC_COMM_WORLD);
+  Vec x = nullptr, y = nullptr;
+  PetscErrorCode error = VecCreateMPIWithArray(PETSC_COMM_WORLD, width, static_cast<PetscInt>(rows * width),
+                                               static_cast<PetscInt>(j * width), from, &x);
+  if (error == 0)
+    error = VecCreateMPIWithArray(PETSC_COMM_WORLD, width, static_cast<PetscInt>(rows * width),
+                                  static_cast<PetscInt>(j * width), to, &y);
+  std::vector<PetscInt> source, target;
+  for (std::int64_t round = 0; round < rounds && error == 0; ++round) {
+    const std::int64_t begin = std::min(rows, round * kPermuteRows), end = std::min(rows, begin + kPermuteRows);
+    source.resize(static_cast<std::size_t>(end - begin));
+    target.resize(static_cast<std::size_t>(end - begin));
+    for (std::int64_t i = begin; i < end; ++i) {
+      const std::int64_t t = first + i;
+      source[i - begin] = static_cast<PetscInt>(to_contract ? PetscLayoutIndex(space, t) : PetscContractIndex(space, t));
+      target[i - begin] = static_cast<PetscInt>(t);
+    }
+    IS ix = nullptr, iy = nullptr;
+    VecScatter scatter = nullptr;
+    error = ISCreateBlock(PETSC_COMM_SELF, width, static_cast<PetscInt>(end - begin), source.data(), PETSC_COPY_VALUES,
+                          &ix);
+    if (error == 0)
+      error = ISCreateBlock(PETSC_COMM_SELF, width, static_cast<PetscInt>(end - begin), target.data(),
+                            PETSC_COPY_VALUES, &iy);
+    if (error == 0) error = VecScatterCreate(x, ix, y, iy, &scatter);
+    ISDestroy(&ix);
+    ISDestroy(&iy);
+    if (error == 0) error = VecScatterBegin(scatter, x, y, INSERT_VALUES, SCATTER_FORWARD);
+    if (error == 0) error = VecScatterEnd(scatter, x, y, INSERT_VALUES, SCATTER_FORWARD);
+    VecScatterDestroy(&scatter);
+  }
+  VecDestroy(&x);
+  VecDestroy(&y);
+  BPQL_PETSC_TRY(error);
+  return Status::Ok();
+}
+
 class PetscEngine final : public VerifyEnginePhases {
  public:
   explicit PetscEngine(const VerifyRequest& request)
@@ -216,66 +247,65 @@ class PetscEngine final : public VerifyEnginePhases {
     VecDestroy(&template_);
   }
 
-  // The layout, the ghost blocks this rank's rows read and the scatter that fetches them.
+  // The layout, this rank's policy rows in it, the ghost blocks its rows read and the scatter
+  // that fetches them.
   Status Prepare(VerifyResult*) override {
-    const int m = m_;
-    const std::int64_t windows = space_.num_windows(), blocks = j_ / m;
+    const int n = n_, m = m_;
     BPQL_PETSC_TRY(VecCreateMPI(PETSC_COMM_WORLD, static_cast<PetscInt>(jl_), static_cast<PetscInt>(j_), &template_));
     PetscInt first = 0, last = 0;
     BPQL_PETSC_TRY(VecGetOwnershipRange(template_, &first, &last));
     if (first != lo_ || last != hi_) return Status::NumericalError("--engine petsc: unexpected ownership range");
+    policy_copy_.resize(jl_, m);
     if (policy_whole_) {
-      policy_copy_ = policy_.middleRows(lo_, jl_);
-      policy_local_ = &policy_copy_;
+      for (std::int64_t i = 0; i < jl_; ++i) policy_copy_.row(i) = policy_.row(PetscContractIndex(space_, lo_ + i));
     } else {
-      // The CLI built this rank's rows only (VerifyRequest::SetPolicyRows).
+      // The CLI built this rank's rows in the contract's order (VerifyRequest::SetPolicyRows):
+      // the same split, permuted into the layout.
       if (policy_first_ != lo_ || policy_.rows() != jl_)
         return Status::NumericalError(fmt::format("--engine petsc: the policy rows {}..{} are not this rank's {}..{}",
                                                   policy_first_, policy_first_ + policy_.rows(), lo_, hi_));
-      policy_local_ = &policy_;
+      BPQL_RETURN_IF_ERROR(PermuteRows(space_, lo_, hi_, policy_.data(), policy_copy_.data(), m, false));
     }
-    // Successor blocks (s', next(w, 0..m-1)) start at multiples of m: one int per block.
-    std::vector<std::int32_t> block_slot(static_cast<std::size_t>(blocks), -1);
-    std::int64_t nonzeros = 0;
-    ForEachSuccessorBlock([&](std::int64_t, std::int64_t block, double) {
-      block_slot[block] = 0;
-      ++nonzeros;
-    });
-    // The ghost blocks as block index sets (one index per block of m entries, PETSc's
-    // ISBLOCK) on both sides: PETSc then keeps its scatter's indices per block (m times fewer)
-    // where every rank's range is a whole number of blocks, and per entry otherwise.
+    policy_local_ = &policy_copy_;
+    // Each (local group, action) block: held whole here (its offset in the local rows) or a
+    // ghost block (its offset in the ghost array).
+    group_first_ = jl_ > 0 ? lo_ / (static_cast<std::int64_t>(n) * m) : 0;
     std::vector<PetscInt> ghost_block, ghost_at;
-    std::int32_t slots = 0;
-    for (std::int64_t block = 0; block < blocks; ++block) {
-      if (block_slot[block] < 0) continue;
-      if (slots == std::numeric_limits<std::int32_t>::max())
-        return Status::ResourceExhausted("--engine petsc: too many ghost entries on one rank");
-      ghost_at.push_back(static_cast<PetscInt>(slots));
-      block_slot[block] = slots++;
-      ghost_block.push_back(static_cast<PetscInt>(block));
-    }
-    slot_.reserve(static_cast<std::size_t>(nonzeros));
-    ForEachSuccessorBlock([&](std::int64_t, std::int64_t block, double) { slot_.push_back(block_slot[block]); });
-    std::vector<std::int32_t>().swap(block_slot);
-    ghost_count_ = static_cast<std::int64_t>(ghost_block.size()) * m;
-    // Blocks only when every rank's range is made of whole blocks (decided alike on every
-    // rank: PETSc's scatter must use the same unit everywhere), entries otherwise.
-    const int aligned_here = lo_ % m == 0 && jl_ % m == 0 ? 1 : 0;
+    std::int64_t groups = 0;
+    ForEachNeededBlock(space_, lo_, hi_, [&](int, std::int64_t g, std::int64_t, bool) {
+      groups = std::max(groups, g - group_first_ + 1);
+    });
+    block_at_.assign(static_cast<std::size_t>(groups * m), 0);
+    ForEachNeededBlock(space_, lo_, hi_, [&](int a, std::int64_t g, std::int64_t r, bool whole) {
+      std::int64_t& at = block_at_[(g - group_first_) * m + a];
+      if (whole) {
+        at = -(r * n - lo_) - 1;
+        return;
+      }
+      at = static_cast<std::int64_t>(ghost_block.size()) * n;
+      ghost_at.push_back(static_cast<PetscInt>(ghost_block.size()));
+      ghost_block.push_back(static_cast<PetscInt>(r));
+    });
+    ghost_count_ = static_cast<std::int64_t>(ghost_block.size()) * n;
+    // The ghost blocks as block index sets (one index per block of n entries, PETSc's
+    // ISBLOCK) on both sides where every rank's range is made of whole blocks (decided alike
+    // on every rank: PETSc's scatter must use the same unit everywhere), entries otherwise.
+    const int aligned_here = lo_ % n == 0 && jl_ % n == 0 ? 1 : 0;
     int aligned = 0;
     MPI_Allreduce(&aligned_here, &aligned, 1, MPI_INT, MPI_MIN, PETSC_COMM_WORLD);
     IS from = nullptr, to = nullptr;
     PetscErrorCode made = 0;
     if (aligned == 1) {
-      made = ISCreateBlock(PETSC_COMM_SELF, m, static_cast<PetscInt>(ghost_block.size()), ghost_block.data(),
+      made = ISCreateBlock(PETSC_COMM_SELF, n, static_cast<PetscInt>(ghost_block.size()), ghost_block.data(),
                            PETSC_COPY_VALUES, &from);
       if (made == 0)
-        made = ISCreateBlock(PETSC_COMM_SELF, m, static_cast<PetscInt>(ghost_at.size()), ghost_at.data(),
+        made = ISCreateBlock(PETSC_COMM_SELF, n, static_cast<PetscInt>(ghost_at.size()), ghost_at.data(),
                              PETSC_COPY_VALUES, &to);
     } else {
       std::vector<PetscInt> entries;
       entries.reserve(static_cast<std::size_t>(ghost_count_));
       for (const PetscInt block : ghost_block)
-        for (int a = 0; a < m; ++a) entries.push_back(block * m + a);
+        for (int s = 0; s < n; ++s) entries.push_back(block * n + s);
       made = ISCreateGeneral(PETSC_COMM_SELF, static_cast<PetscInt>(ghost_count_), entries.data(), PETSC_COPY_VALUES,
                              &from);
     }
@@ -291,7 +321,10 @@ class PetscEngine final : public VerifyEnginePhases {
     ISDestroy(&from);
     ISDestroy(&to);
     BPQL_PETSC_TRY(error);
-    (void)windows;
+    block_base_.resize(block_at_.size());
+    if (std::getenv("BPQL_VERIFY_TIMING") != nullptr)
+      fmt::print(stderr, "petsc rank {} of {}: {} local states, {} ghost entries ({:.4f} j)\n", rank_, ranks_, jl_,
+                 ghost_count_, static_cast<double>(ghost_count_) / static_cast<double>(j_));
     return Status::Ok();
   }
 
@@ -345,14 +378,20 @@ class PetscEngine final : public VerifyEnginePhases {
       r->rows_first = lo_;
       switch (options_.weight_kind) {
         case WeightKind::kUniform: r->weights = Eigen::VectorXd::Constant(jl_, 1.0 / j); break;
-        case WeightKind::kFile: r->weights = options_.file_weights.segment(lo_, jl_); break;
+        case WeightKind::kFile:
+          r->weights.resize(jl_);
+          for (std::int64_t i = 0; i < jl_; ++i) r->weights[i] = options_.file_weights[PetscContractIndex(space_, lo_ + i)];
+          break;
         case WeightKind::kStationary: r->weights = rho; break;
       }
       out->distribution = std::move(rho);
       return Status::Ok();
     }
-    // Gathered: every rank keeps the whole law (RunVerify's weights need it).
-    BPQL_RETURN_IF_ERROR(AllGather(rho, 1, &out->distribution));
+    // Gathered: every rank keeps the whole law in the contract's order (RunVerify's weights
+    // need it).
+    Eigen::VectorXd contract(jl_);
+    BPQL_RETURN_IF_ERROR(PermuteRows(space_, lo_, hi_, rho.data(), contract.data(), 1, true));
+    BPQL_RETURN_IF_ERROR(AllGather(contract, 1, &out->distribution));
     rho_local_ = std::move(rho);
     return Status::Ok();
   }
@@ -363,20 +402,19 @@ class PetscEngine final : public VerifyEnginePhases {
       weights_ = &r->weights;
       rho_ = &r->stationary.distribution;
     } else {
-      weights_local_ = r->weights.segment(lo_, jl_);
+      weights_local_.resize(jl_);
+      for (std::int64_t i = 0; i < jl_; ++i) weights_local_[i] = r->weights[PetscContractIndex(space_, lo_ + i)];
       weights_ = &weights_local_;
       rho_ = &rho_local_;
     }
     const Eigen::VectorXd& wl = *weights_;
     const RowMatrix& pi = *policy_local_;
     entropy_local_ = PolicyEntropy(pi);
-    rewards_local_.resize(jl_, m);
     Eigen::MatrixXd parts = Eigen::MatrixXd::Zero(n, n * m);  // [G_0 .. G_{m-1}], lower halves
     RowMatrix scaled;
-    ForEachLocalBelief(mdp_, space_, lo_, hi_, [&](std::int64_t first, const RowMatrix& rows, int count) {
-      const auto b = rows.topRows(count);
+    ForEachLocalBelief(space_.delay(), [&](std::int64_t first, const RowMatrix& rows, int offset, int count) {
+      const auto b = rows.middleRows(offset, count);
       const std::int64_t at = first - lo_;
-      rewards_local_.middleRows(at, count).noalias() = b * mdp_.rewards;
       scaled.resize(count, n);
       for (int a = 0; a < m; ++a) {
         for (int k = 0; k < count; ++k)
@@ -406,7 +444,14 @@ class PetscEngine final : public VerifyEnginePhases {
     AugmentedEvaluation& ev = r->augmented;
     ev.method_used = SolveMethod::kIterative;
     const Eigen::VectorXd& wl = *weights_;
-    Eigen::VectorXd soft = SoftPolicyReward(rewards_local_, *policy_local_, alpha_);
+    // R̄ = B R (this rank's rows) for R̄soft, then dropped during the solve and built again for
+    // Q̄: j_local m numbers fewer at the solve's peak for one more product with B.
+    Eigen::VectorXd soft;
+    {
+      RowMatrix rewards;
+      BeliefColumns(mdp_.rewards, &rewards);
+      soft = SoftPolicyReward(rewards, *policy_local_, alpha_);
+    }
     values_local_ = Belief(r->beta_values.direct);
     const double gamma = gamma_;
     const auto apply = [this, gamma](Vec x, Vec y) -> PetscErrorCode {
@@ -426,10 +471,15 @@ class PetscEngine final : public VerifyEnginePhases {
       BPQL_PETSC_TRY(Chain(x, y));
     }
     ev.bellman_residual = GlobalMax((values_local_ - soft - gamma * pv).lpNorm<Eigen::Infinity>());
+    Eigen::VectorXd().swap(soft);
+    Eigen::VectorXd().swap(pv);
     q_local_.resize(jl_, m_);
     BPQL_PETSC_TRY(AllActionTransitions(values_local_, &q_local_));
-    q_local_ = rewards_local_ + gamma * q_local_;
-    rewards_local_.resize(0, 0);
+    {
+      RowMatrix rewards;
+      BeliefColumns(mdp_.rewards, &rewards);
+      q_local_ = rewards + gamma * q_local_;
+    }
     r->beta_values_least_squares = r->gram.inverse * BeliefTranspose(wl.cwiseProduct(values_local_));
     if (split_) {
       // The result holds this rank's rows (Values/Qs read them from there from now on).
@@ -437,9 +487,12 @@ class PetscEngine final : public VerifyEnginePhases {
       ev.q = std::move(q_local_);
       return Status::Ok();
     }
-    BPQL_RETURN_IF_ERROR(Gather(values_local_, 1, &ev.values));
+    Eigen::VectorXd contract(jl_), q_contract(jl_ * m_);
+    BPQL_RETURN_IF_ERROR(PermuteRows(space_, lo_, hi_, values_local_.data(), contract.data(), 1, true));
+    BPQL_RETURN_IF_ERROR(PermuteRows(space_, lo_, hi_, q_local_.data(), q_contract.data(), m_, true));
+    BPQL_RETURN_IF_ERROR(Gather(contract, 1, &ev.values));
     Eigen::VectorXd q_flat;
-    BPQL_RETURN_IF_ERROR(Gather(Eigen::Map<const Eigen::VectorXd>(q_local_.data(), jl_ * m_), m_, &q_flat));
+    BPQL_RETURN_IF_ERROR(Gather(q_contract, m_, &q_flat));
     if (rank_ == 0) ev.q = Eigen::Map<const RowMatrix>(q_flat.data(), j_, m_);
     return Status::Ok();
   }
@@ -533,26 +586,23 @@ class PetscEngine final : public VerifyEnginePhases {
     return Status::Ok();
   }
 
-  // The sampled critic's statistics over this rank's s̄_{t+1} = u m + a, with the partial
-  // beliefs β(u) of delay d - 1; one all-reduce of (m + 2) n m numbers.
+  // The sampled critic's statistics over this rank's rows s̄_{t+1} = (s, a_1..a_d), with the
+  // partial beliefs β = e_s P_{a_1}..P_{a_{d-1}} of delay d - 1 and the newest action a = a_d;
+  // one all-reduce of (m + 2) n m numbers.
   Status BetaQSampled(VerifyResult* r) override {
     const int n = n_, m = m_;
-    AugmentedSpace shorter;
-    BPQL_RETURN_IF_ERROR(AugmentedSpace::Create(n, m, space_.delay() - 1, &shorter));
     Eigen::MatrixXd stats = Eigen::MatrixXd::Zero(n, m * (m + 2));  // [weight | entropy | acc_0 .. acc_{m-1}]
-    const std::int64_t u_first = lo_ / m, u_last = (hi_ + m - 1) / m;
-    ForEachLocalBelief(mdp_, shorter, u_first, u_last, [&](std::int64_t first, const RowMatrix& rows, int count) {
+    const std::int64_t newest = j_ / m;                            // the weight of a_d in the layout
+    ForEachLocalBelief(space_.delay() - 1, [&](std::int64_t first, const RowMatrix& rows, int offset, int count) {
       for (int k = 0; k < count; ++k) {
-        const auto beta = rows.row(k).transpose();
-        for (int a = 0; a < m; ++a) {
-          const std::int64_t next = (first + k) * m + a;
-          if (next < lo_ || next >= hi_) continue;
-          const double rho = (*rho_)[next - lo_];
-          if (rho == 0.0) continue;
-          stats.col(a) += rho * beta;
-          stats.col(m + a) += (rho * entropy_local_[next - lo_]) * beta;
-          stats.middleCols(2 * m + a * m, m) += beta * (rho * policy_local_->row(next - lo_));
-        }
+        const std::int64_t i = first + k - lo_;
+        const int a = static_cast<int>((first + k) / newest);
+        const double rho = (*rho_)[i];
+        if (rho == 0.0) continue;
+        const auto beta = rows.row(offset + k).transpose();
+        stats.col(a) += rho * beta;
+        stats.col(m + a) += (rho * entropy_local_[i]) * beta;
+        stats.middleCols(2 * m + a * m, m) += beta * (rho * policy_local_->row(i));
       }
     });
     AllreduceSum(&stats);
@@ -574,9 +624,10 @@ class PetscEngine final : public VerifyEnginePhases {
     const auto modulus_start = std::chrono::steady_clock::now();
     Eigen::VectorXd x(jl_), y(jl_), scratch(jl_), coeff;
     Rng rng(12345);
-    for (std::int64_t i = 0; i < j_; ++i) {
+    for (std::int64_t c = 0; c < j_; ++c) {  // drawn in the contract's order, as the matrix-free engine draws
       const double u = rng.Uniform(0.5, 1.5);
-      if (i >= lo_ && i < hi_) x[i - lo_] = u;
+      const std::int64_t p = PetscLayoutIndex(space_, c);
+      if (p >= lo_ && p < hi_) x[p - lo_] = u;
     }
     const auto wnorm = [&](const Eigen::VectorXd& v) { return std::sqrt(std::max(0.0, GlobalSum(v.dot(w.cwiseProduct(v))))); };
     WrappedVec xv(x.data(), jl_, j_), yv(y.data(), jl_, j_), sv(scratch.data(), jl_, j_);
@@ -681,16 +732,31 @@ class PetscEngine final : public VerifyEnginePhases {
         "chain's classes then need the whole policy on every rank (give it as a file: --policy FILE)");
   }
   bool InClosedClass(const ChainClasses& classes, std::int64_t i) const {
-    return state_class_.empty() ? classes.closed_class_of[i] >= 0 : state_class_[i / space_.num_windows()] >= 0;
+    return state_class_.empty() ? classes.closed_class_of[PetscContractIndex(space_, i)] >= 0 : state_class_[i % n_] >= 0;
   }
   // This rank's rows of V̄ and Q̄ after Evaluation (in the result when split).
   const Eigen::VectorXd& Values(const VerifyResult& r) const { return split_ ? r.augmented.values : values_local_; }
   const RowMatrix& Qs(const VerifyResult& r) const { return split_ ? r.augmented.q : q_local_; }
 
-  // Split results: the finiteness check over every rank (as CheckVerifyResultFinite checks the
+  // Split results: the four arrays from the layout into the contract's rows lo_..hi_ - 1 (what
+  // leaves the engine is in the contract's order; the last phase's end), the finiteness check over every rank (as CheckVerifyResultFinite checks the
   // j-sized arrays, naming the global index; RunVerify then checks each rank's own rows and
   // the replicated rest alike), the report's ranges, and the writer's gather.
-  Status FinishSplit(VerifyResult* r) const {
+  Status FinishSplit(VerifyResult* r) {
+    // The layout's policy rows and H are done with: freed before the permutation's copies.
+    policy_local_ = nullptr;
+    RowMatrix().swap(policy_copy_);
+    Eigen::VectorXd().swap(entropy_local_);
+    for (Eigen::VectorXd* v : {&r->stationary.distribution, &r->weights, &r->augmented.values}) {
+      Eigen::VectorXd contract(jl_);
+      BPQL_RETURN_IF_ERROR(PermuteRows(space_, lo_, hi_, v->data(), contract.data(), 1, true));
+      v->swap(contract);
+    }
+    {
+      RowMatrix contract(jl_, m_);
+      BPQL_RETURN_IF_ERROR(PermuteRows(space_, lo_, hi_, r->augmented.q.data(), contract.data(), m_, true));
+      r->augmented.q.swap(contract);
+    }
     constexpr std::int64_t kNone = std::numeric_limits<std::int64_t>::max();
     const std::int64_t span = j_ * m_;  // key: array * span + global position
     std::int64_t first = kNone;
@@ -732,72 +798,91 @@ class PetscEngine final : public VerifyEnginePhases {
     return Status::Ok();
   }
 
-  // visit(row, block, probability) for each successor block of this rank's rows, in the order
-  // the chain operators read them: row s̄ = (s, w), block (s' W + next(w, 0)) / m for every
-  // s' with P_{a_1}(s, s') > 0.
+  // visit(i, s, a_1, group) for this rank's rows in the layout's order: local row i = p - lo_
+  // of p = s + n a_1 + n m g, group = g - group_first_.
   template <typename Visit>
-  void ForEachSuccessorBlock(Visit&& visit) const {
-    const std::int64_t windows = space_.num_windows(), lead = windows / m_;
-    for (std::int64_t i = lo_; i < hi_; ++i) {
-      const int s = static_cast<int>(i / windows);
-      const std::int64_t w = i % windows;
-      const int a1 = static_cast<int>(w / lead);
-      const std::int64_t next = (w % lead) * m_;
-      for (SparseRowMatrix::InnerIterator it(mdp_.P(a1), s); it; ++it)
-        visit(i, (it.col() * windows + next) / m_, it.value());
+  void ForEachLocalRow(Visit&& visit) const {
+    if (jl_ == 0) return;
+    const int n = n_, m = m_;
+    int s = static_cast<int>(lo_ % n), a1 = static_cast<int>((lo_ / n) % m);
+    std::int64_t group = 0;
+    for (std::int64_t i = 0; i < jl_; ++i) {
+      visit(i, s, a1, group);
+      if (++s == n) {
+        s = 0;
+        if (++a1 == m) {
+          a1 = 0;
+          ++group;
+        }
+      }
+    }
+  }
+  // block_base_[group m + a'] = where the n successor entries (s', g, a') of the group's rows
+  // lie for this product: in the local rows of `local` or in the ghost array.
+  void SetBlockBases(double* local, double* ghost) const {
+    for (std::size_t k = 0; k < block_at_.size(); ++k) {
+      const std::int64_t at = block_at_[k];
+      block_base_[k] = at < 0 ? local + (-at - 1) : ghost + at;
     }
   }
 
-  // y = P̄_π x (both distributed over the augmented states).
+  // y = P̄_π x (both distributed over the augmented states): row p = (s, a_1, g) reads
+  // x(s' + n g + a' j/m) for each s' with P_{a_1}(s, s') > 0 and every a'.
   PetscErrorCode Chain(Vec x, Vec y) const {
     PetscCall(VecScatterBegin(scatter_, x, ghost_vec_, INSERT_VALUES, SCATTER_FORWARD));
     PetscCall(VecScatterEnd(scatter_, x, ghost_vec_, INSERT_VALUES, SCATTER_FORWARD));
     const PetscScalar* g = nullptr;
+    const PetscScalar* in = nullptr;
     PetscScalar* out = nullptr;
     PetscCall(VecGetArrayRead(ghost_vec_, &g));
+    PetscCall(VecGetArrayRead(x, &in));
     PetscCall(VecGetArray(y, &out));
+    SetBlockBases(const_cast<double*>(in), const_cast<double*>(g));  // read only here
     const int m = m_;
-    std::size_t k = 0;
     const double* pi = policy_local_->data();
-    std::int64_t row = -1;
-    double sum = 0.0;
-    ForEachSuccessorBlock([&](std::int64_t i, std::int64_t, double p) {
-      if (i != row) {
-        if (row >= 0) out[row - lo_] = sum;
-        row = i;
-        sum = 0.0;
+    ForEachLocalRow([&](std::int64_t i, int s, int a1, std::int64_t group) {
+      double* const* blocks = block_base_.data() + group * m;
+      const double* policy_row = pi + i * m;
+      double sum = 0.0;
+      for (SparseRowMatrix::InnerIterator it(mdp_.P(a1), s); it; ++it) {
+        double inner = 0.0;
+        for (int a = 0; a < m; ++a) inner += policy_row[a] * blocks[a][it.col()];
+        sum += it.value() * inner;
       }
-      const double* block = g + static_cast<std::int64_t>(slot_[k++]) * m;
-      const double* policy_row = pi + (i - lo_) * m;
-      double inner = 0.0;
-      for (int a = 0; a < m; ++a) inner += policy_row[a] * block[a];
-      sum += p * inner;
+      out[i] = sum;
     });
-    if (row >= 0) out[row - lo_] = sum;
     PetscCall(VecRestoreArray(y, &out));
+    PetscCall(VecRestoreArrayRead(x, &in));
     PetscCall(VecRestoreArrayRead(ghost_vec_, &g));
     return 0;
   }
 
-  // y = P̄_πᵀ x: contributions added into the ghost array, scattered back in reverse.
+  // y = P̄_πᵀ x: contributions added into y's local rows and the ghost array, the ghost array
+  // scattered back in reverse (ADD_VALUES).
   PetscErrorCode ChainTranspose(Vec x, Vec y) const {
     PetscCall(VecSet(ghost_vec_, 0.0));
+    PetscCall(VecSet(y, 0.0));
     const PetscScalar* in = nullptr;
     PetscScalar* g = nullptr;
+    PetscScalar* out = nullptr;
     PetscCall(VecGetArrayRead(x, &in));
     PetscCall(VecGetArray(ghost_vec_, &g));
+    PetscCall(VecGetArray(y, &out));
+    SetBlockBases(out, g);
     const int m = m_;
-    std::size_t k = 0;
     const double* pi = policy_local_->data();
-    ForEachSuccessorBlock([&](std::int64_t i, std::int64_t, double p) {
-      double* block = g + static_cast<std::int64_t>(slot_[k++]) * m;
-      const double* policy_row = pi + (i - lo_) * m;
-      const double scale = p * in[i - lo_];
-      for (int a = 0; a < m; ++a) block[a] += scale * policy_row[a];
+    ForEachLocalRow([&](std::int64_t i, int s, int a1, std::int64_t group) {
+      double* const* blocks = block_base_.data() + group * m;
+      const double* policy_row = pi + i * m;
+      const double xi = in[i];
+      for (SparseRowMatrix::InnerIterator it(mdp_.P(a1), s); it; ++it) {
+        const double scale = it.value() * xi;
+        for (int a = 0; a < m; ++a) blocks[a][it.col()] += scale * policy_row[a];
+      }
     });
+    PetscCall(VecRestoreArray(y, &out));
     PetscCall(VecRestoreArray(ghost_vec_, &g));
     PetscCall(VecRestoreArrayRead(x, &in));
-    PetscCall(VecSet(y, 0.0));
     PetscCall(VecScatterBegin(scatter_, ghost_vec_, y, ADD_VALUES, SCATTER_REVERSE));
     PetscCall(VecScatterEnd(scatter_, ghost_vec_, y, ADD_VALUES, SCATTER_REVERSE));
     return 0;
@@ -810,119 +895,143 @@ class PetscEngine final : public VerifyEnginePhases {
     PetscCall(VecScatterEnd(scatter_, x, ghost_vec_, INSERT_VALUES, SCATTER_FORWARD));
     const PetscScalar* g = nullptr;
     PetscCall(VecGetArrayRead(ghost_vec_, &g));
+    SetBlockBases(v.data(), const_cast<double*>(g));  // read only here
     const int m = m_;
     out->setZero(jl_, m);
     double* o = out->data();
-    std::size_t k = 0;
-    ForEachSuccessorBlock([&](std::int64_t i, std::int64_t, double p) {
-      const double* block = g + static_cast<std::int64_t>(slot_[k++]) * m;
-      double* row = o + (i - lo_) * m;
-      for (int a = 0; a < m; ++a) row[a] += p * block[a];
+    ForEachLocalRow([&](std::int64_t i, int s, int a1, std::int64_t group) {
+      double* const* blocks = block_base_.data() + group * m;
+      double* row = o + i * m;
+      for (SparseRowMatrix::InnerIterator it(mdp_.P(a1), s); it; ++it)
+        for (int a = 0; a < m; ++a) row[a] += it.value() * blocks[a][it.col()];
     });
     PetscCall(VecRestoreArrayRead(ghost_vec_, &g));
     return 0;
   }
 
-  // This rank's rows of B v and B V (k columns) by suffix products: S_L holds P_{a_{d-L+1}} ..
-  // P_{a_d} V for every suffix of L actions (n x k blocks, replicated work O(j b k / m)); row
-  // (s, w) is row s of P_{a_1} S_{d-1}[a_2..a_d] (this rank's rows only, O(j_local b k)).
+  // visit(g, level) for each local group g = p div n m in order (the group's digits a_2..a_d:
+  // a_k = (g div m^(k-2)) mod m), with level = P_{a_2} .. P_{a_top} X (X when top < 2). The
+  // partial products P_{a_l} .. P_{a_top} X are kept per level, a_top first, and recomputed
+  // from the first digit that changes: O(n b k) per group, amortized, and top - 1 blocks of
+  // n x k numbers (the suffix levels of the belief trees, along one path).
+  template <typename Visit>
+  void ForEachGroupProduct(const Eigen::MatrixXd& x, int top, Visit&& visit) const {
+    if (jl_ == 0) return;
+    const int m = m_, levels = std::max(0, top - 1);
+    const std::int64_t group = static_cast<std::int64_t>(n_) * m;
+    std::vector<Eigen::MatrixXd> level(levels + 1);
+    std::vector<int> digit(levels + 1, -1);
+    std::vector<std::int64_t> power(levels + 1, 1);  // level l holds digit a_{top + 1 - l}
+    for (int l = levels - 1; l >= 1; --l) power[l] = power[l + 1] * m;
+    level[0] = x;
+    for (std::int64_t g = lo_ / group; g <= (hi_ - 1) / group; ++g) {
+      int from = levels + 1;
+      for (int l = 1; l <= levels; ++l)
+        if (digit[l] != static_cast<int>((g / power[l]) % m)) {
+          from = l;
+          break;
+        }
+      for (int l = from; l <= levels; ++l) {
+        digit[l] = static_cast<int>((g / power[l]) % m);
+        level[l].noalias() = mdp_.P(digit[l]) * level[l - 1];
+      }
+      visit(g, level[levels]);
+    }
+  }
+  // visit(first, rows, offset, count) for this rank's rows in blocks of at most n: rows
+  // offset.. of `rows` are the rows first.. (layout indices) of e_s P_{a_1} .. P_{a_top}
+  // (e_s when top = 0): P_{a_1} M for each group's product M = P_{a_2}..P_{a_top}.
+  template <typename Visit>
+  void ForEachLocalBelief(int top, Visit&& visit) const {
+    const int n = n_, m = m_;
+    const std::int64_t group = static_cast<std::int64_t>(n) * m;
+    const Eigen::MatrixXd identity = Eigen::MatrixXd::Identity(n, n);
+    RowMatrix rows(n, n);
+    ForEachGroupProduct(identity, top, [&](std::int64_t g, const Eigen::MatrixXd& product) {
+      for (int a1 = 0; a1 < m; ++a1) {
+        const std::int64_t start = g * group + static_cast<std::int64_t>(a1) * n;
+        const std::int64_t first = std::max(start, lo_), last = std::min(start + n, hi_);
+        if (first >= last) continue;
+        if (top >= 1) rows.noalias() = mdp_.P(a1) * product;
+        else rows = identity;
+        visit(first, rows, static_cast<int>(first - start), static_cast<int>(last - first));
+      }
+    });
+  }
+
+  // This rank's rows of B v and B V (k columns): row p = (s, a_1, g) is row s of P_{a_1} S_g,
+  // S_g = P_{a_2} .. P_{a_d} V along the groups (ForEachGroupProduct): O(j_local b k).
   Eigen::VectorXd Belief(const Eigen::VectorXd& v) const {
     RowMatrix out;
     BeliefColumns(v, &out);
     return Eigen::Map<const Eigen::VectorXd>(out.data(), jl_);
   }
-  // One column at a time: the suffix levels (replicated on every rank, j/m + j/m² numbers for
-  // one column) then never hold k columns at once.
   void BeliefColumns(const Eigen::MatrixXd& v, RowMatrix* out) const {
-    out->resize(jl_, v.cols());
-    if (v.cols() == 1) {
-      BeliefColumn(v, out);
-      return;
-    }
-    RowMatrix column;
-    for (Eigen::Index c = 0; c < v.cols(); ++c) {
-      BeliefColumn(v.col(c), &column);
-      out->col(c) = column.col(0);
-    }
-  }
-  void BeliefColumn(const Eigen::MatrixXd& v, RowMatrix* out) const {
-    const int n = n_, m = m_, d = space_.delay();
+    const int n = n_, m = m_;
     const Eigen::Index k = v.cols();
-    Eigen::MatrixXd level = v, next;
-    std::int64_t count = 1;  // suffix windows at the current level
-    for (int length = 1; length < d; ++length) {
-      next.resize(n, k * count * m);
-      for (int a = 0; a < m; ++a)
-        for (std::int64_t c = 0; c < count; ++c)
-          next.middleCols((a * count + c) * k, k).noalias() = mdp_.P(a) * level.middleCols(c * k, k);
-      level.swap(next);
-      count *= m;
-    }
+    const std::int64_t group = static_cast<std::int64_t>(n) * m;
     out->resize(jl_, k);
-    ForEachLocalWindow([&](std::int64_t i, int s, int a1, std::int64_t suffix) {
-      const std::int64_t block = suffix * k;
-      auto row = out->row(i - lo_);
-      row.setZero();
-      for (SparseRowMatrix::InnerIterator it(mdp_.P(a1), s); it; ++it)
-        for (Eigen::Index c = 0; c < k; ++c) row[c] += it.value() * level(it.col(), block + c);
+    ForEachGroupProduct(v, space_.delay(), [&](std::int64_t g, const Eigen::MatrixXd& level) {
+      const std::int64_t first = std::max(g * group, lo_), last = std::min((g + 1) * group, hi_);
+      for (std::int64_t p = first; p < last; ++p) {
+        const int q = static_cast<int>(p - g * group), s = q % n, a1 = q / n;
+        auto row = out->row(p - lo_);
+        row.setZero();
+        for (SparseRowMatrix::InnerIterator it(mdp_.P(a1), s); it; ++it)
+          for (Eigen::Index c = 0; c < k; ++c) row[c] += it.value() * level(it.col(), c);
+      }
     });
   }
-  // visit(i, s, a_1, suffix) for this rank's rows i = (s, w), windows outer and states inner,
-  // so that each n x k block of a belief tree's top level is read once per product (index
-  // order would stream the whole level once per state and action).
-  template <typename Visit>
-  void ForEachLocalWindow(Visit&& visit) const {
-    const std::int64_t windows = space_.num_windows(), lead = windows / m_;
-    const int s_first = static_cast<int>(lo_ / windows), s_last = static_cast<int>((hi_ - 1) / windows);
-    if (jl_ == 0) return;
-    for (std::int64_t w = 0; w < windows; ++w) {
-      const int a1 = static_cast<int>(w / lead);
-      const std::int64_t suffix = w % lead;
-      for (int s = s_first; s <= s_last; ++s) {
-        const std::int64_t i = s * windows + w;
-        if (i >= lo_ && i < hi_) visit(i, s, a1, suffix);
-      }
-    }
-  }
-  // Bᵀx and BᵀX over all ranks (x: this rank's rows), replicated: the first action reduced on
-  // this rank's rows, T[a_2..a_d] += P_{a_1}(s, ·)ᵀ x(s, w), then one action per level,
-  // T[a_{L+1}..] += P_{a_L}ᵀ T[a_L a_{L+1}..], and one all-reduce of the n x k result.
+  // Bᵀx and BᵀX over all ranks (x: this rank's rows), replicated: per group g the first
+  // action reduced on its rows, T_g += P_{a_1}(s, ·)ᵀ x(p), then up the path of the group
+  // products (ForEachGroupProduct's levels, transposed): a level's sum is multiplied by
+  // P_{a_l}ᵀ and added one level up when its digit changes; one all-reduce of the n x k result.
   Eigen::VectorXd BeliefTranspose(const Eigen::VectorXd& x) const {
     RowMatrix columns = Eigen::Map<const RowMatrix>(x.data(), jl_, 1);
     return BeliefTransposeColumns(columns);
   }
   Eigen::MatrixXd BeliefTransposeColumns(const RowMatrix& x) const {
-    Eigen::MatrixXd out;
-    if (x.cols() == 1) {
-      out = BeliefTransposeColumn(x);
-    } else {
-      out.resize(n_, x.cols());
-      for (Eigen::Index c = 0; c < x.cols(); ++c) out.col(c) = BeliefTransposeColumn(x.col(c));
-    }
+    Eigen::MatrixXd out = BeliefTransposeLocal(x);
     AllreduceSum(&out);  // the one all-reduce of the n x k result
     return out;
   }
-  Eigen::MatrixXd BeliefTransposeColumn(const RowMatrix& x) const {
-    const int n = n_, m = m_, d = space_.delay();
+  Eigen::MatrixXd BeliefTransposeLocal(const RowMatrix& x) const {
+    const int n = n_, m = m_, levels = std::max(0, space_.delay() - 1);
     const Eigen::Index k = x.cols();
-    const std::int64_t lead = space_.num_windows() / m;
-    Eigen::MatrixXd level = Eigen::MatrixXd::Zero(n, k * lead), next;
-    ForEachLocalWindow([&](std::int64_t i, int s, int a1, std::int64_t suffix) {
-      const std::int64_t block = suffix * k;
-      const auto row = x.row(i - lo_);
-      for (SparseRowMatrix::InnerIterator it(mdp_.P(a1), s); it; ++it)
-        for (Eigen::Index c = 0; c < k; ++c) level(it.col(), block + c) += it.value() * row[c];
-    });
-    std::int64_t count = lead;
-    for (int length = d - 1; length >= 1; --length) {
-      count /= m;
-      next = Eigen::MatrixXd::Zero(n, k * count);
-      for (int a = 0; a < m; ++a)
-        for (std::int64_t c = 0; c < count; ++c)
-          next.middleCols(c * k, k).noalias() += mdp_.P(a).transpose() * level.middleCols((a * count + c) * k, k);
-      level.swap(next);
+    const std::int64_t group = static_cast<std::int64_t>(n) * m;
+    std::vector<Eigen::MatrixXd> sum(levels + 1, Eigen::MatrixXd::Zero(n, k));
+    std::vector<int> digit(levels + 1, -1);
+    std::vector<std::int64_t> power(levels + 1, 1);  // level l holds digit a_{d + 1 - l}
+    for (int l = levels - 1; l >= 1; --l) power[l] = power[l + 1] * m;
+    const auto flush = [&](int down_to) {  // levels .. down_to into the level above each
+      for (int l = levels; l >= down_to; --l) {
+        if (digit[l] < 0) continue;
+        sum[l - 1].noalias() += mdp_.P(digit[l]).transpose() * sum[l];
+        sum[l].setZero();
+      }
+    };
+    if (jl_ > 0) {
+      for (std::int64_t g = lo_ / group; g <= (hi_ - 1) / group; ++g) {
+        int from = levels + 1;
+        for (int l = 1; l <= levels; ++l)
+          if (digit[l] != static_cast<int>((g / power[l]) % m)) {
+            from = l;
+            break;
+          }
+        flush(from);
+        for (int l = from; l <= levels; ++l) digit[l] = static_cast<int>((g / power[l]) % m);
+        Eigen::MatrixXd& top = sum[levels];
+        const std::int64_t first = std::max(g * group, lo_), last = std::min((g + 1) * group, hi_);
+        for (std::int64_t p = first; p < last; ++p) {
+          const int q = static_cast<int>(p - g * group), s = q % n, a1 = q / n;
+          const auto row = x.row(p - lo_);
+          for (SparseRowMatrix::InnerIterator it(mdp_.P(a1), s); it; ++it)
+            for (Eigen::Index c = 0; c < k; ++c) top(it.col(), c) += it.value() * row[c];
+        }
+      }
+      flush(1);
     }
-    return level;  // this rank's part (BeliefTransposeColumns reduces)
+    return sum[0];  // this rank's part (BeliefTransposeColumns reduces)
   }
 
   // The ranks' pieces (`width` numbers per augmented state), concatenated in rank order on
@@ -971,8 +1080,10 @@ class PetscEngine final : public VerifyEnginePhases {
   Vec template_ = nullptr, ghost_vec_ = nullptr;
   VecScatter scatter_ = nullptr;
   std::int64_t ghost_count_ = 0;
-  std::vector<std::int32_t> slot_;  // per successor block read by this rank's rows: its ghost slot
-  RowMatrix policy_copy_, rewards_local_, q_local_;
+  std::int64_t group_first_ = 0;               // the first local group lo_ div n m
+  std::vector<std::int64_t> block_at_;         // per (local group, action): -(local offset) - 1, or ghost offset
+  mutable std::vector<double*> block_base_;    // block_at_ resolved for one product (SetBlockBases)
+  RowMatrix policy_copy_, q_local_;
   const RowMatrix* policy_local_ = nullptr;            // this rank's rows of π̄ (policy_copy_ or the request's)
   const Eigen::VectorXd* weights_ = nullptr;           // this rank's weights (weights_local_ or the result's)
   const Eigen::VectorXd* rho_ = nullptr;               // this rank's ρ (rho_local_ or the result's)
@@ -985,34 +1096,41 @@ Status TakesPositiveDelay(int delay) {
 }
 
 // Per rank, as the CLI runs the engine (split results, the policy's rows built on each rank):
-// its share of the states (the largest share, ceil(j/K)) at the local bytes per state, the
-// ghost entries and the little that every rank holds for all j. (A library caller that hands
-// the whole policy, or gathers the results, holds those j-sized arrays itself on top.)
+// its share of the states (the largest share, ceil(j/K)) at the local bytes per state, its
+// ghost entries (counted exactly for every rank's range, the largest taken: alike on every
+// rank) and the dense work. (A library caller that hands the whole policy, or gathers the
+// results, holds those j-sized arrays itself on top.)
 MemoryEstimate EstimatePetsc(int max_branching, const AugmentedSpace& space) {
   const double j = static_cast<double>(space.size());
-  const double m = space.num_actions(), n = space.num_states();
-  const double b = std::max(1, max_branching);
-  const double ranks = std::max(1, PetscRanks());
+  const double m = space.num_actions(), n = space.num_states(), d = space.delay();
+  (void)max_branching;
+  const int ranks = std::max(1, PetscRanks());
   const double local = std::ceil(j / ranks);
-  // Local rows, at the larger of the two peaks: the V̄ solve (π̄ and R̄, m each; ρ, w, H, R̄soft,
-  // V̄ and BiCGSTAB's seven work vectors) and the residuals (π̄, Q̄ and two j x m work arrays;
-  // ρ, w, H, V̄ and two products); the ghost slots (4 b).
-  const double per_local = 8.0 * std::max(2.0 * m + 12.0, 4.0 * m + 6.0) + 4.0 * b;
-  // The ghost array of the successor entries (and PETSc's index arrays and buffers for them,
-  // ~16 bytes each): at most every entry, at most b m per local state.
-  const double ghost = std::min(j, local * b * m) * 24.0;
-  // For all j on every rank: the suffix levels of the belief trees, one column at a time
-  // (8 (j/m + j/m²)), and the block map while the scatter is set up (4 j/m).
-  const double whole = 8.0 * (j / m) * (1.0 + 1.0 / m) + j / m * 4.0;
-  const double dense_nn = DenseWorkBytes(space, 2.0 * m) + 8.0 * n * m * (m + 2.0);
-  const double total = local * per_local + ghost + whole + dense_nn;
+  // Local rows, at the largest of three peaks: the V̄ solve (π̄ as built and in the layout, R̄,
+  // m each; ρ, w, H, R̄soft, V̄ and BiCGSTAB's seven work vectors), the residuals (π̄ twice, Q̄
+  // and two j x m work arrays; ρ, w, H, V̄ and two products) and the results' permutation into
+  // the contract's order at the end (π̄ as built, Q̄ and its permuted copy; ρ, w, V̄, the two
+  // block indices per row and PETSc's buffers).
+  const double per_local = 8.0 * std::max({3.0 * m + 12.0, 5.0 * m + 6.0, 3.0 * m + 7.0});
+  std::int64_t ghost_entries = 0;
+  for (int rank = 0; rank < ranks; ++rank) {
+    std::int64_t first = 0, last = 0;
+    DefaultRange(space.size(), rank, ranks, &first, &last);
+    ghost_entries = std::max(ghost_entries, PetscGhostEntries(space, first, last));
+  }
+  // The ghost array (8 bytes an entry) and PETSc's scatter indices and pack buffers for it
+  // (~16 bytes an entry).
+  const double ghost = static_cast<double>(ghost_entries) * 24.0;
+  // The belief trees' levels along one path (d n x n) and the n x n work.
+  const double dense_nn = DenseWorkBytes(space, 2.0 * m) + 8.0 * n * m * (m + 2.0) + 8.0 * (d + 1.0) * n * n;
+  const double total = local * per_local + ghost + dense_nn;
   MemoryEstimate e;
   e.bytes = SaturatedBytes(total);
   e.breakdown = fmt::format(
-      "petsc, per rank of {}: {:.0f} of j = {} augmented states at {:.0f} bytes each, ghost entries {}, "
-      "suffix levels held whole {}, dense n x n work {}",
-      static_cast<int>(ranks), local, space.size(), per_local, FormatBytes(SaturatedBytes(ghost)),
-      FormatBytes(SaturatedBytes(whole)), FormatBytes(SaturatedBytes(dense_nn)));
+      "petsc, per rank of {}: {:.0f} of j = {} augmented states at {:.0f} bytes each, ghost entries {} ({:.4f} j) "
+      "{}, dense n x n work {}",
+      ranks, local, space.size(), per_local, ghost_entries, static_cast<double>(ghost_entries) / j,
+      FormatBytes(SaturatedBytes(ghost)), FormatBytes(SaturatedBytes(dense_nn)));
   return e;
 }
 
@@ -1021,6 +1139,23 @@ std::unique_ptr<VerifyEnginePhases> CreatePetsc(const VerifyRequest& request) {
 }
 
 }  // namespace
+
+std::int64_t PetscLayoutIndex(const AugmentedSpace& space, std::int64_t contract) {
+  const std::int64_t windows = space.num_windows();
+  return contract / windows +
+         space.num_states() * ReverseDigits(contract % windows, space.num_actions(), space.delay());
+}
+
+std::int64_t PetscContractIndex(const AugmentedSpace& space, std::int64_t layout) {
+  const std::int64_t n = space.num_states();
+  return (layout % n) * space.num_windows() + ReverseDigits(layout / n, space.num_actions(), space.delay());
+}
+
+std::int64_t PetscGhostEntries(const AugmentedSpace& space, std::int64_t first, std::int64_t last) {
+  std::int64_t blocks = 0;
+  ForEachNeededBlock(space, first, last, [&](int, std::int64_t, std::int64_t, bool whole) { blocks += whole ? 0 : 1; });
+  return blocks * space.num_states();
+}
 
 const VerifyEngineEntry& PetscEngineImplementation() {
   static const VerifyEngineEntry entry{VerifyEngine::kPetsc, "petsc", &TakesPositiveDelay, &EstimatePetsc,

@@ -11,6 +11,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <iterator>
 #include <string>
 
@@ -19,6 +20,7 @@
 #include "bpql/verify/verify.hpp"
 #include "random_cases.hpp"
 #include "test_util.hpp"
+#include "verify/petsc_engine.hpp"
 #include "verify/verify_engine.hpp"
 
 namespace bpql {
@@ -147,9 +149,74 @@ TEST(PetscEngineTest, RefusesARequestThatWouldNotFitAlikeOnEveryRank) {
   const Status s = BuildVerifyRequest(b.mdp, policy, o, &request);
   EXPECT_EQ(s.code(), StatusCode::kResourceExhausted);
   EXPECT_NE(s.message().find(fmt::format("petsc, per rank of {}", PetscRanks())), std::string::npos) << s.message();
+  // The ghost entries named are the largest rank's, counted exactly.
+  std::int64_t first = 0, last = 0, ghost = 0;
+  PetscOwnedRange(space.size(), &first, &last);
+  const std::int64_t mine = PetscGhostEntries(space, first, last);
+  MPI_Allreduce(&mine, &ghost, 1, MPI_INT64_T, MPI_MAX, PETSC_COMM_WORLD);
+  EXPECT_NE(s.message().find(fmt::format("ghost entries {} (", ghost)), std::string::npos) << s.message();
+  if (PetscRanks() == 1) {
+    EXPECT_EQ(ghost, 0);
+  }
   int refused = s.code() == StatusCode::kResourceExhausted ? 1 : 0, everywhere = 0;
   MPI_Allreduce(&refused, &everywhere, 1, MPI_INT, MPI_MIN, PETSC_COMM_WORLD);
   EXPECT_EQ(everywhere, 1);
+}
+
+// The layout (PetscLayoutIndex) is a bijection of [0, j), inverse to PetscContractIndex, under
+// which the successors (s', a_2..a_d, a') of (s, a_1..a_d) are s' + n (p div n m) + a' j/m; the
+// ghost entries of every rank's range are the n-blocks of its successors' entries that the
+// range does not hold whole (a dense MDP: every s' is a successor), none on one rank, and at
+// most j/6 plus the two boundary groups' blocks on two ranks (m = 3).
+TEST(PetscEngineTest, TheLayoutMakesMostSuccessorsLocal) {
+  for (const int n : {5, 7}) {
+    FiniteMdp mdp;
+    ASSERT_TRUE(MakeGarnet(n, 3, n, 11, 0.9, &mdp).ok());  // branching n: dense rows
+    for (int d = 1; d <= 4; ++d) {
+      AugmentedSpace space;
+      ASSERT_TRUE(AugmentedSpace::Create(n, 3, d, &space).ok());
+      const std::int64_t j = space.size(), windows = space.num_windows();
+      std::vector<char> seen(static_cast<std::size_t>(j), 0);
+      for (std::int64_t c = 0; c < j; ++c) {
+        const std::int64_t p = PetscLayoutIndex(space, c);
+        ASSERT_GE(p, 0);
+        ASSERT_LT(p, j);
+        EXPECT_EQ(seen[p], 0) << "layout index " << p << " twice";
+        seen[p] = 1;
+        EXPECT_EQ(PetscContractIndex(space, p), c);
+        const std::int64_t w = c % windows;
+        for (int s2 = 0; s2 < n; s2 += 2)
+          for (int a = 0; a < 3; ++a)
+            EXPECT_EQ(PetscLayoutIndex(space, space.Index(s2, space.NextWindow(w, a))),
+                      s2 + n * (p / (n * 3)) + a * (j / 3));
+      }
+      std::int64_t first = 0, last = 0;
+      PetscOwnedRange(j, &first, &last);
+      std::set<std::int64_t> blocks;  // the n-blocks of the successors outside [first, last)
+      for (std::int64_t p = first; p < last; ++p) {
+        const std::int64_t c = PetscContractIndex(space, p), w = c % windows;
+        const int s = space.StateOf(c), a1 = space.EffectiveAction(w, 0);
+        for (SparseRowMatrix::InnerIterator it(mdp.P(a1), s); it; ++it)
+          for (int a = 0; a < 3; ++a) {
+            const std::int64_t next = PetscLayoutIndex(space, space.Index(static_cast<int>(it.col()), space.NextWindow(w, a)));
+            if (next < first || next >= last) blocks.insert(next / n);
+          }
+      }
+      // A block partly in the range is fetched whole; with n-aligned ranges there is none.
+      const std::int64_t ghost = PetscGhostEntries(space, first, last);
+      const bool aligned = first % n == 0 && last % n == 0;
+      if (aligned) {
+        EXPECT_EQ(ghost, static_cast<std::int64_t>(blocks.size()) * n) << "n " << n << " d " << d;
+      }
+      EXPECT_GE(ghost, static_cast<std::int64_t>(blocks.size()) * n);
+      if (PetscRanks() == 1) {
+        EXPECT_EQ(ghost, 0);
+      }
+      if (PetscRanks() == 2) {
+        EXPECT_LE(ghost, j / 6 + 2 * 3 * n) << "n " << n << " d " << d;
+      }
+    }
+  }
 }
 
 // Random Garnets (branching from 1: reducible chains, several closed classes and transient
