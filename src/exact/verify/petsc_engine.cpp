@@ -1106,12 +1106,13 @@ MemoryEstimate EstimatePetsc(int max_branching, const AugmentedSpace& space) {
   (void)max_branching;
   const int ranks = std::max(1, PetscRanks());
   const double local = std::ceil(j / ranks);
-  // Local rows, at the largest of three peaks: the V̄ solve (π̄ as built and in the layout, R̄,
-  // m each; ρ, w, H, R̄soft, V̄ and BiCGSTAB's seven work vectors), the residuals (π̄ twice, Q̄
+  // Local rows, at the largest of three peaks: the V̄ solve (π̄ as built and in the layout, m
+  // each; ρ, w, H, R̄soft, V̄ and BiCGSTAB's seven work vectors; R̄ is built again afterwards,
+  // not held), the residuals (π̄ twice, Q̄
   // and two j x m work arrays; ρ, w, H, V̄ and two products) and the results' permutation into
   // the contract's order at the end (π̄ as built, Q̄ and its permuted copy; ρ, w, V̄, the two
   // block indices per row and PETSc's buffers).
-  const double per_local = 8.0 * std::max({3.0 * m + 12.0, 5.0 * m + 6.0, 3.0 * m + 7.0});
+  const double per_local = 8.0 * std::max({2.0 * m + 12.0, 5.0 * m + 6.0, 3.0 * m + 7.0});
   std::int64_t ghost_entries = 0;
   for (int rank = 0; rank < ranks; ++rank) {
     std::int64_t first = 0, last = 0;
