@@ -2,8 +2,9 @@
 // with the augmented states split across MPI ranks.
 //
 //  * Layout: the augmented states in the layout order (PetscLayoutIndex: digits a_d, ..., a_1,
-//    s, the newest action most significant, s fastest) split into PETSc's default contiguous
-//    ranges (PetscSplitOwnership, the same split as the contract's order at the edges); the
+//    s, the newest action most significant, s fastest) split into contiguous ranges of whole
+//    groups of n m (PetscLayoutRange; the contract's order at the edges keeps PETSc's default
+//    split, PetscOwnedRange); the
 //    MDP, the n x n matrices and the n-vectors are replicated. Each rank builds only its own
 //    rows: belief rows, P_{a_1} M per group g = p div n m (its digits a_2..a_d) with the
 //    group products M = P_{a_2}..P_{a_d} kept along one path of the tree (ForEachGroupProduct),
@@ -183,19 +184,21 @@ Status SolveShell(const char* what, std::int64_t local, std::int64_t global, std
   return status;
 }
 
-// The rows [first, last) of one order from the same rows of the other (both orders split alike:
-// DefaultRange): to_contract, `to` gets the contract rows first.. of the layout rows in `from`;
-// otherwise the layout rows of the contract rows. `width` numbers a row. VecScatters on block
-// index sets (a row a block), collective, in rounds of at most kPermuteRows rows per rank, so
-// that PETSc's indices and buffers stay bounded beside the two arrays.
-constexpr std::int64_t kPermuteRows = std::int64_t{1} << 18;
-Status PermuteRows(const AugmentedSpace& space, std::int64_t first, std::int64_t last, const double* from, double* to,
-                   int width, bool to_contract) {
-  const std::int64_t rows = last - first, j = space.size();
+// One order's rows from the other's: `from` holds this rank's rows [from_first, from_last) of
+// one order, `to` gets its rows [to_first, to_last) of the other (to_contract: the contract's
+// order from the layout's, else the reverse; each order split over the ranks its own way).
+// `width` numbers a row. VecScatters on block index sets (a row a block), collective, in rounds
+// of at most kPermuteRows rows per rank, so that PETSc's indices and buffers stay bounded
+// beside the two arrays.
+constexpr std::int64_t kPermuteRows = std::int64_t{1} << 16;
+Status PermuteRows(const AugmentedSpace& space, const double* from, std::int64_t from_first, std::int64_t from_last,
+                   double* to, std::int64_t to_first, std::int64_t to_last, int width, bool to_contract) {
+  const std::int64_t rows = to_last - to_first, from_rows = from_last - from_first, j = space.size();
+  const std::int64_t first = to_first;
   std::int64_t rounds = (rows + kPermuteRows - 1) / kPermuteRows;
   MPI_Allreduce(MPI_IN_PLACE, &rounds, 1, MPI_INT64_T, MPI_MAX, PETSC_COMM_WORLD);
   Vec x = nullptr, y = nullptr;
-  PetscErrorCode error = VecCreateMPIWithArray(PETSC_COMM_WORLD, width, static_cast<PetscInt>(rows * width),
+  PetscErrorCode error = VecCreateMPIWithArray(PETSC_COMM_WORLD, width, static_cast<PetscInt>(from_rows * width),
                                                static_cast<PetscInt>(j * width), from, &x);
   if (error == 0)
     error = VecCreateMPIWithArray(PETSC_COMM_WORLD, width, static_cast<PetscInt>(rows * width),
@@ -237,8 +240,10 @@ class PetscEngine final : public VerifyEnginePhases {
         n_(space_.num_states()), m_(space_.num_actions()), j_(space_.size()), gamma_(mdp_.discount),
         alpha_(options_.alpha), rank_(PetscRank()), ranks_(PetscRanks()), split_(request.split_results()),
         policy_whole_(request.policy_whole()), policy_first_(request.policy_first()) {
-    DefaultRange(j_, rank_, ranks_, &lo_, &hi_);
+    PetscLayoutRange(space_, rank_, ranks_, &lo_, &hi_);
     jl_ = hi_ - lo_;
+    DefaultRange(j_, rank_, ranks_, &clo_, &chi_);
+    cl_ = chi_ - clo_;
   }
 
   ~PetscEngine() override {
@@ -261,10 +266,10 @@ class PetscEngine final : public VerifyEnginePhases {
     } else {
       // The CLI built this rank's rows in the contract's order (VerifyRequest::SetPolicyRows):
       // the same split, permuted into the layout.
-      if (policy_first_ != lo_ || policy_.rows() != jl_)
+      if (policy_first_ != clo_ || policy_.rows() != cl_)
         return Status::NumericalError(fmt::format("--engine petsc: the policy rows {}..{} are not this rank's {}..{}",
-                                                  policy_first_, policy_first_ + policy_.rows(), lo_, hi_));
-      BPQL_RETURN_IF_ERROR(PermuteRows(space_, lo_, hi_, policy_.data(), policy_copy_.data(), m, false));
+                                                  policy_first_, policy_first_ + policy_.rows(), clo_, chi_));
+      BPQL_RETURN_IF_ERROR(PermuteRows(space_, policy_.data(), clo_, chi_, policy_copy_.data(), lo_, hi_, m, false));
     }
     policy_local_ = &policy_copy_;
     // Each (local group, action) block: held whole here (its offset in the local rows) or a
@@ -375,7 +380,7 @@ class PetscEngine final : public VerifyEnginePhases {
     if (split_) {
       // Each rank keeps its rows of ρ and chooses its rows of the weights (RunVerify does not).
       r->rows_split = true;
-      r->rows_first = lo_;
+      r->rows_first = clo_;
       switch (options_.weight_kind) {
         case WeightKind::kUniform: r->weights = Eigen::VectorXd::Constant(jl_, 1.0 / j); break;
         case WeightKind::kFile:
@@ -389,8 +394,8 @@ class PetscEngine final : public VerifyEnginePhases {
     }
     // Gathered: every rank keeps the whole law in the contract's order (RunVerify's weights
     // need it).
-    Eigen::VectorXd contract(jl_);
-    BPQL_RETURN_IF_ERROR(PermuteRows(space_, lo_, hi_, rho.data(), contract.data(), 1, true));
+    Eigen::VectorXd contract(cl_);
+    BPQL_RETURN_IF_ERROR(PermuteRows(space_, rho.data(), lo_, hi_, contract.data(), clo_, chi_, 1, true));
     BPQL_RETURN_IF_ERROR(AllGather(contract, 1, &out->distribution));
     rho_local_ = std::move(rho);
     return Status::Ok();
@@ -487,9 +492,9 @@ class PetscEngine final : public VerifyEnginePhases {
       ev.q = std::move(q_local_);
       return Status::Ok();
     }
-    Eigen::VectorXd contract(jl_), q_contract(jl_ * m_);
-    BPQL_RETURN_IF_ERROR(PermuteRows(space_, lo_, hi_, values_local_.data(), contract.data(), 1, true));
-    BPQL_RETURN_IF_ERROR(PermuteRows(space_, lo_, hi_, q_local_.data(), q_contract.data(), m_, true));
+    Eigen::VectorXd contract(cl_), q_contract(cl_ * m_);
+    BPQL_RETURN_IF_ERROR(PermuteRows(space_, values_local_.data(), lo_, hi_, contract.data(), clo_, chi_, 1, true));
+    BPQL_RETURN_IF_ERROR(PermuteRows(space_, q_local_.data(), lo_, hi_, q_contract.data(), clo_, chi_, m_, true));
     BPQL_RETURN_IF_ERROR(Gather(contract, 1, &ev.values));
     Eigen::VectorXd q_flat;
     BPQL_RETURN_IF_ERROR(Gather(q_contract, m_, &q_flat));
@@ -748,13 +753,14 @@ class PetscEngine final : public VerifyEnginePhases {
     RowMatrix().swap(policy_copy_);
     Eigen::VectorXd().swap(entropy_local_);
     for (Eigen::VectorXd* v : {&r->stationary.distribution, &r->weights, &r->augmented.values}) {
-      Eigen::VectorXd contract(jl_);
-      BPQL_RETURN_IF_ERROR(PermuteRows(space_, lo_, hi_, v->data(), contract.data(), 1, true));
+      Eigen::VectorXd contract(cl_);
+      BPQL_RETURN_IF_ERROR(PermuteRows(space_, v->data(), lo_, hi_, contract.data(), clo_, chi_, 1, true));
       v->swap(contract);
     }
     {
-      RowMatrix contract(jl_, m_);
-      BPQL_RETURN_IF_ERROR(PermuteRows(space_, lo_, hi_, r->augmented.q.data(), contract.data(), m_, true));
+      RowMatrix contract(cl_, m_);
+      BPQL_RETURN_IF_ERROR(
+          PermuteRows(space_, r->augmented.q.data(), lo_, hi_, contract.data(), clo_, chi_, m_, true));
       r->augmented.q.swap(contract);
     }
     constexpr std::int64_t kNone = std::numeric_limits<std::int64_t>::max();
@@ -763,9 +769,9 @@ class PetscEngine final : public VerifyEnginePhases {
     double value = 0.0;
     const auto scan = [&](int array, const double* data, int width) {
       if (first != kNone) return;
-      for (std::int64_t k = 0; k < jl_ * width; ++k)
+      for (std::int64_t k = 0; k < cl_ * width; ++k)
         if (!std::isfinite(data[k])) {
-          first = array * span + lo_ * width + k;
+          first = array * span + clo_ * width + k;
           value = data[k];
           return;
         }
@@ -785,9 +791,9 @@ class PetscEngine final : public VerifyEnginePhases {
                                           : fmt::format("{}[{}] is {} (not finite)", kNames[array], at, v));
     }
     const double inf = std::numeric_limits<double>::infinity();
-    double low[2] = {jl_ > 0 ? r->stationary.distribution.minCoeff() : inf, jl_ > 0 ? r->augmented.values.minCoeff() : inf};
-    double high[2] = {jl_ > 0 ? r->stationary.distribution.maxCoeff() : -inf,
-                      jl_ > 0 ? r->augmented.values.maxCoeff() : -inf};
+    double low[2] = {cl_ > 0 ? r->stationary.distribution.minCoeff() : inf, cl_ > 0 ? r->augmented.values.minCoeff() : inf};
+    double high[2] = {cl_ > 0 ? r->stationary.distribution.maxCoeff() : -inf,
+                      cl_ > 0 ? r->augmented.values.maxCoeff() : -inf};
     MPI_Allreduce(MPI_IN_PLACE, low, 2, MPI_DOUBLE, MPI_MIN, PETSC_COMM_WORLD);
     MPI_Allreduce(MPI_IN_PLACE, high, 2, MPI_DOUBLE, MPI_MAX, PETSC_COMM_WORLD);
     r->rho_min = low[0];
@@ -1075,7 +1081,8 @@ class PetscEngine final : public VerifyEnginePhases {
   const int rank_, ranks_;
   const bool split_, policy_whole_;       // split results; the request's policy is whole (else: our rows)
   const std::int64_t policy_first_;
-  std::int64_t lo_ = 0, hi_ = 0, jl_ = 0;  // this rank's augmented states [lo_, hi_)
+  std::int64_t lo_ = 0, hi_ = 0, jl_ = 0;    // this rank's augmented states [lo_, hi_) of the layout
+  std::int64_t clo_ = 0, chi_ = 0, cl_ = 0;  // and its rows [clo_, chi_) of the contract's order at the edges
   std::vector<int> state_class_;           // lifted classes: the closed class of each MDP state, or -1
   Vec template_ = nullptr, ghost_vec_ = nullptr;
   VecScatter scatter_ = nullptr;
@@ -1096,7 +1103,8 @@ Status TakesPositiveDelay(int delay) {
 }
 
 // Per rank, as the CLI runs the engine (split results, the policy's rows built on each rank):
-// its share of the states (the largest share, ceil(j/K)) at the local bytes per state, its
+// its share of the states (the largest layout range: ceil(j/(n m)/K) groups of n m) at the
+// local bytes per state, its
 // ghost entries (counted exactly for every rank's range, the largest taken: alike on every
 // rank) and the dense work. (A library caller that hands the whole policy, or gathers the
 // results, holds those j-sized arrays itself on top.)
@@ -1105,7 +1113,14 @@ MemoryEstimate EstimatePetsc(int max_branching, const AugmentedSpace& space) {
   const double m = space.num_actions(), n = space.num_states(), d = space.delay();
   (void)max_branching;
   const int ranks = std::max(1, PetscRanks());
-  const double local = std::ceil(j / ranks);
+  std::int64_t largest = 0, ghost_entries = 0;
+  for (int rank = 0; rank < ranks; ++rank) {
+    std::int64_t first = 0, last = 0;
+    PetscLayoutRange(space, rank, ranks, &first, &last);
+    largest = std::max(largest, last - first);
+    ghost_entries = std::max(ghost_entries, PetscGhostEntries(space, first, last));
+  }
+  const double local = static_cast<double>(largest);
   // Local rows, at the largest of three peaks: the V̄ solve (π̄ as built and in the layout, m
   // each; ρ, w, H, R̄soft, V̄ and BiCGSTAB's seven work vectors; R̄ is built again afterwards,
   // not held), the residuals (π̄ twice, Q̄
@@ -1113,12 +1128,6 @@ MemoryEstimate EstimatePetsc(int max_branching, const AugmentedSpace& space) {
   // the contract's order at the end (π̄ as built, Q̄ and its permuted copy; ρ, w, V̄, the two
   // block indices per row and PETSc's buffers).
   const double per_local = 8.0 * std::max({2.0 * m + 12.0, 5.0 * m + 6.0, 3.0 * m + 7.0});
-  std::int64_t ghost_entries = 0;
-  for (int rank = 0; rank < ranks; ++rank) {
-    std::int64_t first = 0, last = 0;
-    DefaultRange(space.size(), rank, ranks, &first, &last);
-    ghost_entries = std::max(ghost_entries, PetscGhostEntries(space, first, last));
-  }
   // The ghost array (8 bytes an entry) and PETSc's scatter indices and pack buffers for it
   // (~16 bytes an entry).
   const double ghost = static_cast<double>(ghost_entries) * 24.0;
@@ -1150,6 +1159,13 @@ std::int64_t PetscLayoutIndex(const AugmentedSpace& space, std::int64_t contract
 std::int64_t PetscContractIndex(const AugmentedSpace& space, std::int64_t layout) {
   const std::int64_t n = space.num_states();
   return (layout % n) * space.num_windows() + ReverseDigits(layout / n, space.num_actions(), space.delay());
+}
+
+void PetscLayoutRange(const AugmentedSpace& space, int rank, int ranks, std::int64_t* first, std::int64_t* last) {
+  const std::int64_t group = static_cast<std::int64_t>(space.num_states()) * space.num_actions();
+  DefaultRange(space.size() / group, rank, ranks, first, last);
+  *first *= group;
+  *last *= group;
 }
 
 std::int64_t PetscGhostEntries(const AugmentedSpace& space, std::int64_t first, std::int64_t last) {

@@ -28,6 +28,11 @@ inline constexpr std::int64_t kSplitChunkNumbers = std::int64_t{1} << 20;  // 8 
 /// maps are inverse bijections of [0, j).
 std::int64_t PetscLayoutIndex(const AugmentedSpace& space, std::int64_t contract);
 std::int64_t PetscContractIndex(const AugmentedSpace& space, std::int64_t layout);
+/// The layout's rows [first, last) of rank `rank` of `ranks`: PETSc's default split of the j/(n m)
+/// groups (n m consecutive layout indices: fixed a_2..a_d), so every range is made of whole
+/// n-blocks (the ghost scatter then works per block); the contract's order at the edges keeps
+/// PETSc's default split of the j rows (PetscOwnedRange).
+void PetscLayoutRange(const AugmentedSpace& space, int rank, int ranks, std::int64_t* first, std::int64_t* last);
 /// The ghost entries of the rows [first, last) of the layout: the n-blocks of layout indices
 /// r n .. r n + n - 1 with r = g + a' m^(d-1) (g = p div n m over the rows, every a') that
 /// the rows' successors fall in and that [first, last) does not hold whole, times n.

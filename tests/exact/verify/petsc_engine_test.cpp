@@ -151,7 +151,7 @@ TEST(PetscEngineTest, RefusesARequestThatWouldNotFitAlikeOnEveryRank) {
   EXPECT_NE(s.message().find(fmt::format("petsc, per rank of {}", PetscRanks())), std::string::npos) << s.message();
   // The ghost entries named are the largest rank's, counted exactly.
   std::int64_t first = 0, last = 0, ghost = 0;
-  PetscOwnedRange(space.size(), &first, &last);
+  PetscLayoutRange(space, PetscRank(), PetscRanks(), &first, &last);
   const std::int64_t mine = PetscGhostEntries(space, first, last);
   MPI_Allreduce(&mine, &ghost, 1, MPI_INT64_T, MPI_MAX, PETSC_COMM_WORLD);
   EXPECT_NE(s.message().find(fmt::format("ghost entries {} (", ghost)), std::string::npos) << s.message();
@@ -166,8 +166,9 @@ TEST(PetscEngineTest, RefusesARequestThatWouldNotFitAlikeOnEveryRank) {
 // The layout (PetscLayoutIndex) is a bijection of [0, j), inverse to PetscContractIndex, under
 // which the successors (s', a_2..a_d, a') of (s, a_1..a_d) are s' + n (p div n m) + a' j/m; the
 // ghost entries of every rank's range are the n-blocks of its successors' entries that the
-// range does not hold whole (a dense MDP: every s' is a successor), none on one rank, and at
-// most j/6 plus the two boundary groups' blocks on two ranks (m = 3).
+// range does not hold (the ranges are whole groups of n m; a dense MDP: every s' is a
+// successor), none on one rank, and at most j/6 plus the two boundary groups' blocks on two
+// ranks (m = 3).
 TEST(PetscEngineTest, TheLayoutMakesMostSuccessorsLocal) {
   for (const int n : {5, 7}) {
     FiniteMdp mdp;
@@ -191,7 +192,9 @@ TEST(PetscEngineTest, TheLayoutMakesMostSuccessorsLocal) {
                       s2 + n * (p / (n * 3)) + a * (j / 3));
       }
       std::int64_t first = 0, last = 0;
-      PetscOwnedRange(j, &first, &last);
+      PetscLayoutRange(space, PetscRank(), PetscRanks(), &first, &last);
+      EXPECT_EQ(first % (n * 3), 0);
+      EXPECT_EQ(last % (n * 3), 0);
       std::set<std::int64_t> blocks;  // the n-blocks of the successors outside [first, last)
       for (std::int64_t p = first; p < last; ++p) {
         const std::int64_t c = PetscContractIndex(space, p), w = c % windows;
@@ -202,13 +205,9 @@ TEST(PetscEngineTest, TheLayoutMakesMostSuccessorsLocal) {
             if (next < first || next >= last) blocks.insert(next / n);
           }
       }
-      // A block partly in the range is fetched whole; with n-aligned ranges there is none.
+      // The ranges are whole groups: every block is in the range or out of it.
       const std::int64_t ghost = PetscGhostEntries(space, first, last);
-      const bool aligned = first % n == 0 && last % n == 0;
-      if (aligned) {
-        EXPECT_EQ(ghost, static_cast<std::int64_t>(blocks.size()) * n) << "n " << n << " d " << d;
-      }
-      EXPECT_GE(ghost, static_cast<std::int64_t>(blocks.size()) * n);
+      EXPECT_EQ(ghost, static_cast<std::int64_t>(blocks.size()) * n) << "n " << n << " d " << d;
       if (PetscRanks() == 1) {
         EXPECT_EQ(ghost, 0);
       }
