@@ -17,6 +17,7 @@
 
 #include "bpql/deep/training/train_options.hpp"
 #include "cli_run.hpp"
+#include "train_refusal.hpp"
 
 namespace {
 
@@ -24,21 +25,11 @@ using bpql::testing::Cli;
 using bpql::testing::CliRun;
 
 std::filesystem::path TempPath(const std::string& name) {
-  return std::filesystem::temp_directory_path() / ("bpql_train_input_" + std::to_string(getpid()) + "_" + name);
+  return bpql::testing::SuiteTempPath("bpql_train_input", name);
 }
 
-// A run of `args` (a fresh run into `out`) is refused: status 2, one line of output holding
-// `expected`, and `out` not created.
 void ExpectRefused(const std::string& args, const std::string& expected) {
-  const std::filesystem::path out = TempPath("refused");
-  std::filesystem::remove_all(out);
-  const CliRun r = Cli("train " + args + " --quiet --out " + out.string());
-  SCOPED_TRACE("bpql train " + args);
-  EXPECT_EQ(r.status, 2) << r.output;
-  EXPECT_NE(r.output.find(expected), std::string::npos) << r.output;
-  EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
-  EXPECT_EQ(r.output.rfind("bpql train: ", 0), 0u) << r.output;
-  EXPECT_FALSE(std::filesystem::exists(out));
+  bpql::testing::ExpectTrainRefused(args + " --quiet", expected, TempPath("refused"));
 }
 
 // All tests of the suite share this fixture; the --resume tests make a small finished run

@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli_run.hpp"
+#include "train_refusal.hpp"
 
 namespace {
 
@@ -40,15 +41,7 @@ TEST(TrainRandomDelayCommandTest, BadDistributionsAreRefusedNamingTheOptionAndTh
       {"--algo sac --obs-delay-dist uniform:0:2", "--algo sac is the undelayed reference"},
   };
   for (const auto& [args, expected] : cases) {
-    const std::filesystem::path out = TempPath("refused");
-    std::filesystem::remove_all(out);
-    const CliRun r = Cli(std::string(kSmall) + args + " --out " + out.string());
-    SCOPED_TRACE(args);
-    EXPECT_EQ(r.status, 2) << r.output;
-    EXPECT_NE(r.output.find(expected), std::string::npos) << r.output;
-    EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
-    EXPECT_EQ(r.output.rfind("bpql train: ", 0), 0u) << r.output;
-    EXPECT_FALSE(std::filesystem::exists(out));
+    bpql::testing::ExpectTrainRefused(std::string(kSmall).substr(6) + args, expected, TempPath("refused"));
   }
 }
 

@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli_run.hpp"
+#include "train_refusal.hpp"
 
 namespace {
 
@@ -18,19 +19,11 @@ using bpql::testing::Cli;
 using bpql::testing::CliRun;
 
 std::filesystem::path TempPath(const std::string& name) {
-  return std::filesystem::temp_directory_path() / ("bpql_vdpo_cli_" + std::to_string(getpid()) + "_" + name);
+  return bpql::testing::SuiteTempPath("bpql_vdpo_cli", name);
 }
 
 void ExpectRefused(const std::string& args, const std::string& expected) {
-  const std::filesystem::path out = TempPath("refused");
-  std::filesystem::remove_all(out);
-  const CliRun r = Cli("train " + args + " --quiet --out " + out.string());
-  SCOPED_TRACE("bpql train " + args);
-  EXPECT_EQ(r.status, 2) << r.output;
-  EXPECT_NE(r.output.find(expected), std::string::npos) << r.output;
-  EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
-  EXPECT_EQ(r.output.rfind("bpql train: ", 0), 0u) << r.output;
-  EXPECT_FALSE(std::filesystem::exists(out));
+  bpql::testing::ExpectTrainRefused(args + " --quiet", expected, TempPath("refused"));
 }
 
 TEST(TrainVdpoCommandTest, BadOptionsAreRefused) {

@@ -14,6 +14,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "resume_check.hpp"
 #include "run_folder_files.hpp"
 
 #include "bpql/deep/training/run_files.hpp"
@@ -22,37 +23,13 @@
 namespace bpql::deep {
 namespace {
 
-using bpql::testing::ComparableTree;
-using bpql::testing::Differences;
-
-std::filesystem::path ScratchRoot() {
-  std::error_code ec;
-  if (std::filesystem::is_directory("/dev/shm", ec) && access("/dev/shm", W_OK) == 0) return "/dev/shm";
-  return std::filesystem::temp_directory_path();
-}
-
-std::string ReadText(const std::filesystem::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
+using testing::ExpectResumeMatchesStraightRun;
+using testing::ReadText;
+using testing::ScratchRoot;
+using testing::SmallDelayedRun;
 
 TrainConfig VdpoRun(const std::string& env, long steps) {
-  TrainConfig c;
-  c.env = env;
-  c.agent.algorithm = Algorithm::kVdpo;
-  c.obs_delay = 2;
-  c.action_delay = 1;
-  c.steps = steps;
-  c.seed = 0;
-  c.warmup_steps = 250;
-  c.update_after = 250;
-  c.update_every = 2;
-  c.eval_every = 300;
-  c.eval_episodes = 2;
-  c.log_every = 100;
-  c.agent.hidden = {16, 16};
-  c.agent.batch_size = 32;
-  c.agent.replay_capacity = 100000;
+  TrainConfig c = SmallDelayedRun(env, Algorithm::kVdpo, steps);
   return c;
 }
 
@@ -61,19 +38,7 @@ TEST(TrainerVdpoTest, ResumeContinuesAVdpoRunExactly) {
     SCOPED_TRACE(env);
     TrainConfig c = VdpoRun(env, 1200);
     const auto base = ScratchRoot() / ("bpql_vdpo_resume_" + std::to_string(getpid()) + env);
-    std::filesystem::remove_all(base);
-    c.run_dir = (base / "straight").string();
-    TrainResult straight, first, resumed;
-    ASSERT_TRUE(Train(c, &straight).ok());
-    c.run_dir = (base / "interrupted").string();
-    c.steps = 700;
-    ASSERT_TRUE(Train(c, &first).ok());
-    ASSERT_TRUE(std::filesystem::exists(base / "interrupted" / "resume" / "state.json"));
-    const Status s = ResumeTraining(c.run_dir, 1200, false, &resumed);
-    ASSERT_TRUE(s.ok()) << s.message();
-    EXPECT_EQ(Differences(ComparableTree(base / "straight"), ComparableTree(base / "interrupted")), "");
-    ASSERT_EQ(resumed.evals.size(), straight.evals.size());
-    EXPECT_EQ(resumed.evals.back().mean, straight.evals.back().mean);
+    ASSERT_TRUE(ExpectResumeMatchesStraightRun(c, base, 700));
     EXPECT_TRUE(std::filesystem::exists(base / "straight" / "checkpoint" / "model.bin"));
     const nlohmann::json doc = nlohmann::json::parse(ReadText(base / "straight" / "config.json"));
     EXPECT_EQ(doc.at("algo"), "vdpo");
