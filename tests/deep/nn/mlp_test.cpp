@@ -3,6 +3,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -176,18 +177,25 @@ TEST(MlpTest, TwoThreadProductsAgreeWithOneThread) {
     // part's shape (and Eigen's blocking workspace, on the path without the AVX-512 kernel)
     // for the first time after the warm-up and touch a few new pages once; memory that grows
     // by even one activation matrix per pass (23 x 256 floats, 6 pages) would fault 120
-    // times or more over the 20 passes.
+    // times or more over the 20 passes. So the fewest faults of three windows of 20 passes
+    // is checked: growth shows in every window, a late first touch in one (CI once saw 50
+    // faults in a single window on a loaded machine).
     ConfigureAllocator();
     for (int k = 0; k < 10; ++k) {
       net.Forward(x, two);
       net.Backward(two, d, &g2, &dx2);
     }
-    const long before = MinorFaults();
-    for (int k = 0; k < 20; ++k) {
-      net.Forward(x, two);
-      net.Backward(two, d, &g2, &dx2);
+    long fewest = -1;
+    for (int window = 0; window < 3; ++window) {
+      const long before = MinorFaults();
+      for (int k = 0; k < 20; ++k) {
+        net.Forward(x, two);
+        net.Backward(two, d, &g2, &dx2);
+      }
+      const long faults = MinorFaults() - before;
+      fewest = fewest < 0 ? faults : std::min(fewest, faults);
     }
-    EXPECT_LE(MinorFaults() - before, 16);
+    EXPECT_LE(fewest, 16);
     net.set_threads(1);
     EXPECT_LT((g1 - g2).norm(), 1e-5f * g1.norm()) << sizes.size() << " layers, repeated";
   }

@@ -192,7 +192,9 @@ TEST_F(RunInfoTest, EpisodesAndTheRunSummaryAgreeWithTheRunsOtherRecords) {
     const double wall = std::stod(losses[i][8]), rate = std::stod(losses[i][9]);
     EXPECT_GE(wall, 0);
     // The rate is step / wall time before the wall time is rounded to the millisecond.
-    if (wall > 0.01) EXPECT_NEAR(rate, static_cast<double>(step) / wall, 0.05 + rate * 0.0006 / wall) << "row " << i;
+    if (wall > 0.01) {
+      EXPECT_NEAR(rate, static_cast<double>(step) / wall, 0.05 + rate * 0.0006 / wall) << "row " << i;
+    }
   }
   EXPECT_GE(compared, 3);
   const nlohmann::json summary = nlohmann::json::parse(ReadFile(base_ / "run" / "run_summary.json"));
