@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Recorded learning runs of docs/benchmarks-deep.md: Pendulum with observation delays 3, 6, 9
 # for the delayed agents (and sac without delay), 3 seeds each, 20k steps, 64x64 networks.
-# DELAYS, AGENTS and SEEDS choose other cells (issue 16's: DELAYS="3 9 25" AGENTS="bpql ad-sac
+# DELAYS, AGENTS, SEEDS and STEPS (default 20000) choose other cells (issue 16's: DELAYS="3 9 25" AGENTS="bpql ad-sac
 # vdpo augmented-sac" SAC=0); ad-sac runs with the auxiliary delay AUX_DIV-th of the delay
 # (--aux-delay d/AUX_DIV, rounded down; default 3). SAC=0 leaves out the undelayed sac runs.
 # Runs that finished (run_summary.json present) are kept, so an interrupted sweep goes on.
@@ -14,7 +14,7 @@ agents=${AGENTS:-bpql augmented-sac delayed-sac normal-sac}
 seeds=${SEEDS:-0 1 2}
 aux_div=${AUX_DIV:-3}
 mkdir -p "$out"
-common=(--env pendulum --steps 20000 --warmup 1000 --update-after 1000 --update-every 1 --eval-every 2000 --eval-episodes 10 --hidden 64,64 --model-hidden 64,64 --quiet)
+common=(--env pendulum --steps "${STEPS:-20000}" --warmup 1000 --update-after 1000 --update-every 1 --eval-every 2000 --eval-episodes 10 --hidden 64,64 --model-hidden 64,64 --quiet)
 train() {  # folder, options...
   local dir=$1; shift
   [ -f "$dir/run_summary.json" ] && return 0

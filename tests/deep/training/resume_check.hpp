@@ -57,8 +57,9 @@ inline TrainConfig SmallDelayedRun(const std::string& env, Algorithm algorithm, 
 
 /// Runs `c` for c.steps steps into base/straight, and for `cut` steps into base/interrupted,
 /// which ResumeTraining then continues to c.steps; expects a resume point at the cut, the two
-/// folders equal file for file (ComparableTree) and the same final evaluation. `base` is
-/// removed first and left for the caller to inspect and remove. False when a run failed.
+/// folders equal file for file (ComparableTree), the same final evaluation and the same number
+/// of updates. `base` is removed first and left for the caller to inspect and remove. False
+/// when a run failed.
 inline bool ExpectResumeMatchesStraightRun(TrainConfig c, const std::filesystem::path& base, long cut) {
   std::filesystem::remove_all(base);
   const long total = c.steps;
@@ -83,6 +84,7 @@ inline bool ExpectResumeMatchesStraightRun(TrainConfig c, const std::filesystem:
   if (!straight.evals.empty() && resumed.evals.size() == straight.evals.size()) {
     EXPECT_EQ(resumed.evals.back().mean, straight.evals.back().mean);
   }
+  EXPECT_EQ(resumed.updates, straight.updates);
   return true;
 }
 

@@ -15,6 +15,7 @@
 
 #include <gtest/gtest.h>
 
+#include "resume_check.hpp"
 #include "run_folder_files.hpp"
 #include "tiny_train_run.hpp"
 
@@ -23,13 +24,8 @@
 namespace bpql::deep {
 namespace {
 
-// Run folders of these tests go to tmpfs where there is one: every file of a run folder is
-// fsynced (about 4 ms a file on an ordinary disk), and nothing tested here depends on that.
-std::filesystem::path ScratchRoot() {
-  std::error_code ec;
-  if (std::filesystem::is_directory("/dev/shm", ec) && access("/dev/shm", W_OK) == 0) return "/dev/shm";
-  return std::filesystem::temp_directory_path();
-}
+// Run folders of these tests go to tmpfs where there is one (resume_check.hpp).
+using testing::ScratchRoot;
 
 TrainConfig SmallPendulum(Algorithm algo, int obs_delay, long steps) {
   TrainConfig c;
@@ -193,44 +189,17 @@ using bpql::testing::Tree;
 // A run of a few hundred steps with three evaluations and resume points (about 0.1 s).
 TrainConfig TinyRun(const std::filesystem::path& dir) { return bpql::testing::TinyTrainRun(dir); }
 
-// An interrupted run continued with ResumeTraining writes the same curve and losses as an
-// uninterrupted run of the same length, for the continuous and the discrete agents.
+// An interrupted run continued with ResumeTraining writes the same files, byte for byte but
+// for the wall-time columns, as an uninterrupted run of the same length, for the continuous
+// and the discrete agents (resume_check.hpp); a folder that is not a run is refused.
 TEST(TrainerTest, ResumeContinuesARunExactly) {
   for (const char* env : {"pendulum", "cartpole"}) {
-    TrainConfig c = SmallPendulum(Algorithm::kBpql, 2, 1200);
-    c.env = env;
-    c.action_delay = 1;
-    c.warmup_steps = 250;
-    c.update_after = 250;
-    c.update_every = 2;
-    c.eval_every = 300;
-    c.eval_episodes = 2;
-    c.log_every = 100;
-    c.agent.hidden = {16, 16};
-    c.agent.batch_size = 32;
-    c.agent.replay_capacity = 100000;
     const auto base = ScratchRoot() / ("bpql_resume_" + std::to_string(getpid()) + env);
-    c.run_dir = (base / "straight").string();
-    TrainResult straight, first, resumed;
-    ASSERT_TRUE(Train(c, &straight).ok());
-    c.run_dir = (base / "interrupted").string();
-    c.steps = 700;
-    ASSERT_TRUE(Train(c, &first).ok());
-    ASSERT_TRUE(std::filesystem::exists(base / "interrupted" / "resume" / "state.json")) << env;
-    const Status s = ResumeTraining(c.run_dir, 1200, false, &resumed);
-    ASSERT_TRUE(s.ok()) << s.message();
-    EXPECT_EQ(ReadFile(base / "straight" / "eval.csv"), ReadFile(base / "interrupted" / "eval.csv")) << env;
-    // losses.csv and episodes.csv but for their wall-time columns (ComparableTree checks and removes them).
-    EXPECT_EQ(ComparableTree(base / "straight").at("losses.csv"), ComparableTree(base / "interrupted").at("losses.csv")) << env;
-    EXPECT_EQ(ComparableTree(base / "straight").at("episodes.csv"), ComparableTree(base / "interrupted").at("episodes.csv"));
-    EXPECT_EQ(ReadFile(base / "straight" / "config.json"), ReadFile(base / "interrupted" / "config.json"));
-    // Every file: checkpoint/ and resume/ (state.json, networks, replay) included.
-    EXPECT_EQ(Differences(ComparableTree(base / "straight"), ComparableTree(base / "interrupted")), "") << env;
-    EXPECT_EQ(Tree(base / "straight").count("checkpoint/actor.bin"), 1u);
-    ASSERT_EQ(resumed.evals.size(), straight.evals.size());
-    EXPECT_EQ(resumed.evals.back().mean, straight.evals.back().mean);
-    EXPECT_EQ(resumed.updates, straight.updates);
-    EXPECT_FALSE(ResumeTraining((base / "nowhere").string(), 0, false, &resumed).ok());
+    const TrainConfig c = testing::SmallDelayedRun(env, Algorithm::kBpql, 1200);
+    ASSERT_TRUE(testing::ExpectResumeMatchesStraightRun(c, base, 700)) << env;
+    EXPECT_EQ(Tree(base / "straight").count("checkpoint/actor.bin"), 1u) << env;
+    TrainResult nowhere;
+    EXPECT_FALSE(ResumeTraining((base / "nowhere").string(), 0, false, &nowhere).ok());
     std::filesystem::remove_all(base);
   }
 }
