@@ -15,14 +15,14 @@ void Softmax(const Matrix& logits, Matrix* p, Matrix* log_p) {
   }
 }
 
-namespace {
-
 int ArgMax(const float* v, int n) {
   int best = 0;
   for (int i = 1; i < n; ++i)
     if (v[i] > v[best]) best = i;
   return best;
 }
+
+namespace {
 
 class DiscreteSac final : public SacLosses {
  public:

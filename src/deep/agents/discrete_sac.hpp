@@ -18,4 +18,7 @@ std::unique_ptr<SacLosses> MakeDiscreteSacLosses();
 /// Column-wise softmax `p` and log-softmax `log_p` of `logits` (K x B), stable for large logits.
 void Softmax(const Matrix& logits, Matrix* p, Matrix* log_p);
 
+/// The index of the largest of v[0..n) (the first of equal ones): a discrete actor's greedy action.
+int ArgMax(const float* v, int n);
+
 }  // namespace bpql::deep

@@ -79,13 +79,6 @@ float BehaviourCloningLoss(bool discrete, const Matrix& delayed_out, const Matri
 
 namespace {
 
-int ArgMax(const float* v, int n) {
-  int best = 0;
-  for (int i = 1; i < n; ++i)
-    if (v[i] > v[best]) best = i;
-  return best;
-}
-
 class Vdpo final : public AgentAlgorithm {
  public:
   // The SAC networks are the delay-free reference: actor and critics on true states.
