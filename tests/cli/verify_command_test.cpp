@@ -17,6 +17,7 @@
 #include "bpql/delay/policy.hpp"
 #include "cli_run.hpp"
 #include "dense_reference.hpp"
+#include "petsc_binary_bytes.hpp"
 #include "random_cases.hpp"
 #include "test_util.hpp"
 
@@ -493,16 +494,8 @@ TEST_F(CliTest, BadMadupiteInputIsRejectedWithOneLineAndStatus2) {
   const std::string good = ReadAll(dir / "P.bin"), cost = (dir / "g.bin").string();
   // 32-bit layout: header 16 bytes, 4 row counts, 6 column indices, 6 values.
   const std::size_t counts = 16, columns = 32, values = 56;
-  auto put32 = [](std::string bytes, std::size_t at, std::uint32_t v) {
-    for (int k = 0; k < 4; ++k) bytes[at + k] = static_cast<char>(v >> (8 * (3 - k)));
-    return bytes;
-  };
-  auto put_double = [](std::string bytes, std::size_t at, double v) {
-    std::uint64_t u;
-    std::memcpy(&u, &v, 8);
-    for (int k = 0; k < 8; ++k) bytes[at + k] = static_cast<char>(u >> (8 * (7 - k)));
-    return bytes;
-  };
+  const auto put32 = bpql::testing::WithBigEndian32;
+  const auto put_double = bpql::testing::WithBigEndianDouble;
   struct Case {
     const char* name;
     std::string bytes;  // the P file; empty: the good one

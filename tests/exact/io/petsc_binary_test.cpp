@@ -10,6 +10,7 @@
 #include <limits>
 
 #include "bpql/solvers/policy_iteration.hpp"
+#include "petsc_binary_bytes.hpp"
 
 namespace bpql {
 namespace {
@@ -190,16 +191,8 @@ TEST_F(PetscBinaryTest, MalformedFilesAreRefusedNamingTheEntry) {
   ExportAndRead(garnet, 0, PetscIntBits::k32, MadupiteMode::kMaxReward, &unused);
   const std::string good = Read("P.bin");  // 32-bit: header 16, 6 counts, 12 columns, 12 values
   const std::size_t counts = 16, columns = counts + 6 * 4, values = columns + 12 * 4;
-  auto put32 = [](std::string bytes, std::size_t at, std::uint32_t v) {
-    for (int k = 0; k < 4; ++k) bytes[at + k] = static_cast<char>(v >> (8 * (3 - k)));
-    return bytes;
-  };
-  auto put_double = [](std::string bytes, std::size_t at, double v) {
-    std::uint64_t u;
-    std::memcpy(&u, &v, 8);
-    for (int k = 0; k < 8; ++k) bytes[at + k] = static_cast<char>(u >> (8 * (7 - k)));
-    return bytes;
-  };
+  const auto put32 = bpql::testing::WithBigEndian32;
+  const auto put_double = bpql::testing::WithBigEndianDouble;
   struct Case {
     const char* name;
     std::string bytes;
