@@ -1,14 +1,17 @@
 // bpql plot: learning curves of several run folders on one picture, drawn by gnuplot
 // (gnuplot.hpp: no user text ever reaches it as code). A single run: its evaluation mean,
 // shaded +- the std over its evaluation episodes. An experiment over seeds (multi_seed.hpp):
-// the mean over seeds, shaded with the 95 % confidence interval across seeds. The legend says
-// which band each curve has.
+// the mean over seeds, shaded with the 95 % confidence interval across seeds. Runs averaged by
+// bench/average_runs.py: their mean, shaded +- the std across them. The legend says which band
+// each curve has.
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
 #include <boost/program_options.hpp>
+#include <nlohmann/json.hpp>
 
 #include "bpql/deep/training/multi_seed.hpp"
 #include "bpql/deep/training/run_files.hpp"
@@ -33,6 +36,27 @@ struct Curve {
   std::vector<CurveRow> rows;
 };
 
+// DIR/averaged.json of bench/average_runs.py ({"format": "bpql-averaged-runs/1", "runs": N}):
+// *runs = N, or 0 when the file is absent; an error message (one line naming the file) when
+// it is there and malformed.
+std::string ReadAveragedRuns(const std::string& dir, int* runs) {
+  *runs = 0;
+  const std::string path = (std::filesystem::path(dir) / "averaged.json").string();
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) return "";
+  std::string text;
+  if (Status st = ReadRegularFile(path, &text); !st.ok()) return st.message();
+  const nlohmann::json doc = nlohmann::json::parse(text, nullptr, false);
+  const std::string source = PrintableText(path);
+  if (doc.is_discarded() || !doc.is_object() || doc.value("format", std::string()) != "bpql-averaged-runs/1")
+    return source + ": not an averaged-runs file (no \"format\": \"bpql-averaged-runs/1\")";
+  if (!doc.contains("runs") || !doc.at("runs").is_number_unsigned() || doc.at("runs").get<std::uint64_t>() < 1 ||
+      doc.at("runs").get<std::uint64_t>() > 1000000)
+    return source + ": key 'runs' must be the number of averaged runs, an integer from 1";
+  *runs = static_cast<int>(doc.at("runs").get<std::uint64_t>());
+  return "";
+}
+
 // Reads DIR/eval.csv, or for an experiment (DIR/seeds.json) its seeds' curves; returns an
 // empty message on success. The label is the folder's name and what its band is.
 std::string ReadCurve(const std::string& dir, Curve* curve) {
@@ -52,7 +76,12 @@ std::string ReadCurve(const std::string& dir, Curve* curve) {
   std::vector<deep::EvalPoint> rows;
   if (Status st = deep::ReadEvalCsv(path, &rows); !st.ok()) return st.message();
   for (const auto& r : rows) curve->rows.push_back({r.step, r.mean, r.mean - r.std, r.mean + r.std});
-  curve->label = name + " (\u00b1 std over eval episodes)";
+  // bench/average_runs.py writes eval.csv in a run's columns, its std across the runs it
+  // averaged, and says so in averaged.json.
+  int averaged = 0;
+  if (const std::string error = ReadAveragedRuns(dir, &averaged); !error.empty()) return error;
+  curve->label = averaged > 0 ? name + " (mean of " + std::to_string(averaged) + " runs, \u00b1 std across runs)"
+                              : name + " (\u00b1 std over eval episodes)";
   return "";
 }
 
@@ -65,7 +94,7 @@ Status PlotCommand(const std::vector<std::string>& args) {
       "bpql plot: draw the learning curves of run folders written by bpql train on one picture\n"
       "(needs gnuplot): a run's evaluation mean against steps, shaded +- the std over its evaluation\n"
       "episodes; an experiment's (bpql train --seeds) mean over seeds, shaded with the 95% confidence\n"
-      "interval across seeds\n\nusage: bpql plot [--out FILE] DIR...\n\noptions");
+      "interval across seeds; a folder of bench/average_runs.py, shaded +- the std across its runs\n\nusage: bpql plot [--out FILE] DIR...\n\noptions");
   desc.add_options()("help,h", "print this help")("out", po::value(&out)->default_value(out), "picture to write: .png, .svg or .pdf (from the extension)")(
       "title", po::value(&title)->default_value(title), "plot title")("runs", po::value(&dirs), "run folders");
   po::positional_options_description positional;
@@ -93,7 +122,9 @@ Status PlotCommand(const std::vector<std::string>& args) {
   script.precision(17);
   script << "set terminal " << terminal << "\nset output OUTPUT\n"
          << "set title ARG2\nset xlabel 'agent steps'\nset ylabel 'return'\n"
-         << "set key outside right\nset grid\nset style fill transparent solid 0.15 noborder\n"
+         // The legend below the plot (full width: long labels never squeeze the curves), steps
+         // in engineering notation (20k, 1M) so that close ticks stay readable.
+         << "set key below\nset format x '%.0s%c'\nset grid\nset style fill transparent solid 0.15 noborder\n"
          << GnuplotSplitLabels(curves.size());
   // The curves are blocks of one data file (gnuplot's `index`), never script text.
   script << "plot ";

@@ -4,6 +4,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -97,6 +98,30 @@ TEST_F(PlotInputCommandTest, FormatFollowsTheExtension) {
   const CliRun txt = Cli("plot --out " + (base_ / "c.txt").string() + " " + run.string());
   EXPECT_EQ(txt.status, 2);
   EXPECT_NE(txt.output.find(".png, .svg or .pdf"), std::string::npos) << txt.output;
+}
+
+// Runs averaged by bench/average_runs.py (averaged.json beside eval.csv) are labelled with
+// the band they have, the std across the runs; a malformed averaged.json is refused naming it.
+TEST_F(PlotInputCommandTest, AveragedRunsSayTheirBandIsAcrossRuns) {
+  const auto averaged = FakeRun(base_ / "avg", good_);
+  std::ofstream(averaged / "averaged.json") << R"({"format": "bpql-averaged-runs/1", "runs": 3})";
+  const auto single = FakeRun(base_ / "one", good_);
+  const std::string out = (base_ / "c.svg").string();
+  const CliRun r = Cli("plot --out " + out + " " + averaged.string() + " " + single.string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  std::ifstream in(out);
+  const std::string svg((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(svg.find("avg (mean of 3 runs, \u00b1 std across runs)"), std::string::npos);
+  EXPECT_NE(svg.find("one (\u00b1 std over eval episodes)"), std::string::npos);
+  EXPECT_EQ(svg.find("avg (\u00b1 std over eval episodes)"), std::string::npos);
+  std::filesystem::remove(out);
+  for (const char* bad : {R"({"format": "bpql-averaged-runs/1", "runs": 0})", R"({"runs": 3})", "{"}) {
+    std::ofstream(averaged / "averaged.json", std::ios::trunc) << bad;
+    const CliRun b = Cli("plot --out " + out + " " + averaged.string());
+    EXPECT_EQ(b.status, 2) << bad;
+    EXPECT_NE(b.output.find("averaged.json"), std::string::npos) << b.output;
+    EXPECT_FALSE(std::filesystem::exists(out));
+  }
 }
 
 // A run cut while writing its last line, non-finite or out-of-order rows are refused with
