@@ -106,7 +106,8 @@ Status WriteVerifyOutputs(const VerifyRequest& request, const FiniteMdp& mdp, co
 Status VerifyCommand(const std::vector<std::string>& argv) {
   ProblemArgs problem;
   std::string weights = "stationary", json_path, method = "auto", memory_limit, write_mdp, write_policy,
-              engine = "auto", progress = "auto", threads, petsc_out;
+              engine = "auto", progress = "auto", threads, petsc_out,
+              petsc_operators = "shell";
   double alpha = 0.0;
   int aux_delay = 0;
   std::int64_t aux_dense_limit = 2000;
@@ -138,6 +139,10 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
        "petsc engine: also write rho, the weights, V-bar and Q-bar as PETSc binary vectors (stationary.petsc, "
        "weights.petsc, augmented_values.petsc, augmented_q.petsc) into the existing directory DIR, for petsc4py "
        "(docs/distributed.md)")
+      ("petsc-operators", po::value(&petsc_operators)->value_name("KIND"),
+       "petsc engine: how P-bar, its transpose, B and B^T are applied: shell (matrix-free passes, the default) or "
+       "assembled (distributed sparse matrices, PETSc MPIAIJ, built once: P-bar with b m entries a row, B with n; "
+       "counted in the memory estimate; for comparison, docs/distributed.md)")
       ("threads", po::value(&threads)->value_name("N"),
        "threads of the matrix-free engine: auto (every CPU this process may use) or a count; "
        "default: OMP_NUM_THREADS when set, auto otherwise")
@@ -204,6 +209,13 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
     std::error_code error;
     if (petsc_out.empty() || !std::filesystem::is_directory(petsc_out, error) || ::access(petsc_out.c_str(), W_OK) != 0)
       return Status::InvalidArgument(fmt::format("--petsc-out: '{}' is not a writable directory", petsc_out));
+  }
+  if (vm.count("petsc-operators") > 0) {
+    if (!petsc) return Status::InvalidArgument("--petsc-operators: only with --engine petsc");
+    if (petsc_operators == "assembled") options.petsc_operators = PetscOperators::kAssembled;
+    else if (petsc_operators != "shell")
+      return Status::InvalidArgument(
+          fmt::format("--petsc-operators: '{}' is not shell or assembled", petsc_operators));
   }
   if (vm.count("export-madupite") > 0) {
     std::error_code error;

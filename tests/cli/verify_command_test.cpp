@@ -385,6 +385,10 @@ TEST_F(CliTest, RequestRefusalsAreOneLineBeforeAnyOutput) {
       {"--toy two-state --delay 1 --engine matrix-free --memory-limit 1K", "matrix-free, j = 4 augmented states"},
       {"--toy two-state --delay 1 --policy " + policy, "does not match --delay 1"},
       {"--toy two-state --delay 2 --weights " + weights, "4 entries, expected 8"},
+      // The petsc engine's option, without it (in any build: refused before the engine is sought).
+      {"--toy two-state --delay 1 --petsc-operators assembled", "--petsc-operators: only with --engine petsc"},
+      {"--toy two-state --delay 1 --engine matrix-free --petsc-operators shell",
+       "--petsc-operators: only with --engine petsc"},
   };
   const std::string out = (dir_ / "v.json").string();
   for (const auto& [args, message] : cases) {

@@ -2,7 +2,8 @@
 # `bpql verify --engine petsc` under mpiexec (CTest verify_petsc_cli): bad input and refusals
 # exit 2 with exactly one line on stderr (from rank 0) and nothing on stdout, no rank hangs
 # (each run under `timeout`), and a run on 2 ranks prints one report and writes one
-# bpql-verify/1 document whose every number is the matrix-free engine's to 1e-9 relative.
+# bpql-verify/1 document whose every number is the matrix-free engine's to 1e-9 relative, with
+# the shell operators and with --petsc-operators assembled (refused without --engine petsc).
 # usage: verify_petsc_cli_test.sh BPQL MPIEXEC
 set -uo pipefail
 bpql=$1
@@ -30,14 +31,28 @@ for ranks in 2 3; do
   expect_refusal "$ranks" "petsc, per rank of $ranks" --toy ring --delay 5 --memory-limit 4K --json "$work/none.json"
 done
 [ ! -e "$work/none.json" ] || fail "a refused run wrote its JSON"
+expect_refusal 2 "--petsc-operators: 'dense' is not shell or assembled" --petsc-operators dense
+expect_refusal 2 "assembled operators" --toy ring --delay 5 --memory-limit 4K --petsc-operators assembled
+for kind in assembled shell; do
+  timeout 120 "$bpql" verify --toy ring --delay 2 --petsc-operators "$kind" >"$work/out" 2>"$work/err"
+  rc=$?
+  [ "$rc" -eq 2 ] || fail "--petsc-operators $kind without --engine petsc: exit $rc, not 2"
+  { [ "$(wc -l <"$work/err")" -eq 1 ] && grep -q -- "--petsc-operators: only with --engine petsc" "$work/err"; } ||
+    fail "--petsc-operators $kind without --engine petsc: stderr is not the one line: $(cat "$work/err")"
+  [ ! -s "$work/out" ] || fail "--petsc-operators $kind without --engine petsc: wrote to stdout"
+done
 
 problem=(--garnet 12,3,3 --seed 5 --delay 3 --alpha 0.3 --krylov-tolerance 1e-13 --modulus-iterations 200)
-run -n 2 "$bpql" verify --engine petsc "${problem[@]}" --json "$work/petsc.json" >"$work/out" 2>"$work/err" ||
-  fail "2 ranks: exit $? ($(cat "$work/err"))"
+timeout 120 "$bpql" verify --engine matrix-free "${problem[@]}" --quiet --json "$work/mf.json" || fail "matrix-free run"
+for kind in shell assembled; do
+run -n 2 "$bpql" verify --engine petsc "${problem[@]}" --petsc-operators "$kind" --json "$work/petsc.json" \
+  >"$work/out" 2>"$work/err" || fail "2 ranks, $kind: exit $? ($(cat "$work/err"))"
 [ "$(grep -c '^BPQL exact verifier' "$work/out")" -eq 1 ] || fail "2 ranks: the report is not printed once"
 grep -q "engine: petsc, 2 MPI ranks" "$work/out" || fail "2 ranks: the report does not name the engine and ranks"
-timeout 120 "$bpql" verify --engine matrix-free "${problem[@]}" --quiet --json "$work/mf.json" || fail "matrix-free run"
-python3 - "$work/petsc.json" "$work/mf.json" <<'PY' || fail "2 ranks: the document differs from the matrix-free engine's"
+if [ "$kind" = assembled ]; then
+  grep -q "operators assembled (MPIAIJ)" "$work/out" || fail "2 ranks: the report does not name the assembled operators"
+fi
+python3 - "$work/petsc.json" "$work/mf.json" <<'PY' || fail "2 ranks, $kind: the document differs from the matrix-free engine's"
 import json, sys
 def flat(v):
     if isinstance(v, list):
@@ -58,4 +73,5 @@ for key in ["residual_w_norm", "projection_w_error", "q_residual_w_norm"]:
 for key in ["modulus", "spectral_radius"]:
     assert abs(p["contraction"][key] - f["contraction"][key]) <= 1e-9, key
 PY
+done
 echo "verify --engine petsc under mpiexec: refusals and the 2-rank document checked"

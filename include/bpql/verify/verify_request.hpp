@@ -24,6 +24,13 @@ namespace bpql {
 /// and is never chosen by kAuto.
 enum class VerifyEngine { kAuto, kExplicit, kMatrixFree, kPetsc };
 
+/// How the petsc engine applies P̄_π, P̄_πᵀ, B and Bᵀ (`--petsc-operators`): kShell as
+/// matrix-free shell passes (the default), kAssembled as distributed sparse matrices (MPIAIJ:
+/// P̄_π j x j with |supp P_{a_1}(s, ·)| m entries in row (s, a_1, ...), B j x n with dense rows)
+/// built once and applied by MatMult / MatMultTranspose, for comparison (docs/distributed.md).
+/// Only with kPetsc.
+enum class PetscOperators { kShell, kAssembled };
+
 struct VerifyOptions {
   int delay = 0;
   double alpha = 0.0;
@@ -42,6 +49,7 @@ struct VerifyOptions {
   double modulus_tolerance = 1e-9;       // matrix-free: stop when the estimate changes less (relative)
   bool progress = false;                 // one line on stderr as each timed phase ends (matrix-free)
   bool timing_lines = true;              // BPQL_VERIFY_TIMING's lines on stderr (off on the petsc ranks but 0)
+  PetscOperators petsc_operators = PetscOperators::kShell;  // petsc: shell passes or assembled matrices
 };
 
 /// Which engine runs this request: `options.engine` unless it is kAuto, else kMatrixFree when
@@ -56,6 +64,11 @@ MemoryEstimate EstimateVerifyMemory(const FiniteMdp& mdp, const AugmentedSpace& 
 /// The same from the MDP's largest branching factor alone (before the MDP exists).
 MemoryEstimate EstimateVerifyMemory(int max_branching, const AugmentedSpace& space,
                                     VerifyEngine engine = VerifyEngine::kExplicit);
+/// The same under the request's options where the engine's memory depends on them (the
+/// petsc engine's assembled operators, `options.petsc_operators`); the overloads above take
+/// the default options.
+MemoryEstimate EstimateVerifyMemory(int max_branching, const AugmentedSpace& space, VerifyEngine engine,
+                                    const VerifyOptions& options);
 
 /// Checks every option of a verify request for finiteness and its documented range
 /// (tolerances in (0, 1), iteration caps positive, alpha finite and >= 0, ...) and that a

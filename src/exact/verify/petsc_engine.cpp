@@ -23,6 +23,11 @@
 //  * The stationary law, V̄ and the projected beta Q are KSP solves on shell operators
 //    (BiCGSTAB, BiCGSTAB, GMRES unless -ksp_type says otherwise; KSPSetFromOptions).
 //  * The W-norm modulus is the matrix-free engine's power method (same start vector).
+//  * --petsc-operators assembled (AssembleOperators): P̄_π (j x j) and B (j x n) built once as
+//    MPIAIJ matrices in the layout, exactly preallocated, and used by MatMult /
+//    MatMultTranspose wherever the shell passes above are (Chain, ChainTranspose, the Belief
+//    products); P̄_a for all a (Q̄, the projected beta Q) and the belief rows of the Gram blocks
+//    and the sampled critic stay the shell's passes.
 //  * The chain's classes: with every action probability positive (all-reduced), those of the
 //    n-state union graph lifted to windows (every rank alike, O(n) memory); otherwise, given
 //    the whole policy, AnalyzeAugmentedChainClasses on every rank (replicated); with the
@@ -247,6 +252,7 @@ class PetscEngine final : public VerifyEnginePhases {
   }
 
   ~PetscEngine() override {
+    DestroyAssembled();
     VecScatterDestroy(&scatter_);
     VecDestroy(&ghost_vec_);
     VecDestroy(&template_);
@@ -330,6 +336,7 @@ class PetscEngine final : public VerifyEnginePhases {
     if (std::getenv("BPQL_VERIFY_TIMING") != nullptr)
       fmt::print(stderr, "petsc rank {} of {}: {} local states, {} ghost entries ({:.4f} j)\n", rank_, ranks_, jl_,
                  ghost_count_, static_cast<double>(ghost_count_) / static_cast<double>(j_));
+    if (options_.petsc_operators == PetscOperators::kAssembled) BPQL_RETURN_IF_ERROR(AssembleOperators());
     return Status::Ok();
   }
 
@@ -440,6 +447,7 @@ class PetscEngine final : public VerifyEnginePhases {
 
   Status BetaValues(VerifyResult* r) override {
     const Eigen::VectorXd bt = BeliefTranspose(weights_->cwiseProduct(entropy_local_));
+    BPQL_RETURN_IF_ERROR(AssembledStatus());
     return BetaValuesFromGramBlocks(mdp_, gram_a_, r->gram.inverse, bt, alpha_, gamma_, options_.iteration,
                                     &r->beta_values);
   }
@@ -486,6 +494,7 @@ class PetscEngine final : public VerifyEnginePhases {
       q_local_ = rewards + gamma * q_local_;
     }
     r->beta_values_least_squares = r->gram.inverse * BeliefTranspose(wl.cwiseProduct(values_local_));
+    BPQL_RETURN_IF_ERROR(AssembledStatus());
     if (split_) {
       // The result holds this rank's rows (Values/Qs read them from there from now on).
       ev.values = std::move(values_local_);
@@ -523,6 +532,7 @@ class PetscEngine final : public VerifyEnginePhases {
       PetscCall(AllActionTransitions(value, &work));
       for (std::int64_t i = 0; i < jl_; ++i) work.row(i) = work.row(i).cwiseProduct(pi.row(i)) * wl[i];
       const Eigen::MatrixXd projected = BeliefTransposeColumns(work);
+      PetscCall(assembled_error_);
       f->resize(n, m);
       for (int a = 0; a < m; ++a) f->col(a) = ga_pinv[a].inverse * projected.col(a);
       return 0;
@@ -643,6 +653,7 @@ class PetscEngine final : public VerifyEnginePhases {
       scratch = w.cwiseProduct(y);
       coeff = r->gram.inverse * BeliefTranspose(scratch);
       const Eigen::VectorXd fitted = Belief(coeff);
+      BPQL_RETURN_IF_ERROR(AssembledStatus());
       y = fitted;  // a copy into y's storage, which yv wraps (a move would swap it away)
       const double ax = wnorm(y);
       scratch = w.cwiseProduct(y);
@@ -677,13 +688,17 @@ class PetscEngine final : public VerifyEnginePhases {
       const double local = WPolicyNorm(fitted, w, *policy_local_);
       r->q_residual_w_norm = std::sqrt(GlobalSum(local * local));
     }
+    BPQL_RETURN_IF_ERROR(AssembledStatus());
+    DestroyAssembled();  // the last products: freed before the permutation's copies
     if (split_) BPQL_RETURN_IF_ERROR(FinishSplit(r));
     return Status::Ok();
   }
 
   const char* PhaseLabel(VerifyPhase phase) const override {
     switch (phase) {
-      case VerifyPhase::kPrepare: return "operators (scatter)";
+      case VerifyPhase::kPrepare:
+        return options_.petsc_operators == PetscOperators::kAssembled ? "operators (scatter, assembled)"
+                                                                      : "operators (scatter)";
       case VerifyPhase::kStationary: return "stationary (classes + KSP)";
       case VerifyPhase::kBeliefStream: return "belief stream (R-bar, Gram)";
       case VerifyPhase::kBetaValues: return "beta values";
@@ -696,7 +711,8 @@ class PetscEngine final : public VerifyEnginePhases {
     return nullptr;
   }
   std::string DescribeThreads() const override {
-    return fmt::format("{} MPI rank{} (PETSc), 1 thread each", ranks_, ranks_ == 1 ? "" : "s");
+    return fmt::format("{} MPI rank{} (PETSc), 1 thread each{}", ranks_, ranks_ == 1 ? "" : "s",
+                       options_.petsc_operators == PetscOperators::kAssembled ? ", operators assembled (MPIAIJ)" : "");
   }
 
  private:
@@ -832,9 +848,169 @@ class PetscEngine final : public VerifyEnginePhases {
     }
   }
 
+  // --petsc-operators assembled: this rank's rows of P̄_π and of B as MPIAIJ matrices in the
+  // layout's order, built once from the same numbers the shell passes read. Row p = (s, a_1, g)
+  // of P̄_π holds P_{a_1}(s, s') π̄(p, a') at the column s' + n g + a' j/m for every stored s'
+  // and every a' (zeros of π̄ included, so the structure is |supp P_{a_1}(s, ·)| m entries
+  // whatever the policy); its diagonal part (PETSc's, the columns [lo_, hi_)) is the a' whose
+  // block this rank holds whole (block_at_ < 0). Row p of B is e_s P_{a_1} M_g
+  // (ForEachLocalBelief), all n entries, over PETSc's default split of n columns. Both are
+  // preallocated exactly and checked to be (no allocation while inserting, every entry used).
+  Status AssembleOperators() {
+    const int n = n_, m = m_;
+    const std::int64_t lead = j_ / m;  // the column offset of a' in the layout
+    const auto row_entries = [this](int a1, int s) {
+      PetscInt count = 0;
+      for (SparseRowMatrix::InnerIterator it(mdp_.P(a1), s); it; ++it) ++count;
+      return count;
+    };
+    double chain_entries = 0.0;
+    {
+      std::vector<PetscInt> diagonal(static_cast<std::size_t>(jl_)), off(static_cast<std::size_t>(jl_));
+      ForEachLocalRow([&](std::int64_t i, int s, int a1, std::int64_t group) {
+        const PetscInt entries = row_entries(a1, s);
+        PetscInt held = 0;
+        for (int a = 0; a < m; ++a) held += block_at_[group * m + a] < 0 ? 1 : 0;
+        diagonal[i] = held * entries;
+        off[i] = (m - held) * entries;
+        chain_entries += static_cast<double>(m * entries);
+      });
+      BPQL_PETSC_TRY(MatCreate(PETSC_COMM_WORLD, &chain_mat_));
+      BPQL_PETSC_TRY(MatSetSizes(chain_mat_, static_cast<PetscInt>(jl_), static_cast<PetscInt>(jl_),
+                                 static_cast<PetscInt>(j_), static_cast<PetscInt>(j_)));
+      BPQL_PETSC_TRY(MatSetType(chain_mat_, MATMPIAIJ));
+      BPQL_PETSC_TRY(MatMPIAIJSetPreallocation(chain_mat_, 0, diagonal.data(), 0, off.data()));
+    }
+    BPQL_PETSC_TRY(MatSetOption(chain_mat_, MAT_NEW_NONZERO_ALLOCATION_ERR, PETSC_TRUE));
+    BPQL_PETSC_TRY(MatSetOption(chain_mat_, MAT_NO_OFF_PROC_ENTRIES, PETSC_TRUE));
+    {
+      std::vector<PetscInt> columns;
+      std::vector<PetscScalar> values;
+      const double* pi = policy_local_->data();
+      PetscErrorCode error = 0;
+      ForEachLocalRow([&](std::int64_t i, int s, int a1, std::int64_t group) {
+        if (error != 0) return;
+        columns.clear();
+        values.clear();
+        const std::int64_t base = static_cast<std::int64_t>(n) * (group_first_ + group);
+        for (int a = 0; a < m; ++a)
+          for (SparseRowMatrix::InnerIterator it(mdp_.P(a1), s); it; ++it) {
+            columns.push_back(static_cast<PetscInt>(base + a * lead + it.col()));
+            values.push_back(it.value() * pi[i * m + a]);
+          }
+        const PetscInt row = static_cast<PetscInt>(lo_ + i);
+        error = MatSetValues(chain_mat_, 1, &row, static_cast<PetscInt>(columns.size()), columns.data(),
+                             values.data(), INSERT_VALUES);
+      });
+      BPQL_PETSC_TRY(error);
+    }
+    BPQL_PETSC_TRY(MatAssemblyBegin(chain_mat_, MAT_FINAL_ASSEMBLY));
+    BPQL_PETSC_TRY(MatAssemblyEnd(chain_mat_, MAT_FINAL_ASSEMBLY));
+    // B: PETSc's default split of the n columns (its n-vectors), set explicitly so that the
+    // all-gather of Bᵀx below knows every rank's part.
+    std::int64_t nlo = 0, nhi = 0;
+    n_counts_.assign(ranks_, 0);
+    n_offsets_.assign(ranks_, 0);
+    for (int k = 0; k < ranks_; ++k) {
+      DefaultRange(n, k, ranks_, &nlo, &nhi);
+      n_offsets_[k] = static_cast<int>(nlo);
+      n_counts_[k] = static_cast<int>(nhi - nlo);
+    }
+    nlo_ = n_offsets_[rank_];
+    const PetscInt local_columns = n_counts_[rank_];
+    BPQL_PETSC_TRY(MatCreate(PETSC_COMM_WORLD, &belief_mat_));
+    BPQL_PETSC_TRY(MatSetSizes(belief_mat_, static_cast<PetscInt>(jl_), local_columns, static_cast<PetscInt>(j_), n));
+    BPQL_PETSC_TRY(MatSetType(belief_mat_, MATMPIAIJ));
+    BPQL_PETSC_TRY(MatMPIAIJSetPreallocation(belief_mat_, local_columns, nullptr, n - local_columns, nullptr));
+    BPQL_PETSC_TRY(MatSetOption(belief_mat_, MAT_NEW_NONZERO_ALLOCATION_ERR, PETSC_TRUE));
+    BPQL_PETSC_TRY(MatSetOption(belief_mat_, MAT_NO_OFF_PROC_ENTRIES, PETSC_TRUE));
+    {
+      std::vector<PetscInt> all(static_cast<std::size_t>(n)), rows;
+      for (int c = 0; c < n; ++c) all[c] = c;
+      PetscErrorCode error = 0;
+      ForEachLocalBelief(space_.delay(), [&](std::int64_t first, const RowMatrix& beliefs, int offset, int count) {
+        if (error != 0) return;
+        rows.resize(static_cast<std::size_t>(count));
+        for (int k = 0; k < count; ++k) rows[k] = static_cast<PetscInt>(first + k);
+        error = MatSetValues(belief_mat_, count, rows.data(), n, all.data(),
+                             beliefs.data() + static_cast<std::int64_t>(offset) * n, INSERT_VALUES);
+      });
+      BPQL_PETSC_TRY(error);
+    }
+    BPQL_PETSC_TRY(MatAssemblyBegin(belief_mat_, MAT_FINAL_ASSEMBLY));
+    BPQL_PETSC_TRY(MatAssemblyEnd(belief_mat_, MAT_FINAL_ASSEMBLY));
+    BPQL_PETSC_TRY(MatCreateVecs(belief_mat_, &belief_in_, &belief_out_));
+    // The preallocation was exact: nothing allocated while inserting, every entry used.
+    const double expected[2] = {chain_entries, static_cast<double>(jl_) * n};
+    const char* const names[2] = {"P-bar", "B"};
+    int k = 0;
+    for (Mat a : {chain_mat_, belief_mat_}) {
+      MatInfo info;
+      BPQL_PETSC_TRY(MatGetInfo(a, MAT_LOCAL, &info));
+      if (info.mallocs != 0 || info.nz_unneeded != 0 || info.nz_used != expected[k])
+        return Status::NumericalError(fmt::format(
+            "--petsc-operators assembled: {} on rank {}: {} entries used of {} expected, {} unneeded, {} mallocs",
+            names[k], rank_, info.nz_used, expected[k], info.nz_unneeded, info.mallocs));
+      ++k;
+    }
+    if (std::getenv("BPQL_VERIFY_TIMING") != nullptr)
+      fmt::print(stderr, "petsc rank {} of {}: assembled P-bar {:.0f} and B {:.0f} nonzeros\n", rank_, ranks_,
+                 expected[0], expected[1]);
+    return Status::Ok();
+  }
+  void DestroyAssembled() {
+    MatDestroy(&chain_mat_);
+    MatDestroy(&belief_mat_);
+    VecDestroy(&belief_in_);
+    VecDestroy(&belief_out_);
+  }
+  // The first failed product with the assembled B (the Belief passes return numbers, not codes).
+  Status AssembledStatus() const {
+    if (assembled_error_ == 0) return Status::Ok();
+    return Status::NumericalError(fmt::format("--petsc-operators assembled: a product with B failed (PETSc error {})",
+                                              static_cast<int>(assembled_error_)));
+  }
+  // y = B x (x replicated, n entries; y this rank's rows) and y = Bᵀx (x this rank's rows; y
+  // replicated: the n-vector's parts all-gathered) with the assembled B; a PETSc error is kept
+  // in assembled_error_ (and the product skipped from then on).
+  void AssembledBelief(const Eigen::Ref<const Eigen::VectorXd>& x, Eigen::VectorXd* y) const {
+    if (assembled_error_ != 0) return;
+    const auto run = [&]() -> PetscErrorCode {
+      PetscScalar* in = nullptr;
+      PetscCall(VecGetArray(belief_in_, &in));
+      for (int c = 0; c < n_counts_[rank_]; ++c) in[c] = x[nlo_ + c];
+      PetscCall(VecRestoreArray(belief_in_, &in));
+      PetscCall(MatMult(belief_mat_, belief_in_, belief_out_));
+      const PetscScalar* out = nullptr;
+      PetscCall(VecGetArrayRead(belief_out_, &out));
+      for (std::int64_t i = 0; i < jl_; ++i) (*y)[i] = out[i];
+      PetscCall(VecRestoreArrayRead(belief_out_, &out));
+      return 0;
+    };
+    assembled_error_ = run();
+  }
+  void AssembledBeliefTranspose(const Eigen::VectorXd& x, Eigen::VectorXd* y) const {
+    if (assembled_error_ != 0) return;
+    const auto run = [&]() -> PetscErrorCode {
+      PetscScalar* rows = nullptr;
+      PetscCall(VecGetArray(belief_out_, &rows));
+      for (std::int64_t i = 0; i < jl_; ++i) rows[i] = x[i];
+      PetscCall(VecRestoreArray(belief_out_, &rows));
+      PetscCall(MatMultTranspose(belief_mat_, belief_out_, belief_in_));
+      const PetscScalar* part = nullptr;
+      PetscCall(VecGetArrayRead(belief_in_, &part));
+      const int error = MPI_Allgatherv(part, n_counts_[rank_], MPI_DOUBLE, y->data(), n_counts_.data(),
+                                       n_offsets_.data(), MPI_DOUBLE, PETSC_COMM_WORLD);
+      PetscCall(VecRestoreArrayRead(belief_in_, &part));
+      return error == MPI_SUCCESS ? 0 : PETSC_ERR_LIB;
+    };
+    assembled_error_ = run();
+  }
+
   // y = P̄_π x (both distributed over the augmented states): row p = (s, a_1, g) reads
   // x(s' + n g + a' j/m) for each s' with P_{a_1}(s, s') > 0 and every a'.
   PetscErrorCode Chain(Vec x, Vec y) const {
+    if (chain_mat_ != nullptr) return MatMult(chain_mat_, x, y);  // --petsc-operators assembled
     PetscCall(VecScatterBegin(scatter_, x, ghost_vec_, INSERT_VALUES, SCATTER_FORWARD));
     PetscCall(VecScatterEnd(scatter_, x, ghost_vec_, INSERT_VALUES, SCATTER_FORWARD));
     const PetscScalar* g = nullptr;
@@ -866,6 +1042,7 @@ class PetscEngine final : public VerifyEnginePhases {
   // y = P̄_πᵀ x: contributions added into y's local rows and the ghost array, the ghost array
   // scattered back in reverse (ADD_VALUES).
   PetscErrorCode ChainTranspose(Vec x, Vec y) const {
+    if (chain_mat_ != nullptr) return MatMultTranspose(chain_mat_, x, y);  // --petsc-operators assembled
     PetscCall(VecSet(ghost_vec_, 0.0));
     PetscCall(VecSet(y, 0.0));
     const PetscScalar* in = nullptr;
@@ -977,6 +1154,14 @@ class PetscEngine final : public VerifyEnginePhases {
     const Eigen::Index k = v.cols();
     const std::int64_t group = static_cast<std::int64_t>(n) * m;
     out->resize(jl_, k);
+    if (belief_mat_ != nullptr) {  // --petsc-operators assembled: one MatMult a column
+      Eigen::VectorXd column(jl_);
+      for (Eigen::Index c = 0; c < k; ++c) {
+        AssembledBelief(v.col(c), &column);
+        out->col(c) = column;
+      }
+      return;
+    }
     ForEachGroupProduct(v, space_.delay(), [&](std::int64_t g, const Eigen::MatrixXd& level) {
       const std::int64_t first = std::max(g * group, lo_), last = std::min((g + 1) * group, hi_);
       for (std::int64_t p = first; p < last; ++p) {
@@ -997,6 +1182,16 @@ class PetscEngine final : public VerifyEnginePhases {
     return BeliefTransposeColumns(columns);
   }
   Eigen::MatrixXd BeliefTransposeColumns(const RowMatrix& x) const {
+    if (belief_mat_ != nullptr) {  // --petsc-operators assembled: one MatMultTranspose a column
+      Eigen::MatrixXd out(n_, x.cols());
+      Eigen::VectorXd column(jl_), sum(n_);
+      for (Eigen::Index c = 0; c < x.cols(); ++c) {
+        column = x.col(c);
+        AssembledBeliefTranspose(column, &sum);
+        out.col(c) = sum;
+      }
+      return out;
+    }
     Eigen::MatrixXd out = BeliefTransposeLocal(x);
     AllreduceSum(&out);  // the one all-reduce of the n x k result
     return out;
@@ -1090,6 +1285,13 @@ class PetscEngine final : public VerifyEnginePhases {
   std::int64_t group_first_ = 0;               // the first local group lo_ div n m
   std::vector<std::int64_t> block_at_;         // per (local group, action): -(local offset) - 1, or ghost offset
   mutable std::vector<double*> block_base_;    // block_at_ resolved for one product (SetBlockBases)
+  // --petsc-operators assembled (AssembleOperators; null with shell operators): P̄_π and B, B's
+  // n-vector (in) and j-vector (out), this rank's first column of B and every rank's count.
+  Mat chain_mat_ = nullptr, belief_mat_ = nullptr;
+  Vec belief_in_ = nullptr, belief_out_ = nullptr;
+  std::int64_t nlo_ = 0;
+  std::vector<int> n_counts_, n_offsets_;
+  mutable PetscErrorCode assembled_error_ = 0;  // the first failed product with B (AssembledStatus)
   RowMatrix policy_copy_, q_local_;
   const RowMatrix* policy_local_ = nullptr;            // this rank's rows of π̄ (policy_copy_ or the request's)
   const Eigen::VectorXd* weights_ = nullptr;           // this rank's weights (weights_local_ or the result's)
@@ -1106,12 +1308,12 @@ Status TakesPositiveDelay(int delay) {
 // its share of the states (the largest layout range: ceil(j/(n m)/K) groups of n m) at the
 // local bytes per state, its
 // ghost entries (counted exactly for every rank's range, the largest taken: alike on every
-// rank) and the dense work. (A library caller that hands the whole policy, or gathers the
-// results, holds those j-sized arrays itself on top.)
-MemoryEstimate EstimatePetsc(int max_branching, const AugmentedSpace& space) {
+// rank) and the dense work; with --petsc-operators assembled, the two matrices on top.
+// (A library caller that hands the whole policy, or gathers the results, holds those j-sized
+// arrays itself on top.)
+MemoryEstimate EstimatePetsc(int max_branching, const AugmentedSpace& space, const VerifyOptions& options) {
   const double j = static_cast<double>(space.size());
   const double m = space.num_actions(), n = space.num_states(), d = space.delay();
-  (void)max_branching;
   const int ranks = std::max(1, PetscRanks());
   std::int64_t largest = 0, ghost_entries = 0;
   for (int rank = 0; rank < ranks; ++rank) {
@@ -1133,7 +1335,21 @@ MemoryEstimate EstimatePetsc(int max_branching, const AugmentedSpace& space) {
   const double ghost = static_cast<double>(ghost_entries) * 24.0;
   // The belief trees' levels along one path (d n x n) and the n x n work.
   const double dense_nn = DenseWorkBytes(space, 2.0 * m) + 8.0 * n * m * (m + 2.0) + 8.0 * (d + 1.0) * n * n;
-  const double total = local * per_local + ghost + dense_nn;
+  // --petsc-operators assembled: P̄_π and B as PETSc's AIJ with 64-bit indices, alive from the
+  // set-up to the last residual (so at the first two peaks; freed before the permutation):
+  // 16 bytes a nonzero (the value and its column index), at most b m a row of P̄_π (b the
+  // largest branching; exactly for a Garnet) and n a row of B; 64 bytes a row of each (row
+  // pointers, row lengths, allocated lengths and inode sizes, in the diagonal and the
+  // off-diagonal part) and 16 for B's j-vector and a column's copy; and per off-rank column
+  // (at most the ghost entries, and n of B) PETSc's ghost vector, column map and scatter
+  // (~32 bytes).
+  double assembled = 0.0, assembled_per_row = 0.0;
+  const double b = std::max(1, max_branching);
+  if (options.petsc_operators == PetscOperators::kAssembled) {
+    assembled_per_row = 16.0 * (b * m + n) + 2.0 * 64.0 + 16.0;
+    assembled = local * assembled_per_row + 32.0 * (static_cast<double>(ghost_entries) + n);
+  }
+  const double total = local * per_local + ghost + dense_nn + assembled;
   MemoryEstimate e;
   e.bytes = SaturatedBytes(total);
   e.breakdown = fmt::format(
@@ -1141,6 +1357,10 @@ MemoryEstimate EstimatePetsc(int max_branching, const AugmentedSpace& space) {
       "{}, dense n x n work {}",
       ranks, local, space.size(), per_local, ghost_entries, static_cast<double>(ghost_entries) / j,
       FormatBytes(SaturatedBytes(ghost)), FormatBytes(SaturatedBytes(dense_nn)));
+  if (assembled > 0.0)
+    e.breakdown += fmt::format(
+        ", assembled operators {} (MPIAIJ: P-bar {:.0f} and B {:.0f} nonzeros at 16 bytes, {:.0f} bytes a row)",
+        FormatBytes(SaturatedBytes(assembled)), local * b * m, local * n, assembled_per_row);
   return e;
 }
 

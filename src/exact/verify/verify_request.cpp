@@ -20,14 +20,21 @@ MemoryEstimate EstimateVerifyMemory(const FiniteMdp& mdp, const AugmentedSpace& 
 }
 
 MemoryEstimate EstimateVerifyMemory(int max_branching, const AugmentedSpace& space, VerifyEngine engine) {
+  return EstimateVerifyMemory(max_branching, space, engine, VerifyOptions{});
+}
+
+MemoryEstimate EstimateVerifyMemory(int max_branching, const AugmentedSpace& space, VerifyEngine engine,
+                                    const VerifyOptions& options) {
   // kAuto has never been chosen here: it counts as the explicit engine, the reference.
   return FindVerifyEngine(engine == VerifyEngine::kAuto ? VerifyEngine::kExplicit : engine)
-      .estimate_memory(max_branching, space);
+      .estimate_memory(max_branching, space, options);
 }
 
 Status ValidateVerifyOptions(const VerifyOptions& o) {
   auto unit_interval = [](double x) { return std::isfinite(x) && x > 0.0 && x < 1.0; };
   if (o.engine != VerifyEngine::kAuto) BPQL_RETURN_IF_ERROR(FindVerifyEngine(o.engine).takes_delay(o.delay));
+  if (o.petsc_operators != PetscOperators::kShell && o.engine != VerifyEngine::kPetsc)
+    return Status::InvalidArgument("--petsc-operators: only with --engine petsc");
   if (o.delay < 0) return Status::InvalidArgument(fmt::format("--delay: {} is negative", o.delay));
   if (!std::isfinite(o.alpha) || o.alpha < 0.0)
     return Status::InvalidArgument(fmt::format("--alpha: {} must be finite and >= 0", o.alpha));
@@ -72,7 +79,7 @@ Status SizeRequest(const VerifyOptions& options, int n, int m, int max_branching
                    VerifyEngine* engine, MemoryEstimate* memory) {
   BPQL_RETURN_IF_ERROR(AugmentedSpace::Create(n, m, options.delay, space));
   *engine = ChooseVerifyEngine(*space, options);
-  *memory = EstimateVerifyMemory(max_branching, *space, *engine);
+  *memory = EstimateVerifyMemory(max_branching, *space, *engine, options);
   return memory->Check(options.memory_limit_bytes);
 }
 

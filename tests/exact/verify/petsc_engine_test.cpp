@@ -52,7 +52,7 @@ VerifyOptions Options(int delay, double alpha, VerifyEngine engine, WeightKind w
 }
 
 struct Counts {
-  int compared = 0, with_explicit = 0, transient = 0, alpha = 0, uniform = 0, ranks_seen = 0;
+  int compared = 0, with_explicit = 0, transient = 0, alpha = 0, uniform = 0, ranks_seen = 0, several_classes = 0;
 };
 
 // Every quantity of the petsc result against the matrix-free engine (the same algorithm: the
@@ -254,6 +254,139 @@ TEST(PetscEngineTest, AgreesWithTheSingleProcessEnginesOnTheToys) {
   }
   EXPECT_GE(counts.compared, 12);
   EXPECT_GE(counts.alpha, 6);
+}
+
+// --petsc-operators assembled against the shell operators of the same engine (the same
+// algorithm with P̄_π and B as MPIAIJ matrices, whose exact preallocation the engine checks as
+// it builds them): every quantity of the result equal to 1e-9 relative.
+void CompareAssembled(const FiniteMdp& mdp, const AugmentedSpace& space, const RowMatrix& policy, double alpha,
+                      WeightKind weights, Counts* counts) {
+  const VerifyOptions shell_options = Options(space.delay(), alpha, VerifyEngine::kPetsc, weights);
+  VerifyOptions assembled_options = shell_options;
+  assembled_options.petsc_operators = PetscOperators::kAssembled;
+  VerifyResult s, a;
+  const Status ss = RunVerify(mdp, policy, shell_options, &s);
+  const Status sa = RunVerify(mdp, policy, assembled_options, &a);
+  ASSERT_EQ(ss.code(), sa.code()) << ss.message() << " | " << sa.message();
+  if (!ss.ok()) return;
+  ++counts->compared;
+  if (weights == WeightKind::kUniform) ++counts->uniform;
+  if (alpha > 0.0) ++counts->alpha;
+  if (s.stationary.classes.num_transient > 0) ++counts->transient;
+  if (s.stationary.classes.num_closed_classes() != 1) ++counts->several_classes;  // the lazy chain's branch
+  EXPECT_NE(a.threads.find("operators assembled (MPIAIJ)"), std::string::npos) << a.threads;
+  EXPECT_EQ(s.threads.find("assembled"), std::string::npos) << s.threads;
+  EXPECT_EQ(a.stationary.irreducible, s.stationary.irreducible);
+  EXPECT_EQ(a.stationary.classes.num_closed_classes(), s.stationary.classes.num_closed_classes());
+  EXPECT_EQ(a.stationary.classes.num_transient, s.stationary.classes.num_transient);
+  EXPECT_LE(MaxAbsDifference(a.stationary.distribution, s.stationary.distribution),
+            Relative(s.stationary.distribution));
+  EXPECT_NEAR(a.stationary.residual_l1, s.stationary.residual_l1, Tolerance(1e-9));
+  EXPECT_LE(MaxAbsDifference(a.weights, s.weights), Relative(s.weights));
+  if (PetscRank() == 0) {
+    EXPECT_LE(MaxAbsDifference(a.augmented.values, s.augmented.values), Relative(s.augmented.values));
+    EXPECT_LE(MaxAbsDifference(a.augmented.q, s.augmented.q), Relative(s.augmented.q));
+  }
+  // V̄'s magnitude (gathered on rank 0), for the norms' tolerance on every rank.
+  double scale = 1.0 + (s.augmented.values.size() > 0 ? s.augmented.values.cwiseAbs().maxCoeff() : 0.0);
+  MPI_Bcast(&scale, 1, MPI_DOUBLE, 0, PETSC_COMM_WORLD);
+  EXPECT_NEAR(a.augmented.bellman_residual, s.augmented.bellman_residual, Tolerance(1e-9) * scale);
+  EXPECT_EQ(a.gram.rank, s.gram.rank);
+  EXPECT_LE(MaxAbsDifference(a.gram.inverse, s.gram.inverse), Relative(s.gram.inverse));
+  EXPECT_LE(MaxAbsDifference(a.beta_values.m, s.beta_values.m), Relative(s.beta_values.m));
+  EXPECT_LE(MaxAbsDifference(a.beta_values.direct, s.beta_values.direct), Relative(s.beta_values.direct));
+  EXPECT_LE(MaxAbsDifference(a.beta_values.iterated, s.beta_values.iterated), Relative(s.beta_values.direct));
+  EXPECT_LE(MaxAbsDifference(a.beta_values_least_squares, s.beta_values_least_squares),
+            Relative(s.beta_values_least_squares));
+  EXPECT_LE(MaxAbsDifference(a.beta_q_projected.direct, s.beta_q_projected.direct), Relative(s.beta_q_projected.direct));
+  EXPECT_LE(MaxAbsDifference(a.beta_q_projected.iterated, s.beta_q_projected.iterated),
+            Relative(s.beta_q_projected.direct));
+  EXPECT_EQ(a.beta_q_projected.gram_ranks, s.beta_q_projected.gram_ranks);
+  EXPECT_LE(MaxAbsDifference(a.beta_q_sampled.q, s.beta_q_sampled.q), Relative(s.beta_q_projected.direct));
+  EXPECT_LE(MaxAbsDifference(a.beta_q_sampled.weight, s.beta_q_sampled.weight), Tolerance(1e-9));
+  EXPECT_NEAR(a.contraction.spectral_radius, s.contraction.spectral_radius, 1e-12);  // from M, formed alike
+  EXPECT_NEAR(a.contraction.modulus, s.contraction.modulus, Tolerance(1e-9) * s.contraction.modulus);
+  EXPECT_NEAR(a.residual_w_norm, s.residual_w_norm, Tolerance(1e-9) * scale);
+  EXPECT_NEAR(a.projection_w_error, s.projection_w_error, Tolerance(1e-9) * scale);
+  EXPECT_NEAR(a.q_residual_w_norm, s.q_residual_w_norm, Tolerance(1e-9) * scale);
+}
+
+// Random Garnets (reducible ones among them: the lazy chain's branch) with d = 1..4, the toys
+// with d = 1..4; stationary and uniform weights, α = 0 and α > 0.
+TEST(PetscEngineTest, AssembledOperatorsAgreeWithTheShellOperators) {
+  Counts counts;
+  for (const auto& c : testing::MakeRandomCases(20, 1500, std::int64_t{1} << 40, 41, 1)) {
+    if (c.delay == 0) continue;
+    const auto b = testing::BuildCase(c);
+    SCOPED_TRACE(c.Describe());
+    for (WeightKind weights : {WeightKind::kStationary, WeightKind::kUniform})
+      CompareAssembled(b.mdp, b.space, b.policy, c.alpha, weights, &counts);
+  }
+  for (const std::string& name : ToyMdpNames()) {
+    FiniteMdp mdp;
+    ASSERT_TRUE(MakeToyMdp(name, 0.9, &mdp).ok());
+    for (int d = 1; d <= 4; ++d) {
+      AugmentedSpace space;
+      ASSERT_TRUE(AugmentedSpace::Create(mdp.num_states, mdp.num_actions, d, &space).ok());
+      if (space.size() > 1500) continue;
+      SCOPED_TRACE(fmt::format("{} d={}", name, d));
+      for (WeightKind weights : {WeightKind::kStationary, WeightKind::kUniform})
+        CompareAssembled(mdp, space, SoftmaxPolicy(space, 3 + d, 1.0), d % 2 == 1 ? 0.5 : 0.0, weights, &counts);
+    }
+  }
+  EXPECT_GE(counts.compared, 24);
+  EXPECT_GE(counts.uniform, 10);
+  EXPECT_GE(counts.alpha, 10);
+  EXPECT_GE(counts.transient, 1);
+  EXPECT_GE(counts.several_classes, 1);
+}
+
+// The assembled operators are counted in the per-rank estimate (on top of the shell's, which
+// the default options give): at least their nonzeros at 16 bytes (b m a row of P̄_π, n a row of
+// B, for the largest rank's rows), named in the breakdown; a limit between the two estimates
+// refuses the assembled request alone, alike on every rank. The option is the petsc engine's.
+TEST(PetscEngineTest, TheEstimateCountsTheAssembledOperators) {
+  FiniteMdp mdp;
+  ASSERT_TRUE(MakeGarnet(20, 3, 4, 5, 0.9, &mdp).ok());
+  const double b = mdp.MaxBranching();
+  for (int d = 1; d <= 5; ++d) {
+    AugmentedSpace space;
+    ASSERT_TRUE(AugmentedSpace::Create(20, 3, d, &space).ok());
+    VerifyOptions shell = Options(d, 0.0, VerifyEngine::kPetsc, WeightKind::kStationary), assembled = shell;
+    assembled.petsc_operators = PetscOperators::kAssembled;
+    const MemoryEstimate es = EstimateVerifyMemory(mdp.MaxBranching(), space, VerifyEngine::kPetsc, shell);
+    const MemoryEstimate ea = EstimateVerifyMemory(mdp.MaxBranching(), space, VerifyEngine::kPetsc, assembled);
+    EXPECT_EQ(EstimateVerifyMemory(mdp.MaxBranching(), space, VerifyEngine::kPetsc).bytes, es.bytes);
+    std::int64_t largest = 0;
+    for (int k = 0; k < PetscRanks(); ++k) {
+      std::int64_t first = 0, last = 0;
+      PetscLayoutRange(space, k, PetscRanks(), &first, &last);
+      largest = std::max(largest, last - first);
+    }
+    EXPECT_GE(static_cast<double>(ea.bytes) - static_cast<double>(es.bytes),
+              16.0 * static_cast<double>(largest) * (b * 3 + 20))
+        << "d " << d;
+    EXPECT_EQ(es.breakdown.find("assembled"), std::string::npos) << es.breakdown;
+    EXPECT_EQ(ea.breakdown.rfind(es.breakdown, 0), 0u) << ea.breakdown;
+    EXPECT_NE(ea.breakdown.find("assembled operators"), std::string::npos) << ea.breakdown;
+    if (d < 5) continue;
+    const RowMatrix policy = SoftmaxPolicy(space, 3, 1.0);
+    shell.memory_limit_bytes = assembled.memory_limit_bytes = (es.bytes + ea.bytes) / 2;
+    VerifyRequest fits, refused;
+    EXPECT_TRUE(BuildVerifyRequest(mdp, policy, shell, &fits).ok());
+    const Status s = BuildVerifyRequest(mdp, policy, assembled, &refused);
+    EXPECT_EQ(s.code(), StatusCode::kResourceExhausted);
+    EXPECT_NE(s.message().find("assembled operators"), std::string::npos) << s.message();
+    int refused_here = s.code() == StatusCode::kResourceExhausted ? 1 : 0, everywhere = 0;
+    MPI_Allreduce(&refused_here, &everywhere, 1, MPI_INT, MPI_MIN, PETSC_COMM_WORLD);
+    EXPECT_EQ(everywhere, 1);
+  }
+  VerifyOptions other = Options(2, 0.0, VerifyEngine::kMatrixFree, WeightKind::kStationary);
+  other.petsc_operators = PetscOperators::kAssembled;
+  VerifyRequest request;
+  const Status s = VerifyRequest::Create(other, &request);
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(s.message(), "--petsc-operators: only with --engine petsc");
 }
 
 // The CLI's way (split results, each rank building only its rows of the policy) against the
