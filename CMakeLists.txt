@@ -21,6 +21,11 @@ option(BPQL_PYTHON "Build the Python package bpql (python/; needs pybind11-dev a
 # pkg-config finds Debian's 64-bit-index PETSc (PETSc64) and MPI, ON requires them, OFF leaves it out.
 set(BPQL_PETSC AUTO CACHE STRING "Build the PETSc/MPI verify engine: AUTO, ON or OFF")
 set_property(CACHE BPQL_PETSC PROPERTY STRINGS AUTO ON OFF)
+# SLEPc in the petsc engine (`--petsc-modulus slepc`: the W-norm modulus as a SLEPc SVD): AUTO
+# uses Debian's SLEPc64 (libslepc64-real-dev) when pkg-config finds it, ON requires it, OFF
+# leaves it out; without it the petsc engine is built all the same and refuses that option.
+set(BPQL_SLEPC AUTO CACHE STRING "Use SLEPc in the petsc verify engine (--petsc-modulus slepc): AUTO, ON or OFF")
+set_property(CACHE BPQL_SLEPC PROPERTY STRINGS AUTO ON OFF)
 
 include(GNUInstallDirs)
 include(${PROJECT_SOURCE_DIR}/cmake/bpqlDependencies.cmake)
@@ -219,9 +224,29 @@ if(NOT BPQL_PETSC STREQUAL "OFF")
     message(STATUS "BPQL_PETSC: no PETSc64 + MPI found by pkg-config: the petsc verify engine and its tests are left out")
   endif()
 endif()
+set(BPQL_SLEPC_ENABLED OFF)
+if(BPQL_PETSC_ENABLED AND NOT BPQL_SLEPC STREQUAL "OFF")
+  pkg_check_modules(BPQL_SLEPC_PKG QUIET IMPORTED_TARGET SLEPc64)
+  if(BPQL_SLEPC_PKG_FOUND)
+    set(BPQL_SLEPC_ENABLED ON)
+    message(STATUS "BPQL_SLEPC: SLEPc64 ${BPQL_SLEPC_PKG_VERSION} found: the petsc engine takes --petsc-modulus slepc")
+  elseif(BPQL_SLEPC STREQUAL "ON")
+    message(FATAL_ERROR "BPQL_SLEPC=ON but pkg-config finds no SLEPc64 (Debian: libslepc64-real-dev)")
+  else()
+    message(STATUS "BPQL_SLEPC: no SLEPc64 found by pkg-config: --petsc-modulus slepc is refused")
+  endif()
+elseif(BPQL_SLEPC STREQUAL "ON")
+  message(FATAL_ERROR "BPQL_SLEPC=ON needs the petsc engine (BPQL_PETSC: PETSc64 and MPI)")
+endif()
 if(BPQL_PETSC_ENABLED)
   add_library(bpql_petsc STATIC ${BPQL_PETSC_SOURCES})
   target_link_libraries(bpql_petsc PUBLIC bpql_exact PRIVATE PkgConfig::BPQL_PETSC_PKG PkgConfig::BPQL_MPI_PKG)
+  # SLEPc only here (src/exact/verify/petsc_slepc.cpp); bpql_petsc is static and not installed,
+  # so its link dependencies reach the CLI and the tests that link it, and nothing else.
+  target_compile_definitions(bpql_petsc PRIVATE BPQL_SLEPC=$<BOOL:${BPQL_SLEPC_ENABLED}>)
+  if(BPQL_SLEPC_ENABLED)
+    target_link_libraries(bpql_petsc PRIVATE PkgConfig::BPQL_SLEPC_PKG)
+  endif()
   target_include_directories(bpql_petsc PRIVATE ${PROJECT_SOURCE_DIR}/src/exact)
   target_compile_options(bpql_petsc PRIVATE ${BPQL_WARNINGS} ${BPQL_SIMD_FLAGS} ${BPQL_ARCH_FLAGS})
 endif()
@@ -297,7 +322,8 @@ if(BPQL_BUILD_TESTS)
     endforeach()
     # The CLI under mpiexec: refusals (one line, exit 2, from rank 0) and a 2-rank document.
     add_test(NAME verify_petsc_cli
-      COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/verify_petsc_cli_test.sh $<TARGET_FILE:bpql> ${BPQL_MPIEXEC})
+      COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/verify_petsc_cli_test.sh $<TARGET_FILE:bpql> ${BPQL_MPIEXEC}
+              $<IF:$<BOOL:${BPQL_SLEPC_ENABLED}>,slepc,no-slepc>)
     set_tests_properties(verify_petsc_cli PROPERTIES LABELS petsc TIMEOUT 600
       ENVIRONMENT "OMP_NUM_THREADS=1;OMPI_MCA_btl_vader_single_copy_mechanism=none")
     add_test(NAME verify_petsc_out

@@ -106,7 +106,7 @@ Status WriteVerifyOutputs(const VerifyRequest& request, const FiniteMdp& mdp, co
 Status VerifyCommand(const std::vector<std::string>& argv) {
   ProblemArgs problem;
   std::string weights = "stationary", json_path, method = "auto", memory_limit, write_mdp, write_policy,
-              engine = "auto", progress = "auto", threads, petsc_out;
+              engine = "auto", progress = "auto", threads, petsc_out, petsc_modulus = "power";
   double alpha = 0.0;
   int aux_delay = 0;
   std::int64_t aux_dense_limit = 2000;
@@ -138,6 +138,10 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
        "petsc engine: also write rho, the weights, V-bar and Q-bar as PETSc binary vectors (stationary.petsc, "
        "weights.petsc, augmented_values.petsc, augmented_q.petsc) into the existing directory DIR, for petsc4py "
        "(docs/distributed.md)")
+      ("petsc-modulus", po::value(&petsc_modulus)->default_value("power")->value_name("M"),
+       "petsc engine: the W-norm modulus by the power method (power: a lower bound, --modulus-iterations) or as "
+       "the largest singular value of D^1/2 A D^-1/2 by a SLEPc SVD (slepc: to the relative tolerance 1e-9; "
+       "-svd_type, -svd_tol, -svd_monitor in PETSC_OPTIONS; docs/distributed.md)")
       ("threads", po::value(&threads)->value_name("N"),
        "threads of the matrix-free engine: auto (every CPU this process may use) or a count; "
        "default: OMP_NUM_THREADS when set, auto otherwise")
@@ -204,6 +208,16 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
     std::error_code error;
     if (petsc_out.empty() || !std::filesystem::is_directory(petsc_out, error) || ::access(petsc_out.c_str(), W_OK) != 0)
       return Status::InvalidArgument(fmt::format("--petsc-out: '{}' is not a writable directory", petsc_out));
+  }
+  if (petsc_modulus != "power" && petsc_modulus != "slepc")
+    return Status::InvalidArgument(fmt::format("--petsc-modulus: '{}' is not power or slepc", petsc_modulus));
+  if (vm.count("petsc-modulus") > 0 && !vm["petsc-modulus"].defaulted() && !petsc)
+    return Status::InvalidArgument("--petsc-modulus: only with --engine petsc");
+  if (petsc_modulus == "slepc") {
+#if BPQL_PETSC
+    if (!PetscEngineHasSlepc()) return Status::InvalidArgument(kNoSlepcMessage);
+#endif
+    options.petsc_modulus = PetscModulus::kSlepc;
   }
   if (vm.count("export-madupite") > 0) {
     std::error_code error;

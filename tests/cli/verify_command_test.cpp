@@ -373,7 +373,8 @@ TEST_F(CliTest, NamesArePrintedSanitised) {
 
 // The request is refused once, by the stage that first has what it needs, with one line and
 // exit status 2, before any output is written: an engine that cannot take the delay, a
-// request over the memory limit, a policy or weights of the wrong size.
+// request over the memory limit, a policy or weights of the wrong size, the petsc engine's
+// --petsc-modulus without it (in any build) or with a value that is not a method.
 TEST_F(CliTest, RequestRefusalsAreOneLineBeforeAnyOutput) {
   const std::string policy = Write("p.json", R"({"format": "bpql-policy/1", "num_states": 2, "num_actions": 2,
       "delay": 2, "probabilities": [[0.5, 0.5], [0.5, 0.5], [0.5, 0.5], [0.5, 0.5], [0.5, 0.5], [0.5, 0.5],
@@ -385,6 +386,9 @@ TEST_F(CliTest, RequestRefusalsAreOneLineBeforeAnyOutput) {
       {"--toy two-state --delay 1 --engine matrix-free --memory-limit 1K", "matrix-free, j = 4 augmented states"},
       {"--toy two-state --delay 1 --policy " + policy, "does not match --delay 1"},
       {"--toy two-state --delay 2 --weights " + weights, "4 entries, expected 8"},
+      {"--toy two-state --delay 1 --petsc-modulus slepc", "--petsc-modulus: only with --engine petsc"},
+      {"--toy two-state --delay 1 --engine matrix-free --petsc-modulus power", "--petsc-modulus: only with --engine petsc"},
+      {"--toy two-state --delay 1 --petsc-modulus lanczos", "--petsc-modulus: 'lanczos' is not power or slepc"},
   };
   const std::string out = (dir_ / "v.json").string();
   for (const auto& [args, message] : cases) {

@@ -2,11 +2,15 @@
 # `bpql verify --engine petsc` under mpiexec (CTest verify_petsc_cli): bad input and refusals
 # exit 2 with exactly one line on stderr (from rank 0) and nothing on stdout, no rank hangs
 # (each run under `timeout`), and a run on 2 ranks prints one report and writes one
-# bpql-verify/1 document whose every number is the matrix-free engine's to 1e-9 relative.
-# usage: verify_petsc_cli_test.sh BPQL MPIEXEC
+# bpql-verify/1 document whose every number is the matrix-free engine's to 1e-9 relative;
+# --petsc-modulus slepc on 2 ranks (SLEPC = slepc: the build has SLEPc) gives the same document
+# but the modulus, which is the explicit engine's exact one to 1e-8 relative, and names its
+# method; without SLEPc (no-slepc) it is refused with one line.
+# usage: verify_petsc_cli_test.sh BPQL MPIEXEC [slepc|no-slepc]
 set -uo pipefail
 bpql=$1
 mpiexec=$2
+slepc=${3:-slepc}
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 run() { timeout 120 "$mpiexec" -q --oversubscribe --allow-run-as-root "$@"; }
@@ -25,6 +29,10 @@ expect_refusal() {  # ranks, expected message fragment, bpql verify options...
 
 expect_refusal 2 "--alpha" --alpha -1
 expect_refusal 2 "--engine petsc: needs --delay >= 1" --delay 0
+expect_refusal 2 "--petsc-modulus: 'lanczos' is not power or slepc" --petsc-modulus lanczos
+if [ "$slepc" = no-slepc ]; then
+  expect_refusal 2 "--petsc-modulus slepc: this build has no SLEPc" --petsc-modulus slepc
+fi
 for ranks in 2 3; do
   expect_refusal "$ranks" "unrecognised option '--bogus'" --bogus
   expect_refusal "$ranks" "petsc, per rank of $ranks" --toy ring --delay 5 --memory-limit 4K --json "$work/none.json"
@@ -57,5 +65,25 @@ for key in ["residual_w_norm", "projection_w_error", "q_residual_w_norm"]:
     assert abs(p[key] - f[key]) <= 1e-9 * max(1.0, abs(f[key])), key
 for key in ["modulus", "spectral_radius"]:
     assert abs(p["contraction"][key] - f["contraction"][key]) <= 1e-9, key
+assert p["diagnostics"]["modulus_method"] == "power", p["diagnostics"]["modulus_method"]
 PY
-echo "verify --engine petsc under mpiexec: refusals and the 2-rank document checked"
+if [ "$slepc" = slepc ]; then
+  run -n 2 "$bpql" verify --engine petsc --petsc-modulus slepc "${problem[@]}" --weights uniform \
+    --json "$work/slepc.json" >"$work/out" 2>"$work/err" || fail "slepc, 2 ranks: exit $? ($(cat "$work/err"))"
+  grep -q "(slepc svd cross, " "$work/out" || fail "slepc, 2 ranks: the report does not name the SVD: $(cat "$work/out")"
+  run -n 2 "$bpql" verify --engine petsc "${problem[@]}" --weights uniform --quiet --json "$work/power.json" ||
+    fail "power, uniform weights, 2 ranks"
+  timeout 120 "$bpql" verify --engine explicit "${problem[@]}" --weights uniform --quiet --json "$work/exact.json" ||
+    fail "explicit run"
+  python3 - "$work/slepc.json" "$work/power.json" "$work/exact.json" <<'PY' || fail "slepc, 2 ranks: the document"
+import json, sys
+s, p, e = (json.load(open(x)) for x in sys.argv[1:4])
+assert s["diagnostics"]["modulus_method"] == "slepc svd cross", s["diagnostics"]["modulus_method"]
+assert e["diagnostics"]["modulus_method"] == "dense"
+exact = e["contraction"]["modulus"]
+assert abs(s["contraction"]["modulus"] - exact) <= 1e-8 * exact, (s["contraction"]["modulus"], exact)
+assert p["contraction"]["modulus"] <= exact * (1 + 1e-10)
+assert s["augmented_values"] == p["augmented_values"] and s["beta_values"] == p["beta_values"]
+PY
+fi
+echo "verify --engine petsc under mpiexec: refusals and the 2-rank documents checked ($slepc)"

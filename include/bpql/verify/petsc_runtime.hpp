@@ -12,15 +12,23 @@
 
 namespace bpql {
 
-/// Starts PETSc (and MPI through it) once per process and registers the petsc engine
-/// (VerifyEngine::kPetsc) with the verify registry. PETSc reads its options, as PETSc users
-/// expect, from the environment variable PETSC_OPTIONS (and ~/.petscrc, ./.petscrc): the bpql
-/// command line itself takes only bpql's options. A second call does nothing. IoError when
-/// PETSc cannot start.
+/// Starts PETSc (and MPI through it) once per process, and SLEPc beside it in a build with
+/// SLEPc (SlepcInitialize, which starts PETSc too when nobody has), and registers the petsc
+/// engine (VerifyEngine::kPetsc) with the verify registry. PETSc reads its options, as PETSc
+/// users expect, from the environment variable PETSC_OPTIONS (and ~/.petscrc, ./.petscrc): the
+/// bpql command line itself takes only bpql's options. A second call does nothing. IoError
+/// when PETSc or SLEPc cannot start.
 [[nodiscard]] Status StartPetscRuntime();
-/// Unregisters the engine and finalizes PETSc (which prints -log_view's summary when asked)
-/// if StartPetscRuntime started it; collective over every rank. Does nothing otherwise.
+/// Unregisters the engine and finalizes what StartPetscRuntime started (SLEPc, and PETSc if it
+/// started it; PETSc prints -log_view's summary then when asked); collective over every rank.
+/// Does nothing otherwise.
 void StopPetscRuntime();
+/// Whether this build's petsc engine has SLEPc (PetscModulus::kSlepc, `--petsc-modulus
+/// slepc`); without it that option is refused with kNoSlepcMessage.
+bool PetscEngineHasSlepc();
+inline constexpr const char* kNoSlepcMessage =
+    "--petsc-modulus slepc: this build has no SLEPc (pkg-config found no SLEPc64 when it was configured; Debian: "
+    "libslepc64-real-dev)";
 /// This process's rank in PETSC_COMM_WORLD and the number of ranks (0 and 1 when not started).
 int PetscRank();
 int PetscRanks();

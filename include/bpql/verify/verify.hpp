@@ -38,9 +38,13 @@ struct VerifyResult {
   std::string engine = "explicit";
   std::string threads = "1 thread";  // the engine's threads and why (bpql/support/parallel.hpp)
   std::vector<std::pair<std::string, double>> phase_seconds;  // matrix-free engine: time per phase
-  bool modulus_exact = true;      // false: power-method estimate (a lower bound)
-  int modulus_iterations = 0;
-  double modulus_change = 0.0;    // last relative change of the power-method estimate
+  bool modulus_exact = true;      // false: an iterative estimate (modulus_method)
+  /// How contraction.modulus was found: "dense" (the n x n eigenproblem, exact), "power" (the
+  /// power method on A*A, a lower bound) or "slepc svd TYPE" (the petsc engine's SLEPc SVD of
+  /// type TYPE, to its tolerance; PetscModulus::kSlepc).
+  std::string modulus_method = "dense";
+  int modulus_iterations = 0;     // power: its iterations (2 products each); slepc: the SVD's (SVDGetIterationNumber)
+  double modulus_change = 0.0;    // power: last relative change of the estimate; slepc: the SVD's tolerance
   int krylov_iterations_stationary = 0, krylov_iterations_values = 0, krylov_iterations_beta_q = 0;
   /// The petsc engine with split results (VerifyRequest::split_results): the j-sized arrays
   /// stationary.distribution, weights, augmented.values and augmented.q hold this process's

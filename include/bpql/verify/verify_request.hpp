@@ -24,6 +24,12 @@ namespace bpql {
 /// and is never chosen by kAuto.
 enum class VerifyEngine { kAuto, kExplicit, kMatrixFree, kPetsc };
 
+/// How kPetsc finds the W-norm modulus ||Π_W γP̄_π||_W (`--petsc-modulus`): kPower, the
+/// matrix-free engine's power method on A*A (a lower bound); kSlepc, the largest singular value
+/// of D^½ A D^+½ by a SLEPc SVD (to SLEPc's tolerance; a build with SLEPc only). Only kPetsc
+/// takes kSlepc.
+enum class PetscModulus { kPower, kSlepc };
+
 struct VerifyOptions {
   int delay = 0;
   double alpha = 0.0;
@@ -40,6 +46,7 @@ struct VerifyOptions {
   int krylov_max_iterations = 2000;
   int modulus_iterations = 50;           // matrix-free: power-method cap for ||Π_W γP̄||_W
   double modulus_tolerance = 1e-9;       // matrix-free: stop when the estimate changes less (relative)
+  PetscModulus petsc_modulus = PetscModulus::kPower;  // petsc: the modulus' method (kSlepc: SVD tolerance modulus_tolerance)
   bool progress = false;                 // one line on stderr as each timed phase ends (matrix-free)
   bool timing_lines = true;              // BPQL_VERIFY_TIMING's lines on stderr (off on the petsc ranks but 0)
 };
@@ -56,6 +63,11 @@ MemoryEstimate EstimateVerifyMemory(const FiniteMdp& mdp, const AugmentedSpace& 
 /// The same from the MDP's largest branching factor alone (before the MDP exists).
 MemoryEstimate EstimateVerifyMemory(int max_branching, const AugmentedSpace& space,
                                     VerifyEngine engine = VerifyEngine::kExplicit);
+/// The same under the request's options where the engine's memory depends on them (the
+/// petsc engine's SLEPc bases, `options.petsc_modulus`); the overloads above take the
+/// default options.
+MemoryEstimate EstimateVerifyMemory(int max_branching, const AugmentedSpace& space, VerifyEngine engine,
+                                    const VerifyOptions& options);
 
 /// Checks every option of a verify request for finiteness and its documented range
 /// (tolerances in (0, 1), iteration caps positive, alpha finite and >= 0, ...) and that a

@@ -89,7 +89,7 @@ class ExplicitEngine final : public VerifyEnginePhases {
 
 Status TakesAnyDelay(int) { return Status::Ok(); }
 
-MemoryEstimate EstimateExplicit(int max_branching, const AugmentedSpace& space) {
+MemoryEstimate EstimateExplicit(int max_branching, const AugmentedSpace& space, const VerifyOptions&) {
   const double j = static_cast<double>(space.size());
   const double n = space.num_states(), m = space.num_actions();
   const double dense_nn = DenseWorkBytes(space, 0.0);

@@ -368,6 +368,7 @@ class MatrixFreeEngine final : public VerifyEnginePhases {
     r->contraction.modulus = estimate;
     r->contraction.bounded = true;
     r->modulus_exact = false;
+    r->modulus_method = "power";
     r->seconds_modulus = Seconds(modulus_start);
     return Status::Ok();
   }
@@ -422,7 +423,7 @@ Status TakesPositiveDelay(int delay) {
   return delay >= 1 ? Status::Ok() : Status::InvalidArgument("--engine matrix-free: needs --delay >= 1");
 }
 
-MemoryEstimate EstimateMatrixFree(int, const AugmentedSpace& space) {
+MemoryEstimate EstimateMatrixFree(int, const AugmentedSpace& space, const VerifyOptions&) {
   const double j = static_cast<double>(space.size());
   const double m = space.num_actions();
   const double threads = std::max(1, ParallelThreads());

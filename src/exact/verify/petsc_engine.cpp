@@ -22,7 +22,9 @@
 //    numbers. The Gram blocks G_a = BᵀD_aB reduce with one MPI_Allreduce of m n² numbers.
 //  * The stationary law, V̄ and the projected beta Q are KSP solves on shell operators
 //    (BiCGSTAB, BiCGSTAB, GMRES unless -ksp_type says otherwise; KSPSetFromOptions).
-//  * The W-norm modulus is the matrix-free engine's power method (same start vector).
+//  * The W-norm modulus is the matrix-free engine's power method (same start vector), or with
+//    PetscModulus::kSlepc the largest singular value of C = D^½ Π_W γP̄_π D^+½ by a SLEPc SVD
+//    on a shell of C and Cᵀ (SlepcModulus, petsc_slepc.cpp), from the same start vector.
 //  * The chain's classes: with every action probability positive (all-reduced), those of the
 //    n-state union graph lifted to windows (every rank alike, O(n) memory); otherwise, given
 //    the whole policy, AnalyzeAugmentedChainClasses on every rank (replicated); with the
@@ -50,6 +52,7 @@
 #include "bpql/verify/petsc_runtime.hpp"
 #include "support/seconds.hpp"
 #include "verify/petsc_engine.hpp"
+#include "verify/petsc_slepc.hpp"
 
 namespace bpql {
 
@@ -255,6 +258,9 @@ class PetscEngine final : public VerifyEnginePhases {
   // The layout, this rank's policy rows in it, the ghost blocks its rows read and the scatter
   // that fetches them.
   Status Prepare(VerifyResult*) override {
+    // A library caller's refusal before any work (the CLI refuses up front).
+    if (options_.petsc_modulus == PetscModulus::kSlepc && !PetscEngineHasSlepc())
+      return Status::InvalidArgument(kNoSlepcMessage);
     const int n = n_, m = m_;
     BPQL_PETSC_TRY(VecCreateMPI(PETSC_COMM_WORLD, static_cast<PetscInt>(jl_), static_cast<PetscInt>(j_), &template_));
     PetscInt first = 0, last = 0;
@@ -627,13 +633,19 @@ class PetscEngine final : public VerifyEnginePhases {
     r->contraction.gamma = gamma;
     r->contraction.spectral_radius = ProjectedSpectralRadius(r->beta_values.m, gamma);
     const auto modulus_start = std::chrono::steady_clock::now();
-    Eigen::VectorXd x(jl_), y(jl_), scratch(jl_), coeff;
+    Eigen::VectorXd x(jl_);
     Rng rng(12345);
     for (std::int64_t c = 0; c < j_; ++c) {  // drawn in the contract's order, as the matrix-free engine draws
       const double u = rng.Uniform(0.5, 1.5);
       const std::int64_t p = PetscLayoutIndex(space_, c);
       if (p >= lo_ && p < hi_) x[p - lo_] = u;
     }
+    if (options_.petsc_modulus == PetscModulus::kSlepc) {
+      BPQL_RETURN_IF_ERROR(SlepcModulus(&x, r));
+      r->seconds_modulus = Seconds(modulus_start);
+      return Status::Ok();
+    }
+    Eigen::VectorXd y(jl_), scratch(jl_), coeff;
     const auto wnorm = [&](const Eigen::VectorXd& v) { return std::sqrt(std::max(0.0, GlobalSum(v.dot(w.cwiseProduct(v))))); };
     WrappedVec xv(x.data(), jl_, j_), yv(y.data(), jl_, j_), sv(scratch.data(), jl_, j_);
     double estimate = 0.0;
@@ -660,6 +672,7 @@ class PetscEngine final : public VerifyEnginePhases {
     r->contraction.modulus = estimate;
     r->contraction.bounded = true;
     r->modulus_exact = false;
+    r->modulus_method = "power";
     r->seconds_modulus = Seconds(modulus_start);
     return Status::Ok();
   }
@@ -690,7 +703,8 @@ class PetscEngine final : public VerifyEnginePhases {
       case VerifyPhase::kEvaluation: return "augmented values (KSP)";
       case VerifyPhase::kBetaQProjected: return "beta Q projected (KSP)";
       case VerifyPhase::kBetaQSampled: return "beta Q sampled";
-      case VerifyPhase::kContraction: return "contraction (power method)";
+      case VerifyPhase::kContraction:
+        return options_.petsc_modulus == PetscModulus::kSlepc ? "contraction (SLEPc SVD)" : "contraction (power method)";
       case VerifyPhase::kResiduals: return "residuals";
     }
     return nullptr;
@@ -742,6 +756,67 @@ class PetscEngine final : public VerifyEnginePhases {
   // This rank's rows of V̄ and Q̄ after Evaluation (in the result when split).
   const Eigen::VectorXd& Values(const VerifyResult& r) const { return split_ ? r.augmented.values : values_local_; }
   const RowMatrix& Qs(const VerifyResult& r) const { return split_ ? r.augmented.q : q_local_; }
+
+  // The W-norm modulus by SLEPc (PetscModulus::kSlepc): ||A||_W = ||D^½ A D^+½||_2 on the
+  // support of the weights (D^+½: 1/√w where w > 0, 0 where w = 0, so the vectors are those
+  // the power method keeps, x = 0 where w = 0, and unbounded is never reported, as there), so
+  // the modulus is the largest singular value of C = γ D^½ B G⁺BᵀD P̄_π D^+½, with
+  // Cᵀ = γ D^+½ P̄_πᵀ D B G⁺Bᵀ D^½ (G⁺ symmetric): per product one chain product, one B and
+  // one Bᵀ (its all-reduce of n numbers), as a power-method iteration has per half. Started
+  // from D^½ x, x the power method's start vector (*start, overwritten).
+  Status SlepcModulus(Eigen::VectorXd* start, VerifyResult* r) {
+    const Eigen::VectorXd& w = *weights_;
+    const Eigen::MatrixXd& gram_inverse = r->gram.inverse;
+    const double gamma = gamma_;
+    Eigen::VectorXd root(jl_), root_inverse(jl_), u(jl_), t(jl_);
+    for (std::int64_t i = 0; i < jl_; ++i) {
+      root[i] = std::sqrt(std::max(0.0, w[i]));
+      root_inverse[i] = w[i] > 0.0 ? 1.0 / root[i] : 0.0;
+    }
+    *start = start->cwiseProduct(root);
+    WrappedVec uv(u.data(), jl_, j_), tv(t.data(), jl_, j_);
+    const auto mult = [&](Vec z, Vec y) -> PetscErrorCode {  // y = C z
+      const PetscScalar* in = nullptr;
+      PetscCall(VecGetArrayRead(z, &in));
+      for (std::int64_t i = 0; i < jl_; ++i) u[i] = root_inverse[i] * in[i];
+      PetscCall(VecRestoreArrayRead(z, &in));
+      PetscCall(Chain(uv, tv));
+      t = w.cwiseProduct(t);
+      const Eigen::VectorXd fitted = Belief(gram_inverse * BeliefTranspose(t));
+      PetscScalar* out = nullptr;
+      PetscCall(VecGetArray(y, &out));
+      for (std::int64_t i = 0; i < jl_; ++i) out[i] = gamma * root[i] * fitted[i];
+      PetscCall(VecRestoreArray(y, &out));
+      return 0;
+    };
+    const auto transpose = [&](Vec y, Vec z) -> PetscErrorCode {  // z = Cᵀ y
+      const PetscScalar* in = nullptr;
+      PetscCall(VecGetArrayRead(y, &in));
+      for (std::int64_t i = 0; i < jl_; ++i) u[i] = root[i] * in[i];
+      PetscCall(VecRestoreArrayRead(y, &in));
+      const Eigen::VectorXd fitted = Belief(gram_inverse * BeliefTranspose(u));
+      t = w.cwiseProduct(fitted);
+      PetscCall(ChainTranspose(tv, uv));
+      PetscScalar* out = nullptr;
+      PetscCall(VecGetArray(z, &out));
+      for (std::int64_t i = 0; i < jl_; ++i) out[i] = gamma * root_inverse[i] * u[i];
+      PetscCall(VecRestoreArray(z, &out));
+      return 0;
+    };
+    SlepcSingularValue found;
+    BPQL_RETURN_IF_ERROR(
+        SlepcLargestSingularValue(jl_, j_, mult, transpose, start->data(), options_.modulus_tolerance, &found));
+    r->contraction.modulus = found.value;
+    r->contraction.bounded = true;
+    r->modulus_exact = false;
+    r->modulus_method = found.method;
+    r->modulus_iterations = found.iterations;
+    r->modulus_change = found.tolerance;
+    if (rank_ == 0 && std::getenv("BPQL_VERIFY_TIMING") != nullptr)
+      fmt::print(stderr, "petsc modulus: {}, {} iterations, {} products with C and C^T, tolerance {:.1e}\n",
+                 found.method, found.iterations, found.products, found.tolerance);
+    return Status::Ok();
+  }
 
   // Split results: the four arrays from the layout into the contract's rows lo_..hi_ - 1 (what
   // leaves the engine is in the contract's order; the last phase's end), the finiteness check over every rank (as CheckVerifyResultFinite checks the
@@ -1108,7 +1183,7 @@ Status TakesPositiveDelay(int delay) {
 // ghost entries (counted exactly for every rank's range, the largest taken: alike on every
 // rank) and the dense work. (A library caller that hands the whole policy, or gathers the
 // results, holds those j-sized arrays itself on top.)
-MemoryEstimate EstimatePetsc(int max_branching, const AugmentedSpace& space) {
+MemoryEstimate EstimatePetsc(int max_branching, const AugmentedSpace& space, const VerifyOptions& options) {
   const double j = static_cast<double>(space.size());
   const double m = space.num_actions(), n = space.num_states(), d = space.delay();
   (void)max_branching;
@@ -1127,7 +1202,13 @@ MemoryEstimate EstimatePetsc(int max_branching, const AugmentedSpace& space) {
   // and two j x m work arrays; ρ, w, H, V̄ and two products) and the results' permutation into
   // the contract's order at the end (π̄ as built, Q̄ and its permuted copy; ρ, w, V̄, the two
   // block indices per row and PETSc's buffers).
-  const double per_local = 8.0 * std::max({2.0 * m + 12.0, 5.0 * m + 6.0, 3.0 * m + 7.0});
+  double per_local = 8.0 * std::max({2.0 * m + 12.0, 5.0 * m + 6.0, 3.0 * m + 7.0});
+  // --petsc-modulus slepc: at the contraction π̄ twice, ρ, w, H, V̄ and Q̄ are alive (3m + 4)
+  // beside SLEPc's two bases of ncv + 1 columns (cross: the EPS's on CᵀC and the SVD's right
+  // vectors) and ten more vectors (SLEPc's work and cross's, the start, D^½ and D^+½, the two
+  // products' work, B's result and its copy).
+  if (options.petsc_modulus == PetscModulus::kSlepc)
+    per_local = std::max(per_local, 8.0 * (3.0 * m + 4.0 + 2.0 * (SlepcBasisColumns() + 1.0) + 10.0));
   // The ghost array (8 bytes an entry) and PETSc's scatter indices and pack buffers for it
   // (~16 bytes an entry).
   const double ghost = static_cast<double>(ghost_entries) * 24.0;

@@ -4,6 +4,9 @@
 #include <petscsys.h>
 #include <petscvec.h>
 #include <petscviewer.h>
+#if BPQL_SLEPC
+#include <slepcsys.h>
+#endif
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -184,13 +187,25 @@ void PetscOwnedRange(std::int64_t size, std::int64_t* first, std::int64_t* last)
 }
 
 Status StartPetscRuntime() {
+  // No argc/argv: PETSc's (and SLEPc's) options come from PETSC_OPTIONS (and its option files).
+#if BPQL_SLEPC
+  // SLEPc once per process beside PETSc: SlepcInitialize starts PETSc as well when nobody has,
+  // and SlepcFinalize then stops both (only SLEPc when PETSc was started by the caller).
+  PetscBool initialized = PETSC_FALSE;
+  SlepcInitialized(&initialized);
+  if (!initialized) {
+    if (SlepcInitializeNoArguments() != 0)
+      return Status::IoError("--engine petsc: PETSc and SLEPc failed to start (SlepcInitialize)");
+    g_started_here = true;
+  }
+#else
   PetscBool initialized = PETSC_FALSE;
   PetscInitialized(&initialized);
   if (!initialized) {
-    // No argc/argv: PETSc's options come from PETSC_OPTIONS (and its option files).
     if (PetscInitializeNoArguments() != 0) return Status::IoError("--engine petsc: PETSc failed to start (PetscInitialize)");
     g_started_here = true;
   }
+#endif
   RegisterPetscEngine(&PetscEngineImplementation());
   return Status::Ok();
 }
@@ -199,7 +214,11 @@ void StopPetscRuntime() {
   RegisterPetscEngine(nullptr);
   if (!g_started_here) return;
   g_started_here = false;
+#if BPQL_SLEPC
+  SlepcFinalize();
+#else
   PetscFinalize();
+#endif
 }
 
 int PetscRank() {

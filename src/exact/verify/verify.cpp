@@ -217,6 +217,7 @@ nlohmann::json VerifyScalarsJson(const FiniteMdp& mdp, const VerifyResult& r) {
       {"seconds_by_phase", phases},
       {"engine", r.engine},
       {"modulus_exact", r.modulus_exact},
+      {"modulus_method", r.modulus_method},
       {"modulus_power_iterations", r.modulus_iterations},
       {"modulus_last_relative_change", r.modulus_change},
       {"seconds_modulus", r.seconds_modulus},
@@ -368,9 +369,12 @@ std::string VerifyReport(const FiniteMdp& mdp, const VerifyResult& r) {
   o += fmt::format("\nBelief projection: Gram B'DB rank {} of {}, condition {:.3g}\n", r.gram.rank, sp.num_states(),
                    r.gram.condition);
   const auto& c = r.contraction;
-  if (!r.modulus_exact)
+  if (!r.modulus_exact && r.modulus_method == "power")
     o += fmt::format("  (power method, {} iterations, last relative change {:.1e}: a lower bound; {:.3f} s)\n",
                      r.modulus_iterations, r.modulus_change, r.seconds_modulus);
+  else if (!r.modulus_exact)
+    o += fmt::format("  ({}, {} iterations, tolerance {:.1e}; {:.3f} s)\n", r.modulus_method, r.modulus_iterations,
+                     r.modulus_change, r.seconds_modulus);
   o += fmt::format("  ||Pi_W gamma P-bar||_W = {} (gamma = {}): {}\n",
                    c.bounded ? fmt::format("{:.12g}", c.modulus) : std::string("unbounded"), r.gamma,
                    c.bounded && c.modulus <= r.gamma * (1 + 1e-10) ? "a gamma-contraction" : "NOT a gamma-contraction");

@@ -23,7 +23,7 @@ Status PetscNotAvailable(int) {
   return Status::InvalidArgument(
       "--engine petsc: not available here (a build with BPQL_PETSC, PETSc64 and MPI, through the bpql CLI)");
 }
-MemoryEstimate NoEstimate(int, const AugmentedSpace&) { return {}; }
+MemoryEstimate NoEstimate(int, const AugmentedSpace&, const VerifyOptions&) { return {}; }
 std::unique_ptr<VerifyEnginePhases> NoEngine(const VerifyRequest&) { return nullptr; }
 const VerifyEngineEntry kPetscUnavailable{VerifyEngine::kPetsc, "petsc", &PetscNotAvailable, &NoEstimate, &NoEngine};
 const VerifyEngineEntry* g_petsc_entry = nullptr;

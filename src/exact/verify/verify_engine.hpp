@@ -58,8 +58,9 @@ struct VerifyEngineEntry {
   /// InvalidArgument (named as the CLI spells the options) when the engine cannot take this
   /// delay; ValidateVerifyOptions calls it for an engine named in the options.
   Status (*takes_delay)(int delay);
-  /// The engine's part of EstimateVerifyMemory.
-  MemoryEstimate (*estimate_memory)(int max_branching, const AugmentedSpace& space);
+  /// The engine's part of EstimateVerifyMemory (under the request's options: the petsc
+  /// engine's --petsc-modulus; the other engines ignore them).
+  MemoryEstimate (*estimate_memory)(int max_branching, const AugmentedSpace& space, const VerifyOptions& options);
   /// The engine on a complete request.
   std::unique_ptr<VerifyEnginePhases> (*create)(const VerifyRequest& request);
 };

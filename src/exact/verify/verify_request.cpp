@@ -20,9 +20,14 @@ MemoryEstimate EstimateVerifyMemory(const FiniteMdp& mdp, const AugmentedSpace& 
 }
 
 MemoryEstimate EstimateVerifyMemory(int max_branching, const AugmentedSpace& space, VerifyEngine engine) {
+  return EstimateVerifyMemory(max_branching, space, engine, VerifyOptions{});
+}
+
+MemoryEstimate EstimateVerifyMemory(int max_branching, const AugmentedSpace& space, VerifyEngine engine,
+                                    const VerifyOptions& options) {
   // kAuto has never been chosen here: it counts as the explicit engine, the reference.
   return FindVerifyEngine(engine == VerifyEngine::kAuto ? VerifyEngine::kExplicit : engine)
-      .estimate_memory(max_branching, space);
+      .estimate_memory(max_branching, space, options);
 }
 
 Status ValidateVerifyOptions(const VerifyOptions& o) {
@@ -43,6 +48,8 @@ Status ValidateVerifyOptions(const VerifyOptions& o) {
     return Status::InvalidArgument(fmt::format("--modulus-iterations: {} must be positive", o.modulus_iterations));
   if (!unit_interval(o.modulus_tolerance))
     return Status::InvalidArgument(fmt::format("modulus tolerance {} is not in (0, 1)", o.modulus_tolerance));
+  if (o.petsc_modulus != PetscModulus::kPower && o.engine != VerifyEngine::kPetsc)
+    return Status::InvalidArgument("--petsc-modulus: only with --engine petsc");
   if (o.explicit_limit < 0)
     return Status::InvalidArgument(fmt::format("--explicit-limit: {} is negative", o.explicit_limit));
   if (o.solve.direct_limit < 0)
@@ -72,7 +79,7 @@ Status SizeRequest(const VerifyOptions& options, int n, int m, int max_branching
                    VerifyEngine* engine, MemoryEstimate* memory) {
   BPQL_RETURN_IF_ERROR(AugmentedSpace::Create(n, m, options.delay, space));
   *engine = ChooseVerifyEngine(*space, options);
-  *memory = EstimateVerifyMemory(max_branching, *space, *engine);
+  *memory = EstimateVerifyMemory(max_branching, *space, *engine, options);
   return memory->Check(options.memory_limit_bytes);
 }
 

@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -254,6 +255,134 @@ TEST(PetscEngineTest, AgreesWithTheSingleProcessEnginesOnTheToys) {
   }
   EXPECT_GE(counts.compared, 12);
   EXPECT_GE(counts.alpha, 6);
+}
+
+// --petsc-modulus slepc (PetscModulus::kSlepc) against independent computations, to 1e-8
+// relative: the explicit engine's exact modulus (its n x n eigenproblem) wherever both engines
+// have the same weights (uniform; ρ with one closed class, its transient states weighted 0),
+// and the matrix-free engine's power method wherever it stopped on its tolerance rather than
+// its cap (converged); the power method is a lower bound everywhere. Everything but the
+// modulus is the power-method run's quantities (n-sized, to 1e-9).
+struct SlepcCounts {
+  int compared = 0, exact = 0, power = 0, zero_weights = 0, above_gamma = 0, alpha = 0;
+};
+
+void CompareSlepc(const FiniteMdp& mdp, const AugmentedSpace& space, const RowMatrix& policy, double alpha,
+                  WeightKind weights, SlepcCounts* counts) {
+  VerifyOptions slepc_options = Options(space.delay(), alpha, VerifyEngine::kPetsc, weights);
+  slepc_options.petsc_modulus = PetscModulus::kSlepc;
+  slepc_options.modulus_tolerance = 1e-11;  // the SVD's relative residual: σ's error is far smaller
+  VerifyOptions power_options = Options(space.delay(), alpha, VerifyEngine::kMatrixFree, weights);
+  power_options.modulus_iterations = 5000;
+  VerifyResult s, f, e;
+  const Status ss = RunVerify(mdp, policy, slepc_options, &s);
+  const Status sf = RunVerify(mdp, policy, power_options, &f);
+  ASSERT_EQ(ss.code(), sf.code()) << ss.message() << " | " << sf.message();
+  if (!sf.ok()) return;
+  ++counts->compared;
+  if (alpha > 0.0) ++counts->alpha;
+  EXPECT_EQ(s.modulus_method.rfind("slepc svd ", 0), 0u) << s.modulus_method;
+  EXPECT_EQ(f.modulus_method, "power");
+  EXPECT_FALSE(s.modulus_exact);
+  EXPECT_TRUE(s.contraction.bounded);
+  EXPECT_GE(s.modulus_iterations, 1);
+  EXPECT_EQ(s.modulus_change, 1e-11);  // the SVD's tolerance: modulus_tolerance
+  EXPECT_NEAR(s.contraction.spectral_radius, f.contraction.spectral_radius, Tolerance(1e-9));
+  EXPECT_LE(MaxAbsDifference(s.beta_values.direct, f.beta_values.direct), Relative(f.beta_values.direct));
+  EXPECT_NEAR(s.residual_w_norm, f.residual_w_norm, Tolerance(1e-9) * (1.0 + f.augmented.values.cwiseAbs().maxCoeff()));
+  const double modulus = s.contraction.modulus;
+  EXPECT_LE(f.contraction.modulus, modulus * (1 + Tolerance(1e-10))) << "the power method is a lower bound";
+  const bool zero_weights = (f.weights.array() == 0.0).any();
+  bool compared = false;
+  if (f.modulus_iterations < power_options.modulus_iterations) {
+    ++counts->power;
+    compared = true;
+    EXPECT_NEAR(modulus, f.contraction.modulus, 1e-8 * f.contraction.modulus)
+        << "power method: " << f.modulus_iterations << " iterations, last change " << f.modulus_change;
+  }
+  if (weights == WeightKind::kUniform || f.stationary.classes.num_closed_classes() == 1) {
+    VerifyOptions explicit_options = Options(space.delay(), alpha, VerifyEngine::kExplicit, weights);
+    explicit_options.solve.method = SolveMethod::kDirect;
+    explicit_options.stationary.method = SolveMethod::kDirect;
+    ASSERT_TRUE(RunVerify(mdp, policy, explicit_options, &e).ok());
+    ASSERT_TRUE(e.contraction.bounded);
+    EXPECT_EQ(e.modulus_method, "dense");
+    ++counts->exact;
+    compared = true;
+    EXPECT_NEAR(modulus, e.contraction.modulus, 1e-8 * e.contraction.modulus);
+    if (weights == WeightKind::kUniform && e.contraction.modulus > mdp.discount * (1 + 1e-6)) ++counts->above_gamma;
+  }
+  if (zero_weights && compared) ++counts->zero_weights;
+}
+
+TEST(PetscEngineTest, TheSlepcModulusIsTheExactOneAndThePowerMethods) {
+  if (!PetscEngineHasSlepc()) {  // a build without SLEPc refuses it
+    FiniteMdp mdp;
+    ASSERT_TRUE(MakeToyMdp("two-state", 0.9, &mdp).ok());
+    AugmentedSpace space;
+    ASSERT_TRUE(AugmentedSpace::Create(mdp.num_states, mdp.num_actions, 2, &space).ok());
+    VerifyOptions o = Options(2, 0.0, VerifyEngine::kPetsc, WeightKind::kStationary);
+    o.petsc_modulus = PetscModulus::kSlepc;
+    VerifyResult r;
+    const Status s = RunVerify(mdp, SoftmaxPolicy(space, 1, 1.0), o, &r);
+    EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+    EXPECT_EQ(s.message(), kNoSlepcMessage);
+    GTEST_SKIP() << "no SLEPc in this build";
+  }
+  SlepcCounts counts;
+  for (const auto& c : testing::MakeRandomCases(20, 1500, std::int64_t{1} << 40, 41, 1)) {
+    if (c.delay == 0) continue;
+    const auto b = testing::BuildCase(c);
+    SCOPED_TRACE(c.Describe());
+    for (WeightKind weights : {WeightKind::kStationary, WeightKind::kUniform})
+      CompareSlepc(b.mdp, b.space, b.policy, c.alpha, weights, &counts);
+  }
+  for (const std::string& name : ToyMdpNames()) {
+    FiniteMdp mdp;
+    ASSERT_TRUE(MakeToyMdp(name, 0.9, &mdp).ok());
+    for (int d = 1; d <= 4; ++d) {
+      AugmentedSpace space;
+      ASSERT_TRUE(AugmentedSpace::Create(mdp.num_states, mdp.num_actions, d, &space).ok());
+      if (space.size() > 1500) continue;
+      const RowMatrix policy = SoftmaxPolicy(space, 7 + d, 1.0);
+      SCOPED_TRACE(fmt::format("{} d={}", name, d));
+      for (WeightKind weights : {WeightKind::kStationary, WeightKind::kUniform})
+        CompareSlepc(mdp, space, policy, d % 2 == 1 ? 0.5 : 0.0, weights, &counts);
+    }
+  }
+  if (PetscRank() == 0)
+    std::printf("slepc modulus: %d compared, %d with the exact modulus, %d with a converged power method, %d with "
+                "zero weights, %d above gamma, %d with alpha > 0\n",
+                counts.compared, counts.exact, counts.power, counts.zero_weights, counts.above_gamma, counts.alpha);
+  EXPECT_GE(counts.compared, 30);
+  EXPECT_GE(counts.exact, 20);
+  EXPECT_GE(counts.power, 20);
+  EXPECT_GE(counts.zero_weights, 1);
+  EXPECT_GE(counts.above_gamma, 1);
+  EXPECT_GE(counts.alpha, 10);
+}
+
+// The option and its memory: refused for the other engines (named as the CLI spells it), and
+// counted by the petsc engine's per-rank estimate (SLEPc's bases: more than the power method).
+TEST(PetscEngineTest, TheSlepcModulusIsPetscOnlyAndCountedInTheEstimate) {
+  VerifyOptions o = Options(2, 0.0, VerifyEngine::kMatrixFree, WeightKind::kStationary);
+  o.petsc_modulus = PetscModulus::kSlepc;
+  VerifyRequest refused;
+  const Status s = VerifyRequest::Create(o, &refused);
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(s.message(), "--petsc-modulus: only with --engine petsc");
+  FiniteMdp mdp;
+  ASSERT_TRUE(MakeGarnet(9, 3, 3, 17, 0.9, &mdp).ok());
+  std::uint64_t bytes[2] = {0, 0};
+  for (int k = 0; k < 2; ++k) {
+    VerifyOptions p = Options(4, 0.0, VerifyEngine::kPetsc, WeightKind::kStationary);
+    p.petsc_modulus = k == 0 ? PetscModulus::kPower : PetscModulus::kSlepc;
+    VerifyRequest request;
+    ASSERT_TRUE(VerifyRequest::Create(p, &request).ok());
+    ASSERT_TRUE(request.SetMdp(mdp).ok());
+    bytes[k] = request.memory().bytes;
+  }
+  EXPECT_GT(bytes[1], bytes[0]);
 }
 
 // The CLI's way (split results, each rank building only its rows of the policy) against the

@@ -50,7 +50,7 @@ TEST(VerifyEngineRegistryTest, EstimatesShareTheDenseTerm) {
     EXPECT_EQ(DenseWorkBytes(space, 0.0), 8.0 * n * n * (12.0 + 5.0 * m));
     EXPECT_EQ(DenseWorkBytes(space, 3.0), 8.0 * n * n * (15.0 + 5.0 * m));
     for (VerifyEngine id : {VerifyEngine::kExplicit, VerifyEngine::kMatrixFree}) {
-      const MemoryEstimate registry = FindVerifyEngine(id).estimate_memory(c.branching, space);
+      const MemoryEstimate registry = FindVerifyEngine(id).estimate_memory(c.branching, space, VerifyOptions{});
       const MemoryEstimate pub = EstimateVerifyMemory(c.branching, space, id);
       EXPECT_EQ(registry.bytes, pub.bytes);
       EXPECT_EQ(registry.breakdown, pub.breakdown);
