@@ -106,8 +106,8 @@ Status WriteVerifyOutputs(const VerifyRequest& request, const FiniteMdp& mdp, co
 Status VerifyCommand(const std::vector<std::string>& argv) {
   ProblemArgs problem;
   std::string weights = "stationary", json_path, method = "auto", memory_limit, write_mdp, write_policy,
-              engine = "auto", progress = "auto", threads, petsc_out,
-              petsc_operators = "shell";
+              engine = "auto", progress = "auto", threads, petsc_out, petsc_operators = "shell",
+              petsc_modulus = "power";
   double alpha = 0.0;
   int aux_delay = 0;
   std::int64_t aux_dense_limit = 2000;
@@ -143,6 +143,10 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
        "petsc engine: how P-bar, its transpose, B and B^T are applied: shell (matrix-free passes, the default) or "
        "assembled (distributed sparse matrices, PETSc MPIAIJ, built once: P-bar with b m entries a row, B with n; "
        "counted in the memory estimate; for comparison, docs/distributed.md)")
+      ("petsc-modulus", po::value(&petsc_modulus)->default_value("power")->value_name("M"),
+       "petsc engine: the W-norm modulus by the power method (power: a lower bound, --modulus-iterations) or as "
+       "the largest singular value of D^1/2 A D^-1/2 by a SLEPc SVD (slepc: to the relative tolerance 1e-9; "
+       "-svd_type, -svd_tol, -svd_monitor in PETSC_OPTIONS; docs/distributed.md)")
       ("threads", po::value(&threads)->value_name("N"),
        "threads of the matrix-free engine: auto (every CPU this process may use) or a count; "
        "default: OMP_NUM_THREADS when set, auto otherwise")
@@ -216,6 +220,16 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
     else if (petsc_operators != "shell")
       return Status::InvalidArgument(
           fmt::format("--petsc-operators: '{}' is not shell or assembled", petsc_operators));
+  }
+  if (petsc_modulus != "power" && petsc_modulus != "slepc")
+    return Status::InvalidArgument(fmt::format("--petsc-modulus: '{}' is not power or slepc", petsc_modulus));
+  if (vm.count("petsc-modulus") > 0 && !vm["petsc-modulus"].defaulted() && !petsc)
+    return Status::InvalidArgument("--petsc-modulus: only with --engine petsc");
+  if (petsc_modulus == "slepc") {
+#if BPQL_PETSC
+    if (!PetscEngineHasSlepc()) return Status::InvalidArgument(kNoSlepcMessage);
+#endif
+    options.petsc_modulus = PetscModulus::kSlepc;
   }
   if (vm.count("export-madupite") > 0) {
     std::error_code error;

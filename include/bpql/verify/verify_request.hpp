@@ -30,6 +30,11 @@ enum class VerifyEngine { kAuto, kExplicit, kMatrixFree, kPetsc };
 /// built once and applied by MatMult / MatMultTranspose, for comparison (docs/distributed.md).
 /// Only with kPetsc.
 enum class PetscOperators { kShell, kAssembled };
+/// How kPetsc finds the W-norm modulus ||Π_W γP̄_π||_W (`--petsc-modulus`): kPower, the
+/// matrix-free engine's power method on A*A (a lower bound); kSlepc, the largest singular value
+/// of D^½ A D^+½ by a SLEPc SVD (to SLEPc's tolerance; a build with SLEPc only). Only kPetsc
+/// takes kSlepc.
+enum class PetscModulus { kPower, kSlepc };
 
 struct VerifyOptions {
   int delay = 0;
@@ -47,6 +52,7 @@ struct VerifyOptions {
   int krylov_max_iterations = 2000;
   int modulus_iterations = 50;           // matrix-free: power-method cap for ||Π_W γP̄||_W
   double modulus_tolerance = 1e-9;       // matrix-free: stop when the estimate changes less (relative)
+  PetscModulus petsc_modulus = PetscModulus::kPower;  // petsc: the modulus' method (kSlepc: SVD tolerance modulus_tolerance)
   bool progress = false;                 // one line on stderr as each timed phase ends (matrix-free)
   bool timing_lines = true;              // BPQL_VERIFY_TIMING's lines on stderr (off on the petsc ranks but 0)
   PetscOperators petsc_operators = PetscOperators::kShell;  // petsc: shell passes or assembled matrices
@@ -65,8 +71,8 @@ MemoryEstimate EstimateVerifyMemory(const FiniteMdp& mdp, const AugmentedSpace& 
 MemoryEstimate EstimateVerifyMemory(int max_branching, const AugmentedSpace& space,
                                     VerifyEngine engine = VerifyEngine::kExplicit);
 /// The same under the request's options where the engine's memory depends on them (the
-/// petsc engine's assembled operators, `options.petsc_operators`); the overloads above take
-/// the default options.
+/// petsc engine's assembled operators and SLEPc bases, `options.petsc_operators` and
+/// `options.petsc_modulus`); the overloads above take the default options.
 MemoryEstimate EstimateVerifyMemory(int max_branching, const AugmentedSpace& space, VerifyEngine engine,
                                     const VerifyOptions& options);
 

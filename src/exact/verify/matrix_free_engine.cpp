@@ -368,6 +368,7 @@ class MatrixFreeEngine final : public VerifyEnginePhases {
     r->contraction.modulus = estimate;
     r->contraction.bounded = true;
     r->modulus_exact = false;
+    r->modulus_method = "power";
     r->seconds_modulus = Seconds(modulus_start);
     return Status::Ok();
   }
