@@ -45,6 +45,10 @@ Status ParseThreadCount(std::string_view text, std::string_view what, int* threa
 /// count (honoured as with OpenMP, which the engine used before), AutoParallelThreads()
 /// otherwise.
 int ParallelThreads();
+/// The calling thread's slot in the runtime's team: k on its k-th worker (1, 2, ...), 0 on
+/// every other thread (the callers). For per-slot workspaces that a caller sets up before the
+/// workers need them.
+int ParallelSlot();
 /// Sets ParallelThreads() for the whole process: 0 means AutoParallelThreads() (reported as
 /// auto), other counts are clamped to [1, kMaxParallelThreads]. Call it outside parallel
 /// loops. Workers start on first use.

@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cstddef>
 #include <memory>
+#include <mutex>
 
 // GCC 12 warns inside its own intrinsics header (the deliberate `__Y = __Y` of its
 // _mm512_undefined_* helpers) when some inlining choices expose it; the warning is located in
@@ -17,6 +18,8 @@
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wuninitialized"
 #include <immintrin.h>
+
+#include "bpql/support/parallel.hpp"
 #pragma GCC diagnostic pop
 #endif
 
@@ -95,7 +98,28 @@ class PackBuffer {
   std::size_t size_ = 0;
 };
 
-thread_local PackBuffer t_pack_a, t_pack_b;
+// The packing buffers. A split product (RunInTwoParts) runs on the caller and on the
+// runtime's first worker (slot 1), whichever takes a part; the worker's pair is allocated,
+// full-size, by the first product of any thread, so that a worker that first takes a part in
+// the middle of training allocates nothing then. Every other thread keeps its own pair, grown
+// to full size at its first product (callers always run parts, so theirs is set up at once).
+struct PackPair {
+  PackBuffer a, b;
+  void Fill() {
+    a.Get(static_cast<std::size_t>(kMc) * kKc);
+    b.Get(static_cast<std::size_t>(kNc) * kKc);
+  }
+};
+PackPair g_first_worker_packs;
+std::once_flag g_first_worker_packs_once;
+thread_local PackPair t_packs;
+
+PackPair& Packs() {
+  std::call_once(g_first_worker_packs_once, [] { g_first_worker_packs.Fill(); });
+  PackPair& p = ParallelSlot() == 1 ? g_first_worker_packs : t_packs;
+  p.Fill();  // no-op once full-size
+  return p;
+}
 
 __mmask16 RowMask(int rows) { return rows >= 16 ? __mmask16(0xFFFF) : rows <= 0 ? __mmask16(0) : __mmask16((1u << rows) - 1); }
 
@@ -301,11 +325,13 @@ void Gemm(const GemmArgs& g) {
       }
     return;
   }
-  const int kc_max = std::min(kKc, g.k);
-  const int mc_max = (std::min(kMc, g.m) + kMr - 1) / kMr * kMr;
-  const int nc_max = (std::min(kNc, g.n) + kNr - 1) / kNr * kNr;
-  float* pack_a = t_pack_a.Get(static_cast<std::size_t>(mc_max) * kc_max);
-  float* pack_b = t_pack_b.Get(static_cast<std::size_t>(nc_max) * kc_max);
+  // Each thread's buffers at their largest (one cache block: 256 KiB and 516 KiB) from its
+  // first product on: which thread runs which part of a split product is decided at run time,
+  // so buffers sized by the parts a thread happened to run first would grow later (Packs).
+  static_assert(kMc % kMr == 0 && kNc % kNr == 0, "the packed blocks are whole register blocks");
+  PackPair& packs = Packs();
+  float* pack_a = packs.a.Get(static_cast<std::size_t>(kMc) * kKc);
+  float* pack_b = packs.b.Get(static_cast<std::size_t>(kNc) * kKc);
   for (int j0 = 0; j0 < g.n; j0 += kNc) {
     const int nc = std::min(kNc, g.n - j0);
     for (int p0 = 0; p0 < g.k; p0 += kKc) {

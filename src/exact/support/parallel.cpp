@@ -81,6 +81,8 @@ inline std::uint64_t Encode(std::uint64_t loop, std::uint64_t threads, std::uint
 
 // True on a thread while it runs a chunk: loops started from inside run on that thread.
 thread_local bool t_in_chunk = false;
+// The worker's slot on a worker thread (ParallelSlot), 0 elsewhere.
+thread_local int t_slot = 0;
 
 struct Counters {
   std::atomic<std::int64_t> loops{0}, solo_loops{0}, worker_chunks{0}, caller_chunks{0}, blocked_waits{0},
@@ -176,6 +178,7 @@ class Team {
   // `seen`: the generation when the worker was created, so that it joins the loop that
   // created it even when the thread starts after that loop was published.
   void WorkerLoop(int slot, std::uint32_t seen) {
+    t_slot = slot;
     for (;;) {
       auto fresh = [&] { return generation_.load(std::memory_order_acquire) != seen; };
       if (!SpinFor(IdleSpin(), fresh)) {
@@ -347,6 +350,8 @@ Status ParseThreadCount(std::string_view text, std::string_view what, int* threa
   *threads = value;
   return Status::Ok();
 }
+
+int ParallelSlot() { return t_slot; }
 
 int ParallelThreads() {
   int threads = g_threads.load(std::memory_order_relaxed);

@@ -219,17 +219,42 @@ TEST(PetscEngineTest, TheLayoutMakesMostSuccessorsLocal) {
   }
 }
 
-// Random Garnets (branching from 1: reducible chains, several closed classes and transient
-// states among them) with d = 1..4, stationary and uniform weights, α = 0 and α > 0.
-TEST(PetscEngineTest, AgreesWithTheSingleProcessEnginesOnRandomGarnets) {
-  Counts counts;
+// The comparisons' problems: random Garnets (branching from 1: reducible chains, several
+// closed classes and transient states among them) with d = 1..4 ...
+template <typename Visit>
+void ForEachRandomGarnet(const Visit& visit) {
   for (const auto& c : testing::MakeRandomCases(20, 1500, std::int64_t{1} << 40, 41, 1)) {
     if (c.delay == 0) continue;
     const auto b = testing::BuildCase(c);
     SCOPED_TRACE(c.Describe());
-    for (WeightKind weights : {WeightKind::kStationary, WeightKind::kUniform})
-      Compare(b.mdp, b.space, b.policy, c.alpha, weights, &counts);
+    visit(b.mdp, b.space, b.policy, c.alpha);
   }
+}
+
+// ... and the toys with d = 1..4 (at most 1500 augmented states; α = 0.5 at odd d, 0 at even
+// d), each with the softmax policy of seed `policy_seed + d`.
+template <typename Visit>
+void ForEachToy(int policy_seed, const Visit& visit) {
+  for (const std::string& name : ToyMdpNames()) {
+    FiniteMdp mdp;
+    ASSERT_TRUE(MakeToyMdp(name, 0.9, &mdp).ok());
+    for (int d = 1; d <= 4; ++d) {
+      AugmentedSpace space;
+      ASSERT_TRUE(AugmentedSpace::Create(mdp.num_states, mdp.num_actions, d, &space).ok());
+      if (space.size() > 1500) continue;
+      SCOPED_TRACE(fmt::format("{} d={}", name, d));
+      visit(mdp, space, SoftmaxPolicy(space, policy_seed + d, 1.0), d % 2 == 1 ? 0.5 : 0.0);
+    }
+  }
+}
+
+// Random Garnets, stationary and uniform weights, α = 0 and α > 0.
+TEST(PetscEngineTest, AgreesWithTheSingleProcessEnginesOnRandomGarnets) {
+  Counts counts;
+  ForEachRandomGarnet([&](const FiniteMdp& mdp, const AugmentedSpace& space, const RowMatrix& policy, double alpha) {
+    for (WeightKind weights : {WeightKind::kStationary, WeightKind::kUniform})
+      Compare(mdp, space, policy, alpha, weights, &counts);
+  });
   EXPECT_GE(counts.compared, 20);
   EXPECT_GE(counts.with_explicit, 8);
   EXPECT_GE(counts.transient, 2);
@@ -240,19 +265,10 @@ TEST(PetscEngineTest, AgreesWithTheSingleProcessEnginesOnRandomGarnets) {
 // The toys with d = 1..4 (α = 0.5 at odd d, 0 at even d), stationary and uniform weights.
 TEST(PetscEngineTest, AgreesWithTheSingleProcessEnginesOnTheToys) {
   Counts counts;
-  for (const std::string& name : ToyMdpNames()) {
-    FiniteMdp mdp;
-    ASSERT_TRUE(MakeToyMdp(name, 0.9, &mdp).ok());
-    for (int d = 1; d <= 4; ++d) {
-      AugmentedSpace space;
-      ASSERT_TRUE(AugmentedSpace::Create(mdp.num_states, mdp.num_actions, d, &space).ok());
-      if (space.size() > 1500) continue;
-      const RowMatrix policy = SoftmaxPolicy(space, 7 + d, 1.0);
-      SCOPED_TRACE(fmt::format("{} d={}", name, d));
-      for (WeightKind weights : {WeightKind::kStationary, WeightKind::kUniform})
-        Compare(mdp, space, policy, d % 2 == 1 ? 0.5 : 0.0, weights, &counts);
-    }
-  }
+  ForEachToy(7, [&](const FiniteMdp& mdp, const AugmentedSpace& space, const RowMatrix& policy, double alpha) {
+    for (WeightKind weights : {WeightKind::kStationary, WeightKind::kUniform})
+      Compare(mdp, space, policy, alpha, weights, &counts);
+  });
   EXPECT_GE(counts.compared, 12);
   EXPECT_GE(counts.alpha, 6);
 }
@@ -316,25 +332,12 @@ void CompareAssembled(const FiniteMdp& mdp, const AugmentedSpace& space, const R
 // with d = 1..4; stationary and uniform weights, α = 0 and α > 0.
 TEST(PetscEngineTest, AssembledOperatorsAgreeWithTheShellOperators) {
   Counts counts;
-  for (const auto& c : testing::MakeRandomCases(20, 1500, std::int64_t{1} << 40, 41, 1)) {
-    if (c.delay == 0) continue;
-    const auto b = testing::BuildCase(c);
-    SCOPED_TRACE(c.Describe());
+  const auto compare = [&](const FiniteMdp& mdp, const AugmentedSpace& space, const RowMatrix& policy, double alpha) {
     for (WeightKind weights : {WeightKind::kStationary, WeightKind::kUniform})
-      CompareAssembled(b.mdp, b.space, b.policy, c.alpha, weights, &counts);
-  }
-  for (const std::string& name : ToyMdpNames()) {
-    FiniteMdp mdp;
-    ASSERT_TRUE(MakeToyMdp(name, 0.9, &mdp).ok());
-    for (int d = 1; d <= 4; ++d) {
-      AugmentedSpace space;
-      ASSERT_TRUE(AugmentedSpace::Create(mdp.num_states, mdp.num_actions, d, &space).ok());
-      if (space.size() > 1500) continue;
-      SCOPED_TRACE(fmt::format("{} d={}", name, d));
-      for (WeightKind weights : {WeightKind::kStationary, WeightKind::kUniform})
-        CompareAssembled(mdp, space, SoftmaxPolicy(space, 3 + d, 1.0), d % 2 == 1 ? 0.5 : 0.0, weights, &counts);
-    }
-  }
+      CompareAssembled(mdp, space, policy, alpha, weights, &counts);
+  };
+  ForEachRandomGarnet(compare);
+  ForEachToy(3, compare);
   EXPECT_GE(counts.compared, 24);
   EXPECT_GE(counts.uniform, 10);
   EXPECT_GE(counts.alpha, 10);
@@ -463,26 +466,12 @@ TEST(PetscEngineTest, TheSlepcModulusIsTheExactOneAndThePowerMethods) {
     GTEST_SKIP() << "no SLEPc in this build";
   }
   SlepcCounts counts;
-  for (const auto& c : testing::MakeRandomCases(20, 1500, std::int64_t{1} << 40, 41, 1)) {
-    if (c.delay == 0) continue;
-    const auto b = testing::BuildCase(c);
-    SCOPED_TRACE(c.Describe());
+  const auto compare = [&](const FiniteMdp& mdp, const AugmentedSpace& space, const RowMatrix& policy, double alpha) {
     for (WeightKind weights : {WeightKind::kStationary, WeightKind::kUniform})
-      CompareSlepc(b.mdp, b.space, b.policy, c.alpha, weights, &counts);
-  }
-  for (const std::string& name : ToyMdpNames()) {
-    FiniteMdp mdp;
-    ASSERT_TRUE(MakeToyMdp(name, 0.9, &mdp).ok());
-    for (int d = 1; d <= 4; ++d) {
-      AugmentedSpace space;
-      ASSERT_TRUE(AugmentedSpace::Create(mdp.num_states, mdp.num_actions, d, &space).ok());
-      if (space.size() > 1500) continue;
-      const RowMatrix policy = SoftmaxPolicy(space, 7 + d, 1.0);
-      SCOPED_TRACE(fmt::format("{} d={}", name, d));
-      for (WeightKind weights : {WeightKind::kStationary, WeightKind::kUniform})
-        CompareSlepc(mdp, space, policy, d % 2 == 1 ? 0.5 : 0.0, weights, &counts);
-    }
-  }
+      CompareSlepc(mdp, space, policy, alpha, weights, &counts);
+  };
+  ForEachRandomGarnet(compare);
+  ForEachToy(7, compare);
   if (PetscRank() == 0)
     std::printf("slepc modulus: %d compared, %d with the exact modulus, %d with a converged power method, %d with "
                 "zero weights, %d above gamma, %d with alpha > 0\n",
