@@ -145,8 +145,8 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
        "counted in the memory estimate; for comparison, docs/distributed.md)")
       ("petsc-modulus", po::value(&petsc_modulus)->default_value("power")->value_name("M"),
        "petsc engine: the W-norm modulus by the power method (power: a lower bound, --modulus-iterations) or as "
-       "the largest singular value of D^1/2 A D^-1/2 by a SLEPc SVD (slepc: to the relative tolerance 1e-9; "
-       "-svd_type, -svd_tol, -svd_monitor in PETSC_OPTIONS; docs/distributed.md)")
+       "the largest singular value of D^1/2 A D^-1/2 by a SLEPc SVD (slepc: its residual test at the relative "
+       "tolerance 1e-6, the value then ~1e-11 close; -svd_type, -svd_tol, -svd_monitor in PETSC_OPTIONS; docs/distributed.md)")
       ("threads", po::value(&threads)->value_name("N"),
        "threads of the matrix-free engine: auto (every CPU this process may use) or a count; "
        "default: OMP_NUM_THREADS when set, auto otherwise")

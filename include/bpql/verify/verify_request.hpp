@@ -52,7 +52,11 @@ struct VerifyOptions {
   int krylov_max_iterations = 2000;
   int modulus_iterations = 50;           // matrix-free: power-method cap for ||Π_W γP̄||_W
   double modulus_tolerance = 1e-9;       // matrix-free: stop when the estimate changes less (relative)
-  PetscModulus petsc_modulus = PetscModulus::kPower;  // petsc: the modulus' method (kSlepc: SVD tolerance modulus_tolerance)
+  PetscModulus petsc_modulus = PetscModulus::kPower;  // petsc: the modulus' method
+  // petsc, kSlepc: the SVD's relative residual tolerance. σ's own error is far smaller (a
+  // residual's square over the gap): 1e-11 at 1e-6 on Garnet(50, 3, 5), d = 8, in 64 products
+  // against 592 at 1e-9 (docs/benchmarks.md); PETSC_OPTIONS' -svd_tol overrides it.
+  double slepc_tolerance = 1e-6;
   bool progress = false;                 // one line on stderr as each timed phase ends (matrix-free)
   bool timing_lines = true;              // BPQL_VERIFY_TIMING's lines on stderr (off on the petsc ranks but 0)
   PetscOperators petsc_operators = PetscOperators::kShell;  // petsc: shell passes or assembled matrices

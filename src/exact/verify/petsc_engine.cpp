@@ -57,19 +57,14 @@
 #include "bpql/verify/petsc_runtime.hpp"
 #include "support/seconds.hpp"
 #include "verify/petsc_engine.hpp"
+#include "verify/petsc_try.hpp"
 #include "verify/petsc_slepc.hpp"
 
 namespace bpql {
 
 namespace {
 
-#define BPQL_PETSC_TRY(call)                                                                          \
-  do {                                                                                                \
-    const PetscErrorCode bpql_petsc_error_ = (call);                                                  \
-    if (bpql_petsc_error_ != 0)                                                                       \
-      return Status::NumericalError(fmt::format("--engine petsc: {} failed (PETSc error {})", #call, \
-                                                static_cast<int>(bpql_petsc_error_)));                \
-  } while (0)
+#define BPQL_PETSC_TRY(call) BPQL_PETSC_TRY_IN("--engine petsc", call)
 
 // The rows [first, last) of PETSc's default split of `size` entries over the ranks.
 void DefaultRange(std::int64_t size, int rank, int ranks, std::int64_t* first, std::int64_t* last) {
@@ -821,7 +816,7 @@ class PetscEngine final : public VerifyEnginePhases {
     };
     SlepcSingularValue found;
     BPQL_RETURN_IF_ERROR(
-        SlepcLargestSingularValue(jl_, j_, mult, transpose, start->data(), options_.modulus_tolerance, &found));
+        SlepcLargestSingularValue(jl_, j_, mult, transpose, start->data(), options_.slepc_tolerance, &found));
     r->contraction.modulus = found.value;
     r->contraction.bounded = true;
     r->modulus_exact = false;

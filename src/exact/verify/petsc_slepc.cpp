@@ -11,6 +11,7 @@
 #endif
 
 #include "bpql/verify/petsc_runtime.hpp"
+#include "verify/petsc_try.hpp"
 
 namespace bpql {
 
@@ -30,13 +31,7 @@ bool PetscEngineHasSlepc() { return true; }
 
 namespace {
 
-#define BPQL_SLEPC_TRY(call)                                                                                   \
-  do {                                                                                                         \
-    const PetscErrorCode bpql_slepc_error_ = (call);                                                           \
-    if (bpql_slepc_error_ != 0)                                                                                \
-      return Status::NumericalError(fmt::format("--petsc-modulus slepc: {} failed (PETSc error {})", #call, \
-                                                static_cast<int>(bpql_slepc_error_)));                         \
-  } while (0)
+#define BPQL_SLEPC_TRY(call) BPQL_PETSC_TRY_IN("--petsc-modulus slepc", call)
 
 // The shell's context: the two products, and how many SLEPc asked for.
 struct SvdShell {

@@ -50,6 +50,8 @@ Status ValidateVerifyOptions(const VerifyOptions& o) {
     return Status::InvalidArgument(fmt::format("--modulus-iterations: {} must be positive", o.modulus_iterations));
   if (!unit_interval(o.modulus_tolerance))
     return Status::InvalidArgument(fmt::format("modulus tolerance {} is not in (0, 1)", o.modulus_tolerance));
+  if (!unit_interval(o.slepc_tolerance))
+    return Status::InvalidArgument(fmt::format("SLEPc tolerance {} is not in (0, 1)", o.slepc_tolerance));
   if (o.petsc_modulus != PetscModulus::kPower && o.engine != VerifyEngine::kPetsc)
     return Status::InvalidArgument("--petsc-modulus: only with --engine petsc");
   if (o.explicit_limit < 0)

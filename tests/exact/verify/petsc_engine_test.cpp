@@ -401,13 +401,14 @@ TEST(PetscEngineTest, TheEstimateCountsTheAssembledOperators) {
 // modulus is the power-method run's quantities (n-sized, to 1e-9).
 struct SlepcCounts {
   int compared = 0, exact = 0, power = 0, zero_weights = 0, above_gamma = 0, alpha = 0;
+  double default_error = 0.0;  // largest relative error of the default tolerance's modulus
 };
 
 void CompareSlepc(const FiniteMdp& mdp, const AugmentedSpace& space, const RowMatrix& policy, double alpha,
                   WeightKind weights, SlepcCounts* counts) {
   VerifyOptions slepc_options = Options(space.delay(), alpha, VerifyEngine::kPetsc, weights);
   slepc_options.petsc_modulus = PetscModulus::kSlepc;
-  slepc_options.modulus_tolerance = 1e-11;  // the SVD's relative residual: σ's error is far smaller
+  slepc_options.slepc_tolerance = 1e-11;  // the SVD's relative residual: σ's error is far smaller
   VerifyOptions power_options = Options(space.delay(), alpha, VerifyEngine::kMatrixFree, weights);
   power_options.modulus_iterations = 5000;
   VerifyResult s, f, e;
@@ -422,7 +423,7 @@ void CompareSlepc(const FiniteMdp& mdp, const AugmentedSpace& space, const RowMa
   EXPECT_FALSE(s.modulus_exact);
   EXPECT_TRUE(s.contraction.bounded);
   EXPECT_GE(s.modulus_iterations, 1);
-  EXPECT_EQ(s.modulus_change, 1e-11);  // the SVD's tolerance: modulus_tolerance
+  EXPECT_EQ(s.modulus_change, 1e-11);  // the SVD's tolerance: slepc_tolerance
   EXPECT_NEAR(s.contraction.spectral_radius, f.contraction.spectral_radius, Tolerance(1e-9));
   EXPECT_LE(MaxAbsDifference(s.beta_values.direct, f.beta_values.direct), Relative(f.beta_values.direct));
   EXPECT_NEAR(s.residual_w_norm, f.residual_w_norm, Tolerance(1e-9) * (1.0 + f.augmented.values.cwiseAbs().maxCoeff()));
@@ -446,6 +447,16 @@ void CompareSlepc(const FiniteMdp& mdp, const AugmentedSpace& space, const RowMa
     ++counts->exact;
     compared = true;
     EXPECT_NEAR(modulus, e.contraction.modulus, 1e-8 * e.contraction.modulus);
+    // The default tolerance (1e-6) is a residual test: the singular value itself comes out
+    // within 1e-9 of the exact one.
+    VerifyOptions default_options = Options(space.delay(), alpha, VerifyEngine::kPetsc, weights);
+    default_options.petsc_modulus = PetscModulus::kSlepc;
+    VerifyResult loose;
+    ASSERT_TRUE(RunVerify(mdp, policy, default_options, &loose).ok());
+    EXPECT_EQ(loose.modulus_change, VerifyOptions().slepc_tolerance);
+    const double error = std::abs(loose.contraction.modulus - e.contraction.modulus) / e.contraction.modulus;
+    EXPECT_LE(error, 1e-9) << "default SLEPc tolerance";
+    counts->default_error = std::max(counts->default_error, error);
     if (weights == WeightKind::kUniform && e.contraction.modulus > mdp.discount * (1 + 1e-6)) ++counts->above_gamma;
   }
   if (zero_weights && compared) ++counts->zero_weights;
@@ -474,8 +485,9 @@ TEST(PetscEngineTest, TheSlepcModulusIsTheExactOneAndThePowerMethods) {
   ForEachToy(7, compare);
   if (PetscRank() == 0)
     std::printf("slepc modulus: %d compared, %d with the exact modulus, %d with a converged power method, %d with "
-                "zero weights, %d above gamma, %d with alpha > 0\n",
-                counts.compared, counts.exact, counts.power, counts.zero_weights, counts.above_gamma, counts.alpha);
+                "zero weights, %d above gamma, %d with alpha > 0; default tolerance: largest relative error %.1e\n",
+                counts.compared, counts.exact, counts.power, counts.zero_weights, counts.above_gamma, counts.alpha,
+                counts.default_error);
   EXPECT_GE(counts.compared, 30);
   EXPECT_GE(counts.exact, 20);
   EXPECT_GE(counts.power, 20);
