@@ -29,10 +29,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const std::string path = fuzz::WriteInput("config.json", data, size);
   deep::TrainConfig config;
   const Status status = deep::ReadTrainConfigFile(path, &config);
-  // The refusal should name the file. Known defect, left to the owner of ValidateTrainConfig
-  // (being changed in parallel): its messages ("unknown algorithm 'fpql' ...", "--steps must
-  // be positive") reach the user without the path of config.json; counted, not fatal.
-  fuzz::CheckReaderStatus(status, path, /*strict=*/false);
+  // ParseTrainConfig puts the path before ValidateTrainConfig's messages, so every refusal
+  // names the file.
+  fuzz::CheckReaderStatus(status, path);
   if (status.ok() && !deep::ValidateTrainConfig(config).ok())
     fuzz::FailProperty("accepted a configuration that ValidateTrainConfig refuses");
   return 0;

@@ -48,7 +48,8 @@ std::string ReadAveragedRuns(const std::string& dir, int* runs) {
   if (Status st = ReadRegularFile(path, &text); !st.ok()) return st.message();
   const nlohmann::json doc = nlohmann::json::parse(text, nullptr, false);
   const std::string source = PrintableText(path);
-  if (doc.is_discarded() || !doc.is_object() || doc.value("format", std::string()) != "bpql-averaged-runs/1")
+  if (doc.is_discarded() || !doc.is_object() || !doc.contains("format") ||
+      doc.at("format") != "bpql-averaged-runs/1")
     return source + ": not an averaged-runs file (no \"format\": \"bpql-averaged-runs/1\")";
   if (!doc.contains("runs") || !doc.at("runs").is_number_unsigned() || doc.at("runs").get<std::uint64_t>() < 1 ||
       doc.at("runs").get<std::uint64_t>() > 1000000)

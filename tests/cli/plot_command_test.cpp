@@ -115,7 +115,8 @@ TEST_F(PlotInputCommandTest, AveragedRunsSayTheirBandIsAcrossRuns) {
   EXPECT_NE(svg.find("one (\u00b1 std over eval episodes)"), std::string::npos);
   EXPECT_EQ(svg.find("avg (\u00b1 std over eval episodes)"), std::string::npos);
   std::filesystem::remove(out);
-  for (const char* bad : {R"({"format": "bpql-averaged-runs/1", "runs": 0})", R"({"runs": 3})", "{"}) {
+  for (const char* bad : {R"({"format": "bpql-averaged-runs/1", "runs": 0})", R"({"runs": 3})", "{",
+                          R"({"format": false, "runs": 3})", R"({"format": ["bpql-averaged-runs/1"], "runs": 3})"}) {
     std::ofstream(averaged / "averaged.json", std::ios::trunc) << bad;
     const CliRun b = Cli("plot --out " + out + " " + averaged.string());
     EXPECT_EQ(b.status, 2) << bad;

@@ -7,6 +7,7 @@
 
 #include "bpql/deep/io/run_folder.hpp"
 #include "bpql/support/file_io.hpp"
+#include "io/json_file.hpp"
 
 namespace bpql::deep {
 
@@ -129,15 +130,8 @@ Status WriteResumeState(const std::string& path, const nlohmann::json& settings,
 }
 
 Status ReadResumeState(const std::string& path, nlohmann::json* body) {
-  std::string text;
-  const Status read = ReadRegularFile(path, &text);
-  if (!read.ok()) return Status::InvalidArgument(read.message());
   nlohmann::json doc;
-  try {
-    doc = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::exception&) {
-    return Status::InvalidArgument(path + ": malformed JSON (damaged or cut)");
-  }
+  BPQL_RETURN_IF_ERROR(ReadJsonFile(path, &doc));
   if (!doc.is_object() || !doc.contains("format") || doc.at("format") != kStateFormat)
     return Status::InvalidArgument(fmt::format("{}: not a {} resume state (written by another version?)", path, kStateFormat));
   std::uint64_t expected = 0;

@@ -21,6 +21,7 @@
 #include "bpql/deep/training/train_options.hpp"
 #include "bpql/support/file_io.hpp"
 #include "bpql/support/memory.hpp"
+#include "io/json_file.hpp"
 #include "training/train_folder.hpp"
 
 namespace bpql::deep {
@@ -247,16 +248,10 @@ bool IsExperimentFolder(const std::string& dir) {
 
 Status ReadExperiment(const std::string& dir, TrainConfig* config, std::vector<std::uint64_t>* seeds) {
   const std::string path = InFolder(dir, kExperimentFile);
-  std::string text;
-  BPQL_RETURN_IF_ERROR(ReadRegularFile(path, &text));
   nlohmann::json doc;
-  try {
-    doc = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::exception& e) {
-    return Status::InvalidArgument(fmt::format("{}: malformed JSON: {}", PrintableText(path), e.what()));
-  }
+  BPQL_RETURN_IF_ERROR(ReadJsonFile(path, &doc));
   const std::string source = PrintableText(path);
-  if (!doc.is_object() || doc.value("format", std::string()) != kFormat)
+  if (!doc.is_object() || !doc.contains("format") || doc.at("format") != kFormat)
     return Status::InvalidArgument(fmt::format("{}: not an experiment file (no \"format\": \"{}\")", source, kFormat));
   if (!doc.contains("seeds") || !doc.at("seeds").is_array() || doc.at("seeds").empty())
     return Status::InvalidArgument(source + ": key 'seeds' must be a non-empty array of seeds");

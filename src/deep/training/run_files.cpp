@@ -8,6 +8,7 @@
 
 #include "bpql/deep/training/train_options.hpp"
 #include "bpql/support/file_io.hpp"
+#include "io/json_file.hpp"
 
 namespace bpql::deep {
 
@@ -28,15 +29,8 @@ Status ParseTrainConfig(const nlohmann::json& j, const std::string& source, Trai
 }
 
 Status ReadTrainConfigFile(const std::string& path, TrainConfig* config) {
-  std::string text;
-  const Status read = ReadRegularFile(path, &text);
-  if (!read.ok()) return Status::InvalidArgument(read.message() + " (not a run folder?)");
   nlohmann::json doc;
-  try {
-    doc = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::exception& e) {
-    return Status::InvalidArgument(path + ": malformed JSON: " + e.what());
-  }
+  BPQL_RETURN_IF_ERROR(ReadJsonFile(path, &doc, " (not a run folder?)"));
   return ParseTrainConfig(doc, path, config);
 }
 

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bpql/support/file_io.hpp"
+#include "io/json_file.hpp"
 
 // Set by CMakeLists.txt for this file alone (the build's version and git commit at configure time).
 #ifndef BPQL_VERSION
@@ -81,15 +82,8 @@ std::string UtcTimestamp(std::chrono::system_clock::time_point time) {
 
 Status ReadRunInfo(const std::string& path, std::vector<RunLaunch>* launches) {
   launches->clear();
-  std::string text;
-  const Status read = ReadRegularFile(path, &text);
-  if (!read.ok()) return Status::InvalidArgument(read.message());
   nlohmann::json doc;
-  try {
-    doc = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::exception&) {
-    return Status::InvalidArgument(path + ": malformed JSON");
-  }
+  BPQL_RETURN_IF_ERROR(ReadJsonFile(path, &doc));
   if (!doc.is_object() || !doc.contains("format") || doc.at("format") != kRunInfoFormat)
     return Status::InvalidArgument(fmt::format("{}: not a {} file", path, kRunInfoFormat));
   if (!doc.contains("launches") || !doc.at("launches").is_array() || doc.at("launches").empty())

@@ -93,7 +93,9 @@ TEST(LoopStateTest, DamagedOrImpossibleStatesAreRefusedNamingTheFile) {
   nlohmann::json body;
   EXPECT_EQ(ReadResumeState(path.string(), &body).message(), path.string() + ": checksum mismatch (the file is damaged)");
   std::ofstream(path, std::ios::trunc) << text.substr(0, text.size() / 2);
-  EXPECT_EQ(ReadResumeState(path.string(), &body).message(), path.string() + ": malformed JSON (damaged or cut)");
+  const Status cut = ReadResumeState(path.string(), &body);
+  EXPECT_EQ(cut.code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(cut.message().rfind(path.string() + ": malformed JSON: ", 0), 0u) << cut.message();
   std::ofstream(path, std::ios::trunc) << "{\"format\": \"bpql-resume/1\"}";
   EXPECT_NE(ReadResumeState(path.string(), &body).message().find("not a bpql-resume/2 resume state"), std::string::npos);
   LoopState s;

@@ -221,6 +221,29 @@ TEST_F(MultiSeedRunTest, RefusesExistingExperimentsAndBadJobs) {
   EXPECT_EQ(seeds, (std::vector<std::uint64_t>{0, 2}));
 }
 
+// A damaged seeds.json is refused with one line naming it, whatever type the damage gave its
+// keys (found by fuzz/experiment_fuzz.cpp: a "format" that is not a string threw).
+TEST_F(MultiSeedRunTest, DamagedExperimentFilesAreRefusedNamingThem) {
+  fs::create_directories(base_ / "bad");
+  const std::string path = (base_ / "bad" / "seeds.json").string();
+  for (const char* bad : {R"({"format": false, "seeds": [0], "settings": {}})",
+                          R"({"format": ["bpql-seeds 1"], "seeds": [0], "settings": {}})",
+                          R"({"format": "bpql-seeds 1", "seeds": [0, -1], "settings": {}})",
+                          R"({"format": "bpql-seeds 1", "seeds": "0,1", "settings": {}})",
+                          R"({"format": "bpql-seeds 1", "seeds": [0], "settings": []})",
+                          R"({"format": "bpql-seeds 1", "seeds": [0], "settings": {"gamma": "0.99"}})",
+                          R"({"format": "bpql-seeds 1", "seeds": [0], "settings": {"steps": -5}})",
+                          "[1, 2", "\x01\xff"}) {
+    std::ofstream(path, std::ios::trunc) << bad;
+    TrainConfig config;
+    std::vector<std::uint64_t> seeds;
+    const Status s = ReadExperiment((base_ / "bad").string(), &config, &seeds);
+    EXPECT_EQ(s.code(), StatusCode::kInvalidArgument) << bad;
+    EXPECT_EQ(s.message().rfind(path + ": ", 0), 0u) << s.message();
+    EXPECT_EQ(s.message().find('\n'), std::string::npos) << s.message();
+  }
+}
+
 // Resuming an experiment with one seed complete, one half done (a shorter run of its own: a
 // resume point mid-way and an eval.csv that ends early) and one never started ends with the
 // files of the uninterrupted experiment; the complete seed is not touched.
