@@ -135,6 +135,12 @@ class MeanCriticPolicyLearner : public TabularLearner {
   void ImprovePolicy(std::int64_t augmented_state, const Eigen::MatrixXd& q, Eigen::Index row);
   /// π̄(·|s̄) of the successor for the soft target, into p_ and log_p_.
   void PolicyAt(std::int64_t augmented_state) const { AugmentedPolicyRow(mean_q_, augmented_state, p_.data(), log_p_.data()); }
+  /// Equation (24) on the critic's table q with visit counts `visits`: q(row, a_t) moves by
+  /// the step size of its visit count towards r_t + γ sum_a' π̄(a'|s̄_{t+1})(q(next_row, a') -
+  /// α log π̄(a'|s̄_{t+1})), π̄ of `transition`'s successor. BPQL's rows are hidden states,
+  /// AD-QL's n-delayed augmented states.
+  void CriticStep(const DelayedTransition& transition, Eigen::Index row, Eigen::Index next_row, Eigen::MatrixXd* q,
+                  Eigen::Matrix<std::int64_t, Eigen::Dynamic, Eigen::Dynamic>* visits);
 
  private:
   RowMatrix mean_q_;  // M (j x m)

@@ -146,6 +146,18 @@ void MeanCriticPolicyLearner::ImprovePolicy(std::int64_t augmented_state, const 
   }
 }
 
+void MeanCriticPolicyLearner::CriticStep(const DelayedTransition& tr, Eigen::Index row, Eigen::Index next_row,
+                                         Eigen::MatrixXd* q,
+                                         Eigen::Matrix<std::int64_t, Eigen::Dynamic, Eigen::Dynamic>* visits) {
+  PolicyAt(tr.next_augmented_state);
+  for (int a = 0; a < m_; ++a) v_[static_cast<std::size_t>(a)] = (*q)(next_row, a);
+  const double target = tr.reward + gamma_ * SoftValue(v_.data(), p_.data(), log_p_.data());
+  std::int64_t& count = (*visits)(row, tr.action);
+  (*q)(row, tr.action) += options_.critic_step(count) * (target - (*q)(row, tr.action));
+  ++count;
+  ++updates_;
+}
+
 RowMatrix MeanCriticPolicyLearner::AugmentedPolicy() const {
   if (options_.evaluation_mode) return options_.fixed_policy;
   RowMatrix policy(space_.size(), m_);
@@ -163,13 +175,7 @@ void BpqlLearner::Learn(const StepOutcome& outcome) {
   if (!outcome.has_transition) return;
   const DelayedTransition& tr = outcome.transition;
   // Equation (24): the successor's soft value under π̄(·|s̄_{t+1}) with Q_β at s_{t+1}.
-  PolicyAt(tr.next_augmented_state);
-  for (int a = 0; a < m_; ++a) v_[static_cast<std::size_t>(a)] = q_(tr.next_state, a);
-  const double target = tr.reward + gamma_ * SoftValue(v_.data(), p_.data(), log_p_.data());
-  std::int64_t& visits = visits_(tr.state, tr.action);
-  q_(tr.state, tr.action) += options_.critic_step(visits) * (target - q_(tr.state, tr.action));
-  ++visits;
-  ++updates_;
+  CriticStep(tr, tr.state, tr.next_state, &q_, &visits_);
   if (options_.evaluation_mode) return;
   // Equation (25), tabular: track E[Q_β(s_t, ·) | s̄_t] and act with its softmax.
   ImprovePolicy(tr.augmented_state, q_, tr.state);
@@ -214,13 +220,7 @@ void AuxDelayLearner::Learn(const StepOutcome& outcome) {
   const int next_y = aux_ == 0 ? tr.next_state : recent_states_[static_cast<std::size_t>(tr.tau + 1 - aux_) % slots];
   const std::int64_t aux_state = y * window_count_ + tr.augmented_state % window_count_;
   const std::int64_t next_aux_state = next_y * window_count_ + tr.next_augmented_state % window_count_;
-  PolicyAt(tr.next_augmented_state);
-  for (int a = 0; a < m_; ++a) v_[static_cast<std::size_t>(a)] = q_(next_aux_state, a);
-  const double target = tr.reward + gamma_ * SoftValue(v_.data(), p_.data(), log_p_.data());
-  std::int64_t& visits = visits_(aux_state, tr.action);
-  q_(aux_state, tr.action) += options_.critic_step(visits) * (target - q_(aux_state, tr.action));
-  ++visits;
-  ++updates_;
+  CriticStep(tr, aux_state, next_aux_state, &q_, &visits_);
   if (options_.evaluation_mode) return;
   // Track E[Q_n(ȳ_τ, ·) | s̄_τ] (B_n Q_n) and act with its softmax, as BPQL does with n = 0.
   ImprovePolicy(tr.augmented_state, q_, aux_state);
