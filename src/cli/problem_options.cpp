@@ -157,19 +157,18 @@ Status LoadProblemPolicy(const ProblemArgs& args, const FiniteMdp& mdp, const Au
   return ReadPolicyFile(spec, space, policy);
 }
 
-Status LoadProblemPolicyRows(const ProblemArgs& args, const AugmentedSpace& space, std::int64_t first,
-                             std::int64_t last, RowMatrix* policy, bool* built) {
+Status ProblemGeneratedPolicy(const ProblemArgs& args, GeneratedPolicy* policy, bool* generated) {
   const std::string& spec = args.policy;
-  *built = false;
+  *generated = false;
   if (spec == "uniform") {
-    *policy = RowMatrix::Constant(last - first, space.num_actions(), 1.0 / space.num_actions());
-    *built = true;
+    *policy = GeneratedPolicy{};
+    *generated = true;
   } else if (spec.rfind("softmax:", 0) == 0) {
-    std::uint64_t seed;
-    double temperature;
-    BPQL_RETURN_IF_ERROR(ParseSoftmaxSpec(spec, "softmax:", &seed, &temperature));
-    *policy = SoftmaxPolicyRows(space, seed, temperature, first, last);
-    *built = true;
+    GeneratedPolicy softmax;
+    softmax.softmax = true;
+    BPQL_RETURN_IF_ERROR(ParseSoftmaxSpec(spec, "softmax:", &softmax.seed, &softmax.temperature));
+    *policy = softmax;
+    *generated = true;
   }
   return Status::Ok();
 }

@@ -8,6 +8,7 @@
 
 #include "bpql/delay/augmented.hpp"
 #include "bpql/mdp/mdp.hpp"
+#include "bpql/verify/verify_request.hpp"
 
 namespace bpql::cli {
 
@@ -60,11 +61,11 @@ Status LoadProblemMdp(const ProblemArgs& args, FiniteMdp* mdp);
 /// spec; the policy reader's failure, naming the file, otherwise.
 Status LoadProblemPolicy(const ProblemArgs& args, const FiniteMdp& mdp, const AugmentedSpace& space,
                          RowMatrix* policy);
-/// Rows [first, last) of the policy LoadProblemPolicy would build, bit for bit, for the
-/// policies generated row by row (uniform, softmax:SEED:T): *built = true. For the others
-/// (lifted ones, files: built whole) *built = false and nothing is done.
-Status LoadProblemPolicyRows(const ProblemArgs& args, const AugmentedSpace& space, std::int64_t first,
-                             std::int64_t last, RowMatrix* policy, bool* built);
+/// For the policies generated row by row (uniform, softmax:SEED:T), what the petsc engine
+/// generates to build, on each rank, its rows of the policy LoadProblemPolicy would build,
+/// bit for bit: *generated = true. For the others (lifted ones, files: built whole)
+/// *generated = false and nothing is done.
+Status ProblemGeneratedPolicy(const ProblemArgs& args, GeneratedPolicy* policy, bool* generated);
 
 /// Parses sizes like "8G", "512M", "1.5K", "1000000" (bytes; K, M, G are powers of 1024, either
 /// case). InvalidArgument naming `option` for an empty text, a malformed, non-positive or

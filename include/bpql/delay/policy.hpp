@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <string>
 
 #include "bpql/delay/augmented.hpp"
@@ -20,6 +21,14 @@ RowMatrix SoftmaxPolicy(const AugmentedSpace& space, std::uint64_t seed, double 
 /// Requires 0 <= first <= last <= space.size().
 RowMatrix SoftmaxPolicyRows(const AugmentedSpace& space, std::uint64_t seed, double temperature, std::int64_t first,
                             std::int64_t last);
+
+/// The rows of SoftmaxPolicy(space, seed, temperature) that `place` keeps, and no others:
+/// augmented state c's row goes to row place(c) of *rows where place(c) >= 0 (*rows sized by
+/// the caller; no row kept twice). Bit for bit SoftmaxPolicy's rows; the generator runs
+/// through all space.size() rows (m normal draws each), so a process can build its own rows
+/// in any order, here the petsc engine's layout, holding nothing else j-sized.
+void SoftmaxPolicyPlaced(const AugmentedSpace& space, std::uint64_t seed, double temperature,
+                         const std::function<std::int64_t(std::int64_t)>& place, RowMatrix* rows);
 
 /// Lifts a policy on original states (n x m) to the augmented space through the belief:
 /// π̄(a|s̄) = sum_s b(s̄)[s] π(a|s).

@@ -86,6 +86,15 @@ MemoryEstimate EstimateVerifyMemory(int max_branching, const AugmentedSpace& spa
 /// CLI spells it.
 [[nodiscard]] Status ValidateVerifyOptions(const VerifyOptions& options);
 
+/// An augmented policy that the petsc engine builds itself, each rank its own rows in its
+/// layout (VerifyRequest::SetGeneratedPolicy): UniformPolicy, or SoftmaxPolicy(space, seed,
+/// temperature) (bpql/delay/policy.hpp), the CLI's `--policy uniform` and `softmax:SEED:TEMP`.
+struct GeneratedPolicy {
+  bool softmax = false;  // false: uniform
+  std::uint64_t seed = 0;
+  double temperature = 1.0;
+};
+
 /// A request built in the order its inputs arrive (the CLI refuses each input as soon as it
 /// is known): Create (the options) → SetMdp (the MDP: augmented space, engine, memory) →
 /// SetPolicy (π̄ and the file weights). Each check is made once, by the stage that first
@@ -129,18 +138,28 @@ class VerifyRequest {
   /// "policy", with global row numbers); the rest as SetPolicy. InvalidArgument for another
   /// engine or without set_split_results(true).
   [[nodiscard]] Status SetPolicyRows(const RowMatrix& rows, std::int64_t first);
+  /// Stage 3 for the petsc engine with split results: a policy the engine generates, each
+  /// rank only its rows, in its layout, so the caller holds nothing j-sized (the memory
+  /// estimate counts no policy of the caller's). InvalidArgument for another engine, without
+  /// set_split_results(true), or for a temperature that is not finite and >= 1e-300 (below
+  /// it the logits could overflow); then the checks of SetPolicy but the policy's own.
+  [[nodiscard]] Status SetGeneratedPolicy(const GeneratedPolicy& policy);
 
-  bool complete() const { return policy_ != nullptr; }
+  bool complete() const { return policy_ != nullptr || policy_generated_; }
   const VerifyOptions& options() const { return options_; }
   /// Valid after SetMdp.
   const FiniteMdp& mdp() const { return *mdp_; }
   const AugmentedSpace& space() const { return space_; }
   VerifyEngine engine() const { return engine_; }  // the chosen one, never kAuto
   const MemoryEstimate& memory() const { return memory_; }
-  /// Valid after SetPolicy (or SetPolicyRows: then rows policy_first() .. of π̄ only).
-  const RowMatrix& policy() const { return *policy_; }
+  /// Valid after SetPolicy (or SetPolicyRows: then rows policy_first() .. of π̄ only); empty
+  /// (0 x 0) after SetGeneratedPolicy.
+  const RowMatrix& policy() const { return policy_ != nullptr ? *policy_ : no_policy_; }
   std::int64_t policy_first() const { return policy_first_; }
   bool policy_whole() const { return policy_whole_; }
+  /// After SetGeneratedPolicy: what the engine generates.
+  bool policy_generated() const { return policy_generated_; }
+  const GeneratedPolicy& generated_policy() const { return generated_policy_; }
 
  private:
   VerifyOptions options_;
@@ -150,8 +169,10 @@ class VerifyRequest {
   VerifyEngine engine_ = VerifyEngine::kExplicit;
   MemoryEstimate memory_;
   bool created_ = false;
-  bool split_results_ = false, policy_whole_ = true;
+  bool split_results_ = false, policy_whole_ = true, policy_generated_ = false;
   std::int64_t policy_first_ = 0;
+  GeneratedPolicy generated_policy_;
+  RowMatrix no_policy_;
 };
 
 /// All three stages at once, for callers that have every input (RunVerify(mdp, policy, ...)).

@@ -50,6 +50,28 @@ RowMatrix SoftmaxPolicyRows(const AugmentedSpace& space, std::uint64_t seed, dou
   return policy;
 }
 
+void SoftmaxPolicyPlaced(const AugmentedSpace& space, std::uint64_t seed, double temperature,
+                         const std::function<std::int64_t(std::int64_t)>& place, RowMatrix* rows) {
+  const int m = space.num_actions();
+  Rng rng(seed);
+  Eigen::Matrix<double, 1, Eigen::Dynamic> logits(m);
+  // The same operations as SoftmaxPolicy on each kept row; the others only draw.
+  for (std::int64_t c = 0; c < space.size(); ++c) {
+    for (int a = 0; a < m; ++a) logits[a] = rng.Normal();
+    const std::int64_t r = place(c);
+    if (r < 0) continue;
+    auto row = rows->row(r);
+    double max_logit = -INFINITY;
+    for (int a = 0; a < m; ++a) {
+      row[a] = logits[a] / temperature;
+      max_logit = std::max(max_logit, row[a]);
+    }
+    double total = 0.0;
+    for (int a = 0; a < m; ++a) total += (row[a] = std::exp(row[a] - max_logit));
+    row /= total;
+  }
+}
+
 RowMatrix LiftPolicy(const RowMatrix& belief, const RowMatrix& state_policy) {
   RowMatrix lifted = belief * state_policy;
   return lifted;

@@ -242,7 +242,8 @@ class PetscEngine final : public VerifyEnginePhases {
       : mdp_(request.mdp()), space_(request.space()), policy_(request.policy()), options_(request.options()),
         n_(space_.num_states()), m_(space_.num_actions()), j_(space_.size()), gamma_(mdp_.discount),
         alpha_(options_.alpha), rank_(PetscRank()), ranks_(PetscRanks()), split_(request.split_results()),
-        policy_whole_(request.policy_whole()), policy_first_(request.policy_first()) {
+        policy_whole_(request.policy_whole()), policy_first_(request.policy_first()),
+        policy_generated_(request.policy_generated()), generated_policy_(request.generated_policy()) {
     PetscLayoutRange(space_, rank_, ranks_, &lo_, &hi_);
     jl_ = hi_ - lo_;
     DefaultRange(j_, rank_, ranks_, &clo_, &chi_);
@@ -268,7 +269,21 @@ class PetscEngine final : public VerifyEnginePhases {
     BPQL_PETSC_TRY(VecGetOwnershipRange(template_, &first, &last));
     if (first != lo_ || last != hi_) return Status::NumericalError("--engine petsc: unexpected ownership range");
     policy_copy_.resize(jl_, m);
-    if (policy_whole_) {
+    if (policy_generated_) {
+      // Built here, this rank's rows in the layout: nothing j-sized on the caller's side.
+      if (!generated_policy_.softmax) {
+        policy_copy_.setConstant(1.0 / m);
+      } else {
+        const std::int64_t lo = lo_, hi = hi_;
+        SoftmaxPolicyPlaced(
+            space_, generated_policy_.seed, generated_policy_.temperature,
+            [&](std::int64_t contract) {
+              const std::int64_t p = PetscLayoutIndex(space_, contract);
+              return p >= lo && p < hi ? p - lo : -1;
+            },
+            &policy_copy_);
+      }
+    } else if (policy_whole_) {
       for (std::int64_t i = 0; i < jl_; ++i) policy_copy_.row(i) = policy_.row(PetscContractIndex(space_, lo_ + i));
     } else {
       // The CLI built this rank's rows in the contract's order (VerifyRequest::SetPolicyRows):
@@ -1346,6 +1361,8 @@ class PetscEngine final : public VerifyEnginePhases {
   const int rank_, ranks_;
   const bool split_, policy_whole_;       // split results; the request's policy is whole (else: our rows)
   const std::int64_t policy_first_;
+  const bool policy_generated_;
+  const GeneratedPolicy generated_policy_;
   std::int64_t lo_ = 0, hi_ = 0, jl_ = 0;    // this rank's augmented states [lo_, hi_) of the layout
   std::int64_t clo_ = 0, chi_ = 0, cl_ = 0;  // and its rows [clo_, chi_) of the contract's order at the edges
   std::vector<int> state_class_;           // lifted classes: the closed class of each MDP state, or -1
@@ -1379,8 +1396,10 @@ Status TakesPositiveDelay(int delay) {
 // local bytes per state, its
 // ghost entries (counted exactly for every rank's range, the largest taken: alike on every
 // rank) and the dense work; with --petsc-operators assembled, the two matrices on top; with
-// --petsc-modulus slepc, SLEPc's bases at the contraction's peak. (A library caller that hands
-// the whole policy, or gathers the results, holds those j-sized arrays itself on top.)
+// --petsc-modulus slepc, SLEPc's bases at the contraction's peak. The policy is counted once,
+// in the layout, as the engine holds it (the CLI's generated policy: SetGeneratedPolicy); a
+// library caller that hands the whole policy or its rows, or gathers the results, holds those
+// arrays itself on top.
 MemoryEstimate EstimatePetsc(int max_branching, const AugmentedSpace& space, const VerifyOptions& options) {
   const double j = static_cast<double>(space.size());
   const double m = space.num_actions(), n = space.num_states(), d = space.delay();
@@ -1393,19 +1412,18 @@ MemoryEstimate EstimatePetsc(int max_branching, const AugmentedSpace& space, con
     ghost_entries = std::max(ghost_entries, PetscGhostEntries(space, first, last));
   }
   const double local = static_cast<double>(largest);
-  // Local rows, at the largest of three peaks: the V̄ solve (π̄ as built and in the layout, m
-  // each; ρ, w, H, R̄soft, V̄ and BiCGSTAB's seven work vectors; R̄ is built again afterwards,
-  // not held), the residuals (π̄ twice, Q̄
-  // and two j x m work arrays; ρ, w, H, V̄ and two products) and the results' permutation into
-  // the contract's order at the end (π̄ as built, Q̄ and its permuted copy; ρ, w, V̄, the two
-  // block indices per row and PETSc's buffers).
-  double per_local = 8.0 * std::max({2.0 * m + 12.0, 5.0 * m + 6.0, 3.0 * m + 7.0});
-  // --petsc-modulus slepc: at the contraction π̄ twice, ρ, w, H, V̄ and Q̄ are alive (3m + 4)
+  // Local rows, at the largest of three peaks: the V̄ solve (π̄ in the layout, m; ρ, w, H,
+  // R̄soft, V̄ and BiCGSTAB's seven work vectors; R̄ is built again afterwards, not held), the
+  // residuals (π̄, Q̄ and two j x m work arrays; ρ, w, H, V̄ and two products) and the results'
+  // permutation into the contract's order at the end (Q̄ and its permuted copy; ρ, w, V̄, the
+  // two block indices per row and PETSc's buffers).
+  double per_local = 8.0 * std::max({m + 12.0, 4.0 * m + 6.0, 2.0 * m + 7.0});
+  // --petsc-modulus slepc: at the contraction π̄, ρ, w, H, V̄ and Q̄ are alive (2m + 4)
   // beside SLEPc's two bases of ncv + 1 columns (cross: the EPS's on CᵀC and the SVD's right
   // vectors) and ten more vectors (SLEPc's work and cross's, the start, D^½ and D^+½, the two
   // products' work, B's result and its copy).
   if (options.petsc_modulus == PetscModulus::kSlepc)
-    per_local = std::max(per_local, 8.0 * (3.0 * m + 4.0 + 2.0 * (SlepcBasisColumns() + 1.0) + 10.0));
+    per_local = std::max(per_local, 8.0 * (2.0 * m + 4.0 + 2.0 * (SlepcBasisColumns() + 1.0) + 10.0));
   // The ghost array (8 bytes an entry) and PETSc's scatter indices and pack buffers for it
   // (~16 bytes an entry).
   const double ghost = static_cast<double>(ghost_entries) * 24.0;

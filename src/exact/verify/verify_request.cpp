@@ -111,6 +111,7 @@ Status VerifyRequest::SetMdp(const FiniteMdp& mdp) {
       SizeRequest(options_, mdp.num_states, mdp.num_actions, mdp.MaxBranching(), &space_, &engine_, &memory_));
   mdp_ = &mdp;
   policy_ = nullptr;
+  policy_generated_ = false;
   return Status::Ok();
 }
 
@@ -124,6 +125,7 @@ Status VerifyRequest::SetPolicy(const RowMatrix& policy) {
   policy_ = &policy;
   policy_first_ = 0;
   policy_whole_ = true;
+  policy_generated_ = false;
   return Status::Ok();
 }
 
@@ -155,6 +157,27 @@ Status VerifyRequest::SetPolicyRows(const RowMatrix& rows, std::int64_t first) {
   policy_ = &rows;
   policy_first_ = first;
   policy_whole_ = false;
+  policy_generated_ = false;
+  return Status::Ok();
+}
+
+Status VerifyRequest::SetGeneratedPolicy(const GeneratedPolicy& policy) {
+  if (mdp_ == nullptr) return Status::InvalidArgument("verify request: SetGeneratedPolicy before SetMdp");
+  if (engine_ != VerifyEngine::kPetsc || !split_results_)
+    return Status::InvalidArgument("verify request: a generated policy is for the petsc engine with split results");
+  // |z| < 9 for the generator's normals, so z / T stays finite for T >= 1e-300.
+  if (policy.softmax && !(std::isfinite(policy.temperature) && policy.temperature >= 1e-300))
+    return Status::InvalidArgument(
+        fmt::format("policy: softmax temperature {} is not finite and >= 1e-300", policy.temperature));
+  if (options_.weight_kind == WeightKind::kFile && options_.file_weights.size() != space_.size())
+    return Status::InvalidArgument(fmt::format("{}: {} weights for {} augmented states", options_.weight_source,
+                                               options_.file_weights.size(), space_.size()));
+  BPQL_RETURN_IF_ERROR(CheckValueRange(*mdp_, options_.alpha));
+  policy_ = nullptr;
+  policy_first_ = 0;
+  policy_whole_ = false;
+  policy_generated_ = true;
+  generated_policy_ = policy;
   return Status::Ok();
 }
 

@@ -96,6 +96,26 @@ TEST(AugmentedPolicyTest, SoftmaxPolicyIsTheSoftmaxOfTheSeedsNormalsOverTheTempe
   }
 }
 
+// SoftmaxPolicyPlaced keeps SoftmaxPolicy's rows bit for bit wherever it puts them: here the
+// odd rows of the contract in reverse order, and every row in order.
+TEST(AugmentedPolicyTest, PlacedSoftmaxRowsAreTheSoftmaxPolicysRows) {
+  for (const RandomCase& c : MakeRandomCases(21, 2000, 100000, 16)) {
+    SCOPED_TRACE(c.Describe());
+    AugmentedSpace space;
+    ASSERT_TRUE(AugmentedSpace::Create(c.n, c.m, c.delay, &space).ok());
+    const RowMatrix whole = SoftmaxPolicy(space, c.seed, c.temperature);
+    const std::int64_t j = space.size(), kept = j / 2;
+    RowMatrix odd = RowMatrix::Constant(kept, c.m, -1.0);
+    SoftmaxPolicyPlaced(space, c.seed, c.temperature,
+                        [&](std::int64_t row) { return row % 2 == 1 ? kept - 1 - row / 2 : -1; }, &odd);
+    for (std::int64_t r = 0; r < kept; ++r)
+      ASSERT_TRUE(odd.row(r) == whole.row(2 * (kept - 1 - r) + 1)) << "row " << r;
+    RowMatrix all(j, c.m);
+    SoftmaxPolicyPlaced(space, c.seed, c.temperature, [](std::int64_t row) { return row; }, &all);
+    EXPECT_TRUE(all == whole);
+  }
+}
+
 TEST(AugmentedPolicyTest, SoftmaxTemperatureMovesBetweenUniformAndGreedy) {
   AugmentedSpace space;
   ASSERT_TRUE(AugmentedSpace::Create(4, 3, 2, &space).ok());

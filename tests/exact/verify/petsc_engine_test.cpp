@@ -543,9 +543,34 @@ TEST(PetscEngineTest, TheSplitDocumentIsTheGatheredDocumentByteForByte) {
     EXPECT_EQ(request.SetPolicyRows(rows, first).code(), StatusCode::kInvalidArgument);  // not split yet
     request.set_split_results(true);
     ASSERT_TRUE(request.SetPolicyRows(rows, first).ok());
-    VerifyResult split, gathered;
+    VerifyResult split, gathered, generated;
     ASSERT_TRUE(RunVerify(request, &split).ok());
     ASSERT_TRUE(RunVerify(mdp, whole, o, &gathered).ok());
+    // The CLI's way now: the engine generates each rank's rows itself, in its layout; the
+    // same rows, so the same numbers to the bit.
+    VerifyRequest by_engine;
+    ASSERT_TRUE(VerifyRequest::Create(o, &by_engine).ok());
+    ASSERT_TRUE(by_engine.SetMdp(mdp).ok());
+    const GeneratedPolicy softmax{true, 5, 1.0};
+    EXPECT_EQ(by_engine.SetGeneratedPolicy(softmax).code(), StatusCode::kInvalidArgument);  // not split yet
+    by_engine.set_split_results(true);
+    EXPECT_EQ(by_engine.SetGeneratedPolicy(GeneratedPolicy{true, 5, 1e-310}).code(), StatusCode::kInvalidArgument);
+    EXPECT_FALSE(by_engine.complete());
+    ASSERT_TRUE(by_engine.SetGeneratedPolicy(softmax).ok());
+    EXPECT_TRUE(by_engine.policy_generated());
+    EXPECT_EQ(by_engine.policy().size(), 0);
+    ASSERT_TRUE(RunVerify(by_engine, &generated).ok());
+    ASSERT_TRUE(generated.rows_split);
+    EXPECT_EQ(generated.rows_first, first);
+    EXPECT_TRUE(generated.stationary.distribution == split.stationary.distribution);
+    EXPECT_TRUE(generated.weights == split.weights);
+    EXPECT_TRUE(generated.augmented.values == split.augmented.values);
+    EXPECT_TRUE(generated.augmented.q == split.augmented.q);
+    EXPECT_TRUE(generated.beta_values.direct == split.beta_values.direct);
+    EXPECT_TRUE(generated.beta_q_sampled.weight == split.beta_q_sampled.weight);
+    EXPECT_TRUE(generated.beta_q_projected.direct == split.beta_q_projected.direct);
+    EXPECT_EQ(generated.contraction.modulus, split.contraction.modulus);
+    EXPECT_EQ(generated.residual_w_norm, split.residual_w_norm);
     ASSERT_TRUE(split.rows_split);
     EXPECT_FALSE(gathered.rows_split);
     EXPECT_EQ(split.rows_first, first);
