@@ -2,7 +2,9 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "bpql/support/random.hpp"
 
@@ -12,40 +14,43 @@ RowMatrix UniformPolicy(const AugmentedSpace& space) {
   return RowMatrix::Constant(space.size(), space.num_actions(), 1.0 / space.num_actions());
 }
 
-RowMatrix SoftmaxPolicy(const AugmentedSpace& space, std::uint64_t seed, double temperature) {
-  const int m = space.num_actions();
-  Rng rng(seed);
-  RowMatrix policy(space.size(), m);
-  for (std::int64_t i = 0; i < space.size(); ++i) {
-    double max_logit = -INFINITY;
-    for (int a = 0; a < m; ++a) {
-      policy(i, a) = rng.Normal() / temperature;
-      max_logit = std::max(max_logit, policy(i, a));
-    }
-    double total = 0.0;
-    for (int a = 0; a < m; ++a) total += (policy(i, a) = std::exp(policy(i, a) - max_logit));
-    policy.row(i) /= total;
+namespace {
+
+// One row of SoftmaxPolicy from its m normals z: softmax(z / temperature), shifted by the
+// largest logit. Every function below builds its rows with it, so they agree to the bit.
+template <typename Row>
+void SoftmaxRow(const double* z, int m, double temperature, Row&& row) {
+  double max_logit = -INFINITY;
+  for (int a = 0; a < m; ++a) {
+    row[a] = z[a] / temperature;
+    max_logit = std::max(max_logit, row[a]);
   }
-  return policy;
+  double total = 0.0;
+  for (int a = 0; a < m; ++a) total += (row[a] = std::exp(row[a] - max_logit));
+  row /= total;
+}
+
+// The m normals of the next row.
+void DrawRow(Rng* rng, int m, std::vector<double>* z) {
+  for (int a = 0; a < m; ++a) (*z)[static_cast<std::size_t>(a)] = rng->Normal();
+}
+
+}  // namespace
+
+RowMatrix SoftmaxPolicy(const AugmentedSpace& space, std::uint64_t seed, double temperature) {
+  return SoftmaxPolicyRows(space, seed, temperature, 0, space.size());
 }
 
 RowMatrix SoftmaxPolicyRows(const AugmentedSpace& space, std::uint64_t seed, double temperature, std::int64_t first,
                             std::int64_t last) {
   const int m = space.num_actions();
   Rng rng(seed);
-  for (std::int64_t i = 0; i < first; ++i)
-    for (int a = 0; a < m; ++a) rng.Normal();
+  std::vector<double> z(static_cast<std::size_t>(m));
+  for (std::int64_t i = 0; i < first; ++i) DrawRow(&rng, m, &z);
   RowMatrix policy(last - first, m);
-  // The same operations as SoftmaxPolicy, row by row.
   for (std::int64_t r = 0; r < last - first; ++r) {
-    double max_logit = -INFINITY;
-    for (int a = 0; a < m; ++a) {
-      policy(r, a) = rng.Normal() / temperature;
-      max_logit = std::max(max_logit, policy(r, a));
-    }
-    double total = 0.0;
-    for (int a = 0; a < m; ++a) total += (policy(r, a) = std::exp(policy(r, a) - max_logit));
-    policy.row(r) /= total;
+    DrawRow(&rng, m, &z);
+    SoftmaxRow(z.data(), m, temperature, policy.row(r));
   }
   return policy;
 }
@@ -54,21 +59,11 @@ void SoftmaxPolicyPlaced(const AugmentedSpace& space, std::uint64_t seed, double
                          const std::function<std::int64_t(std::int64_t)>& place, RowMatrix* rows) {
   const int m = space.num_actions();
   Rng rng(seed);
-  Eigen::Matrix<double, 1, Eigen::Dynamic> logits(m);
-  // The same operations as SoftmaxPolicy on each kept row; the others only draw.
+  std::vector<double> z(static_cast<std::size_t>(m));
   for (std::int64_t c = 0; c < space.size(); ++c) {
-    for (int a = 0; a < m; ++a) logits[a] = rng.Normal();
+    DrawRow(&rng, m, &z);  // drawn for every row, kept or not
     const std::int64_t r = place(c);
-    if (r < 0) continue;
-    auto row = rows->row(r);
-    double max_logit = -INFINITY;
-    for (int a = 0; a < m; ++a) {
-      row[a] = logits[a] / temperature;
-      max_logit = std::max(max_logit, row[a]);
-    }
-    double total = 0.0;
-    for (int a = 0; a < m; ++a) total += (row[a] = std::exp(row[a] - max_logit));
-    row /= total;
+    if (r >= 0) SoftmaxRow(z.data(), m, temperature, rows->row(r));
   }
 }
 
