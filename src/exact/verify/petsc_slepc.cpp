@@ -40,21 +40,17 @@ struct SvdShell {
   std::int64_t products = 0;
 };
 
-PetscErrorCode SvdMult(Mat a, Vec x, Vec y) {
+// MATOP_MULT (Product = &SvdShell::mult) and MATOP_MULT_TRANSPOSE (&SvdShell::transpose).
+template <const std::function<PetscErrorCode(Vec, Vec)>* SvdShell::*Product>
+PetscErrorCode SvdProduct(Mat a, Vec x, Vec y) {
   void* context = nullptr;
   PetscCall(MatShellGetContext(a, &context));
   auto* shell = static_cast<SvdShell*>(context);
   ++shell->products;
-  return (*shell->mult)(x, y);
+  return (*(shell->*Product))(x, y);
 }
-
-PetscErrorCode SvdMultTranspose(Mat a, Vec x, Vec y) {
-  void* context = nullptr;
-  PetscCall(MatShellGetContext(a, &context));
-  auto* shell = static_cast<SvdShell*>(context);
-  ++shell->products;
-  return (*shell->transpose)(x, y);
-}
+constexpr auto SvdMult = &SvdProduct<&SvdShell::mult>;
+constexpr auto SvdMultTranspose = &SvdProduct<&SvdShell::transpose>;
 
 }  // namespace
 
@@ -69,11 +65,11 @@ Status SlepcLargestSingularValue(std::int64_t local, std::int64_t global,
   Status status = [&]() -> Status {
     BPQL_SLEPC_TRY(MatCreateShell(PETSC_COMM_WORLD, static_cast<PetscInt>(local), static_cast<PetscInt>(local),
                                   static_cast<PetscInt>(global), static_cast<PetscInt>(global), &shell, &c));
-    BPQL_SLEPC_TRY(MatShellSetOperation(c, MATOP_MULT, reinterpret_cast<void (*)(void)>(&SvdMult)));
-    BPQL_SLEPC_TRY(MatShellSetOperation(c, MATOP_MULT_TRANSPOSE, reinterpret_cast<void (*)(void)>(&SvdMultTranspose)));
+    BPQL_SLEPC_TRY(MatShellSetOperation(c, MATOP_MULT, reinterpret_cast<void (*)(void)>(SvdMult)));
+    BPQL_SLEPC_TRY(MatShellSetOperation(c, MATOP_MULT_TRANSPOSE, reinterpret_cast<void (*)(void)>(SvdMultTranspose)));
     // Real scalars: the Hermitian transpose is the transpose (SLEPc asks for either).
     BPQL_SLEPC_TRY(
-        MatShellSetOperation(c, MATOP_MULT_HERMITIAN_TRANSPOSE, reinterpret_cast<void (*)(void)>(&SvdMultTranspose)));
+        MatShellSetOperation(c, MATOP_MULT_HERMITIAN_TRANSPOSE, reinterpret_cast<void (*)(void)>(SvdMultTranspose)));
     BPQL_SLEPC_TRY(VecCreateMPIWithArray(PETSC_COMM_WORLD, 1, static_cast<PetscInt>(local),
                                          static_cast<PetscInt>(global), start, &initial));
     BPQL_SLEPC_TRY(SVDCreate(PETSC_COMM_WORLD, &svd));
