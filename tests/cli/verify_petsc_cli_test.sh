@@ -40,6 +40,9 @@ for ranks in 2 3; do
 done
 [ ! -e "$work/none.json" ] || fail "a refused run wrote its JSON"
 expect_refusal 2 "--petsc-operators: 'dense' is not shell or assembled" --petsc-operators dense
+# The engine generates the CLI's softmax policy itself: a temperature whose logits could
+# overflow is refused up front, on every rank alike.
+expect_refusal 2 "softmax temperature 1e-310 is not finite and >= 1e-300" --policy softmax:1:1e-310
 expect_refusal 2 "assembled operators" --toy ring --delay 5 --memory-limit 4K --petsc-operators assembled
 for kind in assembled shell; do
   timeout 120 "$bpql" verify --toy ring --delay 2 --petsc-operators "$kind" >"$work/out" 2>"$work/err"
