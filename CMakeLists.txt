@@ -1,5 +1,10 @@
 cmake_minimum_required(VERSION 3.20)
 project(bpql VERSION 0.1.0 LANGUAGES CXX)
+# CMake 3.30 and newer (Debian 13's 3.31, pip's 4.x): Boost through Boost's own BoostConfig.cmake,
+# which Debian ships for 1.74 and 1.83 alike, not CMake's removed FindBoost.
+if(POLICY CMP0167)
+  cmake_policy(SET CMP0167 NEW)
+endif()
 
 # Optimised by default: Eigen unoptimised is tens of times slower, tests included.
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
@@ -37,7 +42,11 @@ if(BPQL_BUILD_CLI)
 endif()
 find_package(Threads REQUIRED)
 if(BPQL_DEEP)
-  find_package(mujoco REQUIRED)  # Debian 12: libmujoco-dev (MuJoCo 2.2)
+  find_package(mujoco QUIET)  # Debian 12 and 13: libmujoco-dev (MuJoCo 2.2.2)
+  if(NOT mujoco_FOUND)
+    message(FATAL_ERROR "BPQL_DEEP=ON needs MuJoCo's C library (Debian: libmujoco-dev libgl-dev libopengl-dev). "
+      "Without it, configure with -DBPQL_DEEP=OFF (pip: -C cmake.define.BPQL_DEEP=OFF) for the exact side alone.")
+  endif()
   bpql_fix_mujoco_includes()
 endif()
 bpql_find_suitesparse()
@@ -80,7 +89,7 @@ set(BPQL_PETSC_SOURCES ${BPQL_EXACT_SOURCES})
 list(FILTER BPQL_PETSC_SOURCES INCLUDE REGEX "/src/exact/verify/petsc_[^/]*\\.cpp$")
 list(FILTER BPQL_EXACT_SOURCES EXCLUDE REGEX "/src/exact/verify/petsc_[^/]*\\.cpp$")
 file(GLOB_RECURSE BPQL_DEEP_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/deep/*.cpp)
-# The build's provenance, recorded in every run folder's run_info.json: the project version and
+# The build's provenance (bpql --version, bpql.__version__, every run folder's run_info.json): the project version and
 # the git commit the build was configured from ("unknown" outside a git checkout). CMake
 # configures again when HEAD or the checked-out branch moves, so a commit does not go stale.
 set(BPQL_GIT_COMMIT "unknown")
@@ -101,7 +110,7 @@ if(GIT_FOUND)
     endforeach()
   endif()
 endif()
-set_source_files_properties(${PROJECT_SOURCE_DIR}/src/deep/training/run_info.cpp PROPERTIES COMPILE_DEFINITIONS
+set_source_files_properties(${PROJECT_SOURCE_DIR}/src/exact/support/version.cpp PROPERTIES COMPILE_DEFINITIONS
   "BPQL_VERSION=\"${PROJECT_VERSION}\";BPQL_GIT_COMMIT=\"${BPQL_GIT_COMMIT}\"")
 # bpql_check_layers(SIDE LAYERS...): SIDE is "exact" or "deep"; every file under the side's layer
 # folders is checked against the layers after its own (and, for the exact side, against the deep
@@ -311,26 +320,41 @@ if(BPQL_BUILD_TESTS)
     bpql_private_flags(bpql_petsc_tests)
     add_dependencies(bpql_petsc_tests bpql)
     find_program(BPQL_MPIEXEC NAMES mpiexec mpirun REQUIRED)
+    # The launcher's flags: Open MPI 4 (Debian 12) takes -q, which silences its reports; Open
+    # MPI 5 (Debian 13) refuses it. Probed once, with the two flags both need here (root in CI,
+    # more ranks than cores).
+    set(BPQL_MPIEXEC_FLAGS --oversubscribe --allow-run-as-root)
+    execute_process(COMMAND ${BPQL_MPIEXEC} -q ${BPQL_MPIEXEC_FLAGS} -n 1 true RESULT_VARIABLE bpql_mpiexec_q
+                    OUTPUT_QUIET ERROR_QUIET TIMEOUT 60)
+    if(bpql_mpiexec_q EQUAL 0)
+      list(PREPEND BPQL_MPIEXEC_FLAGS -q)
+    endif()
+    list(JOIN BPQL_MPIEXEC_FLAGS " " BPQL_MPIEXEC_FLAGS_TEXT)
+    message(STATUS "mpiexec for the petsc tests: ${BPQL_MPIEXEC} ${BPQL_MPIEXEC_FLAGS_TEXT}")
+    # Shared memory between the ranks of one machine, never TCP (Open MPI 5 warns on stderr when
+    # it finds no pairing of interfaces, as in containers); the copy mechanism under both names
+    # (vader in Open MPI 4, sm in 5).
+    set(BPQL_MPI_TEST_ENV "OMP_NUM_THREADS=1;OMPI_MCA_btl=^tcp;OMPI_MCA_btl_vader_single_copy_mechanism=none"
+        "OMPI_MCA_btl_sm_single_copy_mechanism=none;BPQL_MPIEXEC_FLAGS=${BPQL_MPIEXEC_FLAGS_TEXT}")
     # One thread per rank (OMP_NUM_THREADS=1): the ranks are the parallelism, and the single-
     # process reference engines each rank runs would otherwise spin a second thread per rank on
     # two cores, which under load slowed the 2-rank test past its timeout.
     foreach(ranks IN ITEMS 1 2 3)
       add_test(NAME petsc_engine_${ranks}_ranks
-        COMMAND ${BPQL_MPIEXEC} -q --oversubscribe --allow-run-as-root -n ${ranks} $<TARGET_FILE:bpql_petsc_tests>)
+        COMMAND ${BPQL_MPIEXEC} ${BPQL_MPIEXEC_FLAGS} -n ${ranks} $<TARGET_FILE:bpql_petsc_tests>)
       set_tests_properties(petsc_engine_${ranks}_ranks PROPERTIES LABELS petsc TIMEOUT 300
-        ENVIRONMENT "OMP_NUM_THREADS=1;OMPI_MCA_mpi_yield_when_idle=1;OMPI_MCA_btl_vader_single_copy_mechanism=none")
+        ENVIRONMENT "${BPQL_MPI_TEST_ENV};OMPI_MCA_mpi_yield_when_idle=1")
     endforeach()
     # The CLI under mpiexec: refusals (one line, exit 2, from rank 0) and a 2-rank document.
     add_test(NAME verify_petsc_cli
       COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/verify_petsc_cli_test.sh $<TARGET_FILE:bpql> ${BPQL_MPIEXEC}
               $<IF:$<BOOL:${BPQL_SLEPC_ENABLED}>,slepc,no-slepc>)
-    set_tests_properties(verify_petsc_cli PROPERTIES LABELS petsc TIMEOUT 600
-      ENVIRONMENT "OMP_NUM_THREADS=1;OMPI_MCA_btl_vader_single_copy_mechanism=none")
+    set_tests_properties(verify_petsc_cli PROPERTIES LABELS petsc TIMEOUT 600 ENVIRONMENT "${BPQL_MPI_TEST_ENV}")
     add_test(NAME verify_petsc_out
       COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/verify_petsc_out_test.sh $<TARGET_FILE:bpql> ${BPQL_MPIEXEC}
-              ${PROJECT_SOURCE_DIR}/tests/cli/petsc_out_check.py)
+              ${PROJECT_SOURCE_DIR}/tests/cli/petsc_out_check.py "${BPQL_PETSC_PKG_PREFIX}")
     set_tests_properties(verify_petsc_out PROPERTIES LABELS petsc TIMEOUT 300 SKIP_RETURN_CODE 77
-      ENVIRONMENT "OMP_NUM_THREADS=1;OMPI_MCA_btl_vader_single_copy_mechanism=none")
+      ENVIRONMENT "${BPQL_MPI_TEST_ENV}")
   endif()
 
   if(BPQL_DEEP)
@@ -348,6 +372,9 @@ if(BPQL_BUILD_TESTS)
       COMMAND bpql_tests "--gtest_filter=GemmDispatchTest.*:*GemmTest.*:GemmNanTest.*:MlpTest.*")
     set_tests_properties(deep_tests_eigen_gemm PROPERTIES LABELS gemm ENVIRONMENT "BPQL_GEMM=eigen" TIMEOUT 900)
   endif()
+  # scripts/setup.sh: the names it picks per Debian release, and this machine's set-up.
+  add_test(NAME setup_script COMMAND bash ${PROJECT_SOURCE_DIR}/tests/scripts/setup_test.sh ${PROJECT_SOURCE_DIR})
+  set_tests_properties(setup_script PROPERTIES LABELS setup TIMEOUT 120)
   # The parallel runtime's lock-free hand-offs under ThreadSanitizer: its own tests, built from
   # its one source file (seconds to build), with more threads than cores.
   add_executable(bpql_parallel_tsan ${PROJECT_SOURCE_DIR}/src/exact/support/parallel.cpp

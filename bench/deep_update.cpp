@@ -48,8 +48,8 @@ void DeepUpdate(benchmark::State& state, Algorithm algorithm) {
   }
   for (int k = 0; k < 5; ++k) agent->Update(rng);
   for (auto _ : state) {
-    const UpdateStats u = agent->Update(rng);
-    benchmark::DoNotOptimize(u.critic_loss);
+    UpdateStats u = agent->Update(rng);
+    benchmark::DoNotOptimize(u.critic_loss);  // non-const: Google Benchmark 1.9 deprecates the const overload
   }
   const double flops = agent->FlopsPerUpdate();
   state.counters["updates/s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
@@ -114,8 +114,8 @@ void DeepUpdateLongDelay(benchmark::State& state, Algorithm algorithm) {
   }
   for (int k = 0; k < 5; ++k) agent->Update(rng);
   for (auto _ : state) {
-    const UpdateStats u = agent->Update(rng);
-    benchmark::DoNotOptimize(u.critic_loss);
+    UpdateStats u = agent->Update(rng);
+    benchmark::DoNotOptimize(u.critic_loss);  // non-const: Google Benchmark 1.9 deprecates the const overload
   }
   const double flops = agent->FlopsPerUpdate();
   state.counters["updates/s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);

@@ -10,8 +10,10 @@ own environment: the call plus numpy's per-step overhead). Two protocols: warm-u
 tasks so a change of the machine's speed hits all; prints the median seconds per 1000 steps,
 the extra microseconds per step against the built-in task, and the ratio.
 
-usage: PYTHONPATH=build/python /usr/bin/python3 bench/python_env_step.py [--steps 20000]
+usage: python3 bench/python_env_step.py [--steps 20000]
        [--update-steps 3000] [--repeats 3]
+(with bpql installed for that python3: bash scripts/quickstart.sh or pip install .; or, after a
+CMake build, PYTHONPATH=build/python python3, the build's module being for the python3 CMake found)
 """
 import argparse
 import statistics

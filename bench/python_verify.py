@@ -8,8 +8,10 @@ handing the arrays to numpy). Runs alternate (CLI, Python, CLI, ...) so that a c
 machine's speed hits both; prints the best and median of each and the ratio of the medians.
 A third column, optional (--scipy), runs bench/scipy_reference.py on the same files.
 
-usage: PYTHONPATH=build/python /usr/bin/python3 bench/python_verify.py [--delays 8 10]
+usage: python3 bench/python_verify.py [--delays 8 10]
        [--repeats 3] [--bpql build/bpql] [--threads 1] [--scipy]
+(with bpql installed for that python3: bash scripts/quickstart.sh or pip install .; or, after a
+CMake build, PYTHONPATH=build/python python3, the build's module being for the python3 CMake found)
 """
 import argparse
 import json

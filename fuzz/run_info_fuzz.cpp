@@ -12,8 +12,8 @@ deep::RunLaunch Launch(const char* kind, std::vector<std::string> words, long fr
   deep::RunLaunch l;
   l.kind = kind;
   l.command_line = std::move(words);
-  l.version = deep::BuildVersion();
-  l.commit = deep::BuildCommit();
+  l.version = bpql::BuildVersion();
+  l.commit = bpql::BuildCommit();
   l.start_time = "2026-12-22T12:00:00Z";
   l.threads = 2;
   l.from_step = from_step;

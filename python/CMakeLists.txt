@@ -1,12 +1,12 @@
-# The Python package `bpql` (pybind11 module bpql._bpql plus the pure-Python layer), built
-# into <build>/python/bpql/ so that `PYTHONPATH=<build>/python python3 -c "import bpql"` works,
-# and installed into Debian python3's site-packages by scripts/quickstart.sh
-# (scripts/install_python.sh). It is a layer above both libraries: nothing in them includes it.
-# Debian's interpreter unless told otherwise (a pyenv or venv python3 earlier on PATH has
-# neither Debian's numpy nor its site-packages).
-if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
-  set(Python3_EXECUTABLE /usr/bin/python3)
-endif()
+# The Python package `bpql` (pybind11 module bpql._bpql plus the pure-Python layer). It is a layer
+# above both libraries: nothing in them includes it.
+#  - Built by pip (`pip install .`, `pip wheel .`; pyproject.toml, scikit-build-core): the module
+#    is built for the interpreter that runs pip (scikit-build-core passes it as
+#    Python3_EXECUTABLE), and the component `python` installs it and the `bpql` executable into
+#    the wheel; python/bpql's files are copied by scikit-build-core itself (wheel.packages).
+#  - Built by CMake directly: the module is built for the python3 that CMake finds (the one on
+#    PATH unless -DPython3_EXECUTABLE says otherwise) into <build>/python/bpql/, so that
+#    `PYTHONPATH=<build>/python python3 -c "import bpql"` works for development.
 find_package(Python3 REQUIRED COMPONENTS Interpreter Development.Module)
 find_package(pybind11 2.10 CONFIG REQUIRED)
 
@@ -23,18 +23,49 @@ target_link_libraries(bpql_python PRIVATE ${BPQL_ALL})
 target_compile_definitions(bpql_python PRIVATE BPQL_DEEP=$<BOOL:${BPQL_DEEP}>)
 bpql_private_flags(bpql_python)
 
-# The pure-Python files, copied beside the module (configure_file re-copies on change).
-file(GLOB BPQL_PYTHON_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bpql/*.py ${CMAKE_CURRENT_SOURCE_DIR}/bpql/*.pyi)
+# The pure-Python files, the stubs and py.typed, copied beside the module in the build tree
+# (configure_file re-copies on change).
+file(GLOB BPQL_PYTHON_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bpql/*.py ${CMAKE_CURRENT_SOURCE_DIR}/bpql/*.pyi
+     ${CMAKE_CURRENT_SOURCE_DIR}/bpql/py.typed)
 foreach(file IN LISTS BPQL_PYTHON_FILES)
   get_filename_component(name ${file} NAME)
   configure_file(${file} ${BPQL_PYTHON_PACKAGE_DIR}/${name} COPYONLY)
 endforeach()
 
+if(SKBUILD)
+  # The wheel: the module inside the package, and the CLI on the venv's PATH (its scripts
+  # folder, as the wheels of cmake and ninja do), so one `pip install` gives both doors.
+  install(TARGETS bpql_python LIBRARY DESTINATION bpql COMPONENT python)
+  if(BPQL_BUILD_CLI)
+    install(TARGETS bpql RUNTIME DESTINATION ${SKBUILD_SCRIPTS_DIR} COMPONENT python)
+  endif()
+endif()
+
 if(BPQL_BUILD_TESTS)
-  # pytest from Debian (python3-pytest), against the package in the build folder and the CLI
-  # of the same build (for the comparisons with `bpql verify --json`).
-  add_test(NAME python_tests
-    COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/tests)
-  set_tests_properties(python_tests PROPERTIES LABELS python TIMEOUT 900
-    ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;BPQL_CLI=$<TARGET_FILE:bpql>;PYTHONDONTWRITEBYTECODE=1")
+  # The Python suite runs against installed packages, as users get them: scripts/python_envs.sh
+  # builds the wheel, installs it into fresh venvs and passes each venv's interpreter here
+  # (BPQL_PYTHON_TEST_INTERPRETERS, a list of NAME=PYTHON). Each venv's own `bpql` executable
+  # (the wheel's) is the CLI that the tests compare against.
+  set(BPQL_PYTHON_TEST_INTERPRETERS "" CACHE STRING
+      "NAME=PYTHON pairs: interpreters (of venvs with the bpql wheel installed) that run the Python suite")
+  if(NOT BPQL_PYTHON_TEST_INTERPRETERS)
+    message(STATUS "Python suite: no BPQL_PYTHON_TEST_INTERPRETERS (scripts/test.sh passes the venvs it installs the wheel into)")
+  endif()
+  foreach(pair IN LISTS BPQL_PYTHON_TEST_INTERPRETERS)
+    if(NOT pair MATCHES "^([a-z0-9_]+)=(.+)$")
+      message(FATAL_ERROR "BPQL_PYTHON_TEST_INTERPRETERS: '${pair}' is not NAME=PYTHON")
+    endif()
+    set(name ${CMAKE_MATCH_1})
+    set(interpreter ${CMAKE_MATCH_2})
+    get_filename_component(venv_bin ${interpreter} DIRECTORY)
+    # From a scratch folder, so that neither the source tree's python/ nor the build tree is
+    # importable: conftest.py checks that `bpql` is the installed one (BPQL_EXPECT_INSTALLED).
+    file(MAKE_DIRECTORY ${PROJECT_BINARY_DIR}/python-tests/${name})
+    add_test(NAME python_tests_${name}
+      COMMAND ${interpreter} -m pytest -q -p no:cacheprovider --rootdir ${CMAKE_CURRENT_SOURCE_DIR}/tests
+              ${CMAKE_CURRENT_SOURCE_DIR}/tests
+      WORKING_DIRECTORY ${PROJECT_BINARY_DIR}/python-tests/${name})
+    set_tests_properties(python_tests_${name} PROPERTIES LABELS python TIMEOUT 900
+      ENVIRONMENT "BPQL_CLI=${venv_bin}/bpql;BPQL_EXPECT_INSTALLED=1;BPQL_WHEELHOUSE=${PROJECT_BINARY_DIR}/wheelhouse/${name};PYTHONDONTWRITEBYTECODE=1;PYTHONNOUSERSITE=1")
+  endforeach()
 endif()

@@ -4,7 +4,8 @@
 # (table.md: final evaluation and mean of the last three evaluations, mean +- std over seeds)
 # and one learning-curve PNG per task and delay (gnuplot).
 #
-# Usage: bash scripts/reproduce_table1.sh [OUT_DIR]
+# Usage: bash scripts/reproduce_table1.sh [OUT_DIR]   (default: the clone's runs/table1; a relative
+# OUT_DIR is relative to the folder you run the script from, not to the clone)
 # Settings come from the environment (defaults in brackets):
 #   TASKS   ["InvertedPendulum"]  any of HalfCheetah Walker2d Hopper Swimmer InvertedPendulum Reacher
 #   DELAYS  ["9"]                 observation delays d (the paper: 3 6 9)
@@ -14,13 +15,18 @@
 #   HIDDEN  ["256,256"]           hidden sizes of actor and critics (the paper: 256,256)
 #   EVAL_EVERY ["5000"], EVAL_EPISODES ["5"], WARMUP ["10000"], UPDATE_EVERY ["50"]
 #   NOISE   ["0"]                 actuator noise std (the paper's Section 5.2: 0.1, 0.15)
-#   BUILD   ["build"]             folder with the bpql executable
+#   BUILD   ["build" of the clone]  folder with the bpql executable (relative: to where you are)
 #   EXTRA   [""]                  more options for bpql train, e.g. "--threads 2"
 # Each run prints its wall time; runs whose eval.csv already covers STEPS are skipped, so an
 # interrupted sweep can be started again.
 set -euo pipefail
+# OUT_DIR and BUILD are taken relative to where the script was started, as a user means them;
+# only the default output folder lies in the clone.
+here=$(pwd)
+absolute() { case $1 in /*) printf '%s' "$1" ;; *) printf '%s/%s' "$here" "$1" ;; esac; }
+out=$(absolute "${1:-$(dirname "$0")/../runs/table1}")
+[ -n "${BUILD:-}" ] && BUILD=$(absolute "$BUILD")
 cd "$(dirname "$0")/.."
-out=${1:-runs/table1}
 TASKS=${TASKS:-InvertedPendulum}
 DELAYS=${DELAYS:-9}
 AGENTS=${AGENTS:-bpql augmented-sac delayed-sac normal-sac}

@@ -16,6 +16,9 @@ import re as _re
 import numpy as _np
 
 from . import _bpql
+from . import _args
+
+__version__ = _bpql.__version__  # the CMake project's version: the package metadata's and `bpql --version`'s
 
 __all__ = ["Mdp", "garnet", "toy", "toy_names", "load_mdp", "AugmentedSpace", "VerifyResult", "verify",
            "belief_matrix", "uniform_policy", "softmax_policy", "operators", "make", "environment_names",
@@ -111,6 +114,8 @@ def _as_csr_triple(p, action):
         raise ValueError("P: a list of matrices needs scipy") from error
     if not scipy.sparse.issparse(p):
         p = scipy.sparse.csr_matrix(_np.asarray(p, dtype=float))
+    else:
+        _check_sparse_structure(p, action)
     p = scipy.sparse.csr_matrix(p, dtype=float)
     if p.shape[0] != p.shape[1]:
         raise ValueError(f"P[{action}]: expected a square matrix, got shape {p.shape}")
@@ -118,15 +123,35 @@ def _as_csr_triple(p, action):
     return (p.indptr.astype(_np.int64), p.indices.astype(_np.int64), p.data)
 
 
-def garnet(n, m, branching, seed, gamma=0.95):
+def _check_sparse_structure(p, action):
+    """Refuses a sparse matrix whose index arrays do not describe a matrix, before scipy's
+    compiled routines (sum_duplicates, conversions) read past their ends: an ``indptr`` past
+    the end of ``indices`` corrupted the heap."""
+    try:
+        if p.format in ("csr", "csc", "bsr"):
+            p.check_format(full_check=True)
+        elif p.format == "coo":
+            rows, cols = (_np.asarray(a) for a in p.coords) if hasattr(p, "coords") else (p.row, p.col)
+            if not (len(rows) == len(cols) == len(p.data)):
+                raise ValueError("row, col and data differ in length")
+            if len(rows) and (rows.min() < 0 or cols.min() < 0 or rows.max() >= p.shape[0] or cols.max() >= p.shape[1]):
+                raise ValueError("an index is outside the shape")
+    except ValueError as error:
+        raise ValueError(f"P[{action}]: not a well-formed {p.format} matrix ({error})") from None
+
+
+def garnet(n, m, branching, seed, gamma=0.9):
     """The Garnet(n, m, branching) MDP of ``seed``: the same arguments give the same MDP as
-    ``bpql verify --garnet n,m,branching --seed seed --discount gamma``."""
-    return Mdp._wrap(_bpql._garnet(int(n), int(m), int(branching), int(seed), float(gamma)))
+    ``bpql verify --garnet n,m,branching --seed seed --discount gamma`` (the CLI's default
+    discount, 0.9, is this default)."""
+    return Mdp._wrap(_bpql._garnet(_args.integer(n, "n", low=1), _args.integer(m, "m", low=1),
+                                   _args.integer(branching, "branching", low=1), _args.integer(seed, "seed", low=0),
+                                   _args.real(gamma, "gamma")))
 
 
 def toy(name, gamma=0.9):
     """A built-in toy MDP (``toy_names()``: two-state, ring, gridworld) with discount gamma."""
-    return Mdp._wrap(_bpql._toy(str(name), float(gamma)))
+    return Mdp._wrap(_bpql._toy(_args.text(name, "name"), _args.real(gamma, "gamma")))
 
 
 def toy_names():
@@ -147,7 +172,8 @@ class AugmentedSpace:
     """
 
     def __init__(self, n, m, delay):
-        self._space = _bpql._AugmentedSpace(int(n), int(m), int(delay))
+        self._space = _bpql._AugmentedSpace(_args.integer(n, "n", low=1), _args.integer(m, "m", low=1),
+                                            _args.integer(delay, "delay", low=0))
 
     num_states = property(lambda self: self._space.num_states, doc="n")
     num_actions = property(lambda self: self._space.num_actions, doc="m")
@@ -156,11 +182,11 @@ class AugmentedSpace:
 
     def index(self, s, actions=()):
         """Index of the augmented state (s, a_1, ..., a_d)."""
-        return self._space.index(int(s), [int(a) for a in actions])
+        return self._space.index(_args.integer(s, "s"), [_args.integer(a, "actions") for a in actions])
 
     def decode(self, k):
         """``(s, (a_1, ..., a_d))`` of index k."""
-        return self._space.decode(int(k))
+        return self._space.decode(_args.integer(k, "k"))
 
     def __len__(self):
         return self.size
@@ -177,36 +203,16 @@ def uniform_policy(mdp, delay):
 def softmax_policy(mdp, delay, seed, temperature):
     """The ``softmax:SEED:TEMP`` augmented policy of the CLI (random logits / TEMP per
     augmented state), shape (j, m)."""
-    return _bpql._softmax_policy(AugmentedSpace(mdp.num_states, mdp.num_actions, delay)._space, int(seed),
-                                 float(temperature))
+    return _bpql._softmax_policy(AugmentedSpace(mdp.num_states, mdp.num_actions, delay)._space,
+                                 _args.integer(seed, "seed", low=0), _args.real(temperature, "temperature"))
 
 
 def belief_matrix(mdp, delay):
     """The belief matrix B (j x n): row (s, a_1..a_d) is e_s P_{a_1} ... P_{a_d}."""
-    return _bpql._belief_matrix(mdp._mdp, int(delay))
+    return _bpql._belief_matrix(mdp._mdp, _args.integer(delay, "delay", low=0))
 
 
 _SOFTMAX = _re.compile(r"^softmax:(\d+):([^:]+)$")
-_BYTES = _re.compile(r"^(\d+(?:\.\d+)?)\s*([kKmMgGtT]?)(i?[bB])?$")
-
-
-def _byte_count(limit):
-    if limit is None:
-        return 0
-    if isinstance(limit, (int, _np.integer)):
-        if limit <= 0:
-            raise ValueError(f"memory_limit: {limit} is not a positive number of bytes")
-        return int(limit)
-    match = _BYTES.match(str(limit).strip())
-    if not match:
-        raise ValueError(f"memory_limit: '{limit}' is not a size such as 8G or 512M")
-    scale = {"": 1, "k": 2**10, "m": 2**20, "g": 2**30, "t": 2**40}[match.group(2).lower()]
-    value = int(float(match.group(1)) * scale)
-    if value <= 0:
-        raise ValueError(f"memory_limit: '{limit}' is not positive")
-    return value
-
-
 class VerifyResult:
     """Every quantity of the ``bpql-verify/1`` contract for one (MDP, delay, policy).
 
@@ -261,13 +267,15 @@ class VerifyResult:
                 f"j={self.augmented_states}, engine={self.engine!r})")
 
 
-def verify(mdp, delay, policy="uniform", alpha=0.0, weights="stationary", engine="auto", memory_limit=None,
+def verify(mdp, delay=2, policy="softmax:1:1", alpha=0.0, weights="stationary", engine="auto", memory_limit=None,
            threads=None, aux_delay=None, aux_dense_limit=2000):
     """Every exact quantity of the constant-delay MDP (mdp, delay) under an augmented policy.
 
-    mdp: an ``Mdp``. delay: d >= 0 (the observation delay; d = 0 is the plain MDP).
-    policy: ``"uniform"``, ``"softmax:SEED:TEMP"`` (the CLI's random policy), or an array of
-        shape (j, m) in the contract's augmented index order, rows summing to 1.
+    mdp: an ``Mdp``. delay: d >= 0 (the observation delay; d = 0 is the plain MDP; default 2).
+    policy: ``"uniform"``, ``"softmax:SEED:TEMP"`` (the CLI's random policy; default
+        ``"softmax:1:1"``, the CLI's), or an array of shape (j, m) in the contract's augmented
+        index order, rows summing to 1. Every default is ``bpql verify``'s, so the same call in
+        both doors gives the same document.
     alpha: soft-evaluation temperature >= 0 (0: ordinary evaluation).
     weights: ``"stationary"`` (the hypothesis of Proposition 3.2), ``"uniform"``, or an array
         of shape (j,) of non-negative numbers summing to 1.
@@ -288,26 +296,21 @@ def verify(mdp, delay, policy="uniform", alpha=0.0, weights="stationary", engine
     if not isinstance(mdp, Mdp):
         raise TypeError("mdp: expected a bpql.Mdp")
     args = _bpql._VerifyArguments()
-    args.delay = int(delay)
-    if args.delay < 0:
-        raise ValueError(f"delay: {delay} is negative")
-    args.alpha = float(alpha)
-    args.engine = str(engine)
-    args.memory_limit_bytes = _byte_count(memory_limit)
+    args.delay = _args.integer(delay, "delay", low=0, high=2**31 - 1)
+    args.alpha = _args.real(alpha, "alpha", low=0.0)
+    args.engine = _args.text(engine, "engine")
+    args.memory_limit_bytes = _args.byte_count(memory_limit)
     if aux_delay is not None:
-        if isinstance(aux_delay, bool) or int(aux_delay) != aux_delay:
-            raise ValueError(f"aux_delay: {aux_delay!r} is not an integer")
-        if not 0 <= int(aux_delay) <= args.delay:
-            raise ValueError(f"aux_delay: {aux_delay} is not in 0..{args.delay} (0 <= n <= delay)")
-        args.aux_delay = int(aux_delay)
-        args.aux_dense_limit = int(aux_dense_limit)
+        n = _args.integer(aux_delay, "aux_delay")
+        if not 0 <= n <= args.delay:
+            raise ValueError(f"aux_delay: {n} is not in 0..{args.delay} (0 <= n <= delay)")
+        args.aux_delay = n
+        args.aux_dense_limit = _args.integer(aux_dense_limit, "aux_dense_limit", low=0, high=2**31 - 1)
     if threads is not None:
-        if int(threads) < 1:
-            raise ValueError(f"threads: {threads} is not a positive count")
-        args.threads = int(threads)
+        args.threads = _args.integer(threads, "threads", low=1, high=64)
     policy_array = None
     if isinstance(policy, str):
-        match = _SOFTMAX.match(policy)
+        match = _SOFTMAX.match(_args.text(policy, "policy"))
         if policy == "uniform":
             args.policy_name = "uniform"
         elif match:
@@ -323,7 +326,7 @@ def verify(mdp, delay, policy="uniform", alpha=0.0, weights="stationary", engine
         policy_array = _np.asarray(policy, dtype=float)
     weights_array = None
     if isinstance(weights, str):
-        if weights not in ("stationary", "uniform"):
+        if _args.text(weights, "weights") not in ("stationary", "uniform"):
             raise ValueError(f"weights: '{weights}' is not stationary, uniform or an array")
         args.weights_name = weights
     else:
@@ -339,7 +342,7 @@ class _Operators:
 
     def __init__(self, mdp, delay, policy):
         from scipy.sparse.linalg import LinearOperator
-        self._core = _bpql._Operators(mdp._mdp, int(delay), _np.asarray(policy, dtype=float))
+        self._core = _bpql._Operators(mdp._mdp, _args.integer(delay, "delay", low=1), _np.asarray(policy, dtype=float))
         j, n = self._core.size, self._core.num_states
         core = self._core
         vec = lambda f: (lambda x: f(_np.ascontiguousarray(_np.ravel(x), dtype=float)))
@@ -446,8 +449,11 @@ class DelayedEnv:
     render_mode = None
 
     def __init__(self, name, obs_delay=0, action_delay=0, actuator_noise=0.0, model=None, noise_seed=0):
-        self._task = _bpql._DelayedTask(str(name), int(obs_delay), int(action_delay), float(actuator_noise),
-                                        "" if model is None else str(model), int(noise_seed))
+        self._task = _bpql._DelayedTask(_args.text(name, "name"), _args.integer(obs_delay, "obs_delay", low=0, high=2**31 - 1),
+                                        _args.integer(action_delay, "action_delay", low=0, high=2**31 - 1),
+                                        _args.real(actuator_noise, "actuator_noise", low=0.0),
+                                        "" if model is None else _args.text(str(model), "model"),
+                                        _args.integer(noise_seed, "noise_seed", low=0))
         box, discrete = _spaces()
         t = self._task
         self.observation_space = box(-_np.inf, _np.inf, shape=(t.observation_dim,), dtype=_np.float64)
@@ -473,9 +479,7 @@ class DelayedEnv:
         """Starts an episode; with ``seed=None`` the next seed after the last one given."""
         if seed is None:
             seed = 0 if self._seed is None else self._seed + 1
-        if int(seed) < 0:
-            raise ValueError(f"seed: {seed} is negative")
-        self._seed = int(seed)
+        self._seed = _args.integer(seed, "seed", low=0)
         observation = self._task.reset(self._seed)
         return observation, {"augmented_state": self._task.augmented_state(), "delay": self.delay}
 

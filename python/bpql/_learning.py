@@ -4,7 +4,7 @@ import io as _io
 
 import numpy as _np
 
-from . import _bpql
+from . import _args, _bpql
 
 __all__ = ["learn", "LearnResult"]
 
@@ -30,6 +30,11 @@ class LearnResult:
         self.aux_q = core.get("aux_q")
         self.aux_visits = core.get("aux_visits")
         self.aux_sampled_q = core.get("aux_sampled_q")
+        # Read-only, as VerifyResult's arrays are: a result is a record, not a work array.
+        for name in ("policy", "beta_q", "visits", "augmented_q", "aux_q", "aux_visits", "aux_sampled_q"):
+            value = getattr(self, name)
+            if isinstance(value, _np.ndarray):
+                value.flags.writeable = False
         self.curve = None
         if core["curve_csv"]:
             text = core["curve_csv"]
@@ -48,6 +53,12 @@ class LearnResult:
         d = self.document
         return (f"LearnResult({d['algo']}, d={d['delay']}, {d['steps']} steps: return {d['return']:.6f}, "
                 f"optimal {d['optimal_return']:.6f})")
+
+
+def _boolean(value, name):
+    if not isinstance(value, (bool, _np.bool_)):
+        raise TypeError(f"{name}: expected True or False, got {type(value).__name__}")
+    return bool(value)
 
 
 def learn(mdp, delay=2, algo="bpql", policy=None, steps=200000, seed=0, *, action_delay=0, alpha=0.05,
@@ -75,34 +86,32 @@ def learn(mdp, delay=2, algo="bpql", policy=None, steps=200000, seed=0, *, actio
     exact references would not fit, before anything is allocated; ``RuntimeError`` for a
     non-finite result. Releases the GIL while it runs.
     """
+    I, R = _args.integer, _args.real  # the checks of the CLI's options, in the keywords' names
     args = _bpql._LearnArguments()
-    args.delay = int(delay)
-    args.algo = str(algo)
-    if int(seed) < 0:
-        raise ValueError(f"seed: {seed} is negative")
-    args.seed = int(seed)
-    args.curve_points = int(curve_points)
-    args.action_delay = int(action_delay)
-    args.steps = int(steps)
-    args.alpha = float(alpha)
-    args.auto_alpha = bool(auto_alpha)
+    args.delay = I(delay, "delay", low=0, high=2**31 - 1)
+    args.algo = _args.text(algo, "algo")
+    args.seed = I(seed, "seed", low=0)
+    args.curve_points = I(curve_points, "curve_points", low=0, high=2**31 - 1)
+    args.action_delay = I(action_delay, "action_delay", low=0, high=2**31 - 1)
+    args.steps = I(steps, "steps", low=1)
+    args.alpha = R(alpha, "alpha", low=0.0)
+    args.auto_alpha = _boolean(auto_alpha, "auto_alpha")
     if target_entropy is not None:
-        args.target_entropy = float(target_entropy)
-    args.alpha_rate = float(alpha_rate)
-    args.step_scale, args.step_offset, args.step_exponent = float(step_scale), float(step_offset), float(step_exponent)
-    args.policy_rate = float(policy_rate)
-    args.horizon = int(horizon)
-    args.filler = str(filler)
-    args.counted_model = bool(counted_model)
-    args.exploration = float(exploration)
-    args.aux_delay = int(aux_delay)
+        args.target_entropy = R(target_entropy, "target_entropy")
+    args.alpha_rate = R(alpha_rate, "alpha_rate")
+    args.step_scale, args.step_offset = R(step_scale, "step_scale"), R(step_offset, "step_offset")
+    args.step_exponent = R(step_exponent, "step_exponent")
+    args.policy_rate = R(policy_rate, "policy_rate")
+    args.horizon = I(horizon, "horizon", low=0)
+    args.filler = str(I(filler, "filler", low=0)) if not isinstance(filler, str) else _args.text(filler, "filler")
+    args.counted_model = _boolean(counted_model, "counted_model")
+    args.exploration = R(exploration, "exploration")
+    args.aux_delay = I(aux_delay, "aux_delay", low=0, high=2**31 - 1)
     if isinstance(policy, str):
         from . import uniform_policy, softmax_policy, _SOFTMAX  # the same specs as verify's
-        total = int(delay) + int(action_delay)
-        if total < 0:
-            raise ValueError(f"delay: {delay} + {action_delay} is negative")
+        total = args.delay + args.action_delay
         _bpql._check_learn_size(mdp._mdp, total)
-        match = _SOFTMAX.match(policy)
+        match = _SOFTMAX.match(_args.text(policy, "policy"))
         if policy == "uniform":
             policy = uniform_policy(mdp, total)
         elif match:

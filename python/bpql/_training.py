@@ -12,7 +12,7 @@ import os as _os
 
 import numpy as _np
 
-from . import _bpql
+from . import _args, _bpql
 
 __all__ = ["train", "resume", "load_agent", "TrainedAgent", "TrainResult"]
 
@@ -136,7 +136,7 @@ class TrainResult:
                 f"{self.seconds:.1f} s, run_dir={self.run_dir!r})")
 
 
-def train(env, algo="bpql", obs_delay=0, action_delay=0, steps=100000, seed=0, out=None, *, max_episode_steps=None,
+def train(env, algo="bpql", obs_delay=0, action_delay=0, steps=None, seed=0, out=None, *, max_episode_steps=None,
           name=None, quiet=True, **settings):
     """Trains an agent with the C++ trainer of ``bpql train`` and returns a ``TrainResult``.
 
@@ -152,7 +152,8 @@ def train(env, algo="bpql", obs_delay=0, action_delay=0, steps=100000, seed=0, o
 
     ``algo``: ``bpql``, ``augmented-sac``, ``normal-sac``, ``delayed-sac``, ``sac``, ``ad-sac`` or ``vdpo``
     (with ``aux_delay``, the critic's auxiliary delay n);
-    ``obs_delay`` and ``action_delay``: the constant delays; ``steps``: agent steps; ``seed``;
+    ``obs_delay`` and ``action_delay``: the constant delays; ``steps``: agent steps (default
+    100000; ``total_timesteps`` is the same setting, and giving both is refused); ``seed``;
     ``out``: the run folder (config.json, eval.csv, losses.csv, checkpoint/, resume/; None:
     no files). Every other option of ``bpql train`` is a keyword with ``_`` for ``-``:
     ``warmup``, ``update_after``, ``update_every``, ``eval_every``, ``eval_episodes``,
@@ -173,8 +174,9 @@ def train(env, algo="bpql", obs_delay=0, action_delay=0, steps=100000, seed=0, o
     for reserved in ("env", "out", "resume"):
         if reserved in settings:
             raise TypeError(f"unknown setting '{reserved}' (give the environment as env and the run folder as out)")
-    settings = dict(settings, algo=algo, obs_delay=obs_delay, action_delay=action_delay, steps=steps, seed=seed,
-                    quiet=quiet)
+    settings = dict(settings, algo=algo, obs_delay=obs_delay, action_delay=action_delay, seed=seed, quiet=quiet)
+    if steps is not None:  # None: total_timesteps if given, else bpql train's default 100000
+        settings["steps"] = steps
     run_dir = "" if out is None else _os.fspath(out)
     return TrainResult(_bpql._train(registered, factory, spec, run_dir, settings), run_dir or None)
 
@@ -209,7 +211,9 @@ def resume(run_dir, env=None, steps=0, threads=1, quiet=True, memory_limit=0, *,
     config.json. A run on a Python environment needs ``env`` again (the same environment:
     instance, class or factory). Returns a ``TrainResult``."""
     factory, spec = _task_for_run(run_dir, env, max_episode_steps)
-    core = _bpql._resume(_os.fspath(run_dir), factory, spec, int(steps), int(threads), not quiet, int(memory_limit))
+    core = _bpql._resume(_os.fspath(run_dir), factory, spec, _args.integer(steps, "steps", low=0),
+                         _args.integer(threads, "threads", low=1, high=2), not quiet,
+                         _args.byte_count(memory_limit or None))
     return TrainResult(core, _os.fspath(run_dir))
 
 
@@ -245,17 +249,18 @@ class TrainedAgent:
     def act(self, augmented_state, deterministic=True, seed=None):
         """The action for ``augmented_state`` (see the class documentation)."""
         state = _np.asarray(augmented_state, dtype=float)
-        if seed is not None and int(seed) < 0:
-            raise ValueError(f"seed: {seed} is negative")
-        return self._core.act(state, bool(deterministic), 0 if seed is None else int(seed), seed is not None)
+        seed = None if seed is None else _args.integer(seed, "seed", low=0)
+        return self._core.act(state, bool(deterministic), 0 if seed is None else seed, seed is not None)
 
     def evaluate(self, episodes=None):
         """The run's evaluation protocol over ``episodes`` (default: the run's eval_episodes)."""
-        return self._core.evaluate(int(self.config["eval_episodes"] if episodes is None else episodes))
+        episodes = self.config["eval_episodes"] if episodes is None else _args.integer(episodes, "episodes", low=1,
+                                                                                        high=2**31 - 1)
+        return self._core.evaluate(episodes)
 
     def evaluation_seed(self, episode):
         """The seed with which the run's evaluations reset episode ``episode``."""
-        return self._core.evaluation_seed(int(episode))
+        return self._core.evaluation_seed(_args.integer(episode, "episode", low=0))
 
     def __repr__(self):
         return (f"bpql.TrainedAgent({self.algorithm}, env={self.config['env']!r}, delay={self.delay}, "
@@ -268,4 +273,4 @@ def load_agent(run_dir, env=None, threads=1, *, max_episode_steps=None):
     for ``evaluate``). ``ValueError`` naming the file when the folder is incomplete or
     damaged."""
     factory, spec = _task_for_run(run_dir, env, max_episode_steps)
-    return TrainedAgent(_bpql._Agent(_os.fspath(run_dir), factory, spec, int(threads)))
+    return TrainedAgent(_bpql._Agent(_os.fspath(run_dir), factory, spec, _args.integer(threads, "threads", low=1, high=2)))

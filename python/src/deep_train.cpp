@@ -4,9 +4,10 @@
 // the GIL for each of its calls (reset, step, and the copies a run makes), so other Python
 // threads run while the networks learn.
 //
-// A Python task is registered under a name for the length of one call (RegisterEnvironment),
-// so that the trainer builds it wherever it builds a built-in task: once to validate the
-// settings, once to train, once per evaluation. An exception raised by the user's reset or
+// A Python task travels with its run as the run's own factory (TrainConfig::environment), so
+// that the trainer builds it wherever it builds a built-in task (once to validate the settings,
+// once to train, once per evaluation) and two calls at once on tasks of the same class never
+// see each other's. An exception raised by the user's reset or
 // step ends the episode, stops the run through the task's Health() and is raised again,
 // unchanged (its type and traceback), when the trainer returns: KeyboardInterrupt included.
 #include <pybind11/numpy.h>
@@ -195,15 +196,17 @@ class PythonEnvironment final : public Environment {
   int steps_ = 0;
 };
 
-/// Registers a Python task for the lifetime of this object (one call of train or load_agent).
-class PythonTaskRegistration {
+/// A Python task for one call of train or resume, or one loaded agent: the factory that makes
+/// fresh copies of it, given to that run alone (TrainConfig::environment), never registered by
+/// name for the process, so that concurrent calls on tasks of the same class each get theirs.
+class PythonTask {
  public:
-  PythonTaskRegistration(py::object factory, const PythonTaskSpec& spec)
+  PythonTask(py::object factory, const PythonTaskSpec& spec)
       : spec_(std::make_shared<PythonTaskSpec>(spec)), failure_(std::make_shared<PythonFailure>()) {
-    // The registry may drop its copy of the factory on a thread without the GIL: the Python
-    // callable is released with the GIL taken.
+    // Copies of the run's configuration may drop the factory on a thread without the GIL: the
+    // Python callable is released with the GIL taken.
     std::shared_ptr<py::object> callable(new py::object(std::move(factory)), [](py::object* o) {
-      if (!Py_IsInitialized()) {  // the registry's static destructor after the interpreter's end
+      if (!Py_IsInitialized()) {  // a static destructor after the interpreter's end
         o->release();
         delete o;
         return;
@@ -213,7 +216,7 @@ class PythonTaskRegistration {
     });
     auto spec_ptr = spec_;
     auto failure = failure_;
-    ThrowIfError(RegisterEnvironment(spec_->name, [callable, spec_ptr, failure](std::unique_ptr<Environment>* env) {
+    factory_ = [callable, spec_ptr, failure](std::unique_ptr<Environment>* env) {
       py::gil_scoped_acquire gil;
       try {
         py::object task = (*callable)();
@@ -223,9 +226,14 @@ class PythonTaskRegistration {
         failure->Record(std::current_exception());
         return Status::InvalidArgument(fmt::format("Python environment '{}': making a copy raised {}", spec_ptr->name, e.what()));
       }
-    }));
+    };
   }
-  ~PythonTaskRegistration() { UnregisterEnvironment(spec_->name); }
+  ~PythonTask() {
+    // The factory holds the Python callable: released with the GIL held (the caller holds it).
+    factory_ = nullptr;
+  }
+
+  const EnvironmentFactory& factory() const { return factory_; }
 
   /// Raises again the first exception the task raised, if any.
   void RaiseIfFailed() {
@@ -241,6 +249,7 @@ class PythonTaskRegistration {
  private:
   std::shared_ptr<PythonTaskSpec> spec_;
   std::shared_ptr<PythonFailure> failure_;
+  EnvironmentFactory factory_;
 };
 
 // A Python integer or an integral float (1e6) as an integer of type T, or TypeError/ValueError.
@@ -299,6 +308,27 @@ std::string SettingText(const std::string& key, OptionForm form, const py::handl
 /// with "_" for "-") in `config` through the options table, as the command line does; the
 /// values are checked afterwards by ValidateTrainConfig, as the CLI's are.
 void ApplySettings(const py::dict& settings, TrainConfig* config) {
+  // An alias and what it stands for, both given, are refused as on the command line
+  // ("total_timesteps and steps set the same setting"): neither may silently win.
+  std::vector<std::pair<std::string, std::string>> set;  // (row, keyword that set it)
+  for (const auto& [k, value] : settings) {
+    std::string name = py::str(k).cast<std::string>();
+    std::replace(name.begin(), name.end(), '_', '-');
+    std::vector<std::string> rows{name};
+    for (const TrainAlias& a : TrainAliases())
+      if (name == a.name) {
+        rows.clear();
+        for (const char* target : a.options)
+          if (target != nullptr) rows.emplace_back(target);
+      }
+    for (const std::string& row : rows) {
+      for (const auto& [other_row, other_key] : set)
+        if (other_row == row)
+          throw py::value_error(fmt::format("{} and {} set the same setting: give one of them", other_key,
+                                            py::str(k).cast<std::string>()));
+      set.emplace_back(row, py::str(k).cast<std::string>());
+    }
+  }
   for (const auto& [k, value] : settings) {
     const std::string key = py::str(k).cast<std::string>();
     std::string name = key;
@@ -317,6 +347,7 @@ void ApplySettings(const py::dict& settings, TrainConfig* config) {
       }
       throw py::type_error(fmt::format("unknown setting '{}' (the settings are bpql train's options: {})", key, known));
     }
+    if (value.is_none()) continue;  // a keyword left at None: the option's default
     if (alias != nullptr) {
       const TrainOption* target = FindTrainOption(alias->options[0]);
       ThrowIfError(ParseAliasText(*alias, SettingText(key, target->form, value), config));
@@ -370,9 +401,9 @@ py::dict ResultDict(const TrainResult& r) {
   return d;
 }
 
-std::unique_ptr<PythonTaskRegistration> MaybeRegister(const py::object& factory, const py::object& spec) {
+std::unique_ptr<PythonTask> MaybePythonTask(const py::object& factory, const py::object& spec) {
   if (factory.is_none()) return nullptr;
-  return std::make_unique<PythonTaskRegistration>(factory, spec.cast<PythonTaskSpec>());
+  return std::make_unique<PythonTask>(factory, spec.cast<PythonTaskSpec>());
 }
 
 /// bpql.train's core: `factory` (None for a built-in task) makes a fresh Python task.
@@ -383,7 +414,8 @@ py::dict TrainPython(const std::string& env, const py::object& factory, const py
   config.run_dir = run_dir;
   config.progress = false;
   ApplySettings(settings, &config);
-  auto registration = MaybeRegister(factory, spec);
+  auto task = MaybePythonTask(factory, spec);
+  if (task) config.environment = task->factory();
   TrainResult result;
   Status status;
   {
@@ -391,7 +423,7 @@ py::dict TrainPython(const std::string& env, const py::object& factory, const py
     status = ValidateTrainConfig(config);
     if (status.ok()) status = Train(config, &result);
   }
-  if (registration) registration->RaiseIfFailed();
+  if (task) task->RaiseIfFailed();
   ThrowIfError(status);
   return ResultDict(result);
 }
@@ -399,8 +431,9 @@ py::dict TrainPython(const std::string& env, const py::object& factory, const py
 /// bpql.resume's core.
 py::dict ResumePython(const std::string& run_dir, const py::object& factory, const py::object& spec, long steps,
                       int threads, bool progress, std::uint64_t memory_limit) {
-  auto registration = MaybeRegister(factory, spec);
+  auto task = MaybePythonTask(factory, spec);
   ResumeOptions options;
+  if (task) options.environment = task->factory();
   options.steps = steps;
   options.threads = threads;
   options.progress = progress;
@@ -411,22 +444,22 @@ py::dict ResumePython(const std::string& run_dir, const py::object& factory, con
     py::gil_scoped_release release;
     status = ResumeTraining(run_dir, options, &result);
   }
-  if (registration) registration->RaiseIfFailed();
+  if (task) task->RaiseIfFailed();
   ThrowIfError(status);
   return ResultDict(result);
 }
 
-/// A trained agent for Python: the task's registration (a Python task) lives as long as it.
+/// A trained agent for Python: its Python task (if any) lives as long as it.
 class PythonAgent {
  public:
   PythonAgent(const std::string& run_dir, const py::object& factory, const py::object& spec, int threads)
-      : registration_(MaybeRegister(factory, spec)) {
+      : task_(MaybePythonTask(factory, spec)) {
     Status s;
     {
       py::gil_scoped_release release;
-      s = TrainedAgent::Load(run_dir, threads, &agent_);
+      s = TrainedAgent::Load(run_dir, threads, task_ ? task_->factory() : EnvironmentFactory(), &agent_);
     }
-    if (registration_) registration_->RaiseIfFailed();
+    if (task_) task_->RaiseIfFailed();
     ThrowIfError(s);
     action_.resize(static_cast<std::size_t>(agent_->action_dim()));
   }
@@ -455,7 +488,7 @@ class PythonAgent {
       py::gil_scoped_release release;
       s = agent_->Evaluate(episodes, &p);
     }
-    if (registration_) registration_->RaiseIfFailed();
+    if (task_) task_->RaiseIfFailed();
     ThrowIfError(s);
     return EvalPointDict(p);
   }
@@ -468,7 +501,7 @@ class PythonAgent {
     for (py::ssize_t i = 0; i < a.ndim(); ++i) s += (i ? ", " : "") + std::to_string(a.shape(i));
     return s + (a.ndim() == 1 ? ",)" : ")");
   }
-  std::unique_ptr<PythonTaskRegistration> registration_;  // outlives agent_ (declared first)
+  std::unique_ptr<PythonTask> task_;  // outlives agent_ (declared first)
   std::unique_ptr<TrainedAgent> agent_;
   std::vector<double> action_;
   Rng rng_{0};
@@ -500,7 +533,7 @@ void BindTraining(py::module_& m) {
            py::arg("seeded"))
       .def("evaluate", &PythonAgent::Evaluate, py::arg("episodes"))
       .def("config", &PythonAgent::Config)
-      .def("evaluation_seed", [](PythonAgent& a, long e) { return a.agent().evaluation_seed(e); })
+      .def("evaluation_seed", [](PythonAgent& a, long e) { return a.agent().evaluation_seed(e); }, py::arg("episode"))
       .def_property_readonly("checkpoint_step", [](PythonAgent& a) { return a.agent().checkpoint_step(); })
       .def_property_readonly("observation_dim", [](PythonAgent& a) { return a.agent().observation_dim(); })
       .def_property_readonly("action_dim", [](PythonAgent& a) { return a.agent().action_dim(); })

@@ -208,6 +208,7 @@ py::object Verify(const FiniteMdp& mdp, const VerifyArguments& args, const py::o
   options.delay = args.delay;
   options.alpha = args.alpha;
   options.memory_limit_bytes = args.memory_limit_bytes;
+  options.threads = args.threads > 0 ? args.threads : ScopedParallelThreads::kProcessDefault;
   if (args.engine == "explicit") options.engine = VerifyEngine::kExplicit;
   else if (args.engine == "matrix-free") options.engine = VerifyEngine::kMatrixFree;
   else if (args.engine != "auto")
@@ -232,8 +233,8 @@ py::object Verify(const FiniteMdp& mdp, const VerifyArguments& args, const py::o
   if (args.policy_name == "uniform") {
     policy = UniformPolicy(space);
   } else if (args.policy_name == "softmax") {
-    if (!(std::isfinite(args.softmax_temperature) && args.softmax_temperature > 0))
-      throw py::value_error("policy: the softmax temperature must be finite and positive");
+    if (Status t = CheckSoftmaxTemperature(args.softmax_temperature); !t.ok())
+      throw py::value_error("policy: " + t.message());
     policy = SoftmaxPolicy(space, args.softmax_seed, args.softmax_temperature);
   } else {
     auto given = policy_array.cast<py::array_t<double, py::array::c_style | py::array::forcecast>>();
@@ -257,17 +258,17 @@ py::object Verify(const FiniteMdp& mdp, const VerifyArguments& args, const py::o
     request.set_file_weights(std::move(weights));
   }
   ThrowIfError(request.SetPolicy(policy));
+  if (args.threads == 0) ThrowIfError(CheckThreadsEnvironment());
   Status status;
   {
     py::gil_scoped_release release;
-    const int previous = ParallelThreads();
-    if (args.threads > 0) SetParallelThreads(args.threads);
+    // The request's threads are its own (VerifyOptions::threads): two Python threads verifying
+    // at once with different counts do not see each other's.
     status = RunVerify(request, &owner->result);
     if (status.ok() && args.aux_delay != -1) {
       owner->aux.emplace();
       status = RunAuxDelay(request, owner->result, args.aux_delay, args.aux_dense_limit, &*owner->aux);
     }
-    if (args.threads > 0) SetParallelThreads(previous);
   }
   ThrowIfError(status);
   return py::cast(std::move(owner));
@@ -306,7 +307,7 @@ void BindExact(py::module_& m) {
         }
         ip(x.num_states) = k;
         return py::make_tuple(indptr, indices, data);
-      })
+      }, py::arg("action"))
       .def("save", [](const FiniteMdp& x, const std::string& path) {
         ThrowIfError(WriteFileAtomically(path, MdpToJson(x).dump(1) + "\n"));
       }, py::arg("path"));
@@ -317,18 +318,18 @@ void BindExact(py::module_& m) {
     ThrowIfError(EstimateGarnetMemory(n, a, b).Check(0));
     ThrowIfError(MakeGarnet(n, a, b, seed, gamma, mdp.get()));
     return mdp;
-  });
+  }, py::arg("n"), py::arg("m"), py::arg("branching"), py::arg("seed"), py::arg("gamma"));
   m.def("_toy", [](const std::string& name, double gamma) {
     auto mdp = std::make_shared<FiniteMdp>();
     ThrowIfError(MakeToyMdp(name, gamma, mdp.get()));
     return mdp;
-  });
+  }, py::arg("name"), py::arg("gamma"));
   m.def("_toy_names", &ToyMdpNames);
   m.def("_load_mdp", [](const std::string& path) {
     auto mdp = std::make_shared<FiniteMdp>();
     ThrowIfError(ReadMdpFile(path, mdp.get()));
     return mdp;
-  });
+  }, py::arg("path"));
 
   py::class_<AugmentedSpace>(m, "_AugmentedSpace")
       .def(py::init(&MakeSpace), py::arg("n"), py::arg("m"), py::arg("delay"))
@@ -431,7 +432,7 @@ void BindExact(py::module_& m) {
         ThrowIfError(StageVerifyResult(&outputs, path, self.mdp, self.result,
                                        nlohmann::json{{"aux_delay", AuxDelayJson(*self.aux)}}));
         ThrowIfError(outputs.Commit());
-      })
+      }, py::arg("path"))
       .def("report", [](const PyVerifyResult& self) {
         std::string text = VerifyReport(self.mdp, self.result);
         if (self.aux) text += AuxDelayReport(*self.aux, self.result.gamma);
@@ -456,7 +457,7 @@ void BindExact(py::module_& m) {
         ThrowIfError(ValidatePolicy(holder->policy, space, "policy"));
         holder->ops = std::make_unique<AugmentedOperators>(*holder->mdp, space, holder->policy);
         return holder;
-      }))
+      }), py::arg("mdp"), py::arg("delay"), py::arg("policy"))
       .def_property_readonly("size", [](const PyOperators& o) { return o.ops->space().size(); })
       .def_property_readonly("num_states", [](const PyOperators& o) { return o.mdp->num_states; })
       .def("belief", [](const PyOperators& o, const Eigen::VectorXd& v) {
@@ -464,36 +465,35 @@ void BindExact(py::module_& m) {
         Eigen::VectorXd out;
         { py::gil_scoped_release release; o.ops->ApplyBelief(v, &out); }
         return out;
-      })
+      }, py::arg("v"))
       .def("belief_transpose", [](const PyOperators& o, const Eigen::VectorXd& x) {
         if (x.size() != o.ops->space().size()) throw py::value_error("belief_transpose: expected a vector of j values");
         Eigen::VectorXd out;
         { py::gil_scoped_release release; o.ops->ApplyBeliefTranspose(x, &out); }
         return out;
-      })
+      }, py::arg("x"))
       .def("chain", [](const PyOperators& o, const Eigen::VectorXd& v) {
         if (v.size() != o.ops->space().size()) throw py::value_error("chain: expected a vector of j values");
         Eigen::VectorXd out;
         { py::gil_scoped_release release; o.ops->ApplyChain(v, &out); }
         return out;
-      })
+      }, py::arg("v"))
       .def("chain_transpose", [](const PyOperators& o, const Eigen::VectorXd& x) {
         if (x.size() != o.ops->space().size()) throw py::value_error("chain_transpose: expected a vector of j values");
         Eigen::VectorXd out;
         { py::gil_scoped_release release; o.ops->ApplyChainTranspose(x, &out); }
         return out;
-      });
+      }, py::arg("x"));
 
-  m.def("_uniform_policy", [](const AugmentedSpace& space) { return UniformPolicy(space); });
+  m.def("_uniform_policy", [](const AugmentedSpace& space) { return UniformPolicy(space); }, py::arg("space"));
   m.def("_softmax_policy", [](const AugmentedSpace& space, std::uint64_t seed, double temperature) {
-    if (!(std::isfinite(temperature) && temperature > 0))
-      throw py::value_error("policy: the softmax temperature must be finite and positive");
+    ThrowIfError(CheckSoftmaxTemperature(temperature));
     return SoftmaxPolicy(space, seed, temperature);
-  });
+  }, py::arg("space"), py::arg("seed"), py::arg("temperature"));
   m.def("_belief_matrix", [](const FiniteMdp& mdp, int delay) {
     AugmentedSpace space = MakeSpace(mdp.num_states, mdp.num_actions, delay);
     return BeliefMatrix(mdp, space);
-  });
+  }, py::arg("mdp"), py::arg("delay"));
 }
 
 }  // namespace bpql::python

@@ -2,6 +2,8 @@
 // environments (deep_envs.cpp) and training (deep_train.cpp). The package's public names are in python/bpql/__init__.py.
 #include <pybind11/pybind11.h>
 
+#include "bpql/support/version.hpp"
+
 namespace py = pybind11;
 
 namespace bpql::python {
@@ -17,6 +19,9 @@ void BindTraining(py::module_& m);
 
 PYBIND11_MODULE(_bpql, m) {
   m.doc() = "C++ core of the bpql package (use the names in bpql, not these)";
+  // The build's version and commit, as `bpql --version` prints them (bpql.__version__).
+  m.attr("__version__") = bpql::BuildVersion();
+  m.attr("__git_commit__") = bpql::BuildCommit();
   bpql::python::BindExact(m);
   bpql::python::BindLearn(m);
 #if BPQL_DEEP

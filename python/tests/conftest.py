@@ -1,14 +1,28 @@
-"""Shared fixtures: the CLI of the same build (BPQL_CLI, set by CTest) and a tolerance that
-scales with BPQL_TOLERANCE_SCALE, as the C++ tests' tolerance helper does."""
+"""Shared fixtures: the CLI that came with the package (BPQL_CLI, set by CTest to the venv's own
+`bpql`) and a tolerance that scales with BPQL_TEST_TOLERANCE_SCALE, as the C++ tests' tolerance
+helper does. With BPQL_EXPECT_INSTALLED=1 (CTest sets it) the session refuses to run unless
+`bpql` is the package installed in this interpreter's site-packages, never a source or build
+tree that happens to be on sys.path."""
 import os
 import shutil
+import sysconfig
 
 import pytest
 
 
 def tolerance(value):
-    """`value` times BPQL_TOLERANCE_SCALE (default 1): loosen every tolerance at once."""
-    return value * float(os.environ.get("BPQL_TOLERANCE_SCALE", "1"))
+    """`value` times BPQL_TEST_TOLERANCE_SCALE (default 1): loosen every tolerance at once."""
+    return value * float(os.environ.get("BPQL_TEST_TOLERANCE_SCALE", "1"))
+
+
+def pytest_sessionstart(session):
+    if os.environ.get("BPQL_EXPECT_INSTALLED") != "1":
+        return
+    import bpql
+    here = os.path.realpath(os.path.dirname(bpql.__file__))
+    sites = {os.path.realpath(sysconfig.get_paths()[key]) for key in ("purelib", "platlib")}
+    if not any(here == os.path.join(site, "bpql") for site in sites):
+        raise pytest.UsageError(f"bpql was imported from {here}, not from this interpreter's site-packages {sorted(sites)}")
 
 
 @pytest.fixture(scope="session")

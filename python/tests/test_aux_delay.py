@@ -71,8 +71,9 @@ def test_aux_delay_refusals_are_the_clis():
             bpql.verify(mdp, 2, aux_delay=bad)
     with pytest.raises(ValueError, match="aux_delay"):
         bpql.verify(mdp, 2, aux_delay=1.5)
-    with pytest.raises(ValueError, match="aux-delay"):
+    with pytest.raises(ValueError, match="^aux_delay: needs the explicit engine") as refused:  # the keyword's name
         bpql.verify(mdp, 2, aux_delay=1, engine="matrix-free")
+    assert "--" not in str(refused.value)
 
 
 @pytest.mark.parametrize("aux,policy", [(1, "uniform"), (0, "softmax:1:1"), (2, None)])

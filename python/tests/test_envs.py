@@ -80,7 +80,7 @@ def test_discrete_task_and_bad_actions():
 def test_unknown_tasks_and_bad_delays_are_refused():
     with pytest.raises(ValueError, match="no-such-task"):
         bpql.make("no-such-task")
-    with pytest.raises(ValueError, match="delays"):
+    with pytest.raises(ValueError, match="^obs_delay: -1 is below 0"):
         bpql.make("pendulum", obs_delay=-1)
 
 

@@ -203,7 +203,7 @@ def test_save_and_load_round_trip(tmp_path, cli):
     assert again.gamma == mdp.gamma
     # The CLI reads what Python wrote, and agrees with it.
     expected = _cli_verify(cli, tmp_path, "--mdp", str(path), "--delay", "1", "--policy", "uniform")
-    _compare(expected, bpql.verify(again, 1).to_dict(), "saved", tolerance(1e-10))
+    _compare(expected, bpql.verify(again, 1, policy="uniform").to_dict(), "saved", tolerance(1e-10))
 
 
 def test_user_policy_and_weights_arrays(tmp_path):
@@ -232,6 +232,37 @@ def test_user_policy_and_weights_arrays(tmp_path):
 def test_bad_mdps_raise_value_error_naming_the_entry(P, R, gamma, message):
     with pytest.raises(ValueError, match=message):
         bpql.Mdp(np.array(P, dtype=float), np.array(R, dtype=float), gamma)
+
+
+def test_malformed_sparse_matrices_raise_value_error_before_scipy_reads_them():
+    """Issue 29: a CSR matrix whose indptr runs past its indices corrupted the heap inside
+    scipy's sum_duplicates (SIGABRT about half the time). Run in a child, so that a crash is a
+    failed test and not a dead test session; each case must end in one ValueError."""
+    import subprocess
+    import sys
+    script = """
+import numpy as np, scipy.sparse as sp, bpql
+R = np.zeros((3, 2))
+def csr():
+    return sp.csr_matrix(np.eye(3))
+cases = []
+m = csr(); m.indptr[-1] = 1000; cases.append(("indptr past the end", m))
+m = csr(); m.indptr[1] = 3; m.indptr[2] = 1; cases.append(("indptr decreasing", m))
+m = csr(); m.indices[0] = 7; cases.append(("column outside", m))
+m = sp.coo_matrix(np.eye(3)); m.row[0] = 9; cases.append(("coo row outside", m))
+m = sp.csc_matrix(np.eye(3)); m.indptr[-1] = 50; cases.append(("csc indptr", m))
+for name, bad in cases:
+    for _ in range(20):
+        try:
+            bpql.Mdp([bad, sp.csr_matrix(np.eye(3))], R, 0.9)
+        except ValueError as e:
+            assert "P[0]: not a well-formed" in str(e), (name, str(e))
+        else:
+            raise SystemExit(name + ": accepted")
+print("ok")
+"""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert done.returncode == 0 and done.stdout.strip() == "ok", (done.returncode, done.stdout, done.stderr)
 
 
 def test_bad_requests_raise_value_error():
@@ -272,3 +303,33 @@ def test_help_explains_every_argument():
         assert f"{argument}:" in doc, argument
     for name in bpql.__all__:
         assert getattr(bpql, name).__doc__, name
+
+
+def test_concurrent_verifies_with_different_thread_counts_each_get_their_own():
+    """Issue 30: the thread count was a process global, saved and restored around each call, so
+    two Python threads verifying with 1 and 2 threads raced on it. A request's count is its own
+    now: four threads at once (1, 2, 1, 2) give the sequential results, each reporting its count."""
+    import threading
+    mdp = bpql.garnet(30, 3, 4, 5, gamma=0.9)
+    kwargs = dict(delay=5, policy="softmax:1:1", engine="matrix-free")
+    sequential = {t: bpql.verify(mdp, threads=t, **kwargs) for t in (1, 2)}
+    np.testing.assert_array_equal(sequential[1].beta_values, sequential[2].beta_values)  # any count, the same bits
+    results, errors = {}, []
+
+    def run(k, t):
+        try:
+            results[k] = bpql.verify(mdp, threads=t, **kwargs)
+        except Exception as e:  # pragma: no cover - reported below
+            errors.append(e)
+
+    workers = [threading.Thread(target=run, args=(k, 1 + k % 2)) for k in range(4)]
+    for w in workers:
+        w.start()
+    for w in workers:
+        w.join()
+    assert not errors, errors
+    for k in range(4):
+        t = 1 + k % 2
+        assert results[k].threads.startswith(f"{t} thread"), results[k].threads
+        for name in ("stationary", "augmented_values", "beta_values", "beta_q_projected"):
+            np.testing.assert_array_equal(getattr(results[k], name), getattr(sequential[t], name), err_msg=name)

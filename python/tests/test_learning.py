@@ -79,15 +79,15 @@ def test_tables_have_the_contracts_shapes_and_order():
 
 def test_learn_refusals_name_the_option():
     mdp = bpql.toy("ring")
-    with pytest.raises(ValueError, match="--algo: 'sarsa'"):
+    with pytest.raises(ValueError, match="^algo: 'sarsa'"):
         bpql.learn(mdp, algo="sarsa", steps=100)
-    with pytest.raises(ValueError, match="--filler"):
+    with pytest.raises(ValueError, match="^filler"):
         bpql.learn(mdp, filler="7", steps=100)
     with pytest.raises(ValueError, match="auto_alpha"):
         bpql.learn(mdp, policy="uniform", auto_alpha=True, steps=100)
     with pytest.raises(ValueError, match="policy"):
         bpql.learn(mdp, delay=2, policy=np.full((3, 2), 0.5), steps=100)
-    with pytest.raises(ValueError, match="--action-delay"):
+    with pytest.raises(ValueError, match="^action_delay"):
         bpql.learn(mdp, action_delay=-1, steps=100)
     with pytest.raises(MemoryError, match="needs about"):
         bpql.learn(bpql.garnet(200, 4, 3, 1), delay=11, policy="uniform", steps=100)

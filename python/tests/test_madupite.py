@@ -6,6 +6,7 @@ writes are parsed here and are the augmented MDP built densely from its definiti
 petsc4py (Debian python3-petsc4py-64-real), PETSc itself writes and reads the files too."""
 import glob
 import json
+import os
 import subprocess
 import sys
 
@@ -122,7 +123,7 @@ def test_exported_files_are_the_augmented_mdp(cli, tmp_path, delay, bits):
 
 
 def _petsc4py():
-    """petsc4py's PETSc module, or a skip. Debian's python3-petsc4py-*-real3.18 packages install
+    """petsc4py's PETSc module, or a skip. Debian's python3-petsc4py-*-real<version> packages install
     it beside their PETSc (selected by PETSC_DIR at start-up, petsc4py.pth); the 64-bit-index
     build is tried when none is selected."""
     try:
@@ -130,6 +131,12 @@ def _petsc4py():
         return PETSc
     except ImportError:
         pass
+    # Debian's petsc4py is compiled against Debian's numpy: beside numpy from PyPI it fails to
+    # load (numpy.dtype size changed), so it is tried only where numpy is Debian's.
+    import numpy
+    if not numpy.__file__.startswith("/usr/lib/python3/"):
+        pytest.skip("petsc4py: Debian's is built for Debian's numpy, and this numpy is "
+                    f"{numpy.__version__} from {os.path.dirname(numpy.__file__)}")
     for folder in sorted(glob.glob("/usr/lib/petscdir/petsc64-*/x86_64-linux-gnu-real/lib/python3/dist-packages")):
         sys.path.append(folder)
     return pytest.importorskip("petsc4py.PETSc")

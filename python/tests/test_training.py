@@ -234,9 +234,11 @@ def test_a_misbehaving_environment_is_named_in_the_error(tmp_path, env, message)
 def test_settings_are_checked_as_the_cli_checks_them(tmp_path):
     with pytest.raises(TypeError, match="unknown setting 'learning_rate'"):
         bpql.train("pendulum", steps=300, learning_rate=0.1)
-    with pytest.raises(ValueError, match="--lr"):
+    # Messages name the keyword the caller typed, never the command line's option (issue 29).
+    with pytest.raises(ValueError, match=r"^lr: ") as refused:
         bpql.train("pendulum", steps=300, lr=-1.0)
-    with pytest.raises(ValueError, match="--algo"):
+    assert "--" not in str(refused.value)
+    with pytest.raises(ValueError, match=r"^algo: "):
         bpql.train("pendulum", algo="ppo", steps=300)
     with pytest.raises(ValueError, match="unknown environment 'no-such-task'"):
         bpql.train("no-such-task", steps=300)
@@ -265,5 +267,59 @@ def test_settings_are_checked_as_the_cli_checks_them(tmp_path):
     config = json.loads(read(tmp_path / "alias" / "config.json"))
     assert (config["env"], config["batch_size"], config["replay_capacity"], config["polyak"]) == \
         ("pendulum", 32, 10000, 0.995)
-    with pytest.raises(ValueError, match="--tau"):
+    with pytest.raises(ValueError, match="tau 0.005 gives polyak 0.995"):
         bpql.train("pendulum", steps=300, polyak=0.005)
+    with pytest.raises(ValueError, match=r"^tau: 0.6 is above 0.5"):
+        bpql.train("pendulum", steps=300, tau=0.6)
+
+
+class Scaled(BuiltInThroughPython):
+    """Two configurations of one class: the pendulum with its rewards scaled by `scale`."""
+
+    def __init__(self, scale):
+        super().__init__("pendulum")
+        self.scale = scale
+
+    def step(self, action):
+        observation, reward, terminated, truncated, info = self._env.step(action)
+        return observation, reward * self.scale, terminated, truncated, info
+
+    def __deepcopy__(self, memo):
+        return Scaled(self.scale)
+
+
+def test_concurrent_runs_of_one_class_each_train_their_own_configuration(tmp_path):
+    """Issue 29: a task was registered by its class name for the whole process, so two threads
+    training Scaled(1) and Scaled(3) got each other's task (or "unknown environment" once the
+    first call had unregistered it). Each run now carries its own; four threads, two
+    configurations, give exactly the sequential results."""
+    import threading
+    small = dict(TINY, eval_every=150, warmup=50, update_after=50)
+    sequential = {scale: bpql.train(Scaled(scale), steps=300, seed=2, **small).evals for scale in (1, 3)}
+    assert not np.array_equal(sequential[1], sequential[3])
+    results, errors = {}, []
+
+    def run(k, scale):
+        try:
+            results[k] = bpql.train(Scaled(scale), steps=300, seed=2, out=tmp_path / f"run{k}", **small).evals
+        except Exception as e:  # pragma: no cover - reported below
+            errors.append(e)
+
+    threads = [threading.Thread(target=run, args=(k, 1 if k % 2 == 0 else 3)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors, errors
+    for k in range(4):
+        np.testing.assert_array_equal(results[k], sequential[1 if k % 2 == 0 else 3])
+    # A loaded agent rebuilds its own task too: evaluations on two threads at once.
+    agents = [bpql.load_agent(tmp_path / f"run{k}", env=lambda k=k: Scaled(1 if k % 2 == 0 else 3)) for k in range(2)]
+    points = {}
+    workers = [threading.Thread(target=lambda k=k: points.__setitem__(k, agents[k].evaluate())) for k in range(2)]
+    for t in workers:
+        t.start()
+    for t in workers:
+        t.join()
+    for k in range(2):
+        assert points[k]["mean"] == pytest.approx(results[k][-1][1], abs=0)

@@ -103,9 +103,14 @@ Status AuxDelayTable(const AuxTableArgs& args) {
   std::vector<AuxTableRow> rows;
   for (int b : branchings)
     for (double c : concentrations) rows.push_back({b, c});
-  if (!args.csv_path.empty()) BPQL_RETURN_IF_ERROR(CheckWritableOutput(args.csv_path, "--csv"));
+  std::vector<NamedOutput> named;
+  if (!args.csv_path.empty()) named.push_back({"--csv", args.csv_path});
   std::string terminal;
-  if (!args.plot_path.empty()) BPQL_RETURN_IF_ERROR(GnuplotTerminalFor(args.plot_path, "--plot", &terminal));
+  if (!args.plot_path.empty()) {
+    BPQL_RETURN_IF_ERROR(GnuplotTerminalFor(args.plot_path, "--plot", &terminal));
+    named.push_back({"--plot", args.plot_path});
+  }
+  BPQL_RETURN_IF_ERROR(CheckWritableOutputs(named));
   AugmentedSpace space;
   BPQL_RETURN_IF_ERROR(AugmentedSpace::Create(n, m, d, &space));
   // The largest request first: n = 0 has the widest rollout, n = d the largest systems.

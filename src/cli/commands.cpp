@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "bpql/support/file_io.hpp"
+#include "bpql/support/version.hpp"
 
 namespace bpql::cli {
 
@@ -70,7 +71,8 @@ namespace {
 void PrintUsage(std::FILE* out) {
   std::fprintf(out,
                "bpql: belief projection-based RL for environments with delayed feedback\n\n"
-               "usage: bpql COMMAND [OPTIONS]    (bpql COMMAND --help for its options)\n\ncommands:\n");
+               "usage: bpql COMMAND [OPTIONS]    (bpql COMMAND --help for its options)\n"
+               "       bpql --version\n\ncommands:\n");
   for (const auto& c : Commands()) std::fprintf(out, "  %-10s %s\n", c.name, c.summary);
 }
 
@@ -84,6 +86,11 @@ int RunCommandLine(const std::vector<std::string>& words) {
   const std::string& name = words.front();
   if (name == "--help" || name == "-h" || name == "help") {
     PrintUsage(stdout);
+    return kExitOk;
+  }
+  if (name == "--version" || name == "-V") {
+    // The Python package of the same build reports the same version (bpql.__version__).
+    std::printf("bpql %s (git %s)\n", BuildVersion(), BuildCommit());
     return kExitOk;
   }
   const std::vector<std::string> args(words.begin() + 1, words.end());

@@ -68,11 +68,12 @@ Status Learn(const std::vector<std::string>& argv) {
   LearnerOptions lo;
   BPQL_RETURN_IF_ERROR(ParseLearnerKind(algo, &lo.kind));
   if (curve_points <= 0) return Status::InvalidArgument("--curve-points: must be positive");
-  // Outputs are checked before the learning, not after it.
+  // Outputs are checked before the learning, not after it, and two of them may not be one file.
+  std::vector<NamedOutput> named;
   for (const auto& [path, option] : {std::pair{json_path, "--json"}, std::pair{curve_path, "--curve"},
                                      std::pair{write_policy, "--write-policy"}})
-    if (vm.count(option + 2))
-      BPQL_RETURN_IF_ERROR(CheckWritableOutput(path, option));
+    if (vm.count(option + 2)) named.push_back({option, path});
+  BPQL_RETURN_IF_ERROR(CheckWritableOutputs(named));
   FiniteMdp mdp;
   BPQL_RETURN_IF_ERROR(LoadProblemMdp(problem, &mdp));
   TrainingOptions to;

@@ -23,6 +23,15 @@ Status ParseArguments(const char* name, const po::options_description& desc, con
               "unexpected argument '{}' (bpql {} takes options only; --help lists them)", word, name));
         }
     }
+    // An empty value ("--mdp ''", "--threads=") is a mistake, never "the default": refused
+    // for every option that takes one, here once for all commands.
+    for (const po::option& o : parsed.options)
+      for (const std::string& value : o.value)
+        if (value.empty()) {
+          const std::string what = o.position_key >= 0 ? fmt::format("argument {}", o.position_key + 1)
+                                                       : fmt::format("--{}", o.string_key);
+          return Status::InvalidArgument(fmt::format("{}: the value is empty (bpql {} --help lists the options)", what, name));
+        }
     po::store(parsed, *vm);
     po::notify(*vm);
   } catch (const po::error& e) {

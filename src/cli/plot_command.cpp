@@ -81,7 +81,8 @@ std::string ReadCurve(const std::string& dir, Curve* curve) {
   // averaged, and says so in averaged.json.
   int averaged = 0;
   if (const std::string error = ReadAveragedRuns(dir, &averaged); !error.empty()) return error;
-  curve->label = averaged > 0 ? name + " (mean of " + std::to_string(averaged) + " runs, \u00b1 std across runs)"
+  curve->label = averaged > 0 ? name + " (mean of " + std::to_string(averaged) + (averaged == 1 ? " run" : " runs") +
+                                    ", \u00b1 std across runs)"
                               : name + " (\u00b1 std over eval episodes)";
   return "";
 }
@@ -145,7 +146,7 @@ Status PlotCommand(const std::vector<std::string>& args) {
   std::string picture;
   BPQL_RETURN_IF_ERROR(RunGnuplot(script.str(), {PrintableText(title), JoinGnuplotLabels(labels)}, out, &picture, data.str()));
   BPQL_RETURN_IF_ERROR(WriteFileAtomically(out, picture));
-  std::printf("wrote %s (%zu runs)\n", PrintableText(out).c_str(), curves.size());
+  std::printf("wrote %s (%zu curve%s)\n", PrintableText(out).c_str(), curves.size(), curves.size() == 1 ? "" : "s");
   return Status::Ok();
 }
 

@@ -38,6 +38,9 @@ Status ParseSoftmaxSpec(const std::string& spec, const std::string& prefix, std:
   if (parts.size() != 2 || !ParseNumber(parts[0], seed) || !ParseNumber(parts[1], temperature) || !(*temperature > 0.0))
     return Status::InvalidArgument(
         fmt::format("--policy: '{}' must be {}SEED:TEMP with an integer seed and a temperature > 0", spec, prefix));
+  // Named here, not as the NaN probabilities a temperature of 1e-310 would give.
+  if (Status t = CheckSoftmaxTemperature(*temperature); !t.ok())
+    return Status::InvalidArgument(fmt::format("--policy: '{}': {}", spec, t.message()));
   return Status::Ok();
 }
 
@@ -149,7 +152,18 @@ Status LoadProblemPolicy(const ProblemArgs& args, const FiniteMdp& mdp, const Au
       BPQL_RETURN_IF_ERROR(ParseSoftmaxSpec(spec, "lifted-softmax:", &seed, &temperature));
       state_policy = SoftmaxPolicy(plain, seed, temperature);
     } else {
-      BPQL_RETURN_IF_ERROR(ReadPolicyFile(spec.substr(7), plain, &state_policy));
+      const std::string file = spec.substr(7);
+      if (Status read = ReadPolicyFile(file, plain, &state_policy); !read.ok()) {
+        // A policy of the augmented states given to lifted: is the likely mistake: say so,
+        // rather than that its delay "does not match --delay 0" under --delay d.
+        RowMatrix augmented;
+        if (space.delay() != 0 && ReadPolicyFile(file, space, &augmented).ok())
+          return Status::InvalidArgument(fmt::format(
+              "--policy lifted:{0}: is a policy of the augmented states (delay {1}); lifted: takes one of the original "
+              "states (a delay-0 policy file) and lifts it through the belief. Give --policy {0} to use it as it is",
+              PrintableText(file), space.delay()));
+        return read;
+      }
     }
     *policy = LiftPolicy(BeliefMatrix(mdp, space), state_policy);
     return Status::Ok();

@@ -144,13 +144,14 @@ Status Sweep(const std::vector<std::string>& argv) {
   }
   if (kinds.empty()) return Status::InvalidArgument("--algos: empty list");
   // Outputs are checked before hours of learning, not after.
-  if (!csv_path.empty())
-    BPQL_RETURN_IF_ERROR(CheckWritableOutput(csv_path, "--csv"));
+  std::vector<NamedOutput> named;
+  if (!csv_path.empty()) named.push_back({"--csv", csv_path});
   if (!plot_path.empty()) {
     std::string terminal;
     BPQL_RETURN_IF_ERROR(GnuplotTerminalFor(plot_path, "--plot", &terminal));
-    BPQL_RETURN_IF_ERROR(CheckWritableOutput(plot_path, "--plot"));
+    named.push_back({"--plot", plot_path});
   }
+  BPQL_RETURN_IF_ERROR(CheckWritableOutputs(named));
   problem.discount_given = vm.count("discount") > 0;
   if (!HasProblemSource(problem)) problem.toy = "ring";
   FiniteMdp mdp;

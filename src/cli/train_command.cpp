@@ -14,6 +14,7 @@
 #include "bpql/deep/training/trainer.hpp"
 #include "bpql/support/file_io.hpp"
 #include "commands.hpp"
+#include "interruption.hpp"
 #include "parse_options.hpp"
 #include "problem_options.hpp"
 #include "train_command_seeds.hpp"
@@ -158,6 +159,8 @@ Status TrainCommand(const std::vector<std::string>& args) {
   c.command_line = {"bpql", "train"};
   c.command_line.insert(c.command_line.end(), args.begin(), args.end());
   const int threads = c.agent.threads;
+  // A Ctrl-C or kill says how to go on: the folder being written, the experiment's or the run's.
+  SayHowToResumeOnInterrupt(vm.count("resume") ? vm["resume"].as<std::string>() : c.run_dir);
   if (UsesSeeds(vm)) return TrainSeedsCommand(vm, &c);
   if (vm.count("resume")) {
     const std::string dir = vm["resume"].as<std::string>();

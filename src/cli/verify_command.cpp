@@ -71,6 +71,7 @@ class PetscSession {
     return WritePetscVectors(result, dir, files);
   }
   Status CommitVectors(const PetscFiles& files, bool keep) const { return CommitPetscVectors(files, keep); }
+  Status Agree(const Status& local, std::uint64_t digest) const { return AgreeAcrossRanks(local, digest); }
 
  private:
   bool started_ = false;
@@ -81,8 +82,30 @@ class PetscSession {
   Status End(Status outcome) const { return outcome; }
   Status WriteVectors(const VerifyResult&, const std::string&, PetscFiles*) const { return Status::Ok(); }
   Status CommitVectors(const PetscFiles&, bool) const { return Status::Ok(); }
+  Status Agree(const Status& local, std::uint64_t) const { return local; }
 #endif
 };
+
+// What the ranks of one petsc run must agree on (AgreeAcrossRanks): the command line and the
+// MDP it loaded, by FNV-1a over their bytes.
+std::uint64_t RequestDigest(const std::vector<std::string>& argv, const FiniteMdp& mdp) {
+  std::uint64_t h = 1469598103934665603ull;
+  auto add = [&h](const void* data, std::size_t size) {
+    const auto* p = static_cast<const unsigned char*>(data);
+    for (std::size_t i = 0; i < size; ++i) h = (h ^ p[i]) * 1099511628211ull;
+  };
+  for (const std::string& word : argv) add(word.c_str(), word.size() + 1);
+  add(&mdp.num_states, sizeof mdp.num_states);
+  add(&mdp.num_actions, sizeof mdp.num_actions);
+  add(&mdp.discount, sizeof mdp.discount);
+  add(mdp.rewards.data(), sizeof(double) * static_cast<std::size_t>(mdp.rewards.size()));
+  for (const SparseRowMatrix& p : mdp.transitions) {  // what was loaded (nothing after a failed read)
+    add(p.outerIndexPtr(), sizeof(*p.outerIndexPtr()) * static_cast<std::size_t>(p.outerSize() + 1));
+    add(p.innerIndexPtr(), sizeof(*p.innerIndexPtr()) * static_cast<std::size_t>(p.nonZeros()));
+    add(p.valuePtr(), sizeof(double) * static_cast<std::size_t>(p.nonZeros()));
+  }
+  return h;
+}
 
 // --export-madupite DIR: the augmented MDP in madupite's two files, and its options.
 struct MadupiteExport {
@@ -190,8 +213,12 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
   if (!threads.empty()) {
     int count = 0;
     BPQL_RETURN_IF_ERROR(ParseThreadCount(threads, "--threads", &count));
-    SetParallelThreads(threads == "auto" ? 0 : count);
+    options.threads = threads == "auto" ? 0 : count;
+  } else {
+    BPQL_RETURN_IF_ERROR(CheckThreadsEnvironment());  // it sets the count: checked as --threads is
   }
+  // The request's count for the whole command: the engines, and the JSON writers after them.
+  const ScopedParallelThreads command_threads(options.threads);
   if (engine == "explicit") options.engine = VerifyEngine::kExplicit;
   else if (engine == "matrix-free") options.engine = VerifyEngine::kMatrixFree;
   else if (engine == "petsc") options.engine = VerifyEngine::kPetsc;
@@ -229,77 +256,88 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
     if (madupite.dir.empty() || !std::filesystem::is_directory(madupite.dir, error) ||
         ::access(madupite.dir.c_str(), W_OK) != 0)
       return Status::InvalidArgument(fmt::format("--export-madupite: '{}' is not a writable directory", madupite.dir));
-    for (const char* name : {"P.bin", "g.bin", "madupite.options"})
-      BPQL_RETURN_IF_ERROR(
-          CheckWritableOutput((std::filesystem::path(madupite.dir) / name).string(), "--export-madupite"));
   }
   if (madupite_bits != 32 && madupite_bits != 64)
     return Status::InvalidArgument(fmt::format("--export-madupite-int: {} is not 32 or 64", madupite_bits));
   madupite.int_bits = madupite_bits == 64 ? PetscIntBits::k64 : PetscIntBits::k32;
   if (petsc) BPQL_RETURN_IF_ERROR(petsc_session.Start());
   const bool writer = petsc_session.rank() == 0;
-  options.delay = problem.delay;
-  options.alpha = alpha;
-  bool method_ok;
-  options.solve.method = ParseMethod(method, &method_ok);
-  options.stationary.method = options.solve.method;
-  options.stationary.direct_limit = options.solve.direct_limit;
-  options.weight_source = weights;
-  options.weight_kind = weights == "stationary" ? WeightKind::kStationary
-                        : weights == "uniform"  ? WeightKind::kUniform
-                                                : WeightKind::kFile;
-  // The request is built as its inputs arrive, each refused as soon as it is known: the
-  // options now, the MDP (its augmented space, the engine, the memory estimate) once loaded,
-  // the policy and the weights last (bpql/verify/verify_request.hpp).
+  // Everything up to the engine's first collective call is checked by each rank on its own
+  // and then agreed by all (AgreeAcrossRanks): a rank that cannot read --mdp, or was given
+  // another --delay, stops every rank with its message instead of leaving them waiting.
   VerifyRequest request;
-  BPQL_RETURN_IF_ERROR(VerifyRequest::Create(std::move(options), &request));
-  if (!method_ok) return Status::InvalidArgument(fmt::format("--method: '{}' is not auto, direct or iterative", method));
-  if (progress != "yes" && progress != "no" && progress != "auto")
-    return Status::InvalidArgument(fmt::format("--progress: '{}' is not yes, no or auto", progress));
-  // Outputs are checked before the work, not after it.
-  for (const auto& [path, option] : {std::pair{json_path, "--json"}, std::pair{write_mdp, "--write-mdp"},
-                                     std::pair{write_policy, "--write-policy"}})
-    if (vm.count(option + 2))
-      BPQL_RETURN_IF_ERROR(CheckWritableOutput(path, option));
-  // A Garnet is refused before it is generated when the request as a whole will not fit.
-  problem.memory_limit_bytes = request.options().memory_limit_bytes;
-  problem.check_request = [&request](int n, int m, int b) { return request.CheckSize(n, m, b); };
   FiniteMdp mdp;
-  BPQL_RETURN_IF_ERROR(LoadProblemMdp(problem, &mdp));
-  // Refuses oversized requests before building the policy (itself j x m).
-  BPQL_RETURN_IF_ERROR(request.SetMdp(mdp));
-  if (with_aux) BPQL_RETURN_IF_ERROR(CheckAuxDelayRequest(request, aux_delay, aux_dense_limit));
-  const AugmentedSpace& space = request.space();
-  if (!madupite.dir.empty()) {
-    // The export is written while the result is alive: both estimates together.
-    MemoryEstimate both = EstimateMadupiteExport(mdp, space, madupite.int_bits);
-    both.bytes = SaturatedBytes(static_cast<double>(both.bytes) + static_cast<double>(request.memory().bytes));
-    both.breakdown = request.memory().breakdown + "; then " + both.breakdown;
-    BPQL_RETURN_IF_ERROR(both.Check(request.options().memory_limit_bytes));
-    if (madupite.int_bits == PetscIntBits::k32 && space.size() * mdp.num_actions > 2147483647)
-      return Status::InvalidArgument(fmt::format(
-          "--export-madupite: {} x {} augmented (s, a) rows do not fit 32-bit PetscInt: give --export-madupite-int 64",
-          space.size(), mdp.num_actions));
-  }
-  request.set_progress(writer && (progress == "yes" || (progress == "auto" && space.size() >= 1000000 && ::isatty(2))));
-  request.set_timing_lines(writer);
-  // The petsc engine keeps its results split across the ranks (rank 0 gathers them piece by
-  // piece as it writes the document), and a policy generated row by row (uniform, softmax)
-  // is generated by the engine, each rank its own rows in its layout; files, lifted policies
-  // and --write-policy take the whole policy on every rank.
-  request.set_split_results(petsc);
   RowMatrix policy;
-  GeneratedPolicy generated;
-  bool policy_generated = false;
-  if (petsc && write_policy.empty()) BPQL_RETURN_IF_ERROR(ProblemGeneratedPolicy(problem, &generated, &policy_generated));
-  if (!policy_generated) BPQL_RETURN_IF_ERROR(LoadProblemPolicy(problem, mdp, space, &policy));
-  if (request.options().weight_kind == WeightKind::kFile) {
-    Eigen::VectorXd file_weights;
-    BPQL_RETURN_IF_ERROR(ReadWeightsFile(weights, space.size(), &file_weights));
-    request.set_file_weights(std::move(file_weights));
-  }
-  if (policy_generated) BPQL_RETURN_IF_ERROR(request.SetGeneratedPolicy(generated));
-  else BPQL_RETURN_IF_ERROR(request.SetPolicy(policy));
+  auto prepare = [&]() -> Status {
+    options.delay = problem.delay;
+    options.alpha = alpha;
+    bool method_ok;
+    options.solve.method = ParseMethod(method, &method_ok);
+    options.stationary.method = options.solve.method;
+    options.stationary.direct_limit = options.solve.direct_limit;
+    options.weight_source = weights;
+    options.weight_kind = weights == "stationary" ? WeightKind::kStationary
+                          : weights == "uniform"  ? WeightKind::kUniform
+                                                  : WeightKind::kFile;
+    // The request is built as its inputs arrive, each refused as soon as it is known: the
+    // options now, the MDP (its augmented space, the engine, the memory estimate) once loaded,
+    // the policy and the weights last (bpql/verify/verify_request.hpp).
+    BPQL_RETURN_IF_ERROR(VerifyRequest::Create(std::move(options), &request));
+    if (!method_ok) return Status::InvalidArgument(fmt::format("--method: '{}' is not auto, direct or iterative", method));
+    if (progress != "yes" && progress != "no" && progress != "auto")
+      return Status::InvalidArgument(fmt::format("--progress: '{}' is not yes, no or auto", progress));
+    // Outputs are checked before the work, not after it, and two of them may not be one file.
+    std::vector<NamedOutput> named;
+    for (const auto& [path, option] : {std::pair{json_path, "--json"}, std::pair{write_mdp, "--write-mdp"},
+                                       std::pair{write_policy, "--write-policy"}})
+      if (vm.count(option + 2)) named.push_back({option, path});
+    if (!madupite.dir.empty())
+      for (const char* name : {"P.bin", "g.bin", "madupite.options"})
+        named.push_back({"--export-madupite", (std::filesystem::path(madupite.dir) / name).string()});
+    // Rank 0 alone writes the outputs, so it alone checks them (the agreement tells the others).
+    if (writer) BPQL_RETURN_IF_ERROR(CheckWritableOutputs(named));
+    // A Garnet is refused before it is generated when the request as a whole will not fit.
+    problem.memory_limit_bytes = request.options().memory_limit_bytes;
+    problem.check_request = [&request](int n, int m, int b) { return request.CheckSize(n, m, b); };
+    BPQL_RETURN_IF_ERROR(LoadProblemMdp(problem, &mdp));
+    // Refuses oversized requests before building the policy (itself j x m).
+    BPQL_RETURN_IF_ERROR(request.SetMdp(mdp));
+    if (with_aux) BPQL_RETURN_IF_ERROR(CheckAuxDelayRequest(request, aux_delay, aux_dense_limit));
+    const AugmentedSpace& space = request.space();
+    if (!madupite.dir.empty()) {
+      // The export is written while the result is alive: both estimates together.
+      MemoryEstimate both = EstimateMadupiteExport(mdp, space, madupite.int_bits);
+      both.bytes = SaturatedBytes(static_cast<double>(both.bytes) + static_cast<double>(request.memory().bytes));
+      both.breakdown = request.memory().breakdown + "; then " + both.breakdown;
+      BPQL_RETURN_IF_ERROR(both.Check(request.options().memory_limit_bytes));
+      if (madupite.int_bits == PetscIntBits::k32 && space.size() * mdp.num_actions > 2147483647)
+        return Status::InvalidArgument(fmt::format(
+            "--export-madupite: {} x {} augmented (s, a) rows do not fit 32-bit PetscInt: give --export-madupite-int 64",
+            space.size(), mdp.num_actions));
+    }
+    request.set_progress(writer && (progress == "yes" || (progress == "auto" && space.size() >= 1000000 && ::isatty(2))));
+    request.set_timing_lines(writer);
+    // The petsc engine keeps its results split across the ranks (rank 0 gathers them piece by
+    // piece as it writes the document), and a policy generated row by row (uniform, softmax)
+    // is generated by the engine, each rank its own rows in its layout; files, lifted policies
+    // and --write-policy take the whole policy on every rank.
+    request.set_split_results(petsc);
+    GeneratedPolicy generated;
+    bool policy_generated = false;
+    if (petsc && write_policy.empty()) BPQL_RETURN_IF_ERROR(ProblemGeneratedPolicy(problem, &generated, &policy_generated));
+    if (!policy_generated) BPQL_RETURN_IF_ERROR(LoadProblemPolicy(problem, mdp, space, &policy));
+    if (request.options().weight_kind == WeightKind::kFile) {
+      Eigen::VectorXd file_weights;
+      BPQL_RETURN_IF_ERROR(ReadWeightsFile(weights, space.size(), &file_weights));
+      request.set_file_weights(std::move(file_weights));
+    }
+    if (policy_generated) BPQL_RETURN_IF_ERROR(request.SetGeneratedPolicy(generated));
+    else BPQL_RETURN_IF_ERROR(request.SetPolicy(policy));
+    return Status::Ok();
+  };
+  Status prepared = prepare();
+  if (petsc) prepared = petsc_session.Agree(prepared, RequestDigest(argv, mdp));
+  BPQL_RETURN_IF_ERROR(prepared);
   VerifyResult result;
   BPQL_RETURN_IF_ERROR(bpql::RunVerify(request, &result));
   // --petsc-out: written by all ranks together under temporary names, put in place by rank 0

@@ -1,6 +1,8 @@
 // The command table and the one exit path (src/cli/commands.cpp), in-process.
 #include "cli/commands.hpp"
 
+#include "bpql/support/version.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -96,6 +98,19 @@ TEST(CommandsTest, TheCommandLineWithoutACommandIsUsageOrHelp) {
   EXPECT_EQ(RunCommandLine({"verfy\x07", "--help"}), kExitBadInput);
   err = ::testing::internal::GetCapturedStderr();
   EXPECT_EQ(err, "bpql: unknown command 'verfy\\x07' (bpql --help lists them)\n");
+}
+
+// `bpql --version` (and -V) is one line on stdout: the build's version and commit.
+TEST(CommandsTest, VersionIsOneLineWithTheBuildsVersionAndCommit) {
+  for (const char* word : {"--version", "-V"}) {
+    ::testing::internal::CaptureStdout();
+    ::testing::internal::CaptureStderr();
+    EXPECT_EQ(RunCommandLine({word}), kExitOk) << word;
+    const std::string out = ::testing::internal::GetCapturedStdout(), err = ::testing::internal::GetCapturedStderr();
+    EXPECT_EQ(err, "") << word;
+    EXPECT_EQ(out, std::string("bpql ") + BuildVersion() + " (git " + BuildCommit() + ")\n") << word;
+    EXPECT_TRUE(std::regex_match(out, std::regex(R"(bpql [0-9]+\.[0-9]+\.[0-9]+ \(git ([0-9a-f]{40}|unknown)\)\n)"))) << out;
+  }
 }
 
 // Every command's failures come back through the one exit path: a malformed option is one

@@ -2,6 +2,10 @@
 // RunCommandLine): the usage, the help, unknown commands, and the exit statuses of every
 // command as a process sees them.
 #include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
 
 #include <algorithm>
 #include <string>
@@ -68,10 +72,24 @@ TEST(MainCliTest, FailuresWhileRunningExit1AndNonFiniteResultsExit3) {
   EXPECT_EQ(r.status, 1) << r.output;
   EXPECT_EQ(r.output.rfind("bpql verify: ", 0), 0u) << r.output;
   EXPECT_EQ(Lines(r.output), 1) << r.output;
+  // A request whose values would overflow is refused up front: bad input (2), nothing computed.
   r = Cli("verify --toy two-state --delay 1 --alpha 1e308 --quiet");
-  EXPECT_EQ(r.status, 3) << r.output;
+  EXPECT_EQ(r.status, 2) << r.output;
   EXPECT_EQ(r.output.rfind("bpql verify: ", 0), 0u) << r.output;
   EXPECT_EQ(Lines(r.output), 1) << r.output;
+#if BPQL_DEEP
+  // A non-finite result is 3: a training run whose critic loss turns NaN (a fault point).
+  const std::string dir = (std::filesystem::temp_directory_path() / ("bpql_main_nan_" + std::to_string(getpid()))).string();
+  std::filesystem::remove_all(dir);
+  ::setenv("BPQL_FAULT_POINT", "nan-loss:300", 1);
+  r = Cli("train --env pendulum --steps 400 --warmup 100 --update-after 100 --update-every 50 --eval-every 200 "
+          "--eval-episodes 1 --hidden 8 --batch 8 --replay 500 --quiet --out " + dir);
+  ::unsetenv("BPQL_FAULT_POINT");
+  std::filesystem::remove_all(dir);
+  EXPECT_EQ(r.status, 3) << r.output;
+  EXPECT_EQ(r.output.rfind("bpql train: ", 0), 0u) << r.output;
+  EXPECT_EQ(Lines(r.output), 1) << r.output;
+#endif
 }
 
 }  // namespace

@@ -90,6 +90,22 @@ TEST(ParseOptionsTest, MissingValuesUnknownOptionsAndRepeatsAreRefusedNamingTheO
   ExpectRefused({"--flag=maybe"}, "--flag");
 }
 
+// An empty value is refused for every option that takes one and for positional words, never
+// read as "the default" (issue 29: `--mdp ""` ran the built-in MDP, `--threads ""` was unset).
+TEST(ParseOptionsTest, EmptyValuesAreRefusedNamingTheOption) {
+  for (const char* option : {"--count", "--steps", "--rate", "--name", "--words"}) {
+    ExpectRefused({option, ""}, std::string(option) + ": the value is empty");
+    ExpectRefused({std::string(option) + "="}, option);  // Boost refuses that form itself, naming the option
+  }
+  ExpectRefused({"--name", "x", "--words", "a", "--words", ""}, "--words: the value is empty");
+  Values v;
+  const Status st = Parse({"one", ""}, &v, /*positional=*/true);
+  EXPECT_EQ(st.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(st.message().find("argument 2: the value is empty"), std::string::npos) << st.message();
+  Values w;
+  ASSERT_TRUE(Parse({"--name", " "}, &w).ok()) << "a blank is a value, left to the option's own check";
+}
+
 // Without positional words, a stray word (a typo, a value that lost its option) is refused
 // naming the word; printed, control characters in it are escaped.
 TEST(ParseOptionsTest, StrayWordsAreRefusedNamingThem) {

@@ -4,7 +4,7 @@ and checks them against the same run's bpql-verify/1 document (CTest verify_pets
 example of docs/distributed.md). The document's numbers are shortest round-trip decimals, so
 every entry must be equal exactly. Exit 77 (skipped) when petsc4py cannot be imported or is not
 the 64-bit-index build that reads bpql's files (Debian python3-petsc4py-64-real, selected with
-PETSC_DIR=/usr/lib/petscdir/petsc64-3.18/x86_64-linux-gnu-real).
+PETSC_DIR=/usr/lib/petscdir/petsc64-<version>/x86_64-linux-gnu-real, the prefix of pkg-config PETSc64).
 
 usage: petsc_out_check.py DIR DOCUMENT.json
 """

@@ -83,7 +83,7 @@ TEST_F(SweepCliTest, SweepRefusesBadListsAndRangesNamingTheOption) {
       {"--algos bpql,", "--algos: ''"},
       {"--algos ,bpql", "--algos: ''"},
       {"--algos bpql,,normal", "--algos: ''"},
-      {"--algos ''", "--algos: empty list"},
+      {"--algos ''", "--algos: the value is empty"},
       {"--max-delay 13", "--max-delay: 13 is not in 0..12"},
       {"--max-delay -1", "--max-delay: -1"},
       {"--max-delay 1x", "--max-delay"},

@@ -240,6 +240,27 @@ TEST_F(TrainRunFolderCliTest, KillNineAtRandomMomentsThenResumeGivesTheUninterru
   EXPECT_EQ(Differences(straight_, ComparableTree(dir)), "") << "killed after " << delays;
 }
 
+// Issue 29: SIGTERM or SIGINT ends a run as the signal does (status 128 + N), after one line on
+// stderr saying that `bpql train --resume DIR` continues it; and it does.
+TEST_F(TrainRunFolderCliTest, AnInterruptSaysHowToResumeAndTheResumeFinishesTheRun) {
+  for (const int sig : {SIGTERM, SIGINT}) {
+    const fs::path dir = base_ / ("run-" + std::to_string(sig)), log = base_ / "log";
+    const pid_t pid = Spawn("train " + kTiny + " --out " + dir.string(), "config-written:stop", 0, log);
+    int raw = 0;
+    ASSERT_EQ(waitpid(pid, &raw, WUNTRACED), pid);  // stopped in the run, its folder locked
+    ASSERT_TRUE(WIFSTOPPED(raw));
+    kill(pid, sig);
+    kill(pid, SIGCONT);
+    EXPECT_EQ(Wait(pid), 128 + sig) << ReadFile(log);
+    const std::string said = ReadFile(log);
+    EXPECT_NE(said.find("bpql train: interrupted; `bpql train --resume " + dir.string() + "` continues the run exactly"),
+              std::string::npos)
+        << said;
+    ASSERT_EQ(RunCli("train --quiet --resume " + dir.string(), "", log), 0) << ReadFile(log);
+    EXPECT_EQ(Differences(straight_, ComparableTree(dir)), "");
+  }
+}
+
 // --out on an existing run is refused (exit 2) unless --overwrite, which leaves no stale file.
 TEST_F(TrainRunFolderCliTest, AnExistingRunNeedsOverwrite) {
   const fs::path dir = base_ / "straight";

@@ -7,6 +7,7 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <regex>
 #include <sstream>
 #include <string>
@@ -142,7 +143,7 @@ TEST_F(TrainSeedsCliTest, BadSeedListsAndJobsExitTwo) {
   struct Bad {
     std::string args, says;
   };
-  for (const Bad& b : {Bad{"--seeds ''", "--seeds: the seed list is empty"}, Bad{"--seeds 0,0", "seed 0 is given twice"},
+  for (const Bad& b : {Bad{"--seeds ''", "--seeds: the value is empty"}, Bad{"--seeds 0,0", "seed 0 is given twice"},
                        Bad{"--seeds 1,-2", "'-2' is not an integer"}, Bad{"--seeds 1.5", "'1.5' is not an integer"},
                        Bad{"--seeds 0,x", "'x' is not an integer"}, Bad{"--seeds 0,,1", "has an empty entry"},
                        Bad{"--seeds 0,1 --jobs 0", "--jobs: 0 is not >= 1"}, Bad{"--seeds 0,1 --jobs -3", "--jobs: -3"},
@@ -153,6 +154,25 @@ TEST_F(TrainSeedsCliTest, BadSeedListsAndJobsExitTwo) {
     EXPECT_NE(r.output.find(b.says), std::string::npos) << b.args << ": " << r.output;
     EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
     EXPECT_FALSE(fs::exists(base_ / "exp")) << b.args;
+  }
+}
+
+// A folder that cannot be made (here under a file) is bad input, exit 2, for an experiment as
+// for one run (issue 29: --seeds said 1); a dangling link as --out is named as such.
+TEST_F(TrainSeedsCliTest, AnOutFolderThatCannotBeMadeExitsTwoForSeedsAndForOneRun) {
+  std::ofstream(base_ / "file") << "x";
+  const std::string under_file = (base_ / "file" / "exp").string();
+  fs::create_symlink(base_ / "nowhere", base_ / "dangling");
+  for (const std::string seeds : {" --seeds 0,1", ""}) {
+    CliRun r = Cli("train " + kTiny + seeds + " --out " + under_file);
+    EXPECT_EQ(r.status, 2) << seeds << ": " << r.output;
+    EXPECT_NE(r.output.find("cannot create"), std::string::npos) << r.output;
+    r = Cli("train " + kTiny + seeds + " --out " + (base_ / "dangling").string());
+    EXPECT_EQ(r.status, 2) << seeds << ": " << r.output;
+    EXPECT_NE(r.output.find("is a symbolic link to " + (base_ / "nowhere").string() + ", which does not exist"),
+              std::string::npos)
+        << r.output;
+    EXPECT_FALSE(fs::exists(base_ / "nowhere"));
   }
 }
 

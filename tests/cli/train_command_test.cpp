@@ -107,7 +107,7 @@ TEST_F(TrainInputCommandTest, NonFiniteAndOutOfRangeSettingsAreRefusedNamingTheO
   ExpectRefused("--lr fast", "--lr: 'fast' is not a number");
   // A polyak that is a tau, an alias given with its setting, a task of another version.
   ExpectRefused("--polyak 0.005", "--polyak: 0.005 is below 0.5, which looks like a tau");
-  ExpectRefused("--tau 0.9", "--polyak: 0.1 is below 0.5, which looks like a tau");
+  ExpectRefused("--tau 0.9", "--tau: 0.9 is above 0.5: it is the share of the online network mixed into the target");
   ExpectRefused("--tau 2", "--tau: 2 is not in [0, 1]");
   ExpectRefused("--tau 0.005 --polyak 0.995", "--tau and --polyak set the same setting: give one of them");
   ExpectRefused("--total-timesteps 100 --steps 100", "--total-timesteps and --steps set the same setting");
@@ -167,6 +167,16 @@ TEST_F(TrainInputCommandTest, StrayWordsAreRefusedByEveryCommandWithoutPositiona
     EXPECT_NE(r.output.find("unexpected argument '"), std::string::npos) << command << ": " << r.output;
     EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
   }
+}
+
+// Issue 29: a run folder whose name is not UTF-8 is refused up front (exit 2, no folder, no
+// lock), since the run's records are JSON; before, the run failed with nlohmann's type_error
+// 316 after making the folder. Empty values are refused like any bad value.
+TEST_F(TrainInputCommandTest, NamesThatJsonCannotHoldAndEmptyValuesAreRefusedUpFront) {
+  bpql::testing::ExpectTrainRefused("--steps 100 --quiet", "is not valid UTF-8", TempPath("latin1-\xe9t\xe9"));
+  ExpectRefused("--model bad\xff.xml --env Hopper", "bad\\xff.xml: the name is not valid UTF-8");
+  for (const std::string option : {"--obs-delay-dist", "--threads", "--memory-limit", "--env", "--seeds"})
+    ExpectRefused(option + " ''", option + ": the value is empty");
 }
 
 TEST_F(TrainInputCommandTest, ResumeRefusesSettingsThatDifferFromTheRunsNamingBothValues) {

@@ -134,6 +134,17 @@ TEST_F(CliTest, ThreadCountsAreHonouredAndReported) {
   ASSERT_EQ(r.exit_status, 0) << r.err;
   EXPECT_NE(r.out.find("engine: matrix-free, 1 thread (OMP_NUM_THREADS)"), std::string::npos) << r.out;
   EXPECT_NE(explicit_count.out.find("2 threads (chosen)"), std::string::npos) << explicit_count.out;
+  // A malformed OMP_NUM_THREADS is refused as --threads would be (issue 29: it meant "auto"),
+  // unless --threads, which it would not set, is given.
+  for (const char* bad : {"0", "-1", "abc", "2x"}) {
+    ::setenv("OMP_NUM_THREADS", bad, 1);
+    r = Run(base);
+    const RunResult overridden = Run(base + " --threads 1");
+    ::unsetenv("OMP_NUM_THREADS");
+    EXPECT_EQ(r.exit_status, 2) << bad << ": " << r.err;
+    EXPECT_NE(r.err.find("OMP_NUM_THREADS: \"" + std::string(bad) + "\" is not a thread count"), std::string::npos) << r.err;
+    EXPECT_EQ(overridden.exit_status, 0) << bad << ": " << overridden.err;
+  }
   for (const char* bad : {"0", "65", "two", "-1"}) {
     r = Run(base + " --threads " + bad);
     EXPECT_EQ(r.exit_status, 2) << bad;
@@ -285,18 +296,19 @@ TEST_F(CliTest, InputsMustBeRegularFiles) {
   EXPECT_NE(big.err.find("over the input limit"), std::string::npos) << big.err;
 }
 
-// A result that is not finite is a failure with its own status (3), never a report; weights
+// A request whose values would overflow a double is refused before any work, as bad input
+// (status 2; issue 29: it was 3, the status of a non-finite *result*), never a report; weights
 // near the largest double are normalised without overflow.
 TEST_F(CliTest, NonFiniteResultsAreFailures) {
   std::string huge = kGoodMdp;
   huge.replace(huge.find("[[1.0, 0.0]"), 11, "[[-1e308, 0.0]");
   const std::string out = (dir_ / "v.json").string();
   RunResult r = Run("verify --mdp " + Write("huge.json", huge) + " --delay 1 --json " + out);
-  EXPECT_EQ(r.exit_status, 3) << r.err;
+  EXPECT_EQ(r.exit_status, 2) << r.err;
   EXPECT_NE(r.err.find("overflow"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(out));
   r = Run("verify --toy two-state --delay 1 --alpha 1e308 --json " + out);
-  EXPECT_EQ(r.exit_status, 3) << r.err;
+  EXPECT_EQ(r.exit_status, 2) << r.err;
   EXPECT_FALSE(fs::exists(out));
   // 8 weights of 1e308 are uniform weights: same beta values, same contraction numbers.
   std::string w = "[";
@@ -358,6 +370,82 @@ TEST_F(CliTest, OutputsAreCheckedFirstAndAppearTogether) {
   r = Run("verify --toy two-state --delay 1 --quiet --json -");
   EXPECT_EQ(r.exit_status, 0) << r.err;
   EXPECT_EQ(json::parse(r.out)["format"], "bpql-verify/1");
+}
+
+// Outputs through links and descriptor names (issue 29): `--json /dev/stdout` with standard
+// output redirected to a file writes the document there and leaves /dev/stdout a link; a link
+// in an ordinary folder is written through; /proc/self/fd/N of a closed descriptor, two
+// outputs of one file and a name too long for the file system are refused before the work.
+TEST_F(CliTest, OutputsAreWrittenThroughLinksAndCheckedTheWayTheyWillBeWritten) {
+  RunResult r = Run("verify --toy two-state --delay 1 --quiet --json /dev/stdout");
+  ASSERT_EQ(r.exit_status, 0) << r.err;
+  EXPECT_EQ(json::parse(r.out)["format"], "bpql-verify/1");
+  EXPECT_TRUE(fs::is_symlink("/dev/stdout"));
+  r = Run("verify --toy two-state --delay 1 --json /proc/self/fd/1");  // the report and the document, in order
+  ASSERT_EQ(r.exit_status, 0) << r.err;
+  EXPECT_NE(r.out.find("Belief projection"), std::string::npos);
+  EXPECT_NE(r.out.find("bpql-verify/1"), std::string::npos);
+  fs::create_directories(dir_ / "real");
+  Write("real/v.json", "old");
+  fs::create_symlink(dir_ / "real" / "v.json", dir_ / "link.json");
+  fs::create_symlink(dir_ / "real" / "p.json", dir_ / "dangling.json");
+  r = Run("verify --toy two-state --delay 1 --quiet --json " + (dir_ / "link.json").string() + " --write-policy " +
+          (dir_ / "dangling.json").string());
+  ASSERT_EQ(r.exit_status, 0) << r.err;
+  EXPECT_TRUE(fs::is_symlink(dir_ / "link.json") && fs::is_symlink(dir_ / "dangling.json"));
+  EXPECT_EQ(json::parse(ReadAll(dir_ / "real" / "v.json"))["format"], "bpql-verify/1");
+  EXPECT_EQ(json::parse(ReadAll(dir_ / "real" / "p.json"))["format"], "bpql-policy/1");
+  const std::pair<std::string, std::string> refused[] = {
+      {"--json /proc/self/fd/9", "descriptor 9 is not open"},
+      {"--json " + (dir_ / "same.json").string() + " --write-mdp " + (dir_ / "real" / ".." / "same.json").string(),
+       "--json " + (dir_ / "same.json").string() + " and --write-mdp"},
+      {"--write-mdp " + (dir_ / "real" / "v.json").string() + " --json " + (dir_ / "link.json").string(), "same file"},
+      {"--json " + (dir_ / std::string(255, 'n')).string(), "File name too long"},
+  };
+  for (const auto& [args, message] : refused) {
+    // A Garnet of 1.6 million augmented states: a refusal that came after the work would show.
+    r = Run("verify --garnet 50,3,5 --delay 8 " + args);
+    EXPECT_EQ(r.exit_status, 2) << args << ": " << r.err;
+    EXPECT_NE(r.err.find(message), std::string::npos) << args << ": " << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_EQ(r.out, "") << args;
+  }
+  EXPECT_FALSE(fs::exists(dir_ / "same.json"));
+}
+
+// Issue 29: under `ulimit -v` (what clusters and containers set, like a cgroup's memory.max) a
+// request over the limit is refused up front with the estimate and the limit that binds,
+// instead of starting and dying with "out of memory".
+TEST_F(CliTest, AnAddressSpaceLimitIsTheAvailableMemory) {
+  if (std::getenv("BPQL_CLI_SANITIZED") != nullptr) GTEST_SKIP() << "the sanitized CLI reserves far more address space than the limit";
+  // Garnet(50, 3, 5) at d = 12: 26.6 million augmented states, several GiB; the limit 2 GiB.
+  const std::string cmd = "ulimit -v 2097152; exec " + testing::CliPath() +
+                          " verify --garnet 50,3,5 --delay 12 --quiet --json " + (dir_ / "v.json").string() + " >" +
+                          (dir_ / "out").string() + " 2>" + (dir_ / "err").string();
+  const int raw = std::system(("bash -c '" + cmd + "'").c_str());
+  ASSERT_TRUE(WIFEXITED(raw));
+  const std::string err = ReadAll(dir_ / "err");
+  EXPECT_EQ(WEXITSTATUS(raw), 2) << err;
+  EXPECT_NE(err.find("request needs about"), std::string::npos) << err;
+  EXPECT_NE(err.find("(ulimit -v)"), std::string::npos) << err;
+  EXPECT_FALSE(fs::exists(dir_ / "v.json"));
+}
+
+// Issue 29: the report says which weights Proposition 3.2 is about: "applies" only under the
+// stationary weights, never just above "NOT a gamma-contraction" under uniform ones.
+TEST_F(CliTest, TheReportSaysWhichWeightsProposition32IsAbout) {
+  RunResult r = Run("verify --toy ring --delay 2 --weights uniform");
+  ASSERT_EQ(r.exit_status, 0) << r.err;
+  EXPECT_EQ(r.out.find("Proposition 3.2 applies"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("Proposition 3.2 holds for the stationary weights;\n    the projection below uses the uniform "
+                       "weights"),
+            std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find("NOT a gamma-contraction"), std::string::npos) << r.out;
+  r = Run("verify --toy ring --delay 2");
+  ASSERT_EQ(r.exit_status, 0) << r.err;
+  EXPECT_NE(r.out.find("Proposition 3.2 applies to the projection below"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find(": a gamma-contraction"), std::string::npos) << r.out;
 }
 
 // Names from files are printed with control characters escaped: an MDP name cannot move the

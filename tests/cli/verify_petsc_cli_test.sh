@@ -14,7 +14,8 @@ mpiexec=$2
 slepc=${3:-slepc}
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-run() { timeout 120 "$mpiexec" -q --oversubscribe --allow-run-as-root "$@"; }
+# shellcheck source=tests/cli/mpi_run.sh
+source "$(dirname "$0")/mpi_run.sh"
 fail() { echo "FAIL: $*"; exit 1; }
 
 expect_refusal() {  # ranks, expected message fragment, bpql verify options...
@@ -52,6 +53,45 @@ for kind in assembled shell; do
     fail "--petsc-operators $kind without --engine petsc: stderr is not the one line: $(cat "$work/err")"
   [ ! -s "$work/out" ] || fail "--petsc-operators $kind without --engine petsc: wrote to stdout"
 done
+
+# Ranks that disagree (issue 29): one rank cannot read --mdp, reads a malformed copy, is given
+# another --delay or a --memory-limit its share does not fit. Every rank must stop within
+# seconds with the same status, and the failing rank's message must be the one line printed.
+# The rank that differs is first, middle or last, of 2 and of 3.
+printf '%s\n' '{"format": "bpql-mdp/1", "num_states": 2, "num_actions": 2, "discount": 0.9,' \
+  '"transitions": [[0,0,0,0.5],[0,0,1,0.5],[0,1,1,1.0],[1,0,0,1.0],[1,1,0,0.25],[1,1,1,0.75]],' \
+  '"rewards": [[1.0, 0.0], [0.0, 0.5]]}' >"$work/good.json"
+sed 's/0.25\]/0.35]/' "$work/good.json" >"$work/bad.json"  # row (1, 1) sums to 1.1
+cat >"$work/rank.sh" <<'SH'
+#!/usr/bin/env bash
+# The rank named by ODD gets the odd arguments ($ODD_ARGS), every other rank the common ones.
+rank=${OMPI_COMM_WORLD_RANK:-${PMIX_RANK:-0}}
+bpql=$1; shift
+if [ "$rank" = "$ODD" ]; then read -r -a extra <<<"$ODD_ARGS"; else read -r -a extra <<<"$COMMON_ARGS"; fi
+exec "$bpql" verify --engine petsc "$@" "${extra[@]}"
+SH
+disagree() {  # ranks, odd rank, common args, odd args, expected fragment
+  local start=$SECONDS
+  ODD=$2 COMMON_ARGS=$3 ODD_ARGS=$4 run -n "$1" bash "$work/rank.sh" "$bpql" --quiet >"$work/out" 2>"$work/err"
+  local rc=$? took=$((SECONDS - start))
+  local what="$1 ranks, rank $2 given '$4'"
+  [ "$rc" -eq 2 ] || fail "$what: exit $rc, not 2 ($(cat "$work/err"))"
+  [ "$took" -le 30 ] || fail "$what: took $took s"
+  [ "$(wc -l <"$work/err")" -eq 1 ] || fail "$what: stderr is not one line: $(cat "$work/err")"
+  grep -q -- "$5" "$work/err" || fail "$what: stderr lacks '$5': $(cat "$work/err")"
+}
+for case in "2 0" "2 1" "3 0" "3 1" "3 2"; do
+  read -r ranks odd <<<"$case"
+  prefix=""
+  [ "$odd" -ne 0 ] && prefix="rank $odd: "
+  good="--delay 3 --mdp $work/good.json"
+  disagree "$ranks" "$odd" "$good" "--delay 3 --mdp $work/missing.json" "${prefix}$work/missing.json: cannot be read"
+  disagree "$ranks" "$odd" "$good" "--delay 3 --mdp $work/bad.json" "${prefix}.*bad.json"
+  disagree "$ranks" "$odd" "$good" "$good --memory-limit 1K" "${prefix}request needs about"
+  disagree "$ranks" "$odd" "$good" "--delay 4 --mdp $work/good.json" "the MPI ranks were given different requests"
+done
+# --json is written by rank 0 alone, and checked by it alone: every rank stops with its message.
+disagree 3 9 "--delay 3 --mdp $work/good.json --json $work/none/x.json" "" "--json $work/none/x.json: folder $work/none does not exist"
 
 problem=(--garnet 12,3,3 --seed 5 --delay 3 --alpha 0.3 --krylov-tolerance 1e-13 --modulus-iterations 200)
 timeout 120 "$bpql" verify --engine matrix-free "${problem[@]}" --quiet --json "$work/mf.json" || fail "matrix-free run"

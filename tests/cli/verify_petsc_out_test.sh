@@ -3,14 +3,15 @@
 # line and leave DIR empty; a run on 2 ranks leaves exactly the four .petsc files (no
 # temporaries), which petsc4py reads back equal to the same run's document
 # (tests/cli/petsc_out_check.py; exit 77, skipped, without a 64-bit-index petsc4py).
-# usage: verify_petsc_out_test.sh BPQL MPIEXEC CHECK.py
+# usage: verify_petsc_out_test.sh BPQL MPIEXEC CHECK.py [PETSC_DIR]
 set -uo pipefail
 bpql=$1
 mpiexec=$2
 check=$3
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-run() { timeout 120 "$mpiexec" -q --oversubscribe --allow-run-as-root "$@"; }
+# shellcheck source=tests/cli/mpi_run.sh
+source "$(dirname "$0")/mpi_run.sh"
 fail() { echo "FAIL: $*"; exit 1; }
 mkdir "$work/vec"
 problem=(--garnet 10,3,2 --seed 3 --delay 3 --alpha 0.2)
@@ -32,9 +33,9 @@ run -n 2 "$bpql" verify --engine petsc "${problem[@]}" --quiet --json "$work/doc
   2>"$work/err" || fail "2 ranks: exit $? ($(cat "$work/err"))"
 [ "$(ls -A "$work/vec" | tr '\n' ' ')" = "augmented_q.petsc augmented_values.petsc stationary.petsc weights.petsc " ] ||
   fail "the directory holds: $(ls -A "$work/vec")"
-# Debian's 64-bit-index petsc4py (python3-petsc4py-64-real) is selected by PETSC_DIR.
-petsc64=/usr/lib/petscdir/petsc64-3.18/x86_64-linux-gnu-real
-[ -d "$petsc64" ] && export PETSC_DIR=${PETSC_DIR:-$petsc64}
+# Debian's 64-bit-index petsc4py (python3-petsc4py-64-real<version>) is selected by PETSC_DIR:
+# the PETSc the build was configured with (its pkg-config prefix, $4).
+[ -n "${4:-}" ] && [ -d "$4" ] && export PETSC_DIR=${PETSC_DIR:-$4}
 timeout 120 /usr/bin/python3 "$check" "$work/vec" "$work/doc.json"
 rc=$?
 [ "$rc" -eq 77 ] && exit 77

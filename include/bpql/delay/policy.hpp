@@ -6,6 +6,7 @@
 #include <string>
 
 #include "bpql/delay/augmented.hpp"
+#include "bpql/support/status.hpp"
 
 namespace bpql {
 
@@ -13,8 +14,12 @@ namespace bpql {
 RowMatrix UniformPolicy(const AugmentedSpace& space);
 
 /// π̄(·|s̄) = softmax(z(s̄) / temperature) with z iid standard normal from `seed`.
-/// temperature > 0; large temperatures approach uniform.
+/// temperature as CheckSoftmaxTemperature takes it; large temperatures approach uniform.
 RowMatrix SoftmaxPolicy(const AugmentedSpace& space, std::uint64_t seed, double temperature);
+/// The temperatures SoftmaxPolicy takes: finite and >= 1e-300. The generator's normals are
+/// below 9 in magnitude, so z / T stays finite there; below it the rows would be NaN.
+/// InvalidArgument naming the temperature otherwise (every door checks it with this).
+Status CheckSoftmaxTemperature(double temperature);
 /// Rows [first, last) of SoftmaxPolicy(space, seed, temperature), equal to them bit for bit
 /// (the generator is run through the rows before `first` without keeping them), for a
 /// process that holds only its own augmented states (the petsc verify engine).

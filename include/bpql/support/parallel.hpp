@@ -41,18 +41,37 @@ int AutoParallelThreads();
 /// integer in [1, kMaxParallelThreads]. `what` names the option in the error message.
 Status ParseThreadCount(std::string_view text, std::string_view what, int* threads);
 
-/// Threads the exact engine's loops use. Default: OMP_NUM_THREADS when it is set to a valid
-/// count (honoured as with OpenMP, which the engine used before), AutoParallelThreads()
-/// otherwise.
+/// Threads the exact engine's loops use on the calling thread: the count of the innermost
+/// ScopedParallelThreads alive on it (a request's own), else the process default,
+/// OMP_NUM_THREADS when it is set to a valid count (honoured as with OpenMP, which the engine
+/// used before), AutoParallelThreads() otherwise.
 int ParallelThreads();
+/// Checks OMP_NUM_THREADS as the CLI's --threads is checked, for the commands whose thread
+/// count it sets: unset or empty passes; otherwise OpenMP's form, a count >= 1 or a list of
+/// counts whose first is the outer level ("4" or "4,1"); "0", "-1", "abc" are InvalidArgument
+/// naming the variable, rather than quietly meaning "auto".
+Status CheckThreadsEnvironment();
 /// The calling thread's slot in the runtime's team: k on its k-th worker (1, 2, ...), 0 on
 /// every other thread (the callers). For per-slot workspaces that a caller sets up before the
 /// workers need them.
 int ParallelSlot();
-/// Sets ParallelThreads() for the whole process: 0 means AutoParallelThreads() (reported as
-/// auto), other counts are clamped to [1, kMaxParallelThreads]. Call it outside parallel
-/// loops. Workers start on first use.
-void SetParallelThreads(int threads);
+/// A thread count for one request, on the calling thread while the object lives: loops the
+/// thread runs use `threads` (0: AutoParallelThreads(), reported as auto; other counts clamped
+/// to [1, kMaxParallelThreads]; kProcessDefault: the process default, as if none were set).
+/// There is no process-wide setting to race on: two threads verifying at once with 1 and 2
+/// threads each get their own count, and their results are the bits of one thread alone
+/// (every loop is reproducible for any count). Nest as scopes nest; not across threads.
+class ScopedParallelThreads {
+ public:
+  static constexpr int kProcessDefault = -1;
+  explicit ScopedParallelThreads(int threads);
+  ~ScopedParallelThreads();
+  ScopedParallelThreads(const ScopedParallelThreads&) = delete;
+  ScopedParallelThreads& operator=(const ScopedParallelThreads&) = delete;
+
+ private:
+  int saved_threads_, saved_source_;
+};
 
 /// A non-owning, non-allocating reference to a callable `f(chunk, slot)`.
 struct ChunkFunction {
@@ -103,7 +122,8 @@ ParallelCounters GetParallelCounters();
 /// tests: the next loop is shared, and the speed fall-back starts from a probe).
 void ResetParallelCounters();
 
-/// One-line description of the runtime's setting for reports, e.g. "2 threads (auto)".
+/// One-line description of the calling thread's setting for reports, e.g. "2 threads (auto)",
+/// "1 thread (OMP_NUM_THREADS)", "3 threads (chosen)".
 std::string DescribeParallelThreads();
 
 }  // namespace bpql

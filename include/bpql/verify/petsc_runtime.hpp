@@ -29,6 +29,16 @@ bool PetscEngineHasSlepc();
 inline constexpr const char* kNoSlepcMessage =
     "--petsc-modulus slepc: this build has no SLEPc (pkg-config found no SLEPc64 when it was configured; Debian: "
     "libslepc64-real-dev)";
+/// Collective, before the first collective call of a request: every rank's outcome of its own
+/// checks (`local`) and a digest of what it was asked (`digest`: its command line and its MDP)
+/// become one status on every rank. Ok when every rank is ok and every digest is rank 0's;
+/// otherwise the same failure on every rank: the message of the lowest rank that failed
+/// ("rank R: " before it where R is not 0) with its code, or InvalidArgument saying that the
+/// ranks were given different requests. So one rank that cannot read a file, or was given
+/// another --delay, makes every rank stop at once instead of waiting for it. Returns `local`
+/// when the runtime is not started.
+[[nodiscard]] Status AgreeAcrossRanks(const Status& local, std::uint64_t digest);
+
 /// This process's rank in PETSC_COMM_WORLD and the number of ranks (0 and 1 when not started).
 int PetscRank();
 int PetscRanks();

@@ -77,13 +77,6 @@ struct VerifyResult {
 [[nodiscard]] Status RunVerify(const FiniteMdp& mdp, const RowMatrix& policy, const VerifyOptions& options,
                                VerifyResult* result);
 
-/// RunVerify with options.engine = kMatrixFree (for tests and benchmarks). The projected
-/// iterations are run in their exact n-dimensional form (for V) or replaced by a Krylov
-/// solve of the same fixed point (for Q); the W-norm modulus is a power-method estimate;
-/// everything else is as in the explicit engine.
-[[nodiscard]] Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const VerifyOptions& options,
-                                         VerifyResult* result);
-
 /// The bpql-verify/1 document, as a tree (convenient for small problems and for tests).
 nlohmann::json VerifyResultToJson(const FiniteMdp& mdp, const VerifyResult& result);
 /// Writes the same document to `path` atomically, streaming the arrays: at j ≈ 3·10^6 this is

@@ -13,6 +13,7 @@
 #include "bpql/operators/projection.hpp"
 #include "bpql/operators/stationary.hpp"
 #include "bpql/support/memory.hpp"
+#include "bpql/support/parallel.hpp"
 
 namespace bpql {
 
@@ -46,6 +47,10 @@ struct VerifyOptions {
   LinearSolveOptions solve;
   ProjectedIterationOptions iteration;
   std::uint64_t memory_limit_bytes = 0;  // 0: the machine's available memory
+  /// The engines' threads for this request (RunVerify, RunAuxDelay hold a
+  /// ScopedParallelThreads of it): a count, 0 for auto, or ScopedParallelThreads::
+  /// kProcessDefault (OMP_NUM_THREADS, else auto). Never a process-wide setting.
+  int threads = ScopedParallelThreads::kProcessDefault;
   VerifyEngine engine = VerifyEngine::kAuto;
   std::int64_t explicit_limit = 20000;
   double krylov_tolerance = 1e-10;       // matrix-free: relative residual of every Krylov solve

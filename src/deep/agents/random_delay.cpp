@@ -1,6 +1,7 @@
 #include "bpql/deep/agents/random_delay.hpp"
 
 #include <algorithm>
+#include <charconv>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
@@ -73,10 +74,11 @@ Status ParseDelayDistribution(const std::string& text, DelayDistribution* dist) 
     double sum = 0.0;
     for (std::size_t k = 0; k < entries.size(); ++k) {
       const std::string& e = entries[k];
-      char* end = nullptr;
-      errno = 0;
-      const double p = e.empty() || std::isspace(static_cast<unsigned char>(e[0])) ? std::nan("") : std::strtod(e.c_str(), &end);
-      if (e.empty() || end != e.c_str() + e.size() || !std::isfinite(p))
+      // A decimal number as the command line writes one: std::from_chars's general format
+      // (strtod also took hex, "0x1", and "inf"/"nan" spellings; the locale does not enter).
+      double p = std::nan("");
+      const auto [end, ec] = std::from_chars(e.data(), e.data() + e.size(), p, std::chars_format::general);
+      if (e.empty() || ec != std::errc() || end != e.data() + e.size() || !std::isfinite(p))
         return Status::InvalidArgument(fmt::format("probs: p{} '{}' is not a finite number", k, PrintableText(e)));
       if (p < 0) return Status::InvalidArgument(fmt::format("probs: p{} '{}' is negative", k, PrintableText(e)));
       d.probs.push_back(p);

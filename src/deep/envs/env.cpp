@@ -184,12 +184,20 @@ Status MakeEnvironment(const std::string& name, double actuator_noise, std::uint
 
 Status MakeEnvironment(const std::string& name, const std::string& model_file, double actuator_noise,
                        std::uint64_t noise_seed, std::unique_ptr<Environment>* env) {
+  return MakeEnvironment(name, model_file, EnvironmentFactory(), actuator_noise, noise_seed, env);
+}
+
+Status MakeEnvironment(const std::string& name, const std::string& model_file, const EnvironmentFactory& factory,
+                       double actuator_noise, std::uint64_t noise_seed, std::unique_ptr<Environment>* env) {
   std::unique_ptr<Environment> made;
   MujocoTask task;
-  const bool mujoco = ParseMujocoTask(name, &task);
+  const bool mujoco = !factory && ParseMujocoTask(name, &task);
   if (!model_file.empty() && !mujoco)
     return Status::InvalidArgument("a model file applies to the MuJoCo tasks only, not to '" + name + "'");
-  if (name == "pendulum")
+  if (factory) {
+    BPQL_RETURN_IF_ERROR(factory(&made));
+    if (made == nullptr) return Status::InvalidArgument("the factory of environment '" + name + "' made nothing");
+  } else if (name == "pendulum")
     made = std::make_unique<Pendulum>();
   else if (name == "mountaincar")
     made = std::make_unique<MountainCarContinuous>();
@@ -199,8 +207,8 @@ Status MakeEnvironment(const std::string& name, const std::string& model_file, d
     std::unique_ptr<MujocoEnvironment> m;
     BPQL_RETURN_IF_ERROR(MujocoEnvironment::Create(task, model_file, &m));
     made = std::move(m);
-  } else if (EnvironmentFactory factory = FindRegistered(name)) {
-    BPQL_RETURN_IF_ERROR(factory(&made));
+  } else if (EnvironmentFactory registered = FindRegistered(name)) {
+    BPQL_RETURN_IF_ERROR(registered(&made));
     if (made == nullptr) return Status::InvalidArgument("the factory of environment '" + name + "' made nothing");
   } else {
     std::string all;

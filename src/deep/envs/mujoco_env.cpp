@@ -11,6 +11,7 @@
 #include <mujoco/mujoco.h>
 
 #include "bpql/support/file_io.hpp"
+#include "envs/mjcf_files.hpp"
 #include "bpql/support/random.hpp"
 
 namespace bpql::deep {
@@ -131,6 +132,9 @@ Status MujocoEnvironment::Create(MujocoTask task, const std::string& model_file,
   // The checks of ReadRegularFile (no folder, device or fifo; a size cap) before MuJoCo sees it.
   std::string text;
   if (Status read = ReadRegularFile(model_file, kMaxMujocoModelBytes, &text); !read.ok()) return read;
+  // So is every file the model makes MuJoCo open (includes, meshes, textures), all together
+  // within the same cap: MuJoCo would read a fifo forever and an included file whole.
+  BPQL_RETURN_IF_ERROR(CheckMjcfFiles(model_file, text, kMaxMujocoModelBytes));
   // Loaded from the file itself, so that its includes and assets resolve next to it.
   char error[1000] = "";
   TakeMujocoWarnings();

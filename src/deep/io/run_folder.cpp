@@ -270,24 +270,61 @@ Status ReadChecksummedFile(const std::string& path, const std::function<Status(s
 // ---- Folders -------------------------------------------------------------------------------
 
 RunFolderLock::~RunFolderLock() {
-  if (fd_ >= 0) ::close(fd_);  // closing the descriptor releases the flock
+  // The lock file goes with the lock (a finished run leaves no empty .lock): unlinked while
+  // still held, so that a process waiting on this inode finds, by Acquire's check, that the
+  // path names another file now and tries again.
+  if (fd_ >= 0) {
+    ::unlink(path_.c_str());
+    ::close(fd_);  // closing the descriptor releases the flock
+  }
 }
 
 Status RunFolderLock::Acquire(const std::string& dir) {
   const std::string path = (fs::path(dir) / ".lock").string();
-  const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-  if (fd < 0) return Status::IoError(fmt::format("{}: cannot be created ({})", path, ErrnoText()));
-  if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
-    const int err = errno;
+  for (int attempt = 0; attempt < 100; ++attempt) {
+    // O_NOFOLLOW: a .lock that is a symbolic link (dangling or not) is refused, never
+    // followed to create or lock what it points to.
+    const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC | O_NOFOLLOW, 0644);
+    if (fd < 0 && errno == ELOOP)
+      return Status::InvalidArgument(fmt::format("{}: is a symbolic link; a run folder's lock must be a file of its own", path));
+    if (fd < 0) return Status::IoError(fmt::format("{}: cannot be created ({})", path, ErrnoText()));
+    if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+      const int err = errno;
+      ::close(fd);
+      if (err == EWOULDBLOCK)
+        return Status::InvalidArgument(
+            fmt::format("{}: another bpql train (or --resume) is using this run folder ({} is locked)", dir, path));
+      return Status::IoError(fmt::format("{}: cannot be locked ({})", path, std::strerror(err)));
+    }
+    // Locked: but if the holder before us removed the file meanwhile, the lock is on a file
+    // that no longer has this name. Only a lock on the file the path names now counts.
+    struct stat held {}, named {};
+    if (::fstat(fd, &held) == 0 && ::lstat(path.c_str(), &named) == 0 && held.st_dev == named.st_dev &&
+        held.st_ino == named.st_ino) {
+      if (fd_ >= 0) ::close(fd_);
+      fd_ = fd;
+      path_ = path;
+      FaultPoint("lock-held");
+      return Status::Ok();
+    }
     ::close(fd);
-    if (err == EWOULDBLOCK)
-      return Status::InvalidArgument(
-          fmt::format("{}: another bpql train (or --resume) is using this run folder ({} is locked)", dir, path));
-    return Status::IoError(fmt::format("{}: cannot be locked ({})", path, std::strerror(err)));
   }
-  if (fd_ >= 0) ::close(fd_);
-  fd_ = fd;
-  FaultPoint("lock-held");
+  return Status::IoError(fmt::format("{}: the lock file kept changing under this process", path));
+}
+
+Status CheckRunFolderPath(const std::string& dir) {
+  std::error_code ec;
+  const fs::file_status link = fs::symlink_status(dir, ec);
+  if (ec || !fs::exists(link)) return Status::Ok();  // to be made
+  const fs::file_status target = fs::status(dir, ec);
+  if (fs::is_symlink(link) && !fs::exists(target)) {
+    std::error_code read_ec;
+    const fs::path to = fs::read_symlink(dir, read_ec);
+    return Status::InvalidArgument(fmt::format("--out {}: is a symbolic link to {}, which does not exist (make that folder, "
+                                               "or give another --out)",
+                                               PrintableText(dir), PrintableText(read_ec ? "?" : to.string())));
+  }
+  if (!fs::is_directory(target)) return Status::InvalidArgument(fmt::format("--out {}: not a folder", PrintableText(dir)));
   return Status::Ok();
 }
 
@@ -386,15 +423,33 @@ const char* const kRunEntries[] = {"config.json",    "eval.csv",       "losses.c
                                    "run_info.json",  "run_summary.json"};
 }  // namespace
 
+namespace {
+// `bpql eval`'s documents, eval-<step>.json: results of the run they sit beside.
+std::vector<std::string> EvaluationFiles(const std::string& dir) {
+  std::vector<std::string> names;
+  std::error_code ec;
+  for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
+    const std::string name = e.path().filename().string();
+    if (name.size() > 10 && name.rfind("eval-", 0) == 0 && name.compare(name.size() - 5, 5, ".json") == 0 &&
+        std::all_of(name.begin() + 5, name.end() - 5, [](char c) { return c >= '0' && c <= '9'; }))
+      names.push_back(name);
+  }
+  std::sort(names.begin(), names.end());
+  return names;
+}
+}  // namespace
+
 bool HoldsRunFiles(const std::string& dir, std::string* found) {
   found->clear();
   for (const char* name : kRunEntries)
     if (Exists((fs::path(dir) / name).string())) *found += (found->empty() ? "" : ", ") + std::string(name);
+  for (const std::string& name : EvaluationFiles(dir)) *found += (found->empty() ? "" : ", ") + name;
   return !found->empty();
 }
 
 Status RemoveRunFiles(const std::string& dir) {
   for (const char* name : kRunEntries) BPQL_RETURN_IF_ERROR(RemovePath((fs::path(dir) / name).string()));
+  for (const std::string& name : EvaluationFiles(dir)) BPQL_RETURN_IF_ERROR(RemovePath((fs::path(dir) / name).string()));
   return SyncPath(dir);
 }
 

@@ -117,7 +117,7 @@ EvalPoint Summarise(long step, const std::vector<double>& returns) {
 
 Status RunEvaluation(const TrainConfig& config, long step, const ActionChooser& choose, EvalPoint* point) {
   std::unique_ptr<Environment> env;
-  BPQL_RETURN_IF_ERROR(MakeEnvironment(config.env, config.model_file, config.actuator_noise, config.seed + kEvalSeedOffset, &env));
+  BPQL_RETURN_IF_ERROR(MakeRunEnvironment(config, config.actuator_noise, config.seed + kEvalSeedOffset, &env));
   // With random delays, the constant delay D: what the agent sees is the same (the reduction,
   // random_delay.hpp), and the evaluation's returns with it.
   DelayedEnvironment delayed(env.get(), ObservationDelay(config), config.action_delay);
@@ -150,7 +150,7 @@ Status EvaluateRandomPolicy(const TrainConfig& config, EvalPoint* point) {
   BPQL_RETURN_IF_ERROR(ValidateTrainConfig(config));
   Rng rng(config.seed ^ 0xa11ce);
   std::unique_ptr<Environment> probe;
-  BPQL_RETURN_IF_ERROR(MakeEnvironment(config.env, config.model_file, 0.0, 0, &probe));
+  BPQL_RETURN_IF_ERROR(MakeRunEnvironment(config, 0.0, 0, &probe));
   const ActionCodec codec(*probe);
   return RunEvaluation(
       config, 0, [&](const TemporaryBuffer&, float* action) { codec.Random(rng, action); }, point);

@@ -246,6 +246,47 @@ bool IsExperimentFolder(const std::string& dir) {
   return fs::is_regular_file(InFolder(dir, kExperimentFile), ec);
 }
 
+namespace {
+// The seed-<n>/ folders of `dir` that hold run files, sorted.
+std::vector<std::string> SeedRunFolders(const std::string& dir) {
+  std::vector<std::string> folders;
+  std::error_code ec;
+  std::string found;
+  if (fs::is_directory(dir, ec))
+    for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
+      const std::string name = e.path().filename().string();
+      if (name.rfind("seed-", 0) == 0 && e.is_directory(ec) && HoldsRunFiles(e.path().string(), &found))
+        folders.push_back(e.path().string());
+    }
+  std::sort(folders.begin(), folders.end());
+  return folders;
+}
+}  // namespace
+
+bool HoldsExperiment(const std::string& dir, std::string* found) {
+  std::vector<std::string> held;
+  std::error_code ec;
+  for (const char* name : {kExperimentFile, "summary.csv", "summary.json"})
+    if (fs::exists(InFolder(dir, name), ec)) held.push_back(name);
+  for (const std::string& folder : SeedRunFolders(dir)) held.push_back(fs::path(folder).filename().string() + "/");
+  *found = fmt::format("{}", fmt::join(held, ", "));
+  return !held.empty();
+}
+
+Status RemoveExperiment(const std::string& dir) {
+  for (const std::string& folder : SeedRunFolders(dir)) {
+    BPQL_RETURN_IF_ERROR(RemoveRunFiles(folder));
+    std::error_code ec;
+    fs::remove(InFolder(folder, ".lock"), ec);
+    fs::remove(folder, ec);  // only when nothing else is left in it
+  }
+  BPQL_RETURN_IF_ERROR(RemoveSummary(dir));
+  std::error_code ec;
+  fs::remove(InFolder(dir, kExperimentFile), ec);
+  if (ec) return Status::IoError(fmt::format("{}: cannot remove ({})", PrintableText(InFolder(dir, kExperimentFile)), ec.message()));
+  return SyncPath(dir);
+}
+
 Status ReadExperiment(const std::string& dir, TrainConfig* config, std::vector<std::uint64_t>* seeds) {
   const std::string path = InFolder(dir, kExperimentFile);
   nlohmann::json doc;
@@ -390,35 +431,26 @@ Status TrainSeeds(const TrainConfig& config, const std::vector<std::uint64_t>& s
   BPQL_RETURN_IF_ERROR(CheckJobs(config, options, seeds.size(), &each));
   const std::string& dir = config.run_dir;
   std::error_code ec;
-  if (fs::exists(dir, ec) && !fs::is_directory(dir, ec))
-    return Status::InvalidArgument(fmt::format("--out {}: not a folder", PrintableText(dir)));
+  BPQL_RETURN_IF_ERROR(CheckRunFolderPath(dir));
   // What the folder already holds: an experiment, a single run, or seed folders with runs.
   std::vector<std::string> held;
-  if (IsExperimentFolder(dir)) held.push_back(InFolder(dir, kExperimentFile));
   std::string found;
+  if (HoldsExperiment(dir, &found)) held.push_back(found);
   if (HoldsRunFiles(dir, &found)) held.push_back(found);
-  std::vector<std::string> seed_dirs;
-  if (fs::is_directory(dir, ec))
-    for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
-      const std::string name = e.path().filename().string();
-      if (name.rfind("seed-", 0) == 0 && e.is_directory(ec) && HoldsRunFiles(e.path().string(), &found)) {
-        seed_dirs.push_back(e.path().string());
-        held.push_back(name + "/");
-      }
-    }
-  std::sort(held.begin(), held.end());
   if (!held.empty() && !config.overwrite)
     return Status::InvalidArgument(fmt::format(
         "--out {} already holds an experiment or runs ({}); give --overwrite to replace them, or --resume {} to finish it",
         PrintableText(dir), PrintableText(fmt::format("{}", fmt::join(held, ", "))),
         PrintableText(dir)));
   fs::create_directories(dir, ec);
-  if (ec) return Status::IoError(fmt::format("--out {}: cannot create the folder ({})", PrintableText(dir), ec.message()));
+  // A folder that cannot be made (read-only file system, no permission) is bad input, as for a
+  // single run (exit 2), not a failure while running.
+  if (ec) return Status::InvalidArgument(fmt::format("--out {}: cannot create the folder ({})", PrintableText(dir), ec.message()));
   RunFolderLock lock;
   BPQL_RETURN_IF_ERROR(lock.Acquire(dir));
   if (config.overwrite) {
     BPQL_RETURN_IF_ERROR(RemoveRunFiles(dir));
-    for (const std::string& d : seed_dirs) BPQL_RETURN_IF_ERROR(RemoveRunFiles(d));
+    BPQL_RETURN_IF_ERROR(RemoveExperiment(dir));
   }
   BPQL_RETURN_IF_ERROR(RemoveSummary(dir));
   BPQL_RETURN_IF_ERROR(WriteFileAtomically(InFolder(dir, kExperimentFile), ExperimentText(config, seeds)));

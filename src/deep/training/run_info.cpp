@@ -11,14 +11,6 @@
 #include "bpql/support/file_io.hpp"
 #include "io/json_file.hpp"
 
-// Set by CMakeLists.txt for this file alone (the build's version and git commit at configure time).
-#ifndef BPQL_VERSION
-#define BPQL_VERSION "unknown"
-#endif
-#ifndef BPQL_GIT_COMMIT
-#define BPQL_GIT_COMMIT "unknown"
-#endif
-
 namespace bpql::deep {
 
 namespace {
@@ -29,7 +21,11 @@ constexpr const char* kRunSummaryFormat = "bpql-run-summary 1";
 nlohmann::json LaunchJson(const RunLaunch& l) {
   nlohmann::json j;
   j["kind"] = l.kind;
-  j["command_line"] = l.command_line.empty() ? nlohmann::json(nullptr) : nlohmann::json(l.command_line);
+  // Words that are not UTF-8 (a file name in another encoding) are recorded escaped, as
+  // PrintableText shows them: JSON holds UTF-8 only.
+  nlohmann::json words = nlohmann::json::array();
+  for (const std::string& w : l.command_line) words.push_back(IsValidUtf8(w) ? w : PrintableText(w));
+  j["command_line"] = l.command_line.empty() ? nlohmann::json(nullptr) : words;
   j["version"] = l.version;
   j["git_commit"] = l.commit;
   j["start_time"] = l.start_time;
@@ -68,9 +64,6 @@ Status LaunchFromJson(const nlohmann::json& j, const std::string& where, RunLaun
 }
 
 }  // namespace
-
-const char* BuildVersion() { return BPQL_VERSION; }
-const char* BuildCommit() { return BPQL_GIT_COMMIT; }
 
 std::string UtcTimestamp(std::chrono::system_clock::time_point time) {
   const std::time_t t = std::chrono::system_clock::to_time_t(time);

@@ -9,6 +9,7 @@
 
 #include <fmt/format.h>
 
+#include "bpql/deep/training/multi_seed.hpp"
 #include "bpql/deep/training/run_files.hpp"
 #include "bpql/deep/training/train_options.hpp"
 #include "bpql/support/file_io.hpp"
@@ -100,11 +101,19 @@ Status TrainFolder::WriteHeadersAndConfig() const {
 
 Status TrainFolder::Create(const RunLaunch& launch) {
   if (!files_) return Status::Ok();
+  BPQL_RETURN_IF_ERROR(CheckRunFolderPath(dir_));
   std::error_code ec;
   std::filesystem::create_directories(dir_, ec);
   if (ec) return Status::InvalidArgument(fmt::format("{}: cannot create the run folder ({})", dir_, ec.message()));
   BPQL_RETURN_IF_ERROR(lock_.Acquire(dir_));
   std::string found;
+  if (HoldsExperiment(dir_, &found)) {
+    // A single run beside an experiment's seeds would be what `bpql plot` draws instead.
+    if (!config_.overwrite)
+      return Status::InvalidArgument(fmt::format(
+          "{}: already holds an experiment ({}); --overwrite replaces it, --resume {} continues it", dir_, found, dir_));
+    BPQL_RETURN_IF_ERROR(RemoveExperiment(dir_));
+  }
   if (HoldsRunFiles(dir_, &found)) {
     if (!config_.overwrite)
       return Status::InvalidArgument(

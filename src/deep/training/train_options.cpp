@@ -605,6 +605,12 @@ Status ParseAliasText(const TrainAlias& alias, const std::string& text, TrainCon
     double x = 0;
     BPQL_RETURN_IF_ERROR(ParseRealText(alias.name, text, &x));
     if (!(x >= 0 && x <= 1)) return Status::InvalidArgument(fmt::format("--{}: {} is not in [0, 1]", alias.name, PrintableText(text)));
+    // Refused here, in the words the user typed: the row's own check would speak of the row.
+    if (1.0 - x < 0.5)
+      return Status::InvalidArgument(fmt::format(
+          "--{}: {} is above 0.5: it is the share of the online network mixed into the target per update "
+          "(1 - --{}; Stable-Baselines3's and CleanRL's default is 0.005)",
+          alias.name, PrintableText(text), name));
     std::visit(
         [&](auto field) {
           auto& v = field(*c);
@@ -653,7 +659,7 @@ Status CheckAcrossOptions(const TrainConfig& c) {
         "--aux-delay: {} is more than the total delay {} (--obs-delay + --action-delay); 0 <= n <= the total delay",
         c.agent.aux_delay, ObservationDelay(c) + static_cast<long>(c.action_delay)));
   std::unique_ptr<Environment> env;
-  Status s = MakeEnvironment(c.env, c.model_file, c.actuator_noise, 0, &env);
+  Status s = MakeRunEnvironment(c, c.actuator_noise, 0, &env);
   if (!s.ok()) return Status(s.code() == StatusCode::kResourceExhausted ? s.code() : StatusCode::kInvalidArgument,
                              (c.model_file.empty() ? "--env: " : "--model: ") + s.message());
   // Then the sizes, from the task's dimensions, before anything is allocated from them.
@@ -677,6 +683,12 @@ Status CheckAcrossOptions(const TrainConfig& c) {
 }  // namespace
 
 Status ValidateTrainConfig(const TrainConfig& c) {
+  // The run's records are JSON, which holds UTF-8 only: a name that is not would stop the run
+  // after its folder was made (config.json's "model", run_info.json's command line).
+  for (const auto& [what, text] : {std::pair{"--out", &c.run_dir}, std::pair{"--model", &c.model_file}})
+    if (!IsValidUtf8(*text))
+      return Status::InvalidArgument(fmt::format("{} {}: the name is not valid UTF-8 (a run's records are JSON); "
+                                                 "rename it", what, PrintableText(*text)));
   for (const TrainOption& o : kOptions) BPQL_RETURN_IF_ERROR(CheckOptionRange(o, c));
   return CheckAcrossOptions(c);
 }

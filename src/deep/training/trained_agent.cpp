@@ -19,9 +19,15 @@ bool TrainedAgent::discrete() const { return codec_->discrete(); }
 std::uint64_t TrainedAgent::evaluation_seed(long episode) const { return EvaluationEpisodeSeed(config_, episode); }
 
 Status TrainedAgent::Load(const std::string& run_dir, int threads, std::unique_ptr<TrainedAgent>* out) {
+  return Load(run_dir, threads, EnvironmentFactory(), out);
+}
+
+Status TrainedAgent::Load(const std::string& run_dir, int threads, const EnvironmentFactory& environment,
+                          std::unique_ptr<TrainedAgent>* out) {
   if (threads < 1) return Status::InvalidArgument(fmt::format("threads: {} is not >= 1", threads));
   const std::filesystem::path dir(run_dir);
   std::unique_ptr<TrainedAgent> t(new TrainedAgent());
+  t->config_.environment = environment;  // before reading: the file's check builds the task
   BPQL_RETURN_IF_ERROR(ReadTrainConfigFile((dir / "config.json").string(), &t->config_));
   std::vector<EvalPoint> evals;
   BPQL_RETURN_IF_ERROR(ReadEvalCsv((dir / "eval.csv").string(), &evals));
@@ -30,7 +36,7 @@ Status TrainedAgent::Load(const std::string& run_dir, int threads, std::unique_p
   std::error_code ec;
   if (!std::filesystem::is_directory(checkpoint, ec))
     return Status::InvalidArgument(fmt::format("{}: no checkpoint (a run saves one at each evaluation)", checkpoint.string()));
-  BPQL_RETURN_IF_ERROR(MakeEnvironment(t->config_.env, t->config_.model_file, 0.0, 0, &t->probe_));
+  BPQL_RETURN_IF_ERROR(MakeRunEnvironment(t->config_, 0.0, 0, &t->probe_));
   t->codec_ = std::make_unique<ActionCodec>(*t->probe_);
   t->config_.agent.threads = threads;
   t->config_.run_dir = run_dir;

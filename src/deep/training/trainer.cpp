@@ -29,6 +29,11 @@
 
 namespace bpql::deep {
 
+Status MakeRunEnvironment(const TrainConfig& config, double actuator_noise, std::uint64_t noise_seed,
+                          std::unique_ptr<Environment>* env) {
+  return MakeEnvironment(config.env, config.model_file, config.environment, actuator_noise, noise_seed, env);
+}
+
 namespace {
 
 // What the loop acts on: the delayed training task, the agent and its action vectors.
@@ -45,7 +50,7 @@ struct TrainingTask {
 // The set-up: the task (its own seed), the agent initialised from the run's seed, and the
 // loop's generators (a fresh run's state at step 0).
 Status SetUpTraining(const TrainConfig& config, TrainingTask* task, LoopState* state) {
-  BPQL_RETURN_IF_ERROR(MakeEnvironment(config.env, config.model_file, config.actuator_noise, config.seed ^ 0x4015e, &task->env));
+  BPQL_RETURN_IF_ERROR(MakeRunEnvironment(config, config.actuator_noise, config.seed ^ 0x4015e, &task->env));
   task->noisy = dynamic_cast<ActuatorNoise*>(task->env.get());
   if (config.obs_delay_dist.empty()) {
     task->delayed = std::make_unique<DelayedEnvironment>(task->env.get(), config.obs_delay, config.action_delay);
@@ -328,6 +333,7 @@ Status ResumeTraining(const std::string& run_dir, const ResumeOptions& options, 
   RunFolderLock lock;
   BPQL_RETURN_IF_ERROR(lock.Acquire(run_dir));
   TrainConfig config;
+  config.environment = options.environment;  // before reading: the file's check builds the task
   BPQL_RETURN_IF_ERROR(ReadTrainConfigFile((std::filesystem::path(run_dir) / "config.json").string(), &config));
   if (options.steps > 0) config.steps = options.steps;
   config.run_dir = run_dir;

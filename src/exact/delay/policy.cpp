@@ -37,6 +37,11 @@ void DrawRow(Rng* rng, int m, std::vector<double>* z) {
 
 }  // namespace
 
+Status CheckSoftmaxTemperature(double temperature) {
+  if (std::isfinite(temperature) && temperature >= 1e-300) return Status::Ok();
+  return Status::InvalidArgument(fmt::format("softmax temperature {} is not finite and >= 1e-300", temperature));
+}
+
 RowMatrix SoftmaxPolicy(const AugmentedSpace& space, std::uint64_t seed, double temperature) {
   return SoftmaxPolicyRows(space, seed, temperature, 0, space.size());
 }

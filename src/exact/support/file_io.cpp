@@ -7,6 +7,7 @@
 #include <fmt/format.h>
 
 #include <cerrno>
+#include <climits>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -75,7 +76,81 @@ std::string ParentOf(const std::string& path) {
   return parent.empty() ? std::string(".") : parent.string();
 }
 
+// The descriptor that a name of this process's descriptors denotes, or -1: "-", /dev/stdout,
+// /dev/stderr, /dev/stdin, and N under /dev/fd/, /proc/self/fd/, /proc/thread-self/fd/ and
+// /proc/<this pid>/fd/. Renaming over such a name would replace a link of the system (as root,
+// /dev/stdout itself) instead of writing where the descriptor is open.
+int DescriptorOfName(const std::string& path) {
+  if (path == "-" || path == "/dev/stdout") return 1;
+  if (path == "/dev/stderr") return 2;
+  if (path == "/dev/stdin") return 0;
+  const std::string own = fmt::format("/proc/{}/fd/", ::getpid());
+  for (const std::string& prefix : {std::string("/dev/fd/"), std::string("/proc/self/fd/"),
+                                    std::string("/proc/thread-self/fd/"), own}) {
+    if (path.size() <= prefix.size() || path.compare(0, prefix.size(), prefix) != 0) continue;
+    long long fd = 0;
+    for (std::size_t i = prefix.size(); i < path.size(); ++i) {
+      if (path[i] < '0' || path[i] > '9' || fd > INT_MAX / 10) return -1;
+      fd = fd * 10 + (path[i] - '0');
+    }
+    return fd <= INT_MAX ? static_cast<int>(fd) : -1;
+  }
+  return -1;
+}
+
+// The target of the symbolic link `path`, relative targets taken from the link's folder.
+bool ReadLinkTarget(const std::string& path, std::string* next) {
+  std::vector<char> buffer(PATH_MAX + 1);
+  const ssize_t n = ::readlink(path.c_str(), buffer.data(), buffer.size());
+  if (n < 0 || static_cast<std::size_t>(n) >= buffer.size()) return false;
+  const std::filesystem::path target(std::string(buffer.data(), static_cast<std::size_t>(n)));
+  *next = target.is_absolute() ? target.string() : (std::filesystem::path(path).parent_path() / target).string();
+  return true;
+}
+
+// What identifies a resolved target for CheckWritableOutputs: its device and inode where it
+// exists, its absolute normal path where it does not yet.
+std::string TargetIdentity(const OutputTarget& t, bool* character_device) {
+  struct stat st {};
+  const int rc = t.kind == OutputTarget::Kind::kDescriptor ? ::fstat(t.fd, &st) : ::stat(t.path.c_str(), &st);
+  *character_device = rc == 0 && S_ISCHR(st.st_mode);
+  if (rc == 0) return fmt::format("inode {}:{}", static_cast<unsigned long long>(st.st_dev), static_cast<unsigned long long>(st.st_ino));
+  std::error_code ec;
+  const std::filesystem::path normal = std::filesystem::weakly_canonical(std::filesystem::absolute(t.path, ec), ec);
+  return "path " + (ec ? t.path : normal.string());
+}
+
 }  // namespace
+
+Status ResolveOutputTarget(const std::string& path, OutputTarget* target) {
+  if (path.empty()) return Status::InvalidArgument("output file name is empty");
+  std::string p = path;
+  for (int hop = 0; hop <= 40; ++hop) {
+    if (const int fd = DescriptorOfName(p); fd >= 0) {
+      *target = OutputTarget{OutputTarget::Kind::kDescriptor, fd, p};
+      return Status::Ok();
+    }
+    struct stat st {};
+    if (::lstat(p.c_str(), &st) != 0) {
+      // Nothing there yet (a new file, or what a dangling link points to): created at commit;
+      // CheckWritableOutput checks its folder.
+      if (errno == ENOENT) {
+        *target = OutputTarget{OutputTarget::Kind::kFile, -1, p};
+        return Status::Ok();
+      }
+      return Status::InvalidArgument(fmt::format("{}: cannot be written ({})", path, ErrnoText()));
+    }
+    if (S_ISLNK(st.st_mode)) {
+      if (!ReadLinkTarget(p, &p))
+        return Status::InvalidArgument(fmt::format("{}: its link cannot be read ({})", path, ErrnoText()));
+      continue;
+    }
+    if (S_ISDIR(st.st_mode)) return Status::InvalidArgument(fmt::format("{}: is a folder", path));
+    *target = OutputTarget{S_ISREG(st.st_mode) ? OutputTarget::Kind::kFile : OutputTarget::Kind::kSpecial, -1, p};
+    return Status::Ok();
+  }
+  return Status::InvalidArgument(fmt::format("{}: too many levels of symbolic links", path));
+}
 
 std::uint64_t MaxInputBytes() {
   if (const char* v = std::getenv("BPQL_MAX_INPUT_BYTES")) {
@@ -128,25 +203,60 @@ Status ReadRegularFile(const std::string& path, std::uint64_t max_bytes, std::st
 Status ReadRegularFile(const std::string& path, std::string* text) { return ReadRegularFile(path, MaxInputBytes(), text); }
 
 Status CheckWritableOutput(const std::string& path, const std::string& what) {
-  if (path == "-") return Status::Ok();
   if (path.empty()) return Status::InvalidArgument(fmt::format("{}: the file name is empty", what));
-  std::error_code ec;
-  const auto status = std::filesystem::status(path, ec);
-  if (!ec && std::filesystem::is_directory(status))
-    return Status::InvalidArgument(fmt::format("{} {}: is a folder", what, path));
-  if (!ec && std::filesystem::exists(status) && !std::filesystem::is_regular_file(status)) {
-    // A device or a pipe is written in place: it must be writable as it is.
-    if (::access(path.c_str(), W_OK) != 0)
-      return Status::InvalidArgument(fmt::format("{} {}: cannot be written ({})", what, path, ErrnoText()));
-    return Status::Ok();
+  OutputTarget t;
+  if (Status st = ResolveOutputTarget(path, &t); !st.ok()) return Status::InvalidArgument(fmt::format("{} {}", what, st.message()));
+  switch (t.kind) {
+    case OutputTarget::Kind::kDescriptor: {
+      const int flags = ::fcntl(t.fd, F_GETFL);
+      if (flags < 0) return Status::InvalidArgument(fmt::format("{} {}: descriptor {} is not open", what, path, t.fd));
+      if ((flags & O_ACCMODE) == O_RDONLY)
+        return Status::InvalidArgument(fmt::format("{} {}: descriptor {} is open for reading only", what, path, t.fd));
+      return Status::Ok();
+    }
+    case OutputTarget::Kind::kSpecial:
+      // A device or a pipe is written in place: it must be writable as it is.
+      if (::access(t.path.c_str(), W_OK) != 0)
+        return Status::InvalidArgument(fmt::format("{} {}: cannot be written ({})", what, path, ErrnoText()));
+      return Status::Ok();
+    case OutputTarget::Kind::kFile: break;
   }
-  const std::string parent = ParentOf(path);
+  const std::string parent = ParentOf(t.path);
   struct stat st {};
   if (::stat(parent.c_str(), &st) != 0)
     return Status::InvalidArgument(fmt::format("{} {}: folder {} does not exist", what, path, parent));
   if (!S_ISDIR(st.st_mode)) return Status::InvalidArgument(fmt::format("{} {}: {} is not a folder", what, path, parent));
   if (::access(parent.c_str(), W_OK | X_OK) != 0)
     return Status::InvalidArgument(fmt::format("{} {}: folder {} is not writable ({})", what, path, parent, ErrnoText()));
+  // The staging name Commit will use, created and removed: a name too long for the file
+  // system or a read-only mount is refused now, not after the work.
+  const std::string probe = fmt::format("{}.tmp.{}", t.path, ::getpid());
+  const int fd = ::open(probe.c_str(), O_CREAT | O_EXCL | O_WRONLY | O_CLOEXEC, 0600);
+  if (fd < 0 && errno != EEXIST)
+    return Status::InvalidArgument(fmt::format("{} {}: cannot be written ({})", what, path, ErrnoText()));
+  if (fd >= 0) {
+    ::close(fd);
+    ::unlink(probe.c_str());
+  }
+  return Status::Ok();
+}
+
+Status CheckWritableOutputs(const std::vector<NamedOutput>& outputs) {
+  std::vector<std::pair<std::string, const NamedOutput*>> seen;
+  for (const NamedOutput& o : outputs) {
+    BPQL_RETURN_IF_ERROR(CheckWritableOutput(o.path, o.option));
+    OutputTarget t;
+    BPQL_RETURN_IF_ERROR(ResolveOutputTarget(o.path, &t));
+    bool character_device = false;
+    const std::string identity = TargetIdentity(t, &character_device);
+    // Writes to a terminal or /dev/null follow each other; nothing is replaced.
+    if (character_device) continue;
+    for (const auto& [other_identity, other] : seen)
+      if (other_identity == identity)
+        return Status::InvalidArgument(fmt::format("{} {} and {} {} are the same file: one would replace the other",
+                                                   other->option, other->path, o.option, o.path));
+    seen.emplace_back(identity, &o);
+  }
   return Status::Ok();
 }
 
@@ -190,20 +300,19 @@ Status StagedOutputs::Stage(const std::string& path, const std::function<void(st
   if (path.empty()) return Status::InvalidArgument("output file name is empty");
   Entry e;
   e.path = path;
-  std::error_code ec;
-  const auto status = std::filesystem::status(path, ec);
-  if (path != "-" && !ec && std::filesystem::is_directory(status)) return Status::IoError(fmt::format("{}: is a folder", path));
-  if (path == "-" || (!ec && std::filesystem::exists(status) && !std::filesystem::is_regular_file(status))) {
-    // Renaming over a device or a pipe would replace it by a regular file: written in place.
+  if (Status st = ResolveOutputTarget(path, &e.target); !st.ok()) return Status::IoError(st.message());
+  if (e.target.kind != OutputTarget::Kind::kFile) {
+    // Renaming over a descriptor's name, a device or a pipe would replace it by a regular
+    // file: written in place at Commit.
     e.in_place = write;
     entries_.push_back(std::move(e));
     return Status::Ok();
   }
-  const std::string parent = ParentOf(path);
+  const std::string parent = ParentOf(e.target.path);
   // An unnamed file in the target's folder: nothing to clean up if the process dies.
   e.fd = ::open(parent.c_str(), O_TMPFILE | O_WRONLY | O_CLOEXEC, 0644);
   if (e.fd < 0) {
-    e.named_tmp = fmt::format("{}.tmp.{}.{}", path, ::getpid(), entries_.size());
+    e.named_tmp = fmt::format("{}.tmp.{}.{}", e.target.path, ::getpid(), entries_.size());
     e.fd = ::open(e.named_tmp.c_str(), O_CREAT | O_TRUNC | O_WRONLY | O_CLOEXEC, 0644);
     if (e.fd < 0) return Status::IoError(fmt::format("{}: cannot be written ({})", path, ErrnoText()));
   } else {
@@ -239,28 +348,25 @@ Status StagedOutputs::Commit() {
   // (a full device), and nothing has been renamed into place yet when they do.
   for (Entry& e : entries_) {
     if (!e.in_place) continue;
-    if (e.path == "-") {
+    int fd = e.target.fd;
+    if (e.target.kind == OutputTarget::Kind::kDescriptor) {
+      // What the process printed through its streams comes first, as it would in a pipe.
       std::cout.flush();
-      e.in_place(std::cout);
-      std::cout.flush();
-      if (!std::cout) {
+      std::cerr.flush();
+    } else {
+      fd = ::open(e.target.path.c_str(), O_WRONLY | O_CLOEXEC);
+      if (fd < 0) {
+        const std::string why = ErrnoText();
         Discard();
-        return Status::IoError("standard output: write failed");
+        return Status::IoError(fmt::format("{}: cannot be written ({})", e.path, why));
       }
-      continue;
-    }
-    const int fd = ::open(e.path.c_str(), O_WRONLY | O_CLOEXEC);
-    if (fd < 0) {
-      const std::string why = ErrnoText();
-      Discard();
-      return Status::IoError(fmt::format("{}: cannot be written ({})", e.path, why));
     }
     FdBuf buf(fd);
     std::ostream out(&buf);
     e.in_place(out);
     const bool ok = buf.Flush() && out.good();
     const int err = buf.error();
-    ::close(fd);
+    if (e.target.kind != OutputTarget::Kind::kDescriptor) ::close(fd);
     if (!ok) {
       Discard();
       return Status::IoError(fmt::format("{}: write failed ({})", e.path, err != 0 ? std::strerror(err) : "stream error"));
@@ -271,7 +377,7 @@ Status StagedOutputs::Commit() {
     if (e.in_place || !result.ok()) continue;
     if (e.fd >= 0) {
       // Give the unnamed file a name beside the target, then rename it over the target.
-      e.named_tmp = fmt::format("{}.tmp.{}", e.path, ::getpid());
+      e.named_tmp = fmt::format("{}.tmp.{}", e.target.path, ::getpid());
       ::unlink(e.named_tmp.c_str());
       const std::string proc = fmt::format("/proc/self/fd/{}", e.fd);
       const int rc = ::linkat(AT_FDCWD, proc.c_str(), AT_FDCWD, e.named_tmp.c_str(), AT_SYMLINK_FOLLOW);
@@ -284,15 +390,44 @@ Status StagedOutputs::Commit() {
         continue;
       }
     }
-    if (std::rename(e.named_tmp.c_str(), e.path.c_str()) != 0) {
+    if (std::rename(e.named_tmp.c_str(), e.target.path.c_str()) != 0) {
       result = Status::IoError(fmt::format("{}: cannot be replaced ({})", e.path, ErrnoText()));
       continue;
     }
     e.named_tmp.clear();
-    if (Status st = SyncPath(ParentOf(e.path)); !st.ok()) result = st;
+    if (Status st = SyncPath(ParentOf(e.target.path)); !st.ok()) result = st;
   }
   Discard();
   return result;
+}
+
+namespace {
+// The length of the well-formed UTF-8 sequence at p[i] of 2 to 4 bytes, or 0.
+int Utf8SequenceLength(const unsigned char* p, std::size_t i, std::size_t n) {
+  const unsigned char c = p[i];
+  const int len = c >= 0xc2 && c <= 0xdf ? 2 : c >= 0xe0 && c <= 0xef ? 3 : c >= 0xf0 && c <= 0xf4 ? 4 : 0;
+  bool ok = len > 0 && i + static_cast<std::size_t>(len) <= n;
+  for (int k = 1; ok && k < len; ++k) ok = (p[i + k] & 0xc0) == 0x80;
+  if (ok && len == 3 && c == 0xe0 && p[i + 1] < 0xa0) ok = false;   // overlong
+  if (ok && len == 3 && c == 0xed && p[i + 1] >= 0xa0) ok = false;  // surrogates
+  if (ok && len == 4 && c == 0xf0 && p[i + 1] < 0x90) ok = false;   // overlong
+  if (ok && len == 4 && c == 0xf4 && p[i + 1] >= 0x90) ok = false;  // beyond U+10FFFF
+  return ok ? len : 0;
+}
+}  // namespace
+
+bool IsValidUtf8(std::string_view text) {
+  const auto* p = reinterpret_cast<const unsigned char*>(text.data());
+  for (std::size_t i = 0; i < text.size();) {
+    if (p[i] < 0x80) {
+      ++i;
+      continue;
+    }
+    const int len = Utf8SequenceLength(p, i, text.size());
+    if (len == 0) return false;
+    i += static_cast<std::size_t>(len);
+  }
+  return true;
 }
 
 std::string PrintableText(std::string_view text) {
@@ -308,14 +443,8 @@ std::string PrintableText(std::string_view text) {
       continue;
     }
     // A well-formed UTF-8 sequence of 2-4 bytes (no C1 controls U+0080..U+009F) passes.
-    int len = c >= 0xc2 && c <= 0xdf ? 2 : c >= 0xe0 && c <= 0xef ? 3 : c >= 0xf0 && c <= 0xf4 ? 4 : 0;
-    bool ok = len > 0 && i + static_cast<std::size_t>(len) <= n;
-    for (int k = 1; ok && k < len; ++k) ok = (p[i + k] & 0xc0) == 0x80;
-    if (ok && len == 2 && c == 0xc2 && p[i + 1] < 0xa0) ok = false;  // C1 controls
-    if (ok && len == 3 && c == 0xe0 && p[i + 1] < 0xa0) ok = false;  // overlong
-    if (ok && len == 3 && c == 0xed && p[i + 1] >= 0xa0) ok = false; // surrogates
-    if (ok && len == 4 && c == 0xf0 && p[i + 1] < 0x90) ok = false;  // overlong
-    if (ok && len == 4 && c == 0xf4 && p[i + 1] >= 0x90) ok = false; // beyond U+10FFFF
+    const int len = Utf8SequenceLength(p, i, n);
+    const bool ok = len > 0 && !(len == 2 && c == 0xc2 && p[i + 1] < 0xa0);
     if (ok) {
       out.append(text.substr(i, static_cast<std::size_t>(len)));
       i += static_cast<std::size_t>(len);

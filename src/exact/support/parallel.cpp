@@ -304,23 +304,32 @@ Team& TheTeam() {
   return *team;
 }
 
-// The setting and where it came from.
+// The process default and where it came from, decided once.
 std::atomic<int> g_threads{0};  // 0: not decided yet
-std::atomic<int> g_source{0};   // 0 auto, 1 OMP_NUM_THREADS, 2 set by the program
+std::atomic<int> g_source{0};   // 0 auto, 1 OMP_NUM_THREADS
+// A request's own count on this thread (ScopedParallelThreads): 0 none; its source 0 auto, 2 chosen.
+thread_local int t_request_threads = 0;
+thread_local int t_request_source = 0;
+
+// OMP_NUM_THREADS in OpenMP's form: a count, or a comma-separated list whose first entry is
+// the outer level. 0 when unset or empty, -1 when malformed.
+int EnvironmentThreads() {
+  const char* env = std::getenv("OMP_NUM_THREADS");
+  if (env == nullptr || *env == '\0') return 0;
+  const std::string_view text(env);
+  int value = 0;
+  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
+  if (ec == std::errc() && (end == text.data() + text.size() || *end == ',') && value >= 1) return value;
+  return -1;
+}
 
 int InitialThreads(int* source) {
   // This runtime is the only parallelism: Eigen, where it was compiled with OpenMP, would
   // otherwise start OpenMP teams inside our chunks for its products of 50 x 50 and up.
   Eigen::setNbThreads(1);
-  if (const char* env = std::getenv("OMP_NUM_THREADS")) {
-    // OpenMP's form: a count, or a comma-separated list whose first entry is the outer level.
-    const std::string_view text(env);
-    int value = 0;
-    const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
-    if (ec == std::errc() && (end == text.data() + text.size() || *end == ',') && value >= 1) {
-      *source = 1;
-      return std::min(value, kMaxParallelThreads);
-    }
+  if (const int value = EnvironmentThreads(); value >= 1) {
+    *source = 1;
+    return std::min(value, kMaxParallelThreads);
   }
   *source = 0;
   return AutoParallelThreads();
@@ -336,6 +345,13 @@ int AvailableCpus() {
 }
 
 int AutoParallelThreads() { return std::clamp(AvailableCpus(), 1, kMaxParallelThreads); }
+
+Status CheckThreadsEnvironment() {
+  if (EnvironmentThreads() >= 0) return Status::Ok();
+  return Status::InvalidArgument(fmt::format(
+      "OMP_NUM_THREADS: {:?} is not a thread count >= 1 (OpenMP's form: N or N,M); unset it or give --threads",
+      std::string_view(std::getenv("OMP_NUM_THREADS"))));
+}
 
 Status ParseThreadCount(std::string_view text, std::string_view what, int* threads) {
   if (text == "auto") {
@@ -354,6 +370,7 @@ Status ParseThreadCount(std::string_view text, std::string_view what, int* threa
 int ParallelSlot() { return t_slot; }
 
 int ParallelThreads() {
+  if (t_request_threads > 0) return t_request_threads;
   int threads = g_threads.load(std::memory_order_relaxed);
   if (threads == 0) {
     int source = 0;
@@ -368,15 +385,27 @@ int ParallelThreads() {
   return threads;
 }
 
-void SetParallelThreads(int threads) {
-  g_threads.store(threads == 0 ? AutoParallelThreads() : std::clamp(threads, 1, kMaxParallelThreads));
-  g_source.store(threads == 0 ? 0 : 2);
+ScopedParallelThreads::ScopedParallelThreads(int threads)
+    : saved_threads_(t_request_threads), saved_source_(t_request_source) {
+  if (threads == kProcessDefault) {
+    t_request_threads = 0;
+    return;
+  }
+  ParallelThreads();  // the process default decided first (and Eigen's own threads kept off)
+  t_request_threads = threads == 0 ? AutoParallelThreads() : std::clamp(threads, 1, kMaxParallelThreads);
+  t_request_source = threads == 0 ? 0 : 2;
+}
+
+ScopedParallelThreads::~ScopedParallelThreads() {
+  t_request_threads = saved_threads_;
+  t_request_source = saved_source_;
 }
 
 std::string DescribeParallelThreads() {
   const int threads = ParallelThreads();
   static constexpr const char* kSources[] = {"auto: the CPUs this process may use", "OMP_NUM_THREADS", "chosen"};
-  return fmt::format("{} thread{} ({})", threads, threads == 1 ? "" : "s", kSources[g_source.load()]);
+  const int source = t_request_threads > 0 ? t_request_source : g_source.load();
+  return fmt::format("{} thread{} ({})", threads, threads == 1 ? "" : "s", kSources[source]);
 }
 
 void RunChunks(std::int64_t chunks, int threads, ChunkFunction body) {

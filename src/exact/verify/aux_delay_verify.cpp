@@ -58,6 +58,7 @@ Status CheckAuxDelayRequest(const VerifyRequest& request, int aux_delay, std::in
 Status RunAuxDelay(const VerifyRequest& request, const VerifyResult& base, int aux_delay, std::int64_t dense_limit,
                    AuxDelayResult* result) {
   BPQL_RETURN_IF_ERROR(CheckAuxDelayRequest(request, aux_delay, dense_limit));
+  const ScopedParallelThreads threads(request.options().threads);
   const auto start = std::chrono::steady_clock::now();
   const FiniteMdp& mdp = request.mdp();
   const AugmentedSpace& space = request.space();

@@ -221,6 +221,35 @@ void StopPetscRuntime() {
 #endif
 }
 
+Status AgreeAcrossRanks(const Status& local, std::uint64_t digest) {
+  PetscBool initialized = PETSC_FALSE;
+  PetscInitialized(&initialized);
+  if (!initialized) return local;
+  const int rank = PetscRank(), ranks = PetscRanks();
+  // The lowest failing rank (ranks when none), and whether the digests agree (min == max).
+  int failing = local.ok() ? ranks : rank;
+  MPI_Allreduce(MPI_IN_PLACE, &failing, 1, MPI_INT, MPI_MIN, PETSC_COMM_WORLD);
+  std::uint64_t low = digest, high = digest;
+  MPI_Allreduce(MPI_IN_PLACE, &low, 1, MPI_UINT64_T, MPI_MIN, PETSC_COMM_WORLD);
+  MPI_Allreduce(MPI_IN_PLACE, &high, 1, MPI_UINT64_T, MPI_MAX, PETSC_COMM_WORLD);
+  if (failing == ranks) {
+    if (low == high) return Status::Ok();
+    return Status::InvalidArgument(
+        "the MPI ranks were given different requests (their command lines or MDP files differ): give every rank the "
+        "same command line and the same files");
+  }
+  // The failing rank's code and message, sent to every rank.
+  int code = static_cast<int>(local.code());
+  std::string message = rank == failing ? local.message() : std::string();
+  long length = static_cast<long>(message.size());
+  MPI_Bcast(&code, 1, MPI_INT, failing, PETSC_COMM_WORLD);
+  MPI_Bcast(&length, 1, MPI_LONG, failing, PETSC_COMM_WORLD);
+  message.resize(static_cast<std::size_t>(length));
+  if (length > 0) MPI_Bcast(message.data(), static_cast<int>(length), MPI_CHAR, failing, PETSC_COMM_WORLD);
+  if (failing != 0) message = fmt::format("rank {}: {}", failing, message);
+  return Status(static_cast<StatusCode>(code), message);
+}
+
 int PetscRank() {
   PetscBool initialized = PETSC_FALSE;
   PetscInitialized(&initialized);

@@ -133,8 +133,9 @@ void PrintParallelCounters(const std::string& threads) {
 Status RunVerify(const VerifyRequest& request, VerifyResult* result) {
   const auto start = std::chrono::steady_clock::now();
   if (!request.complete()) return Status::InvalidArgument("verify request: no policy (VerifyRequest::SetPolicy)");
-  ParallelThreads();  // settles the thread count (and keeps Eigen's own threads off) up front
   const VerifyOptions& options = request.options();
+  const ScopedParallelThreads threads(options.threads);  // this request's own count, for this call
+  ParallelThreads();  // settles the process default (and keeps Eigen's own threads off) up front
   const VerifyEngineEntry& entry = FindVerifyEngine(request.engine());
   const std::unique_ptr<VerifyEnginePhases> engine = entry.create(request);
   VerifyResult out;
@@ -179,13 +180,6 @@ Status RunVerify(const FiniteMdp& mdp, const RowMatrix& policy, const VerifyOpti
   VerifyRequest request;
   BPQL_RETURN_IF_ERROR(BuildVerifyRequest(mdp, policy, options, &request));
   return RunVerify(request, result);
-}
-
-Status RunVerifyMatrixFree(const FiniteMdp& mdp, const RowMatrix& policy, const VerifyOptions& options,
-                           VerifyResult* result) {
-  VerifyOptions matrix_free = options;
-  matrix_free.engine = VerifyEngine::kMatrixFree;
-  return RunVerify(mdp, policy, matrix_free, result);
 }
 
 namespace {
@@ -353,7 +347,13 @@ std::string VerifyReport(const FiniteMdp& mdp, const VerifyResult& r) {
                    r.rows_split ? r.rho_max : st.distribution.maxCoeff(), st.classes.num_closed_classes(),
                    st.classes.num_transient);
   if (st.irreducible) {
-    o += "  irreducible: yes (one closed class, rho > 0): Proposition 3.2 applies\n";
+    // Proposition 3.2 is about the stationary weights: say which weights the projection uses.
+    if (r.weight_source == "stationary")
+      o += "  irreducible: yes (one closed class, rho > 0): Proposition 3.2 applies to the projection below\n";
+    else
+      o += fmt::format("  irreducible: yes (one closed class, rho > 0): Proposition 3.2 holds for the stationary weights;\n"
+                       "    the projection below uses the {} weights, about which it says nothing\n",
+                       PrintableText(r.weight_source));
   } else {
     o += "  irreducible: NO";
     if (!st.classes.transient_examples.empty()) {

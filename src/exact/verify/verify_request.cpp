@@ -66,12 +66,13 @@ Status ValidateVerifyOptions(const VerifyOptions& o) {
 namespace {
 
 // Values are bounded by (max |R| + α log m) / (1 - γ): refuse before computing when that
-// bound overflows a double, rather than after producing infinities.
+// bound overflows a double, rather than after producing infinities. A refusal of the input
+// (exit 2), not a non-finite result (exit 3): nothing has been computed.
 Status CheckValueRange(const FiniteMdp& mdp, double alpha) {
   const double reward_bound = mdp.rewards.size() > 0 ? mdp.rewards.cwiseAbs().maxCoeff() : 0.0;
   const double bound = (reward_bound + alpha * std::log(static_cast<double>(mdp.num_actions))) / (1.0 - mdp.discount);
   if (!(bound < 1e300))
-    return Status::NonFinite(fmt::format(
+    return Status::InvalidArgument(fmt::format(
         "values would overflow: (max |R| = {:.3g} + alpha log m = {:.3g}) / (1 - gamma = {:.3g}) is not a representable "
         "magnitude; rescale the rewards or alpha",
         reward_bound, alpha * std::log(static_cast<double>(mdp.num_actions)), 1.0 - mdp.discount));
@@ -165,10 +166,8 @@ Status VerifyRequest::SetGeneratedPolicy(const GeneratedPolicy& policy) {
   if (mdp_ == nullptr) return Status::InvalidArgument("verify request: SetGeneratedPolicy before SetMdp");
   if (engine_ != VerifyEngine::kPetsc || !split_results_)
     return Status::InvalidArgument("verify request: a generated policy is for the petsc engine with split results");
-  // |z| < 9 for the generator's normals, so z / T stays finite for T >= 1e-300.
-  if (policy.softmax && !(std::isfinite(policy.temperature) && policy.temperature >= 1e-300))
-    return Status::InvalidArgument(
-        fmt::format("policy: softmax temperature {} is not finite and >= 1e-300", policy.temperature));
+  if (policy.softmax)
+    if (Status t = CheckSoftmaxTemperature(policy.temperature); !t.ok()) return Status::InvalidArgument("policy: " + t.message());
   if (options_.weight_kind == WeightKind::kFile && options_.file_weights.size() != space_.size())
     return Status::InvalidArgument(fmt::format("{}: {} weights for {} augmented states", options_.weight_source,
                                                options_.file_weights.size(), space_.size()));

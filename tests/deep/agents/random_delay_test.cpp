@@ -67,6 +67,10 @@ TEST(RandomDelayTest, BadDistributionsAreRefusedNamingTheEntry) {
       {"probs:0.5,nan,0.5", "probs: p1 'nan' is not a finite number"},
       {"probs:inf,0.5", "probs: p0 'inf' is not a finite number"},
       {"probs:0.5, 0.5", "probs: p1 ' 0.5' is not a finite number"},
+      // Hexadecimal floats are not the command line's numbers (issue 29: strtod read 0x1 as 1).
+      {"probs:0x1", "probs: p0 '0x1' is not a finite number"},
+      {"probs:0x0.8,0x0.8", "probs: p0 '0x0.8' is not a finite number"},
+      {"probs:0.5,0.5x", "probs: p1 '0.5x' is not a finite number"},
       {"probs:1.2,-0.2", "probs: p1 '-0.2' is negative"},
       {"probs:0.2,0.7", "probs: the entries sum to 0.9, not 1 (within 1e-9)"},
       {"probs:0.5,0.5,0", "probs: the last entry p2 is 0"},

@@ -73,8 +73,8 @@ struct SeamRun {
     config.act_dim = 1;
     config.delay = delay_obs + delay_act;
     config.aux_delay = aux_delay;
-    config.hidden = {8};
-    config.model_hidden = {8};
+    config.hidden.assign(1, 8);  // not `= {8}`: GCC 14 warns falsely (-Warray-bounds) on that assignment
+    config.model_hidden.assign(1, 8);
     config.batch_size = 4;
     algorithm = MakeAgentAlgorithm(algo);
     if (algorithm == nullptr) return;

@@ -237,6 +237,25 @@ TEST(RunFolderTest, TheLockIsExclusive) {
   fs::remove_all(dir);
 }
 
+// Issue 29: the lock's file goes with the lock (no empty .lock after a run), and a .lock that
+// is a symbolic link is refused, never followed (it created its dangling target).
+TEST(RunFolderTest, TheLockLeavesNoFileAndNeverFollowsALink) {
+  const fs::path dir = TempDir("lock-file");
+  {
+    RunFolderLock lock;
+    ASSERT_TRUE(lock.Acquire(dir.string()).ok());
+    EXPECT_TRUE(fs::is_regular_file(dir / ".lock"));
+  }
+  EXPECT_FALSE(fs::exists(dir / ".lock"));
+  fs::create_symlink(dir / "elsewhere", dir / ".lock");
+  RunFolderLock lock;
+  const Status s = lock.Acquire(dir.string());
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("is a symbolic link"), std::string::npos) << s.message();
+  EXPECT_FALSE(fs::exists(dir / "elsewhere"));
+  fs::remove_all(dir);
+}
+
 TEST(RunFolderTest, RunFilesAreFoundAndRemovedButNotOthers) {
   const fs::path dir = TempDir("files");
   std::string found;

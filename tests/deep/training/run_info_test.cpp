@@ -6,7 +6,6 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <regex>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -61,18 +60,11 @@ std::vector<std::vector<std::string>> CsvRows(const fs::path& path) {
   return rows;
 }
 
-TEST(RunInfoFormatTest, TimestampsAreUtcIso8601AndTheBuildIsNamed) {
+TEST(RunInfoFormatTest, TimestampsAreUtcIso8601) {
   using std::chrono::system_clock;
   EXPECT_EQ(UtcTimestamp(system_clock::from_time_t(0)), "1970-01-01T00:00:00Z");
   EXPECT_EQ(UtcTimestamp(system_clock::from_time_t(1797000000)), "2026-12-11T14:40:00Z");
   EXPECT_EQ(UtcTimestamp(system_clock::from_time_t(951782400 + 86399)), "2000-02-29T23:59:59Z");
-  EXPECT_EQ(std::string(BuildVersion()), "0.1.0");  // CMakeLists.txt's project version
-  // A build configured in a git checkout (this repository's tests are) names its commit.
-  const std::string commit = BuildCommit();
-  if (fs::exists(fs::path(BPQL_SOURCE_DIR) / ".git"))
-    EXPECT_TRUE(std::regex_match(commit, std::regex("[0-9a-f]{40}"))) << commit;
-  else
-    EXPECT_EQ(commit, "unknown");
 }
 
 // A fresh run records its launch; each resume appends its own (command line, build, start

@@ -256,6 +256,41 @@ TEST(TrainerTest, AnExistingRunIsRefusedUnlessOverwriteAndOverwriteLeavesNoStale
   std::filesystem::remove_all(base);
 }
 
+// Issue 29: a single run written into an experiment folder (seeds.json, seed-<n>/ runs) is
+// refused without --overwrite, and --overwrite removes the experiment and every file of an
+// old run, `bpql eval`'s eval-<step>.json included.
+TEST(TrainerTest, ASingleRunNeverMixesWithAnExperimentOrAnOldRunsEvaluations) {
+  const auto base = ScratchRoot() / ("bpql_mix_" + std::to_string(getpid()));
+  std::filesystem::remove_all(base);
+  TrainResult r;
+  TrainConfig seed = TinyRun(base / "exp" / "seed-0");
+  ASSERT_TRUE(Train(seed, &r).ok());
+  std::ofstream(base / "exp" / "seeds.json") << "{}";
+  std::ofstream(base / "exp" / "summary.csv") << "seed\n";
+  TrainConfig c = TinyRun(base / "exp");
+  Status s = Train(c, &r);
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("already holds an experiment (seeds.json, summary.csv, seed-0/)"), std::string::npos)
+      << s.message();
+  EXPECT_FALSE(std::filesystem::exists(base / "exp" / "config.json"));
+  c.overwrite = true;
+  ASSERT_TRUE(Train(c, &r).ok());
+  for (const char* gone : {"seeds.json", "summary.csv", "seed-0"})
+    EXPECT_FALSE(std::filesystem::exists(base / "exp" / gone)) << gone;
+  // An evaluation document of the old run is the old run's: refused, then removed.
+  std::ofstream(base / "exp" / "eval-600.json") << "{}";
+  c.overwrite = false;
+  s = Train(c, &r);
+  EXPECT_NE(s.message().find("eval-600.json"), std::string::npos) << s.message();
+  c.overwrite = true;
+  ASSERT_TRUE(Train(c, &r).ok());
+  EXPECT_FALSE(std::filesystem::exists(base / "exp" / "eval-600.json"));
+  std::ofstream(base / "exp" / "eval-notes.json") << "{}";  // not a name bpql writes: kept
+  ASSERT_TRUE(Train(c, &r).ok());
+  EXPECT_TRUE(std::filesystem::exists(base / "exp" / "eval-notes.json"));
+  std::filesystem::remove_all(base);
+}
+
 // A non-finite loss or evaluation stops the run (NonFinite naming the step and the quantity)
 // before anything of it is written; the last resume point is a good one: resuming from it
 // gives the uninterrupted run.

@@ -94,7 +94,6 @@ TEST(AugmentedOperatorsTest, ChainTransposeIsTheAdjointOfChain) {
 // cores): each output entry is summed in one order whatever the tiling and whoever runs a
 // tile. Sizes above the one-thread cut-off (j > 4096), with tiles of every length, d = 6 and 8.
 TEST(AugmentedOperatorsTest, ResultsDoNotDependOnTheThreadCount) {
-  const int saved = ParallelThreads();
   for (const auto& [n, m, d] : {std::tuple{20, 3, 6}, std::tuple{12, 2, 10}, std::tuple{30, 3, 8}}) {
     FiniteMdp mdp;
     ASSERT_TRUE(MakeGarnet(n, m, 4, 7, 0.9, &mdp).ok());
@@ -115,7 +114,7 @@ TEST(AugmentedOperatorsTest, ResultsDoNotDependOnTheThreadCount) {
       Eigen::MatrixXd belief3_t;
     };
     auto apply_all = [&](int threads) {
-      SetParallelThreads(threads);
+      const ScopedParallelThreads scope(threads);  // this iteration\'s count, on this thread
       ResetParallelCounters();
       const AugmentedOperators ops(mdp, space, policy);
       Outputs o;
@@ -146,7 +145,6 @@ TEST(AugmentedOperatorsTest, ResultsDoNotDependOnTheThreadCount) {
       EXPECT_EQ(one.belief3_t, many.belief3_t);
     }
   }
-  SetParallelThreads(saved);
 }
 
 }  // namespace

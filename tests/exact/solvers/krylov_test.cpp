@@ -44,7 +44,6 @@ TEST(KrylovTest, BiCgStabAndGmresSolveToTheirTolerance) {
 // for bit, on 1, 2 and 4 threads, at a size above the one-thread cut-off (2^15) with a
 // ragged last chunk. The operator is a banded I - γS applied serially.
 TEST(KrylovTest, BiCgStabGivesTheSameBitsOnAnyThreadCount) {
-  const int saved = ParallelThreads();
   const Eigen::Index size = 100003;
   const LinearOperator apply = [&](const Eigen::VectorXd& x, Eigen::VectorXd* y) {
     y->resize(size);
@@ -57,7 +56,7 @@ TEST(KrylovTest, BiCgStabGivesTheSameBitsOnAnyThreadCount) {
   Eigen::VectorXd reference;
   int reference_iterations = 0;
   for (int threads : {1, 2, 4}) {
-    SetParallelThreads(threads);
+    const ScopedParallelThreads scope(threads);  // this iteration\'s count, on this thread
     Eigen::VectorXd x;
     KrylovReport report;
     ASSERT_TRUE(BiCgStab(apply, b, 1e-12, 500, &x, &report).ok());
@@ -70,7 +69,6 @@ TEST(KrylovTest, BiCgStabGivesTheSameBitsOnAnyThreadCount) {
       EXPECT_EQ(x, reference) << threads << " threads";
     }
   }
-  SetParallelThreads(saved);
 }
 
 TEST(KrylovTest, ReportsNonConvergence) {

@@ -104,7 +104,6 @@ TEST(JsonStreamTest, ParallelFormattingWritesTheSameBytesOnAnyThreadCount) {
     buf.push_back(']');
     return std::string(buf.data(), buf.size());
   };
-  const int saved = ParallelThreads();
   for (const Eigen::Index size : {0, 1, 1365, 1366, 4095, 4096, 4097, 2 * 8 * 4 * 4096 + 3}) {
     Eigen::VectorXd v = Eigen::VectorXd::Random(size);
     if (size > 7) v[7] = std::numeric_limits<double>::infinity();
@@ -112,7 +111,7 @@ TEST(JsonStreamTest, ParallelFormattingWritesTheSameBytesOnAnyThreadCount) {
     Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rows = cols;
     if (size > 2) rows(size - 1, 2) = std::numeric_limits<double>::quiet_NaN();
     for (const int threads : {1, 2, 4}) {
-      SetParallelThreads(threads);
+      const ScopedParallelThreads scope(threads);  // this iteration\'s count, on this thread
       std::ostringstream a, b, c;
       WriteJsonNumbers(a, v);
       WriteJsonRows(b, cols);
@@ -122,7 +121,6 @@ TEST(JsonStreamTest, ParallelFormattingWritesTheSameBytesOnAnyThreadCount) {
       EXPECT_EQ(c.str(), reference_rows(rows)) << "size " << size << ", threads " << threads;
     }
   }
-  SetParallelThreads(saved);
 }
 
 }  // namespace

@@ -2,6 +2,14 @@
 #include "bpql/support/memory.hpp"
 
 #include <gtest/gtest.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "exact/support/memory_limits.hpp"
 
 #include <cmath>
 #include <cstdint>
@@ -114,6 +122,108 @@ TEST(MemoryTest, LimitZeroMeansTheAvailableMemory) {
     EXPECT_EQ(st.code(), StatusCode::kResourceExhausted);
     EXPECT_NE(st.message().find(FormatBytes(kMax)), std::string::npos) << st.message();
   }
+}
+
+}  // namespace
+}  // namespace bpql
+
+namespace bpql {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A copy of the kernel's files in a scratch folder (memory_limits.hpp's MemorySources).
+class MemoryLimitsTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    root_ = fs::temp_directory_path() / ("bpql_memory_" + std::to_string(::getpid()));
+    fs::remove_all(root_);
+    fs::create_directories(root_);
+    sources_.meminfo = Put("meminfo", "MemTotal:       25165824 kB\nMemAvailable:   10485760 kB\n");
+    sources_.self_cgroup = (root_ / "cgroup").string();
+    sources_.cgroup_root = (root_ / "sys").string();
+    sources_.read_rlimits = false;
+  }
+  void TearDown() override { fs::remove_all(root_); }
+  std::string Put(const std::string& name, const std::string& text) {
+    fs::create_directories((root_ / name).parent_path());
+    std::ofstream((root_ / name).string()) << text;
+    return (root_ / name).string();
+  }
+  fs::path root_;
+  MemorySources sources_;
+};
+
+TEST_F(MemoryLimitsTest, MemAvailableAloneIsTheRoom) {
+  Put("cgroup", "0::/\n");
+  const MemoryRoom room = AvailableMemoryFrom(sources_);
+  EXPECT_EQ(room.bytes, 10 * kGiB);
+  EXPECT_EQ(room.source, "MemAvailable");
+}
+
+// cgroup v2 (Slurm, systemd, containers): the room under memory.max, in the process's group
+// and in every ancestor; "max" is no limit.
+TEST_F(MemoryLimitsTest, CgroupV2LimitsOfTheGroupAndItsAncestorsBind) {
+  Put("cgroup", "0::/slurm/job7\n");
+  Put("sys/slurm/job7/memory.max", std::to_string(4 * kGiB) + "\n");
+  Put("sys/slurm/job7/memory.current", std::to_string(kGiB) + "\n");
+  MemoryRoom room = AvailableMemoryFrom(sources_);
+  EXPECT_EQ(room.bytes, 3 * kGiB);
+  EXPECT_EQ(room.source, "cgroup memory.max");
+  Put("sys/slurm/memory.max", std::to_string(2 * kGiB) + "\n");
+  Put("sys/slurm/memory.current", "0\n");
+  EXPECT_EQ(AvailableMemoryFrom(sources_).bytes, 2 * kGiB) << "the ancestor's limit is smaller";
+  Put("sys/slurm/memory.max", "max\n");
+  Put("sys/slurm/job7/memory.max", "max\n");
+  room = AvailableMemoryFrom(sources_);
+  EXPECT_EQ(room.bytes, 10 * kGiB);
+  EXPECT_EQ(room.source, "MemAvailable");
+  // A container's own root (cgroup namespace: "0::/") with a limit.
+  Put("cgroup", "0::/\n");
+  Put("sys/memory.max", std::to_string(kGiB) + "\n");
+  Put("sys/memory.current", std::to_string(kGiB + 1) + "\n");
+  EXPECT_EQ(AvailableMemoryFrom(sources_).bytes, 0u) << "over the limit already: no room, not a wrap-around";
+}
+
+// cgroup v1 (this machine's kind): memory.limit_in_bytes less usage; the unlimited value
+// (2^63 - 4096) is no limit.
+TEST_F(MemoryLimitsTest, CgroupV1LimitsBindAndUnlimitedIsNoLimit) {
+  Put("cgroup", "9:name=systemd:/\n4:memory:/process_api/abc\n3:cpuset:/\n0::/\n");
+  Put("sys/memory/process_api/abc/memory.limit_in_bytes", "9223372036854771712\n");
+  Put("sys/memory/process_api/abc/memory.usage_in_bytes", std::to_string(kGiB) + "\n");
+  EXPECT_EQ(AvailableMemoryFrom(sources_).source, "MemAvailable");
+  Put("sys/memory/process_api/abc/memory.limit_in_bytes", std::to_string(3 * kGiB / 2) + "\n");
+  const MemoryRoom room = AvailableMemoryFrom(sources_);
+  EXPECT_EQ(room.bytes, kGiB / 2);
+  EXPECT_EQ(room.source, "cgroup memory.limit_in_bytes");
+}
+
+// RLIMIT_AS (ulimit -v), in a child so that the limit does not stay with the test process:
+// the room is the limit less the address space in use, and Check names it.
+TEST(MemoryLimitsRlimitTest, UlimitVIsTheRoomAndCheckNamesIt) {
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    std::uint64_t used = 0;
+    std::ifstream status("/proc/self/status");
+    std::string line;
+    while (std::getline(status, line))
+      if (line.rfind("VmSize:", 0) == 0) used = std::stoull(line.substr(7)) * 1024;
+    rlimit limit{};
+    limit.rlim_cur = limit.rlim_max = static_cast<rlim_t>(used + kGiB);
+    if (used == 0 || ::setrlimit(RLIMIT_AS, &limit) != 0) _exit(20);
+    const std::uint64_t room = AvailableMemoryBytes();
+    if (room > kGiB || room < kGiB / 2) _exit(21);  // the limit less what was mapped since
+    MemoryEstimate e;
+    e.bytes = 2 * kGiB;
+    e.breakdown = "test";
+    const Status st = e.Check(0);
+    _exit(st.code() == StatusCode::kResourceExhausted && st.message().find("(ulimit -v)") != std::string::npos ? 0 : 22);
+  }
+  int raw = 0;
+  ASSERT_EQ(::waitpid(pid, &raw, 0), pid);
+  ASSERT_TRUE(WIFEXITED(raw));
+  EXPECT_EQ(WEXITSTATUS(raw), 0) << "20: no limit set; 21: the room is not the limit's; 22: Check did not name it";
 }
 
 }  // namespace

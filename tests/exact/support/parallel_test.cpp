@@ -199,20 +199,58 @@ TEST(ParallelTest, ThreadCountsParseAutoAndBoundedIntegers) {
   }
 }
 
-TEST(ParallelTest, SettingIsClampedAndDescribed) {
+TEST(ParallelTest, ScopedCountsAreClampedDescribedAndRestored) {
   const int before = ParallelThreads();
-  SetParallelThreads(0);
-  EXPECT_EQ(ParallelThreads(), AutoParallelThreads());
-  EXPECT_NE(DescribeParallelThreads().find("auto"), std::string::npos) << DescribeParallelThreads();
-  SetParallelThreads(-5);
-  EXPECT_EQ(ParallelThreads(), 1);
-  SetParallelThreads(1000);
-  EXPECT_EQ(ParallelThreads(), kMaxParallelThreads);
-  SetParallelThreads(3);
-  EXPECT_EQ(ParallelThreads(), 3);
-  EXPECT_NE(DescribeParallelThreads().find("3 threads"), std::string::npos) << DescribeParallelThreads();
-  SetParallelThreads(before);
+  {
+    const ScopedParallelThreads scope(0);
+    EXPECT_EQ(ParallelThreads(), AutoParallelThreads());
+    EXPECT_NE(DescribeParallelThreads().find("auto"), std::string::npos) << DescribeParallelThreads();
+  }
+  {
+    const ScopedParallelThreads scope(-5);
+    EXPECT_EQ(ParallelThreads(), 1);
+  }
+  {
+    const ScopedParallelThreads scope(1000);
+    EXPECT_EQ(ParallelThreads(), kMaxParallelThreads);
+  }
+  {
+    const ScopedParallelThreads outer(3);
+    EXPECT_EQ(ParallelThreads(), 3);
+    EXPECT_NE(DescribeParallelThreads().find("3 threads (chosen)"), std::string::npos) << DescribeParallelThreads();
+    {
+      const ScopedParallelThreads inner(ScopedParallelThreads::kProcessDefault);
+      EXPECT_EQ(ParallelThreads(), before) << "kProcessDefault: as if no scope were set";
+    }
+    EXPECT_EQ(ParallelThreads(), 3) << "the outer scope is back";
+  }
+  EXPECT_EQ(ParallelThreads(), before);
   EXPECT_GE(AvailableCpus(), 1);
+}
+
+// Issue 30: a count is the calling thread's own; there is no process-wide setting two callers
+// could race on. Two threads with 1 and 3 threads at once each see theirs, throughout.
+TEST(ParallelTest, AScopedCountIsTheCallingThreadsOwn) {
+  const int process = ParallelThreads();
+  std::atomic<bool> go{false};
+  std::atomic<int> wrong{0};
+  auto worker = [&](int count) {
+    const ScopedParallelThreads scope(count);
+    while (!go.load()) std::this_thread::yield();
+    for (int k = 0; k < 2000; ++k) {
+      if (ParallelThreads() != count) ++wrong;
+      // A loop on the team gives the same sum for any count (and runs with this one).
+      std::atomic<std::int64_t> sum{0};
+      ParallelFor(16, [&](std::int64_t c, int) { sum += c; });
+      if (sum.load() != 120) ++wrong;
+    }
+  };
+  std::thread one(worker, 1), three(worker, 3);
+  go = true;
+  one.join();
+  three.join();
+  EXPECT_EQ(wrong.load(), 0);
+  EXPECT_EQ(ParallelThreads(), process) << "nothing leaked into the process";
 }
 
 TEST(ParallelTest, ChunkCountGivesEachThreadSeveralChunksOfAtLeastTheMinimum) {

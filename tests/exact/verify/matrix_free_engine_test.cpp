@@ -72,7 +72,6 @@ TEST(VerifyMatrixFreeTest, AgreesWithTheExplicitEngine) {
 // the same results to rounding (the belief stream's Gram blocks are summed per thread, so the
 // last bits may differ), at a size where every loop is shared (j = 30 · 3^7 = 65,610).
 TEST(VerifyMatrixFreeTest, FourThreadsGiveTheOneThreadResults) {
-  const int saved = ParallelThreads();
   FiniteMdp mdp;
   ASSERT_TRUE(MakeGarnet(30, 3, 4, 9, 0.9, &mdp).ok());
   AugmentedSpace space;
@@ -84,11 +83,10 @@ TEST(VerifyMatrixFreeTest, FourThreadsGiveTheOneThreadResults) {
   options.engine = VerifyEngine::kMatrixFree;
   VerifyResult r[2];
   for (int k = 0; k < 2; ++k) {
-    SetParallelThreads(k == 0 ? 1 : 4);
+    options.threads = k == 0 ? 1 : 4;  // the request's own count (VerifyOptions::threads)
     const Status st = RunVerify(mdp, policy, options, &r[k]);
     ASSERT_TRUE(st.ok()) << st.message();
   }
-  SetParallelThreads(saved);
   EXPECT_NE(r[0].threads.find("1 thread"), std::string::npos) << r[0].threads;
   EXPECT_NE(r[1].threads.find("4 threads"), std::string::npos) << r[1].threads;
   const double scale = 1.0 + r[0].augmented.values.cwiseAbs().maxCoeff();
@@ -174,7 +172,7 @@ TEST(VerifyMatrixFreeTest, FileWeightsAgreeWithTheExplicitEngine) {
   EXPECT_GE(compared, 8);
 }
 
-TEST(VerifyMatrixFreeTest, NeedsADelayAndIsWhatRunVerifyMatrixFreeRuns) {
+TEST(VerifyMatrixFreeTest, NeedsADelayAndReportsItsMethods) {
   EXPECT_FALSE(MatrixFreeEngineEntry().takes_delay(0).ok());
   EXPECT_TRUE(MatrixFreeEngineEntry().takes_delay(1).ok());
   testing::BuiltCase b;
@@ -183,15 +181,12 @@ TEST(VerifyMatrixFreeTest, NeedsADelayAndIsWhatRunVerifyMatrixFreeRuns) {
   b.policy = SoftmaxPolicy(b.space, 1, 1.0);
   VerifyOptions options;
   options.delay = 2;
-  VerifyResult wrapped, chosen;
-  ASSERT_TRUE(RunVerifyMatrixFree(b.mdp, b.policy, options, &wrapped).ok());
   options.engine = VerifyEngine::kMatrixFree;
+  VerifyResult chosen;
   ASSERT_TRUE(RunVerify(b.mdp, b.policy, options, &chosen).ok());
-  EXPECT_EQ(wrapped.engine, "matrix-free");
-  EXPECT_FALSE(wrapped.modulus_exact);
-  EXPECT_EQ(wrapped.beta_values.direct, chosen.beta_values.direct);
-  EXPECT_EQ(wrapped.augmented.values, chosen.augmented.values);
-  EXPECT_EQ(wrapped.phase_seconds.size(), static_cast<std::size_t>(kVerifyPhaseCount));
+  EXPECT_EQ(chosen.engine, "matrix-free");
+  EXPECT_FALSE(chosen.modulus_exact);  // a power-method estimate
+  EXPECT_EQ(chosen.phase_seconds.size(), static_cast<std::size_t>(kVerifyPhaseCount));
   options.delay = 0;
   ASSERT_TRUE(AugmentedSpace::Create(2, 2, 0, &b.space).ok());
   b.policy = SoftmaxPolicy(b.space, 1, 1.0);

@@ -129,7 +129,7 @@ TEST(VerifyRequestTest, OverflowingValuesAreRefusedBeforeAnyWork) {
   b.mdp.rewards(0, 0) = -1e308;
   VerifyRequest request;
   const Status st = BuildVerifyRequest(b.mdp, b.policy, OptionsFor(1), &request);
-  EXPECT_EQ(st.code(), StatusCode::kNonFinite);
+  EXPECT_EQ(st.code(), StatusCode::kInvalidArgument) << "refused input (exit 2), not a non-finite result (exit 3)";
   EXPECT_NE(st.message().find("values would overflow"), std::string::npos) << st.message();
 }
 

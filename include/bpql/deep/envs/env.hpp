@@ -189,5 +189,10 @@ Status MakeEnvironment(const std::string& name, double actuator_noise, std::uint
 /// project's built-in model; non-empty for a non-MuJoCo task is an error).
 Status MakeEnvironment(const std::string& name, const std::string& model_file, double actuator_noise,
                        std::uint64_t noise_seed, std::unique_ptr<Environment>* env);
+/// The same, with the task made by `factory` when it is set (a task of the caller's own, which
+/// travels with one run instead of being registered by name for the whole process; `name` is
+/// then only used in messages), by name otherwise. ActuatorNoise is applied either way.
+Status MakeEnvironment(const std::string& name, const std::string& model_file, const EnvironmentFactory& factory,
+                       double actuator_noise, std::uint64_t noise_seed, std::unique_ptr<Environment>* env);
 
 }  // namespace bpql::deep

@@ -40,8 +40,9 @@ std::string MujocoTaskName(MujocoTask task);
 /// The project's MJCF model of `task` (the XML text).
 const char* BuiltInMujocoModel(MujocoTask task);
 
-/// Largest MJCF file Create reads (a model is text of a few kilobytes; this only keeps a
-/// mistaken argument, e.g. a disk image, from being parsed).
+/// Largest MJCF file Create reads, with every file it includes or names as an asset together
+/// (a model is text of a few kilobytes; this only keeps a mistaken argument, e.g. a disk
+/// image, from being parsed).
 constexpr std::uint64_t kMaxMujocoModelBytes = 64ULL << 20;
 
 /// MuJoCo speaks only through the toolkit: its warning and error handlers are replaced, once

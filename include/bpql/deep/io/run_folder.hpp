@@ -87,12 +87,21 @@ class RunFolderLock {
   RunFolderLock(const RunFolderLock&) = delete;
   RunFolderLock& operator=(const RunFolderLock&) = delete;
   ~RunFolderLock();
-  /// Locks `dir` (which must exist). Another process holding it: InvalidArgument saying so.
+  /// Locks `dir` (which must exist) through the file DIR/.lock, which the lock's end removes.
+  /// Another process holding it: InvalidArgument saying so; a .lock that is a symbolic link:
+  /// InvalidArgument (it is never followed).
   [[nodiscard]] Status Acquire(const std::string& dir);
 
  private:
   int fd_ = -1;
+  std::string path_;
 };
+
+/// Checks the run folder named by --out before it is made: a symbolic link is followed (the
+/// run goes where it points), but a link to nothing, or a path that exists and is not a folder,
+/// is InvalidArgument naming `dir` and what it is (instead of create_directories' "File
+/// exists").
+[[nodiscard]] Status CheckRunFolderPath(const std::string& dir);
 
 /// Makes `staged` an empty folder (removing what a killed save left there).
 [[nodiscard]] Status StageFolder(const std::string& staged);
@@ -116,7 +125,8 @@ class RunFolderLock {
 
 /// The entries of a run folder that `bpql train` writes (config.json, eval.csv, losses.csv,
 /// checkpoint/, resume/ and their staging names, episodes.csv, run_info.json,
-/// run_summary.json), for refusing or clearing an existing run.
+/// run_summary.json) and the `eval-<step>.json` documents `bpql eval` adds, for refusing or
+/// clearing an existing run.
 /// `dir` holding any of them: their names, comma separated, in `*found`.
 bool HoldsRunFiles(const std::string& dir, std::string* found);
 /// Removes those entries (not .lock, nor files bpql did not write).

@@ -46,6 +46,15 @@ std::string SeedFolder(const std::string& dir, std::uint64_t seed);
 /// True when `dir` holds an experiment (a DIR/seeds.json).
 bool IsExperimentFolder(const std::string& dir);
 
+/// What of an experiment `dir` holds: its seeds.json and summary files, and the seed-<n>/
+/// folders that hold run files (HoldsRunFiles), comma separated in `*found`; false when none.
+/// A single run is refused in such a folder (and an experiment in a run's) without
+/// --overwrite, so that `bpql plot` never meets both.
+bool HoldsExperiment(const std::string& dir, std::string* found);
+/// Removes what HoldsExperiment finds: the experiment's files, and each seed folder's run files
+/// and lock, and the seed folder itself when that leaves it empty.
+[[nodiscard]] Status RemoveExperiment(const std::string& dir);
+
 /// Reads DIR/seeds.json: the shared settings into `config` (its seed set to the first seed,
 /// run_dir to `dir`; the fields config.json does not store are left as they are) and the
 /// seeds. InvalidArgument naming the file for anything malformed.

@@ -15,14 +15,9 @@
 
 #include "bpql/deep/training/trainer.hpp"
 #include "bpql/support/status.hpp"
+#include "bpql/support/version.hpp"
 
 namespace bpql::deep {
-
-/// The version of this build (CMake's project version, "0.1.0").
-const char* BuildVersion();
-/// The git commit the build was configured from (40 hex digits), or "unknown" when it was
-/// configured outside a git checkout. Uncommitted changes are not marked.
-const char* BuildCommit();
 
 /// `time` in UTC, ISO 8601 to the second: "2026-12-17T18:53:38Z".
 std::string UtcTimestamp(std::chrono::system_clock::time_point time);

@@ -21,12 +21,16 @@ class TemporaryBuffer;
 class TrainedAgent {
  public:
   /// Reads run_dir/config.json (ReadTrainConfigFile: every setting checked, and the task
-  /// built, so a registered task must be registered again first) and the agent saved in
-  /// run_dir/checkpoint/ at the run's last evaluation (the last row of eval.csv, whose step
-  /// checkpoint_step() gives). The agent acts on `threads` threads (1 or 2). InvalidArgument
-  /// naming the file when one is missing, damaged or of another configuration. A run still
-  /// going may swap checkpoint/ while it is read: load from a finished run (or a copy).
+  /// built, so a task of the caller's own must be given as `environment`, or registered
+  /// again first) and the agent saved in run_dir/checkpoint/ at the run's last evaluation (the
+  /// last row of eval.csv, whose step checkpoint_step() gives). The agent acts on `threads`
+  /// threads (1 or 2); its evaluations build their tasks with `environment` when it is set
+  /// (TrainConfig::environment). InvalidArgument naming the file when one is missing, damaged
+  /// or of another configuration. A run still going may swap checkpoint/ while it is read:
+  /// load from a finished run (or a copy).
   static Status Load(const std::string& run_dir, int threads, std::unique_ptr<TrainedAgent>* out);
+  static Status Load(const std::string& run_dir, int threads, const EnvironmentFactory& environment,
+                     std::unique_ptr<TrainedAgent>* out);
   ~TrainedAgent();
 
   const TrainConfig& config() const { return config_; }

@@ -44,7 +44,17 @@ struct TrainConfig {
   /// The command line that started the run, word by word, for run_info.json (empty: started
   /// from the library, recorded as null). Not a setting of the run.
   std::vector<std::string> command_line;
+  /// Set, it makes this run's task instead of `env` being looked up by name (a task of the
+  /// caller's own: bpql.train's Python environment). It belongs to this run alone, so two runs
+  /// of tasks that share a name, at once on two threads, each build their own. Not a setting:
+  /// config.json records `env`, and a resume or a loaded agent is given the factory again.
+  EnvironmentFactory environment;
 };
+
+/// The run's task: made by config.environment when it is set, by config.env's name otherwise
+/// (MakeEnvironment), with the run's model file and the given actuator noise.
+Status MakeRunEnvironment(const TrainConfig& config, double actuator_noise, std::uint64_t noise_seed,
+                          std::unique_ptr<Environment>* env);
 // The command line's options, config.json's keys and the ranges of these fields are one
 // table, train_options.hpp; a new setting is a field here and a row there.
 
@@ -127,6 +137,7 @@ struct ResumeOptions {
   int threads = 1;                      // AgentConfig::threads
   std::uint64_t memory_limit_bytes = 0; // TrainConfig::memory_limit_bytes
   std::vector<std::string> command_line; // TrainConfig::command_line (of the resume)
+  EnvironmentFactory environment;        // TrainConfig::environment (the run's own task, if any)
 };
 
 /// ResumeTraining as above, with the settings config.json does not store from `options`.
