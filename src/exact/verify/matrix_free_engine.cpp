@@ -22,6 +22,7 @@
 #include "bpql/support/random.hpp"
 #include "support/parallel_ranges.hpp"
 #include "support/seconds.hpp"
+#include "verify/power_modulus.hpp"
 #include "verify/verify_engine.hpp"
 
 namespace bpql {
@@ -322,8 +323,6 @@ class MatrixFreeEngine final : public VerifyEnginePhases {
     Eigen::VectorXd x(j), y(j), scratch(j), coeff(n_), bx;
     Rng rng(12345);
     for (auto& e : x) e = rng.Uniform(0.5, 1.5);
-    double estimate = 0.0;
-    x /= WNorm(x, w);
     // The elementwise passes between the products are threaded (each entry in one order: the
     // same bits on any thread count); the W-norms stay serial sums for the same reason.
     const auto weighted = [&](const Eigen::VectorXd& from, Eigen::VectorXd* to) {
@@ -334,41 +333,33 @@ class MatrixFreeEngine final : public VerifyEnginePhases {
         for (std::int64_t i = begin; i < end; ++i) t[i] = wd[i] * f[i];
       });
     };
-    for (int k = 1; k <= options_.modulus_iterations; ++k) {
-      ops_->ApplyChain(x, &y);  // P̄ x
+    const auto forward = [&](const Eigen::VectorXd& v, double* ax) {
+      ops_->ApplyChain(v, &y);  // P̄ x
       weighted(y, &scratch);
       ops_->ApplyBeliefTranspose(scratch, &bx);
       coeff = r->gram.inverse * bx;
       ops_->ApplyBelief(coeff, &y);  // Π_W P̄ x = A x / γ
-      const double ax = WNorm(y, w);
-      // A*(Ax) = γ D⁻¹ P̄ᵀ D Π_W (Ax); Π_W is W-self-adjoint and idempotent, so Π_W(Ax) = Ax.
+      *ax = WNorm(y, w);
+      return Status::Ok();
+    };
+    const auto adjoint = [&](Eigen::VectorXd* v) {
       weighted(y, &scratch);
-      ops_->ApplyChainTranspose(scratch, &x);
-      {
-        const double* wd = w.data();
-        double* xd = x.data();
-        ElementwiseFor(j, [=](std::int64_t begin, std::int64_t end) {
-          for (std::int64_t i = begin; i < end; ++i) xd[i] = wd[i] > 0.0 ? xd[i] / wd[i] : 0.0;
-        });
-      }
-      const double next_estimate = gamma * ax;
-      r->modulus_change = estimate > 0 ? std::abs(next_estimate - estimate) / next_estimate : 1.0;
-      estimate = next_estimate;
-      r->modulus_iterations = k;
-      const double norm = WNorm(x, w);
-      if (!(norm > 0.0)) break;
-      {
-        double* xd = x.data();
-        ElementwiseFor(j, [=](std::int64_t begin, std::int64_t end) {
-          for (std::int64_t i = begin; i < end; ++i) xd[i] /= norm;
-        });
-      }
-      if (r->modulus_change < options_.modulus_tolerance) break;
-    }
-    r->contraction.modulus = estimate;
-    r->contraction.bounded = true;
-    r->modulus_exact = false;
-    r->modulus_method = "power";
+      ops_->ApplyChainTranspose(scratch, v);
+      const double* wd = w.data();
+      double* xd = v->data();
+      ElementwiseFor(j, [=](std::int64_t begin, std::int64_t end) {
+        for (std::int64_t i = begin; i < end; ++i) xd[i] = wd[i] > 0.0 ? xd[i] / wd[i] : 0.0;
+      });
+      return Status::Ok();
+    };
+    const auto norm = [&](const Eigen::VectorXd& v) { return WNorm(v, w); };
+    const auto divide = [&](Eigen::VectorXd* v, double by) {
+      double* xd = v->data();
+      ElementwiseFor(j, [=](std::int64_t begin, std::int64_t end) {
+        for (std::int64_t i = begin; i < end; ++i) xd[i] /= by;
+      });
+    };
+    BPQL_RETURN_IF_ERROR(PowerMethodModulus(options_, gamma, x, forward, adjoint, norm, divide, r));
     r->seconds_modulus = Seconds(modulus_start);
     return Status::Ok();
   }
