@@ -209,14 +209,9 @@ py::object Verify(const FiniteMdp& mdp, const VerifyArguments& args, const py::o
   options.alpha = args.alpha;
   options.memory_limit_bytes = args.memory_limit_bytes;
   options.threads = args.threads > 0 ? args.threads : ScopedParallelThreads::kProcessDefault;
-  if (args.engine == "explicit") options.engine = VerifyEngine::kExplicit;
-  else if (args.engine == "matrix-free") options.engine = VerifyEngine::kMatrixFree;
-  else if (args.engine != "auto")
-    throw py::value_error(fmt::format("engine: '{}' is not auto, explicit or matrix-free", args.engine));
+  ThrowIfError(ParseVerifyEngine(args.engine, "engine", false, &options.engine));
   options.weight_source = args.weights_name;  // "array" for an array: the result names its weights so
-  options.weight_kind = args.weights_name == "stationary" ? WeightKind::kStationary
-                        : args.weights_name == "uniform"  ? WeightKind::kUniform
-                                                          : WeightKind::kFile;
+  options.weight_kind = ParseWeightKind(args.weights_name);
   // The library's one verify request makes every check, as for the CLI: the options now, the
   // augmented space, engine and memory estimate with the MDP (before the j x m policy is
   // built), the policy and the weights' count last (bpql/verify/verify_request.hpp).
@@ -274,9 +269,15 @@ py::object Verify(const FiniteMdp& mdp, const VerifyArguments& args, const py::o
   return py::cast(std::move(owner));
 }
 
-}  // namespace
+// The operators of one (MDP, delay, policy) as matvecs; Python wraps them in LinearOperators.
+struct PyOperators {
+  std::shared_ptr<FiniteMdp> mdp;
+  RowMatrix policy;
+  std::unique_ptr<AugmentedOperators> ops;
+};
 
-void BindExact(py::module_& m) {
+// The MDPs and the augmented space.
+void BindMdp(py::module_& m) {
   py::class_<FiniteMdp, std::shared_ptr<FiniteMdp>>(m, "_Mdp")
       .def_property_readonly("num_states", [](const FiniteMdp& x) { return x.num_states; })
       .def_property_readonly("num_actions", [](const FiniteMdp& x) { return x.num_actions; })
@@ -352,7 +353,10 @@ void BindExact(py::module_& m) {
           throw py::value_error(fmt::format("index {} is outside 0..{}", k, space.size() - 1));
         return py::make_tuple(space.StateOf(k), py::tuple(py::cast(space.ActionsOf(space.WindowOf(k)))));
       }, py::arg("k"));
+}
 
+// verify, its arguments and its result.
+void BindVerify(py::module_& m) {
   py::class_<VerifyArguments>(m, "_VerifyArguments")
       .def(py::init<>())
       .def_readwrite("delay", &VerifyArguments::delay)
@@ -438,13 +442,10 @@ void BindExact(py::module_& m) {
         if (self.aux) text += AuxDelayReport(*self.aux, self.result.gamma);
         return text;
       });
+}
 
-  // The operators of one (MDP, delay, policy) as matvecs; Python wraps them in LinearOperators.
-  struct PyOperators {
-    std::shared_ptr<FiniteMdp> mdp;
-    RowMatrix policy;
-    std::unique_ptr<AugmentedOperators> ops;
-  };
+// The matrix-free operators, the generated policies and the belief matrix.
+void BindOperators(py::module_& m) {
   py::class_<PyOperators>(m, "_Operators")
       .def(py::init([](std::shared_ptr<FiniteMdp> mdp, int delay, const py::array_t<double, py::array::c_style | py::array::forcecast>& policy) {
         if (delay < 1) throw py::value_error("delay: the matrix-free operators need delay >= 1");
@@ -494,6 +495,14 @@ void BindExact(py::module_& m) {
     AugmentedSpace space = MakeSpace(mdp.num_states, mdp.num_actions, delay);
     return BeliefMatrix(mdp, space);
   }, py::arg("mdp"), py::arg("delay"));
+}
+
+}  // namespace
+
+void BindExact(py::module_& m) {
+  BindMdp(m);
+  BindVerify(m);
+  BindOperators(m);
 }
 
 }  // namespace bpql::python
