@@ -375,6 +375,11 @@ if(BPQL_BUILD_TESTS)
   # scripts/setup.sh: the names it picks per Debian release, and this machine's set-up.
   add_test(NAME setup_script COMMAND bash ${PROJECT_SOURCE_DIR}/tests/scripts/setup_test.sh ${PROJECT_SOURCE_DIR})
   set_tests_properties(setup_script PROPERTIES LABELS setup TIMEOUT 120)
+  # The size rules: no source file over 800 lines, no function over 120 (issue 30).
+  find_program(BPQL_PYTHON3_FOR_CHECKS NAMES python3 REQUIRED)
+  add_test(NAME source_sizes COMMAND ${BPQL_PYTHON3_FOR_CHECKS} ${PROJECT_SOURCE_DIR}/tests/scripts/source_sizes_test.py
+                                     ${PROJECT_SOURCE_DIR})
+  set_tests_properties(source_sizes PROPERTIES LABELS style TIMEOUT 120)
   # The parallel runtime's lock-free hand-offs under ThreadSanitizer: its own tests, built from
   # its one source file (seconds to build), with more threads than cores.
   add_executable(bpql_parallel_tsan ${PROJECT_SOURCE_DIR}/src/exact/support/parallel.cpp

@@ -120,6 +120,78 @@ const std::int64_t kIntegers[] = {0, -1, 1, 2, 64, 65, 46341, 65536, 1 << 20, (1
 
 bool IsNumberChar(char c) { return (c >= '0' && c <= '9') || c == '-' || c == '+' || c == '.' || c == 'e' || c == 'E'; }
 
+// A JSON value (number, literal, string start) replaced by another type.
+void ReplaceJsonValue(Random& rng, std::string* s) {
+  std::vector<std::size_t> starts;
+  for (std::size_t i = 0; i < s->size(); ++i) {
+    const char c = (*s)[i];
+    if ((c >= '0' && c <= '9') || c == 't' || c == 'f' || c == 'n' || c == '"' || c == '[' || c == '{')
+      if (i > 0 && ((*s)[i - 1] == ' ' || (*s)[i - 1] == ':' || (*s)[i - 1] == ',' || (*s)[i - 1] == '['))
+        starts.push_back(i);
+  }
+  if (starts.empty()) return;
+  const std::size_t b = starts[rng.Below(starts.size())];
+  std::size_t e = b + 1;
+  if ((*s)[b] == '"') {
+    while (e < s->size() && (*s)[e] != '"') e += (*s)[e] == '\\' ? 2 : 1;
+    e = std::min(e + 1, s->size());
+  } else if ((*s)[b] == '[' || (*s)[b] == '{') {
+    int depth = 1;
+    for (; e < s->size() && depth > 0; ++e) depth += ((*s)[e] == '[' || (*s)[e] == '{') - ((*s)[e] == ']' || (*s)[e] == '}');
+  } else {
+    while (e < s->size() && (*s)[e] != ',' && (*s)[e] != ']' && (*s)[e] != '}' && (*s)[e] != '\n') ++e;
+  }
+  s->replace(b, e - b, kValues[rng.Below(std::size(kValues))]);
+}
+
+// A binary integer or float overwritten (little endian), mostly aligned.
+void OverwriteBinary(Random& rng, std::string* s) {
+  if (s->size() < 8) return;
+  std::size_t at = rng.Below(s->size());
+  if (!rng.OneIn(4)) at -= at % 4;
+  std::uint8_t bytes[8];
+  const int kind = static_cast<int>(rng.Below(4));
+  std::size_t width = 4;
+  if (kind == 0) {
+    const auto v = static_cast<std::int32_t>(kIntegers[rng.Below(std::size(kIntegers))]);
+    std::memcpy(bytes, &v, 4);
+  } else if (kind == 1) {
+    const std::int64_t v = kIntegers[rng.Below(std::size(kIntegers))];
+    std::memcpy(bytes, &v, 8);
+    width = 8;
+  } else if (kind == 2) {
+    const float fs[] = {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity(),
+                        -std::numeric_limits<float>::infinity(), 3.4e38f, 1e-45f, -0.0f};
+    std::memcpy(bytes, &fs[rng.Below(std::size(fs))], 4);
+  } else {
+    const double ds[] = {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity(), 1e308, -0.0};
+    std::memcpy(bytes, &ds[rng.Below(std::size(ds))], 8);
+    width = 8;
+  }
+  if (at + width > s->size()) at = s->size() - width;
+  std::memcpy(s->data() + at, bytes, width);
+}
+
+// A line repeated, or two lines swapped.
+void RepeatOrSwapLine(Random& rng, std::string* s) {
+  std::vector<std::size_t> lines{0};
+  for (std::size_t i = 0; i < s->size(); ++i)
+    if ((*s)[i] == '\n') lines.push_back(i + 1);
+  if (lines.size() < 2) return;
+  const std::size_t k = rng.Below(lines.size() - 1);
+  const std::string line = s->substr(lines[k], lines[k + 1] - lines[k]);
+  if (rng.OneIn(2)) {
+    s->insert(lines[rng.Below(lines.size())], line);
+  } else {
+    const std::size_t k2 = rng.Below(lines.size() - 1);
+    if (k2 == k) return;
+    const std::string line2 = s->substr(lines[k2], lines[k2 + 1] - lines[k2]);
+    const std::size_t a = std::min(k, k2), b = std::max(k, k2);
+    const std::string first = a == k ? line : line2, second = a == k ? line2 : line;
+    *s = s->substr(0, lines[a]) + second + s->substr(lines[a + 1], lines[b] - lines[a + 1]) + first + s->substr(lines[b + 1]);
+  }
+}
+
 // One mutation of `s` (which may be empty) into at most `max_len` bytes.
 void Mutate(Random& rng, const std::vector<std::string>& pool, std::size_t max_len, std::string* s) {
   auto pos = [&](bool inclusive_end) { return rng.Below(s->size() + (inclusive_end ? 1 : 0)); };
@@ -169,29 +241,9 @@ void Mutate(Random& rng, const std::vector<std::string>& pool, std::size_t max_l
       s->replace(b, e - b, kNumbers[rng.Below(std::size(kNumbers))]);
       break;
     }
-    case 8: {  // a JSON value (number, literal, string start) replaced by another type
-      std::vector<std::size_t> starts;
-      for (std::size_t i = 0; i < s->size(); ++i) {
-        const char c = (*s)[i];
-        if ((c >= '0' && c <= '9') || c == 't' || c == 'f' || c == 'n' || c == '"' || c == '[' || c == '{')
-          if (i > 0 && ((*s)[i - 1] == ' ' || (*s)[i - 1] == ':' || (*s)[i - 1] == ',' || (*s)[i - 1] == '['))
-            starts.push_back(i);
-      }
-      if (starts.empty()) break;
-      const std::size_t b = starts[rng.Below(starts.size())];
-      std::size_t e = b + 1;
-      if ((*s)[b] == '"') {
-        while (e < s->size() && (*s)[e] != '"') e += (*s)[e] == '\\' ? 2 : 1;
-        e = std::min(e + 1, s->size());
-      } else if ((*s)[b] == '[' || (*s)[b] == '{') {
-        int depth = 1;
-        for (; e < s->size() && depth > 0; ++e) depth += ((*s)[e] == '[' || (*s)[e] == '{') - ((*s)[e] == ']' || (*s)[e] == '}');
-      } else {
-        while (e < s->size() && (*s)[e] != ',' && (*s)[e] != ']' && (*s)[e] != '}' && (*s)[e] != '\n') ++e;
-      }
-      s->replace(b, e - b, kValues[rng.Below(std::size(kValues))]);
+    case 8:  // a JSON value (number, literal, string start) replaced by another type
+      ReplaceJsonValue(rng, s);
       break;
-    }
     case 9: {  // deep nesting
       const std::size_t depth = rng.OneIn(3) ? 100000 : (rng.OneIn(2) ? 10000 : 600);
       const std::size_t at = pos(true);
@@ -205,52 +257,12 @@ void Mutate(Random& rng, const std::vector<std::string>& pool, std::size_t max_l
       if (rng.OneIn(2)) s->insert(std::min(s->size(), at + nest.size() + rng.Below(8)), std::string(depth, open == '[' ? ']' : '}'));
       break;
     }
-    case 10: {  // a binary integer or float overwritten (little endian), mostly aligned
-      if (s->size() < 8) break;
-      std::size_t at = pos(false);
-      if (!rng.OneIn(4)) at -= at % 4;
-      std::uint8_t bytes[8];
-      const int kind = static_cast<int>(rng.Below(4));
-      std::size_t width = 4;
-      if (kind == 0) {
-        const auto v = static_cast<std::int32_t>(kIntegers[rng.Below(std::size(kIntegers))]);
-        std::memcpy(bytes, &v, 4);
-      } else if (kind == 1) {
-        const std::int64_t v = kIntegers[rng.Below(std::size(kIntegers))];
-        std::memcpy(bytes, &v, 8);
-        width = 8;
-      } else if (kind == 2) {
-        const float fs[] = {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity(),
-                            -std::numeric_limits<float>::infinity(), 3.4e38f, 1e-45f, -0.0f};
-        std::memcpy(bytes, &fs[rng.Below(std::size(fs))], 4);
-      } else {
-        const double ds[] = {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity(), 1e308, -0.0};
-        std::memcpy(bytes, &ds[rng.Below(std::size(ds))], 8);
-        width = 8;
-      }
-      if (at + width > s->size()) at = s->size() - width;
-      std::memcpy(s->data() + at, bytes, width);
+    case 10:  // a binary integer or float overwritten (little endian), mostly aligned
+      OverwriteBinary(rng, s);
       break;
-    }
-    case 11: {  // a line repeated, or two lines swapped
-      std::vector<std::size_t> lines{0};
-      for (std::size_t i = 0; i < s->size(); ++i)
-        if ((*s)[i] == '\n') lines.push_back(i + 1);
-      if (lines.size() < 2) break;
-      const std::size_t k = rng.Below(lines.size() - 1);
-      const std::string line = s->substr(lines[k], lines[k + 1] - lines[k]);
-      if (rng.OneIn(2)) {
-        s->insert(lines[rng.Below(lines.size())], line);
-      } else {
-        const std::size_t k2 = rng.Below(lines.size() - 1);
-        if (k2 == k) break;
-        const std::string line2 = s->substr(lines[k2], lines[k2 + 1] - lines[k2]);
-        const std::size_t a = std::min(k, k2), b = std::max(k, k2);
-        const std::string first = a == k ? line : line2, second = a == k ? line2 : line;
-        *s = s->substr(0, lines[a]) + second + s->substr(lines[a + 1], lines[b] - lines[a + 1]) + first + s->substr(lines[b + 1]);
-      }
+    case 11:  // a line repeated, or two lines swapped
+      RepeatOrSwapLine(rng, s);
       break;
-    }
     case 12: {  // a chunk repeated up to the size cap
       if (s->empty()) break;
       const std::size_t at = pos(false), len = 1 + rng.Below(std::min<std::size_t>(32, s->size() - at));
@@ -291,9 +303,8 @@ struct Options {
   std::exit(2);
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
+// The command line (Usage on anything else).
+Options ParseOptions(int argc, char** argv) {
   Options o;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -311,8 +322,12 @@ int main(int argc, char** argv) {
     else if (a == "--run") { while (i + 1 < argc) o.run.push_back(argv[++i]); }
     else Usage(argv[0]);
   }
-  const std::string target = fs::path(argv[0]).filename().string();
-  g_input_timeout = o.input_timeout;
+  return o;
+}
+
+// The per-input timeout and the handlers that save the input that killed the process.
+void InstallHandlers(int input_timeout) {
+  g_input_timeout = input_timeout;
   ::signal(SIGALRM, OnTimeout);
   ::signal(SIGABRT, OnFatalSignal);
   ::signal(SIGSEGV, OnFatalSignal);
@@ -321,6 +336,14 @@ int main(int argc, char** argv) {
 #ifdef BPQL_FUZZ_HAVE_SANITIZER_API
   __sanitizer_set_death_callback(OnSanitizerDeath);
 #endif
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const Options o = ParseOptions(argc, argv);
+  const std::string target = fs::path(argv[0]).filename().string();
+  InstallHandlers(o.input_timeout);
 
   std::error_code ec;
   fs::create_directories(o.artifacts, ec);

@@ -59,6 +59,149 @@ inline Eigen::VectorXd DenseStationary(const Eigen::MatrixXd& p) {
   return a.colPivHouseholderQr().solve(rhs);
 }
 
+// The augmented state (s, a_1..a_d)'s index in the contract's order.
+inline int AugmentedIndex(int s, const std::vector<int>& acts, int m, long long windows) {
+  long long w = 0;
+  for (int a : acts) w = w * m + a;
+  return static_cast<int>(s * windows + w);
+}
+
+  // beta_q_projected: LSTD over pair features φ(s̄, a) = b(s̄) ⊗ e_a with weights ρ π̄.
+inline void DenseBetaQProjected(const Eigen::MatrixXd& policy, const Eigen::MatrixXd& rewards,
+                                const std::vector<Eigen::MatrixXd>& action_chain, const Eigen::VectorXd& entropy,
+                                double gamma, double alpha, DenseReference* out) {
+  DenseReference& r = *out;
+  const int n = r.n, m = r.m, j = r.j;
+  const int k = j * m, f = n * m;
+  Eigen::MatrixXd phi = Eigen::MatrixXd::Zero(k, f), next_phi = Eigen::MatrixXd::Zero(k, f);
+  Eigen::VectorXd xi(k), target_const(k);
+  for (int i = 0; i < j; ++i)
+    for (int a = 0; a < m; ++a) {
+      const int row = i * m + a;
+      phi.block(row, a * n, 1, n) = r.belief.row(i);
+      xi[row] = r.stationary[i] * policy(i, a);
+      double c = rewards(i, a);
+      for (int i2 = 0; i2 < j; ++i2) {
+        const double pr = action_chain[a](i, i2);
+        if (pr == 0.0) continue;
+        c += gamma * pr * alpha * entropy[i2];
+        for (int a2 = 0; a2 < m; ++a2) next_phi.block(row, a2 * n, 1, n) += pr * policy(i2, a2) * r.belief.row(i2);
+      }
+      target_const[row] = c;
+    }
+  const Eigen::MatrixXd a_mat = phi.transpose() * xi.asDiagonal() * (phi - gamma * next_phi);
+  const Eigen::VectorXd theta = a_mat.colPivHouseholderQr().solve(phi.transpose() * xi.asDiagonal() * target_const);
+  r.beta_q_projected = Eigen::Map<const Eigen::MatrixXd>(theta.data(), n, m);
+  // As for V_β: the features' Gram is block diagonal, G_a = Bᵀ diag(ρ π̄_a) B, and the
+  // contract's Q_β(:, a) is the component in range(G_a).
+  for (int a = 0; a < m; ++a) {
+    const Eigen::MatrixXd g_a = r.belief.transpose() * (r.stationary.cwiseProduct(policy.col(a))).asDiagonal() * r.belief;
+    const Eigen::MatrixXd g_a_pinv = g_a.completeOrthogonalDecomposition().pseudoInverse();
+    r.beta_q_projected.col(a) = g_a_pinv * (g_a * r.beta_q_projected.col(a));
+  }
+}
+
+  // beta_q_sampled from the hidden-window chain h = (s_{t-d}, ..., s_t; a_{t-d}, ..., a_{t-1}).
+inline void DenseBetaQSampled(const FiniteMdp& mdp, const std::vector<Eigen::MatrixXd>& p, const Eigen::MatrixXd& policy,
+                              const Eigen::VectorXd& entropy, double alpha, DenseReference* out) {
+  DenseReference& r = *out;
+  const int n = r.n, m = r.m, d = r.d, j = r.j;
+  const double gamma = mdp.discount;
+  const long long windows = Pow(m, d);
+  auto index_of = [&](int s, const std::vector<int>& acts) { return AugmentedIndex(s, acts, m, windows); };
+  const long long states = detail::Pow(n, d + 1);
+  const int hsize = static_cast<int>(states * windows);
+  auto decode = [&](int h, std::vector<int>* ss, std::vector<int>* acts) {
+    *ss = detail::Digits(h / windows, n, d + 1);
+    *acts = detail::Digits(h % windows, m, d);
+  };
+  auto encode = [&](const std::vector<int>& ss, const std::vector<int>& acts) {
+    long long x = 0, w = 0;
+    for (int s : ss) x = x * n + s;
+    for (int a : acts) w = w * m + a;
+    return static_cast<int>(x * windows + w);
+  };
+  Eigen::MatrixXd hchain = Eigen::MatrixXd::Zero(hsize, hsize);
+  std::vector<int> ss, acts;
+  for (int h = 0; h < hsize; ++h) {
+    decode(h, &ss, &acts);
+    const int aug = index_of(ss[0], acts);
+    for (int a = 0; a < m; ++a) {
+      if (policy(aug, a) == 0.0) continue;
+      for (int s2 = 0; s2 < n; ++s2) {
+        const double pr = p[a](ss[d], s2);
+        if (pr == 0.0) continue;
+        std::vector<int> nss(ss.begin() + 1, ss.end()), nacts;
+        nss.push_back(s2);
+        if (d > 0) {
+          nacts.assign(acts.begin() + 1, acts.end());
+          nacts.push_back(a);
+        }
+        hchain(h, encode(nss, nacts)) += policy(aug, a) * pr;
+      }
+    }
+  }
+  // Restrict to the states reachable in the stationary regime: iterate the law from a
+  // uniform start (the window chain can have transient states, e.g. impossible paths).
+  Eigen::VectorXd mu = Eigen::VectorXd::Constant(hsize, 1.0 / hsize);
+  for (int it = 0; it < 20000; ++it) {
+    Eigen::VectorXd next = 0.5 * (mu + hchain.transpose() * mu);
+    const double change = (next - mu).lpNorm<1>();
+    mu = next;
+    if (change < 1e-15) break;
+  }
+  r.window_marginal = Eigen::VectorXd::Zero(j);
+  r.window_belief = Eigen::MatrixXd::Zero(j, n);
+  Eigen::MatrixXd c = Eigen::MatrixXd::Zero(n, m), rhs_h = Eigen::MatrixXd::Zero(n, m);
+  // kernel[(s,a)] over (s'', a'): accumulated expected successor pairs.
+  Eigen::MatrixXd kernel = Eigen::MatrixXd::Zero(n * m, n * m);
+  for (int h = 0; h < hsize; ++h) {
+    if (mu[h] <= 0.0) continue;
+    decode(h, &ss, &acts);
+    const int aug = index_of(ss[0], acts);
+    r.window_marginal[aug] += mu[h];
+    r.window_belief(aug, ss[d]) += mu[h];
+    const int st = ss[d];
+    for (int a = 0; a < m; ++a) {
+      const double w = mu[h] * policy(aug, a);
+      if (w == 0.0) continue;
+      c(st, a) += w;
+      for (int s2 = 0; s2 < n; ++s2) {
+        const double pr = p[a](st, s2);
+        if (pr == 0.0) continue;
+        int next_aug;
+        if (d == 0) {
+          next_aug = s2;
+        } else {
+          std::vector<int> nacts(acts.begin() + 1, acts.end());
+          nacts.push_back(a);
+          next_aug = index_of(ss[1], nacts);
+        }
+        for (int a2 = 0; a2 < m; ++a2) kernel(a * n + st, a2 * n + s2) += w * pr * policy(next_aug, a2);
+        rhs_h(st, a) += w * pr * alpha * entropy[next_aug];
+      }
+    }
+  }
+  for (int i = 0; i < j; ++i)
+    if (r.window_marginal[i] > 0) r.window_belief.row(i) /= r.window_marginal[i];
+  // Fixed-point iteration Q ← R + γ (K Q + αH)/c on defined pairs.
+  Eigen::VectorXd qv = Eigen::VectorXd::Zero(n * m);
+  for (int it = 0; it < 100000; ++it) {
+    Eigen::VectorXd next(n * m);
+    for (int a = 0; a < m; ++a)
+      for (int s = 0; s < n; ++s) {
+        const int row = a * n + s;
+        next[row] = c(s, a) > 1e-12 ? mdp.rewards(s, a) + gamma * (kernel.row(row).dot(qv) + rhs_h(s, a)) / c(s, a) : 0.0;
+      }
+    const double change = (next - qv).lpNorm<Eigen::Infinity>();
+    qv = next;
+    if (change < 1e-15 * (1 + qv.lpNorm<Eigen::Infinity>())) break;
+  }
+  r.beta_q_sampled.resize(n, m);
+  for (int a = 0; a < m; ++a)
+    for (int s = 0; s < n; ++s) r.beta_q_sampled(s, a) = c(s, a) > 1e-12 ? qv[a * n + s] : std::nan("");
+}
+
 }  // namespace detail
 
 /// Computes everything densely; `policy` is j x m in the contract's index order.
@@ -75,11 +218,7 @@ inline DenseReference ComputeDenseReference(const FiniteMdp& mdp, int d, const E
   r.j = j;
   std::vector<Eigen::MatrixXd> p(m);
   for (int a = 0; a < m; ++a) p[a] = Eigen::MatrixXd(mdp.P(a));
-  auto index_of = [&](int s, const std::vector<int>& acts) {
-    long long w = 0;
-    for (int a : acts) w = w * m + a;
-    return static_cast<int>(s * windows + w);
-  };
+  auto index_of = [&](int s, const std::vector<int>& acts) { return detail::AugmentedIndex(s, acts, m, windows); };
   auto log_term = [&](int i, int a) { return policy(i, a) > 0 ? std::log(policy(i, a)) : 0.0; };
   // Belief, augmented chain, rewards.
   r.belief.resize(j, n);
@@ -150,130 +289,8 @@ inline DenseReference ComputeDenseReference(const FiniteMdp& mdp, int d, const E
   }
   r.modulus = leak > 1e-12 ? INFINITY : Eigen::JacobiSVD<Eigen::MatrixXd>(scaled).singularValues()[0];
   r.spectral_radius = Eigen::EigenSolver<Eigen::MatrixXd>(op, false).eigenvalues().cwiseAbs().maxCoeff();
-  // beta_q_projected: LSTD over pair features φ(s̄, a) = b(s̄) ⊗ e_a with weights ρ π̄.
-  {
-    const int k = j * m, f = n * m;
-    Eigen::MatrixXd phi = Eigen::MatrixXd::Zero(k, f), next_phi = Eigen::MatrixXd::Zero(k, f);
-    Eigen::VectorXd xi(k), target_const(k);
-    for (int i = 0; i < j; ++i)
-      for (int a = 0; a < m; ++a) {
-        const int row = i * m + a;
-        phi.block(row, a * n, 1, n) = r.belief.row(i);
-        xi[row] = r.stationary[i] * policy(i, a);
-        double c = rewards(i, a);
-        for (int i2 = 0; i2 < j; ++i2) {
-          const double pr = action_chain[a](i, i2);
-          if (pr == 0.0) continue;
-          c += gamma * pr * alpha * entropy[i2];
-          for (int a2 = 0; a2 < m; ++a2) next_phi.block(row, a2 * n, 1, n) += pr * policy(i2, a2) * r.belief.row(i2);
-        }
-        target_const[row] = c;
-      }
-    const Eigen::MatrixXd a_mat = phi.transpose() * xi.asDiagonal() * (phi - gamma * next_phi);
-    const Eigen::VectorXd theta = a_mat.colPivHouseholderQr().solve(phi.transpose() * xi.asDiagonal() * target_const);
-    r.beta_q_projected = Eigen::Map<const Eigen::MatrixXd>(theta.data(), n, m);
-    // As for V_β: the features' Gram is block diagonal, G_a = Bᵀ diag(ρ π̄_a) B, and the
-    // contract's Q_β(:, a) is the component in range(G_a).
-    for (int a = 0; a < m; ++a) {
-      const Eigen::MatrixXd g_a = r.belief.transpose() * (r.stationary.cwiseProduct(policy.col(a))).asDiagonal() * r.belief;
-      const Eigen::MatrixXd g_a_pinv = g_a.completeOrthogonalDecomposition().pseudoInverse();
-      r.beta_q_projected.col(a) = g_a_pinv * (g_a * r.beta_q_projected.col(a));
-    }
-  }
-  // beta_q_sampled from the hidden-window chain h = (s_{t-d}, ..., s_t; a_{t-d}, ..., a_{t-1}).
-  {
-    const long long states = detail::Pow(n, d + 1);
-    const int hsize = static_cast<int>(states * windows);
-    auto decode = [&](int h, std::vector<int>* ss, std::vector<int>* acts) {
-      *ss = detail::Digits(h / windows, n, d + 1);
-      *acts = detail::Digits(h % windows, m, d);
-    };
-    auto encode = [&](const std::vector<int>& ss, const std::vector<int>& acts) {
-      long long x = 0, w = 0;
-      for (int s : ss) x = x * n + s;
-      for (int a : acts) w = w * m + a;
-      return static_cast<int>(x * windows + w);
-    };
-    Eigen::MatrixXd hchain = Eigen::MatrixXd::Zero(hsize, hsize);
-    std::vector<int> ss, acts;
-    for (int h = 0; h < hsize; ++h) {
-      decode(h, &ss, &acts);
-      const int aug = index_of(ss[0], acts);
-      for (int a = 0; a < m; ++a) {
-        if (policy(aug, a) == 0.0) continue;
-        for (int s2 = 0; s2 < n; ++s2) {
-          const double pr = p[a](ss[d], s2);
-          if (pr == 0.0) continue;
-          std::vector<int> nss(ss.begin() + 1, ss.end()), nacts;
-          nss.push_back(s2);
-          if (d > 0) {
-            nacts.assign(acts.begin() + 1, acts.end());
-            nacts.push_back(a);
-          }
-          hchain(h, encode(nss, nacts)) += policy(aug, a) * pr;
-        }
-      }
-    }
-    // Restrict to the states reachable in the stationary regime: iterate the law from a
-    // uniform start (the window chain can have transient states, e.g. impossible paths).
-    Eigen::VectorXd mu = Eigen::VectorXd::Constant(hsize, 1.0 / hsize);
-    for (int it = 0; it < 20000; ++it) {
-      Eigen::VectorXd next = 0.5 * (mu + hchain.transpose() * mu);
-      const double change = (next - mu).lpNorm<1>();
-      mu = next;
-      if (change < 1e-15) break;
-    }
-    r.window_marginal = Eigen::VectorXd::Zero(j);
-    r.window_belief = Eigen::MatrixXd::Zero(j, n);
-    Eigen::MatrixXd c = Eigen::MatrixXd::Zero(n, m), rhs_h = Eigen::MatrixXd::Zero(n, m);
-    // kernel[(s,a)] over (s'', a'): accumulated expected successor pairs.
-    Eigen::MatrixXd kernel = Eigen::MatrixXd::Zero(n * m, n * m);
-    for (int h = 0; h < hsize; ++h) {
-      if (mu[h] <= 0.0) continue;
-      decode(h, &ss, &acts);
-      const int aug = index_of(ss[0], acts);
-      r.window_marginal[aug] += mu[h];
-      r.window_belief(aug, ss[d]) += mu[h];
-      const int st = ss[d];
-      for (int a = 0; a < m; ++a) {
-        const double w = mu[h] * policy(aug, a);
-        if (w == 0.0) continue;
-        c(st, a) += w;
-        for (int s2 = 0; s2 < n; ++s2) {
-          const double pr = p[a](st, s2);
-          if (pr == 0.0) continue;
-          int next_aug;
-          if (d == 0) {
-            next_aug = s2;
-          } else {
-            std::vector<int> nacts(acts.begin() + 1, acts.end());
-            nacts.push_back(a);
-            next_aug = index_of(ss[1], nacts);
-          }
-          for (int a2 = 0; a2 < m; ++a2) kernel(a * n + st, a2 * n + s2) += w * pr * policy(next_aug, a2);
-          rhs_h(st, a) += w * pr * alpha * entropy[next_aug];
-        }
-      }
-    }
-    for (int i = 0; i < j; ++i)
-      if (r.window_marginal[i] > 0) r.window_belief.row(i) /= r.window_marginal[i];
-    // Fixed-point iteration Q ← R + γ (K Q + αH)/c on defined pairs.
-    Eigen::VectorXd qv = Eigen::VectorXd::Zero(n * m);
-    for (int it = 0; it < 100000; ++it) {
-      Eigen::VectorXd next(n * m);
-      for (int a = 0; a < m; ++a)
-        for (int s = 0; s < n; ++s) {
-          const int row = a * n + s;
-          next[row] = c(s, a) > 1e-12 ? mdp.rewards(s, a) + gamma * (kernel.row(row).dot(qv) + rhs_h(s, a)) / c(s, a) : 0.0;
-        }
-      const double change = (next - qv).lpNorm<Eigen::Infinity>();
-      qv = next;
-      if (change < 1e-15 * (1 + qv.lpNorm<Eigen::Infinity>())) break;
-    }
-    r.beta_q_sampled.resize(n, m);
-    for (int a = 0; a < m; ++a)
-      for (int s = 0; s < n; ++s) r.beta_q_sampled(s, a) = c(s, a) > 1e-12 ? qv[a * n + s] : std::nan("");
-  }
+  detail::DenseBetaQProjected(policy, rewards, action_chain, entropy, gamma, alpha, &r);
+  detail::DenseBetaQSampled(mdp, p, policy, entropy, alpha, &r);
   return r;
 }
 

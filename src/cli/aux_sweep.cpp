@@ -77,6 +77,75 @@ struct AuxTableRow {
   double concentration = 0.0;
 };
 
+// gap[row][n][critic]: a table's numbers, the projected critic first.
+using AuxGaps = std::vector<std::vector<std::array<double, 2>>>;
+
+// The tables on stdout: the plain and the soft gap to the optimum per row and auxiliary delay.
+std::string AuxTableText(const AuxTableArgs& args, int n, int m, int d, bool dirichlet,
+                         const std::vector<AuxTableRow>& rows, const AuxGaps& gap, const AuxGaps& soft_gap,
+                         const std::vector<double>& optimum) {
+  std::string text = fmt::format(
+      "bpql sweep --aux-table: Garnet({}, {}, b), delay d = {}, gamma = {}, seeds 0..{}; exact policy iteration from each "
+      "auxiliary delay n at alpha = {}\n"
+      "means over seeds, returns from the law of s-bar_0 (the d filler steps left out); P = projected n-critic, "
+      "S = sampled n-critic; the optimal column is the plain optimum\n",
+      n, m, d, args.discount, args.seeds - 1, args.alpha);
+  const auto table = [&](const AuxGaps& values, const char* title) {
+    text += title;
+    text += dirichlet ? fmt::format("{:>4} {:>8} {:>10}", "b", "c", "optimal") : fmt::format("{:>4} {:>10}", "b", "optimal");
+    for (int aux = 0; aux <= d; ++aux)
+      text += fmt::format(" {:>9} {:>9}", fmt::format("P n={}", aux), fmt::format("S n={}", aux));
+    text += "\n";
+    for (std::size_t bi = 0; bi < rows.size(); ++bi) {
+      text += dirichlet ? fmt::format("{:>4} {:>8g} {:>10.4f}", rows[bi].branching, rows[bi].concentration, optimum[bi])
+                        : fmt::format("{:>4} {:>10.4f}", rows[bi].branching, optimum[bi]);
+      // A gap that rounds to zero prints as 0.0000, not -0.0000 (round-off of an exact 0).
+      const auto shown = [](double v) { return std::abs(v) < 5e-5 ? 0.0 : v; };
+      for (int aux = 0; aux <= d; ++aux)
+        text += fmt::format(" {:>9.4f} {:>9.4f}", shown(values[bi][static_cast<std::size_t>(aux)][0]),
+                            shown(values[bi][static_cast<std::size_t>(aux)][1]));
+      text += "\n";
+    }
+  };
+  table(gap, "plain return (alpha = 0): optimal augmented return - return of the improved policy\n");
+  table(soft_gap, fmt::format("soft return at alpha = {}: soft optimum - soft return of the improved policy "
+                              "(0 at n = D when every augmented state is recurrent)\n",
+                              args.alpha)
+                      .c_str());
+  return text;
+}
+
+// The soft-return gap against n, one colour per row, the projected critic solid and the
+// sampled one dashed: the script is constants and numbers only; the labels (`*labels_out`)
+// travel as ARG3.
+std::string AuxTablePlotScript(const std::string& terminal, int d, bool dirichlet, const std::vector<AuxTableRow>& rows,
+                               const AuxGaps& soft_gap, std::vector<std::string>* labels_out) {
+  std::vector<std::string>& labels = *labels_out;
+  labels.clear();
+  for (const AuxTableRow& row : rows)
+    for (const char* critic : {"P", "S"})
+      labels.push_back(dirichlet ? fmt::format("{} b={} c={:g}", critic, row.branching, row.concentration)
+                                 : fmt::format("{} b={}", critic, row.branching));
+  std::ostringstream gp;
+  gp.precision(17);
+  gp << "set terminal " << terminal << "\nset output OUTPUT\nset title ARG2\n"
+     << "set xlabel 'auxiliary delay n'\nset ylabel 'soft optimum - soft return'\nset key outside right\nset grid\n"
+     << "set xtics 1\nset xrange [-0.2:" << d + 0.2 << "]\n"
+     << GnuplotSplitLabels(labels.size()) << "plot ";
+  for (std::size_t k = 0; k < labels.size(); ++k) {
+    if (k > 0) gp << ", \\\n     ";
+    gp << "'-' using 1:2 with linespoints lc rgb '" << RowColour(k / 2) << "' pt " << k / 2 % 13 + 1 << " dt "
+       << (k % 2 == 0 ? 1 : 2) << " lw 2 title LABEL[" << k + 1 << "]";
+  }
+  gp << "\n";
+  for (std::size_t bi = 0; bi < rows.size(); ++bi)
+    for (int c = 0; c < 2; ++c) {
+      for (int aux = 0; aux <= d; ++aux) gp << aux << " " << soft_gap[bi][static_cast<std::size_t>(aux)][c] << "\n";
+      gp << "e\n";
+    }
+  return gp.str();
+}
+
 }  // namespace
 
 Status AuxDelayTable(const AuxTableArgs& args) {
@@ -121,8 +190,8 @@ Status AuxDelayTable(const AuxTableArgs& args) {
 
   const BetaCritic critics[] = {BetaCritic::kProjected, BetaCritic::kSampled};
   // gap[b][n][critic] summed over seeds, and the optimum's mean.
-  std::vector<std::vector<std::array<double, 2>>> gap(rows.size(), std::vector<std::array<double, 2>>(d + 1, {0, 0}));
-  std::vector<std::vector<std::array<double, 2>>> soft_gap = gap;
+  AuxGaps gap(rows.size(), std::vector<std::array<double, 2>>(d + 1, {0, 0}));
+  AuxGaps soft_gap = gap;
   std::vector<double> optimum(rows.size(), 0.0);
   std::ostringstream csv;
   // The concentration column is there only when the table has one (the original layout stays).
@@ -169,65 +238,16 @@ Status AuxDelayTable(const AuxTableArgs& args) {
         std::fprintf(stderr, "bpql sweep --aux-table: branching %d done\n", branching);
     }
   }
-  std::string text = fmt::format(
-      "bpql sweep --aux-table: Garnet({}, {}, b), delay d = {}, gamma = {}, seeds 0..{}; exact policy iteration from each "
-      "auxiliary delay n at alpha = {}\n"
-      "means over seeds, returns from the law of s-bar_0 (the d filler steps left out); P = projected n-critic, "
-      "S = sampled n-critic; the optimal column is the plain optimum\n",
-      n, m, d, args.discount, args.seeds - 1, args.alpha);
-  const auto table = [&](const std::vector<std::vector<std::array<double, 2>>>& values, const char* title) {
-    text += title;
-    text += dirichlet ? fmt::format("{:>4} {:>8} {:>10}", "b", "c", "optimal") : fmt::format("{:>4} {:>10}", "b", "optimal");
-    for (int aux = 0; aux <= d; ++aux)
-      text += fmt::format(" {:>9} {:>9}", fmt::format("P n={}", aux), fmt::format("S n={}", aux));
-    text += "\n";
-    for (std::size_t bi = 0; bi < rows.size(); ++bi) {
-      text += dirichlet ? fmt::format("{:>4} {:>8g} {:>10.4f}", rows[bi].branching, rows[bi].concentration, optimum[bi])
-                        : fmt::format("{:>4} {:>10.4f}", rows[bi].branching, optimum[bi]);
-      // A gap that rounds to zero prints as 0.0000, not -0.0000 (round-off of an exact 0).
-      const auto shown = [](double v) { return std::abs(v) < 5e-5 ? 0.0 : v; };
-      for (int aux = 0; aux <= d; ++aux)
-        text += fmt::format(" {:>9.4f} {:>9.4f}", shown(values[bi][static_cast<std::size_t>(aux)][0]),
-                            shown(values[bi][static_cast<std::size_t>(aux)][1]));
-      text += "\n";
-    }
-  };
-  table(gap, "plain return (alpha = 0): optimal augmented return - return of the improved policy\n");
-  table(soft_gap, fmt::format("soft return at alpha = {}: soft optimum - soft return of the improved policy "
-                              "(0 at n = D when every augmented state is recurrent)\n",
-                              args.alpha)
-                      .c_str());
+  const std::string text = AuxTableText(args, n, m, d, dirichlet, rows, gap, soft_gap, optimum);
   StagedOutputs outputs;  // the CSV and the picture appear together or not at all
   if (!args.csv_path.empty()) BPQL_RETURN_IF_ERROR(outputs.Stage(args.csv_path, csv.str()));
   if (!args.plot_path.empty()) {
-    // The soft-return gap against n, one colour per row, the projected critic solid and the
-    // sampled one dashed. The script is constants and numbers only; labels travel as ARG3.
     std::vector<std::string> labels;
-    for (const AuxTableRow& row : rows)
-      for (const char* critic : {"P", "S"})
-        labels.push_back(dirichlet ? fmt::format("{} b={} c={:g}", critic, row.branching, row.concentration)
-                                   : fmt::format("{} b={}", critic, row.branching));
-    std::ostringstream gp;
-    gp.precision(17);
-    gp << "set terminal " << terminal << "\nset output OUTPUT\nset title ARG2\n"
-       << "set xlabel 'auxiliary delay n'\nset ylabel 'soft optimum - soft return'\nset key outside right\nset grid\n"
-       << "set xtics 1\nset xrange [-0.2:" << d + 0.2 << "]\n"
-       << GnuplotSplitLabels(labels.size()) << "plot ";
-    for (std::size_t k = 0; k < labels.size(); ++k) {
-      if (k > 0) gp << ", \\\n     ";
-      gp << "'-' using 1:2 with linespoints lc rgb '" << RowColour(k / 2) << "' pt " << k / 2 % 13 + 1 << " dt "
-         << (k % 2 == 0 ? 1 : 2) << " lw 2 title LABEL[" << k + 1 << "]";
-    }
-    gp << "\n";
-    for (std::size_t bi = 0; bi < rows.size(); ++bi)
-      for (int c = 0; c < 2; ++c) {
-        for (int aux = 0; aux <= d; ++aux) gp << aux << " " << soft_gap[bi][static_cast<std::size_t>(aux)][c] << "\n";
-        gp << "e\n";
-      }
+    const std::string script = AuxTablePlotScript(terminal, d, dirichlet, rows, soft_gap, &labels);
     const std::string title = fmt::format("Garnet({}, {}, b), d = {}, alpha = {}: policy iteration from each n ({} seed{})",
                                           n, m, d, args.alpha, args.seeds, args.seeds == 1 ? "" : "s");
     std::string picture;
-    BPQL_RETURN_IF_ERROR(RunGnuplot(gp.str(), {title, JoinGnuplotLabels(labels)}, args.plot_path, &picture));
+    BPQL_RETURN_IF_ERROR(RunGnuplot(script, {title, JoinGnuplotLabels(labels)}, args.plot_path, &picture));
     BPQL_RETURN_IF_ERROR(outputs.Stage(args.plot_path, picture));
   }
   BPQL_RETURN_IF_ERROR(outputs.Commit());

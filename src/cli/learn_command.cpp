@@ -28,6 +28,60 @@ namespace bpql::cli {
 
 namespace {
 
+// The report on stdout: the run, then what it learned against the exact answers.
+std::string LearnReport(const LearnerOptions& lo, const FiniteMdp& mdp, const TrainingOptions& to, const LearnArgs& learn,
+                        const ProblemArgs& problem, bool evaluation, const LearnExperimentResult& result) {
+  const nlohmann::json& doc = result.document;
+  const TabularLearner& learner = *result.learner;
+  const int d = to.simulator.total_delay();
+  std::string report = fmt::format(
+      "bpql learn: {} on {} (n = {}, m = {}, gamma = {}), delay d = {} (observation {}, action {}), {} steps, seed {}\n",
+      LearnerKindName(lo.kind), PrintableText(mdp.name), mdp.num_states, mdp.num_actions, mdp.discount, d,
+      to.simulator.observation_delay, to.simulator.action_delay, learn.steps, problem.seed);
+  if (lo.kind == LearnerKind::kBpql && evaluation) {
+    const auto& b = static_cast<const BpqlLearner&>(learner);
+    const Eigen::MatrixXd& q = result.beta_q;
+    const Eigen::MatrixXd& sampled = result.exact.beta_q_sampled.q;
+    const Eigen::MatrixXd& projected = result.exact.beta_q_projected.direct;
+    const auto distance = [&](const char* key, const char* which) { return doc.at(key).at(which).get<double>(); };
+    report += fmt::format("evaluation mode: policy {} fixed, alpha = {}; learned Q_beta against the exact fixed points\n",
+                          problem.policy, learn.alpha);
+    report += fmt::format("  {:>3} {:>3} {:>10} {:>14} {:>16} {:>8}\n", "s", "a", "learned", "beta_q_sampled",
+                          "beta_q_projected", "visits");
+    for (Eigen::Index s = 0; s < q.rows(); ++s)
+      for (Eigen::Index a = 0; a < q.cols(); ++a)
+        report += fmt::format("  {:>3} {:>3} {:>10.5f} {:>14.5f} {:>16.5f} {:>8}\n", s, a, q(s, a), sampled(s, a),
+                              projected(s, a), b.visits()(s, a));
+    report += fmt::format("  distance to beta_q_sampled:   W {:.3g}   max |.| {:.3g}\n", distance("distance_to_sampled", "w"),
+                          distance("distance_to_sampled", "max_abs"));
+    report += fmt::format("  distance to beta_q_projected: W {:.3g}   max |.| {:.3g}\n",
+                          distance("distance_to_projected", "w"), distance("distance_to_projected", "max_abs"));
+    report += fmt::format("  gap between the fixed points: W {:.3g}   max |.| {:.3g}\n", distance("fixed_point_gap", "w"),
+                          distance("fixed_point_gap", "max_abs"));
+    report += "  (W: ||B dQ|| weighted by rho(s_bar) pi(a|s_bar); unvisited pairs count with their initial 0)\n";
+  } else if (lo.kind == LearnerKind::kAugmented && evaluation) {
+    report += fmt::format("evaluation mode: max |learned Q_bar - exact Q_bar| = {:.3g}\n",
+                          doc.at("max_abs_augmented_q_error").get<double>());
+  } else if (lo.kind == LearnerKind::kAuxDelay && evaluation) {
+    report += fmt::format(
+        "evaluation mode: auxiliary delay n = {}; max |learned Q_n - exact sampled n-critic| = {:.3g} over the {} "
+        "visited pairs of {}\n",
+        lo.aux_delay, doc.at("max_abs_aux_q_error").get<double>(),
+        (static_cast<const AuxDelayLearner&>(learner).visits().array() > 0).count(), result.aux_q.size());
+  }
+  if (!evaluation)
+    report += fmt::format("exact return from the first step (alpha = 0): final policy {:.6f}; optimal augmented {:.6f}; uniform {:.6f}; final alpha {:.4g}\n",
+                          result.final_return, result.optimal_return, result.uniform_return, learner.alpha());
+  if (!evaluation && lo.kind == LearnerKind::kBpql && learner.alpha() > 0.0) {
+    report += fmt::format("exact BPQL policy iteration with the {} critic (alpha {:.4g}): return {:.6f} after {} iterations\n",
+                          BetaCriticName(BetaCritic::kSampled), learner.alpha(), result.pi_return_sampled,
+                          result.pi_iterations_sampled);
+    report += fmt::format("exact BPQL policy iteration with the {} critic (alpha {:.4g}): return {:.6f} after {} iterations\n",
+                          BetaCriticName(BetaCritic::kProjected), learner.alpha(), result.pi_return_projected,
+                          result.pi_iterations_projected);
+  }
+  return report;
+}
 
 // The whole command: prints its help or its report; the outcome goes to the one exit path.
 Status Learn(const std::vector<std::string>& argv) {
@@ -99,55 +153,8 @@ Status Learn(const std::vector<std::string>& argv) {
   LearnExperimentResult result;
   BPQL_RETURN_IF_ERROR(RunLearnExperiment(mdp, experiment, &result));
   const nlohmann::json& doc = result.document;
-  const TabularLearner& learner = *result.learner;
   const RowMatrix& final_policy = result.final_policy;
-
-  std::string report = fmt::format(
-      "bpql learn: {} on {} (n = {}, m = {}, gamma = {}), delay d = {} (observation {}, action {}), {} steps, seed {}\n",
-      LearnerKindName(lo.kind), PrintableText(mdp.name), mdp.num_states, mdp.num_actions, mdp.discount, d,
-      to.simulator.observation_delay, to.simulator.action_delay, learn.steps, problem.seed);
-  if (lo.kind == LearnerKind::kBpql && evaluation) {
-    const auto& b = static_cast<const BpqlLearner&>(learner);
-    const Eigen::MatrixXd& q = result.beta_q;
-    const Eigen::MatrixXd& sampled = result.exact.beta_q_sampled.q;
-    const Eigen::MatrixXd& projected = result.exact.beta_q_projected.direct;
-    const auto distance = [&](const char* key, const char* which) { return doc.at(key).at(which).get<double>(); };
-    report += fmt::format("evaluation mode: policy {} fixed, alpha = {}; learned Q_beta against the exact fixed points\n",
-                          problem.policy, learn.alpha);
-    report += fmt::format("  {:>3} {:>3} {:>10} {:>14} {:>16} {:>8}\n", "s", "a", "learned", "beta_q_sampled",
-                          "beta_q_projected", "visits");
-    for (Eigen::Index s = 0; s < q.rows(); ++s)
-      for (Eigen::Index a = 0; a < q.cols(); ++a)
-        report += fmt::format("  {:>3} {:>3} {:>10.5f} {:>14.5f} {:>16.5f} {:>8}\n", s, a, q(s, a), sampled(s, a),
-                              projected(s, a), b.visits()(s, a));
-    report += fmt::format("  distance to beta_q_sampled:   W {:.3g}   max |.| {:.3g}\n", distance("distance_to_sampled", "w"),
-                          distance("distance_to_sampled", "max_abs"));
-    report += fmt::format("  distance to beta_q_projected: W {:.3g}   max |.| {:.3g}\n",
-                          distance("distance_to_projected", "w"), distance("distance_to_projected", "max_abs"));
-    report += fmt::format("  gap between the fixed points: W {:.3g}   max |.| {:.3g}\n", distance("fixed_point_gap", "w"),
-                          distance("fixed_point_gap", "max_abs"));
-    report += "  (W: ||B dQ|| weighted by rho(s_bar) pi(a|s_bar); unvisited pairs count with their initial 0)\n";
-  } else if (lo.kind == LearnerKind::kAugmented && evaluation) {
-    report += fmt::format("evaluation mode: max |learned Q_bar - exact Q_bar| = {:.3g}\n",
-                          doc.at("max_abs_augmented_q_error").get<double>());
-  } else if (lo.kind == LearnerKind::kAuxDelay && evaluation) {
-    report += fmt::format(
-        "evaluation mode: auxiliary delay n = {}; max |learned Q_n - exact sampled n-critic| = {:.3g} over the {} "
-        "visited pairs of {}\n",
-        lo.aux_delay, doc.at("max_abs_aux_q_error").get<double>(),
-        (static_cast<const AuxDelayLearner&>(learner).visits().array() > 0).count(), result.aux_q.size());
-  }
-  if (!evaluation)
-    report += fmt::format("exact return from the first step (alpha = 0): final policy {:.6f}; optimal augmented {:.6f}; uniform {:.6f}; final alpha {:.4g}\n",
-                          result.final_return, result.optimal_return, result.uniform_return, learner.alpha());
-  if (!evaluation && lo.kind == LearnerKind::kBpql && learner.alpha() > 0.0) {
-    report += fmt::format("exact BPQL policy iteration with the {} critic (alpha {:.4g}): return {:.6f} after {} iterations\n",
-                          BetaCriticName(BetaCritic::kSampled), learner.alpha(), result.pi_return_sampled,
-                          result.pi_iterations_sampled);
-    report += fmt::format("exact BPQL policy iteration with the {} critic (alpha {:.4g}): return {:.6f} after {} iterations\n",
-                          BetaCriticName(BetaCritic::kProjected), learner.alpha(), result.pi_return_projected,
-                          result.pi_iterations_projected);
-  }
+  const std::string report = LearnReport(lo, mdp, to, learn, problem, evaluation, result);
   StagedOutputs outputs;  // all of them, or none
   if (!json_path.empty())
     BPQL_RETURN_IF_ERROR(outputs.Stage(json_path, doc.dump(1) + "\n"));

@@ -50,6 +50,57 @@ double Dot(const Eigen::VectorXd& x, const Eigen::VectorXd& y, std::vector<doubl
   })[0];
 }
 
+// BiCGSTAB's (re)start pass: r = r0 = b - t (t = A x), p = v = 0; returns r·r.
+double RestartPass(Eigen::Index size, std::vector<double>& partials, double* rd, double* r0d, double* pd, double* vw,
+                   const double* bd, const double* td) {
+  return ChunkedPass<1>(size, partials, [=](Eigen::Index begin, Eigen::Index end, double* sums) {
+    double* const r_ = rd;
+    double* const r0_ = r0d;
+    double* const p_ = pd;
+    double* const v_ = vw;
+    const double* const b_ = bd;
+    const double* const t_ = td;
+    double sum = 0.0;
+#pragma omp simd reduction(+ : sum)
+    for (Eigen::Index i = begin; i < end; ++i) {
+      const double ri = b_[i] - t_[i];
+      r_[i] = ri;
+      r0_[i] = ri;
+      p_[i] = 0.0;
+      v_[i] = 0.0;
+      sum += ri * ri;
+    }
+    sums[0] = sum;
+  })[0];
+}
+
+// BiCGSTAB's last pass of an iteration: x += alpha p + omega s, r = s - omega t; returns r·r
+// and r0·r.
+std::array<double, 2> UpdatePass(Eigen::Index size, std::vector<double>& partials, double alpha, double omega,
+                                 double* xd, double* rd, const double* pd, const double* sd, const double* td,
+                                 const double* r0d) {
+  return ChunkedPass<2>(size, partials, [=](Eigen::Index begin, Eigen::Index end, double* sums) {
+    double* const x_ = xd;
+    double* const r_ = rd;
+    const double* const p_ = pd;
+    const double* const s_ = sd;
+    const double* const t_ = td;
+    const double* const r0_ = r0d;
+    const double al = alpha, om = omega;
+    double sum_rr = 0.0, sum_r0r = 0.0;
+#pragma omp simd reduction(+ : sum_rr, sum_r0r)
+    for (Eigen::Index i = begin; i < end; ++i) {
+      x_[i] += al * p_[i] + om * s_[i];
+      const double ri = s_[i] - om * t_[i];
+      r_[i] = ri;
+      sum_rr += ri * ri;
+      sum_r0r += r0_[i] * ri;
+    }
+    sums[0] = sum_rr;
+    sums[1] = sum_r0r;
+  });
+}
+
 // Common start of both solvers: x sized to b (zero if it was not), a fresh report, and ||b||;
 // for b = 0 the answer is x = 0, set here.
 double StartSolve(const Eigen::VectorXd& b, Eigen::VectorXd* x, KrylovReport* report) {
@@ -90,25 +141,7 @@ Status BiCgStab(const LinearOperator& apply, const Eigen::VectorXd& b, double to
     // Every pass copies the pointers and scalars it uses into locals first: through the
     // lambda's references the compiler must assume the stores may change them, and under
     // `omp simd` it then gathers them lane by lane (three times slower than the whole solve).
-    const double rr = ChunkedPass<1>(size, partials, [=](Eigen::Index begin, Eigen::Index end, double* sums) {
-      double* const r_ = rd;
-      double* const r0_ = r0d;
-      double* const p_ = pd;
-      double* const v_ = vw;
-      const double* const b_ = bd;
-      const double* const t_ = td;
-      double sum = 0.0;
-#pragma omp simd reduction(+ : sum)
-      for (Eigen::Index i = begin; i < end; ++i) {
-        const double ri = b_[i] - t_[i];
-        r_[i] = ri;
-        r0_[i] = ri;
-        p_[i] = 0.0;
-        v_[i] = 0.0;
-        sum += ri * ri;
-      }
-      sums[0] = sum;
-    })[0];
+    const double rr = RestartPass(size, partials, rd, r0d, pd, vw, bd, td);
     if (std::sqrt(rr) <= target) break;
     double rho = 1.0, alpha = 1.0, omega = 1.0, rho_new = rr;  // r0 = r: r0·r = r·r
     while (report->iterations < max_iterations) {
@@ -166,26 +199,7 @@ Status BiCgStab(const LinearOperator& apply, const Eigen::VectorXd& b, double to
         sums[1] = sum_ts;
       });
       omega = tt > 0.0 ? ts / tt : 0.0;
-      const auto [r_sq, r0r] = ChunkedPass<2>(size, partials, [=](Eigen::Index begin, Eigen::Index end, double* sums) {
-        double* const x_ = xd;
-        double* const r_ = rd;
-        const double* const p_ = pd;
-        const double* const s_ = sd;
-        const double* const t_ = td;
-        const double* const r0_ = r0d;
-        const double al = alpha, om = omega;
-        double sum_rr = 0.0, sum_r0r = 0.0;
-#pragma omp simd reduction(+ : sum_rr, sum_r0r)
-        for (Eigen::Index i = begin; i < end; ++i) {
-          x_[i] += al * p_[i] + om * s_[i];
-          const double ri = s_[i] - om * t_[i];
-          r_[i] = ri;
-          sum_rr += ri * ri;
-          sum_r0r += r0_[i] * ri;
-        }
-        sums[0] = sum_rr;
-        sums[1] = sum_r0r;
-      });
+      const auto [r_sq, r0r] = UpdatePass(size, partials, alpha, omega, xd, rd, pd, sd, td, r0d);
       rho_new = r0r;
       if (std::sqrt(r_sq) <= target) break;
     }

@@ -20,6 +20,98 @@ struct Distances {
   double max_sampled = 0, w_sampled = 0, max_projected = 0, w_projected = 0;
 };
 
+// The document's run and return keys (bpql-learn/1), before what the learner learned.
+void StartLearnDocument(const FiniteMdp& mdp, const TrainingOptions& to, const LearnerOptions& lo, double alpha,
+                        const TabularLearner& learner, LearnExperimentResult* result) {
+  LearnExperimentResult& out = *result;
+  const int d = to.simulator.total_delay();
+  const bool evaluation = lo.evaluation_mode;
+  nlohmann::json& doc = out.document;
+  doc = nlohmann::json();
+  doc["format"] = "bpql-learn/1";
+  doc["mdp_name"] = mdp.name;
+  doc["num_states"] = mdp.num_states;
+  doc["num_actions"] = mdp.num_actions;
+  doc["observation_delay"] = to.simulator.observation_delay;
+  doc["action_delay"] = to.simulator.action_delay;
+  doc["delay"] = d;
+  doc["discount"] = mdp.discount;
+  doc["algo"] = LearnerKindName(lo.kind);
+  doc["evaluation_mode"] = evaluation;
+  doc["steps"] = to.steps;
+  doc["seed"] = lo.seed;
+  doc["updates"] = learner.updates();
+  doc["alpha"] = alpha;
+  doc["final_alpha"] = learner.alpha();
+  doc["return"] = out.final_return;
+  doc["optimal_return"] = out.optimal_return;
+  doc["uniform_return"] = out.uniform_return;
+}
+
+// The learned beta Q's distances to both fixed points: max |.| and the W distance.
+Distances BpqlDistances(const BpqlLearner& b, const VerifyResult& exact, const RowMatrix& belief,
+                        const RowMatrix& fixed_policy) {
+  Distances dist;
+  const Eigen::MatrixXd& sampled = exact.beta_q_sampled.q;
+  const Eigen::MatrixXd& projected = exact.beta_q_projected.direct;
+  const Eigen::VectorXd& rho = exact.weights;
+  dist.max_sampled = MaxAbsDifference(b.beta_q(), sampled);
+  dist.max_projected = MaxAbsDifference(b.beta_q(), projected);
+  dist.w_sampled = BetaQWDistance(belief, rho, fixed_policy, b.beta_q(), sampled);
+  dist.w_projected = BetaQWDistance(belief, rho, fixed_policy, b.beta_q(), projected);
+  return dist;
+}
+
+// What the learner learned, in the document and the result: BPQL's beta Q and visits (and in
+// evaluation mode both fixed points and the distances), the augmented learner's Q error, the
+// auxiliary-delay learner's n-critic (and its exact limit).
+void AddLearnedFindings(const LearnerOptions& lo, const TabularLearner& learner, const RowMatrix& belief,
+                        LearnExperimentResult* result) {
+  LearnExperimentResult& out = *result;
+  nlohmann::json& doc = out.document;
+  const VerifyResult& exact = out.exact;
+  const bool evaluation = lo.evaluation_mode;
+  const bool bpql_eval = evaluation && lo.kind == LearnerKind::kBpql;
+  const bool aux_eval = evaluation && lo.kind == LearnerKind::kAuxDelay;
+  if (lo.kind == LearnerKind::kBpql) {
+    const auto& b = static_cast<const BpqlLearner&>(learner);
+    out.beta_q = b.beta_q();
+    for (Eigen::Index s = 0; s < out.beta_q.rows(); ++s)
+      for (Eigen::Index a = 0; a < out.beta_q.cols(); ++a)
+        if (b.visits()(s, a) == 0) out.beta_q(s, a) = std::nan("");  // never visited: null
+    doc["beta_q"] = MatrixToJson(out.beta_q);
+    doc["visits"] = MatrixToJson(b.visits().cast<double>());
+    if (bpql_eval) {
+      const Distances dist = BpqlDistances(b, exact, belief, lo.fixed_policy);
+      const Eigen::MatrixXd& sampled = exact.beta_q_sampled.q;
+      const Eigen::MatrixXd& projected = exact.beta_q_projected.direct;
+      const double gap_max = MaxAbsDifference(sampled, projected);
+      const double gap_w = BetaQWDistance(belief, exact.weights, lo.fixed_policy, sampled, projected);
+      doc["beta_q_sampled"] = MatrixToJson(sampled);
+      doc["beta_q_projected"] = MatrixToJson(projected);
+      doc["distance_to_sampled"] = {{"w", dist.w_sampled}, {"max_abs", dist.max_sampled}};
+      doc["distance_to_projected"] = {{"w", dist.w_projected}, {"max_abs", dist.max_projected}};
+      doc["fixed_point_gap"] = {{"w", gap_w}, {"max_abs", gap_max}};
+    }
+  } else if (lo.kind == LearnerKind::kAugmented && evaluation) {
+    const RowMatrix& q = static_cast<const AugmentedLearner&>(learner).augmented_q();
+    doc["max_abs_augmented_q_error"] = (q - exact.augmented.q).cwiseAbs().maxCoeff();
+  } else if (lo.kind == LearnerKind::kAuxDelay) {
+    const auto& l = static_cast<const AuxDelayLearner&>(learner);
+    out.aux_q = l.aux_q();
+    for (Eigen::Index y = 0; y < out.aux_q.rows(); ++y)
+      for (Eigen::Index a = 0; a < out.aux_q.cols(); ++a)
+        if (l.visits()(y, a) == 0) out.aux_q(y, a) = std::nan("");  // never visited: null
+    doc["aux_delay"] = lo.aux_delay;
+    doc["aux_q"] = MatrixToJson(out.aux_q);
+    doc["aux_visits"] = MatrixToJson(l.visits().cast<double>());
+    if (aux_eval) {
+      doc["aux_q_sampled"] = MatrixToJson(out.aux_sampled.q);
+      doc["max_abs_aux_q_error"] = MaxAbsDifference(l.aux_q(), out.aux_sampled.q);
+    }
+  }
+}
+
 }  // namespace
 
 Status BuildLearnOptions(const LearnSettings& a, int observation_delay, int num_actions, LearnerOptions* learner,
@@ -107,17 +199,7 @@ Status RunLearnExperiment(const FiniteMdp& mdp, const LearnExperimentOptions& op
                                               options.alpha, {}, &out.aux_sampled));
   }
   auto aux_error = [&](const AuxDelayLearner& l) { return MaxAbsDifference(l.aux_q(), out.aux_sampled.q); };
-  auto distances = [&](const BpqlLearner& b) {
-    Distances dist;
-    const Eigen::MatrixXd& sampled = exact.beta_q_sampled.q;
-    const Eigen::MatrixXd& projected = exact.beta_q_projected.direct;
-    const Eigen::VectorXd& rho = exact.weights;
-    dist.max_sampled = MaxAbsDifference(b.beta_q(), sampled);
-    dist.max_projected = MaxAbsDifference(b.beta_q(), projected);
-    dist.w_sampled = BetaQWDistance(belief, rho, lo.fixed_policy, b.beta_q(), sampled);
-    dist.w_projected = BetaQWDistance(belief, rho, lo.fixed_policy, b.beta_q(), projected);
-    return dist;
-  };
+  auto distances = [&](const BpqlLearner& b) { return BpqlDistances(b, exact, belief, lo.fixed_policy); };
   std::ostringstream curve;
   if (bpql_eval) {
     curve << "step,w_distance_sampled,w_distance_projected,max_abs_sampled,max_abs_projected\n";
@@ -158,63 +240,9 @@ Status RunLearnExperiment(const FiniteMdp& mdp, const LearnExperimentOptions& op
   out.uniform_return = filler + scale * uniform_return;
   out.optimal_return = optimal_return;
 
+  StartLearnDocument(mdp, to, lo, options.alpha, learner, &out);
   nlohmann::json& doc = out.document;
-  doc = nlohmann::json();
-  doc["format"] = "bpql-learn/1";
-  doc["mdp_name"] = mdp.name;
-  doc["num_states"] = mdp.num_states;
-  doc["num_actions"] = mdp.num_actions;
-  doc["observation_delay"] = to.simulator.observation_delay;
-  doc["action_delay"] = to.simulator.action_delay;
-  doc["delay"] = d;
-  doc["discount"] = mdp.discount;
-  doc["algo"] = LearnerKindName(lo.kind);
-  doc["evaluation_mode"] = evaluation;
-  doc["steps"] = to.steps;
-  doc["seed"] = lo.seed;
-  doc["updates"] = learner.updates();
-  doc["alpha"] = options.alpha;
-  doc["final_alpha"] = learner.alpha();
-  doc["return"] = out.final_return;
-  doc["optimal_return"] = out.optimal_return;
-  doc["uniform_return"] = out.uniform_return;
-  if (lo.kind == LearnerKind::kBpql) {
-    const auto& b = static_cast<const BpqlLearner&>(learner);
-    out.beta_q = b.beta_q();
-    for (Eigen::Index s = 0; s < out.beta_q.rows(); ++s)
-      for (Eigen::Index a = 0; a < out.beta_q.cols(); ++a)
-        if (b.visits()(s, a) == 0) out.beta_q(s, a) = std::nan("");  // never visited: null
-    doc["beta_q"] = MatrixToJson(out.beta_q);
-    doc["visits"] = MatrixToJson(b.visits().cast<double>());
-    if (bpql_eval) {
-      const Distances dist = distances(b);
-      const Eigen::MatrixXd& sampled = exact.beta_q_sampled.q;
-      const Eigen::MatrixXd& projected = exact.beta_q_projected.direct;
-      const double gap_max = MaxAbsDifference(sampled, projected);
-      const double gap_w = BetaQWDistance(belief, exact.weights, lo.fixed_policy, sampled, projected);
-      doc["beta_q_sampled"] = MatrixToJson(sampled);
-      doc["beta_q_projected"] = MatrixToJson(projected);
-      doc["distance_to_sampled"] = {{"w", dist.w_sampled}, {"max_abs", dist.max_sampled}};
-      doc["distance_to_projected"] = {{"w", dist.w_projected}, {"max_abs", dist.max_projected}};
-      doc["fixed_point_gap"] = {{"w", gap_w}, {"max_abs", gap_max}};
-    }
-  } else if (lo.kind == LearnerKind::kAugmented && evaluation) {
-    const RowMatrix& q = static_cast<const AugmentedLearner&>(learner).augmented_q();
-    doc["max_abs_augmented_q_error"] = (q - exact.augmented.q).cwiseAbs().maxCoeff();
-  } else if (lo.kind == LearnerKind::kAuxDelay) {
-    const auto& l = static_cast<const AuxDelayLearner&>(learner);
-    out.aux_q = l.aux_q();
-    for (Eigen::Index y = 0; y < out.aux_q.rows(); ++y)
-      for (Eigen::Index a = 0; a < out.aux_q.cols(); ++a)
-        if (l.visits()(y, a) == 0) out.aux_q(y, a) = std::nan("");  // never visited: null
-    doc["aux_delay"] = lo.aux_delay;
-    doc["aux_q"] = MatrixToJson(out.aux_q);
-    doc["aux_visits"] = MatrixToJson(l.visits().cast<double>());
-    if (aux_eval) {
-      doc["aux_q_sampled"] = MatrixToJson(out.aux_sampled.q);
-      doc["max_abs_aux_q_error"] = aux_error(l);
-    }
-  }
+  AddLearnedFindings(lo, learner, belief, &out);
   if (!evaluation && lo.kind == LearnerKind::kBpql && learner.alpha() > 0.0) {
     // What the same improvement reaches with an exact critic, at the final temperature.
     for (BetaCritic critic : {BetaCritic::kSampled, BetaCritic::kProjected}) {

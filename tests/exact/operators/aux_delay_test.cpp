@@ -71,11 +71,77 @@ struct DenseAux {
   double modulus = 0.0, spectral_radius = 0.0;
 };
 
-DenseAux ComputeDenseAux(const Problem& p, const Eigen::MatrixXd& bn, const Eigen::VectorXd& w, double alpha, int na) {
+// Sampled: the hidden window h = (s_{t-d}, ..., s_t; a_{t-d}, ..., a_{t-1}) with stationary law
+// ρ(s̄) times its path probability; one step t -> t+1 read off h and its successor.
+Eigen::MatrixXd DenseAuxSampled(const Problem& p, const std::vector<Eigen::MatrixXd>& pm, const Eigen::VectorXd& entropy,
+                                double alpha, int na, int jn) {
   const FiniteMdp& mdp = p.c.mdp;
   const int n = mdp.num_states, m = mdp.num_actions, d = p.c.space.delay();
   const double gamma = mdp.discount;
   const long long windows = Pow(m, d), aux_windows = Pow(m, na);
+  const Eigen::MatrixXd& pol = p.c.policy;
+  const long long states = Pow(n, d + 1);
+  const int pairs = jn * m;
+  Eigen::VectorXd c = Eigen::VectorXd::Zero(pairs), reward = Eigen::VectorXd::Zero(pairs),
+                  ent = Eigen::VectorXd::Zero(pairs);
+  Eigen::MatrixXd kernel = Eigen::MatrixXd::Zero(pairs, pairs);
+  const Eigen::VectorXd& rho = p.stationary.distribution;
+  for (long long h = 0; h < states * windows; ++h) {
+    const std::vector<int> ss = Digits(h / windows, n, d + 1);
+    const std::vector<int> acts = Digits(h % windows, m, d);
+    const int xbar = static_cast<int>(ss[0] * windows + h % windows);
+    double law = rho[xbar];
+    for (int k = 0; k < d; ++k) law *= pm[acts[k]](ss[k], ss[k + 1]);
+    if (law == 0.0) continue;
+    // ȳ_t = (s_{t-n}, a_{t-n..t-1}): ss[d - na], acts[d - na ..].
+    long long suffix = 0;
+    for (int k = d - na; k < d; ++k) suffix = suffix * m + acts[k];
+    const int ybar = static_cast<int>(ss[d - na] * aux_windows + suffix);
+    for (int a = 0; a < m; ++a) {
+      const double la = law * pol(xbar, a);
+      if (la == 0.0) continue;
+      const int row = a * jn + ybar;
+      c[row] += la;
+      reward[row] += la * mdp.rewards(ss[d], a);
+      for (int s_next = 0; s_next < n; ++s_next) {
+        const double pr = pm[a](ss[d], s_next);
+        if (pr == 0.0) continue;
+        std::vector<int> ss2(ss.begin() + 1, ss.end());
+        ss2.push_back(s_next);
+        std::vector<int> acts2(acts.begin() + (d > 0 ? 1 : 0), acts.end());
+        if (d > 0) acts2.push_back(a);
+        long long w2 = 0, suffix2 = 0;
+        for (int x : acts2) w2 = w2 * m + x;
+        for (int k = d - na; k < d; ++k) suffix2 = suffix2 * m + acts2[k];
+        const int xbar2 = static_cast<int>(ss2[0] * windows + w2);
+        const int ybar2 = static_cast<int>(ss2[d - na] * aux_windows + suffix2);
+        ent[row] += la * pr * entropy[xbar2];
+        for (int a2 = 0; a2 < m; ++a2) kernel(row, a2 * jn + ybar2) += la * pr * pol(xbar2, a2);
+      }
+    }
+  }
+  std::vector<int> defined;
+  for (int k = 0; k < pairs; ++k)
+    if (c[k] > 0) defined.push_back(k);
+  const int kk = static_cast<int>(defined.size());
+  Eigen::MatrixXd system = Eigen::MatrixXd::Identity(kk, kk);
+  Eigen::VectorXd rhs(kk);
+  for (int r1 = 0; r1 < kk; ++r1) {
+    const int row = defined[r1];
+    rhs[r1] = (reward[row] + gamma * alpha * ent[row]) / c[row];
+    for (int r2 = 0; r2 < kk; ++r2) system(r1, r2) -= gamma * kernel(row, defined[r2]) / c[row];
+  }
+  const Eigen::VectorXd q = system.fullPivLu().solve(rhs);
+  Eigen::MatrixXd sampled = Eigen::MatrixXd::Constant(jn, m, std::nan(""));
+  for (int r1 = 0; r1 < kk; ++r1) sampled(defined[r1] % jn, defined[r1] / jn) = q[r1];
+  return sampled;
+}
+
+DenseAux ComputeDenseAux(const Problem& p, const Eigen::MatrixXd& bn, const Eigen::VectorXd& w, double alpha, int na) {
+  const FiniteMdp& mdp = p.c.mdp;
+  const int n = mdp.num_states, m = mdp.num_actions, d = p.c.space.delay();
+  const double gamma = mdp.discount;
+  const long long windows = Pow(m, d);
   const int j = static_cast<int>(bn.rows()), jn = static_cast<int>(bn.cols());
   const Eigen::MatrixXd& pol = p.c.policy;
   std::vector<Eigen::MatrixXd> pm(m);
@@ -142,64 +208,7 @@ DenseAux ComputeDenseAux(const Problem& p, const Eigen::MatrixXd& bn, const Eige
       r.q.col(a) = g_a.completeOrthogonalDecomposition().pseudoInverse() * (g_a * r.q.col(a));
     }
   }
-  // Sampled: the hidden window h = (s_{t-d}, ..., s_t; a_{t-d}, ..., a_{t-1}) with stationary law
-  // ρ(s̄) times its path probability; one step t -> t+1 read off h and its successor.
-  {
-    const long long states = Pow(n, d + 1);
-    const int pairs = jn * m;
-    Eigen::VectorXd c = Eigen::VectorXd::Zero(pairs), reward = Eigen::VectorXd::Zero(pairs),
-                    ent = Eigen::VectorXd::Zero(pairs);
-    Eigen::MatrixXd kernel = Eigen::MatrixXd::Zero(pairs, pairs);
-    const Eigen::VectorXd& rho = p.stationary.distribution;
-    for (long long h = 0; h < states * windows; ++h) {
-      const std::vector<int> ss = Digits(h / windows, n, d + 1);
-      const std::vector<int> acts = Digits(h % windows, m, d);
-      const int xbar = static_cast<int>(ss[0] * windows + h % windows);
-      double law = rho[xbar];
-      for (int k = 0; k < d; ++k) law *= pm[acts[k]](ss[k], ss[k + 1]);
-      if (law == 0.0) continue;
-      // ȳ_t = (s_{t-n}, a_{t-n..t-1}): ss[d - na], acts[d - na ..].
-      long long suffix = 0;
-      for (int k = d - na; k < d; ++k) suffix = suffix * m + acts[k];
-      const int ybar = static_cast<int>(ss[d - na] * aux_windows + suffix);
-      for (int a = 0; a < m; ++a) {
-        const double la = law * pol(xbar, a);
-        if (la == 0.0) continue;
-        const int row = a * jn + ybar;
-        c[row] += la;
-        reward[row] += la * mdp.rewards(ss[d], a);
-        for (int s_next = 0; s_next < n; ++s_next) {
-          const double pr = pm[a](ss[d], s_next);
-          if (pr == 0.0) continue;
-          std::vector<int> ss2(ss.begin() + 1, ss.end());
-          ss2.push_back(s_next);
-          std::vector<int> acts2(acts.begin() + (d > 0 ? 1 : 0), acts.end());
-          if (d > 0) acts2.push_back(a);
-          long long w2 = 0, suffix2 = 0;
-          for (int x : acts2) w2 = w2 * m + x;
-          for (int k = d - na; k < d; ++k) suffix2 = suffix2 * m + acts2[k];
-          const int xbar2 = static_cast<int>(ss2[0] * windows + w2);
-          const int ybar2 = static_cast<int>(ss2[d - na] * aux_windows + suffix2);
-          ent[row] += la * pr * entropy[xbar2];
-          for (int a2 = 0; a2 < m; ++a2) kernel(row, a2 * jn + ybar2) += la * pr * pol(xbar2, a2);
-        }
-      }
-    }
-    std::vector<int> defined;
-    for (int k = 0; k < pairs; ++k)
-      if (c[k] > 0) defined.push_back(k);
-    const int kk = static_cast<int>(defined.size());
-    Eigen::MatrixXd system = Eigen::MatrixXd::Identity(kk, kk);
-    Eigen::VectorXd rhs(kk);
-    for (int r1 = 0; r1 < kk; ++r1) {
-      const int row = defined[r1];
-      rhs[r1] = (reward[row] + gamma * alpha * ent[row]) / c[row];
-      for (int r2 = 0; r2 < kk; ++r2) system(r1, r2) -= gamma * kernel(row, defined[r2]) / c[row];
-    }
-    const Eigen::VectorXd q = system.fullPivLu().solve(rhs);
-    r.sampled = Eigen::MatrixXd::Constant(jn, m, std::nan(""));
-    for (int r1 = 0; r1 < kk; ++r1) r.sampled(defined[r1] % jn, defined[r1] / jn) = q[r1];
-  }
+  r.sampled = DenseAuxSampled(p, pm, entropy, alpha, na, jn);
   return r;
 }
 
