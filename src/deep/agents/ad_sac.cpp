@@ -42,6 +42,13 @@ class AdSac final : public AgentAlgorithm {
     return Status::Ok();
   }
 
+  // Observe's two n-delayed augmented states (Init).
+  AddedMemory Added(const AgentConfig& c) const override {
+    AddedMemory added;
+    added.floats = 2 * static_cast<std::uint64_t>(ViewDim(View::kAuxAugmented, c));
+    return added;
+  }
+
   void Init(const AgentConfig& c, Rng&) override {
     n_ = c.aux_delay;
     d_ = c.delay;

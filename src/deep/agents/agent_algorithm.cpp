@@ -48,4 +48,6 @@ Adam* AgentAlgorithm::model_adam() { return nullptr; }
 
 double AgentAlgorithm::LearnMacsPerSample() const { return 0.0; }
 
+AgentAlgorithm::AddedMemory AgentAlgorithm::Added(const AgentConfig&) const { return {}; }
+
 }  // namespace bpql::deep

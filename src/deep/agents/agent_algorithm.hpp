@@ -8,7 +8,9 @@
 // VDPO's delayed actor, which acts, cloned from the SAC actor on true states).
 #pragma once
 
+#include <cstdint>
 #include <memory>
+#include <vector>
 
 #include "bpql/deep/agents/agent.hpp"
 #include "bpql/deep/agents/replay_memory.hpp"
@@ -77,6 +79,19 @@ class AgentAlgorithm {
   /// Default: from the views (above). An algorithm that reads both slots whatever its views
   /// (VDPO: augmented states for its own actor) overrides it, and Observe with it.
   virtual Slots ReplayDims(const AgentConfig& config) const;
+
+  /// What the algorithm allocates beyond the SAC agent, for the memory estimate of a run made
+  /// before anything is allocated (train_memory.cpp): stated here, beside the allocations.
+  struct AddedMemory {
+    std::vector<int> network;                 // layer sizes of the network it adds; empty: none
+    bool model_hidden = false;                // its sizes come from --model-hidden (else --hidden)
+    std::vector<std::vector<int>> batch_caches, single_caches;  // MlpCaches of batch_size columns, of one
+    std::uint64_t floats_per_column = 0;  // other buffers: floats per minibatch column
+    std::uint64_t floats = 0;             // and floats once
+  };
+  /// Default: nothing. Called with the run's dimensions filled in (obs_dim, act_dim, delay)
+  /// and the sizes already checked to fit an int index.
+  virtual AddedMemory Added(const AgentConfig& config) const;
 };
 
 /// The registry's part for `algorithm` (registry.cpp), or null when it has none.

@@ -59,6 +59,17 @@ class DelayedSac final : public AgentAlgorithm {
 
   Mlp* model() override { return &model_; }
   Adam* model_adam() override { return &adam_model_; }
+  // Init's model, its two caches, and model_in_, model_d_ and predict_in_.
+  AddedMemory Added(const AgentConfig& c) const override {
+    AddedMemory added;
+    added.network = Mlp::LayerSizes(c.obs_dim + c.act_dim, c.model_hidden, c.obs_dim);
+    added.model_hidden = true;
+    added.batch_caches = {added.network};
+    added.single_caches = {added.network};
+    added.floats_per_column = static_cast<std::uint64_t>(2 * c.obs_dim + c.act_dim);
+    added.floats = added.floats_per_column;
+    return added;
+  }
   // Forward, and backward without the input gradient.
   double LearnMacsPerSample() const override {
     const double mm = static_cast<double>(model_.MacsPerSample());

@@ -60,6 +60,12 @@ std::string AlgorithmName(Algorithm algorithm) {
   return r != nullptr ? r->name : "?";
 }
 
+std::vector<Algorithm> RegisteredAlgorithms() {
+  std::vector<Algorithm> all;
+  for (const Registration& r : kRegistry) all.push_back(r.algorithm);
+  return all;
+}
+
 std::unique_ptr<AgentAlgorithm> MakeAgentAlgorithm(Algorithm algorithm) {
   const Registration* r = Find(algorithm);
   return r != nullptr ? r->make() : nullptr;

@@ -166,6 +166,19 @@ class Vdpo final : public AgentAlgorithm {
 
   Mlp* model() override { return &delayed_; }
   Adam* model_adam() override { return &adam_; }
+  // Init's delayed actor, its two caches and the reference's minibatch cache; d_out_ and the
+  // four scratch matrices per column; the acting input and the one-sample buffers once.
+  AddedMemory Added(const AgentConfig& c) const override {
+    const int out = c.discrete ? c.act_dim : 2 * c.act_dim, aug = ViewDim(View::kAugmented, c);
+    AddedMemory added;
+    added.network = Mlp::LayerSizes(aug, c.hidden, out);
+    added.batch_caches = {added.network, Mlp::LayerSizes(c.obs_dim, c.hidden, out)};
+    added.single_caches = {added.network};
+    const std::uint64_t a = static_cast<std::uint64_t>(c.act_dim);
+    added.floats_per_column = static_cast<std::uint64_t>(out) + 4 * a;
+    added.floats = static_cast<std::uint64_t>(aug) + 4 * a + 1;
+    return added;
+  }
   // The reference's forward pass; the delayed actor's forward and backward (no input gradient).
   double LearnMacsPerSample() const override {
     const double md = static_cast<double>(delayed_.MacsPerSample());

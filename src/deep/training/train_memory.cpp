@@ -7,6 +7,7 @@
 
 #include <fmt/format.h>
 
+#include "agents/agent_algorithm.hpp"
 #include "bpql/deep/nn/mlp.hpp"
 #include "bpql/support/file_io.hpp"
 
@@ -61,6 +62,60 @@ std::string DelayOptions(const TrainConfig& c) {
   return fmt::format("--obs-delay {} and --action-delay {}", c.obs_delay, c.action_delay);
 }
 
+// The floats of the minibatch and one-sample caches and the update's buffers: the SAC agent's
+// (sac_core.cpp, continuous_sac.cpp, discrete_sac.cpp) and what the algorithm adds.
+std::uint64_t ActivationFloats(Counter& cnt, bool discrete, const std::vector<int>& actor, const std::vector<int>& critic,
+                               const AgentAlgorithm::AddedMemory& added, int a_in, std::uint64_t a, std::uint64_t ub) {
+  std::uint64_t floats = 0;
+  const std::uint64_t actor_caches = discrete ? 1 : 2;  // the discrete agent needs no next-actor pass
+  floats = cnt.Add(floats, cnt.Mul(actor_caches, CacheFloats(cnt, actor, ub)));
+  floats = cnt.Add(floats, cnt.Mul(4, CacheFloats(cnt, critic, ub)));
+  floats = cnt.Add(floats, CacheFloats(cnt, actor, 1));
+  const std::uint64_t ci = static_cast<std::uint64_t>(critic[0]);
+  if (discrete) {
+    // p, log_p, g, d_q1, d_q2, d_logits (K x batch), target, taken (ints); one-sample p, log_p.
+    floats = cnt.Add(floats, cnt.Mul(6 * a + 2, ub));
+    floats = cnt.Add(floats, 2 * a + static_cast<std::uint64_t>(a_in));
+  } else {
+    // critic_in, d_in1, d_in2 ((critic input) x batch); noise, next_noise, t, d_t (A x batch);
+    // d_actor_out (2A x batch); log_prob, target, d_q1, d_q2, d_log_prob (batch).
+    floats = cnt.Add(floats, cnt.Mul(3 * ci + 6 * a + 5, ub));
+    floats = cnt.Add(floats, 2 * a + 1 + static_cast<std::uint64_t>(a_in));
+  }
+  // What the algorithm adds (its own file says: AgentAlgorithm::Added).
+  for (const auto& sizes : added.batch_caches) floats = cnt.Add(floats, CacheFloats(cnt, sizes, ub));
+  for (const auto& sizes : added.single_caches) floats = cnt.Add(floats, CacheFloats(cnt, sizes, 1));
+  floats = cnt.Add(floats, cnt.Add(cnt.Mul(added.floats_per_column, ub), added.floats));
+  return floats;
+}
+
+// The delay buffers, twice: the training environment and the one each evaluation builds
+// (a: the agent's action width).
+std::uint64_t DelayBufferBytes(Counter& cnt, const TrainConfig& c, int obs_delay, std::int64_t d, std::int64_t obs,
+                               std::int64_t env_a, std::int64_t aug, std::uint64_t a) {
+  constexpr std::uint64_t kFloat = sizeof(float), kDouble = sizeof(double);
+  const std::uint64_t ud = static_cast<std::uint64_t>(d), uo = static_cast<std::uint64_t>(obs),
+                      ue = static_cast<std::uint64_t>(env_a), uaug = static_cast<std::uint64_t>(aug);
+  const std::uint64_t slots = static_cast<std::uint64_t>(obs_delay) + 1;
+  std::uint64_t one = 0;
+  // DelayedEnvironment: no-op and applied action, action pipe, packets (observation, reward,
+  // two flags), delivered observation.
+  one = cnt.Add(one, kDouble * (2 * ue + static_cast<std::uint64_t>(c.action_delay) * ue + slots * (uo + 1) + uo) +
+                         2 * slots);
+  // TemporaryBuffer: state ring, action ring, current / m / m+1 augmented states.
+  one = cnt.Add(one, kFloat * ((ud + 2) * uo + (2 * ud + 1) * a + 3 * uaug));
+  // EpisodeStarter's start actions in agent and environment units; the trainer's action and
+  // observation vectors.
+  one = cnt.Add(one, kFloat * std::max<std::uint64_t>(1, ud * a) + kDouble * std::max<std::uint64_t>(1, ud * ue) +
+                         kFloat * (2 * a + 2 * uo) + kDouble * ue);
+  std::uint64_t bytes = cnt.Mul(2, one);
+  // RandomDelayEnvironment (training only; evaluations use the constant delay D): packets in
+  // flight and received (observation, reward, delay, index, arrival, flags) and the arrival
+  // lists, on top of its sender's buffers counted above.
+  if (!c.obs_delay_dist.empty()) bytes = cnt.Add(bytes, cnt.Mul(2 * kDouble, slots, uo + 6));
+  return bytes;
+}
+
 }  // namespace
 
 std::uint64_t TrainMemory::total() const {
@@ -98,29 +153,29 @@ Status EstimateTrainMemory(const TrainConfig& c, const TrainShape& shape, TrainM
                                                DelayOptions(c), d, kIntMax));
   const std::int64_t aug = obs + d * width;
 
-  const bool augmented_actor = algo == Algorithm::kBpql || algo == Algorithm::kAugmentedSac || algo == Algorithm::kAdSac;
-  const std::int64_t actor_in = augmented_actor ? aug : obs;
-  // vdpo: the SAC actor is the reference on the observation; its delayed actor (the actor's
-  // layers on the augmented state) and the replay's augmented slot come on top (vdpo.cpp).
-  const bool vdpo = algo == Algorithm::kVdpo;
-  const bool augmented_replay = augmented_actor || vdpo;
-  // ad-sac's critic: the n-delayed augmented state (n <= d, so within aug's bound).
-  const std::int64_t aux = obs + std::clamp<std::int64_t>(ac.aux_delay, 0, d) * width;
-  const std::int64_t critic_state = algo == Algorithm::kAugmentedSac ? aug : algo == Algorithm::kAdSac ? aux : obs;
+  // The algorithm states what its networks see and what it adds (agent_algorithm.hpp): the
+  // agent's configuration with the run's dimensions (the auxiliary delay n <= d, so within
+  // aug's bound).
+  const std::unique_ptr<AgentAlgorithm> algorithm = MakeAgentAlgorithm(algo);
+  if (algorithm == nullptr) return Status::InvalidArgument("--algo: unknown algorithm");
+  AgentConfig dims = ac;
+  dims.obs_dim = shape.obs_dim;
+  dims.act_dim = shape.act_width;
+  dims.discrete = shape.discrete;
+  dims.delay = static_cast<int>(d);
+  dims.aux_delay = static_cast<int>(std::clamp<std::int64_t>(ac.aux_delay, 0, d));
+  const AgentAlgorithm::Slots replay_slots = algorithm->ReplayDims(dims);
+  const bool augmented_replay = replay_slots.augmented > 0;
+  const std::int64_t actor_in = ViewDim(algorithm->actor_view(), dims);
+  const std::int64_t critic_state = ViewDim(algorithm->critic_view(), dims);
   if ((augmented_replay ? aug : actor_in) > Mlp::kMaxLayerSize ||
       critic_state + (shape.discrete ? 0 : width) > Mlp::kMaxLayerSize)
     return Status::InvalidArgument(fmt::format("{}: the augmented state of {} values is wider than the {} a network input may have",
                                                DelayOptions(c), aug, Mlp::kMaxLayerSize));
-  const int a_in = static_cast<int>(actor_in), c_in = static_cast<int>(critic_state), n = shape.obs_dim,
-            k = shape.act_width;
+  const int a_in = static_cast<int>(actor_in), c_in = static_cast<int>(critic_state), k = shape.act_width;
   const std::vector<int> actor = shape.discrete ? Mlp::LayerSizes(a_in, ac.hidden, k) : Mlp::LayerSizes(a_in, ac.hidden, 2 * k);
   const std::vector<int> critic = shape.discrete ? Mlp::LayerSizes(c_in, ac.hidden, k) : Mlp::LayerSizes(c_in + k, ac.hidden, 1);
-  const int d_in = static_cast<int>(aug);  // below kMaxLayerSize when vdpo (checked above)
-  const std::vector<int> delayed = !vdpo            ? std::vector<int>{}
-                                   : shape.discrete ? Mlp::LayerSizes(d_in, ac.hidden, k)
-                                                    : Mlp::LayerSizes(d_in, ac.hidden, 2 * k);
-  const bool has_model = algo == Algorithm::kDelayedSac;
-  const std::vector<int> model = Mlp::LayerSizes(n + k, ac.model_hidden, n);
+  const AgentAlgorithm::AddedMemory added = algorithm->Added(dims);  // its inputs are below kMaxLayerSize (above)
   auto hidden_text = [](const std::vector<int>& h) {
     std::string t;
     for (int v : h) {
@@ -129,21 +184,20 @@ Status EstimateTrainMemory(const TrainConfig& c, const TrainShape& shape, TrainM
     }
     return t;
   };
-  for (const auto* net : {&actor, &critic, &delayed}) {
-    if (net->empty()) continue;
+  for (const auto* net : {&actor, &critic}) {
     const Status s = Mlp::CheckSizes(*net);
     if (!s.ok()) return Status::InvalidArgument(fmt::format("--hidden {}: {}", hidden_text(ac.hidden), s.message()));
   }
-  if (has_model) {
-    const Status s = Mlp::CheckSizes(model);
+  if (!added.network.empty()) {
+    const Status s = Mlp::CheckSizes(added.network);
     if (!s.ok())
-      return Status::InvalidArgument(fmt::format("--model-hidden {}: {}", hidden_text(ac.model_hidden), s.message()));
+      return Status::InvalidArgument(fmt::format("{} {}: {}", added.model_hidden ? "--model-hidden" : "--hidden",
+                                                 hidden_text(added.model_hidden ? ac.model_hidden : ac.hidden), s.message()));
   }
   // Every matrix of a minibatch is (width x batch); the products index them with int.
   std::int64_t widest = augmented_replay ? aug : obs;  // the replay minibatch's rows
-  for (const auto* net : {&actor, &critic, &model, &delayed})
-    if (net != &model || has_model)
-      for (int v : *net) widest = std::max<std::int64_t>(widest, v);
+  for (const auto* net : {&actor, &critic, &added.network})
+    for (int v : *net) widest = std::max<std::int64_t>(widest, v);
   if (widest * b > kIntMax)  // widest <= 2^31, b < 2^31: no wrap in 64 bits
     return Status::InvalidArgument(fmt::format("--batch {}: minibatch matrices of {} x {} values are more than {} (an int index)",
                                                b, widest, b, kIntMax));
@@ -153,45 +207,14 @@ Status EstimateTrainMemory(const TrainConfig& c, const TrainShape& shape, TrainM
   const std::uint64_t ub = static_cast<std::uint64_t>(b);
   const std::uint64_t pa = static_cast<std::uint64_t>(Mlp::CountParams(actor));
   const std::uint64_t pq = static_cast<std::uint64_t>(Mlp::CountParams(critic));
-  const std::uint64_t pm = has_model ? static_cast<std::uint64_t>(Mlp::CountParams(model)) : 0;
-  // Actor: parameters, gradient, Adam m and v. Each critic: those and a target copy. Model: as
-  // the actor. Plus the temperature and its optimiser.
-  const std::uint64_t pd = vdpo ? static_cast<std::uint64_t>(Mlp::CountParams(delayed)) : 0;
-  memory->networks = cnt.Mul(kFloat, 4 * pa + 10 * pq + 4 * pm + 4 * pd + 4);  // each < 2^31: no wrap
+  const std::uint64_t pm = added.network.empty() ? 0 : static_cast<std::uint64_t>(Mlp::CountParams(added.network));
+  // Actor: parameters, gradient, Adam m and v. Each critic: those and a target copy. The
+  // algorithm's network (Delayed-SAC's model, VDPO's delayed actor): as the actor. Plus the
+  // temperature and its optimiser.
+  memory->networks = cnt.Mul(kFloat, 4 * pa + 10 * pq + 4 * pm + 4);  // each < 2^31: no wrap
 
-  // Minibatch caches (MakeCache(batch)) and one-sample caches for acting.
-  std::uint64_t floats = 0;
-  const std::uint64_t actor_caches = shape.discrete ? 1 : 2;  // the discrete agent needs no next-actor pass
-  floats = cnt.Add(floats, cnt.Mul(actor_caches, CacheFloats(cnt, actor, ub)));
-  floats = cnt.Add(floats, cnt.Mul(4, CacheFloats(cnt, critic, ub)));
-  floats = cnt.Add(floats, CacheFloats(cnt, actor, 1));
-  const std::uint64_t a = static_cast<std::uint64_t>(k), ci = static_cast<std::uint64_t>(critic[0]);
-  if (shape.discrete) {
-    // p, log_p, g, d_q1, d_q2, d_logits (K x batch), target, taken (ints); one-sample p, log_p.
-    floats = cnt.Add(floats, cnt.Mul(6 * a + 2, ub));
-    floats = cnt.Add(floats, 2 * a + static_cast<std::uint64_t>(a_in));
-  } else {
-    // critic_in, d_in1, d_in2 ((critic input) x batch); noise, next_noise, t, d_t (A x batch);
-    // d_actor_out (2A x batch); log_prob, target, d_q1, d_q2, d_log_prob (batch).
-    floats = cnt.Add(floats, cnt.Mul(3 * ci + 6 * a + 5, ub));
-    floats = cnt.Add(floats, 2 * a + 1 + static_cast<std::uint64_t>(a_in));
-  }
-  if (has_model) {
-    floats = cnt.Add(floats, cnt.Add(CacheFloats(cnt, model, ub), CacheFloats(cnt, model, 1)));
-    floats = cnt.Add(floats, cnt.Mul(static_cast<std::uint64_t>(2 * n + k), ub + 1));  // model_in, model_d, predict_in
-  }
-  if (vdpo) {
-    // The delayed actor's minibatch and one-sample caches, the reference's minibatch cache,
-    // d_out (output x batch), the four discrete scratch matrices (A x batch), the acting input
-    // and the one-sample noise, action, log-prob and probabilities.
-    const std::uint64_t out = static_cast<std::uint64_t>(delayed.back());
-    floats = cnt.Add(floats, cnt.Add(CacheFloats(cnt, delayed, ub), CacheFloats(cnt, delayed, 1)));
-    floats = cnt.Add(floats, CacheFloats(cnt, actor, ub));
-    floats = cnt.Add(floats, cnt.Mul(out + 4 * a, ub));
-    floats = cnt.Add(floats, static_cast<std::uint64_t>(aug) + 4 * a + 1);
-  }
-  if (algo == Algorithm::kAdSac)  // Observe's two n-delayed augmented states (ad_sac.cpp)
-    floats = cnt.Add(floats, 2 * static_cast<std::uint64_t>(aux));
+  const std::uint64_t a = static_cast<std::uint64_t>(k);
+  const std::uint64_t floats = ActivationFloats(cnt, shape.discrete, actor, critic, added, a_in, a, ub);
   // Plus malloc's chunk headers and Eigen's alignment padding, about 64 bytes for each of the
   // hundred or so buffers above, and the agent objects themselves.
   constexpr std::uint64_t kBookkeeping = 16 << 10;
@@ -212,32 +235,13 @@ Status EstimateTrainMemory(const TrainConfig& c, const TrainShape& shape, TrainM
   // observation; ad-sac's n-delayed augmented state; none for augmented-sac), the action, the
   // reward and the terminal flag; the minibatch
   // holds the same per column plus the drawn index.
-  const std::uint64_t ar = augmented_replay ? static_cast<std::uint64_t>(aug) : 0;
-  const std::uint64_t cr = algo == Algorithm::kAugmentedSac ? 0 : static_cast<std::uint64_t>(critic_state);
+  const std::uint64_t ar = static_cast<std::uint64_t>(replay_slots.augmented),
+                      cr = static_cast<std::uint64_t>(replay_slots.state);
   const std::uint64_t entry = 2 * ar + 2 * cr + a + 2;
   memory->replay = cnt.Add(cnt.Mul(kFloat, entry, static_cast<std::uint64_t>(ac.replay_capacity)),
                            cnt.Mul(kFloat * entry + sizeof(long), ub));
 
-  // Delay buffers, twice: the training environment and the one each evaluation builds.
-  const std::uint64_t ud = static_cast<std::uint64_t>(d), uo = static_cast<std::uint64_t>(obs),
-                      ue = static_cast<std::uint64_t>(env_a), uaug = static_cast<std::uint64_t>(aug);
-  const std::uint64_t slots = static_cast<std::uint64_t>(obs_delay) + 1;
-  std::uint64_t one = 0;
-  // DelayedEnvironment: no-op and applied action, action pipe, packets (observation, reward,
-  // two flags), delivered observation.
-  one = cnt.Add(one, kDouble * (2 * ue + static_cast<std::uint64_t>(c.action_delay) * ue + slots * (uo + 1) + uo) +
-                         2 * slots);
-  // TemporaryBuffer: state ring, action ring, current / m / m+1 augmented states.
-  one = cnt.Add(one, kFloat * ((ud + 2) * uo + (2 * ud + 1) * a + 3 * uaug));
-  // EpisodeStarter's start actions in agent and environment units; the trainer's action and
-  // observation vectors.
-  one = cnt.Add(one, kFloat * std::max<std::uint64_t>(1, ud * a) + kDouble * std::max<std::uint64_t>(1, ud * ue) +
-                         kFloat * (2 * a + 2 * uo) + kDouble * ue);
-  memory->delay = cnt.Mul(2, one);
-  // RandomDelayEnvironment (training only; evaluations use the constant delay D): packets in
-  // flight and received (observation, reward, delay, index, arrival, flags) and the arrival
-  // lists, on top of its sender's buffers counted above.
-  if (!c.obs_delay_dist.empty()) memory->delay = cnt.Add(memory->delay, cnt.Mul(2 * kDouble, slots, uo + 6));
+  memory->delay = DelayBufferBytes(cnt, c, obs_delay, d, obs, env_a, aug, a);
   memory->overflow = cnt.overflow();
   return Status::Ok();
 }

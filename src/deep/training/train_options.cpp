@@ -20,6 +20,12 @@
 
 namespace bpql::deep {
 
+int ObservationDelay(const TrainConfig& config) {
+  DelayDistribution dist;
+  if (config.obs_delay_dist.empty() || !ParseDelayDistribution(config.obs_delay_dist, &dist).ok()) return config.obs_delay;
+  return dist.max_delay();
+}
+
 namespace {
 
 // The accessors of the table's rows: Of<&TrainConfig::steps>() and the nested

@@ -317,12 +317,6 @@ Status RunTraining(const TrainConfig& config, RunFolderLock* held, TrainResult* 
 
 }  // namespace
 
-int ObservationDelay(const TrainConfig& config) {
-  DelayDistribution dist;
-  if (config.obs_delay_dist.empty() || !ParseDelayDistribution(config.obs_delay_dist, &dist).ok()) return config.obs_delay;
-  return dist.max_delay();
-}
-
 Status Train(const TrainConfig& config, TrainResult* result) { return RunTraining(config, nullptr, result); }
 
 Status ResumeTraining(const std::string& run_dir, const ResumeOptions& options, TrainResult* result) {

@@ -11,6 +11,7 @@
 namespace bpql::deep {
 namespace {
 
+using testing::DelayedAlgorithms;
 using testing::SmallConfig;
 
 TEST(AgentTest, ConfigurationErrorsAreReported) {
@@ -28,8 +29,9 @@ TEST(AgentTest, ConfigurationErrorsAreReported) {
 
 // Every algorithm's name parses back to it, and the registry has a part for each.
 TEST(RegistryTest, EveryAlgorithmHasANameAndAPart) {
-  for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kNormalSac, Algorithm::kDelayedSac,
-                         Algorithm::kSac, Algorithm::kAdSac, Algorithm::kVdpo}) {
+  const std::vector<Algorithm> all = RegisteredAlgorithms();
+  EXPECT_EQ(all.size(), 7u);  // bpql, augmented-sac, normal-sac, delayed-sac, sac, ad-sac, vdpo
+  for (Algorithm algo : all) {
     Algorithm parsed = Algorithm::kSac;
     ASSERT_TRUE(ParseAlgorithm(AlgorithmName(algo), &parsed).ok()) << AlgorithmName(algo);
     EXPECT_EQ(parsed, algo);
@@ -58,8 +60,7 @@ TEST(RegistryTest, RefusesAnUnknownAlgorithm) {
 // 1 and a discrete agent with one action are refused.
 TEST(RegistryTest, BuildsTheAlgorithmAskedForAndChecksThreads) {
   Rng rng(0);
-  for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kNormalSac, Algorithm::kDelayedSac,
-                         Algorithm::kAdSac, Algorithm::kVdpo}) {
+  for (Algorithm algo : DelayedAlgorithms()) {
     for (bool discrete : {false, true}) {
       AgentConfig c = SmallConfig(algo, 3, 2, 2);
       c.discrete = discrete;

@@ -20,6 +20,7 @@
 namespace bpql::deep {
 namespace {
 
+using testing::DelayedAlgorithms;
 using testing::SmallConfig;
 
 TEST(AgentTest, SaveLoadRestoresTheSamePolicy) {
@@ -88,8 +89,7 @@ struct PaperSizedAgent {
 // networks touch no new pages.
 TEST(AgentTest, UpdatesTouchNoNewPagesForEveryAlgorithm) {
   ConfigureAllocator();
-  for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kNormalSac,
-                         Algorithm::kDelayedSac, Algorithm::kAdSac, Algorithm::kVdpo}) {
+  for (Algorithm algo : DelayedAlgorithms()) {
     PaperSizedAgent a(algo);
     ASSERT_TRUE(a.ok);
     for (int k = 0; k < 3; ++k) a.agent->Update(a.rng);
@@ -108,8 +108,7 @@ TEST(AgentTest, ActingAndUpdatingCallNoMalloc) {
   // workspace from malloc on every call; there only the page faults are bounded (above).
   if (!GemmAvailable()) GTEST_SKIP() << "AVX-512 kernel not available: Eigen's GEMM mallocs its workspace";
   for (int threads : {1, 2}) {
-    for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kNormalSac,
-                           Algorithm::kDelayedSac, Algorithm::kAdSac, Algorithm::kVdpo}) {
+    for (Algorithm algo : DelayedAlgorithms()) {
       PaperSizedAgent a(algo, threads);
       ASSERT_TRUE(a.ok);
       for (int k = 0; k < 3; ++k) a.ActObserveUpdate();
@@ -123,8 +122,7 @@ TEST(AgentTest, ActingAndUpdatingCallNoMalloc) {
 // With two threads the twin critics and the two actor passes run side by side, and the
 // actor's products are split by rows: the same updates up to float rounding, for every agent.
 TEST(AgentTest, TwoThreadUpdatesMatchOneThread) {
-  for (Algorithm algo : {Algorithm::kBpql, Algorithm::kAugmentedSac, Algorithm::kNormalSac,
-                         Algorithm::kDelayedSac, Algorithm::kAdSac, Algorithm::kVdpo}) {
+  for (Algorithm algo : DelayedAlgorithms()) {
     std::vector<UpdateStats> runs[2];
     for (int threads : {1, 2}) {
       Rng rng(21);

@@ -2,7 +2,10 @@
 // 5000-entry replay memory, learning rate 1e-3 (fast enough to learn a one-step task).
 #pragma once
 
+#include <vector>
+
 #include "bpql/deep/agents/agent.hpp"
+#include "bpql/deep/agents/registry.hpp"
 
 namespace bpql::deep::testing {
 
@@ -18,6 +21,14 @@ inline AgentConfig SmallConfig(Algorithm algorithm, int obs_dim, int act_dim, in
   c.replay_capacity = 5000;
   c.lr = 1e-3f;
   return c;
+}
+
+// Every algorithm of the registry that takes a delay: all but sac, the undelayed reference.
+inline std::vector<Algorithm> DelayedAlgorithms() {
+  std::vector<Algorithm> delayed;
+  for (Algorithm a : RegisteredAlgorithms())
+    if (a != Algorithm::kSac) delayed.push_back(a);
+  return delayed;
 }
 
 }  // namespace bpql::deep::testing

@@ -87,16 +87,19 @@ TEST(TrainMemoryTest, EstimateBoundsTheBytesTheAgentHoldsWithin10Percent) {
     TrainShape shape;
   };
   const TrainShape pendulum{3, 1, 1, false}, cheetah{17, 6, 6, false}, cartpole{4, 2, 1, true};
-  const std::vector<Case> cases = {
-      {Config(Algorithm::kBpql, 3, {128, 128}, 64, 20000), pendulum},
+  std::vector<Case> cases = {
       {Config(Algorithm::kAugmentedSac, 5, {128, 128}, 64, 20000), cheetah},
       {Config(Algorithm::kNormalSac, 2, {96, 64}, 32, 30000), cheetah},
-      {Config(Algorithm::kDelayedSac, 4, {128, 128}, 64, 20000), cheetah},
       {Config(Algorithm::kSac, 0, {128, 128, 128}, 64, 20000), pendulum},
-      {Config(Algorithm::kBpql, 3, {128, 128}, 64, 20000), cartpole},
-      {Config(Algorithm::kVdpo, 5, {128, 128}, 64, 20000), cheetah},
-      {Config(Algorithm::kVdpo, 3, {128, 128}, 64, 20000), cartpole},
   };
+  // Every algorithm of the registry on a continuous and a discrete task (sac undelayed,
+  // ad-sac with the auxiliary delay n = d).
+  for (Algorithm algo : RegisteredAlgorithms())
+    for (const TrainShape& shape : {cheetah, cartpole}) {
+      Case k{Config(algo, algo == Algorithm::kSac ? 0 : 3, {128, 128}, 64, 20000), shape};
+      if (algo == Algorithm::kAdSac) k.config.agent.aux_delay = 3;  // n = d: a hand-made tuple carries it
+      cases.push_back(k);
+    }
   for (const Case& k : cases) {
     TrainMemory m;
     ASSERT_TRUE(EstimateTrainMemory(k.config, k.shape, &m).ok());

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <memory>
+#include <vector>
 
 #include "bpql/deep/agents/agent.hpp"
 
@@ -14,5 +15,9 @@ namespace bpql::deep {
 /// configuration is inconsistent (an algorithm the registry does not know, sac with a delay,
 /// empty dimensions, threads below 1, ...); `*agent` is then unchanged.
 Status MakeAgent(const AgentConfig& config, Rng& rng, std::unique_ptr<Agent>* agent);
+
+/// Every algorithm the registry builds, in its order (ParseAlgorithm's message lists them so);
+/// what a test or a table does for "every algorithm" iterates this.
+std::vector<Algorithm> RegisteredAlgorithms();
 
 }  // namespace bpql::deep

@@ -18,7 +18,7 @@
 // written atomically, each seed's folder is a run folder (run_folder.hpp), and ResumeSeeds
 // finishes what a kill left: complete seeds untouched, half-done ones resumed exactly
 // (ResumeTraining), missing ones started; the result is byte-identical to an uninterrupted
-// experiment.
+// experiment. The statistics over seeds are seed_statistics.hpp's.
 #pragma once
 
 #include <cstdint>
@@ -29,6 +29,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "bpql/deep/training/seed_statistics.hpp"
 #include "bpql/deep/training/trainer.hpp"
 #include "bpql/support/status.hpp"
 
@@ -79,51 +80,6 @@ struct SeedOutcome {
   TrainResult result;         // of the run (empty when was_complete)
 };
 
-/// Over seeds, one statistic (per-seed values x_1..x_n): the mean, the sample standard
-/// deviation s = sqrt(sum (x_i - mean)^2 / (n - 1)) and the 95 % confidence interval of the
-/// mean, mean +- t * s / sqrt(n) with t the 0.975 quantile of Student's t with n - 1 degrees
-/// of freedom (StudentT975). With n = 1 there is no spread: std, t, ci_low and ci_high are NaN.
-struct SeedStatistic {
-  int n = 0;
-  double mean = 0, std = 0, t = 0, ci_low = 0, ci_high = 0;
-};
-
-/// The 0.975 quantile of Student's t distribution with `dof` >= 1 degrees of freedom,
-/// computed, not tabled: P(|T| <= t) has a closed form for integer dof (Abramowitz & Stegun
-/// 26.7.3 and 26.7.4, a finite sum in cos^2 of theta = atan(t / sqrt(dof))), increasing in t,
-/// solved for 0.95 by bisection to about 1e-12 (12.706 for dof 1, 2.776 for 4, 1.960 as dof
-/// grows). NaN for dof < 1.
-double StudentT975(int dof);
-
-/// SeedStatistic of `values` (n >= 1; n = 0 gives n = 0 and NaN everywhere).
-SeedStatistic SummarizeValues(std::span<const double> values);
-
-/// One seed's row of the summary, from its eval.csv.
-struct SeedSummary {
-  std::uint64_t seed = 0;
-  long final_step = 0;
-  double final_eval = 0;  // mean return of the last evaluation
-  double last3_mean = 0;  // mean of the mean returns of the last three evaluations (all, if fewer)
-  int last3_count = 0;    // how many evaluations last3_mean averages (3, or fewer)
-};
-
-struct ExperimentSummary {
-  std::vector<SeedSummary> seeds;
-  SeedStatistic final_eval, last3_mean;
-};
-
-/// Reads each seed's eval.csv in `dir` (ReadEvalCsv) and computes the summary. InvalidArgument
-/// naming the file when one cannot be read.
-[[nodiscard]] Status SummarizeExperiment(const std::string& dir, const std::vector<std::uint64_t>& seeds,
-                                         ExperimentSummary* summary);
-
-/// Writes DIR/summary.csv and DIR/summary.json, both atomically and together (StagedOutputs).
-/// summary.csv: header `seed,final_step,final_eval,last3_mean`, a row per seed, then rows whose
-/// first field is `mean`, `std`, `ci95_low`, `ci95_high` (the step field empty); with one seed
-/// the last three have empty values and a line `# one seed: no standard deviation or
-/// confidence interval` follows. summary.json holds the same and says how the interval is made.
-[[nodiscard]] Status WriteExperimentSummary(const std::string& dir, const ExperimentSummary& summary);
-
 /// Runs `config` once per seed in `seeds` into SeedFolder(config.run_dir, seed), after
 /// writing DIR/seeds.json (atomically, first: a kill at any later instant leaves an
 /// experiment that ResumeSeeds finishes), then writes the summary. Each seed's run is Train
@@ -151,18 +107,5 @@ struct ExperimentSummary {
 /// for TrainSeeds.
 [[nodiscard]] Status ResumeSeeds(const std::string& dir, const ResumeOptions& resume, const MultiSeedOptions& options,
                                  std::vector<SeedOutcome>* outcomes);
-
-/// One evaluation step of the curve over seeds: the mean over seeds of the mean returns there
-/// and its 95 % interval across seeds (SeedStatistic; ci_low = ci_high = mean when n is 1).
-struct SeedCurvePoint {
-  long step = 0;
-  SeedStatistic stat;
-};
-
-/// The curve over seeds of the experiment in `dir` (for `bpql plot`): at each evaluation step
-/// every seed's eval.csv has, the statistic of the seeds' mean returns. Seeds still running
-/// give the steps they all reached. InvalidArgument naming the file when an eval.csv cannot be
-/// read or its steps differ from the first seed's.
-[[nodiscard]] Status ReadSeedCurve(const std::string& dir, std::vector<SeedCurvePoint>* curve, int* seeds);
 
 }  // namespace bpql::deep

@@ -15,7 +15,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "bpql/deep/training/trainer.hpp"
+#include "bpql/deep/training/train_config.hpp"
 #include "bpql/support/status.hpp"
 
 namespace bpql::deep {

@@ -1,0 +1,67 @@
+// The settings of a training run (TrainConfig) and the delay they give the agent, beside the
+// table that spells them (train_options.hpp): the command line's options, config.json's keys
+// and the ranges of these fields are one table; a new setting is a field here and a row there.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "bpql/deep/agents/agent.hpp"
+#include "bpql/deep/envs/env.hpp"
+#include "bpql/support/status.hpp"
+
+namespace bpql::deep {
+
+/// Everything a training run depends on. Same configuration, same results.
+struct TrainConfig {
+  std::string env = "pendulum";
+  std::string model_file;      // MuJoCo tasks: an MJCF file instead of the built-in model
+  int obs_delay = 0;
+  int action_delay = 0;
+  /// Random observation delays (random_delay.hpp): "uniform:LOW:HIGH" or "probs:p0,...,pD";
+  /// empty: the constant --obs-delay. Given, the agent waits for the oldest possible packet
+  /// and works with the constant observation delay D (ObservationDelay); obs_delay is then 0
+  /// or D.
+  std::string obs_delay_dist;
+  long steps = 100000;         // agent steps (the blind no-op steps of each reset are extra)
+  std::uint64_t seed = 0;
+  long warmup_steps = 10000;   // uniformly random actions before the policy acts
+  long update_after = 1000;    // no gradient steps before this many agent steps
+  int update_every = 50;       // every k steps, k gradient steps (official code: 50)
+  long eval_every = 5000;      // evaluate after every this many steps (0: never)
+  int eval_episodes = 5;       // episodes per evaluation, mean action (official code: 5)
+  long log_every = 1000;       // losses.csv row every this many steps
+  double actuator_noise = 0.0; // std of Gaussian actuator noise (continuous tasks)
+  bool random_start_actions = false;  // first d actions of an episode random, not no-ops
+  AgentConfig agent;           // hyperparameters; dimensions and delay are filled in by Train
+  std::string run_dir;         // where to write config.json, eval.csv, losses.csv, checkpoint/
+  bool overwrite = false;      // run_dir may hold a run already: its files are removed first
+  bool progress = false;       // a progress line on stderr, about once a second
+  /// Requests whose memory estimate (train_memory.hpp) is above this are refused before
+  /// anything is allocated; 0: the machine's available memory. Not a setting of the run
+  /// (config.json does not store it, nor agent.threads, run_dir, overwrite and progress).
+  std::uint64_t memory_limit_bytes = 0;
+  /// The command line that started the run, word by word, for run_info.json (empty: started
+  /// from the library, recorded as null). Not a setting of the run.
+  std::vector<std::string> command_line;
+  /// Set, it makes this run's task instead of `env` being looked up by name (a task of the
+  /// caller's own: bpql.train's Python environment). It belongs to this run alone, so two runs
+  /// of tasks that share a name, at once on two threads, each build their own. Not a setting:
+  /// config.json records `env`, and a resume or a loaded agent is given the factory again.
+  EnvironmentFactory environment;
+};
+
+/// The run's task: made by config.environment when it is set, by config.env's name otherwise
+/// (MakeEnvironment), with the run's model file and the given actuator noise.
+Status MakeRunEnvironment(const TrainConfig& config, double actuator_noise, std::uint64_t noise_seed,
+                          std::unique_ptr<Environment>* env);
+
+/// The constant observation delay the agent works with: D of config.obs_delay_dist when it
+/// is given (the conservative reduction of random delays), config.obs_delay otherwise. The
+/// agent's delay is this plus config.action_delay. A distribution that does not parse
+/// (ValidateTrainConfig refuses it) gives config.obs_delay.
+int ObservationDelay(const TrainConfig& config);
+
+}  // namespace bpql::deep
