@@ -108,7 +108,8 @@ def learn(mdp, delay=2, algo="bpql", policy=None, steps=200000, seed=0, *, actio
     args.exploration = R(exploration, "exploration")
     args.aux_delay = I(aux_delay, "aux_delay", low=0, high=2**31 - 1)
     if isinstance(policy, str):
-        from . import uniform_policy, softmax_policy, _SOFTMAX  # the same specs as verify's
+        from ._mdp import uniform_policy, softmax_policy
+        from ._verify import _SOFTMAX  # the same specs as verify's
         total = args.delay + args.action_delay
         _bpql._check_learn_size(mdp._mdp, total)
         match = _SOFTMAX.match(_args.text(policy, "policy"))

@@ -1,0 +1,168 @@
+"""``bpql.verify`` and its result, and the operators of one (MDP, delay, policy)
+(``bpql.operators``), re-exported by ``bpql``."""
+
+import re as _re
+
+import numpy as _np
+
+from . import _args, _bpql
+from ._mdp import Mdp, softmax_policy, uniform_policy
+
+
+_SOFTMAX = _re.compile(r"^softmax:(\d+):([^:]+)$")
+class VerifyResult:
+    """Every quantity of the ``bpql-verify/1`` contract for one (MDP, delay, policy).
+
+    Arrays are read-only numpy views of the C++ result (no copy): ``stationary`` (j),
+    ``augmented_values`` (j), ``augmented_q`` (j, m), ``beta_values`` (n),
+    ``beta_q_projected`` (n, m), ``beta_q_sampled`` (n, m, NaN where its weight is zero, i.e.
+    where the JSON has null), ``beta_q_sampled_weight`` (n, m), ``beta_values_least_squares``
+    (n), ``weights_used`` (j, the projection's weights). Numbers: ``residual_w_norm``,
+    ``projection_w_error``, ``q_residual_w_norm``, ``discount``, ``alpha``, ``delay``,
+    ``num_states``, ``num_actions``, ``augmented_states``, ``irreducible``, ``weights``
+    (the weights' source), ``engine``, ``threads``; ``contraction`` is a dict (``gamma``,
+    ``modulus``, ``spectral_radius``, ...). ``to_dict()`` is exactly the JSON document.
+    ``aux``: with ``verify(..., aux_delay=n)``, the auxiliary-delay objects of
+    ``bpql verify --aux-delay n`` (docs/aux-delay.md) as a dict: ``aux_delay``,
+    ``augmented_states`` (j_n), the arrays ``values`` (V_n, j_n), ``values_iterated``,
+    ``q_projected`` and ``q_sampled`` (j_n, m; NaN where undefined), ``q_sampled_weight``, and
+    ``residual_w_norm``, ``projection_w_error``, ``q_residual_w_norm``, ``gram_rank``; the
+    document's ``aux_delay`` object (with the contraction numbers) is ``to_dict()["aux_delay"]``.
+    None without ``aux_delay``.
+    """
+
+    def __init__(self, core):
+        self._core = core
+        for key, value in core._vectors.items():
+            setattr(self, key, value)
+        for key, value in core._scalars.items():
+            setattr(self, key, value)
+        self.aux = core._aux
+        self._dict = None
+
+    def to_dict(self):
+        """The ``bpql-verify/1`` document as Python objects (``None`` where the JSON has null)."""
+        if self._dict is None:
+            self._dict = self._core.to_dict()
+        return self._dict
+
+    @property
+    def contraction(self):
+        """The contraction check: ``gamma``, ``modulus`` (||Pi_W gamma P||_W), ``spectral_radius``."""
+        return dict(self.to_dict()["contraction"])
+
+    def write_json(self, path):
+        """Writes the ``bpql-verify/1`` document to ``path`` atomically (as ``bpql verify --json``)."""
+        self._core.write_json(str(path))
+
+    def report(self):
+        """The readable report that ``bpql verify`` prints."""
+        return self._core.report()
+
+    def __repr__(self):
+        return (f"bpql.VerifyResult(n={self.num_states}, m={self.num_actions}, delay={self.delay}, "
+                f"j={self.augmented_states}, engine={self.engine!r})")
+
+
+def verify(mdp, delay=2, policy="softmax:1:1", alpha=0.0, weights="stationary", engine="auto", memory_limit=None,
+           threads=None, aux_delay=None, aux_dense_limit=2000):
+    """Every exact quantity of the constant-delay MDP (mdp, delay) under an augmented policy.
+
+    mdp: an ``Mdp``. delay: d >= 0 (the observation delay; d = 0 is the plain MDP; default 2).
+    policy: ``"uniform"``, ``"softmax:SEED:TEMP"`` (the CLI's random policy; default
+        ``"softmax:1:1"``, the CLI's), or an array of shape (j, m) in the contract's augmented
+        index order, rows summing to 1. Every default is ``bpql verify``'s, so the same call in
+        both doors gives the same document.
+    alpha: soft-evaluation temperature >= 0 (0: ordinary evaluation).
+    weights: ``"stationary"`` (the hypothesis of Proposition 3.2), ``"uniform"``, or an array
+        of shape (j,) of non-negative numbers summing to 1.
+    engine: ``"auto"``, ``"explicit"`` (forms B and P-bar) or ``"matrix-free"`` (O(j) memory).
+    memory_limit: refuse requests estimated above this (bytes, or text such as ``"8G"``);
+        default: the machine's available memory. A refusal raises ``MemoryError`` with the
+        estimate, before anything is allocated.
+    threads: threads of the matrix-free engine (default: the library's choice).
+    aux_delay: n with 0 <= n <= delay to also compute the auxiliary-delay objects of
+        ``bpql verify --aux-delay n`` (a critic on the n-delayed augmented state; explicit
+        engine only): the result's ``aux`` and the document's ``aux_delay`` object. n = 0 gives
+        the beta values, n = delay the augmented values. aux_dense_limit: the largest j_n for
+        which its (dense) contraction numbers are computed (``--aux-dense-limit``).
+
+    Returns a ``VerifyResult``. Bad input raises ``ValueError`` naming the entry. The GIL is
+    released while the library computes.
+    """
+    if not isinstance(mdp, Mdp):
+        raise TypeError("mdp: expected a bpql.Mdp")
+    args = _bpql._VerifyArguments()
+    args.delay = _args.integer(delay, "delay", low=0, high=2**31 - 1)
+    args.alpha = _args.real(alpha, "alpha", low=0.0)
+    args.engine = _args.text(engine, "engine")
+    args.memory_limit_bytes = _args.byte_count(memory_limit)
+    if aux_delay is not None:
+        n = _args.integer(aux_delay, "aux_delay")
+        if not 0 <= n <= args.delay:
+            raise ValueError(f"aux_delay: {n} is not in 0..{args.delay} (0 <= n <= delay)")
+        args.aux_delay = n
+        args.aux_dense_limit = _args.integer(aux_dense_limit, "aux_dense_limit", low=0, high=2**31 - 1)
+    if threads is not None:
+        args.threads = _args.integer(threads, "threads", low=1, high=64)
+    policy_array = None
+    if isinstance(policy, str):
+        match = _SOFTMAX.match(_args.text(policy, "policy"))
+        if policy == "uniform":
+            args.policy_name = "uniform"
+        elif match:
+            args.policy_name = "softmax"
+            args.softmax_seed = int(match.group(1))
+            try:
+                args.softmax_temperature = float(match.group(2))
+            except ValueError:
+                raise ValueError(f"policy: '{policy}' has no number as temperature") from None
+        else:
+            raise ValueError(f"policy: '{policy}' is not uniform, softmax:SEED:TEMP or an array")
+    else:
+        policy_array = _np.asarray(policy, dtype=float)
+    weights_array = None
+    if isinstance(weights, str):
+        if _args.text(weights, "weights") not in ("stationary", "uniform"):
+            raise ValueError(f"weights: '{weights}' is not stationary, uniform or an array")
+        args.weights_name = weights
+    else:
+        args.weights_name = "array"
+        weights_array = _np.asarray(weights, dtype=float)
+    return VerifyResult(_bpql._verify(mdp._mdp, args, policy_array, weights_array))
+
+
+class _Operators:
+    """The matrix-free operators of one (MDP, delay, policy) as
+    ``scipy.sparse.linalg.LinearOperator``s: ``chain`` (P-bar_pi, j x j), ``chain_T``,
+    ``belief`` (B, j x n) and ``belief_T`` (B^T, n x j). Nothing j x j or j x n is stored."""
+
+    def __init__(self, mdp, delay, policy):
+        from scipy.sparse.linalg import LinearOperator
+        self._core = _bpql._Operators(mdp._mdp, _args.integer(delay, "delay", low=1), _np.asarray(policy, dtype=float))
+        j, n = self._core.size, self._core.num_states
+        core = self._core
+        vec = lambda f: (lambda x: f(_np.ascontiguousarray(_np.ravel(x), dtype=float)))
+        self.chain = LinearOperator((j, j), matvec=vec(core.chain), rmatvec=vec(core.chain_transpose), dtype=float)
+        self.chain_T = self.chain.T
+        self.belief = LinearOperator((j, n), matvec=vec(core.belief), rmatvec=vec(core.belief_transpose), dtype=float)
+        self.belief_T = self.belief.T
+
+
+def operators(mdp, delay, policy="uniform"):
+    """P-bar_pi, its transpose, B and B^T of (mdp, delay >= 1, policy) as LinearOperators
+    (attributes ``chain``, ``chain_T``, ``belief``, ``belief_T``), for users' own solvers.
+    ``policy`` as in ``verify`` (a name or a (j, m) array)."""
+    if isinstance(policy, str):
+        match = _SOFTMAX.match(policy)
+        if policy == "uniform":
+            policy = uniform_policy(mdp, delay)
+        elif match:
+            policy = softmax_policy(mdp, delay, int(match.group(1)), float(match.group(2)))
+        else:
+            raise ValueError(f"policy: '{policy}' is not uniform, softmax:SEED:TEMP or an array")
+    return _Operators(mdp, delay, policy)
+
+
+# ---------------------------------------------------------------------------------------------
+# The deep side's environments, with Gymnasium's API.
