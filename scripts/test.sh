@@ -15,7 +15,8 @@ if [ -z "${CMAKE_CXX_COMPILER_LAUNCHER:-}" ] && command -v ccache >/dev/null; th
   export CMAKE_CXX_COMPILER_LAUNCHER=ccache
 fi
 export CXX=${CXX:-$(command -v g++)}
-cmake -S . -B build -DCMAKE_BUILD_TYPE=Release \
+# No test runs the benchmarks, so CI does not build them (the dev preset and a plain configure do).
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DBPQL_BUILD_BENCHMARKS=OFF \
   "-DBPQL_PYTHON_TEST_INTERPRETERS=$(bash scripts/python_envs.sh list build)" >/dev/null
 cmake --build build -j"$(nproc)"
 bash scripts/python_envs.sh make build
