@@ -59,14 +59,16 @@ class AugmentedOperators {
   mutable std::vector<std::vector<double>> slot_buffers_;
 };
 
-/// Calls visit(thread, first, rows, count) for consecutive blocks of belief rows
+/// Calls visit(part, first, rows, count) for consecutive blocks of belief rows
 /// b(s̄) = e_s P_{a_1} ... P_{a_d}, rows first..first+count-1 of B in index order, each block
 /// within one observed state s. Blocks are generated depth-first (each prefix product once,
-/// O(j n b) in all) on every thread; `visit` must only touch its thread's accumulators.
-/// `threads` receives the number of threads that may call `visit`.
-using BeliefBlockVisitor = std::function<void(int thread, std::int64_t first, const RowMatrix& rows, int count)>;
+/// O(j n b) in all). The observed states are split into `*parts` contiguous parts (one per
+/// thread, ParallelThreads(), at most n), each visited by one thread at a time, in index
+/// order; `visit` must only touch its part's accumulators. Summed in part order, they give the
+/// same bits on every run with the same thread count, whichever thread took which part.
+using BeliefBlockVisitor = std::function<void(int part, std::int64_t first, const RowMatrix& rows, int count)>;
 void ForEachBeliefBlock(const FiniteMdp& mdp, const AugmentedSpace& space, const BeliefBlockVisitor& visit,
-                        int* threads = nullptr);
+                        int* parts = nullptr);
 /// The threads the operators use: ParallelThreads() (bpql/support/parallel.hpp).
 int MaxThreads();
 

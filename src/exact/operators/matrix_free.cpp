@@ -163,12 +163,16 @@ void AugmentedOperators::ApplyChainTranspose(const Eigen::VectorXd& x, Eigen::Ve
 int MaxThreads() { return ParallelThreads(); }
 
 void ForEachBeliefBlock(const FiniteMdp& mdp, const AugmentedSpace& space, const BeliefBlockVisitor& visit,
-                        int* threads) {
+                        int* parts_out) {
   const int n = space.num_states(), d = space.delay(), m = space.num_actions();
   const std::int64_t windows = space.num_windows();
   constexpr int kBlock = 256;
   const int team = ParallelThreads();
-  if (threads) *threads = team;
+  // Parts of whole observed states, fixed by the thread count alone: an accumulator per part
+  // makes the sums' order independent of which thread ran what (per-thread accumulators fed by
+  // a running thread taking the next state gave other bits on every run).
+  const int parts = std::max(1, std::min(team, n));
+  if (parts_out) *parts_out = parts;
   std::vector<SparseRowMatrix> transposed;
   for (const auto& p : mdp.transitions) transposed.emplace_back(p.transpose());
   // Per slot: a block of rows, the prefix products, the action digits.
@@ -183,13 +187,14 @@ void ForEachBeliefBlock(const FiniteMdp& mdp, const AugmentedSpace& space, const
     sc.level.assign(static_cast<std::size_t>(d + 1), Eigen::VectorXd::Zero(n));
     sc.digits.assign(static_cast<std::size_t>(d), 0);
   }
-  // One chunk per observed state: each is windows rows, and a running thread takes the next.
-  ParallelFor(n, team, [&](std::int64_t chunk, int tid) {
+  // One chunk per part, its observed states in order (each is windows rows); a running
+  // thread takes the next part.
+  ParallelFor(parts, team, [&](std::int64_t part, int tid) {
     RowMatrix& block = scratch[static_cast<std::size_t>(tid)].block;
     std::vector<Eigen::VectorXd>& level = scratch[static_cast<std::size_t>(tid)].level;
     std::vector<int>& digits = scratch[static_cast<std::size_t>(tid)].digits;
-    {
-      const int s = static_cast<int>(chunk);
+    const int s_first = static_cast<int>(n * part / parts), s_last = static_cast<int>(n * (part + 1) / parts);
+    for (int s = s_first; s < s_last; ++s) {
       // level[k] = e_s P_{a_1} ... P_{a_k}, recomputed from the most significant changed digit.
       std::fill(digits.begin(), digits.end(), 0);
       level[0].setZero();
@@ -211,7 +216,7 @@ void ForEachBeliefBlock(const FiniteMdp& mdp, const AugmentedSpace& space, const
         }
         if (d == 0) block.row(filled) = level[0].transpose();
         if (++filled == kBlock) {
-          visit(tid, first, block, filled);
+          visit(static_cast<int>(part), first, block, filled);
           first += filled;
           filled = 0;
         }
@@ -219,7 +224,7 @@ void ForEachBeliefBlock(const FiniteMdp& mdp, const AugmentedSpace& space, const
         while (k >= 0 && ++digits[k] == m) digits[k--] = 0;
         first_changed = k < 0 ? 0 : k;
       }
-      if (filled > 0) visit(tid, first, block, filled);
+      if (filled > 0) visit(static_cast<int>(part), first, block, filled);
     }
   });
 }
@@ -227,9 +232,9 @@ void ForEachBeliefBlock(const FiniteMdp& mdp, const AugmentedSpace& space, const
 Eigen::MatrixXd AugmentedOperators::BeliefGram(const Eigen::VectorXd& weights) const {
   const int n = space_.num_states();
   std::vector<Eigen::MatrixXd> partial(static_cast<std::size_t>(ParallelThreads()), Eigen::MatrixXd::Zero(n, n));
-  ForEachBeliefBlock(mdp_, space_, [&](int tid, std::int64_t first, const RowMatrix& rows, int count) {
+  ForEachBeliefBlock(mdp_, space_, [&](int part, std::int64_t first, const RowMatrix& rows, int count) {
     const auto b = rows.topRows(count);
-    partial[tid].noalias() += b.transpose() * weights.segment(first, count).asDiagonal() * b;
+    partial[part].noalias() += b.transpose() * weights.segment(first, count).asDiagonal() * b;
   });
   Eigen::MatrixXd gram = Eigen::MatrixXd::Zero(n, n);
   for (const auto& p : partial) gram += p;

@@ -103,14 +103,14 @@ class MatrixFreeEngine final : public VerifyEnginePhases {
     rewards_.resize(j_, m);
     const int threads = MaxThreads();
     std::vector<std::vector<Eigen::MatrixXd>> gram_parts(threads, std::vector<Eigen::MatrixXd>(m, Eigen::MatrixXd::Zero(n, n)));
-    ForEachBeliefBlock(mdp_, space_, [&](int tid, std::int64_t first, const RowMatrix& rows, int count) {
+    ForEachBeliefBlock(mdp_, space_, [&](int part, std::int64_t first, const RowMatrix& rows, int count) {
       const auto b = rows.topRows(count);
       rewards_.middleRows(first, count).noalias() = b * mdp_.rewards;
       // G_a += Bᵀ diag(w π̄_a) B as a symmetric rank-k update of the rows scaled by sqrt(w π̄_a).
       RowMatrix scaled(count, n);
       for (int a = 0; a < m; ++a) {
         for (int k = 0; k < count; ++k) scaled.row(k) = std::sqrt(w[first + k] * policy_(first + k, a)) * b.row(k);
-        gram_parts[tid][a].selfadjointView<Eigen::Lower>().rankUpdate(scaled.transpose());
+        gram_parts[part][a].selfadjointView<Eigen::Lower>().rankUpdate(scaled.transpose());
       }
     });
     gram_a_.assign(m, Eigen::MatrixXd::Zero(n, n));
@@ -279,7 +279,7 @@ class MatrixFreeEngine final : public VerifyEnginePhases {
     std::vector<std::vector<Eigen::MatrixXd>> acc(threads, std::vector<Eigen::MatrixXd>(m, Eigen::MatrixXd::Zero(n, m)));
     std::vector<Eigen::MatrixXd> weight_part(threads, Eigen::MatrixXd::Zero(n, m)),
         entropy_part(threads, Eigen::MatrixXd::Zero(n, m));
-    ForEachBeliefBlock(mdp_, shorter, [&](int tid, std::int64_t first, const RowMatrix& rows, int count) {
+    ForEachBeliefBlock(mdp_, shorter, [&](int part, std::int64_t first, const RowMatrix& rows, int count) {
       // Partial belief u = (x', a_2..a_d) precedes s̄_{t+1} = u * m + a for every last action a.
       const auto beta = rows.topRows(count);
       Eigen::VectorXd omega(count), omega_h(count);
@@ -291,9 +291,9 @@ class MatrixFreeEngine final : public VerifyEnginePhases {
           omega_h[k] = rho[next] * entropy_[next];
           omega_pi.row(k) = rho[next] * policy_.row(next);
         }
-        weight_part[tid].col(a).noalias() += beta.transpose() * omega;
-        entropy_part[tid].col(a).noalias() += beta.transpose() * omega_h;
-        acc[tid][a].noalias() += beta.transpose() * omega_pi;
+        weight_part[part].col(a).noalias() += beta.transpose() * omega;
+        entropy_part[part].col(a).noalias() += beta.transpose() * omega_h;
+        acc[part][a].noalias() += beta.transpose() * omega_pi;
       }
     });
     std::vector<Eigen::MatrixXd> accumulated(m, Eigen::MatrixXd::Zero(n, m));

@@ -69,8 +69,9 @@ TEST(VerifyMatrixFreeTest, AgreesWithTheExplicitEngine) {
 }
 
 // The whole matrix-free verification on 1 and on 4 threads (more than this machine's cores):
-// the same results to rounding (the belief stream's Gram blocks are summed per thread, so the
-// last bits may differ), at a size where every loop is shared (j = 30 · 3^7 = 65,610).
+// the same results to rounding (the belief stream's Gram blocks are summed per part of the
+// observed states, one part per thread, so the last bits may differ), at a size where every
+// loop is shared (j = 30 · 3^7 = 65,610).
 TEST(VerifyMatrixFreeTest, FourThreadsGiveTheOneThreadResults) {
   FiniteMdp mdp;
   ASSERT_TRUE(MakeGarnet(30, 3, 4, 9, 0.9, &mdp).ok());
@@ -98,6 +99,38 @@ TEST(VerifyMatrixFreeTest, FourThreadsGiveTheOneThreadResults) {
   EXPECT_LE(MaxAbsDifference(r[0].beta_q_sampled.q, r[1].beta_q_sampled.q), tol);
   EXPECT_NEAR(r[0].contraction.modulus, r[1].contraction.modulus, Tolerance(1e-9));
   EXPECT_NEAR(r[0].residual_w_norm, r[1].residual_w_norm, tol);
+}
+
+// The same request on the same thread count gives the same bits on every run, whichever
+// thread takes which part of the belief stream (per-thread sums fed by a thread taking the
+// next observed state differed from run to run at 2 threads, in the last bits).
+TEST(VerifyMatrixFreeTest, RunsWithTheSameThreadCountAreBitIdentical) {
+  FiniteMdp mdp;
+  ASSERT_TRUE(MakeGarnet(30, 3, 4, 5, 0.9, &mdp).ok());
+  AugmentedSpace space;
+  ASSERT_TRUE(AugmentedSpace::Create(30, 3, 5, &space).ok());
+  const RowMatrix policy = SoftmaxPolicy(space, 1, 1.0);
+  VerifyOptions options;
+  options.delay = 5;
+  options.engine = VerifyEngine::kMatrixFree;
+  for (int threads : {2, 3}) {
+    options.threads = threads;
+    VerifyResult first;
+    ASSERT_TRUE(RunVerify(mdp, policy, options, &first).ok());
+    for (int run = 0; run < 6; ++run) {
+      VerifyResult again;
+      ASSERT_TRUE(RunVerify(mdp, policy, options, &again).ok());
+      SCOPED_TRACE(std::to_string(threads) + " threads, run " + std::to_string(run));
+      EXPECT_TRUE(again.gram.inverse == first.gram.inverse);
+      EXPECT_TRUE(again.augmented.values == first.augmented.values);
+      EXPECT_TRUE(again.beta_values.direct == first.beta_values.direct);
+      EXPECT_TRUE(again.beta_q_projected.direct == first.beta_q_projected.direct);
+      EXPECT_TRUE(again.beta_q_sampled.q.cwiseEqual(first.beta_q_sampled.q).count() +
+                      (again.beta_q_sampled.q.array().isNaN() && first.beta_q_sampled.q.array().isNaN()).count() ==
+                  first.beta_q_sampled.q.size());
+      EXPECT_EQ(again.contraction.modulus, first.contraction.modulus);
+    }
+  }
 }
 
 TEST(VerifyMatrixFreeTest, ClassAnalysisWithoutTheChainMatchesTarjanOnIt) {
