@@ -23,7 +23,7 @@ constexpr const char* kIntervalText =
     "95% confidence interval of the mean over seeds: mean +- t * std / sqrt(n), std the sample standard deviation "
     "(n - 1), t the 0.975 quantile of Student's t with n - 1 degrees of freedom";
 
-std::string InFolder(const std::string& dir, const char* name) { return (std::filesystem::path(dir) / name).string(); }
+std::string InRunFolder(const std::string& dir, const char* name) { return (std::filesystem::path(dir) / name).string(); }
 
 // A number for the summary's CSV: shortest round-trip text, empty when NaN.
 std::string CsvNumber(double v) { return std::isnan(v) ? "" : fmt::format("{}", v); }
@@ -98,7 +98,7 @@ Status SummarizeExperiment(const std::string& dir, const std::vector<std::uint64
   std::vector<double> finals, last3s;
   for (std::uint64_t seed : seeds) {
     std::vector<EvalPoint> rows;
-    BPQL_RETURN_IF_ERROR(ReadEvalCsv(InFolder(SeedFolder(dir, seed), "eval.csv"), &rows));
+    BPQL_RETURN_IF_ERROR(ReadEvalCsv(InRunFolder(SeedFolder(dir, seed), "eval.csv"), &rows));
     SeedSummary s;
     s.seed = seed;
     s.final_step = rows.back().step;
@@ -139,8 +139,8 @@ Status WriteExperimentSummary(const std::string& dir, const ExperimentSummary& s
     doc["note"] = "one seed: no standard deviation or confidence interval";
   }
   StagedOutputs out;
-  BPQL_RETURN_IF_ERROR(out.Stage(InFolder(dir, "summary.csv"), csv));
-  BPQL_RETURN_IF_ERROR(out.Stage(InFolder(dir, "summary.json"), doc.dump(2) + "\n"));
+  BPQL_RETURN_IF_ERROR(out.Stage(InRunFolder(dir, "summary.csv"), csv));
+  BPQL_RETURN_IF_ERROR(out.Stage(InRunFolder(dir, "summary.json"), doc.dump(2) + "\n"));
   return out.Commit();
 }
 
@@ -152,7 +152,7 @@ Status ReadSeedCurve(const std::string& dir, std::vector<SeedCurvePoint>* curve,
   std::vector<std::vector<EvalPoint>> runs(seeds.size());
   std::size_t common = std::numeric_limits<std::size_t>::max();
   for (std::size_t i = 0; i < seeds.size(); ++i) {
-    const std::string path = InFolder(SeedFolder(dir, seeds[i]), "eval.csv");
+    const std::string path = InRunFolder(SeedFolder(dir, seeds[i]), "eval.csv");
     BPQL_RETURN_IF_ERROR(ReadEvalCsv(path, &runs[i]));
     common = std::min(common, runs[i].size());
     for (std::size_t k = 0; k < std::min(runs[i].size(), runs[0].size()); ++k)

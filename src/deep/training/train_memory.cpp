@@ -203,7 +203,7 @@ Status EstimateTrainMemory(const TrainConfig& c, const TrainShape& shape, TrainM
                                                b, widest, b, kIntMax));
 
   Counter cnt;
-  constexpr std::uint64_t kFloat = sizeof(float), kDouble = sizeof(double);
+  constexpr std::uint64_t kFloat = sizeof(float);
   const std::uint64_t ub = static_cast<std::uint64_t>(b);
   const std::uint64_t pa = static_cast<std::uint64_t>(Mlp::CountParams(actor));
   const std::uint64_t pq = static_cast<std::uint64_t>(Mlp::CountParams(critic));
