@@ -92,6 +92,11 @@ class TabularLearner {
   TabularLearner(const FiniteMdp& mdp, const AugmentedSpace& space, const LearnerOptions& options);
   /// p = softmax(v / α) over m actions (α = 0: uniform over the maximisers); log_p as well.
   void Softmax(const double* v, double* p, double* log_p) const;
+  /// The augmented policy of a critic on augmented states: Softmax of each row of `q` (j x m).
+  RowMatrix AugmentedSoftmaxPolicy(const RowMatrix& q) const;
+  /// The augmented policy of a critic on states: Softmax of each row of `q` (n x m), each
+  /// augmented state i acting by the row of state_of(i) (its observed state, or a predicted one).
+  RowMatrix LiftedSoftmaxPolicy(const Eigen::MatrixXd& q, const std::function<int(std::int64_t)>& state_of) const;
   /// sum_a p(a) (q(a) - α log p(a)), terms with p = 0 left out: the soft state value.
   double SoftValue(const double* q, const double* p, const double* log_p) const;
   /// Automatic temperature step at a state whose policy has log-probabilities log_p.

@@ -90,6 +90,27 @@ void TabularLearner::Softmax(const double* v, double* p, double* log_p) const {
   }
 }
 
+RowMatrix TabularLearner::AugmentedSoftmaxPolicy(const RowMatrix& q) const {
+  RowMatrix policy(space_.size(), m_);
+  std::vector<double> log_p(static_cast<std::size_t>(m_));
+  for (std::int64_t i = 0; i < space_.size(); ++i) Softmax(&q(i, 0), &policy(i, 0), log_p.data());
+  return policy;
+}
+
+RowMatrix TabularLearner::LiftedSoftmaxPolicy(const Eigen::MatrixXd& q,
+                                              const std::function<int(std::int64_t)>& state_of) const {
+  Eigen::MatrixXd state_policy(n_, m_);
+  std::vector<double> v(static_cast<std::size_t>(m_)), p(v.size()), log_p(v.size());
+  for (int s = 0; s < n_; ++s) {
+    for (int a = 0; a < m_; ++a) v[static_cast<std::size_t>(a)] = q(s, a);
+    Softmax(v.data(), p.data(), log_p.data());
+    for (int a = 0; a < m_; ++a) state_policy(s, a) = p[static_cast<std::size_t>(a)];
+  }
+  RowMatrix policy(space_.size(), m_);
+  for (std::int64_t i = 0; i < space_.size(); ++i) policy.row(i) = state_policy.row(state_of(i));
+  return policy;
+}
+
 double TabularLearner::SoftValue(const double* q, const double* p, const double* log_p) const {
   double value = 0.0;
   for (int a = 0; a < m_; ++a)
@@ -160,10 +181,7 @@ void MeanCriticPolicyLearner::CriticStep(const DelayedTransition& tr, Eigen::Ind
 
 RowMatrix MeanCriticPolicyLearner::AugmentedPolicy() const {
   if (options_.evaluation_mode) return options_.fixed_policy;
-  RowMatrix policy(space_.size(), m_);
-  std::vector<double> log_p(static_cast<std::size_t>(m_));
-  for (std::int64_t i = 0; i < space_.size(); ++i) Softmax(&mean_q_(i, 0), &policy(i, 0), log_p.data());
-  return policy;
+  return AugmentedSoftmaxPolicy(mean_q_);
 }
 
 BpqlLearner::BpqlLearner(const FiniteMdp& mdp, const AugmentedSpace& space, const LearnerOptions& options)
@@ -258,10 +276,7 @@ void AugmentedLearner::Learn(const StepOutcome& outcome) {
 
 RowMatrix AugmentedLearner::AugmentedPolicy() const {
   if (options_.evaluation_mode) return options_.fixed_policy;
-  RowMatrix policy(space_.size(), m_);
-  std::vector<double> log_p(static_cast<std::size_t>(m_));
-  for (std::int64_t i = 0; i < space_.size(); ++i) Softmax(&q_(i, 0), &policy(i, 0), log_p.data());
-  return policy;
+  return AugmentedSoftmaxPolicy(q_);
 }
 
 // ---------------------------------------------------------------------------------------
@@ -299,16 +314,7 @@ void NormalLearner::Learn(const StepOutcome& outcome) {
 }
 
 RowMatrix NormalLearner::AugmentedPolicy() const {
-  Eigen::MatrixXd state_policy(n_, m_);
-  std::vector<double> v(static_cast<std::size_t>(m_)), p(v.size()), log_p(v.size());
-  for (int s = 0; s < n_; ++s) {
-    for (int a = 0; a < m_; ++a) v[static_cast<std::size_t>(a)] = q_(s, a);
-    Softmax(v.data(), p.data(), log_p.data());
-    for (int a = 0; a < m_; ++a) state_policy(s, a) = p[static_cast<std::size_t>(a)];
-  }
-  RowMatrix policy(space_.size(), m_);
-  for (std::int64_t i = 0; i < space_.size(); ++i) policy.row(i) = state_policy.row(space_.StateOf(i));
-  return policy;
+  return LiftedSoftmaxPolicy(q_, [this](std::int64_t i) { return space_.StateOf(i); });
 }
 
 // ---------------------------------------------------------------------------------------
@@ -387,16 +393,7 @@ void ModelBasedLearner::Learn(const StepOutcome& outcome) {
 }
 
 RowMatrix ModelBasedLearner::AugmentedPolicy() const {
-  Eigen::MatrixXd state_policy(n_, m_);
-  std::vector<double> v(static_cast<std::size_t>(m_)), p(v.size()), log_p(v.size());
-  for (int s = 0; s < n_; ++s) {
-    for (int a = 0; a < m_; ++a) v[static_cast<std::size_t>(a)] = q_(s, a);
-    Softmax(v.data(), p.data(), log_p.data());
-    for (int a = 0; a < m_; ++a) state_policy(s, a) = p[static_cast<std::size_t>(a)];
-  }
-  RowMatrix policy(space_.size(), m_);
-  for (std::int64_t i = 0; i < space_.size(); ++i) policy.row(i) = state_policy.row(PredictState(i));
-  return policy;
+  return LiftedSoftmaxPolicy(q_, [this](std::int64_t i) { return PredictState(i); });
 }
 
 // ---------------------------------------------------------------------------------------
