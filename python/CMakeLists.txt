@@ -9,6 +9,17 @@
 #    `PYTHONPATH=<build>/python python3 -c "import bpql"` works for development.
 find_package(Python3 REQUIRED COMPONENTS Interpreter Development.Module)
 find_package(pybind11 2.10 CONFIG REQUIRED)
+# numpy 2 needs pybind11 2.12 or newer (pip builds take PyPI's pybind11, pyproject.toml); a
+# build-tree module from Debian 12's pybind11 2.10 crashes under numpy 2, so say so here.
+if(NOT SKBUILD AND pybind11_VERSION VERSION_LESS 2.12)
+  execute_process(COMMAND ${Python3_EXECUTABLE} -c "import numpy; print(numpy.__version__)"
+                  OUTPUT_VARIABLE BPQL_NUMPY_VERSION OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+  if(BPQL_NUMPY_VERSION VERSION_GREATER_EQUAL 2)
+    message(WARNING "pybind11 ${pybind11_VERSION} does not support numpy ${BPQL_NUMPY_VERSION} (${Python3_EXECUTABLE}): "
+                    "the module in ${PROJECT_BINARY_DIR}/python is for an interpreter with numpy < 2; "
+                    "`pip install .` builds one with PyPI's pybind11 for any numpy")
+  endif()
+endif()
 
 set(BPQL_PYTHON_PACKAGE_DIR ${PROJECT_BINARY_DIR}/python/bpql)
 file(GLOB BPQL_PYTHON_MODULE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)

@@ -108,17 +108,10 @@ def learn(mdp, delay=2, algo="bpql", policy=None, steps=200000, seed=0, *, actio
     args.exploration = R(exploration, "exploration")
     args.aux_delay = I(aux_delay, "aux_delay", low=0, high=2**31 - 1)
     if isinstance(policy, str):
-        from ._mdp import uniform_policy, softmax_policy
-        from ._verify import _SOFTMAX  # the same specs as verify's
+        from ._mdp import _policy_array  # the same specs as verify's
         total = args.delay + args.action_delay
         _bpql._check_learn_size(mdp._mdp, total)
-        match = _SOFTMAX.match(_args.text(policy, "policy"))
-        if policy == "uniform":
-            policy = uniform_policy(mdp, total)
-        elif match:
-            policy = softmax_policy(mdp, total, int(match.group(1)), float(match.group(2)))
-        else:
-            raise ValueError(f"policy: '{policy}' is not uniform, softmax:SEED:TEMP or an array")
+        policy = _policy_array(mdp, total, policy)
     elif policy is not None:
         policy = _np.asarray(policy, dtype=float)
     return LearnResult(_bpql._learn(mdp._mdp, args, policy))

@@ -1,6 +1,8 @@
 """Finite MDPs, the augmented space X x A^d and its policies and belief matrix (``bpql.Mdp``,
 ``bpql.garnet``, ``bpql.AugmentedSpace``, ...), re-exported by ``bpql``."""
 
+import re as _re
+
 import numpy as _np
 
 from . import _args, _bpql
@@ -191,3 +193,26 @@ def softmax_policy(mdp, delay, seed, temperature):
 def belief_matrix(mdp, delay):
     """The belief matrix B (j x n): row (s, a_1..a_d) is e_s P_{a_1} ... P_{a_d}."""
     return _bpql._belief_matrix(mdp._mdp, _args.integer(delay, "delay", low=0))
+
+
+_SOFTMAX = _re.compile(r"^softmax:(\d+):([^:]+)$")
+
+
+def _policy_spec(policy):
+    """A policy named as on the command line: ``("uniform", 0, 1.0)`` or ``("softmax", SEED,
+    TEMP)`` for ``softmax:SEED:TEMP``; ``ValueError`` naming it otherwise."""
+    match = _SOFTMAX.match(_args.text(policy, "policy"))
+    if policy == "uniform":
+        return "uniform", 0, 1.0
+    if not match:
+        raise ValueError(f"policy: '{policy}' is not uniform, softmax:SEED:TEMP or an array")
+    try:
+        return "softmax", int(match.group(1)), float(match.group(2))
+    except ValueError:
+        raise ValueError(f"policy: '{policy}' has no number as temperature") from None
+
+
+def _policy_array(mdp, delay, policy):
+    """The (j, m) augmented policy of a name (``_policy_spec``) at this delay."""
+    name, seed, temperature = _policy_spec(policy)
+    return uniform_policy(mdp, delay) if name == "uniform" else softmax_policy(mdp, delay, seed, temperature)

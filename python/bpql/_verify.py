@@ -1,15 +1,12 @@
 """``bpql.verify`` and its result, and the operators of one (MDP, delay, policy)
 (``bpql.operators``), re-exported by ``bpql``."""
 
-import re as _re
-
 import numpy as _np
 
 from . import _args, _bpql
-from ._mdp import Mdp, softmax_policy, uniform_policy
+from ._mdp import Mdp, _policy_array, _policy_spec
 
 
-_SOFTMAX = _re.compile(r"^softmax:(\d+):([^:]+)$")
 class VerifyResult:
     """Every quantity of the ``bpql-verify/1`` contract for one (MDP, delay, policy).
 
@@ -107,18 +104,9 @@ def verify(mdp, delay=2, policy="softmax:1:1", alpha=0.0, weights="stationary", 
         args.threads = _args.integer(threads, "threads", low=1, high=64)
     policy_array = None
     if isinstance(policy, str):
-        match = _SOFTMAX.match(_args.text(policy, "policy"))
-        if policy == "uniform":
-            args.policy_name = "uniform"
-        elif match:
-            args.policy_name = "softmax"
-            args.softmax_seed = int(match.group(1))
-            try:
-                args.softmax_temperature = float(match.group(2))
-            except ValueError:
-                raise ValueError(f"policy: '{policy}' has no number as temperature") from None
-        else:
-            raise ValueError(f"policy: '{policy}' is not uniform, softmax:SEED:TEMP or an array")
+        args.policy_name, seed, temperature = _policy_spec(policy)
+        if args.policy_name == "softmax":
+            args.softmax_seed, args.softmax_temperature = seed, temperature
     else:
         policy_array = _np.asarray(policy, dtype=float)
     weights_array = None
@@ -154,13 +142,7 @@ def operators(mdp, delay, policy="uniform"):
     (attributes ``chain``, ``chain_T``, ``belief``, ``belief_T``), for users' own solvers.
     ``policy`` as in ``verify`` (a name or a (j, m) array)."""
     if isinstance(policy, str):
-        match = _SOFTMAX.match(policy)
-        if policy == "uniform":
-            policy = uniform_policy(mdp, delay)
-        elif match:
-            policy = softmax_policy(mdp, delay, int(match.group(1)), float(match.group(2)))
-        else:
-            raise ValueError(f"policy: '{policy}' is not uniform, softmax:SEED:TEMP or an array")
+        policy = _policy_array(mdp, delay, policy)
     return _Operators(mdp, delay, policy)
 
 

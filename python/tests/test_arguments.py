@@ -51,6 +51,12 @@ def test_integral_values_of_other_types_are_taken_as_they_are():
     (lambda: bpql.learn(MDP, delay=1.5, steps=100), r"^delay: 1\.5 is not an integer"),
     (lambda: bpql.learn(MDP, steps=100.5), r"^steps: 100\.5 is not an integer"),
     (lambda: bpql.learn(MDP, steps=100, alpha=math.nan), r"^alpha: nan is not finite"),
+    # The policy names of verify, learn and operators are read by one function (_policy_spec).
+    (lambda: bpql.verify(MDP, delay=1, policy="softmax:1:x"), r"^policy: 'softmax:1:x' has no number as temperature"),
+    (lambda: bpql.learn(MDP, delay=1, steps=100, policy="softmax:1:x"), r"^policy: 'softmax:1:x' has no number"),
+    (lambda: bpql.operators(MDP, 1, policy="softmax:1:x"), r"^policy: 'softmax:1:x' has no number as temperature"),
+    (lambda: bpql.operators(MDP, 1, policy="greedy"), r"^policy: 'greedy' is not uniform, softmax:SEED:TEMP"),
+    (lambda: bpql.learn(MDP, delay=1, steps=100, policy="greedy"), r"^policy: 'greedy' is not uniform"),
 ])
 def test_every_function_checks_its_arguments_in_their_names(call, message):
     with pytest.raises(ValueError, match=message):

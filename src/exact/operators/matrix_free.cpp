@@ -187,45 +187,48 @@ void ForEachBeliefBlock(const FiniteMdp& mdp, const AugmentedSpace& space, const
     sc.level.assign(static_cast<std::size_t>(d + 1), Eigen::VectorXd::Zero(n));
     sc.digits.assign(static_cast<std::size_t>(d), 0);
   }
-  // One chunk per part, its observed states in order (each is windows rows); a running
-  // thread takes the next part.
-  ParallelFor(parts, team, [&](std::int64_t part, int tid) {
+  // One observed state's rows (windows of them), into the scratch of thread `tid`, for `part`.
+  // Not inlined into the loop over a part's states: inlined, GCC compiled the inner products
+  // ~25% slower (belief stream at d = 10, n = 30: 0.69 s against 0.48 s on one thread).
+  const auto one_state = [&](int s, int tid, int part) __attribute__((noinline)) {
     RowMatrix& block = scratch[static_cast<std::size_t>(tid)].block;
     std::vector<Eigen::VectorXd>& level = scratch[static_cast<std::size_t>(tid)].level;
     std::vector<int>& digits = scratch[static_cast<std::size_t>(tid)].digits;
-    const int s_first = static_cast<int>(n * part / parts), s_last = static_cast<int>(n * (part + 1) / parts);
-    for (int s = s_first; s < s_last; ++s) {
-      // level[k] = e_s P_{a_1} ... P_{a_k}, recomputed from the most significant changed digit.
-      std::fill(digits.begin(), digits.end(), 0);
-      level[0].setZero();
-      level[0][s] = 1.0;
-      int first_changed = 0, filled = 0;
-      std::int64_t first = space.Index(s, 0);
-      for (std::int64_t w = 0; w < windows; ++w) {
-        for (int k = first_changed; k < d; ++k) {
-          // Gather form, next[s'] = sum_x prev[x] P_a(x, s') over the rows of P_aᵀ: each entry
-          // written once, no scatter.
-          const SparseRowMatrix& pt = transposed[digits[k]];
-          const double* prev = level[k].data();
-          double* nxt = k + 1 == d ? block.row(filled).data() : level[k + 1].data();
-          for (int s2 = 0; s2 < n; ++s2) {
-            double acc = 0.0;
-            for (SparseRowMatrix::InnerIterator it(pt, s2); it; ++it) acc += prev[it.col()] * it.value();
-            nxt[s2] = acc;
-          }
+    // level[k] = e_s P_{a_1} ... P_{a_k}, recomputed from the most significant changed digit.
+    std::fill(digits.begin(), digits.end(), 0);
+    level[0].setZero();
+    level[0][s] = 1.0;
+    int first_changed = 0, filled = 0;
+    std::int64_t first = space.Index(s, 0);
+    for (std::int64_t w = 0; w < windows; ++w) {
+      for (int k = first_changed; k < d; ++k) {
+        // Gather form, next[s'] = sum_x prev[x] P_a(x, s') over the rows of P_aᵀ: each entry
+        // written once, no scatter.
+        const SparseRowMatrix& pt = transposed[digits[k]];
+        const double* prev = level[k].data();
+        double* nxt = k + 1 == d ? block.row(filled).data() : level[k + 1].data();
+        for (int s2 = 0; s2 < n; ++s2) {
+          double acc = 0.0;
+          for (SparseRowMatrix::InnerIterator it(pt, s2); it; ++it) acc += prev[it.col()] * it.value();
+          nxt[s2] = acc;
         }
-        if (d == 0) block.row(filled) = level[0].transpose();
-        if (++filled == kBlock) {
-          visit(static_cast<int>(part), first, block, filled);
-          first += filled;
-          filled = 0;
-        }
-        int k = d - 1;
-        while (k >= 0 && ++digits[k] == m) digits[k--] = 0;
-        first_changed = k < 0 ? 0 : k;
       }
-      if (filled > 0) visit(static_cast<int>(part), first, block, filled);
+      if (d == 0) block.row(filled) = level[0].transpose();
+      if (++filled == kBlock) {
+        visit(part, first, block, filled);
+        first += filled;
+        filled = 0;
+      }
+      int k = d - 1;
+      while (k >= 0 && ++digits[k] == m) digits[k--] = 0;
+      first_changed = k < 0 ? 0 : k;
     }
+    if (filled > 0) visit(part, first, block, filled);
+  };
+  // One chunk per part, its observed states in order; a running thread takes the next part.
+  ParallelFor(parts, team, [&](std::int64_t part, int tid) {
+    const int s_first = static_cast<int>(n * part / parts), s_last = static_cast<int>(n * (part + 1) / parts);
+    for (int s = s_first; s < s_last; ++s) one_state(s, tid, static_cast<int>(part));
   });
 }
 
