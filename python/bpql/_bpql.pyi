@@ -49,18 +49,10 @@ class _AugmentedSpace:
     def index(self, state: int, actions: Sequence[int]) -> int: ...
     def decode(self, k: int) -> tuple[int, tuple[int, ...]]: ...
 
-class _VerifyArguments:
-    delay: int
-    policy_name: str
-    softmax_seed: int
-    softmax_temperature: float
-    alpha: float
-    weights_name: str
-    engine: str
-    memory_limit_bytes: int
-    threads: int
-    aux_delay: int
-    aux_dense_limit: int
+class _PolicyName:
+    name: str
+    seed: int
+    temperature: float
     def __init__(self) -> None: ...
 
 class _VerifyResult:
@@ -74,7 +66,8 @@ class _VerifyResult:
     def write_json(self, path: str) -> None: ...
     def report(self) -> str: ...
 
-def _verify(mdp: _Mdp, args: _VerifyArguments, policy: Optional[NDArray[numpy.float64]], weights: Optional[NDArray[numpy.float64]]) -> _VerifyResult: ...
+def _verify(mdp: _Mdp, keywords: dict[str, Any], policy_name: _PolicyName, policy: Optional[NDArray[numpy.float64]], weights: Optional[NDArray[numpy.float64]]) -> _VerifyResult: ...
+def _options(command: str) -> list[dict[str, Any]]: ...
 
 class _Operators:
     def __init__(self, mdp: _Mdp, delay: int, policy: NDArray[numpy.float64]) -> None: ...
@@ -98,25 +91,11 @@ class _LearnArguments:
     algo: str
     seed: int
     curve_points: int
-    action_delay: int
-    steps: int
-    alpha: float
-    auto_alpha: bool
-    target_entropy: float
-    alpha_rate: float
-    step_scale: float
-    step_offset: float
-    step_exponent: float
-    policy_rate: float
-    horizon: int
-    filler: str
-    counted_model: bool
-    aux_delay: int
-    exploration: float
     def __init__(self) -> None: ...
 
+def _learn_settings(keywords: dict[str, Any]) -> tuple[int, bool]: ...
 def _check_learn_size(mdp: _Mdp, total_delay: int) -> None: ...
-def _learn(mdp: _Mdp, args: _LearnArguments, policy: Optional[NDArray[numpy.float64]]) -> dict[str, Any]: ...
+def _learn(mdp: _Mdp, args: _LearnArguments, keywords: dict[str, Any], policy: Optional[NDArray[numpy.float64]]) -> dict[str, Any]: ...
 
 # The deep side (deep_envs.cpp, deep_train.cpp): only where has_deep is True.
 

@@ -62,7 +62,7 @@ def _boolean(value, name):
 
 
 def learn(mdp, delay=2, algo="bpql", policy=None, steps=200000, seed=0, *, action_delay=0, alpha=0.05,
-          auto_alpha=False, target_entropy=None, alpha_rate=1e-3, step_scale=1.0, step_offset=10.0,
+          auto_alpha=False, target_entropy="auto", alpha_rate=1e-3, step_scale=1.0, step_offset=10.0,
           step_exponent=0.85, policy_rate=0.05, horizon=0, filler="uniform", counted_model=False, exploration=0.0,
           curve_points=0, aux_delay=0):
     """Runs a tabular learner in the CDMDP simulator, as ``bpql learn`` does, and compares it
@@ -75,7 +75,7 @@ def learn(mdp, delay=2, algo="bpql", policy=None, steps=200000, seed=0, *, actio
     ``"softmax:SEED:TEMP"`` or an array (j, m) over the total delay. ``seed`` seeds the
     learner (and the simulator with seed + 1). The other arguments are ``bpql learn``'s
     options of the same names (``bpql learn --help``): the temperature ``alpha`` (with
-    ``auto_alpha`` tuned towards ``target_entropy``, default 0.5 log m), the critic's step
+    ``auto_alpha`` tuned towards ``target_entropy``, a number or ``"auto"``: 0.5 log m), the critic's step
     sizes ``step_scale * (step_offset / (step_offset + N)) ** step_exponent``, bpql's
     ``policy_rate``, the episode ``horizon`` (0: one stream), the ``filler`` actions
     (``"uniform"`` or an index), ``counted_model`` (model-based), ``exploration``.
@@ -86,32 +86,30 @@ def learn(mdp, delay=2, algo="bpql", policy=None, steps=200000, seed=0, *, actio
     exact references would not fit, before anything is allocated; ``RuntimeError`` for a
     non-finite result. Releases the GIL while it runs.
     """
-    I, R = _args.integer, _args.real  # the checks of the CLI's options, in the keywords' names
+    I = _args.integer
     args = _bpql._LearnArguments()
     args.delay = I(delay, "delay", low=0, high=2**31 - 1)
     args.algo = _args.text(algo, "algo")
     args.seed = I(seed, "seed", low=0)
     args.curve_points = I(curve_points, "curve_points", low=0, high=2**31 - 1)
-    args.action_delay = I(action_delay, "action_delay", low=0, high=2**31 - 1)
-    args.steps = I(steps, "steps", low=1)
-    args.alpha = R(alpha, "alpha", low=0.0)
-    args.auto_alpha = _boolean(auto_alpha, "auto_alpha")
-    if target_entropy is not None:
-        args.target_entropy = R(target_entropy, "target_entropy")
-    args.alpha_rate = R(alpha_rate, "alpha_rate")
-    args.step_scale, args.step_offset = R(step_scale, "step_scale"), R(step_offset, "step_offset")
-    args.step_exponent = R(step_exponent, "step_exponent")
-    args.policy_rate = R(policy_rate, "policy_rate")
-    args.horizon = I(horizon, "horizon", low=0)
-    args.filler = str(I(filler, "filler", low=0)) if not isinstance(filler, str) else _args.text(filler, "filler")
-    args.counted_model = _boolean(counted_model, "counted_model")
-    args.exploration = R(exploration, "exploration")
-    args.aux_delay = I(aux_delay, "aux_delay", low=0, high=2**31 - 1)
+    # The learner's settings go through `bpql learn`'s options table: its defaults, ranges and
+    # messages (bpql._bpql._options("learn")).
+    plain = lambda v: v.item() if isinstance(v, _np.generic) else v
+    keywords = {key: plain(value) for key, value in dict(
+        action_delay=action_delay, steps=steps, alpha=alpha, auto_alpha=auto_alpha, target_entropy=target_entropy,
+        alpha_rate=alpha_rate, step_scale=step_scale, step_offset=step_offset, step_exponent=step_exponent,
+        policy_rate=policy_rate, horizon=horizon, filler=filler, counted_model=counted_model,
+        exploration=exploration, aux_delay=aux_delay).items()}
+    for key in ("auto_alpha", "counted_model"):
+        keywords[key] = _boolean(keywords[key], key)
+    if not isinstance(keywords["filler"], str):
+        keywords["filler"] = str(I(keywords["filler"], "filler", low=0))
+    action_delay, _ = _bpql._learn_settings(keywords)
     if isinstance(policy, str):
         from ._mdp import _policy_array  # the same specs as verify's
-        total = args.delay + args.action_delay
+        total = args.delay + action_delay
         _bpql._check_learn_size(mdp._mdp, total)
         policy = _policy_array(mdp, total, policy)
     elif policy is not None:
         policy = _np.asarray(policy, dtype=float)
-    return LearnResult(_bpql._learn(mdp._mdp, args, policy))
+    return LearnResult(_bpql._learn(mdp._mdp, args, keywords, policy))

@@ -61,63 +61,65 @@ class VerifyResult:
                 f"j={self.augmented_states}, engine={self.engine!r})")
 
 
+def _plain(value):
+    """A numpy scalar as the Python number it holds (the options table reads Python's)."""
+    return value.item() if isinstance(value, _np.generic) else value
+
+
 def verify(mdp, delay=2, policy="softmax:1:1", alpha=0.0, weights="stationary", engine="auto", memory_limit=None,
-           threads=None, aux_delay=None, aux_dense_limit=2000):
+           threads=None, aux_delay=None, aux_dense_limit=2000, **settings):
     """Every exact quantity of the constant-delay MDP (mdp, delay) under an augmented policy.
+
+    The keywords are the settings of ``bpql verify`` (the same options table: names with
+    ``_`` for ``-``, defaults, ranges and messages; ``bpql._bpql._options("verify")`` lists
+    them), so the same call in both doors gives the same document.
 
     mdp: an ``Mdp``. delay: d >= 0 (the observation delay; d = 0 is the plain MDP; default 2).
     policy: ``"uniform"``, ``"softmax:SEED:TEMP"`` (the CLI's random policy; default
-        ``"softmax:1:1"``, the CLI's), or an array of shape (j, m) in the contract's augmented
-        index order, rows summing to 1. Every default is ``bpql verify``'s, so the same call in
-        both doors gives the same document.
+        ``"softmax:1:1"``), or an array of shape (j, m) in the contract's augmented index
+        order, rows summing to 1.
     alpha: soft-evaluation temperature >= 0 (0: ordinary evaluation).
-    weights: ``"stationary"`` (the hypothesis of Proposition 3.2), ``"uniform"``, or an array
-        of shape (j,) of non-negative numbers summing to 1.
+    weights: ``"stationary"`` (the hypothesis of Proposition 3.2), ``"uniform"``, a file of
+        weights (as ``--weights FILE``), or an array of shape (j,) of non-negative numbers
+        summing to 1.
     engine: ``"auto"``, ``"explicit"`` (forms B and P-bar) or ``"matrix-free"`` (O(j) memory).
     memory_limit: refuse requests estimated above this (bytes, or text such as ``"8G"``);
         default: the machine's available memory. A refusal raises ``MemoryError`` with the
         estimate, before anything is allocated.
-    threads: threads of the matrix-free engine (default: the library's choice).
+    threads: threads of the matrix-free engine, ``"auto"`` or a count (default:
+        OMP_NUM_THREADS when set, auto otherwise).
     aux_delay: n with 0 <= n <= delay to also compute the auxiliary-delay objects of
         ``bpql verify --aux-delay n`` (a critic on the n-delayed augmented state; explicit
         engine only): the result's ``aux`` and the document's ``aux_delay`` object. n = 0 gives
         the beta values, n = delay the augmented values. aux_dense_limit: the largest j_n for
         which its (dense) contraction numbers are computed (``--aux-dense-limit``).
+    settings: the other settings of ``bpql verify``: ``method``, ``direct_limit``,
+        ``explicit_limit``, ``krylov_tolerance``, ``modulus_iterations``, ``tolerance``,
+        ``max_iterations``.
 
-    Returns a ``VerifyResult``. Bad input raises ``ValueError`` naming the entry. The GIL is
-    released while the library computes.
+    Returns a ``VerifyResult``. Bad input raises ``ValueError`` (or ``TypeError``) with the
+    command line's message, the option named as the keyword. The GIL is released while the
+    library computes.
     """
     if not isinstance(mdp, Mdp):
         raise TypeError("mdp: expected a bpql.Mdp")
-    args = _bpql._VerifyArguments()
-    args.delay = _args.integer(delay, "delay", low=0, high=2**31 - 1)
-    args.alpha = _args.real(alpha, "alpha", low=0.0)
-    args.engine = _args.text(engine, "engine")
-    args.memory_limit_bytes = _args.byte_count(memory_limit)
-    if aux_delay is not None:
-        n = _args.integer(aux_delay, "aux_delay")
-        if not 0 <= n <= args.delay:
-            raise ValueError(f"aux_delay: {n} is not in 0..{args.delay} (0 <= n <= delay)")
-        args.aux_delay = n
-        args.aux_dense_limit = _args.integer(aux_dense_limit, "aux_dense_limit", low=0, high=2**31 - 1)
-    if threads is not None:
-        args.threads = _args.integer(threads, "threads", low=1, high=64)
+    keywords = dict(delay=delay, alpha=alpha, engine=engine, memory_limit=memory_limit, threads=threads,
+                    aux_delay=aux_delay, aux_dense_limit=aux_dense_limit, **settings)
+    keywords = {key: _plain(value) for key, value in keywords.items()}
+    name = _bpql._PolicyName()
     policy_array = None
     if isinstance(policy, str):
-        args.policy_name, seed, temperature = _policy_spec(policy)
-        if args.policy_name == "softmax":
-            args.softmax_seed, args.softmax_temperature = seed, temperature
+        name.name, seed, temperature = _policy_spec(policy)
+        if name.name == "softmax":
+            name.seed, name.temperature = seed, temperature
     else:
         policy_array = _np.asarray(policy, dtype=float)
     weights_array = None
     if isinstance(weights, str):
-        if _args.text(weights, "weights") not in ("stationary", "uniform"):
-            raise ValueError(f"weights: '{weights}' is not stationary, uniform or an array")
-        args.weights_name = weights
+        keywords["weights"] = weights
     else:
-        args.weights_name = "array"
         weights_array = _np.asarray(weights, dtype=float)
-    return VerifyResult(_bpql._verify(mdp._mdp, args, policy_array, weights_array))
+    return VerifyResult(_bpql._verify(mdp._mdp, keywords, name, policy_array, weights_array))
 
 
 class _Operators:

@@ -31,12 +31,14 @@
 #include "bpql/deep/training/trained_agent.hpp"
 #include "bpql/deep/training/trainer.hpp"
 #include "errors.hpp"
+#include "settings.hpp"
 
 namespace py = pybind11;
 
 namespace bpql::deep::python {
 namespace {
 
+using bpql::python::SettingText;
 using bpql::python::ThrowIfError;
 
 /// The spaces and time limit of a Python task, read by the Python layer (bpql._python_task_spec).
@@ -252,58 +254,6 @@ class PythonTask {
   EnvironmentFactory factory_;
 };
 
-// A Python integer or an integral float (1e6) as an integer of type T, or TypeError/ValueError.
-template <typename T>
-T IntegerSetting(const std::string& key, const py::handle& value) {
-  if (py::isinstance<py::bool_>(value)) throw py::type_error(fmt::format("{}: expected an integer, got a bool", key));
-  long double v = 0;
-  if (py::isinstance<py::int_>(value)) {
-    try {
-      v = static_cast<long double>(value.cast<long long>());
-    } catch (py::cast_error&) {
-      throw py::value_error(fmt::format("{}: {} does not fit", key, py::str(value).cast<std::string>()));
-    }
-  } else if (py::isinstance<py::float_>(value)) {
-    const double d = value.cast<double>();
-    if (!(std::isfinite(d) && d == std::floor(d)))
-      throw py::value_error(fmt::format("{}: {} is not an integer", key, d));
-    v = d;
-  } else {
-    throw py::type_error(fmt::format("{}: expected an integer, got {}", key, py::str(value.get_type()).cast<std::string>()));
-  }
-  if (v < static_cast<long double>(std::numeric_limits<T>::lowest()) || v > static_cast<long double>(std::numeric_limits<T>::max()))
-    throw py::value_error(fmt::format("{}: {} is out of range", key, py::str(value).cast<std::string>()));
-  return static_cast<T>(v);
-}
-
-// A Python number as the command line's text: an int as its digits, a float as its shortest
-// round-trip decimal (repr), so that the options table reads it as the CLI reads an option.
-std::string NumberText(const std::string& key, const py::handle& value) {
-  if (py::isinstance<py::bool_>(value) || !(py::isinstance<py::int_>(value) || py::isinstance<py::float_>(value)))
-    throw py::type_error(fmt::format("{}: expected a number, got {}", key, py::str(value.get_type()).cast<std::string>()));
-  return py::repr(value).cast<std::string>();
-}
-
-// A setting's value as the command line's text for its row (or alias).
-std::string SettingText(const std::string& key, OptionForm form, const py::handle& value) {
-  switch (form) {
-    case OptionForm::kInteger:
-    case OptionForm::kReal:
-      return NumberText(key, value);
-    case OptionForm::kSizes: {
-      if (py::isinstance<py::str>(value)) return value.cast<std::string>();
-      std::string text;
-      for (const auto& size : value) {
-        if (!text.empty()) text += ',';
-        text += NumberText(key, size);
-      }
-      return text;
-    }
-    default:
-      return py::str(value).cast<std::string>();
-  }
-}
-
 /// Sets the settings `settings` (bpql train's option names, and the aliases RL users know,
 /// with "_" for "-") in `config` through the options table, as the command line does; the
 /// values are checked afterwards by ValidateTrainConfig, as the CLI's are.
@@ -353,24 +303,7 @@ void ApplySettings(const py::dict& settings, TrainConfig* config) {
       ThrowIfError(ParseAliasText(*alias, SettingText(key, target->form, value), config));
       continue;
     }
-    if (option->form == OptionForm::kSwitch) {
-      std::visit(
-          [&](auto field) {
-            if constexpr (std::is_same_v<std::decay_t<decltype(field(*config))>, bool>)
-              field(*config) = py::bool_(py::reinterpret_borrow<py::object>(value)) ? option->switch_value
-                                                                                     : !option->switch_value;
-          },
-          option->field);
-    } else if (option->form == OptionForm::kByteSize) {
-      std::visit(
-          [&](auto field) {
-            using T = std::decay_t<decltype(field(*config))>;
-            if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) field(*config) = IntegerSetting<T>(key, value);
-          },
-          option->field);
-    } else {
-      ThrowIfError(ParseOptionText(*option, SettingText(key, option->form, value), config));
-    }
+    ThrowIfError(ParseOptionText(*option, SettingText(key, option->form, value), config));
   }
 }
 

@@ -32,7 +32,10 @@
 #include "bpql/verify/aux_delay_verify.hpp"
 #include "bpql/verify/verify.hpp"
 #include "bpql/verify/verify_request.hpp"
+#include "bpql/tabular/learn_settings.hpp"
+#include "bpql/verify/verify_settings.hpp"
 #include "errors.hpp"
+#include "settings.hpp"
 
 namespace py = pybind11;
 
@@ -186,51 +189,45 @@ AugmentedSpace MakeSpace(int n, int m, int delay) {
   return space;
 }
 
-/// Everything `verify` needs, checked as the CLI checks it; the policy is built here (from a
-/// name) only after the request's memory estimate has passed.
-struct VerifyArguments {
-  int delay = 0;
-  std::string policy_name;  // "uniform", "softmax" or "" (array given)
-  std::uint64_t softmax_seed = 0;
-  double softmax_temperature = 1.0;
-  double alpha = 0.0;
-  std::string weights_name = "stationary";  // "stationary", "uniform" or "array"
-  std::string engine = "auto";
-  std::uint64_t memory_limit_bytes = 0;
-  int threads = 0;  // 0: the library's default
-  int aux_delay = -1;  // --aux-delay n (0 <= n <= delay); -1: not computed
-  std::int64_t aux_dense_limit = 2000;  // --aux-dense-limit
+/// The policy `verify` was given by name (bpql._mdp._policy_spec reads it): "uniform" or
+/// "softmax" with its seed and temperature; "" for an array.
+struct PolicyName {
+  std::string name;
+  std::uint64_t seed = 0;
+  double temperature = 1.0;
 };
 
-py::object Verify(const FiniteMdp& mdp, const VerifyArguments& args, const py::object& policy_array,
-                  const py::object& weights_array) {
-  VerifyOptions options;
-  options.delay = args.delay;
-  options.alpha = args.alpha;
-  options.memory_limit_bytes = args.memory_limit_bytes;
-  options.threads = args.threads > 0 ? args.threads : ScopedParallelThreads::kProcessDefault;
-  ThrowIfError(ParseVerifyEngine(args.engine, "engine", false, &options.engine));
-  options.weight_source = args.weights_name;  // "array" for an array: the result names its weights so
-  options.weight_kind = ParseWeightKind(args.weights_name);
+/// bpql.verify's core: the keywords are rows of verify's options table (bpql/verify/
+/// verify_settings.hpp), read and checked as the command line reads its options; the policy
+/// and the weights may instead be arrays.
+py::object Verify(const FiniteMdp& mdp, const py::dict& keywords, const PolicyName& policy_name,
+                  const py::object& policy_array, const py::object& weights_array) {
+  const auto rows = VerifySettingRows();
+  VerifySettings settings;
+  ApplyKeywords(rows, keywords, "verify", &settings);
+  if (!weights_array.is_none()) settings.weights = "array";  // the result names its weights so
+  ThrowIfSettingError(rows, CheckOptionRanges(rows, settings));
+  ThrowIfSettingError(rows, ResolveVerifySettings(false, &settings));
   // The library's one verify request makes every check, as for the CLI: the options now, the
   // augmented space, engine and memory estimate with the MDP (before the j x m policy is
   // built), the policy and the weights' count last (bpql/verify/verify_request.hpp).
   auto owner = std::make_unique<PyVerifyResult>();
   owner->mdp = mdp;
   VerifyRequest request;
-  ThrowIfError(VerifyRequest::Create(std::move(options), &request));
-  ThrowIfError(request.SetMdp(owner->mdp));
-  // --aux-delay: refused before any work, as the CLI refuses it (the range 0..delay, the
-  // explicit engine only, the memory estimate of both together).
-  if (args.aux_delay != -1) ThrowIfError(CheckAuxDelayRequest(request, args.aux_delay, args.aux_dense_limit));
+  ThrowIfSettingError(rows, VerifyRequest::Create(settings.options, &request));
+  ThrowIfSettingError(rows, request.SetMdp(owner->mdp));
+  // aux_delay: refused before any work, as the CLI refuses it (the explicit engine only, the
+  // memory estimate of both together).
+  if (settings.aux_delay_given)
+    ThrowIfSettingError(rows, CheckAuxDelayRequest(request, settings.aux_delay, settings.aux_dense_limit));
   const AugmentedSpace& space = request.space();
   RowMatrix policy;
-  if (args.policy_name == "uniform") {
+  if (policy_name.name == "uniform") {
     policy = UniformPolicy(space);
-  } else if (args.policy_name == "softmax") {
-    if (Status t = CheckSoftmaxTemperature(args.softmax_temperature); !t.ok())
+  } else if (policy_name.name == "softmax") {
+    if (Status t = CheckSoftmaxTemperature(policy_name.temperature); !t.ok())
       throw py::value_error("policy: " + t.message());
-    policy = SoftmaxPolicy(space, args.softmax_seed, args.softmax_temperature);
+    policy = SoftmaxPolicy(space, policy_name.seed, policy_name.temperature);
   } else {
     auto given = policy_array.cast<py::array_t<double, py::array::c_style | py::array::forcecast>>();
     if (given.ndim() != 2 || given.shape(0) != space.size() || given.shape(1) != mdp.num_actions)
@@ -238,7 +235,7 @@ py::object Verify(const FiniteMdp& mdp, const VerifyArguments& args, const py::o
                                         space.size(), mdp.num_actions));
     policy = Eigen::Map<const RowMatrix>(given.data(), space.size(), mdp.num_actions);
   }
-  if (args.weights_name == "array") {
+  if (!weights_array.is_none()) {
     // The values as ReadWeightsFile checks a weights file's; the count is the request's check.
     auto w = weights_array.cast<py::array_t<double, py::array::c_style | py::array::forcecast>>();
     if (w.ndim() != 1) throw py::value_error(fmt::format("weights: expected shape (j,) = ({},)", space.size()));
@@ -251,18 +248,23 @@ py::object Verify(const FiniteMdp& mdp, const VerifyArguments& args, const py::o
     }
     if (std::abs(total - 1.0) > 1e-9) throw py::value_error(fmt::format("weights: sum to {}, not 1", total));
     request.set_file_weights(std::move(weights));
+  } else if (request.options().weight_kind == WeightKind::kFile) {
+    // A file of weights, as `bpql verify --weights FILE` reads it.
+    Eigen::VectorXd file_weights;
+    ThrowIfError(ReadWeightsFile(settings.weights, space.size(), &file_weights));
+    request.set_file_weights(std::move(file_weights));
   }
-  ThrowIfError(request.SetPolicy(policy));
-  if (args.threads == 0) ThrowIfError(CheckThreadsEnvironment());
+  ThrowIfSettingError(rows, request.SetPolicy(policy));
+  const int aux_delay = settings.aux_delay_given ? settings.aux_delay : -1;
   Status status;
   {
     py::gil_scoped_release release;
     // The request's threads are its own (VerifyOptions::threads): two Python threads verifying
     // at once with different counts do not see each other's.
     status = RunVerify(request, &owner->result);
-    if (status.ok() && args.aux_delay != -1) {
+    if (status.ok() && aux_delay != -1) {
       owner->aux.emplace();
-      status = RunAuxDelay(request, owner->result, args.aux_delay, args.aux_dense_limit, &*owner->aux);
+      status = RunAuxDelay(request, owner->result, aux_delay, settings.aux_dense_limit, &*owner->aux);
     }
   }
   ThrowIfError(status);
@@ -357,20 +359,18 @@ void BindMdp(py::module_& m) {
 
 // verify, its arguments and its result.
 void BindVerify(py::module_& m) {
-  py::class_<VerifyArguments>(m, "_VerifyArguments")
+  py::class_<PolicyName>(m, "_PolicyName")
       .def(py::init<>())
-      .def_readwrite("delay", &VerifyArguments::delay)
-      .def_readwrite("policy_name", &VerifyArguments::policy_name)
-      .def_readwrite("softmax_seed", &VerifyArguments::softmax_seed)
-      .def_readwrite("softmax_temperature", &VerifyArguments::softmax_temperature)
-      .def_readwrite("alpha", &VerifyArguments::alpha)
-      .def_readwrite("weights_name", &VerifyArguments::weights_name)
-      .def_readwrite("engine", &VerifyArguments::engine)
-      .def_readwrite("memory_limit_bytes", &VerifyArguments::memory_limit_bytes)
-      .def_readwrite("threads", &VerifyArguments::threads)
-      .def_readwrite("aux_delay", &VerifyArguments::aux_delay)
-      .def_readwrite("aux_dense_limit", &VerifyArguments::aux_dense_limit);
-  m.def("_verify", &Verify, py::arg("mdp"), py::arg("args"), py::arg("policy"), py::arg("weights"));
+      .def_readwrite("name", &PolicyName::name)
+      .def_readwrite("seed", &PolicyName::seed)
+      .def_readwrite("temperature", &PolicyName::temperature);
+  m.def("_verify", &Verify, py::arg("mdp"), py::arg("keywords"), py::arg("policy_name"), py::arg("policy"),
+        py::arg("weights"));
+  m.def("_options", [](const std::string& command) {
+    if (command == "verify") return bpql::python::OptionRowsInfo(VerifySettingRows(), VerifySettings{});
+    if (command == "learn") return bpql::python::OptionRowsInfo(LearnSettingRows(), LearnSettings{});
+    throw py::value_error(fmt::format("no options table '{}' (verify, learn)", command));
+  }, py::arg("command"), "The rows of a command's options table as the Python door sees them (settings.hpp).");
   py::class_<PyVerifyResult>(m, "_VerifyResult")
       .def_property_readonly("_vectors", [](py::object self) {
         const VerifyResult& r = self.cast<const PyVerifyResult&>().result;

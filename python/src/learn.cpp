@@ -14,21 +14,34 @@
 #include "bpql/delay/policy.hpp"
 #include "bpql/tabular/learn_experiment.hpp"
 #include "bpql/verify/verify_request.hpp"
+#include "bpql/tabular/learn_settings.hpp"
 #include "errors.hpp"
+#include "settings.hpp"
 
 namespace py = pybind11;
 
 namespace bpql::python {
 namespace {
 
-/// bpql.learn's arguments other than the MDP and the policy, named as bpql learn's options.
+/// bpql.learn's arguments other than the MDP, the policy and the learner's settings (the
+/// keywords of LearnSettingRows, read by ReadLearnKeywords), named as bpql learn's options.
 struct LearnArguments {
   int delay = 2;  // observation delay (--delay)
   std::string algo = "bpql";
   std::uint64_t seed = 0;
   std::int64_t curve_points = 0;
-  LearnSettings settings;
 };
+
+/// The learner's and the simulator's settings from bpql.learn's keywords, read and checked by
+/// the options table of `bpql learn` (bpql/tabular/learn_settings.hpp).
+LearnSettings ReadLearnKeywords(const py::dict& keywords) {
+  const auto rows = LearnSettingRows();
+  LearnSettings settings;
+  ApplyKeywords(rows, keywords, "learn", &settings);
+  ThrowIfSettingError(rows, CheckOptionRanges(rows, settings));
+  FinishLearnSettings(&settings);
+  return settings;
+}
 
 /// The memory refusal of `bpql learn`, before any j-sized array (a policy) is made.
 void CheckLearnSize(const FiniteMdp& mdp, int total_delay) {
@@ -37,14 +50,16 @@ void CheckLearnSize(const FiniteMdp& mdp, int total_delay) {
   ThrowIfError(EstimateVerifyMemory(mdp, space).Check(0));
 }
 
-py::dict Learn(const FiniteMdp& mdp, const LearnArguments& args, const py::object& policy) {
+py::dict Learn(const FiniteMdp& mdp, const LearnArguments& args, const py::dict& keywords, const py::object& policy) {
+  const LearnSettings settings = ReadLearnKeywords(keywords);
   LearnExperimentOptions options;
   ThrowIfError(ParseLearnerKind(args.algo, &options.learner.kind));
-  ThrowIfError(BuildLearnOptions(args.settings, args.delay, mdp.num_actions, &options.learner, &options.training.simulator));
+  ThrowIfSettingError(LearnSettingRows(), BuildLearnOptions(settings, args.delay, mdp.num_actions, &options.learner,
+                                                            &options.training.simulator));
   const int d = options.training.simulator.total_delay();
   CheckLearnSize(mdp, d);
   if (!policy.is_none()) {
-    if (args.settings.auto_alpha) throw py::value_error("auto_alpha: not with a policy (evaluation keeps alpha fixed)");
+    if (settings.auto_alpha) throw py::value_error("auto_alpha: not with a policy (evaluation keeps alpha fixed)");
     AugmentedSpace space;
     ThrowIfError(AugmentedSpace::Create(mdp.num_states, mdp.num_actions, d, &space));
     options.learner.evaluation_mode = true;
@@ -53,8 +68,8 @@ py::dict Learn(const FiniteMdp& mdp, const LearnArguments& args, const py::objec
   }
   options.learner.seed = args.seed;
   options.training.simulator.seed = args.seed + 1;
-  options.training.steps = args.settings.steps;
-  options.alpha = args.settings.alpha;
+  options.training.steps = settings.steps;
+  options.alpha = settings.alpha;
   if (args.curve_points < 0) throw py::value_error(fmt::format("curve_points: {} is negative", args.curve_points));
   options.curve_points = args.curve_points;
   LearnExperimentResult result;
@@ -91,56 +106,13 @@ void BindLearn(py::module_& m) {
       .def_readwrite("delay", &LearnArguments::delay)
       .def_readwrite("algo", &LearnArguments::algo)
       .def_readwrite("seed", &LearnArguments::seed)
-      .def_readwrite("curve_points", &LearnArguments::curve_points)
-      .def_property(
-          "action_delay", [](const LearnArguments& a) { return a.settings.action_delay; },
-          [](LearnArguments& a, int v) { a.settings.action_delay = v; })
-      .def_property(
-          "steps", [](const LearnArguments& a) { return a.settings.steps; },
-          [](LearnArguments& a, std::int64_t v) { a.settings.steps = v; })
-      .def_property(
-          "alpha", [](const LearnArguments& a) { return a.settings.alpha; }, [](LearnArguments& a, double v) { a.settings.alpha = v; })
-      .def_property(
-          "auto_alpha", [](const LearnArguments& a) { return a.settings.auto_alpha; },
-          [](LearnArguments& a, bool v) { a.settings.auto_alpha = v; })
-      .def_property(
-          "target_entropy", [](const LearnArguments& a) { return a.settings.target_entropy; },
-          [](LearnArguments& a, double v) {
-            a.settings.target_entropy = v;
-            a.settings.target_entropy_given = true;
-          })
-      .def_property(
-          "alpha_rate", [](const LearnArguments& a) { return a.settings.alpha_rate; },
-          [](LearnArguments& a, double v) { a.settings.alpha_rate = v; })
-      .def_property(
-          "step_scale", [](const LearnArguments& a) { return a.settings.step_scale; },
-          [](LearnArguments& a, double v) { a.settings.step_scale = v; })
-      .def_property(
-          "step_offset", [](const LearnArguments& a) { return a.settings.step_offset; },
-          [](LearnArguments& a, double v) { a.settings.step_offset = v; })
-      .def_property(
-          "step_exponent", [](const LearnArguments& a) { return a.settings.step_exponent; },
-          [](LearnArguments& a, double v) { a.settings.step_exponent = v; })
-      .def_property(
-          "policy_rate", [](const LearnArguments& a) { return a.settings.policy_rate; },
-          [](LearnArguments& a, double v) { a.settings.policy_rate = v; })
-      .def_property(
-          "horizon", [](const LearnArguments& a) { return a.settings.horizon; },
-          [](LearnArguments& a, std::int64_t v) { a.settings.horizon = v; })
-      .def_property(
-          "filler", [](const LearnArguments& a) { return a.settings.filler; },
-          [](LearnArguments& a, const std::string& v) { a.settings.filler = v; })
-      .def_property(
-          "counted_model", [](const LearnArguments& a) { return a.settings.counted_model; },
-          [](LearnArguments& a, bool v) { a.settings.counted_model = v; })
-      .def_property(
-          "aux_delay", [](const LearnArguments& a) { return a.settings.aux_delay; },
-          [](LearnArguments& a, int v) { a.settings.aux_delay = v; })
-      .def_property(
-          "exploration", [](const LearnArguments& a) { return a.settings.exploration; },
-          [](LearnArguments& a, double v) { a.settings.exploration = v; });
+      .def_readwrite("curve_points", &LearnArguments::curve_points);
+  m.def("_learn_settings", [](const py::dict& keywords) {
+    const LearnSettings settings = ReadLearnKeywords(keywords);
+    return py::make_tuple(settings.action_delay, settings.auto_alpha);
+  }, py::arg("keywords"), "Reads and checks bpql.learn's settings; (action_delay, auto_alpha).");
   m.def("_check_learn_size", &CheckLearnSize, py::arg("mdp"), py::arg("total_delay"));
-  m.def("_learn", &Learn, py::arg("mdp"), py::arg("args"), py::arg("policy"));
+  m.def("_learn", &Learn, py::arg("mdp"), py::arg("args"), py::arg("keywords"), py::arg("policy"));
 }
 
 }  // namespace bpql::python

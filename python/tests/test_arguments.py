@@ -11,22 +11,26 @@ import bpql
 MDP = bpql.toy("two-state")
 
 
+# The messages are the command line's (its options table), the option named as the keyword.
 @pytest.mark.parametrize("kwargs, error, message", [
-    (dict(delay=1.7), ValueError, r"^delay: 1\.7 is not an integer"),
-    (dict(delay=-1), ValueError, r"^delay: -1 is below 0"),
+    (dict(delay=1.7), ValueError, r"^delay: '1\.7' is not a whole number"),
+    (dict(delay=-1), ValueError, r"^delay: -1 is not >= 0"),
     (dict(delay=True), TypeError, r"^delay: expected an integer, got a bool"),
-    (dict(delay=2**63), ValueError, r"^delay: .* does not fit in 64 bits"),
+    (dict(delay=2**63), ValueError, r"^delay: 9223372036854775808 is not an integer in \[-2147483648, 2147483647\]"),
     (dict(delay=1, threads=1.9), ValueError, r"^threads: 1\.9 is not an integer"),
-    (dict(delay=1, threads=0), ValueError, r"^threads: 0 is below 1"),
+    (dict(delay=1, threads=0), ValueError, r"^threads: a thread count must be 'auto' or a whole number from 1 to 64"),
     (dict(delay=1, memory_limit=True), TypeError, r"^memory_limit: expected an integer, got a bool"),
-    (dict(delay=1, memory_limit=0), ValueError, r"^memory_limit: 0 is below 1"),
-    (dict(delay=1, memory_limit="lots"), ValueError, r"^memory_limit: 'lots' is not a size"),
-    (dict(delay=1, alpha=math.nan), ValueError, r"^alpha: nan is not finite"),
-    (dict(delay=1, alpha=math.inf), ValueError, r"^alpha: inf is not finite"),
+    (dict(delay=1, memory_limit=0), ValueError, r"^memory_limit: '0' is not a positive size like 512M or 8G"),
+    (dict(delay=1, memory_limit="lots"), ValueError, r"^memory_limit: 'lots' is not a positive size"),
+    (dict(delay=1, alpha=math.nan), ValueError, r"^alpha: nan is not a finite number >= 0"),
+    (dict(delay=1, alpha=math.inf), ValueError, r"^alpha: inf is not a finite number >= 0"),
     (dict(delay=1, engine=""), ValueError, r"^engine: the value is empty"),
+    (dict(delay=1, engine="petsc"), ValueError, r"^engine: petsc runs from the command line"),
     (dict(delay=1, policy=""), ValueError, r"^policy: the value is empty"),
     (dict(delay=1, policy="softmax:1:1e-310"), ValueError, r"softmax temperature 1e-310 is not finite and >= 1e-300"),
-    (dict(delay=2, aux_delay=0.5), ValueError, r"^aux_delay: 0\.5 is not an integer"),
+    (dict(delay=2, aux_delay=0.5), ValueError, r"^aux_delay: '0\.5' is not a whole number"),
+    (dict(delay=2, aux_delay=3), ValueError, r"^aux_delay: 3 is not in 0\.\.2 \(0 <= n <= delay\)"),
+    (dict(delay=1, method="lu"), ValueError, r"^method must be auto, direct or iterative, not 'lu'"),
 ])
 def test_verify_refuses_what_the_cli_refuses(kwargs, error, message):
     with pytest.raises(error, match=message):
@@ -49,8 +53,8 @@ def test_integral_values_of_other_types_are_taken_as_they_are():
     (lambda: bpql.softmax_policy(MDP, 1, 0, math.inf), r"^temperature: inf is not finite"),
     (lambda: bpql.belief_matrix(MDP, 0.5), r"^delay: 0\.5 is not an integer"),
     (lambda: bpql.learn(MDP, delay=1.5, steps=100), r"^delay: 1\.5 is not an integer"),
-    (lambda: bpql.learn(MDP, steps=100.5), r"^steps: 100\.5 is not an integer"),
-    (lambda: bpql.learn(MDP, steps=100, alpha=math.nan), r"^alpha: nan is not finite"),
+    (lambda: bpql.learn(MDP, steps=100.5), r"^steps: '100\.5' is not a whole number"),
+    (lambda: bpql.learn(MDP, steps=100, alpha=math.nan), r"^alpha: nan is not a finite number >= 0"),
     # The policy names of verify, learn and operators are read by one function (_policy_spec).
     (lambda: bpql.verify(MDP, delay=1, policy="softmax:1:x"), r"^policy: 'softmax:1:x' has no number as temperature"),
     (lambda: bpql.learn(MDP, delay=1, steps=100, policy="softmax:1:x"), r"^policy: 'softmax:1:x' has no number"),

@@ -11,6 +11,7 @@
 #include "bpql/deep/training/trained_agent.hpp"
 #include "bpql/support/file_io.hpp"
 #include "commands.hpp"
+#include "option_rows.hpp"
 #include "parse_options.hpp"
 
 namespace bpql::cli {
@@ -19,26 +20,42 @@ namespace po = boost::program_options;
 
 namespace {
 
+// The command's options.
+struct EvalArgs {
+  int episodes = 0;  // not given: the run's --eval-episodes
+  bool episodes_given = false;
+  long checkpoint = -1;
+  int threads = 1;
+  bool quiet = false;
+};
+
+const OptionWord kThreadWords[] = {{"1", 1}, {"2", 2}};
+
+const OptionRow<EvalArgs> kEvalRows[] = {
+    {.name = "episodes", .field = MemberField<EvalArgs, &EvalArgs::episodes>(),
+     .help = "evaluation episodes (default: the run's --eval-episodes; with it the result is the checkpoint's eval.csv row)",
+     .show_default = false, .value_name = "N", .given = MemberField<EvalArgs, &EvalArgs::episodes_given>()},
+    {.name = "checkpoint", .field = MemberField<EvalArgs, &EvalArgs::checkpoint>(),
+     .help = "the checkpoint to evaluate, by its step; a run keeps its latest one only, so STEP must be that step",
+     .show_default = false, .value_name = "STEP"},
+    {.name = "threads", .form = OptionForm::kWord, .field = MemberField<EvalArgs, &EvalArgs::threads>(),
+     .help = "threads of the agent's products (1 or 2)", .words = kThreadWords},
+    {.name = "quiet", .form = OptionForm::kSwitch, .field = MemberField<EvalArgs, &EvalArgs::quiet>(),
+     .help = "no report on stdout"},
+};
+
 // The whole command: prints its help or its report; the outcome goes to the one exit path.
 Status EvalCommand(const std::vector<std::string>& args) {
-  std::string run_dir;
-  int episodes = 0, threads = 1;
-  long checkpoint = -1;
-  bool quiet = false;
+  EvalArgs e;
   po::options_description desc(
       "bpql eval: evaluate the agent saved in a run folder (its checkpoint/, written at the run's last\n"
       "evaluation) with the run's protocol: same task, delays, start actions and evaluation seeds, the\n"
       "policy's mean action. Writes RUN_DIR/eval-<step>.json (bpql-eval/1) atomically.\n\n"
       "usage: bpql eval RUN_DIR [--episodes N] [--checkpoint STEP] [--threads N] [--quiet]\n\noptions");
-  desc.add_options()("help,h", "print this help")(
-      "episodes", po::value(&episodes)->value_name("N"),
-      "evaluation episodes (default: the run's --eval-episodes; with it the result is the checkpoint's eval.csv row)")(
-      "checkpoint", po::value(&checkpoint)->value_name("STEP"),
-      "the checkpoint to evaluate, by its step; a run keeps its latest one only, so STEP must be that step")(
-      "threads", po::value(&threads)->default_value(threads), "threads of the agent's products (1 or 2)")(
-      "quiet", po::bool_switch(&quiet), "no report on stdout")("run", po::value(&run_dir), "run folder");
+  AddHelpOption(&desc);
+  AddOptionRows(std::span<const OptionRow<EvalArgs>>(kEvalRows), e, &desc);
   po::positional_options_description positional;
-  positional.add("run", 1);
+  AddPositionalArguments("run", "run folder", 1, &desc, &positional);
   po::variables_map vm;
   BPQL_RETURN_IF_ERROR(ParseArguments("eval", desc, args, &vm, &positional));
   if (vm.count("help")) {
@@ -48,9 +65,15 @@ Status EvalCommand(const std::vector<std::string>& args) {
     std::printf("%s", text.str().c_str());
     return Status::Ok();
   }
-  if (run_dir.empty()) return Status::InvalidArgument("name the run folder to evaluate (bpql eval RUN_DIR)");
-  if (vm.count("episodes") && episodes < 1) return Status::InvalidArgument(fmt::format("--episodes: {} is not >= 1", episodes));
-  if (threads < 1 || threads > 2) return Status::InvalidArgument(fmt::format("--threads: {} is not 1 or 2", threads));
+  BPQL_RETURN_IF_ERROR(ApplyOptionRows(std::span<const OptionRow<EvalArgs>>(kEvalRows), vm, &e));
+  BPQL_RETURN_IF_ERROR(CheckOptionRanges(std::span<const OptionRow<EvalArgs>>(kEvalRows), e));
+  if (!vm.count("run")) return Status::InvalidArgument("name the run folder to evaluate (bpql eval RUN_DIR)");
+  const std::string run_dir = vm["run"].as<std::vector<std::string>>().front();
+  if (e.episodes_given && e.episodes < 1) return Status::InvalidArgument(fmt::format("--episodes: {} is not >= 1", e.episodes));
+  int episodes = e.episodes;
+  const int threads = e.threads;
+  const long checkpoint = e.checkpoint;
+  const bool quiet = e.quiet;
   std::unique_ptr<deep::TrainedAgent> agent;
   BPQL_RETURN_IF_ERROR(deep::TrainedAgent::Load(run_dir, threads, &agent));
   if (vm.count("checkpoint") && checkpoint != agent->checkpoint_step())

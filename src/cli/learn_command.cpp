@@ -20,6 +20,7 @@
 #include "commands.hpp"
 #include "parse_options.hpp"
 #include "learn_options.hpp"
+#include "option_rows.hpp"
 #include "problem_options.hpp"
 
 namespace po = boost::program_options;
@@ -83,50 +84,76 @@ std::string LearnReport(const LearnerOptions& lo, const FiniteMdp& mdp, const Tr
   return report;
 }
 
+// The command's own options: the learner, the outputs, the report.
+struct LearnCommandArgs {
+  std::string algo = "bpql", json, curve, write_policy;
+  std::int64_t curve_points = 100;
+  bool quiet = false;
+};
+
+template <auto Member>
+constexpr auto Of() {
+  return MemberField<LearnCommandArgs, Member>();
+}
+
+const OptionRow<LearnCommandArgs> kLearnRows[] = {
+    {.name = "algo", .form = OptionForm::kText, .field = Of<&LearnCommandArgs::algo>(),
+     .help = "bpql, augmented, normal, model-based or ad-ql"},
+    {.name = "json", .form = OptionForm::kText, .field = Of<&LearnCommandArgs::json>(),
+     .help = "write the bpql-learn/1 result to OUT (atomically)", .show_default = false, .value_name = "OUT"},
+    {.name = "curve", .form = OptionForm::kText, .field = Of<&LearnCommandArgs::curve>(),
+     .help = "write a learning curve: evaluation mode, W-weighted distances to the fixed points; otherwise, the "
+             "policy's exact return",
+     .show_default = false, .value_name = "CSV"},
+    {.name = "curve-points", .field = Of<&LearnCommandArgs::curve_points>(), .help = "rows of the curve", .low = 1},
+    {.name = "write-policy", .form = OptionForm::kText, .field = Of<&LearnCommandArgs::write_policy>(),
+     .help = "write the final augmented policy (bpql-policy/1)", .show_default = false, .value_name = "FILE"},
+    {.name = "quiet", .form = OptionForm::kSwitch, .field = Of<&LearnCommandArgs::quiet>(),
+     .help = "no report on stdout"},
+};
+
 // The whole command: prints its help or its report; the outcome goes to the one exit path.
 Status Learn(const std::vector<std::string>& argv) {
   ProblemArgs problem;
+  problem.toy = "ring";
+  problem.delay = 2;
+  problem.policy = "";
   LearnArgs learn;
-  std::string algo = "bpql", json_path, curve_path, write_policy;
-  std::int64_t curve_points = 100;
-  bool quiet = false, help = false;
+  LearnCommandArgs command;
   po::options_description desc(
       "bpql learn: run a tabular learner (BPQL or a baseline) in the CDMDP simulator and compare it\n"
       "with the exact answers. With --policy (evaluation mode) the policy is fixed and only the critic\n"
       "learns: for bpql the learned Q_beta is shown beside beta_q_sampled and beta_q_projected.\n\n"
       "usage: bpql learn [OPTIONS]\n\noptions");
-  AddProblemOptions(desc, problem, "ring", 2, "");
-  AddLearnOptions(desc, learn, 0.0);
-  desc.add_options()
-      ("algo", po::value(&algo)->default_value(algo), "bpql, augmented, normal or model-based")
-      ("json", po::value(&json_path)->value_name("OUT"), "write the bpql-learn/1 result to OUT (atomically)")
-      ("curve", po::value(&curve_path)->value_name("CSV"),
-       "write a learning curve: evaluation mode, W-weighted distances to the fixed points; otherwise, the "
-       "policy's exact return")
-      ("curve-points", po::value(&curve_points)->default_value(curve_points), "rows of the curve")
-      ("write-policy", po::value(&write_policy)->value_name("FILE"), "write the final augmented policy (bpql-policy/1)")
-      ("quiet", po::bool_switch(&quiet), "no report on stdout")
-      ("help,h", po::bool_switch(&help), "show this help");
+  AddProblemOptions(desc, problem, true);
+  AddLearnOptions(desc, learn);
+  AddOptionRows(std::span<const OptionRow<LearnCommandArgs>>(kLearnRows), command, &desc);
+  AddHelpOption(&desc);
   po::variables_map vm;
   BPQL_RETURN_IF_ERROR(ParseArguments("learn", desc, argv, &vm));
-  if (help) {
+  if (vm.count("help")) {
     std::cout << desc
               << "\n--seed seeds the run (learner and simulator) and the Garnet generator.\n"
                  "--policy takes the specs of bpql verify (FILE, uniform, softmax:SEED:TEMP, ...) over the total delay.\n"
                  "Exit status: 0 success, 2 bad input, 1 a failure while running, 3 a non-finite result.\n";
     return Status::Ok();
   }
-  problem.discount_given = vm.count("discount") > 0;
-  if (!HasProblemSource(problem)) problem.toy = "ring";
+  BPQL_RETURN_IF_ERROR(ApplyProblemOptions(vm, true, &problem));
+  BPQL_RETURN_IF_ERROR(ApplyLearnOptions(vm, &learn));
+  BPQL_RETURN_IF_ERROR(ApplyOptionRows(std::span<const OptionRow<LearnCommandArgs>>(kLearnRows), vm, &command));
+  BPQL_RETURN_IF_ERROR(CheckOptionRanges(std::span<const OptionRow<LearnCommandArgs>>(kLearnRows), command));
+  const std::string &algo = command.algo, &json_path = command.json, &curve_path = command.curve,
+                    &write_policy = command.write_policy;
+  const std::int64_t curve_points = command.curve_points;
+  const bool quiet = command.quiet;
 
   LearnerOptions lo;
   BPQL_RETURN_IF_ERROR(ParseLearnerKind(algo, &lo.kind));
-  if (curve_points <= 0) return Status::InvalidArgument("--curve-points: must be positive");
   // Outputs are checked before the learning, not after it, and two of them may not be one file.
   std::vector<NamedOutput> named;
   for (const auto& [path, option] : {std::pair{json_path, "--json"}, std::pair{curve_path, "--curve"},
                                      std::pair{write_policy, "--write-policy"}})
-    if (vm.count(option + 2)) named.push_back({option, path});
+    if (Given(vm, option + 2)) named.push_back({option, path});
   BPQL_RETURN_IF_ERROR(CheckWritableOutputs(named));
   FiniteMdp mdp;
   BPQL_RETURN_IF_ERROR(LoadProblemMdp(problem, &mdp));

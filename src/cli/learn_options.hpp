@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "bpql/support/status.hpp"
 #include "bpql/tabular/learn_experiment.hpp"
 
 namespace bpql::cli {
@@ -12,9 +13,11 @@ namespace bpql::cli {
 /// The learner's and the simulator's settings (the library's LearnSettings).
 using LearnArgs = LearnSettings;
 
-/// Adds --action-delay, --steps, --alpha, --auto-alpha, --target-entropy, --alpha-rate,
-/// --step-scale, --step-offset, --step-exponent, --policy-rate, --horizon, --filler,
-/// --counted-model, --exploration (default `default_exploration`), --aux-delay.
-void AddLearnOptions(boost::program_options::options_description& desc, LearnArgs& args, double default_exploration);
+/// Registers bpql::LearnSettingRows() (bpql/tabular/learn_settings.hpp), the help showing
+/// `args`' values as the defaults.
+void AddLearnOptions(boost::program_options::options_description& desc, const LearnArgs& args);
+
+/// Reads them back into `args`, checks their ranges and finishes them (FinishLearnSettings).
+[[nodiscard]] Status ApplyLearnOptions(const boost::program_options::variables_map& vm, LearnArgs* args);
 
 }  // namespace bpql::cli

@@ -40,8 +40,4 @@ Status ParseArguments(const char* name, const po::options_description& desc, con
   return Status::Ok();
 }
 
-boost::program_options::typed_value<double>* RealOption(double* field) {
-  return boost::program_options::value(field)->default_value(*field, fmt::format("{}", *field));
-}
-
 }  // namespace bpql::cli

@@ -10,10 +10,6 @@
 
 namespace bpql::cli {
 
-/// An option holding a real number whose help shows its default, the field's current value,
-/// as the shortest decimal that reads back as it (0.05, not 0.050000000000000003).
-boost::program_options::typed_value<double>* RealOption(double* field);
-
 /// Parses `args` against `desc` (and `positional`, if given) into `vm` and runs the options'
 /// notifiers. InvalidArgument, for the command `name`, with the message
 /// "what (bpql NAME --help lists the options)" when an option is unknown, lacks its value or

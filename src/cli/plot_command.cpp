@@ -17,6 +17,7 @@
 #include "bpql/deep/training/run_files.hpp"
 #include "bpql/support/file_io.hpp"
 #include "commands.hpp"
+#include "option_rows.hpp"
 #include "gnuplot.hpp"
 #include "parse_options.hpp"
 
@@ -88,19 +89,29 @@ std::string ReadCurve(const std::string& dir, Curve* curve) {
 }
 
 
+// The command's options.
+struct PlotArgs {
+  std::string out = "curves.png", title = "evaluation return";
+};
+
+const OptionRow<PlotArgs> kPlotRows[] = {
+    {.name = "out", .form = OptionForm::kText, .field = MemberField<PlotArgs, &PlotArgs::out>(),
+     .help = "picture to write: .png, .svg or .pdf (from the extension)"},
+    {.name = "title", .form = OptionForm::kText, .field = MemberField<PlotArgs, &PlotArgs::title>(), .help = "plot title"},
+};
+
 // The whole command: prints its help or its report; the outcome goes to the one exit path.
 Status PlotCommand(const std::vector<std::string>& args) {
-  std::string out = "curves.png", title = "evaluation return";
-  std::vector<std::string> dirs;
+  PlotArgs p;
   po::options_description desc(
       "bpql plot: draw the learning curves of run folders written by bpql train on one picture\n"
       "(needs gnuplot): a run's evaluation mean against steps, shaded +- the std over its evaluation\n"
       "episodes; an experiment's (bpql train --seeds) mean over seeds, shaded with the 95% confidence\n"
       "interval across seeds; a folder of bench/average_runs.py, shaded +- the std across its runs\n\nusage: bpql plot [--out FILE] DIR...\n\noptions");
-  desc.add_options()("help,h", "print this help")("out", po::value(&out)->default_value(out), "picture to write: .png, .svg or .pdf (from the extension)")(
-      "title", po::value(&title)->default_value(title), "plot title")("runs", po::value(&dirs), "run folders");
+  AddHelpOption(&desc);
+  AddOptionRows(std::span<const OptionRow<PlotArgs>>(kPlotRows), p, &desc);
   po::positional_options_description positional;
-  positional.add("runs", -1);
+  AddPositionalArguments("runs", "run folders", -1, &desc, &positional);
   po::variables_map vm;
   BPQL_RETURN_IF_ERROR(ParseArguments("plot", desc, args, &vm, &positional));
   if (vm.count("help")) {
@@ -110,7 +121,10 @@ Status PlotCommand(const std::vector<std::string>& args) {
     std::printf("%s", text.str().c_str());
     return Status::Ok();
   }
-  if (dirs.empty()) return Status::InvalidArgument("name at least one run folder");
+  BPQL_RETURN_IF_ERROR(ApplyOptionRows(std::span<const OptionRow<PlotArgs>>(kPlotRows), vm, &p));
+  if (!vm.count("runs")) return Status::InvalidArgument("name at least one run folder");
+  const std::vector<std::string> dirs = vm["runs"].as<std::vector<std::string>>();
+  const std::string &out = p.out, &title = p.title;
   std::vector<Curve> curves(dirs.size());
   for (std::size_t i = 0; i < dirs.size(); ++i) {
     const std::string error = ReadCurve(dirs[i], &curves[i]);

@@ -8,6 +8,7 @@
 #include "bpql/io/mdp_io.hpp"
 #include "bpql/io/petsc_binary.hpp"
 #include "bpql/delay/policy.hpp"
+#include "option_rows.hpp"
 
 namespace po = boost::program_options;
 
@@ -46,48 +47,78 @@ Status ParseSoftmaxSpec(const std::string& spec, const std::string& prefix, std:
 
 }  // namespace
 
-void AddProblemOptions(po::options_description& desc, ProblemArgs& args, const std::string& default_toy,
-                       int default_delay, const std::string& default_policy) {
-  args.toy = "";
-  args.delay = default_delay;
-  args.policy = default_policy;
-  desc.add_options()
-      ("mdp", po::value(&args.mdp_file)->value_name("FILE"), "MDP file in the bpql-mdp/1 format")
-      ("madupite-prob", po::value(&args.madupite_prob)->value_name("P.bin"),
-       "MDP in madupite's layout: the transition tensor, a PETSc binary (n*m) x n matrix, row s*m+a the law "
-       "after action a in state s (with --madupite-cost and --madupite-mode; the discount from --discount; "
-       "docs/madupite.md)")
-      ("madupite-cost", po::value(&args.madupite_cost)->value_name("G.bin"),
-       "MDP in madupite's layout: the stage costs, a PETSc binary n x m matrix")
-      ("madupite-mode", po::value(&args.madupite_mode)->value_name("MODE"),
-       "how to read --madupite-cost, as madupite's -mode: maxreward (rewards as they are) or mincost (costs: "
-       "reward = -cost)")
-      ("garnet", po::value(&args.garnet)->value_name("N,M,B"),
-       "random Garnet MDP: N states, M actions, B successors per (s, a)")
-      ("concentration",
-       po::value(&args.concentration)->value_name("C")->notifier([&args](double) { args.concentration_given = true; }),
-       "--garnet: draw each (s, a)'s B successor weights from the symmetric Dirichlet law of concentration C > 0 "
-       "(small: nearly deterministic; default: uniform cut points)")
-      ("seed", po::value(&args.seed)->default_value(0), "seed of the Garnet generator")
-      ("toy", po::value(&args.toy)->value_name("NAME"),
-       ("built-in toy MDP: two-state, ring or gridworld (default: " + default_toy + ")").c_str())
-      ("discount", po::value(&args.discount)->value_name("GAMMA"),
-       "discount in (0, 1) for --garnet and --toy (default 0.9); files carry their own")
-      ("delay", po::value(&args.delay)->default_value(default_delay), "observation delay d >= 0")
-      ("policy", po::value(&args.policy)->default_value(default_policy)->value_name("SPEC"),
-       "augmented policy: FILE (bpql-policy/1), uniform, softmax:SEED:TEMP (random logits / TEMP per "
-       "augmented state), lifted:FILE (a delay-0 policy file lifted through the belief), or "
-       "lifted-softmax:SEED:TEMP (a random policy on original states, lifted)");
+namespace {
+
+template <auto Member>
+constexpr auto Of() {
+  return +[](ProblemArgs& a) -> auto& { return a.*Member; };
+}
+
+using F = OptionForm;
+
+// The source first, then --delay and --policy (verify takes those from its own table).
+const OptionRow<ProblemArgs> kProblemRows[] = {
+    {.name = "mdp", .form = F::kText, .field = Of<&ProblemArgs::mdp_file>(), .help = "MDP file in the bpql-mdp/1 format",
+     .show_default = false, .value_name = "FILE"},
+    {.name = "madupite-prob", .form = F::kText, .field = Of<&ProblemArgs::madupite_prob>(),
+     .help = "MDP in madupite's layout: the transition tensor, a PETSc binary (n*m) x n matrix, row s*m+a the law "
+             "after action a in state s (with --madupite-cost and --madupite-mode; the discount from --discount; "
+             "docs/madupite.md)",
+     .show_default = false, .value_name = "P.bin"},
+    {.name = "madupite-cost", .form = F::kText, .field = Of<&ProblemArgs::madupite_cost>(),
+     .help = "MDP in madupite's layout: the stage costs, a PETSc binary n x m matrix", .show_default = false,
+     .value_name = "G.bin"},
+    {.name = "madupite-mode", .form = F::kText, .field = Of<&ProblemArgs::madupite_mode>(),
+     .help = "how to read --madupite-cost, as madupite's -mode: maxreward (rewards as they are) or mincost (costs: "
+             "reward = -cost)",
+     .show_default = false, .value_name = "MODE"},
+    {.name = "garnet", .form = F::kText, .field = Of<&ProblemArgs::garnet>(),
+     .help = "random Garnet MDP: N states, M actions, B successors per (s, a)", .show_default = false,
+     .value_name = "N,M,B"},
+    {.name = "concentration", .form = F::kReal, .field = Of<&ProblemArgs::concentration>(),
+     .help = "--garnet: draw each (s, a)'s B successor weights from the symmetric Dirichlet law of concentration C > 0 "
+             "(small: nearly deterministic; default: uniform cut points)",
+     .show_default = false, .value_name = "C", .given = Of<&ProblemArgs::concentration_given>()},
+    {.name = "seed", .field = Of<&ProblemArgs::seed>(), .help = "seed of the Garnet generator"},
+    {.name = "toy", .form = F::kText, .field = Of<&ProblemArgs::toy>(),
+     .help = "built-in toy MDP: two-state, ring or gridworld (the default is used when no other MDP is given)",
+     .value_name = "NAME", .given = Of<&ProblemArgs::toy_given>()},
+    {.name = "discount", .form = F::kReal, .field = Of<&ProblemArgs::discount>(),
+     .help = "discount in (0, 1) for --garnet and --toy (default 0.9); files carry their own", .show_default = false,
+     .value_name = "GAMMA", .given = Of<&ProblemArgs::discount_given>()},
+    {.name = "delay", .field = Of<&ProblemArgs::delay>(), .help = "observation delay d >= 0", .low = 0},
+    {.name = "policy", .form = F::kText, .field = Of<&ProblemArgs::policy>(),
+     .help = "augmented policy: FILE (bpql-policy/1), uniform, softmax:SEED:TEMP (random logits / TEMP per "
+             "augmented state), lifted:FILE (a delay-0 policy file lifted through the belief), or "
+             "lifted-softmax:SEED:TEMP (a random policy on original states, lifted)",
+     .value_name = "SPEC"},
+};
+constexpr std::size_t kSourceRows = 9;
+
+}  // namespace
+
+std::span<const OptionRow<ProblemArgs>> ProblemOptionRows(bool with_delay_and_policy) {
+  return std::span<const OptionRow<ProblemArgs>>(kProblemRows).first(with_delay_and_policy ? std::size(kProblemRows)
+                                                                                          : kSourceRows);
+}
+
+void AddProblemOptions(po::options_description& desc, const ProblemArgs& args, bool with_delay_and_policy) {
+  AddOptionRows(ProblemOptionRows(with_delay_and_policy), args, &desc);
+}
+
+Status ApplyProblemOptions(const po::variables_map& vm, bool with_delay_and_policy, ProblemArgs* args) {
+  BPQL_RETURN_IF_ERROR(ApplyOptionRows(ProblemOptionRows(with_delay_and_policy), vm, args));
+  return CheckOptionRanges(ProblemOptionRows(with_delay_and_policy), *args);
 }
 
 bool HasProblemSource(const ProblemArgs& args) {
-  return !args.mdp_file.empty() || !args.garnet.empty() || !args.toy.empty() || !args.madupite_prob.empty() ||
+  return !args.mdp_file.empty() || !args.garnet.empty() || args.toy_given || !args.madupite_prob.empty() ||
          !args.madupite_cost.empty();
 }
 
 Status LoadProblemMdp(const ProblemArgs& args, FiniteMdp* mdp) {
   const bool madupite = !args.madupite_prob.empty() || !args.madupite_cost.empty();
-  const int sources = !args.mdp_file.empty() + !args.garnet.empty() + !args.toy.empty() + madupite;
+  const int sources = !args.mdp_file.empty() + !args.garnet.empty() + args.toy_given + madupite;
   if (sources > 1)
     return Status::InvalidArgument(
         "give at most one of --mdp, --garnet and --toy, or the madupite files (--madupite-prob, --madupite-cost)");
@@ -184,25 +215,6 @@ Status ProblemGeneratedPolicy(const ProblemArgs& args, GeneratedPolicy* policy, 
     *policy = softmax;
     *generated = true;
   }
-  return Status::Ok();
-}
-
-Status ParseByteSize(const std::string& text, const std::string& option, std::uint64_t* bytes) {
-  if (text.empty()) return Status::InvalidArgument(option + ": empty size");
-  std::uint64_t scale = 1;
-  std::string digits = text;
-  switch (text.back()) {
-    case 'K': case 'k': scale = 1ULL << 10; digits.pop_back(); break;
-    case 'M': case 'm': scale = 1ULL << 20; digits.pop_back(); break;
-    case 'G': case 'g': scale = 1ULL << 30; digits.pop_back(); break;
-    default: break;
-  }
-  double value;
-  // from_chars accepts "nan" and "inf"; a size must be a finite number of bytes that a
-  // 64-bit count holds (the cast of anything else is undefined).
-  if (!ParseNumber(digits, &value) || !(value > 0) || !(value * static_cast<double>(scale) < 1.8e19))
-    return Status::InvalidArgument(fmt::format("{}: '{}' is not a positive size like 512M or 8G", option, text));
-  *bytes = static_cast<std::uint64_t>(value * static_cast<double>(scale));
   return Status::Ok();
 }
 

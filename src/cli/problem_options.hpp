@@ -4,16 +4,21 @@
 
 #include <boost/program_options.hpp>
 #include <functional>
+#include <span>
 #include <string>
 
 #include "bpql/delay/augmented.hpp"
 #include "bpql/mdp/mdp.hpp"
+#include "bpql/support/option_table.hpp"
 #include "bpql/verify/verify_request.hpp"
 
 namespace bpql::cli {
 
 struct ProblemArgs {
-  std::string mdp_file, garnet, toy;
+  std::string mdp_file, garnet;
+  /// --toy: the command's default toy (shown in its help) is used when no source is given.
+  std::string toy = "two-state";
+  bool toy_given = false;
   /// --madupite-prob / --madupite-cost / --madupite-mode: an MDP in madupite's two PETSc
   /// binary files (bpql/io/petsc_binary.hpp), its discount from --discount.
   std::string madupite_prob, madupite_cost, madupite_mode;
@@ -25,7 +30,7 @@ struct ProblemArgs {
   /// --concentration: Dirichlet concentration of a Garnet's successor weights (not given:
   /// MakeGarnet's uniform cut points).
   double concentration = 0.0;
-  bool concentration_given = false;  // set by the option's notifier
+  bool concentration_given = false;
   /// Checked against the Garnet generator's estimate before it runs (0: available memory).
   std::uint64_t memory_limit_bytes = 0;
   /// Called with a Garnet's (n, m, b) before it is generated, so that the command can refuse
@@ -33,10 +38,20 @@ struct ProblemArgs {
   std::function<Status(int n, int m, int b)> check_request;
 };
 
-/// Adds --mdp, --madupite-prob, --madupite-cost, --madupite-mode, --garnet, --concentration,
-/// --seed, --toy, --discount, --delay, --policy.
-void AddProblemOptions(boost::program_options::options_description& desc, ProblemArgs& args,
-                       const std::string& default_toy, int default_delay, const std::string& default_policy);
+/// The options of the MDP's source (--mdp, --madupite-prob, --madupite-cost, --madupite-mode,
+/// --garnet, --concentration, --seed, --toy, --discount) and, with `with_delay_and_policy`,
+/// --delay and --policy, as rows of the options table over ProblemArgs. Their defaults are
+/// `args`' values when registered (the command's toy, delay and policy).
+std::span<const OptionRow<ProblemArgs>> ProblemOptionRows(bool with_delay_and_policy);
+
+/// Registers ProblemOptionRows in `desc`, the help showing `args`' values as the defaults.
+void AddProblemOptions(boost::program_options::options_description& desc, const ProblemArgs& args,
+                       bool with_delay_and_policy);
+
+/// Reads the options of AddProblemOptions back into `args` (ApplyOptionRows, then the rows'
+/// ranges).
+[[nodiscard]] Status ApplyProblemOptions(const boost::program_options::variables_map& vm, bool with_delay_and_policy,
+                                         ProblemArgs* args);
 
 /// Whether an MDP source is given: --mdp, --garnet, --toy or either madupite file (the commands
 /// fall back to their default toy otherwise).
@@ -66,10 +81,5 @@ Status LoadProblemPolicy(const ProblemArgs& args, const FiniteMdp& mdp, const Au
 /// bit for bit: *generated = true. For the others (lifted ones, files: built whole)
 /// *generated = false and nothing is done.
 Status ProblemGeneratedPolicy(const ProblemArgs& args, GeneratedPolicy* policy, bool* generated);
-
-/// Parses sizes like "8G", "512M", "1.5K", "1000000" (bytes; K, M, G are powers of 1024, either
-/// case). InvalidArgument naming `option` for an empty text, a malformed, non-positive or
-/// non-finite number, or a size a 64-bit byte count cannot hold.
-Status ParseByteSize(const std::string& text, const std::string& option, std::uint64_t* bytes);
 
 }  // namespace bpql::cli

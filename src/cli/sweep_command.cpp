@@ -23,6 +23,7 @@
 #include "gnuplot.hpp"
 #include "parse_options.hpp"
 #include "learn_options.hpp"
+#include "option_rows.hpp"
 #include "problem_options.hpp"
 
 namespace po = boost::program_options;
@@ -73,33 +74,73 @@ struct SweepArgs {
   int max_delay = 4, seeds = 3;
   double pi_alpha = 0.05;
   std::string delay_kind = "observation";
-  bool quiet = false, help = false;
+  bool quiet = false;
   AuxTableArgs aux_table;
 };
 
-// The command's options, their defaults and help, bound to `a`.
+template <auto Member>
+constexpr auto Of() {
+  return MemberField<SweepArgs, Member>();
+}
+
+// --delay-kind: observation or action.
+Status CheckDelayKind(std::string* text) {
+  if (*text == "observation" || *text == "action") return Status::Ok();
+  return Status::InvalidArgument(fmt::format("'{}' is not observation or action", PrintableText(*text)));
+}
+
+// The command's own options, after the problem's and the learners'.
+const OptionRow<SweepArgs> kSweepRows[] = {
+    {.name = "max-delay", .field = Of<&SweepArgs::max_delay>(), .help = "largest swept delay D (the sweep is 0..D)",
+     .low = 0, .high = 12},
+    {.name = "delay-kind", .form = OptionForm::kText, .field = Of<&SweepArgs::delay_kind>(),
+     .help = "which delay is swept: observation (plus a fixed --action-delay) or action (no observation delay)",
+     .canonical = CheckDelayKind},
+    {.name = "seeds", .field = Of<&SweepArgs::seeds>(), .help = "runs per (algorithm, delay), seeded 0..K-1", .low = 1},
+    {.name = "algos", .form = OptionForm::kText, .field = Of<&SweepArgs::algos_text>(), .help = "comma-separated learners"},
+    {.name = "pi-alpha", .form = OptionForm::kReal, .field = Of<&SweepArgs::pi_alpha>(),
+     .help = "temperature of the exact BPQL policy iteration columns", .low = 0, .low_open = true},
+    {.name = "csv", .form = OptionForm::kText, .field = Of<&SweepArgs::csv_path>(), .help = "write the results as CSV",
+     .show_default = false, .value_name = "OUT"},
+    {.name = "plot", .form = OptionForm::kText, .field = Of<&SweepArgs::plot_path>(),
+     .help = "plot return against delay with gnuplot (.png, .svg or .pdf)", .show_default = false, .value_name = "FILE"},
+    {.name = "aux-table", .form = OptionForm::kText,
+     .field = +[](SweepArgs& a) -> std::string& { return a.aux_table.sizes; },
+     .help = "instead of the learners: the auxiliary-delay table (docs/aux-delay.md) on Garnet(N, M, b) at delay D, the "
+             "gap to the optimum of exact policy iteration from each auxiliary delay n = 0..D, over --branchings and "
+             "--seeds",
+     .show_default = false, .value_name = "N,M,D"},
+    {.name = "branchings", .form = OptionForm::kText,
+     .field = +[](SweepArgs& a) -> std::string& { return a.aux_table.branchings; },
+     .help = "--aux-table: the Garnet branchings swept (the stochasticity knob)", .value_name = "B,..."},
+    {.name = "concentrations", .form = OptionForm::kText,
+     .field = +[](SweepArgs& a) -> std::string& { return a.aux_table.concentrations; },
+     .help = "--aux-table: also sweep the Dirichlet concentration of the Garnet's successor weights (small: nearly "
+             "deterministic, large: even over the b successors; default: uniform cut points)",
+     .show_default = false, .value_name = "C,..."},
+    {.name = "quiet", .form = OptionForm::kSwitch, .field = Of<&SweepArgs::quiet>(), .help = "no table on stdout"},
+};
+constexpr std::span<const OptionRow<SweepArgs>> SweepRows() { return kSweepRows; }
+
+// The command's options, their defaults and help.
 void AddSweepOptions(po::options_description& desc, SweepArgs& a) {
-  AddProblemOptions(desc, a.problem, "ring", 0, "");
-  AddLearnOptions(desc, a.learn, 0.1);
-  desc.add_options()
-      ("max-delay", po::value(&a.max_delay)->default_value(a.max_delay), "largest swept delay D (the sweep is 0..D)")
-      ("delay-kind", po::value(&a.delay_kind)->default_value(a.delay_kind),
-       "which delay is swept: observation (plus a fixed --action-delay) or action (no observation delay)")
-      ("seeds", po::value(&a.seeds)->default_value(a.seeds), "runs per (algorithm, delay), seeded 0..K-1")
-      ("algos", po::value(&a.algos_text)->default_value(a.algos_text), "comma-separated learners")
-      ("pi-alpha", RealOption(&a.pi_alpha), "temperature of the exact BPQL policy iteration columns")
-      ("csv", po::value(&a.csv_path)->value_name("OUT"), "write the results as CSV")
-      ("plot", po::value(&a.plot_path)->value_name("FILE"), "plot return against delay with gnuplot (.png, .svg or .pdf)")
-      ("aux-table", po::value(&a.aux_table.sizes)->value_name("N,M,D"),
-       "instead of the learners: the auxiliary-delay table (docs/aux-delay.md) on Garnet(N, M, b) at delay D, the "
-       "gap to the optimum of exact policy iteration from each auxiliary delay n = 0..D, over --branchings and --seeds")
-      ("branchings", po::value(&a.aux_table.branchings)->default_value("1,2,3,4")->value_name("B,..."),
-       "--aux-table: the Garnet branchings swept (the stochasticity knob)")
-      ("concentrations", po::value(&a.aux_table.concentrations)->value_name("C,..."),
-       "--aux-table: also sweep the Dirichlet concentration of the Garnet's successor weights (small: nearly "
-       "deterministic, large: even over the b successors; default: uniform cut points)")
-      ("quiet", po::bool_switch(&a.quiet), "no table on stdout")
-      ("help,h", po::bool_switch(&a.help), "show this help");
+  a.problem.toy = "ring";
+  a.problem.delay = 0;
+  a.problem.policy = "";
+  a.learn.exploration = 0.1;
+  a.aux_table.branchings = "1,2,3,4";
+  AddProblemOptions(desc, a.problem, true);
+  AddLearnOptions(desc, a.learn);
+  AddOptionRows(SweepRows(), a, &desc);
+  AddHelpOption(&desc);
+}
+
+// Every option read, in the tables' order, and checked against its range.
+Status ApplySweepOptions(const po::variables_map& vm, SweepArgs& a) {
+  BPQL_RETURN_IF_ERROR(ApplyProblemOptions(vm, true, &a.problem));
+  BPQL_RETURN_IF_ERROR(ApplyLearnOptions(vm, &a.learn));
+  BPQL_RETURN_IF_ERROR(ApplyOptionRows(SweepRows(), vm, &a));
+  return CheckOptionRanges(SweepRows(), a);
 }
 
 // The checks before any work (the learners named, the outputs writable), in the order of the
@@ -110,13 +151,8 @@ Status CheckSweepArgs(const po::variables_map& vm, SweepArgs& a, std::vector<Lea
     if (vm.count(aux_only) && !vm[aux_only].defaulted())
       return Status::InvalidArgument(fmt::format("--{}: only used with --aux-table", aux_only));
   if (!a.problem.policy.empty()) return Status::InvalidArgument("--policy: not used by sweep");
-  if (a.max_delay < 0 || a.max_delay > 12) return Status::InvalidArgument(fmt::format("--max-delay: {} is not in 0..12", a.max_delay));
-  if (a.delay_kind != "observation" && a.delay_kind != "action")
-    return Status::InvalidArgument(fmt::format("--delay-kind: '{}' is not observation or action", a.delay_kind));
   if (a.delay_kind == "action" && a.learn.action_delay != 0)
     return Status::InvalidArgument("--action-delay: not with --delay-kind action (the swept delay is the action delay)");
-  if (a.seeds <= 0) return Status::InvalidArgument(fmt::format("--seeds: {} must be positive", a.seeds));
-  if (!(a.pi_alpha > 0.0) || !std::isfinite(a.pi_alpha)) return Status::InvalidArgument("--pi-alpha: must be positive");
   std::vector<LearnerKind>& kinds = *kinds_out;
   kinds.clear();
   for (const std::string& name : SplitList(a.algos_text)) {
@@ -134,10 +170,7 @@ Status CheckSweepArgs(const po::variables_map& vm, SweepArgs& a, std::vector<Lea
     BPQL_RETURN_IF_ERROR(GnuplotTerminalFor(a.plot_path, "--plot", &terminal));
     named.push_back({"--plot", a.plot_path});
   }
-  BPQL_RETURN_IF_ERROR(CheckWritableOutputs(named));
-  a.problem.discount_given = vm.count("discount") > 0;
-  if (!HasProblemSource(a.problem)) a.problem.toy = "ring";
-  return Status::Ok();
+  return CheckWritableOutputs(named);
 }
 
 // The row of delay `delay`: the optimum, the uniform policy, exact BPQL policy iteration with
@@ -258,7 +291,8 @@ Status Sweep(const std::vector<std::string>& argv) {
   AddSweepOptions(desc, a);
   po::variables_map vm;
   BPQL_RETURN_IF_ERROR(ParseArguments("sweep", desc, argv, &vm));
-  if (!a.help && vm.count("aux-table")) {
+  if (!vm.count("help")) BPQL_RETURN_IF_ERROR(ApplySweepOptions(vm, a));
+  if (!vm.count("help") && vm.count("aux-table")) {
     for (const char* unused : {"mdp", "madupite-prob", "madupite-cost", "madupite-mode", "garnet", "concentration", "toy",
                                "max-delay", "algos", "delay-kind"})
       if (vm.count(unused) && !vm[unused].defaulted())
@@ -271,7 +305,7 @@ Status Sweep(const std::vector<std::string>& argv) {
     a.aux_table.quiet = a.quiet;
     return AuxDelayTable(a.aux_table);
   }
-  if (a.help) {
+  if (vm.count("help")) {
     std::cout << desc
               << "\nReturns are exact: the discounted return from the CDMDP's first step (the d filler steps, then\n"
                  "the alpha = 0 value of the final augmented policy from the law of the first augmented state). --seed seeds the Garnet generator; run k uses seed k. --delay and --policy are\n"

@@ -15,6 +15,7 @@
 #include "bpql/support/file_io.hpp"
 #include "commands.hpp"
 #include "interruption.hpp"
+#include "option_rows.hpp"
 #include "parse_options.hpp"
 #include "problem_options.hpp"
 #include "train_command_seeds.hpp"
@@ -24,25 +25,6 @@ namespace bpql::cli {
 namespace po = boost::program_options;
 
 namespace {
-
-// Registers `option` (a row of deep::TrainOptions()) in `desc`: a switch, or its text,
-// turned into the field by ApplyOptionTexts once parsed (deep::ParseOptionText: numbers with
-// exponents, words, canonical names). The help shows the default as OptionText writes it.
-void AddOption(const deep::TrainOption& option, deep::TrainConfig* config, po::options_description* desc) {
-  using deep::OptionForm;
-  po::value_semantic* value = nullptr;
-  if (option.form == OptionForm::kSwitch) {
-    value = po::bool_switch();
-  } else {
-    auto* typed = po::value<std::string>();
-    if (option.show_default) typed->default_value(deep::OptionText(option, *config));
-    if (option.value_name != nullptr) typed->value_name(option.value_name);
-    value = typed;
-  }
-  desc->add_options()(option.name, value, option.help);
-}
-
-bool Given(const po::variables_map& vm, const char* option) { return vm.count(option) > 0 && !vm[option].defaulted(); }
 
 // The row named `option` given, under its name or an alias.
 bool GivenSetting(const po::variables_map& vm, const char* option) {
@@ -56,32 +38,12 @@ bool GivenSetting(const po::variables_map& vm, const char* option) {
 // After parsing: the switches, and the options given as text, into `config`, with the
 // command line's messages; then the aliases (refused together with what they stand for).
 Status ApplyOptionTexts(const po::variables_map& vm, deep::TrainConfig* config) {
-  using deep::OptionForm;
   for (const deep::TrainAlias& a : deep::TrainAliases())
     for (const char* target : a.options)
       if (target != nullptr && Given(vm, a.name) && Given(vm, target))
         return Status::InvalidArgument(
             fmt::format("--{} and --{} set the same setting: give one of them", a.name, target));
-  for (const deep::TrainOption& o : deep::TrainOptions()) {
-    if (o.form == OptionForm::kSwitch) {
-      const bool given = vm[o.name].as<bool>();
-      std::visit(
-          [&](auto field) {
-            if constexpr (std::is_same_v<std::decay_t<decltype(field(*config))>, bool>)
-              field(*config) = given ? o.switch_value : !o.switch_value;
-          },
-          o.field);
-    } else if (o.form == OptionForm::kByteSize) {
-      if (!vm.count(o.name)) continue;
-      auto* bytes = std::get_if<deep::OptionFieldOf<std::uint64_t>>(&o.field);
-      if (bytes != nullptr)
-        BPQL_RETURN_IF_ERROR(ParseByteSize(vm[o.name].as<std::string>(), std::string("--") + o.name, &(*bytes)(*config)));
-    } else if (o.form == OptionForm::kWord) {
-      if (vm.count(o.name)) BPQL_RETURN_IF_ERROR(deep::ParseOptionText(o, vm[o.name].as<std::string>(), config));
-    } else if (Given(vm, o.name)) {  // a default stays the field's own value, bit for bit
-      BPQL_RETURN_IF_ERROR(deep::ParseOptionText(o, vm[o.name].as<std::string>(), config));
-    }
-  }
+  BPQL_RETURN_IF_ERROR(ApplyOptionRows(deep::TrainOptions(), vm, config));
   for (const deep::TrainAlias& a : deep::TrainAliases())
     if (Given(vm, a.name)) BPQL_RETURN_IF_ERROR(deep::ParseAliasText(a, vm[a.name].as<std::string>(), config));
   return Status::Ok();
@@ -134,13 +96,9 @@ Status TrainCommand(const std::vector<std::string>& args) {
       "usage: bpql train --env NAME --out DIR [OPTIONS]\n"
       "       bpql train --seeds 0,1,2 --out DIR [--jobs N] [OPTIONS]\n"
       "       bpql train --resume DIR [--steps N] [--threads N]\n\noptions");
-  desc.add_options()("help,h", "print this help");
-  for (const deep::TrainOption& option : deep::TrainOptions()) AddOption(option, &c, &desc);
-  for (const deep::TrainAlias& alias : deep::TrainAliases())
-    desc.add_options()(alias.name, po::value<std::string>(), alias.help);
-  desc.add_options()("resume", po::value<std::string>(),
-                     "continue the run in this folder exactly, up to --steps in total (its other options come from its "
-                     "config.json)");
+  AddHelpOption(&desc);
+  AddOptionRows(deep::TrainOptions(), c, &desc);
+  AddAliasOptions(deep::TrainAliases(), &desc);
   AddSeedsOptions(&desc);
   po::variables_map vm;
   BPQL_RETURN_IF_ERROR(ParseArguments("train", desc, args, &vm));

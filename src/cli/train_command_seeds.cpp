@@ -1,6 +1,8 @@
 // bpql train --seeds LIST --out DIR [--jobs N], and --resume DIR of such an experiment.
 #include "train_command_seeds.hpp"
 
+#include "option_rows.hpp"
+
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
@@ -17,8 +19,6 @@ namespace po = boost::program_options;
 
 namespace {
 
-bool Given(const po::variables_map& vm, const char* option) { return vm.count(option) > 0 && !vm[option].defaulted(); }
-
 std::string Interval(const deep::SeedStatistic& s) {
   if (s.n < 2) return fmt::format("{:.1f} (one seed: no interval)", s.mean);
   return fmt::format("{:.1f}, std {:.1f}, 95% CI [{:.1f}, {:.1f}]", s.mean, s.std, s.ci_low, s.ci_high);
@@ -26,14 +26,34 @@ std::string Interval(const deep::SeedStatistic& s) {
 
 }  // namespace
 
+namespace {
+
+// --resume, --seeds and --jobs: which runs the command makes, beside the table of a run's settings.
+struct RunsArgs {
+  std::string resume, seeds;
+  int jobs = 0;
+};
+
+const OptionRow<RunsArgs> kRunsRows[] = {
+    {.name = "resume", .form = OptionForm::kText, .field = MemberField<RunsArgs, &RunsArgs::resume>(),
+     .help = "continue the run in this folder exactly, up to --steps in total (its other options come from its "
+             "config.json)",
+     .show_default = false},
+    {.name = "seeds", .form = OptionForm::kText, .field = MemberField<RunsArgs, &RunsArgs::seeds>(),
+     .help = "an experiment: one run per seed of LIST (e.g. 0,1,2,3,4) in OUT/seed-S, each the run --seed S --out "
+             "OUT/seed-S would write, --jobs at a time; then OUT/seeds.json, OUT/summary.csv and OUT/summary.json "
+             "(final evaluation and mean of the last three per seed; mean, std and 95% confidence interval over "
+             "seeds). --resume OUT finishes it",
+     .show_default = false, .value_name = "LIST"},
+    {.name = "jobs", .field = MemberField<RunsArgs, &RunsArgs::jobs>(),
+     .help = "with --seeds: runs at once, one thread each (default: the CPUs this process may use; 1 with --threads 2)",
+     .show_default = false, .value_name = "N"},
+};
+
+}  // namespace
+
 void AddSeedsOptions(po::options_description* desc) {
-  desc->add_options()(
-      "seeds", po::value<std::string>()->value_name("LIST"),
-      "an experiment: one run per seed of LIST (e.g. 0,1,2,3,4) in OUT/seed-S, each the run --seed S --out OUT/seed-S "
-      "would write, --jobs at a time; then OUT/seeds.json, OUT/summary.csv and OUT/summary.json (final evaluation and "
-      "mean of the last three per seed; mean, std and 95% confidence interval over seeds). --resume OUT finishes it")(
-      "jobs", po::value<int>()->value_name("N"),
-      "with --seeds: runs at once, one thread each (default: the CPUs this process may use; 1 with --threads 2)");
+  AddOptionRows(std::span<const OptionRow<RunsArgs>>(kRunsRows), RunsArgs{}, desc);
 }
 
 bool UsesSeeds(const po::variables_map& vm) {
@@ -49,8 +69,10 @@ Status TrainSeedsCommand(const po::variables_map& vm, deep::TrainConfig* config)
   deep::MultiSeedOptions options;
   const bool auto_threads = vm["threads"].as<std::string>() == "auto";
   if (vm.count("jobs")) {
-    options.jobs = vm["jobs"].as<int>();
-    if (options.jobs < 1) return Status::InvalidArgument(fmt::format("--jobs: {} is not >= 1", options.jobs));
+    RunsArgs runs;
+    BPQL_RETURN_IF_ERROR(ApplyOptionRows(std::span<const OptionRow<RunsArgs>>(kRunsRows), vm, &runs));
+    if (runs.jobs < 1) return Status::InvalidArgument(fmt::format("--jobs: {} is not >= 1", runs.jobs));
+    options.jobs = runs.jobs;
   } else {
     // One thread per run on every CPU; a run given two threads explicitly runs alone.
     options.jobs = config->agent.threads > 1 && !auto_threads ? 1 : AvailableCpus();

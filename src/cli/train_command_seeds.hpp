@@ -11,7 +11,7 @@
 
 namespace bpql::cli {
 
-/// Adds --seeds and --jobs to the train command's options.
+/// Adds --resume, --seeds and --jobs to the train command's options.
 void AddSeedsOptions(boost::program_options::options_description* desc);
 
 /// True when the command line asks for an experiment: --seeds or --jobs given, or --resume

@@ -18,10 +18,12 @@
 #include "bpql/support/parallel.hpp"
 #include "bpql/verify/aux_delay_verify.hpp"
 #include "bpql/verify/verify.hpp"
+#include "bpql/verify/verify_settings.hpp"
 #if BPQL_PETSC
 #include "bpql/verify/petsc_runtime.hpp"
 #endif
 #include "commands.hpp"
+#include "option_rows.hpp"
 #include "parse_options.hpp"
 #include "problem_options.hpp"
 
@@ -108,140 +110,42 @@ Status WriteVerifyOutputs(const VerifyRequest& request, const FiniteMdp& mdp, co
                           const std::string& write_policy, bool quiet, bool with_aux, int aux_delay,
                           std::int64_t aux_dense_limit, const MadupiteExport& madupite);
 
-// The options of `bpql verify`, as parsed: the words and texts before they are checked and
-// turned into VerifyOptions (CheckVerifyArgs).
+// The options of `bpql verify`: the MDP's source (problem_options.hpp) and the table of
+// verify's settings (bpql/verify/verify_settings.hpp), the one Python's bpql.verify reads.
 struct VerifyArgs {
   ProblemArgs problem;
-  std::string weights = "stationary", json_path, method = "auto", memory_limit, write_mdp, write_policy,
-              engine = "auto", progress = "auto", threads, petsc_out, petsc_operators = "shell",
-              petsc_modulus = "power";
-  double alpha = 0.0;
-  int aux_delay = 0;
-  bool with_aux = false;
-  std::int64_t aux_dense_limit = 2000;
+  VerifySettings settings;
   MadupiteExport madupite;
-  int madupite_bits = 32;
-  VerifyOptions options;
-  bool quiet = false, help = false;
 };
 
-// The command's options, their defaults and help, bound to `a`.
-void AddVerifyOptions(po::options_description& desc, VerifyArgs& a) {
-  AddProblemOptions(desc, a.problem, "two-state", 2, "softmax:1:1");
-  desc.add_options()
-      ("alpha", po::value(&a.alpha)->default_value(0.0), "soft-evaluation temperature alpha >= 0 (0: ordinary evaluation)")
-      ("weights", po::value(&a.weights)->default_value("stationary")->value_name("W"),
-       "weights of the projection: stationary (the hypothesis of Proposition 3.2), uniform, or FILE "
-       "(a JSON array of j non-negative numbers)")
-      ("json", po::value(&a.json_path)->value_name("OUT"), "write the bpql-verify/1 result to OUT (atomically)")
-      ("method", po::value(&a.method)->default_value("auto"),
-       "linear solves: auto (sparse LU up to --direct-limit augmented states, iterative beyond), direct, iterative")
-      ("direct-limit", po::value(&a.options.solve.direct_limit)->default_value(a.options.solve.direct_limit),
-       "largest j solved by sparse LU under --method auto")
-      ("engine", po::value(&a.engine)->default_value("auto"),
-       "explicit (forms B and P-bar; the reference), matrix-free (O(j) memory, Krylov solves, streamed "
-       "beliefs, power-method modulus), petsc (the matrix-free computation over MPI ranks: mpirun -n K bpql "
-       "verify --engine petsc ...; PETSc options in PETSC_OPTIONS; docs/distributed.md), or auto (matrix-free "
-       "above --explicit-limit augmented states)")
-      ("petsc-out", po::value(&a.petsc_out)->value_name("DIR"),
-       "petsc engine: also write rho, the weights, V-bar and Q-bar as PETSc binary vectors (stationary.petsc, "
-       "weights.petsc, augmented_values.petsc, augmented_q.petsc) into the existing directory DIR, for petsc4py "
-       "(docs/distributed.md)")
-      ("petsc-operators", po::value(&a.petsc_operators)->value_name("KIND"),
-       "petsc engine: how P-bar, its transpose, B and B^T are applied: shell (matrix-free passes, the default) or "
-       "assembled (distributed sparse matrices, PETSc MPIAIJ, built once: P-bar with b m entries a row, B with n; "
-       "counted in the memory estimate; for comparison, docs/distributed.md)")
-      ("petsc-modulus", po::value(&a.petsc_modulus)->default_value("power")->value_name("M"),
-       "petsc engine: the W-norm modulus by the power method (power: a lower bound, --modulus-iterations) or as "
-       "the largest singular value of D^1/2 A D^-1/2 by a SLEPc SVD (slepc: its residual test at the relative "
-       "tolerance 1e-6, the value then ~1e-11 close; -svd_type, -svd_tol, -svd_monitor in PETSC_OPTIONS; docs/distributed.md)")
-      ("threads", po::value(&a.threads)->value_name("N"),
-       "threads of the matrix-free engine: auto (every CPU this process may use) or a count; "
-       "default: OMP_NUM_THREADS when set, auto otherwise")
-      ("explicit-limit", po::value(&a.options.explicit_limit)->default_value(a.options.explicit_limit),
-       "largest j run by the explicit engine under --engine auto")
-      ("krylov-tolerance", po::value(&a.options.krylov_tolerance)->default_value(a.options.krylov_tolerance, "1e-10"),
-       "matrix-free engine: relative residual of every Krylov solve")
-      ("modulus-iterations", po::value(&a.options.modulus_iterations)->default_value(a.options.modulus_iterations),
-       "matrix-free engine: power-method cap for the W-norm modulus (stops earlier at a relative change of 1e-9)")
-      ("tolerance", po::value(&a.options.iteration.tolerance)->default_value(a.options.iteration.tolerance, "1e-12"),
-       "error tolerance of the projected iterations: stop when the step times gamma/(1-gamma) is below it (relative to the iterate)")
-      ("max-iterations", po::value(&a.options.iteration.max_iterations)->default_value(a.options.iteration.max_iterations),
-       "iteration cap of the projected iterations")
-      ("aux-delay", po::value(&a.aux_delay)->value_name("N"),
-       "also compute the auxiliary-delay objects for a critic on the N-delayed augmented state, 0 <= N <= --delay "
-       "(docs/aux-delay.md; explicit engine only): adds the aux_delay object to the JSON and a few report lines")
-      ("aux-dense-limit", po::value(&a.aux_dense_limit)->default_value(a.aux_dense_limit),
-       "largest number of N-delayed states for which --aux-delay computes the (dense) contraction numbers")
-      ("memory-limit", po::value(&a.memory_limit)->value_name("SIZE"),
-       "refuse requests estimated above SIZE (e.g. 8G); default: the machine's available memory")
-      ("write-mdp", po::value(&a.write_mdp)->value_name("FILE"), "also write the MDP as bpql-mdp/1")
-      ("write-policy", po::value(&a.write_policy)->value_name("FILE"), "also write the augmented policy as bpql-policy/1")
-      ("export-madupite", po::value(&a.madupite.dir)->value_name("DIR"),
-       "also write the augmented MDP of --delay (n*m^d states; the MDP itself for --delay 0) in madupite's layout "
-       "into the existing directory DIR: P.bin (transitions, PETSc binary (j*m) x j), g.bin (expected rewards, j x m) "
-       "and madupite.options (-mode MAXREWARD -discount_factor GAMMA, for -options_file); docs/madupite.md")
-      ("export-madupite-int", po::value(&a.madupite_bits)->default_value(32)->value_name("BITS"),
-       "PetscInt width of --export-madupite: 32 (a default PETSc build, madupite's) or 64 (64-bit indices, Debian's petsc64)")
-      ("progress", po::value<std::string>(&a.progress)->default_value("auto"),
-       "phase-by-phase progress on stderr: yes, no, or auto (yes for a terminal and j >= 10^6)")
-      ("quiet", po::bool_switch(&a.quiet), "no report on stdout")
-      ("help,h", po::bool_switch(&a.help), "show this help");
+// The command's options, their defaults and help.
+void AddVerifyOptions(po::options_description& desc, const VerifyArgs& a) {
+  AddProblemOptions(desc, a.problem, false);
+  AddOptionRows(VerifySettingRows(), a.settings, &desc);
+  AddHelpOption(&desc);
 }
 
-// The checks of the options that need no MDP, in the order of the command line's messages;
-// they fill a.options' engine, threads, PETSc choices and memory limit.
+// Every option read and checked, in the table's order, before anything else happens; then the
+// command line's own checks (its output folders, SLEPc in this build).
 Status CheckVerifyArgs(const po::variables_map& vm, VerifyArgs& a) {
-  a.problem.discount_given = vm.count("discount") > 0;
-  a.with_aux = vm.count("aux-delay") > 0;
-  if (a.with_aux && (a.aux_delay < 0 || a.aux_delay > a.problem.delay))
-    return Status::InvalidArgument(
-        fmt::format("--aux-delay: {} is not in 0..{} (0 <= n <= --delay)", a.aux_delay, a.problem.delay));
-  if (!HasProblemSource(a.problem)) a.problem.toy = "two-state";
-
-  if (!a.memory_limit.empty())
-    BPQL_RETURN_IF_ERROR(ParseByteSize(a.memory_limit, "--memory-limit", &a.options.memory_limit_bytes));
-  if (!a.threads.empty()) {
-    int count = 0;
-    BPQL_RETURN_IF_ERROR(ParseThreadCount(a.threads, "--threads", &count));
-    a.options.threads = a.threads == "auto" ? 0 : count;
-  } else {
-    BPQL_RETURN_IF_ERROR(CheckThreadsEnvironment());  // it sets the count: checked as --threads is
-  }
-  BPQL_RETURN_IF_ERROR(ParseVerifyEngine(a.engine, "--engine", true, &a.options.engine));
-  const bool petsc = a.options.engine == VerifyEngine::kPetsc;
-  if (vm.count("petsc-out") > 0) {
-    if (!petsc) return Status::InvalidArgument("--petsc-out: only with --engine petsc");
+  BPQL_RETURN_IF_ERROR(ApplyProblemOptions(vm, false, &a.problem));
+  BPQL_RETURN_IF_ERROR(ApplyOptionRows(VerifySettingRows(), vm, &a.settings));
+  BPQL_RETURN_IF_ERROR(CheckOptionRanges(VerifySettingRows(), a.settings));
+  BPQL_RETURN_IF_ERROR(ResolveVerifySettings(true, &a.settings));
+  a.problem.delay = a.settings.delay;
+  a.problem.policy = a.settings.policy;
+  const VerifySettings& s = a.settings;
+  for (const auto& [dir, option] : {std::pair{s.petsc_out, "--petsc-out"}, std::pair{s.export_madupite, "--export-madupite"}}) {
     std::error_code error;
-    if (a.petsc_out.empty() || !std::filesystem::is_directory(a.petsc_out, error) || ::access(a.petsc_out.c_str(), W_OK) != 0)
-      return Status::InvalidArgument(fmt::format("--petsc-out: '{}' is not a writable directory", a.petsc_out));
+    if (Given(vm, option + 2) && (!std::filesystem::is_directory(dir, error) || ::access(dir.c_str(), W_OK) != 0))
+      return Status::InvalidArgument(fmt::format("{}: '{}' is not a writable directory", option, PrintableText(dir)));
   }
-  if (vm.count("petsc-operators") > 0) {
-    if (!petsc) return Status::InvalidArgument("--petsc-operators: only with --engine petsc");
-    if (a.petsc_operators == "assembled") a.options.petsc_operators = PetscOperators::kAssembled;
-    else if (a.petsc_operators != "shell")
-      return Status::InvalidArgument(
-          fmt::format("--petsc-operators: '{}' is not shell or assembled", a.petsc_operators));
-  }
-  if (a.petsc_modulus != "power" && a.petsc_modulus != "slepc")
-    return Status::InvalidArgument(fmt::format("--petsc-modulus: '{}' is not power or slepc", a.petsc_modulus));
-  if (vm.count("petsc-modulus") > 0 && !vm["petsc-modulus"].defaulted() && !petsc)
-    return Status::InvalidArgument("--petsc-modulus: only with --engine petsc");
-  if (a.petsc_modulus == "slepc") {
 #if BPQL_PETSC
-    if (!PetscEngineHasSlepc()) return Status::InvalidArgument(kNoSlepcMessage);
+  if (s.options.petsc_modulus == PetscModulus::kSlepc && !PetscEngineHasSlepc())
+    return Status::InvalidArgument(kNoSlepcMessage);
 #endif
-    a.options.petsc_modulus = PetscModulus::kSlepc;
-  }
-  if (vm.count("export-madupite") > 0) {
-    std::error_code error;
-    if (a.madupite.dir.empty() || !std::filesystem::is_directory(a.madupite.dir, error) ||
-        ::access(a.madupite.dir.c_str(), W_OK) != 0)
-      return Status::InvalidArgument(fmt::format("--export-madupite: '{}' is not a writable directory", a.madupite.dir));
-  }
-  if (a.madupite_bits != 32 && a.madupite_bits != 64)
-    return Status::InvalidArgument(fmt::format("--export-madupite-int: {} is not 32 or 64", a.madupite_bits));
-  a.madupite.int_bits = a.madupite_bits == 64 ? PetscIntBits::k64 : PetscIntBits::k32;
+  a.madupite.dir = s.export_madupite;
+  a.madupite.int_bits = s.export_madupite_int == 64 ? PetscIntBits::k64 : PetscIntBits::k32;
   return Status::Ok();
 }
 
@@ -252,26 +156,17 @@ Status PrepareVerifyRequest(const po::variables_map& vm, bool writer, VerifyArgs
   VerifyRequest& request = *request_out;
   FiniteMdp& mdp = *mdp_out;
   RowMatrix& policy = *policy_out;
-  const bool petsc = a.options.engine == VerifyEngine::kPetsc;
-  a.options.delay = a.problem.delay;
-  a.options.alpha = a.alpha;
-  const Status method = ParseSolveMethod(a.method, "--method", &a.options.solve.method);  // refused after the options
-  a.options.stationary.method = a.options.solve.method;
-  a.options.stationary.direct_limit = a.options.solve.direct_limit;
-  a.options.weight_source = a.weights;
-  a.options.weight_kind = ParseWeightKind(a.weights);
+  const VerifySettings& s = a.settings;
+  const bool petsc = s.options.engine == VerifyEngine::kPetsc;
   // The request is built as its inputs arrive, each refused as soon as it is known: the
   // options now, the MDP (its augmented space, the engine, the memory estimate) once loaded,
   // the policy and the weights last (bpql/verify/verify_request.hpp).
-  BPQL_RETURN_IF_ERROR(VerifyRequest::Create(std::move(a.options), &request));
-  BPQL_RETURN_IF_ERROR(method);
-  if (a.progress != "yes" && a.progress != "no" && a.progress != "auto")
-    return Status::InvalidArgument(fmt::format("--progress: '{}' is not yes, no or auto", a.progress));
+  BPQL_RETURN_IF_ERROR(VerifyRequest::Create(s.options, &request));
   // Outputs are checked before the work, not after it, and two of them may not be one file.
   std::vector<NamedOutput> named;
-  for (const auto& [path, option] : {std::pair{a.json_path, "--json"}, std::pair{a.write_mdp, "--write-mdp"},
-                                     std::pair{a.write_policy, "--write-policy"}})
-    if (vm.count(option + 2)) named.push_back({option, path});
+  for (const auto& [path, option] : {std::pair{s.json, "--json"}, std::pair{s.write_mdp, "--write-mdp"},
+                                     std::pair{s.write_policy, "--write-policy"}})
+    if (Given(vm, option + 2)) named.push_back({option, path});
   if (!a.madupite.dir.empty())
     for (const char* name : {"P.bin", "g.bin", "madupite.options"})
       named.push_back({"--export-madupite", (std::filesystem::path(a.madupite.dir) / name).string()});
@@ -283,7 +178,7 @@ Status PrepareVerifyRequest(const po::variables_map& vm, bool writer, VerifyArgs
   BPQL_RETURN_IF_ERROR(LoadProblemMdp(a.problem, &mdp));
   // Refuses oversized requests before building the policy (itself j x m).
   BPQL_RETURN_IF_ERROR(request.SetMdp(mdp));
-  if (a.with_aux) BPQL_RETURN_IF_ERROR(CheckAuxDelayRequest(request, a.aux_delay, a.aux_dense_limit));
+  if (s.aux_delay_given) BPQL_RETURN_IF_ERROR(CheckAuxDelayRequest(request, s.aux_delay, s.aux_dense_limit));
   const AugmentedSpace& space = request.space();
   if (!a.madupite.dir.empty()) {
     // The export is written while the result is alive: both estimates together.
@@ -296,7 +191,7 @@ Status PrepareVerifyRequest(const po::variables_map& vm, bool writer, VerifyArgs
           "--export-madupite: {} x {} augmented (s, a) rows do not fit 32-bit PetscInt: give --export-madupite-int 64",
           space.size(), mdp.num_actions));
   }
-  request.set_progress(writer && (a.progress == "yes" || (a.progress == "auto" && space.size() >= 1000000 && ::isatty(2))));
+  request.set_progress(writer && (s.progress == 1 || (s.progress == 2 && space.size() >= 1000000 && ::isatty(2))));
   request.set_timing_lines(writer);
   // The petsc engine keeps its results split across the ranks (rank 0 gathers them piece by
   // piece as it writes the document), and a policy generated row by row (uniform, softmax)
@@ -305,11 +200,11 @@ Status PrepareVerifyRequest(const po::variables_map& vm, bool writer, VerifyArgs
   request.set_split_results(petsc);
   GeneratedPolicy generated;
   bool policy_generated = false;
-  if (petsc && a.write_policy.empty()) BPQL_RETURN_IF_ERROR(ProblemGeneratedPolicy(a.problem, &generated, &policy_generated));
+  if (petsc && s.write_policy.empty()) BPQL_RETURN_IF_ERROR(ProblemGeneratedPolicy(a.problem, &generated, &policy_generated));
   if (!policy_generated) BPQL_RETURN_IF_ERROR(LoadProblemPolicy(a.problem, mdp, space, &policy));
   if (request.options().weight_kind == WeightKind::kFile) {
     Eigen::VectorXd file_weights;
-    BPQL_RETURN_IF_ERROR(ReadWeightsFile(a.weights, space.size(), &file_weights));
+    BPQL_RETURN_IF_ERROR(ReadWeightsFile(s.weights, space.size(), &file_weights));
     request.set_file_weights(std::move(file_weights));
   }
   if (policy_generated) BPQL_RETURN_IF_ERROR(request.SetGeneratedPolicy(generated));
@@ -327,17 +222,17 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
   AddVerifyOptions(desc, a);
   po::variables_map vm;
   BPQL_RETURN_IF_ERROR(ParseArguments("verify", desc, argv, &vm));
-  if (a.help) {
+  if (vm.count("help")) {
     std::cout << desc << "\nExit status: 0 success, 2 bad input or a request refused up front, 1 a failure while running,\n3 a result that is not finite (NaN or infinite).\n";
     return Status::Ok();
   }
   BPQL_RETURN_IF_ERROR(CheckVerifyArgs(vm, a));
   // The request's count for the whole command: the engines, and the JSON writers after them.
-  const ScopedParallelThreads command_threads(a.options.threads);
+  const ScopedParallelThreads command_threads(a.settings.options.threads);
   // The petsc engine's runtime (MPI through PETSc) lives until the command returns, on every
   // rank; only rank 0 writes outputs (and ReportFailure prints from rank 0 only).
   PetscSession petsc_session;
-  const bool petsc = a.options.engine == VerifyEngine::kPetsc;
+  const bool petsc = a.settings.options.engine == VerifyEngine::kPetsc;
   if (petsc) BPQL_RETURN_IF_ERROR(petsc_session.Start());
   const bool writer = petsc_session.rank() == 0;
   // Checked by each rank on its own and then agreed by all (AgreeAcrossRanks): a rank that
@@ -354,10 +249,11 @@ Status VerifyCommand(const std::vector<std::string>& argv) {
   // --petsc-out: written by all ranks together under temporary names, put in place by rank 0
   // once the other outputs are.
   PetscFiles petsc_files;
-  if (!a.petsc_out.empty()) BPQL_RETURN_IF_ERROR(petsc_session.WriteVectors(result, a.petsc_out, &petsc_files));
+  const VerifySettings& s = a.settings;
+  if (!s.petsc_out.empty()) BPQL_RETURN_IF_ERROR(petsc_session.WriteVectors(result, s.petsc_out, &petsc_files));
   if (!writer) return petsc_session.Serve(result);  // rank 0 asks for our rows as it writes
-  Status written = WriteVerifyOutputs(request, mdp, result, policy, a.json_path, a.write_mdp, a.write_policy, a.quiet,
-                                      a.with_aux, a.aux_delay, a.aux_dense_limit, a.madupite);
+  Status written = WriteVerifyOutputs(request, mdp, result, policy, s.json, s.write_mdp, s.write_policy, s.quiet,
+                                      s.aux_delay_given, s.aux_delay, s.aux_dense_limit, a.madupite);
   if (!petsc_files.empty()) {
     const Status committed = petsc_session.CommitVectors(petsc_files, written.ok());
     if (written.ok()) written = committed;

@@ -64,7 +64,7 @@ TEST(EvalCommandTest, ReproducesTheCheckpointsEvaluationAndWritesIt) {
   for (const auto& [args, expected] :
        {std::pair<std::string, std::string>{"--checkpoint 200", "keeps its latest checkpoint only, at step 400"},
         {"--episodes 0", "--episodes: 0 is not >= 1"},
-        {"--threads 3", "--threads: 3 is not 1 or 2"}}) {
+        {"--threads 3", "--threads must be 1 or 2, not '3'"}}) {
     r = Cli("eval " + dir.string() + " " + args);
     SCOPED_TRACE(args);
     EXPECT_EQ(r.status, 2) << r.output;

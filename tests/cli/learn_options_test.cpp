@@ -7,6 +7,8 @@
 #include <cmath>
 #include <string>
 
+#include "bpql/tabular/learn_settings.hpp"
+#include "cli/option_rows.hpp"
 #include "cli/parse_options.hpp"
 
 namespace bpql::cli {
@@ -15,10 +17,45 @@ namespace {
 namespace po = boost::program_options;
 
 Status ParseLearn(const std::vector<std::string>& words, LearnArgs* args, double exploration = 0.0) {
+  args->exploration = exploration;  // the command's default, set before the rows are registered
   po::options_description desc("test");
-  AddLearnOptions(desc, *args, exploration);
+  AddLearnOptions(desc, *args);
   po::variables_map vm;
-  return ParseArguments("learn", desc, words, &vm);
+  BPQL_RETURN_IF_ERROR(ParseArguments("learn", desc, words, &vm));
+  return ApplyLearnOptions(vm, args);
+}
+
+// The rows read without their range checks, so that the library's own checks can be seen.
+Status ParseLearnRowsOnly(const std::vector<std::string>& words, LearnArgs* args) {
+  po::options_description desc("test");
+  AddLearnOptions(desc, *args);
+  po::variables_map vm;
+  BPQL_RETURN_IF_ERROR(ParseArguments("learn", desc, words, &vm));
+  BPQL_RETURN_IF_ERROR(ApplyOptionRows(LearnSettingRows(), vm, args));
+  FinishLearnSettings(args);
+  return Status::Ok();
+}
+
+// The table refuses values outside a row's range as it reads them, naming the option, before
+// the library sees them.
+TEST(LearnOptionsTest, TheTableRefusesValuesOutsideARowsRange) {
+  const std::pair<std::vector<std::string>, const char*> cases[] = {
+      {{"--action-delay", "-1"}, "--action-delay: -1 is not >= 0"},
+      {{"--steps", "0"}, "--steps: 0 is not positive"},
+      {{"--horizon", "-1"}, "--horizon: -1 is not >= 0"},
+      {{"--exploration", "1.5"}, "--exploration: 1.5 is not in [0, 1]"},
+      {{"--step-exponent", "0.5"}, "--step-exponent: 0.5 is not in (0.5, 1]"},
+      {{"--target-entropy", "nan"}, "--target-entropy: nan is not a finite number (or auto)"},
+      {{"--target-entropy", "-inf"}, "--target-entropy: -inf is not a finite number"},
+  };
+  for (const auto& [words, message] : cases) {
+    LearnArgs args;
+    EXPECT_EQ(ParseLearn(words, &args).message(), message);
+  }
+  LearnArgs args;
+  ASSERT_TRUE(ParseLearn({"--target-entropy", "auto"}, &args).ok());
+  EXPECT_TRUE(std::isnan(args.target_entropy));
+  EXPECT_FALSE(args.target_entropy_given) << "auto is the default, 0.5 log m";
 }
 
 TEST(LearnOptionsTest, DefaultsReachTheLearnerAndTheSimulator) {
@@ -84,12 +121,11 @@ TEST(LearnOptionsTest, OutOfRangeSimulatorSettingsAreRefusedNamingTheOption) {
       {{}, -2, "--delay: -2 is negative"},
       {{"--steps", "-5"}, 0, "--steps: -5 is negative"},
       {{"--horizon", "-1"}, 0, "--horizon: -1 is negative"},
-      {{"--target-entropy", "nan"}, 0, "--target-entropy: nan is not a finite number"},
       {{"--target-entropy", "-inf"}, 0, "--target-entropy: -inf is not a finite number"},
   };
   for (const Case& c : cases) {
     LearnArgs args;
-    ASSERT_TRUE(ParseLearn(c.words, &args).ok()) << c.named;
+    ASSERT_TRUE(ParseLearnRowsOnly(c.words, &args).ok()) << c.named;
     LearnerOptions learner;
     SimulatorOptions simulator;
     simulator.horizon = 123;

@@ -96,6 +96,7 @@ TEST(ProblemOptionsTest, OversizedGarnetsAreRefusedBeforeGeneration) {
 TEST(ProblemOptionsTest, SourcesAndDiscountsAreChecked) {
   ProblemArgs two = Garnet("3,2,1");
   two.toy = "ring";
+  two.toy_given = true;  // the command's default toy counts only when given
   ExpectRefused(two, StatusCode::kInvalidArgument, "at most one of --mdp, --garnet and --toy");
   ProblemArgs file;
   file.mdp_file = "/nonexistent/m.json";

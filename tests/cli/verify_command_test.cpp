@@ -148,7 +148,7 @@ TEST_F(CliTest, ThreadCountsAreHonouredAndReported) {
   for (const char* bad : {"0", "65", "two", "-1"}) {
     r = Run(base + " --threads " + bad);
     EXPECT_EQ(r.exit_status, 2) << bad;
-    EXPECT_NE(r.err.find("--threads must be 'auto' or a whole number from 1 to 64"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("--threads: a thread count must be 'auto' or a whole number from 1 to 64"), std::string::npos) << r.err;
     EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
   }
 }
@@ -481,7 +481,7 @@ TEST_F(CliTest, RequestRefusalsAreOneLineBeforeAnyOutput) {
        "--petsc-operators: only with --engine petsc"},
       {"--toy two-state --delay 1 --petsc-modulus slepc", "--petsc-modulus: only with --engine petsc"},
       {"--toy two-state --delay 1 --engine matrix-free --petsc-modulus power", "--petsc-modulus: only with --engine petsc"},
-      {"--toy two-state --delay 1 --petsc-modulus lanczos", "--petsc-modulus: 'lanczos' is not power or slepc"},
+      {"--toy two-state --delay 1 --petsc-modulus lanczos", "--petsc-modulus must be power or slepc, not 'lanczos'"},
   };
   const std::string out = (dir_ / "v.json").string();
   for (const auto& [args, message] : cases) {
@@ -630,7 +630,7 @@ TEST_F(CliTest, BadMadupiteInputIsRejectedWithOneLineAndStatus2) {
       {"verify --toy ring " + modes, "--madupite-mode: only used with"},
       {"verify --toy ring --madupite-prob " + cost + " --madupite-cost " + cost + " " + modes, "at most one"},
       {"verify --export-madupite " + (dir_ / "absent").string(), "--export-madupite: "},
-      {"verify --export-madupite " + dir.string() + " --export-madupite-int 16", "--export-madupite-int: 16"},
+      {"verify --export-madupite " + dir.string() + " --export-madupite-int 16", "--export-madupite-int must be 32 or 64, not '16'"},
   };
   for (const auto& [args, expect] : refusals) {
     SCOPED_TRACE(args);

@@ -31,7 +31,7 @@ expect_refusal() {  # ranks, expected message fragment, bpql verify options...
 
 expect_refusal 2 "--alpha" --alpha -1
 expect_refusal 2 "--engine petsc: needs --delay >= 1" --delay 0
-expect_refusal 2 "--petsc-modulus: 'lanczos' is not power or slepc" --petsc-modulus lanczos
+expect_refusal 2 "--petsc-modulus must be power or slepc, not 'lanczos'" --petsc-modulus lanczos
 if [ "$slepc" = no-slepc ]; then
   expect_refusal 2 "--petsc-modulus slepc: this build has no SLEPc" --petsc-modulus slepc
 fi
@@ -40,7 +40,7 @@ for ranks in 2 3; do
   expect_refusal "$ranks" "petsc, per rank of $ranks" --toy ring --delay 5 --memory-limit 4K --json "$work/none.json"
 done
 [ ! -e "$work/none.json" ] || fail "a refused run wrote its JSON"
-expect_refusal 2 "--petsc-operators: 'dense' is not shell or assembled" --petsc-operators dense
+expect_refusal 2 "--petsc-operators must be shell or assembled, not 'dense'" --petsc-operators dense
 # The engine generates the CLI's softmax policy itself: a temperature whose logits could
 # overflow is refused up front, on every rank alike.
 expect_refusal 2 "softmax temperature 1e-310 is not finite and >= 1e-300" --policy softmax:1:1e-310

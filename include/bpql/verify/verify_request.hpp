@@ -85,18 +85,9 @@ MemoryEstimate EstimateVerifyMemory(int max_branching, const AugmentedSpace& spa
 MemoryEstimate EstimateVerifyMemory(int max_branching, const AugmentedSpace& space, VerifyEngine engine,
                                     const VerifyOptions& options);
 
-/// The words of verify's word-valued settings, parsed once for both doors (`bpql verify` and
-/// bpql.verify); `option` names the setting in the message as that door spells it ("--engine",
-/// "engine"). The engine: auto, explicit, matrix-free, and petsc when `with_petsc` (a process
-/// that can start the petsc runtime); InvalidArgument "OPTION: 'x' is not auto, explicit,
-/// matrix-free or petsc" otherwise.
-[[nodiscard]] Status ParseVerifyEngine(const std::string& text, const std::string& option, bool with_petsc,
-                                       VerifyEngine* engine);
-/// The linear solves' method: auto, direct or iterative; InvalidArgument "OPTION: 'x' is not
-/// auto, direct or iterative" otherwise.
-[[nodiscard]] Status ParseSolveMethod(const std::string& text, const std::string& option, SolveMethod* method);
 /// The projection weights' kind from their word: stationary, uniform, anything else a file of
-/// weights (the CLI's FILE; bpql.verify's "array").
+/// weights (the CLI's FILE; bpql.verify's "array"). The other words of a request are the rows
+/// of its options table (bpql/verify/verify_settings.hpp).
 WeightKind ParseWeightKind(const std::string& text);
 
 /// Checks every option of a verify request for finiteness and its documented range

@@ -30,25 +30,6 @@ MemoryEstimate EstimateVerifyMemory(int max_branching, const AugmentedSpace& spa
       .estimate_memory(max_branching, space, options);
 }
 
-Status ParseVerifyEngine(const std::string& text, const std::string& option, bool with_petsc, VerifyEngine* engine) {
-  if (text == "auto") *engine = VerifyEngine::kAuto;
-  else if (text == "explicit") *engine = VerifyEngine::kExplicit;
-  else if (text == "matrix-free") *engine = VerifyEngine::kMatrixFree;
-  else if (text == "petsc" && with_petsc) *engine = VerifyEngine::kPetsc;
-  else
-    return Status::InvalidArgument(fmt::format("{}: '{}' is not auto, explicit{} matrix-free{}", option, text,
-                                               with_petsc ? "," : " or", with_petsc ? " or petsc" : ""));
-  return Status::Ok();
-}
-
-Status ParseSolveMethod(const std::string& text, const std::string& option, SolveMethod* method) {
-  if (text == "auto") *method = SolveMethod::kAuto;
-  else if (text == "direct") *method = SolveMethod::kDirect;
-  else if (text == "iterative") *method = SolveMethod::kIterative;
-  else return Status::InvalidArgument(fmt::format("{}: '{}' is not auto, direct or iterative", option, text));
-  return Status::Ok();
-}
-
 WeightKind ParseWeightKind(const std::string& text) {
   if (text == "stationary") return WeightKind::kStationary;
   if (text == "uniform") return WeightKind::kUniform;

@@ -33,20 +33,30 @@ TrainConfig Small() {
 void SetOtherValue(const TrainOption& option, TrainConfig* c) {
   std::visit(
       [&](auto field) {
+        if constexpr (std::is_same_v<decltype(field), OptionEnumField<TrainConfig>>) {
+          const auto a = static_cast<Algorithm>(field.get(*c));
+          field.set(*c, static_cast<int>(a == Algorithm::kDelayedSac ? Algorithm::kBpql : Algorithm::kDelayedSac));
+          return;
+        } else {
         auto& v = field(*c);
         using T = std::decay_t<decltype(v)>;
         if constexpr (std::is_same_v<T, std::string>) v += "-other";
         else if constexpr (std::is_same_v<T, std::vector<int>>) v = {7, 3, 5};
-        else if constexpr (std::is_same_v<T, Algorithm>) v = v == Algorithm::kDelayedSac ? Algorithm::kBpql : Algorithm::kDelayedSac;
         else if constexpr (std::is_same_v<T, bool>) v = !v;
         else if constexpr (std::is_floating_point_v<T>) v = v == T(0.375) ? T(0.25) : T(0.375);
         else v = v == T(2) ? T(3) : T(2);
+        }
       },
       option.field);
 }
 
 bool SameField(const TrainOption& option, const TrainConfig& a, const TrainConfig& b) {
-  return std::visit([&](auto field) { return OptionValue(field, a) == OptionValue(field, b); }, option.field);
+  return std::visit(
+      [&](auto field) {
+        if constexpr (std::is_same_v<decltype(field), OptionEnumField<TrainConfig>>) return field.get(a) == field.get(b);
+        else return OptionValue(field, a) == OptionValue(field, b);
+      },
+      option.field);
 }
 
 TEST(TrainOptionsTest, NamesAndKeysAreUniqueAndEveryRowHasHelp) {
@@ -124,6 +134,7 @@ TEST(TrainOptionsTest, EveryRangeRefusesJustOutsideAndAcceptsItsBounds) {
     ASSERT_TRUE(check([](TrainConfig&) {}).ok());
     std::visit(
         [&](auto field) {
+          if constexpr (!std::is_same_v<decltype(field), OptionEnumField<TrainConfig>>) {
           using T = std::decay_t<decltype(field(std::declval<TrainConfig&>()))>;
           if constexpr (std::is_same_v<T, std::vector<int>>) {
             ++ranged;
@@ -166,6 +177,7 @@ TEST(TrainOptionsTest, EveryRangeRefusesJustOutsideAndAcceptsItsBounds) {
               expect_refused(std::numeric_limits<T>::infinity());
             }
           }
+          }
         },
         o.field);
   }
@@ -194,7 +206,7 @@ TEST(TrainOptionsTest, RangeMessagesAreTheCommandLinesAndValidationRunsEveryRow)
 TEST(TrainOptionsTest, CommandLineTextsParseBackAndBadOnesAreRefusedNamingTheOption) {
   TrainConfig c;
   for (const TrainOption& o : TrainOptions()) {
-    if (o.form != OptionForm::kSizes && o.form != OptionForm::kWord && o.form != OptionForm::kAlgorithm) continue;
+    if (o.form != OptionForm::kSizes && o.form != OptionForm::kWord && o.form != OptionForm::kEnum) continue;
     SCOPED_TRACE(o.name);
     TrainConfig other;
     SetOtherValue(o, &other);
@@ -241,9 +253,13 @@ TEST(TrainOptionsTest, IntegerTextsAcceptExponentsOfWholeValuesAndRefuseTheRest)
     const TrainOption& o = *FindTrainOption(name);
     const Status s = ParseOptionText(o, text, &c);
     if (s.ok()) *value = static_cast<long>(std::visit([&](auto field) -> double {
-                  const auto& v = OptionValue(field, c);
-                  if constexpr (std::is_arithmetic_v<std::decay_t<decltype(v)>>) return static_cast<double>(v);
-                  else return -1;
+                  if constexpr (std::is_same_v<decltype(field), OptionEnumField<TrainConfig>>) {
+                    return -1;
+                  } else {
+                    const auto& v = OptionValue(field, c);
+                    if constexpr (std::is_arithmetic_v<std::decay_t<decltype(v)>>) return static_cast<double>(v);
+                    else return -1;
+                  }
                 }, o.field));
     return s;
   };

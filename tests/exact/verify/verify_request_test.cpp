@@ -182,30 +182,7 @@ TEST(VerifyRequestTest, AutoPicksMatrixFreeAboveTheExplicitLimitUnderDelay) {
   EXPECT_EQ(ChooseVerifyEngine(large, o), VerifyEngine::kExplicit);
 }
 
-// The word-valued settings are parsed once for both doors; each word maps to its value and
-// anything else is refused naming the option as the door spells it.
-TEST(VerifyRequestTest, SettingWordsParseOrAreRefusedNamingTheOption) {
-  VerifyEngine engine = VerifyEngine::kAuto;
-  for (const auto& [word, value] : {std::pair{"auto", VerifyEngine::kAuto}, std::pair{"explicit", VerifyEngine::kExplicit},
-                                    std::pair{"matrix-free", VerifyEngine::kMatrixFree},
-                                    std::pair{"petsc", VerifyEngine::kPetsc}}) {
-    ASSERT_TRUE(ParseVerifyEngine(word, "--engine", true, &engine).ok()) << word;
-    EXPECT_EQ(engine, value) << word;
-  }
-  EXPECT_EQ(ParseVerifyEngine("gpu", "--engine", true, &engine).message(),
-            "--engine: 'gpu' is not auto, explicit, matrix-free or petsc");
-  EXPECT_EQ(ParseVerifyEngine("petsc", "engine", false, &engine).message(),
-            "engine: 'petsc' is not auto, explicit or matrix-free");
-  EXPECT_EQ(engine, VerifyEngine::kPetsc);  // unchanged by a refusal
-  SolveMethod method = SolveMethod::kAuto;
-  for (const auto& [word, value] : {std::pair{"auto", SolveMethod::kAuto}, std::pair{"direct", SolveMethod::kDirect},
-                                    std::pair{"iterative", SolveMethod::kIterative}}) {
-    ASSERT_TRUE(ParseSolveMethod(word, "--method", &method).ok()) << word;
-    EXPECT_EQ(method, value) << word;
-  }
-  const Status refused = ParseSolveMethod("lu", "--method", &method);
-  EXPECT_EQ(refused.code(), StatusCode::kInvalidArgument);
-  EXPECT_EQ(refused.message(), "--method: 'lu' is not auto, direct or iterative");
+TEST(VerifyRequestTest, WeightWordsNameTheirKindAndAnythingElseIsAFile) {
   EXPECT_EQ(ParseWeightKind("stationary"), WeightKind::kStationary);
   EXPECT_EQ(ParseWeightKind("uniform"), WeightKind::kUniform);
   EXPECT_EQ(ParseWeightKind("weights.json"), WeightKind::kFile);
