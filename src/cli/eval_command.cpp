@@ -32,15 +32,15 @@ struct EvalArgs {
 const OptionWord kThreadWords[] = {{"1", 1}, {"2", 2}};
 
 const OptionRow<EvalArgs> kEvalRows[] = {
-    {.name = "episodes", .field = MemberField<EvalArgs, &EvalArgs::episodes>(),
+    {.name = "episodes", .field = OptionMember<&EvalArgs::episodes>(),
      .help = "evaluation episodes (default: the run's --eval-episodes; with it the result is the checkpoint's eval.csv row)",
-     .show_default = false, .value_name = "N", .given = MemberField<EvalArgs, &EvalArgs::episodes_given>()},
-    {.name = "checkpoint", .field = MemberField<EvalArgs, &EvalArgs::checkpoint>(),
+     .show_default = false, .value_name = "N", .given = OptionMember<&EvalArgs::episodes_given>()},
+    {.name = "checkpoint", .field = OptionMember<&EvalArgs::checkpoint>(),
      .help = "the checkpoint to evaluate, by its step; a run keeps its latest one only, so STEP must be that step",
      .show_default = false, .value_name = "STEP"},
-    {.name = "threads", .form = OptionForm::kWord, .field = MemberField<EvalArgs, &EvalArgs::threads>(),
+    {.name = "threads", .form = OptionForm::kWord, .field = OptionMember<&EvalArgs::threads>(),
      .help = "threads of the agent's products (1 or 2)", .words = kThreadWords},
-    {.name = "quiet", .form = OptionForm::kSwitch, .field = MemberField<EvalArgs, &EvalArgs::quiet>(),
+    {.name = "quiet", .form = OptionForm::kSwitch, .field = OptionMember<&EvalArgs::quiet>(),
      .help = "no report on stdout"},
 };
 

@@ -91,24 +91,19 @@ struct LearnCommandArgs {
   bool quiet = false;
 };
 
-template <auto Member>
-constexpr auto Of() {
-  return MemberField<LearnCommandArgs, Member>();
-}
-
 const OptionRow<LearnCommandArgs> kLearnRows[] = {
-    {.name = "algo", .form = OptionForm::kText, .field = Of<&LearnCommandArgs::algo>(),
+    {.name = "algo", .form = OptionForm::kText, .field = OptionMember<&LearnCommandArgs::algo>(),
      .help = "bpql, augmented, normal, model-based or ad-ql"},
-    {.name = "json", .form = OptionForm::kText, .field = Of<&LearnCommandArgs::json>(),
+    {.name = "json", .form = OptionForm::kText, .field = OptionMember<&LearnCommandArgs::json>(),
      .help = "write the bpql-learn/1 result to OUT (atomically)", .show_default = false, .value_name = "OUT"},
-    {.name = "curve", .form = OptionForm::kText, .field = Of<&LearnCommandArgs::curve>(),
+    {.name = "curve", .form = OptionForm::kText, .field = OptionMember<&LearnCommandArgs::curve>(),
      .help = "write a learning curve: evaluation mode, W-weighted distances to the fixed points; otherwise, the "
              "policy's exact return",
      .show_default = false, .value_name = "CSV"},
-    {.name = "curve-points", .field = Of<&LearnCommandArgs::curve_points>(), .help = "rows of the curve", .low = 1},
-    {.name = "write-policy", .form = OptionForm::kText, .field = Of<&LearnCommandArgs::write_policy>(),
+    {.name = "curve-points", .field = OptionMember<&LearnCommandArgs::curve_points>(), .help = "rows of the curve", .low = 1},
+    {.name = "write-policy", .form = OptionForm::kText, .field = OptionMember<&LearnCommandArgs::write_policy>(),
      .help = "write the final augmented policy (bpql-policy/1)", .show_default = false, .value_name = "FILE"},
-    {.name = "quiet", .form = OptionForm::kSwitch, .field = Of<&LearnCommandArgs::quiet>(),
+    {.name = "quiet", .form = OptionForm::kSwitch, .field = OptionMember<&LearnCommandArgs::quiet>(),
      .help = "no report on stdout"},
 };
 

@@ -22,12 +22,6 @@ inline bool Given(const boost::program_options::variables_map& vm, const char* o
   return vm.count(option) > 0 && !vm[option].defaulted();
 }
 
-/// The accessor of a row whose field is a member of the configuration: MemberField<Args, &Args::x>().
-template <typename Config, auto Member>
-constexpr auto MemberField() {
-  return +[](Config& c) -> auto& { return c.*Member; };
-}
-
 /// Adds -h/--help, which every command has.
 inline void AddHelpOption(boost::program_options::options_description* desc) {
   desc->add_options()("help,h", "show this help");

@@ -95,9 +95,9 @@ struct PlotArgs {
 };
 
 const OptionRow<PlotArgs> kPlotRows[] = {
-    {.name = "out", .form = OptionForm::kText, .field = MemberField<PlotArgs, &PlotArgs::out>(),
+    {.name = "out", .form = OptionForm::kText, .field = OptionMember<&PlotArgs::out>(),
      .help = "picture to write: .png, .svg or .pdf (from the extension)"},
-    {.name = "title", .form = OptionForm::kText, .field = MemberField<PlotArgs, &PlotArgs::title>(), .help = "plot title"},
+    {.name = "title", .form = OptionForm::kText, .field = OptionMember<&PlotArgs::title>(), .help = "plot title"},
 };
 
 // The whole command: prints its help or its report; the outcome goes to the one exit path.

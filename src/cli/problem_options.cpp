@@ -49,45 +49,40 @@ Status ParseSoftmaxSpec(const std::string& spec, const std::string& prefix, std:
 
 namespace {
 
-template <auto Member>
-constexpr auto Of() {
-  return +[](ProblemArgs& a) -> auto& { return a.*Member; };
-}
-
 using F = OptionForm;
 
 // The source first, then --delay and --policy (verify takes those from its own table).
 const OptionRow<ProblemArgs> kProblemRows[] = {
-    {.name = "mdp", .form = F::kText, .field = Of<&ProblemArgs::mdp_file>(), .help = "MDP file in the bpql-mdp/1 format",
+    {.name = "mdp", .form = F::kText, .field = OptionMember<&ProblemArgs::mdp_file>(), .help = "MDP file in the bpql-mdp/1 format",
      .show_default = false, .value_name = "FILE"},
-    {.name = "madupite-prob", .form = F::kText, .field = Of<&ProblemArgs::madupite_prob>(),
+    {.name = "madupite-prob", .form = F::kText, .field = OptionMember<&ProblemArgs::madupite_prob>(),
      .help = "MDP in madupite's layout: the transition tensor, a PETSc binary (n*m) x n matrix, row s*m+a the law "
              "after action a in state s (with --madupite-cost and --madupite-mode; the discount from --discount; "
              "docs/madupite.md)",
      .show_default = false, .value_name = "P.bin"},
-    {.name = "madupite-cost", .form = F::kText, .field = Of<&ProblemArgs::madupite_cost>(),
+    {.name = "madupite-cost", .form = F::kText, .field = OptionMember<&ProblemArgs::madupite_cost>(),
      .help = "MDP in madupite's layout: the stage costs, a PETSc binary n x m matrix", .show_default = false,
      .value_name = "G.bin"},
-    {.name = "madupite-mode", .form = F::kText, .field = Of<&ProblemArgs::madupite_mode>(),
+    {.name = "madupite-mode", .form = F::kText, .field = OptionMember<&ProblemArgs::madupite_mode>(),
      .help = "how to read --madupite-cost, as madupite's -mode: maxreward (rewards as they are) or mincost (costs: "
              "reward = -cost)",
      .show_default = false, .value_name = "MODE"},
-    {.name = "garnet", .form = F::kText, .field = Of<&ProblemArgs::garnet>(),
+    {.name = "garnet", .form = F::kText, .field = OptionMember<&ProblemArgs::garnet>(),
      .help = "random Garnet MDP: N states, M actions, B successors per (s, a)", .show_default = false,
      .value_name = "N,M,B"},
-    {.name = "concentration", .form = F::kReal, .field = Of<&ProblemArgs::concentration>(),
+    {.name = "concentration", .form = F::kReal, .field = OptionMember<&ProblemArgs::concentration>(),
      .help = "--garnet: draw each (s, a)'s B successor weights from the symmetric Dirichlet law of concentration C > 0 "
              "(small: nearly deterministic; default: uniform cut points)",
-     .show_default = false, .value_name = "C", .given = Of<&ProblemArgs::concentration_given>()},
-    {.name = "seed", .field = Of<&ProblemArgs::seed>(), .help = "seed of the Garnet generator"},
-    {.name = "toy", .form = F::kText, .field = Of<&ProblemArgs::toy>(),
+     .show_default = false, .value_name = "C", .given = OptionMember<&ProblemArgs::concentration_given>()},
+    {.name = "seed", .field = OptionMember<&ProblemArgs::seed>(), .help = "seed of the Garnet generator"},
+    {.name = "toy", .form = F::kText, .field = OptionMember<&ProblemArgs::toy>(),
      .help = "built-in toy MDP: two-state, ring or gridworld (the default is used when no other MDP is given)",
-     .value_name = "NAME", .given = Of<&ProblemArgs::toy_given>()},
-    {.name = "discount", .form = F::kReal, .field = Of<&ProblemArgs::discount>(),
+     .value_name = "NAME", .given = OptionMember<&ProblemArgs::toy_given>()},
+    {.name = "discount", .form = F::kReal, .field = OptionMember<&ProblemArgs::discount>(),
      .help = "discount in (0, 1) for --garnet and --toy (default 0.9); files carry their own", .show_default = false,
-     .value_name = "GAMMA", .given = Of<&ProblemArgs::discount_given>()},
-    {.name = "delay", .field = Of<&ProblemArgs::delay>(), .help = "observation delay d >= 0", .low = 0},
-    {.name = "policy", .form = F::kText, .field = Of<&ProblemArgs::policy>(),
+     .value_name = "GAMMA", .given = OptionMember<&ProblemArgs::discount_given>()},
+    {.name = "delay", .field = OptionMember<&ProblemArgs::delay>(), .help = "observation delay d >= 0", .low = 0},
+    {.name = "policy", .form = F::kText, .field = OptionMember<&ProblemArgs::policy>(),
      .help = "augmented policy: FILE (bpql-policy/1), uniform, softmax:SEED:TEMP (random logits / TEMP per "
              "augmented state), lifted:FILE (a delay-0 policy file lifted through the belief), or "
              "lifted-softmax:SEED:TEMP (a random policy on original states, lifted)",

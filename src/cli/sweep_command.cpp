@@ -78,11 +78,6 @@ struct SweepArgs {
   AuxTableArgs aux_table;
 };
 
-template <auto Member>
-constexpr auto Of() {
-  return MemberField<SweepArgs, Member>();
-}
-
 // --delay-kind: observation or action.
 Status CheckDelayKind(std::string* text) {
   if (*text == "observation" || *text == "action") return Status::Ok();
@@ -91,34 +86,34 @@ Status CheckDelayKind(std::string* text) {
 
 // The command's own options, after the problem's and the learners'.
 const OptionRow<SweepArgs> kSweepRows[] = {
-    {.name = "max-delay", .field = Of<&SweepArgs::max_delay>(), .help = "largest swept delay D (the sweep is 0..D)",
+    {.name = "max-delay", .field = OptionMember<&SweepArgs::max_delay>(), .help = "largest swept delay D (the sweep is 0..D)",
      .low = 0, .high = 12},
-    {.name = "delay-kind", .form = OptionForm::kText, .field = Of<&SweepArgs::delay_kind>(),
+    {.name = "delay-kind", .form = OptionForm::kText, .field = OptionMember<&SweepArgs::delay_kind>(),
      .help = "which delay is swept: observation (plus a fixed --action-delay) or action (no observation delay)",
      .canonical = CheckDelayKind},
-    {.name = "seeds", .field = Of<&SweepArgs::seeds>(), .help = "runs per (algorithm, delay), seeded 0..K-1", .low = 1},
-    {.name = "algos", .form = OptionForm::kText, .field = Of<&SweepArgs::algos_text>(), .help = "comma-separated learners"},
-    {.name = "pi-alpha", .form = OptionForm::kReal, .field = Of<&SweepArgs::pi_alpha>(),
+    {.name = "seeds", .field = OptionMember<&SweepArgs::seeds>(), .help = "runs per (algorithm, delay), seeded 0..K-1", .low = 1},
+    {.name = "algos", .form = OptionForm::kText, .field = OptionMember<&SweepArgs::algos_text>(), .help = "comma-separated learners"},
+    {.name = "pi-alpha", .form = OptionForm::kReal, .field = OptionMember<&SweepArgs::pi_alpha>(),
      .help = "temperature of the exact BPQL policy iteration columns", .low = 0, .low_open = true},
-    {.name = "csv", .form = OptionForm::kText, .field = Of<&SweepArgs::csv_path>(), .help = "write the results as CSV",
+    {.name = "csv", .form = OptionForm::kText, .field = OptionMember<&SweepArgs::csv_path>(), .help = "write the results as CSV",
      .show_default = false, .value_name = "OUT"},
-    {.name = "plot", .form = OptionForm::kText, .field = Of<&SweepArgs::plot_path>(),
+    {.name = "plot", .form = OptionForm::kText, .field = OptionMember<&SweepArgs::plot_path>(),
      .help = "plot return against delay with gnuplot (.png, .svg or .pdf)", .show_default = false, .value_name = "FILE"},
     {.name = "aux-table", .form = OptionForm::kText,
-     .field = +[](SweepArgs& a) -> std::string& { return a.aux_table.sizes; },
+     .field = OptionMember<&SweepArgs::aux_table, &AuxTableArgs::sizes>(),
      .help = "instead of the learners: the auxiliary-delay table (docs/aux-delay.md) on Garnet(N, M, b) at delay D, the "
              "gap to the optimum of exact policy iteration from each auxiliary delay n = 0..D, over --branchings and "
              "--seeds",
      .show_default = false, .value_name = "N,M,D"},
     {.name = "branchings", .form = OptionForm::kText,
-     .field = +[](SweepArgs& a) -> std::string& { return a.aux_table.branchings; },
+     .field = OptionMember<&SweepArgs::aux_table, &AuxTableArgs::branchings>(),
      .help = "--aux-table: the Garnet branchings swept (the stochasticity knob)", .value_name = "B,..."},
     {.name = "concentrations", .form = OptionForm::kText,
-     .field = +[](SweepArgs& a) -> std::string& { return a.aux_table.concentrations; },
+     .field = OptionMember<&SweepArgs::aux_table, &AuxTableArgs::concentrations>(),
      .help = "--aux-table: also sweep the Dirichlet concentration of the Garnet's successor weights (small: nearly "
              "deterministic, large: even over the b successors; default: uniform cut points)",
      .show_default = false, .value_name = "C,..."},
-    {.name = "quiet", .form = OptionForm::kSwitch, .field = Of<&SweepArgs::quiet>(), .help = "no table on stdout"},
+    {.name = "quiet", .form = OptionForm::kSwitch, .field = OptionMember<&SweepArgs::quiet>(), .help = "no table on stdout"},
 };
 constexpr std::span<const OptionRow<SweepArgs>> SweepRows() { return kSweepRows; }
 

@@ -35,17 +35,17 @@ struct RunsArgs {
 };
 
 const OptionRow<RunsArgs> kRunsRows[] = {
-    {.name = "resume", .form = OptionForm::kText, .field = MemberField<RunsArgs, &RunsArgs::resume>(),
+    {.name = "resume", .form = OptionForm::kText, .field = OptionMember<&RunsArgs::resume>(),
      .help = "continue the run in this folder exactly, up to --steps in total (its other options come from its "
              "config.json)",
      .show_default = false},
-    {.name = "seeds", .form = OptionForm::kText, .field = MemberField<RunsArgs, &RunsArgs::seeds>(),
+    {.name = "seeds", .form = OptionForm::kText, .field = OptionMember<&RunsArgs::seeds>(),
      .help = "an experiment: one run per seed of LIST (e.g. 0,1,2,3,4) in OUT/seed-S, each the run --seed S --out "
              "OUT/seed-S would write, --jobs at a time; then OUT/seeds.json, OUT/summary.csv and OUT/summary.json "
              "(final evaluation and mean of the last three per seed; mean, std and 95% confidence interval over "
              "seeds). --resume OUT finishes it",
      .show_default = false, .value_name = "LIST"},
-    {.name = "jobs", .field = MemberField<RunsArgs, &RunsArgs::jobs>(),
+    {.name = "jobs", .field = OptionMember<&RunsArgs::jobs>(),
      .help = "with --seeds: runs at once, one thread each (default: the CPUs this process may use; 1 with --threads 2)",
      .show_default = false, .value_name = "N"},
 };

@@ -61,6 +61,23 @@ struct OptionCodec {
 template <typename Config, typename T>
 using OptionFieldOf = T& (*)(Config&);
 
+namespace option_detail {
+template <typename M>
+struct MemberClass;
+template <typename C, typename T>
+struct MemberClass<T C::*> {
+  using type = C;
+};
+}  // namespace option_detail
+
+/// The accessor of a row's field reached through members of the configuration:
+/// OptionMember<&Config::steps>(), OptionMember<&Config::agent, &AgentConfig::lr>().
+template <auto First, auto... Rest>
+constexpr auto OptionMember() {
+  using Config = typename option_detail::MemberClass<decltype(First)>::type;
+  return +[](Config& c) -> auto& { return ((c.*First) .* ... .* Rest); };
+}
+
 /// A kEnum field, read and written as its int value.
 template <typename Config>
 struct OptionEnumField {

@@ -28,17 +28,8 @@ int ObservationDelay(const TrainConfig& config) {
 
 namespace {
 
-// The accessors of the table's rows: Of<&TrainConfig::steps>() and the nested
-// InAgent<&AgentConfig::lr>().
-template <auto Member>
-constexpr auto Of() {
-  return +[](TrainConfig& c) -> auto& { return c.*Member; };
-}
-template <auto Member>
-constexpr auto InAgent() {
-  return +[](TrainConfig& c) -> auto& { return c.agent.*Member; };
-}
-
+// The accessors of the table's rows: OptionMember<&TrainConfig::steps>() and the nested
+// OptionMember<&TrainConfig::agent, &AgentConfig::lr>().
 
 constexpr OptionWord kStartActionWords[] = {{"noop", 0}, {"random", 1}};
 constexpr OptionWord kThreadWords[] = {{"1", 1}, {"2", 2}, {"auto", kAutoThreadsWord}};
@@ -82,97 +73,97 @@ Status CheckDelayDist(std::string* text) {
 
 // The rows, in the order of `bpql train --help`. Defaults: TrainConfig's initial values.
 const TrainOption kOptions[] = {
-    {.name = "env", .key = "env", .form = F::kText, .field = Of<&TrainConfig::env>(),
+    {.name = "env", .key = "env", .form = F::kText, .field = OptionMember<&TrainConfig::env>(),
      .help = "task: pendulum, mountaincar (continuous), cartpole (discrete: discrete SAC agents); MuJoCo: "
              "InvertedPendulum, HalfCheetah, Hopper, Walker2d, Swimmer, Reacher; any case, or the Gymnasium id "
              "(Pendulum-v1, MountainCarContinuous-v0, CartPole-v1, Hopper-v4, ...)",
      .canonical = CanonicalEnv},
-    {.name = "model", .key = "model", .form = F::kText, .field = Of<&TrainConfig::model_file>(),
+    {.name = "model", .key = "model", .form = F::kText, .field = OptionMember<&TrainConfig::model_file>(),
      .help = "MuJoCo tasks: load this MJCF file instead of the built-in model (e.g. Gymnasium's asset)",
      .show_default = false, .optional_in_json = true, .canonical = AbsolutePath, .canonical_in_json = false},
     {.name = "algo", .key = "algo", .form = F::kEnum, .field = kAlgorithmField,
      .help = "agent: bpql, augmented-sac, normal-sac, delayed-sac, sac (sac needs zero delay), ad-sac (see "
              "--aux-delay), vdpo (docs/vdpo.md)",
      .codec = &kAlgorithmCodec},
-    {.name = "obs-delay", .key = "obs_delay", .field = Of<&TrainConfig::obs_delay>(),
+    {.name = "obs-delay", .key = "obs_delay", .field = OptionMember<&TrainConfig::obs_delay>(),
      .help = "observation (and reward, done) delay in steps", .low = 0},
-    {.name = "action-delay", .key = "action_delay", .field = Of<&TrainConfig::action_delay>(),
+    {.name = "action-delay", .key = "action_delay", .field = OptionMember<&TrainConfig::action_delay>(),
      .help = "action delay in steps; the agent's delay is the sum of both", .low = 0},
-    {.name = "obs-delay-dist", .key = "obs_delay_dist", .form = F::kText, .field = Of<&TrainConfig::obs_delay_dist>(),
+    {.name = "obs-delay-dist", .key = "obs_delay_dist", .form = F::kText, .field = OptionMember<&TrainConfig::obs_delay_dist>(),
      .help = "random observation delay per step instead of a constant one: uniform:LOW:HIGH or probs:p0,p1,...,pD "
              "(P(delay = k) = pk); feedback arrives out of order, the agent waits for the oldest possible packet and "
              "works with the constant delay D (--obs-delay, if given, must be D; docs/random-delays.md)",
      .show_default = false, .value_name = "DIST", .optional_in_json = true, .canonical = CheckDelayDist,
      .canonical_in_json = false},  // config.json's value: ValidateTrainConfig's check, naming the option
-    {.name = "aux-delay", .key = "aux_delay", .field = InAgent<&AgentConfig::aux_delay>(),
+    {.name = "aux-delay", .key = "aux_delay", .field = OptionMember<&TrainConfig::agent, &AgentConfig::aux_delay>(),
      .help = "ad-sac: the auxiliary delay n of its critic's state, 0 <= n <= the total delay (0: bpql's critic, "
              "the total delay: augmented-sac's)",
      .low = 0, .optional_in_json = true},
-    {.name = "steps", .key = "steps", .field = Of<&TrainConfig::steps>(), .help = "agent steps to train for", .low = 1,
+    {.name = "steps", .key = "steps", .field = OptionMember<&TrainConfig::steps>(), .help = "agent steps to train for", .low = 1,
      .fixed_on_resume = false},
-    {.name = "seed", .key = "seed", .field = Of<&TrainConfig::seed>(),
+    {.name = "seed", .key = "seed", .field = OptionMember<&TrainConfig::seed>(),
      .help = "seed of everything random (same seed, same curve)"},
-    {.name = "warmup", .key = "warmup_steps", .field = Of<&TrainConfig::warmup_steps>(),
+    {.name = "warmup", .key = "warmup_steps", .field = OptionMember<&TrainConfig::warmup_steps>(),
      .help = "first steps with uniformly random actions", .low = 0},
-    {.name = "update-after", .key = "update_after", .field = Of<&TrainConfig::update_after>(),
+    {.name = "update-after", .key = "update_after", .field = OptionMember<&TrainConfig::update_after>(),
      .help = "no gradient steps before this step", .low = 0},
-    {.name = "update-every", .key = "update_every", .field = Of<&TrainConfig::update_every>(),
+    {.name = "update-every", .key = "update_every", .field = OptionMember<&TrainConfig::update_every>(),
      .help = "every k steps do k gradient steps", .low = 1},
-    {.name = "eval-every", .key = "eval_every", .field = Of<&TrainConfig::eval_every>(),
+    {.name = "eval-every", .key = "eval_every", .field = OptionMember<&TrainConfig::eval_every>(),
      .help = "evaluate every this many steps (0: at the end only)", .low = 0},
-    {.name = "eval-episodes", .key = "eval_episodes", .field = Of<&TrainConfig::eval_episodes>(),
+    {.name = "eval-episodes", .key = "eval_episodes", .field = OptionMember<&TrainConfig::eval_episodes>(),
      .help = "episodes per evaluation (mean action)", .low = 1},
-    {.name = "log-every", .key = "log_every", .field = Of<&TrainConfig::log_every>(),
+    {.name = "log-every", .key = "log_every", .field = OptionMember<&TrainConfig::log_every>(),
      .help = "a losses.csv row every this many steps", .low = 1},
-    {.name = "actuator-noise", .key = "actuator_noise", .form = F::kReal, .field = Of<&TrainConfig::actuator_noise>(),
+    {.name = "actuator-noise", .key = "actuator_noise", .form = F::kReal, .field = OptionMember<&TrainConfig::actuator_noise>(),
      .help = "std of Gaussian noise added to actions", .low = 0},
-    {.name = "start-actions", .key = "start_actions", .form = F::kWord, .field = Of<&TrainConfig::random_start_actions>(),
+    {.name = "start-actions", .key = "start_actions", .form = F::kWord, .field = OptionMember<&TrainConfig::random_start_actions>(),
      .help = "the first d actions of an episode: noop or random (Algorithm 1 allows both)", .words = kStartActionWords,
      .optional_in_json = true},
-    {.name = "hidden", .key = "hidden", .form = F::kSizes, .field = InAgent<&AgentConfig::hidden>(),
+    {.name = "hidden", .key = "hidden", .form = F::kSizes, .field = OptionMember<&TrainConfig::agent, &AgentConfig::hidden>(),
      .help = "hidden layer sizes of actor and critics, comma separated", .min_layers = 1},
-    {.name = "model-hidden", .key = "model_hidden", .form = F::kSizes, .field = InAgent<&AgentConfig::model_hidden>(),
+    {.name = "model-hidden", .key = "model_hidden", .form = F::kSizes, .field = OptionMember<&TrainConfig::agent, &AgentConfig::model_hidden>(),
      .help = "hidden layer sizes of delayed-sac's forward model"},
-    {.name = "batch", .key = "batch_size", .field = InAgent<&AgentConfig::batch_size>(), .help = "minibatch size",
+    {.name = "batch", .key = "batch_size", .field = OptionMember<&TrainConfig::agent, &AgentConfig::batch_size>(), .help = "minibatch size",
      .low = 1},
-    {.name = "lr", .key = "lr", .form = F::kReal, .field = InAgent<&AgentConfig::lr>(),
+    {.name = "lr", .key = "lr", .form = F::kReal, .field = OptionMember<&TrainConfig::agent, &AgentConfig::lr>(),
      .help = "Adam learning rate of actor, critics, temperature (unless --actor-lr, --critic-lr, --alpha-lr)",
      .low = 0, .low_open = true},
-    {.name = "actor-lr", .key = "actor_lr", .form = F::kReal, .field = InAgent<&AgentConfig::actor_lr>(),
+    {.name = "actor-lr", .key = "actor_lr", .form = F::kReal, .field = OptionMember<&TrainConfig::agent, &AgentConfig::actor_lr>(),
      .help = "Adam learning rate of the actor (lr: --lr's value)", .low = 0, .low_open = true, .optional_in_json = true,
      .nan_word = "lr", .nan_follows = "lr"},
-    {.name = "critic-lr", .key = "critic_lr", .form = F::kReal, .field = InAgent<&AgentConfig::critic_lr>(),
+    {.name = "critic-lr", .key = "critic_lr", .form = F::kReal, .field = OptionMember<&TrainConfig::agent, &AgentConfig::critic_lr>(),
      .help = "Adam learning rate of the twin critics (lr: --lr's value)", .low = 0, .low_open = true,
      .optional_in_json = true, .nan_word = "lr", .nan_follows = "lr"},
-    {.name = "alpha-lr", .key = "alpha_lr", .form = F::kReal, .field = InAgent<&AgentConfig::alpha_lr>(),
+    {.name = "alpha-lr", .key = "alpha_lr", .form = F::kReal, .field = OptionMember<&TrainConfig::agent, &AgentConfig::alpha_lr>(),
      .help = "Adam learning rate of the temperature (lr: --lr's value)", .low = 0, .low_open = true,
      .optional_in_json = true, .nan_word = "lr", .nan_follows = "lr"},
-    {.name = "gamma", .key = "gamma", .form = F::kReal, .field = InAgent<&AgentConfig::gamma>(),
+    {.name = "gamma", .key = "gamma", .form = F::kReal, .field = OptionMember<&TrainConfig::agent, &AgentConfig::gamma>(),
      .help = "discount factor", .low = 0, .high = 1},
-    {.name = "polyak", .key = "polyak", .form = F::kReal, .field = InAgent<&AgentConfig::polyak>(),
+    {.name = "polyak", .key = "polyak", .form = F::kReal, .field = OptionMember<&TrainConfig::agent, &AgentConfig::polyak>(),
      .help = "target smoothing coefficient (target <- p target + (1-p) online; 1 - tau, see --tau); values below "
              "0.5 are refused as a likely tau",
      .low = 0, .high = 1},
-    {.name = "replay", .key = "replay_capacity", .field = InAgent<&AgentConfig::replay_capacity>(),
+    {.name = "replay", .key = "replay_capacity", .field = OptionMember<&TrainConfig::agent, &AgentConfig::replay_capacity>(),
      .help = "replay memory capacity", .low = 1},
-    {.name = "alpha", .key = "initial_alpha", .form = F::kReal, .field = InAgent<&AgentConfig::initial_alpha>(),
+    {.name = "alpha", .key = "initial_alpha", .form = F::kReal, .field = OptionMember<&TrainConfig::agent, &AgentConfig::initial_alpha>(),
      .help = "initial temperature (tuned towards --target-entropy)", .low = 0, .low_open = true},
-    {.name = "target-entropy", .key = "target_entropy", .form = F::kReal, .field = InAgent<&AgentConfig::target_entropy>(),
+    {.name = "target-entropy", .key = "target_entropy", .form = F::kReal, .field = OptionMember<&TrainConfig::agent, &AgentConfig::target_entropy>(),
      .help = "entropy the temperature is tuned towards (auto: -|A| for continuous actions, 0.5 log K for K discrete "
              "ones)",
      .optional_in_json = true, .nan_word = "auto"},
-    {.name = "out", .form = F::kText, .field = Of<&TrainConfig::run_dir>(),
+    {.name = "out", .form = F::kText, .field = OptionMember<&TrainConfig::run_dir>(),
      .help = "run folder to write (required unless --resume)", .show_default = false},
-    {.name = "overwrite", .form = F::kSwitch, .field = Of<&TrainConfig::overwrite>(),
+    {.name = "overwrite", .form = F::kSwitch, .field = OptionMember<&TrainConfig::overwrite>(),
      .help = "--out may name a folder holding a run: its run files are removed first"},
-    {.name = "threads", .form = F::kWord, .field = InAgent<&AgentConfig::threads>(),
+    {.name = "threads", .form = F::kWord, .field = OptionMember<&TrainConfig::agent, &AgentConfig::threads>(),
      .help = "threads inside each update: 1, 2 (the twin critics and the products side by side) or auto (2 where "
              "this process may use two CPUs); 1 by default, so that a seed gives the same bits on any machine",
      .low = 1, .high = 2, .words = kThreadWords},
-    {.name = "memory-limit", .form = F::kByteSize, .field = Of<&TrainConfig::memory_limit_bytes>(),
+    {.name = "memory-limit", .form = F::kByteSize, .field = OptionMember<&TrainConfig::memory_limit_bytes>(),
      .help = "refuse runs whose memory estimate is above SIZE (e.g. 8G); default: the machine's available memory",
      .show_default = false, .value_name = "SIZE"},
-    {.name = "quiet", .form = F::kSwitch, .field = Of<&TrainConfig::progress>(), .help = "no progress line",
+    {.name = "quiet", .form = F::kSwitch, .field = OptionMember<&TrainConfig::progress>(), .help = "no progress line",
      .switch_value = false},
 };
 
