@@ -1,5 +1,6 @@
 #include "agents/continuous_sac.hpp"
 
+#include "agents/policy_head.hpp"
 #include "agents/sac_core.hpp"
 
 #include "bpql/deep/agents/policy.hpp"
@@ -42,20 +43,12 @@ class ContinuousSac final : public SacLosses {
     d_t_ = Matrix::Zero(a, b);
     d_log_prob_ = RowVector::Zero(b);
     d_actor_out_ = Matrix::Zero(2 * a, b);
-    noise_one_ = Matrix::Zero(a, 1);
-    t_one_ = Matrix::Zero(a, 1);
-    log_prob_one_ = RowVector::Zero(1);
+    head_ = PolicyHead(a, false, c.log_scale_sum);
   }
 
   void Act(SacNetworks& n, const Matrix& input, bool deterministic, Rng& rng, float* action) override {
     n.actor.Forward(input, actor_one_);
-    if (deterministic) {
-      MeanSquashedAction(actor_one_.output(), &t_one_);
-    } else {
-      FillNormal(rng, &noise_one_);
-      SampleSquashedGaussian(actor_one_.output(), noise_one_, c_.log_scale_sum, &t_one_, &log_prob_one_);
-    }
-    for (int i = 0; i < c_.act_dim; ++i) action[i] = t_one_(i, 0);
+    head_.Act(actor_one_.output(), deterministic, rng, action);
   }
 
   void Step(SacNetworks& n, const SacBatch& batch, Rng& rng, UpdateStats* stats) override {
@@ -135,8 +128,9 @@ class ContinuousSac final : public SacLosses {
   AgentConfig c_;
   int critic_dim_ = 0;
   MlpCache actor_cache_, next_actor_cache_, q1_cache_, q2_cache_, q1_target_cache_, q2_target_cache_, actor_one_;
-  Matrix critic_in_, noise_, next_noise_, t_, d_q1_, d_q2_, d_in1_, d_in2_, d_t_, d_actor_out_, noise_one_, t_one_;
-  RowVector log_prob_, target_, d_log_prob_, log_prob_one_;
+  Matrix critic_in_, noise_, next_noise_, t_, d_q1_, d_q2_, d_in1_, d_in2_, d_t_, d_actor_out_;
+  RowVector log_prob_, target_, d_log_prob_;
+  PolicyHead head_;
 };
 
 }  // namespace

@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "agents/policy_head.hpp"
 #include "agents/sac_core.hpp"
 
 namespace bpql::deep {
@@ -53,20 +54,12 @@ class DiscreteSac final : public SacLosses {
     d_q2_ = Matrix::Zero(k_, b);
     d_logits_ = Matrix::Zero(k_, b);
     target_ = RowVector::Zero(b);
-    p_one_ = Matrix::Zero(k_, 1);
-    log_p_one_ = Matrix::Zero(k_, 1);
+    head_ = PolicyHead(k_, true, 0.0f);
   }
 
   void Act(SacNetworks& n, const Matrix& input, bool deterministic, Rng& rng, float* action) override {
     n.actor.Forward(input, actor_one_);
-    int index;
-    if (deterministic) {
-      index = ArgMax(actor_one_.output().data(), k_);
-    } else {
-      Softmax(actor_one_.output(), &p_one_, &log_p_one_);
-      index = rng.Categorical(p_one_.data(), k_);
-    }
-    for (int i = 0; i < k_; ++i) action[i] = i == index ? 1.0f : 0.0f;
+    head_.Act(actor_one_.output(), deterministic, rng, action);
   }
 
   void Step(SacNetworks& n, const SacBatch& batch, Rng&, UpdateStats* stats) override {
@@ -137,7 +130,8 @@ class DiscreteSac final : public SacLosses {
   AgentConfig c_;
   int k_ = 0;
   MlpCache actor_cache_, q1_cache_, q2_cache_, q1_target_cache_, q2_target_cache_, actor_one_;
-  Matrix p_, log_p_, g_, d_q1_, d_q2_, d_logits_, p_one_, log_p_one_;
+  Matrix p_, log_p_, g_, d_q1_, d_q2_, d_logits_;
+  PolicyHead head_;
   RowVector target_;
 };
 

@@ -33,6 +33,7 @@
 
 #include "agents/agent_algorithm.hpp"
 #include "agents/discrete_sac.hpp"
+#include "agents/policy_head.hpp"
 #include "agents/sac_core.hpp"
 #include "bpql/deep/agents/policy.hpp"
 
@@ -117,37 +118,15 @@ class Vdpo final : public AgentAlgorithm {
     d_out_ = Matrix::Zero(out, c.batch_size);
     for (Matrix& m : scratch_) m = Matrix::Zero(c.act_dim, c.batch_size);
     input_ = Matrix::Zero(aug, 1);
-    noise_one_ = Matrix::Zero(c.act_dim, 1);
-    t_one_ = Matrix::Zero(c.act_dim, 1);
-    log_prob_one_ = RowVector::Zero(1);
-    p_one_ = Matrix::Zero(c.act_dim, 1);
-    log_p_one_ = Matrix::Zero(c.act_dim, 1);
+    head_ = PolicyHead(c.act_dim, c.discrete, c.log_scale_sum);
   }
 
-  // The delayed actor acts on the buffer's augmented state, as the SAC actor would (the same
-  // draws: one normal per component, or one uniform for the categorical).
+  // The delayed actor acts on the buffer's augmented state as the SAC actor acts (PolicyHead:
+  // the same draws, one normal per component or one uniform for the categorical).
   bool Act(const TemporaryBuffer& buffer, bool deterministic, Rng& rng, float* action) override {
     input_.col(0) = Eigen::Map<const Vector>(buffer.augmented_state(), input_.rows());
     delayed_.Forward(input_, one_);
-    const int a = c_.act_dim;
-    if (c_.discrete) {
-      int index;
-      if (deterministic) {
-        index = ArgMax(one_.output().data(), a);
-      } else {
-        Softmax(one_.output(), &p_one_, &log_p_one_);
-        index = rng.Categorical(p_one_.data(), a);
-      }
-      for (int i = 0; i < a; ++i) action[i] = i == index ? 1.0f : 0.0f;
-      return true;
-    }
-    if (deterministic) {
-      MeanSquashedAction(one_.output(), &t_one_);
-    } else {
-      FillNormal(rng, &noise_one_);
-      SampleSquashedGaussian(one_.output(), noise_one_, c_.log_scale_sum, &t_one_, &log_prob_one_);
-    }
-    for (int i = 0; i < a; ++i) action[i] = t_one_(i, 0);
+    head_.Act(one_.output(), deterministic, rng, action);
     return true;
   }
 
@@ -192,8 +171,8 @@ class Vdpo final : public AgentAlgorithm {
   Vector grad_;
   MlpCache cache_, one_, reference_cache_;
   double reference_macs_ = 0.0;
-  Matrix d_out_, scratch_[4], input_, noise_one_, t_one_, p_one_, log_p_one_;
-  RowVector log_prob_one_;
+  Matrix d_out_, scratch_[4], input_;
+  PolicyHead head_;
 };
 
 }  // namespace
