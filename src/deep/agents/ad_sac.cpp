@@ -36,9 +36,11 @@ class AdSac final : public AgentAlgorithm {
   View critic_view() const override { return View::kAuxAugmented; }
 
   Status Check(const AgentConfig& c) const override {
-    if (c.aux_delay < 0 || c.aux_delay > c.delay)
-      return Status::InvalidArgument("ad-sac: the auxiliary delay " + std::to_string(c.aux_delay) +
-                                     " is not in [0, " + std::to_string(c.delay) + "] (0 <= n <= the total delay d)");
+    if (c.aux_delay < 0) return Status::InvalidArgument("--aux-delay: " + std::to_string(c.aux_delay) + " is not >= 0");
+    if (c.aux_delay > c.delay)
+      return Status::InvalidArgument("--aux-delay: " + std::to_string(c.aux_delay) + " is more than the total delay " +
+                                     std::to_string(c.delay) +
+                                     " (--obs-delay + --action-delay); 0 <= n <= the total delay");
     return Status::Ok();
   }
 

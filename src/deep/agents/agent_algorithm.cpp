@@ -11,7 +11,13 @@ int ViewDim(View view, const AgentConfig& config) {
   return config.obs_dim;
 }
 
-Status AgentAlgorithm::Check(const AgentConfig&) const { return Status::Ok(); }
+Status AgentAlgorithm::Check(const AgentConfig& config) const {
+  if (config.aux_delay != 0)
+    return Status::InvalidArgument("--aux-delay: " + std::to_string(config.aux_delay) +
+                                   " is given, but only --algo ad-sac has an auxiliary delay (--algo is " +
+                                   AlgorithmName(config.algorithm) + ")");
+  return Status::Ok();
+}
 
 void AgentAlgorithm::Init(const AgentConfig&, Rng&) {}
 

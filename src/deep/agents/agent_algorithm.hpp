@@ -43,8 +43,9 @@ class AgentAlgorithm {
   virtual View actor_view() const = 0;
   /// The state the twin critics and their targets see.
   virtual View critic_view() const = 0;
-  /// What this algorithm alone requires of `config` (the general checks are MakeAgent's);
-  /// InvalidArgument with a message when it does not hold.
+  /// What this algorithm alone requires of `config` (the general checks are MakeAgent's), the
+  /// one statement of its rules (CheckAlgorithmConfig); InvalidArgument with a message naming
+  /// bpql train's options when it does not hold. Default: no auxiliary delay.
   virtual Status Check(const AgentConfig& config) const;
   /// Builds what the algorithm adds to the SAC networks; called after those are initialised,
   /// so its draws from `rng` follow theirs. Default: nothing.

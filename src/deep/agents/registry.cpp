@@ -66,6 +66,13 @@ std::vector<Algorithm> RegisteredAlgorithms() {
   return all;
 }
 
+Status CheckAlgorithmConfig(const AgentConfig& config) {
+  std::unique_ptr<AgentAlgorithm> algorithm = MakeAgentAlgorithm(config.algorithm);
+  if (algorithm == nullptr)
+    return Status::InvalidArgument("unknown algorithm " + std::to_string(static_cast<int>(config.algorithm)));
+  return algorithm->Check(config);
+}
+
 std::unique_ptr<AgentAlgorithm> MakeAgentAlgorithm(Algorithm algorithm) {
   const Registration* r = Find(algorithm);
   return r != nullptr ? r->make() : nullptr;
@@ -78,8 +85,6 @@ Status MakeAgent(const AgentConfig& config, Rng& rng, std::unique_ptr<Agent>* ag
   if (config.obs_dim <= 0 || config.act_dim <= 0)
     return Status::InvalidArgument("agent needs positive observation and action dimensions");
   if (config.delay < 0) return Status::InvalidArgument("delay must be >= 0");
-  if (config.algorithm != Algorithm::kAdSac && config.aux_delay != 0)
-    return Status::InvalidArgument("an auxiliary delay is ad-sac's alone (" + AlgorithmName(config.algorithm) + " has none)");
   BPQL_RETURN_IF_ERROR(algorithm->Check(config));
   if (config.batch_size <= 0) return Status::InvalidArgument("batch size must be positive");
   if (config.replay_capacity <= 0) return Status::InvalidArgument("replay capacity must be positive");

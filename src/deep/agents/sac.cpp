@@ -13,8 +13,10 @@ class Sac final : public AgentAlgorithm {
   View critic_view() const override { return View::kState; }
   Status Check(const AgentConfig& config) const override {
     if (config.delay != 0)
-      return Status::InvalidArgument("sac is the undelayed reference: it needs zero delay (use normal-sac)");
-    return Status::Ok();
+      return Status::InvalidArgument(
+          "--algo sac is the undelayed reference: it needs zero delay (--obs-delay 0, or --obs-delay-dist probs:1, "
+          "and --action-delay 0; normal-sac is SAC on a delayed task)");
+    return AgentAlgorithm::Check(config);
   }
 };
 

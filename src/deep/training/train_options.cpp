@@ -13,6 +13,7 @@
 #include <fmt/ranges.h>
 
 #include "bpql/deep/agents/random_delay.hpp"
+#include "bpql/deep/agents/registry.hpp"
 #include "bpql/deep/envs/environment_names.hpp"
 #include "bpql/deep/training/train_memory.hpp"
 #include "bpql/support/file_io.hpp"
@@ -224,18 +225,11 @@ Status CheckAcrossOptions(const TrainConfig& c) {
           "delay D = {} (leave --obs-delay out, or give --obs-delay {})",
           c.obs_delay, PrintableText(c.obs_delay_dist), dist.max_delay(), dist.max_delay()));
   }
-  if (c.agent.algorithm == Algorithm::kSac && ObservationDelay(c) + static_cast<long>(c.action_delay) != 0)
-    return Status::InvalidArgument(c.obs_delay_dist.empty()
-                                       ? "--algo sac is the undelayed reference: it needs --obs-delay 0 --action-delay 0"
-                                       : "--algo sac is the undelayed reference: it needs --obs-delay-dist probs:1 (D = 0) "
-                                         "and --action-delay 0");
-  if (c.agent.aux_delay != 0 && c.agent.algorithm != Algorithm::kAdSac)
-    return Status::InvalidArgument(fmt::format("--aux-delay: {} is given, but only --algo ad-sac has an auxiliary delay (--algo is {})",
-                                               c.agent.aux_delay, AlgorithmName(c.agent.algorithm)));
-  if (c.agent.aux_delay > ObservationDelay(c) + static_cast<long>(c.action_delay))
-    return Status::InvalidArgument(fmt::format(
-        "--aux-delay: {} is more than the total delay {} (--obs-delay + --action-delay); 0 <= n <= the total delay",
-        c.agent.aux_delay, ObservationDelay(c) + static_cast<long>(c.action_delay)));
+  // The algorithm's own rules (sac's zero delay, ad-sac's auxiliary delay), as it states them.
+  const long total_delay = ObservationDelay(c) + static_cast<long>(c.action_delay);
+  AgentConfig agent = c.agent;
+  agent.delay = static_cast<int>(std::min<long>(total_delay, std::numeric_limits<int>::max()));
+  BPQL_RETURN_IF_ERROR(CheckAlgorithmConfig(agent));
   std::unique_ptr<Environment> env;
   Status s = MakeRunEnvironment(c, c.actuator_noise, 0, &env);
   if (!s.ok()) return Status(s.code() == StatusCode::kResourceExhausted ? s.code() : StatusCode::kInvalidArgument,

@@ -50,11 +50,12 @@ TEST(AdSacTest, CheckRefusesAnAuxiliaryDelayOutsideZeroToD) {
     c.aux_delay = n;
     EXPECT_TRUE(a->Check(c).ok()) << n;
   }
-  for (int n : {-1, 5}) {
+  for (const auto& [n, message] : {std::pair{-1, "--aux-delay: -1 is not >= 0"},
+                                   std::pair{5, "--aux-delay: 5 is more than the total delay 4"}}) {
     c.aux_delay = n;
     const Status s = a->Check(c);
     EXPECT_FALSE(s.ok()) << n;
-    EXPECT_NE(s.message().find("not in [0, 4]"), std::string::npos) << s.message();
+    EXPECT_EQ(s.message().rfind(message, 0), 0u) << s.message();
   }
   // MakeAgent refuses an auxiliary delay for any other algorithm.
   Rng rng(1);
@@ -63,7 +64,8 @@ TEST(AdSacTest, CheckRefusesAnAuxiliaryDelayOutsideZeroToD) {
   b.aux_delay = 1;
   const Status s = MakeAgent(b, rng, &agent);
   EXPECT_FALSE(s.ok());
-  EXPECT_NE(s.message().find("ad-sac's alone"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("only --algo ad-sac has an auxiliary delay (--algo is bpql)"), std::string::npos)
+      << s.message();
   b.aux_delay = 0;
   EXPECT_TRUE(MakeAgent(b, rng, &agent).ok());
 }

@@ -26,6 +26,32 @@ TEST(AgentTest, ConfigurationErrorsAreReported) {
   EXPECT_FALSE(ParseAlgorithm("td3", &algo).ok());
 }
 
+// The delay rules are each algorithm's own (its Check), and CheckAlgorithmConfig and MakeAgent
+// both ask it: over every registered algorithm, an auxiliary delay is ad-sac's alone (within
+// 0..d) and a delay is refused by sac alone.
+TEST(AgentTest, TheDelayRulesAreTheAlgorithmsAndBothCheckersApplyThem) {
+  for (Algorithm algorithm : RegisteredAlgorithms()) {
+    SCOPED_TRACE(AlgorithmName(algorithm));
+    const bool sac = algorithm == Algorithm::kSac, ad = algorithm == Algorithm::kAdSac;
+    AgentConfig c = SmallConfig(algorithm, 3, 1, sac ? 0 : 2);
+    EXPECT_TRUE(CheckAlgorithmConfig(c).ok());
+    c.aux_delay = 1;
+    const Status aux = CheckAlgorithmConfig(c);
+    EXPECT_EQ(aux.ok(), ad && !sac) << aux.message();
+    if (!ad) {
+      EXPECT_EQ(aux.message().rfind("--aux-delay: 1 is given, but only --algo ad-sac", 0), 0u) << aux.message();
+    }
+    c.aux_delay = 3;
+    EXPECT_FALSE(CheckAlgorithmConfig(c).ok()) << "more than the delay, or not ad-sac";
+    c.aux_delay = 0;
+    c.delay = 2;
+    const Status delayed = CheckAlgorithmConfig(c);
+    EXPECT_EQ(delayed.ok(), !sac) << delayed.message();
+    Rng rng(0);
+    std::unique_ptr<Agent> agent;
+    EXPECT_EQ(MakeAgent(c, rng, &agent).message(), delayed.message()) << "MakeAgent asks the same rule";
+  }
+}
 
 // Every algorithm's name parses back to it, and the registry has a part for each.
 TEST(RegistryTest, EveryAlgorithmHasANameAndAPart) {

@@ -20,7 +20,7 @@ TEST(SacTest, RefusesADelay) {
   testing::SeamRun run(Algorithm::kSac);
   const Status s = run.algorithm->Check(run.config);
   EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
-  EXPECT_EQ(s.message(), "sac is the undelayed reference: it needs zero delay (use normal-sac)");
+  EXPECT_EQ(s.message().rfind("--algo sac is the undelayed reference: it needs zero delay", 0), 0u) << s.message();
 }
 
 }  // namespace

@@ -419,7 +419,7 @@ TEST(VdpoTest, SaveLoadResumesExactly) {
   }
 }
 
-// MakeAgent refuses an auxiliary delay for vdpo (it is ad-sac's alone).
+// MakeAgent refuses an auxiliary delay for vdpo (it is ad-sac's alone: the base Check).
 TEST(VdpoTest, RefusesAnAuxiliaryDelay) {
   AgentConfig c = testing::SmallConfig(Algorithm::kVdpo, 3, 1, 2);
   c.aux_delay = 1;
@@ -427,7 +427,8 @@ TEST(VdpoTest, RefusesAnAuxiliaryDelay) {
   std::unique_ptr<Agent> agent;
   const Status s = MakeAgent(c, rng, &agent);
   EXPECT_FALSE(s.ok());
-  EXPECT_NE(s.message().find("ad-sac's alone (vdpo has none)"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("only --algo ad-sac has an auxiliary delay (--algo is vdpo)"), std::string::npos)
+      << s.message();
   c.aux_delay = 0;
   EXPECT_TRUE(MakeAgent(c, rng, &agent).ok());
 }

@@ -16,6 +16,12 @@ namespace bpql::deep {
 /// empty dimensions, threads below 1, ...); `*agent` is then unchanged.
 Status MakeAgent(const AgentConfig& config, Rng& rng, std::unique_ptr<Agent>* agent);
 
+/// What the algorithm of config.algorithm requires of `config`, stated once by the algorithm
+/// (its Check, agent_algorithm.hpp) and checked by MakeAgent and by ValidateTrainConfig: sac
+/// needs zero delay, ad-sac an auxiliary delay in 0..config.delay, every other algorithm none.
+/// InvalidArgument naming the options of `bpql train` (--algo, --aux-delay) otherwise.
+[[nodiscard]] Status CheckAlgorithmConfig(const AgentConfig& config);
+
 /// Every algorithm the registry builds, in its order (ParseAlgorithm's message lists them so);
 /// what a test or a table does for "every algorithm" iterates this.
 std::vector<Algorithm> RegisteredAlgorithms();
