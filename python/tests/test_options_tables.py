@@ -4,6 +4,7 @@ line's help (names and defaults), the Python functions' keywords and defaults, a
 both doors give for a value outside a row's range (the same text; the option named as the door
 spells it: --aux-delay on the command line, aux_delay in Python)."""
 import inspect
+import json
 import math
 import re
 import subprocess
@@ -118,3 +119,23 @@ def test_verify_takes_every_setting_of_its_table_at_its_default():
 def test_an_unknown_keyword_is_refused_naming_the_settings():
     with pytest.raises(TypeError, match=r"unexpected keyword argument 'tolerence' \(its settings: .*tolerance"):
         bpql.verify(MDP, delay=1, tolerence=1e-6)
+
+
+def test_a_weights_file_is_read_as_the_command_line_reads_it(cli, tmp_path):
+    # weights="FILE" is --weights FILE: the same reader, the same document, the same refusal.
+    from test_exact import _compare
+    from conftest import tolerance
+    j = 2 * 2**2
+    good = tmp_path / "w.json"
+    good.write_text(json.dumps([1.0 / j] * j))
+    out = tmp_path / "v.json"
+    subprocess.run([cli, "verify", "--weights", str(good), "--quiet", "--json", str(out)], check=True)
+    _compare(json.loads(out.read_text()), bpql.verify(MDP, weights=str(good)).to_dict(), "weights file",
+             tolerance(1e-12))
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps([-1.0] + [1.0] * (j - 1)))
+    expected = _cli_message(cli, "verify", "--weights", str(bad))
+    with pytest.raises(ValueError) as raised:
+        bpql.verify(MDP, weights=str(bad))
+    assert str(raised.value) == expected
+    assert str(bad) in expected
