@@ -17,7 +17,7 @@ class LearnResult:
     ``augmented_q`` (augmented learner: its (j, m) table); ``aux_q`` (ad-ql: the learned Q_n,
     (j_n, m), NaN where never visited), ``aux_visits`` (its update counts) and, in evaluation
     mode, ``aux_sampled_q`` (the exact sampled n-critic it is compared with); ``curve``: the learning curve as a
-    dict of column arrays (with ``curve_points``; the columns of ``bpql learn --curve``), else
+    dict of column arrays (with ``curve=True``; the columns of ``bpql learn --curve``), else
     None. ``return_``, ``optimal_return``, ``uniform_return``: the exact returns from the
     CDMDP's first step."""
 
@@ -64,7 +64,7 @@ def _boolean(value, name):
 def learn(mdp, delay=2, algo="bpql", policy=None, steps=200000, seed=0, *, action_delay=0, alpha=0.05,
           auto_alpha=False, target_entropy="auto", alpha_rate=1e-3, step_scale=1.0, step_offset=10.0,
           step_exponent=0.85, policy_rate=0.05, horizon=0, filler="uniform", counted_model=False, exploration=0.0,
-          curve_points=0, aux_delay=0):
+          curve=False, curve_points=100, aux_delay=0):
     """Runs a tabular learner in the CDMDP simulator, as ``bpql learn`` does, and compares it
     with the exact answers; returns a ``LearnResult``.
 
@@ -79,37 +79,34 @@ def learn(mdp, delay=2, algo="bpql", policy=None, steps=200000, seed=0, *, actio
     sizes ``step_scale * (step_offset / (step_offset + N)) ** step_exponent``, bpql's
     ``policy_rate``, the episode ``horizon`` (0: one stream), the ``filler`` actions
     (``"uniform"`` or an index), ``counted_model`` (model-based), ``exploration``.
-    ``curve_points``: rows of the learning curve (0: none). ``aux_delay``: ad-ql's auxiliary
-    delay n in 0..d (``bpql learn --algo ad-ql --aux-delay n``; 0 for the other learners).
+    ``curve``: also record the learning curve (``--curve``), of ``curve_points`` rows
+    (``--curve-points``). ``aux_delay``: ad-ql's auxiliary delay n in 0..d
+    (``bpql learn --algo ad-ql --aux-delay n``; 0 for the other learners).
+
+    Every keyword but ``mdp``, ``policy`` and ``curve`` is a row of ``bpql learn``'s options
+    tables (``bpql._bpql._options("learn")``): the command line's default, range and message.
 
     Errors: ``ValueError`` naming the option; ``MemoryError`` (with the estimate) when the
     exact references would not fit, before anything is allocated; ``RuntimeError`` for a
     non-finite result. Releases the GIL while it runs.
     """
-    I = _args.integer
-    args = _bpql._LearnArguments()
-    args.delay = I(delay, "delay", low=0, high=2**31 - 1)
-    args.algo = _args.text(algo, "algo")
-    args.seed = I(seed, "seed", low=0)
-    args.curve_points = I(curve_points, "curve_points", low=0, high=2**31 - 1)
-    # The learner's settings go through `bpql learn`'s options table: its defaults, ranges and
-    # messages (bpql._bpql._options("learn")).
     plain = lambda v: v.item() if isinstance(v, _np.generic) else v
     keywords = {key: plain(value) for key, value in dict(
-        action_delay=action_delay, steps=steps, alpha=alpha, auto_alpha=auto_alpha, target_entropy=target_entropy,
-        alpha_rate=alpha_rate, step_scale=step_scale, step_offset=step_offset, step_exponent=step_exponent,
-        policy_rate=policy_rate, horizon=horizon, filler=filler, counted_model=counted_model,
-        exploration=exploration, aux_delay=aux_delay).items()}
+        delay=delay, algo=algo, seed=seed, curve_points=curve_points, action_delay=action_delay, steps=steps,
+        alpha=alpha, auto_alpha=auto_alpha, target_entropy=target_entropy, alpha_rate=alpha_rate,
+        step_scale=step_scale, step_offset=step_offset, step_exponent=step_exponent, policy_rate=policy_rate,
+        horizon=horizon, filler=filler, counted_model=counted_model, exploration=exploration,
+        aux_delay=aux_delay).items()}
     for key in ("auto_alpha", "counted_model"):
         keywords[key] = _boolean(keywords[key], key)
+    curve = _boolean(curve, "curve")
     if not isinstance(keywords["filler"], str):
-        keywords["filler"] = str(I(keywords["filler"], "filler", low=0))
-    action_delay, _ = _bpql._learn_settings(keywords)
+        keywords["filler"] = str(_args.integer(keywords["filler"], "filler", low=0))
+    total = _bpql._learn_total_delay(keywords)
     if isinstance(policy, str):
         from ._mdp import _policy_array  # the same specs as verify's
-        total = args.delay + action_delay
         _bpql._check_learn_size(mdp._mdp, total)
         policy = _policy_array(mdp, total, policy)
     elif policy is not None:
         policy = _np.asarray(policy, dtype=float)
-    return LearnResult(_bpql._learn(mdp._mdp, args, keywords, policy))
+    return LearnResult(_bpql._learn(mdp._mdp, keywords, curve, policy))

@@ -368,7 +368,11 @@ void BindVerify(py::module_& m) {
         py::arg("weights"));
   m.def("_options", [](const std::string& command) {
     if (command == "verify") return bpql::python::OptionRowsInfo(VerifySettingRows(), VerifySettings{});
-    if (command == "learn") return bpql::python::OptionRowsInfo(LearnSettingRows(), LearnSettings{});
+    if (command == "learn") {  // the run's table, then the learner's, as in `bpql learn --help`
+      py::list rows = bpql::python::OptionRowsInfo(LearnRunRows(), LearnRunSettings{});
+      for (const auto& row : bpql::python::OptionRowsInfo(LearnSettingRows(), LearnSettings{})) rows.append(row);
+      return rows;
+    }
     throw py::value_error(fmt::format("no options table '{}' (verify, learn)", command));
   }, py::arg("command"), "The rows of a command's options table as the Python door sees them (settings.hpp).");
   py::class_<PyVerifyResult>(m, "_VerifyResult")

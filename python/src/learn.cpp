@@ -6,6 +6,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <limits>
 #include <memory>
 #include <string>
 
@@ -23,38 +24,47 @@ namespace py = pybind11;
 namespace bpql::python {
 namespace {
 
-/// bpql.learn's arguments other than the MDP, the policy and the learner's settings (the
-/// keywords of LearnSettingRows, read by ReadLearnKeywords), named as bpql learn's options.
-struct LearnArguments {
-  int delay = 2;  // observation delay (--delay)
-  std::string algo = "bpql";
-  std::uint64_t seed = 0;
-  std::int64_t curve_points = 0;
+/// bpql.learn's keywords, read and checked by the options tables of `bpql learn`: the run's
+/// (LearnRunRows: delay, algo, seed, curve_points) and the learner's and simulator's
+/// (LearnSettingRows), each keyword given to the table that has it.
+struct LearnKeywords {
+  LearnRunSettings run;
+  LearnSettings settings;
 };
 
-/// The learner's and the simulator's settings from bpql.learn's keywords, read and checked by
-/// the options table of `bpql learn` (bpql/tabular/learn_settings.hpp).
-LearnSettings ReadLearnKeywords(const py::dict& keywords) {
+LearnKeywords ReadLearnKeywords(const py::dict& keywords) {
+  const auto run_rows = LearnRunRows();
   const auto rows = LearnSettingRows();
-  LearnSettings settings;
-  ApplyKeywords(rows, keywords, "learn", &settings);
-  ThrowIfSettingError(rows, CheckOptionRanges(rows, settings));
-  FinishLearnSettings(&settings);
-  return settings;
+  py::dict run_keywords, setting_keywords;
+  for (const auto& [k, value] : keywords) {
+    const std::string keyword = py::str(k).cast<std::string>();
+    (FindKeyword(run_rows, keyword) != nullptr ? run_keywords : setting_keywords)[k] = value;
+  }
+  LearnKeywords out;
+  ApplyKeywords(run_rows, run_keywords, "learn", &out.run);
+  ThrowIfSettingError(run_rows, CheckOptionRanges(run_rows, out.run));
+  ApplyKeywords(rows, setting_keywords, "learn", &out.settings);
+  ThrowIfSettingError(rows, CheckOptionRanges(rows, out.settings));
+  FinishLearnSettings(&out.settings);
+  return out;
 }
 
 /// The memory refusal of `bpql learn`, before any j-sized array (a policy) is made.
-void CheckLearnSize(const FiniteMdp& mdp, int total_delay) {
+void CheckLearnSize(const FiniteMdp& mdp, long long total_delay) {
+  if (total_delay > std::numeric_limits<int>::max())
+    throw py::value_error(fmt::format("delay: the total delay delay + action_delay = {} is too large", total_delay));
   AugmentedSpace space;
-  ThrowIfError(AugmentedSpace::Create(mdp.num_states, mdp.num_actions, total_delay, &space));
+  ThrowIfError(AugmentedSpace::Create(mdp.num_states, mdp.num_actions, static_cast<int>(total_delay), &space));
   ThrowIfError(EstimateVerifyMemory(mdp, space).Check(0));
 }
 
-py::dict Learn(const FiniteMdp& mdp, const LearnArguments& args, const py::dict& keywords, const py::object& policy) {
-  const LearnSettings settings = ReadLearnKeywords(keywords);
+py::dict Learn(const FiniteMdp& mdp, const py::dict& keywords, bool curve, const py::object& policy) {
+  const LearnKeywords read = ReadLearnKeywords(keywords);
+  const LearnRunSettings& run = read.run;
+  const LearnSettings& settings = read.settings;
   LearnExperimentOptions options;
-  ThrowIfError(ParseLearnerKind(args.algo, &options.learner.kind));
-  ThrowIfSettingError(LearnSettingRows(), BuildLearnOptions(settings, args.delay, mdp.num_actions, &options.learner,
+  options.learner.kind = run.algo;
+  ThrowIfSettingError(LearnSettingRows(), BuildLearnOptions(settings, run.delay, mdp.num_actions, &options.learner,
                                                             &options.training.simulator));
   const int d = options.training.simulator.total_delay();
   CheckLearnSize(mdp, d);
@@ -66,12 +76,11 @@ py::dict Learn(const FiniteMdp& mdp, const LearnArguments& args, const py::dict&
     options.learner.fixed_policy = policy.cast<RowMatrix>();
     ThrowIfError(ValidatePolicy(options.learner.fixed_policy, space, "policy"));
   }
-  options.learner.seed = args.seed;
-  options.training.simulator.seed = args.seed + 1;
+  options.learner.seed = run.seed;
+  options.training.simulator.seed = run.seed + 1;
   options.training.steps = settings.steps;
   options.alpha = settings.alpha;
-  if (args.curve_points < 0) throw py::value_error(fmt::format("curve_points: {} is negative", args.curve_points));
-  options.curve_points = args.curve_points;
+  options.curve_points = curve ? run.curve_points : 0;  // as bpql learn without --curve
   LearnExperimentResult result;
   Status status;
   {
@@ -101,18 +110,12 @@ py::dict Learn(const FiniteMdp& mdp, const LearnArguments& args, const py::dict&
 }  // namespace
 
 void BindLearn(py::module_& m) {
-  py::class_<LearnArguments>(m, "_LearnArguments")
-      .def(py::init<>())
-      .def_readwrite("delay", &LearnArguments::delay)
-      .def_readwrite("algo", &LearnArguments::algo)
-      .def_readwrite("seed", &LearnArguments::seed)
-      .def_readwrite("curve_points", &LearnArguments::curve_points);
-  m.def("_learn_settings", [](const py::dict& keywords) {
-    const LearnSettings settings = ReadLearnKeywords(keywords);
-    return py::make_tuple(settings.action_delay, settings.auto_alpha);
-  }, py::arg("keywords"), "Reads and checks bpql.learn's settings; (action_delay, auto_alpha).");
+  m.def("_learn_total_delay", [](const py::dict& keywords) {
+    const LearnKeywords read = ReadLearnKeywords(keywords);
+    return static_cast<long long>(read.run.delay) + read.settings.action_delay;
+  }, py::arg("keywords"), "Reads and checks bpql.learn's keywords; the total delay d = delay + action_delay.");
   m.def("_check_learn_size", &CheckLearnSize, py::arg("mdp"), py::arg("total_delay"));
-  m.def("_learn", &Learn, py::arg("mdp"), py::arg("args"), py::arg("keywords"), py::arg("policy"));
+  m.def("_learn", &Learn, py::arg("mdp"), py::arg("keywords"), py::arg("curve"), py::arg("policy"));
 }
 
 }  // namespace bpql::python

@@ -52,7 +52,7 @@ def test_integral_values_of_other_types_are_taken_as_they_are():
     (lambda: bpql.AugmentedSpace(2, 2, 1.5), r"^delay: 1\.5 is not an integer"),
     (lambda: bpql.softmax_policy(MDP, 1, 0, math.inf), r"^temperature: inf is not finite"),
     (lambda: bpql.belief_matrix(MDP, 0.5), r"^delay: 0\.5 is not an integer"),
-    (lambda: bpql.learn(MDP, delay=1.5, steps=100), r"^delay: 1\.5 is not an integer"),
+    (lambda: bpql.learn(MDP, delay=1.5, steps=100), r"^delay: '1\.5' is not a whole number"),
     (lambda: bpql.learn(MDP, steps=100.5), r"^steps: '100\.5' is not a whole number"),
     (lambda: bpql.learn(MDP, steps=100, alpha=math.nan), r"^alpha: nan is not a finite number >= 0"),
     # The policy names of verify, learn and operators are read by one function (_policy_spec).
@@ -68,7 +68,7 @@ def test_every_function_checks_its_arguments_in_their_names(call, message):
 
 
 def test_learn_results_are_read_only_like_verify_results():
-    learned = bpql.learn(MDP, delay=1, steps=2000, policy="uniform", curve_points=3)
+    learned = bpql.learn(MDP, delay=1, steps=2000, policy="uniform", curve=True, curve_points=3)
     for array in (learned.policy, learned.beta_q, learned.visits):
         with pytest.raises(ValueError):
             array[0, 0] = 1.0

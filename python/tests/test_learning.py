@@ -51,7 +51,7 @@ CASES = [
 @pytest.mark.parametrize("args,make,kwargs", CASES)
 def test_learn_agrees_with_the_cli(cli, tmp_path, args, make, kwargs):
     expected, curve = cli_learn(cli, tmp_path, args)
-    result = bpql.learn(make(), curve_points=5, **kwargs)
+    result = bpql.learn(make(), curve=True, curve_points=5, **kwargs)
     same_document(result.to_dict(), expected)
     names = curve.splitlines()[0].split(",")
     rows = np.loadtxt(curve.splitlines()[1:], delimiter=",", ndmin=2)

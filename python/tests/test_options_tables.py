@@ -139,3 +139,24 @@ def test_a_weights_file_is_read_as_the_command_line_reads_it(cli, tmp_path):
         bpql.verify(MDP, weights=str(bad))
     assert str(raised.value) == expected
     assert str(bad) in expected
+
+
+@pytest.mark.parametrize("args, keywords", [
+    (["--algo=sarsa"], {"algo": "sarsa"}),
+    (["--delay=-1"], {"delay": -1}),
+    (["--curve-points=0"], {"curve": True, "curve_points": 0}),
+    (["--seed=-1"], {"seed": -1}),
+])
+def test_the_learn_runs_own_rows_refuse_in_both_doors_alike(cli, args, keywords):
+    # delay, algo, seed and curve_points are the rows of `bpql learn`'s run table, not Python's.
+    expected = _cli_message(cli, "learn", *args)
+    with pytest.raises(ValueError) as raised:
+        bpql.learn(MDP, steps=100, **keywords)
+    assert str(raised.value) == _keyword_message(expected), expected
+
+
+def test_curve_points_shapes_the_curve_only_when_one_is_asked_for():
+    # As `bpql learn --curve-points N` without --curve: no curve.
+    assert bpql.learn(MDP, delay=1, steps=200, curve_points=4).curve is None
+    curve = bpql.learn(MDP, delay=1, steps=200, curve=True, curve_points=4).curve
+    assert curve is not None and all(len(column) == 4 for column in curve.values())

@@ -13,6 +13,7 @@
 #include "bpql/delay/policy.hpp"
 #include "bpql/solvers/policy_iteration.hpp"
 #include "bpql/delay/simulator.hpp"
+#include "bpql/tabular/learn_settings.hpp"
 #include "bpql/tabular/learn_experiment.hpp"
 #include "bpql/tabular/tabular_learners.hpp"
 #include "bpql/verify/verify.hpp"
@@ -86,21 +87,17 @@ std::string LearnReport(const LearnerOptions& lo, const FiniteMdp& mdp, const Tr
 
 // The command's own options: the learner, the outputs, the report.
 struct LearnCommandArgs {
-  std::string algo = "bpql", json, curve, write_policy;
-  std::int64_t curve_points = 100;
+  std::string json, curve, write_policy;
   bool quiet = false;
 };
 
 const OptionRow<LearnCommandArgs> kLearnRows[] = {
-    {.name = "algo", .form = OptionForm::kText, .field = OptionMember<&LearnCommandArgs::algo>(),
-     .help = "bpql, augmented, normal, model-based or ad-ql"},
     {.name = "json", .form = OptionForm::kText, .field = OptionMember<&LearnCommandArgs::json>(),
      .help = "write the bpql-learn/1 result to OUT (atomically)", .show_default = false, .value_name = "OUT"},
     {.name = "curve", .form = OptionForm::kText, .field = OptionMember<&LearnCommandArgs::curve>(),
      .help = "write a learning curve: evaluation mode, W-weighted distances to the fixed points; otherwise, the "
              "policy's exact return",
      .show_default = false, .value_name = "CSV"},
-    {.name = "curve-points", .field = OptionMember<&LearnCommandArgs::curve_points>(), .help = "rows of the curve", .low = 1},
     {.name = "write-policy", .form = OptionForm::kText, .field = OptionMember<&LearnCommandArgs::write_policy>(),
      .help = "write the final augmented policy (bpql-policy/1)", .show_default = false, .value_name = "FILE"},
     {.name = "quiet", .form = OptionForm::kSwitch, .field = OptionMember<&LearnCommandArgs::quiet>(),
@@ -111,8 +108,8 @@ const OptionRow<LearnCommandArgs> kLearnRows[] = {
 Status Learn(const std::vector<std::string>& argv) {
   ProblemArgs problem;
   problem.toy = "ring";
-  problem.delay = 2;
   problem.policy = "";
+  LearnRunSettings run;  // --delay, --algo, --seed, --curve-points: bpql.learn's too
   LearnArgs learn;
   LearnCommandArgs command;
   po::options_description desc(
@@ -120,7 +117,8 @@ Status Learn(const std::vector<std::string>& argv) {
       "with the exact answers. With --policy (evaluation mode) the policy is fixed and only the critic\n"
       "learns: for bpql the learned Q_beta is shown beside beta_q_sampled and beta_q_projected.\n\n"
       "usage: bpql learn [OPTIONS]\n\noptions");
-  AddProblemOptions(desc, problem, true);
+  AddProblemOptions(desc, problem, ProblemRowSet::kSourceAndPolicy);
+  AddOptionRows(LearnRunRows(), run, &desc);
   AddLearnOptions(desc, learn);
   AddOptionRows(std::span<const OptionRow<LearnCommandArgs>>(kLearnRows), command, &desc);
   AddHelpOption(&desc);
@@ -133,17 +131,19 @@ Status Learn(const std::vector<std::string>& argv) {
                  "Exit status: 0 success, 2 bad input, 1 a failure while running, 3 a non-finite result.\n";
     return Status::Ok();
   }
-  BPQL_RETURN_IF_ERROR(ApplyProblemOptions(vm, true, &problem));
+  BPQL_RETURN_IF_ERROR(ApplyProblemOptions(vm, ProblemRowSet::kSourceAndPolicy, &problem));
+  BPQL_RETURN_IF_ERROR(ApplyOptionRows(LearnRunRows(), vm, &run));
+  BPQL_RETURN_IF_ERROR(CheckOptionRanges(LearnRunRows(), run));
+  problem.delay = run.delay;
+  problem.seed = run.seed;  // also the Garnet generator's
   BPQL_RETURN_IF_ERROR(ApplyLearnOptions(vm, &learn));
   BPQL_RETURN_IF_ERROR(ApplyOptionRows(std::span<const OptionRow<LearnCommandArgs>>(kLearnRows), vm, &command));
   BPQL_RETURN_IF_ERROR(CheckOptionRanges(std::span<const OptionRow<LearnCommandArgs>>(kLearnRows), command));
-  const std::string &algo = command.algo, &json_path = command.json, &curve_path = command.curve,
-                    &write_policy = command.write_policy;
-  const std::int64_t curve_points = command.curve_points;
+  const std::string &json_path = command.json, &curve_path = command.curve, &write_policy = command.write_policy;
   const bool quiet = command.quiet;
 
   LearnerOptions lo;
-  BPQL_RETURN_IF_ERROR(ParseLearnerKind(algo, &lo.kind));
+  lo.kind = run.algo;
   // Outputs are checked before the learning, not after it, and two of them may not be one file.
   std::vector<NamedOutput> named;
   for (const auto& [path, option] : {std::pair{json_path, "--json"}, std::pair{curve_path, "--curve"},
@@ -171,7 +171,7 @@ Status Learn(const std::vector<std::string>& argv) {
   experiment.learner = lo;
   experiment.training = to;
   experiment.alpha = learn.alpha;
-  experiment.curve_points = curve_path.empty() ? 0 : curve_points;
+  experiment.curve_points = curve_path.empty() ? 0 : run.curve_points;
   LearnExperimentResult result;
   BPQL_RETURN_IF_ERROR(RunLearnExperiment(mdp, experiment, &result));
   const nlohmann::json& doc = result.document;

@@ -51,7 +51,7 @@ namespace {
 
 using F = OptionForm;
 
-// The source first, then --delay and --policy (verify takes those from its own table).
+// The source first, then --delay and --policy (ProblemOptionRows picks a command's).
 const OptionRow<ProblemArgs> kProblemRows[] = {
     {.name = "mdp", .form = F::kText, .field = OptionMember<&ProblemArgs::mdp_file>(), .help = "MDP file in the bpql-mdp/1 format",
      .show_default = false, .value_name = "FILE"},
@@ -88,22 +88,31 @@ const OptionRow<ProblemArgs> kProblemRows[] = {
              "lifted-softmax:SEED:TEMP (a random policy on original states, lifted)",
      .value_name = "SPEC"},
 };
-constexpr std::size_t kSourceRows = 9;
 
 }  // namespace
 
-std::span<const OptionRow<ProblemArgs>> ProblemOptionRows(bool with_delay_and_policy) {
-  return std::span<const OptionRow<ProblemArgs>>(kProblemRows).first(with_delay_and_policy ? std::size(kProblemRows)
-                                                                                          : kSourceRows);
+std::vector<OptionRow<ProblemArgs>> ProblemOptionRows(ProblemRowSet set) {
+  std::vector<OptionRow<ProblemArgs>> rows;
+  for (const OptionRow<ProblemArgs>& o : kProblemRows) {
+    const std::string_view name = o.name;
+    const bool delay_or_policy = name == "delay" || name == "policy";
+    if (set == ProblemRowSet::kSource && delay_or_policy) continue;
+    if (set == ProblemRowSet::kSourceAndPolicy && (name == "delay" || name == "seed")) continue;
+    rows.push_back(o);
+  }
+  return rows;
 }
 
-void AddProblemOptions(po::options_description& desc, const ProblemArgs& args, bool with_delay_and_policy) {
-  AddOptionRows(ProblemOptionRows(with_delay_and_policy), args, &desc);
+void AddProblemOptions(po::options_description& desc, const ProblemArgs& args, ProblemRowSet set) {
+  const auto rows = ProblemOptionRows(set);
+  AddOptionRows(std::span<const OptionRow<ProblemArgs>>(rows), args, &desc);
 }
 
-Status ApplyProblemOptions(const po::variables_map& vm, bool with_delay_and_policy, ProblemArgs* args) {
-  BPQL_RETURN_IF_ERROR(ApplyOptionRows(ProblemOptionRows(with_delay_and_policy), vm, args));
-  return CheckOptionRanges(ProblemOptionRows(with_delay_and_policy), *args);
+Status ApplyProblemOptions(const po::variables_map& vm, ProblemRowSet set, ProblemArgs* args) {
+  const auto rows = ProblemOptionRows(set);
+  const std::span<const OptionRow<ProblemArgs>> view(rows);
+  BPQL_RETURN_IF_ERROR(ApplyOptionRows(view, vm, args));
+  return CheckOptionRanges(view, *args);
 }
 
 bool HasProblemSource(const ProblemArgs& args) {

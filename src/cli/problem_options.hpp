@@ -6,6 +6,7 @@
 #include <functional>
 #include <span>
 #include <string>
+#include <vector>
 
 #include "bpql/delay/augmented.hpp"
 #include "bpql/mdp/mdp.hpp"
@@ -38,19 +39,23 @@ struct ProblemArgs {
   std::function<Status(int n, int m, int b)> check_request;
 };
 
-/// The options of the MDP's source (--mdp, --madupite-prob, --madupite-cost, --madupite-mode,
-/// --garnet, --concentration, --seed, --toy, --discount) and, with `with_delay_and_policy`,
-/// --delay and --policy, as rows of the options table over ProblemArgs. Their defaults are
-/// `args`' values when registered (the command's toy, delay and policy).
-std::span<const OptionRow<ProblemArgs>> ProblemOptionRows(bool with_delay_and_policy);
+/// Which of the problem's options a command takes: the MDP's source (--mdp, --madupite-prob,
+/// --madupite-cost, --madupite-mode, --garnet, --concentration, --seed, --toy, --discount;
+/// verify, whose delay and policy are its own table's), the source with --delay and --policy
+/// (sweep), or the source and --policy without --seed and --delay (learn, whose run table,
+/// LearnRunRows, has those for both doors).
+enum class ProblemRowSet { kSource, kSourceDelayPolicy, kSourceAndPolicy };
 
-/// Registers ProblemOptionRows in `desc`, the help showing `args`' values as the defaults.
-void AddProblemOptions(boost::program_options::options_description& desc, const ProblemArgs& args,
-                       bool with_delay_and_policy);
+/// The rows of `set`, as rows of the options table over ProblemArgs, in the help's order.
+/// Their defaults are `args`' values when registered (the command's toy, delay and policy).
+std::vector<OptionRow<ProblemArgs>> ProblemOptionRows(ProblemRowSet set);
+
+/// Registers ProblemOptionRows(set) in `desc`, the help showing `args`' values as the defaults.
+void AddProblemOptions(boost::program_options::options_description& desc, const ProblemArgs& args, ProblemRowSet set);
 
 /// Reads the options of AddProblemOptions back into `args` (ApplyOptionRows, then the rows'
 /// ranges).
-[[nodiscard]] Status ApplyProblemOptions(const boost::program_options::variables_map& vm, bool with_delay_and_policy,
+[[nodiscard]] Status ApplyProblemOptions(const boost::program_options::variables_map& vm, ProblemRowSet set,
                                          ProblemArgs* args);
 
 /// Whether an MDP source is given: --mdp, --garnet, --toy or either madupite file (the commands

@@ -124,7 +124,7 @@ void AddSweepOptions(po::options_description& desc, SweepArgs& a) {
   a.problem.policy = "";
   a.learn.exploration = 0.1;
   a.aux_table.branchings = "1,2,3,4";
-  AddProblemOptions(desc, a.problem, true);
+  AddProblemOptions(desc, a.problem, ProblemRowSet::kSourceDelayPolicy);
   AddLearnOptions(desc, a.learn);
   AddOptionRows(SweepRows(), a, &desc);
   AddHelpOption(&desc);
@@ -132,7 +132,7 @@ void AddSweepOptions(po::options_description& desc, SweepArgs& a) {
 
 // Every option read, in the tables' order, and checked against its range.
 Status ApplySweepOptions(const po::variables_map& vm, SweepArgs& a) {
-  BPQL_RETURN_IF_ERROR(ApplyProblemOptions(vm, true, &a.problem));
+  BPQL_RETURN_IF_ERROR(ApplyProblemOptions(vm, ProblemRowSet::kSourceDelayPolicy, &a.problem));
   BPQL_RETURN_IF_ERROR(ApplyLearnOptions(vm, &a.learn));
   BPQL_RETURN_IF_ERROR(ApplyOptionRows(SweepRows(), vm, &a));
   return CheckOptionRanges(SweepRows(), a);
@@ -153,7 +153,7 @@ Status CheckSweepArgs(const po::variables_map& vm, SweepArgs& a, std::vector<Lea
   for (const std::string& name : SplitList(a.algos_text)) {
     LearnerKind k;
     if (Status st = ParseLearnerKind(name, &k); !st.ok())
-      return Status::InvalidArgument(fmt::format("--algos: '{}' is not bpql, augmented, normal, model-based or ad-ql", name));
+      return Status::InvalidArgument(fmt::format("--algos: {}", st.message()));
     kinds.push_back(k);
   }
   if (kinds.empty()) return Status::InvalidArgument("--algos: empty list");

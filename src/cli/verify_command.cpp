@@ -120,7 +120,7 @@ struct VerifyArgs {
 
 // The command's options, their defaults and help.
 void AddVerifyOptions(po::options_description& desc, const VerifyArgs& a) {
-  AddProblemOptions(desc, a.problem, false);
+  AddProblemOptions(desc, a.problem, ProblemRowSet::kSource);
   AddOptionRows(VerifySettingRows(), a.settings, &desc);
   AddHelpOption(&desc);
 }
@@ -128,7 +128,7 @@ void AddVerifyOptions(po::options_description& desc, const VerifyArgs& a) {
 // Every option read and checked, in the table's order, before anything else happens; then the
 // command line's own checks (its output folders, SLEPc in this build).
 Status CheckVerifyArgs(const po::variables_map& vm, VerifyArgs& a) {
-  BPQL_RETURN_IF_ERROR(ApplyProblemOptions(vm, false, &a.problem));
+  BPQL_RETURN_IF_ERROR(ApplyProblemOptions(vm, ProblemRowSet::kSource, &a.problem));
   BPQL_RETURN_IF_ERROR(ApplyOptionRows(VerifySettingRows(), vm, &a.settings));
   BPQL_RETURN_IF_ERROR(CheckOptionRanges(VerifySettingRows(), a.settings));
   BPQL_RETURN_IF_ERROR(ResolveVerifySettings(true, &a.settings));

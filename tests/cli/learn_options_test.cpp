@@ -36,6 +36,35 @@ Status ParseLearnRowsOnly(const std::vector<std::string>& words, LearnArgs* args
   return Status::Ok();
 }
 
+// The run's rows (--delay, --algo, --seed, --curve-points: bpql.learn's delay, algo, seed,
+// curve_points): every learner's name is read as its kind and written back as its name, the
+// defaults are LearnRunSettings', and values outside a row are refused naming it.
+TEST(LearnOptionsTest, TheRunTableReadsEveryLearnerAndRefusesOutsideItsRows) {
+  const auto rows = LearnRunRows();
+  const LearnRunSettings defaults;
+  ASSERT_NE(FindOption(rows, "algo"), nullptr);
+  EXPECT_EQ(OptionText(*FindOption(rows, "algo"), defaults), "bpql");
+  EXPECT_EQ(OptionText(*FindOption(rows, "delay"), defaults), "2");
+  EXPECT_EQ(OptionText(*FindOption(rows, "curve-points"), defaults), "100");
+  for (LearnerKind kind : AllLearnerKinds()) {
+    LearnRunSettings run;
+    ASSERT_TRUE(ParseOptionText(*FindOption(rows, "algo"), LearnerKindName(kind), &run).ok()) << LearnerKindName(kind);
+    EXPECT_EQ(run.algo, kind);
+    EXPECT_EQ(OptionText(*FindOption(rows, "algo"), run), LearnerKindName(kind));
+  }
+  LearnRunSettings run;
+  EXPECT_EQ(ParseOptionText(*FindOption(rows, "algo"), "sac", &run).message(),
+            "--algo: 'sac' is not bpql, augmented, normal, model-based or ad-ql");
+  const std::pair<const char*, const char*> cases[] = {{"delay", "-1"}, {"curve-points", "0"}};
+  for (const auto& [name, text] : cases) {
+    LearnRunSettings r;
+    ASSERT_TRUE(ParseOptionText(*FindOption(rows, name), text, &r).ok()) << name;
+    EXPECT_EQ(CheckOptionRanges(rows, r).code(), StatusCode::kInvalidArgument) << name;
+    EXPECT_NE(CheckOptionRanges(rows, r).message().find(std::string("--") + name + ": " + text), std::string::npos)
+        << CheckOptionRanges(rows, r).message();
+  }
+}
+
 // The table refuses values outside a row's range as it reads them, naming the option, before
 // the library sees them.
 TEST(LearnOptionsTest, TheTableRefusesValuesOutsideARowsRange) {

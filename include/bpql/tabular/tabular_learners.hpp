@@ -26,7 +26,8 @@ namespace bpql {
 
 enum class LearnerKind { kBpql, kAugmented, kNormal, kModelBased, kAuxDelay };
 const char* LearnerKindName(LearnerKind kind);
-/// "bpql" | "augmented" | "normal" | "model-based" | "ad-ql".
+/// "bpql" | "augmented" | "normal" | "model-based" | "ad-ql"; InvalidArgument otherwise, its
+/// message without an option's name (the caller's: --algo, --algos).
 Status ParseLearnerKind(const std::string& text, LearnerKind* kind);
 std::vector<LearnerKind> AllLearnerKinds();
 

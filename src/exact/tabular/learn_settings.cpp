@@ -43,9 +43,34 @@ const OptionRow<LearnSettings> kRows[] = {
      .help = "ad-ql: the auxiliary delay n in 0..d of the critic's input (x_{t-n}, a_{t-n..t-1}); 0 is bpql", .low = 0},
 };
 
+const OptionCodec kLearnerCodec = {
+    .name = [](int value) { return std::string(LearnerKindName(static_cast<LearnerKind>(value))); },
+    .parse = [](const std::string& text, int* value) {
+      LearnerKind kind{};
+      const Status s = ParseLearnerKind(text, &kind);
+      *value = static_cast<int>(kind);
+      return s;
+    }};
+
+const OptionEnumField<LearnRunSettings> kLearnerField = {
+    .get = [](const LearnRunSettings& r) { return static_cast<int>(r.algo); },
+    .set = [](LearnRunSettings& r, int value) { r.algo = static_cast<LearnerKind>(value); }};
+
+const OptionRow<LearnRunSettings> kRunRows[] = {
+    {.name = "delay", .field = OptionMember<&LearnRunSettings::delay>(), .help = "observation delay d >= 0", .low = 0},
+    {.name = "algo", .form = F::kEnum, .field = kLearnerField, .help = "bpql, augmented, normal, model-based or ad-ql",
+     .codec = &kLearnerCodec},
+    {.name = "seed", .field = OptionMember<&LearnRunSettings::seed>(),
+     .help = "seeds the run: the learner, the simulator (seed + 1) and a --garnet MDP"},
+    {.name = "curve-points", .field = OptionMember<&LearnRunSettings::curve_points>(),
+     .help = "rows of the learning curve (with --curve; Python: curve=True)", .low = 1},
+};
+
 }  // namespace
 
 std::span<const OptionRow<LearnSettings>> LearnSettingRows() { return kRows; }
+
+std::span<const OptionRow<LearnRunSettings>> LearnRunRows() { return kRunRows; }
 
 void FinishLearnSettings(LearnSettings* settings) { settings->target_entropy_given = !std::isnan(settings->target_entropy); }
 

@@ -27,7 +27,7 @@ Status ParseLearnerKind(const std::string& text, LearnerKind* kind) {
       return Status::Ok();
     }
   return Status::InvalidArgument(
-      fmt::format("--algo: '{}' is not bpql, augmented, normal, model-based or ad-ql", text));
+      fmt::format("'{}' is not bpql, augmented, normal, model-based or ad-ql", text));
 }
 
 std::vector<LearnerKind> AllLearnerKinds() {
