@@ -6,11 +6,13 @@
 #   python_envs.sh make BUILD    builds and installs them
 # The interpreters:
 #   path    the python3 on PATH: `pip wheel .` builds a wheel, which is installed with the
-#           test extra into a fresh venv (numpy, scipy, pytest, mypy from PyPI);
+#           test and gymnasium extras into a fresh venv (numpy, scipy, pytest, mypy, gymnasium
+#           from PyPI; bpql-test-extras in the venv names gymnasium, so that its tests must run);
 #   debian  Debian's /usr/bin/python3 (also where it is the python3 on PATH): a fresh venv that
 #           sees Debian's packages (python3-numpy, -scipy, -pytest, -petsc4py; Debian 12's are
 #           the lower bounds pyproject.toml declares), and `pip install .` straight into it (or,
-#           where it is the python3 on PATH, the wheel already built for it).
+#           where it is the python3 on PATH, the wheel already built for it); without Gymnasium,
+#           so that the suite also checks that everything works without it.
 # Set CMAKE_CXX_COMPILER_LAUNCHER=ccache to reuse the objects of BUILD (scripts/test.sh does).
 set -euo pipefail
 mode=$1
@@ -55,7 +57,9 @@ case $mode in
         wheel=$(find "$wheels" -name 'bpql-*.whl')
         [ "$(echo "$wheel" | wc -l)" -eq 1 ] || { echo "python_envs: expected one wheel in $wheels" >&2; exit 1; }
         "$python" -m venv "$venv"
-        "$venv/bin/python" -m pip install "${pip_flags[@]}" "$wheel[test]"
+        # With Gymnasium (its wrappers' and registration's tests); the debian venv runs without it.
+        "$venv/bin/python" -m pip install "${pip_flags[@]}" "$wheel[test,gymnasium]"
+        echo gymnasium >"$venv/bpql-test-extras"
       fi
       (cd / && "$venv/bin/python" -c 'import bpql, sys; print(f"  bpql {bpql.__version__} in {bpql.__path__[0]}")')
       "$venv/bin/bpql" --version | sed 's/^/  /'

@@ -31,6 +31,9 @@ if getattr(_bpql, "has_deep", False):
     from ._training import train, resume, load_agent, TrainedAgent, TrainResult  # noqa: E402
     __all__ += ["train", "resume", "load_agent", "TrainedAgent", "TrainResult"]
 
+from . import _gym  # noqa: E402
+_gym.register()  # gymnasium.make("bpql/Pendulum-v0", obs_delay=2), where Gymnasium is installed
+
 # The public names are bpql's wherever they are defined (help(), repr of the classes, pickling).
 for _name in __all__:
     _obj = globals()[_name]

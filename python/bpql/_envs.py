@@ -62,13 +62,22 @@ def _spaces():
         return Box, Discrete
 
 
+try:  # With Gymnasium installed, the built-in tasks are gymnasium.Env's (its checker passes).
+    import gymnasium as _gymnasium
+    _EnvBase = _gymnasium.Env
+except ImportError:
+    _gymnasium = None
+    _EnvBase = object
+
+
 def environment_names():
     """Names accepted by ``make``: the classic-control tasks and the MuJoCo tasks."""
     return list(_bpql._environment_names())
 
 
-class DelayedEnv:
-    """A built-in task behind constant observation and action delays, with Gymnasium's API.
+class DelayedEnv(_EnvBase):
+    """A built-in task behind constant observation and action delays, with Gymnasium's API
+    (a ``gymnasium.Env`` where Gymnasium is installed).
 
     ``reset(seed=None) -> (observation, info)`` starts an episode: the true task is reset and
     the first d = obs_delay + action_delay actions are the task's no-op (Algorithm 1); the
@@ -111,8 +120,12 @@ class DelayedEnv:
                                "what the trainer's evaluations report, where the rewards step() returns arrive d "
                                "steps late")
 
-    def reset(self, seed=None, options=None):
+    noop_action = property(lambda self: _np.array(self._task.noop_action), doc="the task's no-op, the filler action")
+
+    def reset(self, *, seed=None, options=None):
         """Starts an episode; with ``seed=None`` the next seed after the last one given."""
+        if seed is not None and _gymnasium is not None:
+            super().reset(seed=seed)  # Gymnasium's np_random (the task's own generator is C++)
         if seed is None:
             seed = 0 if self._seed is None else self._seed + 1
         self._seed = _args.integer(seed, "seed", low=0)

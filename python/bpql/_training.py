@@ -9,6 +9,8 @@ import copy as _copy
 import json as _json
 import math as _math
 import os as _os
+import re as _re
+import warnings as _warnings
 
 import numpy as _np
 
@@ -17,6 +19,40 @@ from . import _args, _bpql
 __all__ = ["train", "resume", "load_agent", "TrainedAgent", "TrainResult"]
 
 _PYTHON_PREFIX = "python:"
+# A Gymnasium id is recorded as "python:gymnasium:ID", so that resume, load_agent and evaluate
+# can make it again without being given the environment.
+_GYMNASIUM_PREFIX = "gymnasium:"
+
+
+def _gymnasium_id(env):
+    """`env` when it is an id that gymnasium.make knows and no built-in task's name, else None."""
+    if not isinstance(env, str) or env in _bpql._environment_names():
+        return None
+    try:
+        import gymnasium
+    except ImportError:
+        return None
+    try:
+        gymnasium.spec(env)
+    except gymnasium.error.Error:
+        return None
+    return env
+
+
+def _has_gymnasium():
+    try:
+        import gymnasium  # noqa: F401
+        return True
+    except ImportError:
+        return False
+
+
+def _gymnasium_factory(env_id):
+    import gymnasium
+
+    def factory():
+        return gymnasium.make(env_id)
+    return factory
 
 
 def _is_environment(obj):
@@ -83,7 +119,16 @@ def _task_spec(env, name, max_episode_steps):
 def _python_task(env, max_episode_steps, name):
     """(registered name, factory, spec) for a Python environment, an environment class or a
     function that makes one; (name, None, None) for a built-in name."""
+    env_id = _gymnasium_id(env)
+    if env_id is not None:
+        if name is not None and name != _GYMNASIUM_PREFIX + env_id:
+            raise ValueError(f"name: a Gymnasium task is recorded as '{_GYMNASIUM_PREFIX}{env_id}', not '{name}'")
+        env, name = _gymnasium_factory(env_id), _GYMNASIUM_PREFIX + env_id
     if isinstance(env, str):
+        if _re.fullmatch(r".+-v\d+", env) and env not in _bpql._environment_names() and not _has_gymnasium():
+            # Not Gymnasium's (it is not installed): the built-in task of that id, as bpql train --env.
+            _warnings.warn(f"env: '{env}' is a Gymnasium id and Gymnasium is not installed: training the built-in "
+                           f"task it names (pip install 'bpql[gymnasium]' for Gymnasium's own)", stacklevel=3)
         return env, None, None
     if _is_environment(env):
         template = env
@@ -140,7 +185,10 @@ def train(env, algo="bpql", obs_delay=0, action_delay=0, steps=None, seed=0, out
           name=None, quiet=True, **settings):
     """Trains an agent with the C++ trainer of ``bpql train`` and returns a ``TrainResult``.
 
-    ``env``: a built-in environment's name (``environment_names()``), or a Python environment
+    ``env``: a built-in environment's name (``environment_names()``), a Gymnasium id
+    (``"Pendulum-v1"``, ``"HalfCheetah-v5"``: ``gymnasium.make(id)`` makes every copy; recorded
+    as ``"python:gymnasium:" + id``, so that ``resume`` and ``load_agent`` need no ``env``), or a
+    Python environment
     with Gymnasium's API (``reset(seed=...) -> (obs, info)``, ``step(action) -> (obs, reward,
     terminated, truncated, info)``, a Box observation space and a Box or Discrete action
     space): an instance (the trainer works on ``copy.deepcopy`` copies of it: one for training,
@@ -195,7 +243,13 @@ def _stored_env_name(run_dir):
 def _task_for_run(run_dir, env, max_episode_steps):
     """(factory, spec) registering `env` under the name a run folder recorded, or (None, None)."""
     stored = _stored_env_name(run_dir)
-    if env is None or isinstance(env, str):
+    gymnasium_name = _PYTHON_PREFIX + _GYMNASIUM_PREFIX
+    if env is None and stored is not None and stored.startswith(gymnasium_name):
+        env = stored[len(gymnasium_name):]  # made again by id
+        if _gymnasium_id(env) is None:
+            raise ValueError(f"{_os.fspath(run_dir)}: the run was trained on the Gymnasium task '{env}', which "
+                             "gymnasium.make does not know here (is Gymnasium installed, the task's package imported?)")
+    if env is None or (isinstance(env, str) and _gymnasium_id(env) is None):
         if stored is not None and stored.startswith(_PYTHON_PREFIX) and env is None:
             raise ValueError(f"{_os.fspath(run_dir)}: the run was trained on the Python environment '{stored}'; "
                              "pass it again as env=... (an instance, class or factory)")
@@ -247,10 +301,27 @@ class TrainedAgent:
     discrete = property(lambda self: self._core.discrete, doc="whether the task's actions are indices")
 
     def act(self, augmented_state, deterministic=True, seed=None):
-        """The action for ``augmented_state`` (see the class documentation)."""
+        """The action for ``augmented_state`` (see the class documentation), or for each row of a
+        batch ``(n, augmented_dim)``: an array ``(n, action_dim)`` (``(n,)`` indices for a
+        discrete task), row i the action for row i (sampled ones in row order from the one
+        sampler)."""
         state = _np.asarray(augmented_state, dtype=float)
         seed = None if seed is None else _args.integer(seed, "seed", low=0)
+        if state.ndim == 2:
+            if state.shape[0] == 0:
+                raise ValueError("augmented_state: an empty batch")
+            rows = [self._core.act(row, bool(deterministic), 0 if seed is None else seed, seed is not None and i == 0)
+                    for i, row in enumerate(state)]
+            return _np.array(rows, dtype=_np.int64 if self.discrete else float)
         return self._core.act(state, bool(deterministic), 0 if seed is None else seed, seed is not None)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=False):
+        """Stable-Baselines3's call: ``(action, None)`` for an augmented state or a batch of
+        them (``act``); ``state`` and ``episode_start`` are accepted and unused (the augmented
+        state is the agent's whole memory). The observation of
+        ``bpql.wrappers.ConstantDelay(env, d_o, d_a, augmented_observation=True)`` is what it
+        takes."""
+        return self.act(observation, deterministic=deterministic), None
 
     def evaluate(self, episodes=None):
         """The run's evaluation protocol over ``episodes`` (default: the run's eval_episodes)."""

@@ -5,6 +5,7 @@ helper does. With BPQL_EXPECT_INSTALLED=1 (CTest sets it) the session refuses to
 tree that happens to be on sys.path."""
 import os
 import shutil
+import sys
 import sysconfig
 
 import pytest
@@ -23,6 +24,23 @@ def pytest_sessionstart(session):
     sites = {os.path.realpath(sysconfig.get_paths()[key]) for key in ("purelib", "platlib")}
     if not any(here == os.path.join(site, "bpql") for site in sites):
         raise pytest.UsageError(f"bpql was imported from {here}, not from this interpreter's site-packages {sorted(sites)}")
+    # The extras scripts/python_envs.sh installed here: their tests must run, not be skipped.
+    extras_file = os.path.join(sys.prefix, "bpql-test-extras")
+    extras = open(extras_file).read().split() if os.path.exists(extras_file) else []
+    if "gymnasium" in extras:
+        try:
+            import gymnasium  # noqa: F401
+        except ImportError as error:
+            raise pytest.UsageError(f"{extras_file} names gymnasium, which does not import: {error}")
+
+
+def has_gymnasium():
+    """Whether Gymnasium imports here (the path venv has it, the debian venv not)."""
+    try:
+        import gymnasium  # noqa: F401
+        return True
+    except ImportError:
+        return False
 
 
 @pytest.fixture(scope="session")

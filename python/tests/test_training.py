@@ -2,11 +2,13 @@
 trainer, against the built-in tasks and the run folder's own records."""
 import math
 import os
+import warnings
 
 import numpy as np
 import pytest
 
 import bpql
+from conftest import has_gymnasium
 
 pytestmark = pytest.mark.skipif(not getattr(bpql._bpql, "has_deep", False), reason="built without the deep side")
 
@@ -259,14 +261,17 @@ def test_settings_are_checked_as_the_cli_checks_them(tmp_path):
         bpql.train("pendulum", steps=300, out=tmp_path / "run", **dict(TINY, eval_every=300))
     assert bpql.train("pendulum", steps=3e2, out=tmp_path / "run", overwrite=True,
                       **dict(TINY, eval_every=300)).final["step"] == 300
-    # The names RL users know, and Gymnasium's ids, as on the command line.
+    # The names RL users know, as on the command line; a Gymnasium id is Gymnasium's task where
+    # Gymnasium is installed, else (as before it was) the built-in task it names, with a warning.
     settings = {k: v for k, v in TINY.items() if k not in ("batch", "replay")}
-    bpql.train("Pendulum-v1", steps=300, out=tmp_path / "alias", batch_size=32, buffer_size=10000, tau=0.005,
-               **dict(settings, eval_every=300))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        bpql.train("Pendulum-v1", steps=300, out=tmp_path / "alias", batch_size=32, buffer_size=10000, tau=0.005,
+                   **dict(settings, eval_every=300))
     import json
     config = json.loads(read(tmp_path / "alias" / "config.json"))
     assert (config["env"], config["batch_size"], config["replay_capacity"], config["polyak"]) == \
-        ("pendulum", 32, 10000, 0.995)
+        ("python:gymnasium:Pendulum-v1" if has_gymnasium() else "pendulum", 32, 10000, 0.995)
     with pytest.raises(ValueError, match="tau 0.005 gives polyak 0.995"):
         bpql.train("pendulum", steps=300, polyak=0.005)
     with pytest.raises(ValueError, match=r"^tau: 0.6 is above 0.5"):
