@@ -14,6 +14,7 @@
 
 #include "bpql/deep/agents/delayed_environment.hpp"
 #include "bpql/deep/envs/env.hpp"
+#include "bpql/deep/envs/mujoco_env.hpp"
 #include "errors.hpp"
 
 namespace py = pybind11;
@@ -95,6 +96,24 @@ class DelayedTask {
     return py::make_tuple(Copy(observation_), feedback.reward, feedback.terminated, feedback.truncated);
   }
 
+  /// Overwrites a MuJoCo task's state as Gymnasium's set_state does (qpos, qvel) and returns
+  /// its observation: the hook of the fidelity tests against Gymnasium's tasks. Without delays
+  /// only (the state is the true one, not what a delayed agent has seen), after reset.
+  py::array_t<double> SetMujocoState(const std::vector<double>& qpos, const std::vector<double>& qvel) {
+    auto* mujoco = dynamic_cast<MujocoEnvironment*>(env_.get());
+    if (mujoco == nullptr)
+      throw py::value_error(fmt::format("set_mujoco_state: {} is not a MuJoCo task (or has actuator noise)",
+                                        env_->name()));
+    if (delay() != 0) throw py::value_error("set_mujoco_state: only without delays");
+    if (!started_) throw std::runtime_error("set_mujoco_state before reset()");
+    if (qpos.size() != static_cast<std::size_t>(mujoco->nq()) || qvel.size() != static_cast<std::size_t>(mujoco->nv()))
+      throw py::value_error(fmt::format("set_mujoco_state: {} qpos and {} qvel values for a model with nq = {}, nv = {}",
+                                        qpos.size(), qvel.size(), mujoco->nq(), mujoco->nv()));
+    mujoco->SetState(qpos.data(), qvel.data());
+    mujoco->Observe(observation_.data());
+    return Copy(observation_);
+  }
+
   /// s̄: the latest observation, then the d pending actions (oldest first).
   py::array_t<double> AugmentedState() const {
     if (!started_) throw std::runtime_error("augmented_state before reset()");
@@ -143,7 +162,8 @@ void BindDeep(py::module_& m) {
       .def_property_readonly("true_return", &DelayedTask::true_return)
       .def("reset", &DelayedTask::Reset, py::arg("seed"))
       .def("step", &DelayedTask::Step, py::arg("action"))
-      .def("augmented_state", &DelayedTask::AugmentedState);
+      .def("augmented_state", &DelayedTask::AugmentedState)
+      .def("set_mujoco_state", &DelayedTask::SetMujocoState, py::arg("qpos"), py::arg("qvel"));
 }
 
 }  // namespace bpql::deep::python

@@ -27,11 +27,11 @@ def pytest_sessionstart(session):
     # The extras scripts/python_envs.sh installed here: their tests must run, not be skipped.
     extras_file = os.path.join(sys.prefix, "bpql-test-extras")
     extras = open(extras_file).read().split() if os.path.exists(extras_file) else []
-    if "gymnasium" in extras:
+    for module in extras:
         try:
-            import gymnasium  # noqa: F401
+            __import__(module)
         except ImportError as error:
-            raise pytest.UsageError(f"{extras_file} names gymnasium, which does not import: {error}")
+            raise pytest.UsageError(f"{extras_file} names {module}, which does not import: {error}")
 
 
 def has_gymnasium():
