@@ -16,6 +16,7 @@
 
 #include <cmath>
 #include <exception>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -254,6 +255,39 @@ class PythonTask {
   EnvironmentFactory factory_;
 };
 
+/// Ctrl-C for a run on any task: the trainer asks before each step (TrainConfig::interrupted),
+/// and every 32nd time this takes the GIL and lets Python look at its signals. A
+/// KeyboardInterrupt (or whatever a signal handler raised) is kept, stops the run at that
+/// step, and is raised again when the trainer returns (a Python task's own step sees a Ctrl-C
+/// itself; a built-in task's run had nothing to see it with).
+class InterruptCheck {
+ public:
+  std::function<bool()> hook() {
+    auto failure = failure_;
+    auto calls = std::make_shared<long>(0);
+    return [failure, calls]() {
+      if (++*calls % 32 != 0) return false;
+      py::gil_scoped_acquire gil;
+      if (PyErr_CheckSignals() == 0) return false;
+      failure->Record(std::make_exception_ptr(py::error_already_set()));
+      return true;
+    };
+  }
+  /// Raises the interruption again, if there was one.
+  void RaiseIfInterrupted() {
+    std::exception_ptr e;
+    {
+      std::lock_guard<std::mutex> lock(failure_->mutex);
+      e = failure_->exception;
+      failure_->exception = nullptr;
+    }
+    if (e) std::rethrow_exception(e);
+  }
+
+ private:
+  std::shared_ptr<PythonFailure> failure_ = std::make_shared<PythonFailure>();
+};
+
 /// Sets the settings `settings` (bpql train's option names, and the aliases RL users know,
 /// with "_" for "-") in `config` through the options table, as the command line does; the
 /// values are checked afterwards by ValidateTrainConfig, as the CLI's are.
@@ -349,6 +383,8 @@ py::dict TrainPython(const std::string& env, const py::object& factory, const py
   ApplySettings(settings, &config);
   auto task = MaybePythonTask(factory, spec);
   if (task) config.environment = task->factory();
+  InterruptCheck interrupt;
+  config.interrupted = interrupt.hook();
   TrainResult result;
   Status status;
   {
@@ -357,6 +393,7 @@ py::dict TrainPython(const std::string& env, const py::object& factory, const py
     if (status.ok()) status = Train(config, &result);
   }
   if (task) task->RaiseIfFailed();
+  interrupt.RaiseIfInterrupted();
   ThrowIfError(status);
   return ResultDict(result);
 }
@@ -367,6 +404,8 @@ py::dict ResumePython(const std::string& run_dir, const py::object& factory, con
   auto task = MaybePythonTask(factory, spec);
   ResumeOptions options;
   if (task) options.environment = task->factory();
+  InterruptCheck interrupt;
+  options.interrupted = interrupt.hook();
   options.steps = steps;
   options.threads = threads;
   options.progress = progress;
@@ -378,6 +417,7 @@ py::dict ResumePython(const std::string& run_dir, const py::object& factory, con
     status = ResumeTraining(run_dir, options, &result);
   }
   if (task) task->RaiseIfFailed();
+  interrupt.RaiseIfInterrupted();
   ThrowIfError(status);
   return ResultDict(result);
 }

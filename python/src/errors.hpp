@@ -50,6 +50,9 @@ inline void ThrowIfError(const Status& status) {
     case StatusCode::kResourceExhausted:
       PyErr_SetString(PyExc_MemoryError, message.c_str());
       throw pybind11::error_already_set();
+    case StatusCode::kCancelled:  // a Ctrl-C that left no exception of its own to raise again
+      PyErr_SetString(PyExc_KeyboardInterrupt, message.c_str());
+      throw pybind11::error_already_set();
     default:
       throw std::runtime_error(message);
   }

@@ -328,3 +328,25 @@ def test_concurrent_runs_of_one_class_each_train_their_own_configuration(tmp_pat
         t.join()
     for k in range(2):
         assert points[k]["mean"] == pytest.approx(results[k][-1][1], abs=0)
+
+
+def test_a_ctrl_c_stops_a_run_on_a_built_in_task_and_leaves_it_resumable(tmp_path):
+    # A SIGINT (what Ctrl-C sends) while the C++ trainer runs a built-in task: KeyboardInterrupt
+    # at the next steps, and the folder resumes to the files of an uninterrupted run.
+    import signal
+    import threading
+    settings = dict(TINY, eval_every=300)
+    timer = threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            bpql.train("pendulum", obs_delay=1, steps=10**7, out=tmp_path / "run", **settings)
+    finally:
+        timer.cancel()
+    evals = np.loadtxt(tmp_path / "run" / "eval.csv", delimiter=",", skiprows=1, ndmin=2)
+    assert 0 < len(evals) < 10**7 // 300, "stopped early, with evaluations written"
+    steps = int(evals[-1, 0]) + 600
+    resumed = bpql.resume(tmp_path / "run", steps=steps)
+    fresh = bpql.train("pendulum", obs_delay=1, steps=steps, out=tmp_path / "fresh", **settings)
+    assert resumed.final == fresh.final
+    assert read(tmp_path / "run" / "eval.csv") == read(tmp_path / "fresh" / "eval.csv")

@@ -20,7 +20,8 @@ int ExitStatus(const Status& status) {
     case StatusCode::kNonFinite: return kExitNonFinite;
     case StatusCode::kNotConverged:
     case StatusCode::kNumericalError:
-    case StatusCode::kIoError: return kExitFailure;
+    case StatusCode::kIoError:
+    case StatusCode::kCancelled: return kExitFailure;
   }
   return kExitFailure;
 }

@@ -19,7 +19,7 @@ namespace {
 
 const StatusCode kEveryCode[] = {StatusCode::kOk,           StatusCode::kInvalidArgument, StatusCode::kResourceExhausted,
                                  StatusCode::kNotConverged, StatusCode::kNumericalError,  StatusCode::kIoError,
-                                 StatusCode::kNonFinite};
+                                 StatusCode::kNonFinite,    StatusCode::kCancelled};
 
 int Expected(StatusCode code) {
   switch (code) {

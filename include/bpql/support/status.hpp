@@ -18,6 +18,7 @@ enum class StatusCode {
   kNumericalError,     // a factorisation or solve failed
   kIoError,            // a file could not be read or written
   kNonFinite,          // a result (or a training loss) came out NaN or infinite: a failure, never a report
+  kCancelled,          // the caller asked a long run to stop (a Ctrl-C in Python); what it wrote stays resumable
 };
 
 class [[nodiscard]] Status {
@@ -32,6 +33,7 @@ class [[nodiscard]] Status {
   static Status NumericalError(std::string m) { return {StatusCode::kNumericalError, std::move(m)}; }
   static Status IoError(std::string m) { return {StatusCode::kIoError, std::move(m)}; }
   static Status NonFinite(std::string m) { return {StatusCode::kNonFinite, std::move(m)}; }
+  static Status Cancelled(std::string m) { return {StatusCode::kCancelled, std::move(m)}; }
 
   bool ok() const { return code_ == StatusCode::kOk; }
   StatusCode code() const { return code_; }

@@ -199,6 +199,8 @@ Status RunLoop(const TrainConfig& config, TrainingTask& task, Delayed& delayed, 
   bool resume_point_due = false;
   long episode_start = state.step;  // the loop starts at an episode's start (step 0 or a resume point)
   for (long step = first_step; step <= config.steps; ++step) {
+    if (config.interrupted && config.interrupted())
+      return Status::Cancelled(fmt::format("interrupted before step {}", step));
     state.step = step;
     if (step <= config.warmup_steps) {
       codec.Random(state.act_rng, action.data());
@@ -335,6 +337,7 @@ Status ResumeTraining(const std::string& run_dir, const ResumeOptions& options, 
   config.agent.threads = options.threads;
   config.memory_limit_bytes = options.memory_limit_bytes;
   config.command_line = options.command_line;
+  config.interrupted = options.interrupted;
   return RunTraining(config, &lock, result);
 }
 

@@ -204,6 +204,28 @@ TEST(TrainerTest, ResumeContinuesARunExactly) {
   }
 }
 
+// A run whose caller asks it to stop (TrainConfig::interrupted: Python's Ctrl-C) stops before
+// the step it was asked at, with Cancelled, having asked before every step; the folder resumes
+// to the uninterrupted run's files, byte for byte.
+TEST(TrainerTest, AnInterruptedRunStopsWithCancelledAndResumesExactly) {
+  const auto base = ScratchRoot() / ("bpql_interrupt_" + std::to_string(getpid()));
+  std::filesystem::remove_all(base);
+  TrainConfig c = TinyRun(base / "straight");
+  TrainResult straight, stopped, resumed;
+  ASSERT_TRUE(Train(c, &straight).ok());
+  c.run_dir = (base / "interrupted").string();
+  long asked = 0;
+  c.interrupted = [&asked]() { return ++asked == 420; };
+  const Status s = Train(c, &stopped);
+  EXPECT_EQ(s.code(), StatusCode::kCancelled) << s.message();
+  EXPECT_EQ(s.message(), "interrupted before step 420");
+  EXPECT_EQ(asked, 420);
+  const Status r = ResumeTraining(c.run_dir, 0, false, &resumed);
+  ASSERT_TRUE(r.ok()) << r.message();
+  EXPECT_EQ(Differences(ComparableTree(base / "straight"), ComparableTree(base / "interrupted")), "");
+  std::filesystem::remove_all(base);
+}
+
 // The actuator-noise generator is part of a resume point: a noisy run resumed equals the
 // uninterrupted run byte for byte, and two identical runs write identical resume states.
 TEST(TrainerTest, ActuatorNoiseRunResumesExactlyAndStateFilesAreReproducible) {

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -51,6 +52,10 @@ struct TrainConfig {
   /// of tasks that share a name, at once on two threads, each build their own. Not a setting:
   /// config.json records `env`, and a resume or a loaded agent is given the factory again.
   EnvironmentFactory environment;
+  /// Set, it is asked before every agent step; true stops the run there with Cancelled (the
+  /// run folder as a kill at that instant leaves it: resumable). bpql.train's Ctrl-C. Not a
+  /// setting of the run.
+  std::function<bool()> interrupted;
 };
 
 /// The run's task: made by config.environment when it is set, by config.env's name otherwise

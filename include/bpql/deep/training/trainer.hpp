@@ -86,6 +86,7 @@ struct ResumeOptions {
   std::uint64_t memory_limit_bytes = 0; // TrainConfig::memory_limit_bytes
   std::vector<std::string> command_line; // TrainConfig::command_line (of the resume)
   EnvironmentFactory environment;        // TrainConfig::environment (the run's own task, if any)
+  std::function<bool()> interrupted;     // TrainConfig::interrupted
 };
 
 /// ResumeTraining as above, with the settings config.json does not store from `options`.
