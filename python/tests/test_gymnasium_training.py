@@ -89,3 +89,13 @@ def test_a_gymnasium_run_resumes_without_its_env(tmp_path):
     bpql.train("CartPole-v1", obs_delay=1, steps=300, out=out, **settings)
     resumed = bpql.resume(out, steps=600)
     assert resumed.final["step"] == 600
+
+
+def test_the_command_line_says_that_a_gymnasium_run_is_evaluated_from_python(cli, pendulum_run):
+    import subprocess
+    _, out = pendulum_run
+    run = subprocess.run([cli, "eval", str(out)], capture_output=True, text=True)
+    assert run.returncode == 2
+    assert "'python:gymnasium:Pendulum-v1' is a Python environment (bpql.train's): only Python makes it again: " \
+           "bpql.load_agent(RUN).evaluate(), bpql.resume(RUN)" in run.stderr, run.stderr
+    assert run.stderr.count("\n") == 1, "one line"

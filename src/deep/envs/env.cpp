@@ -210,6 +210,11 @@ Status MakeEnvironment(const std::string& name, const std::string& model_file, c
   } else if (EnvironmentFactory registered = FindRegistered(name)) {
     BPQL_RETURN_IF_ERROR(registered(&made));
     if (made == nullptr) return Status::InvalidArgument("the factory of environment '" + name + "' made nothing");
+  } else if (name.rfind("python:", 0) == 0) {
+    // A run of bpql.train on a Python environment (Gymnasium's tasks included): recorded so,
+    // and made again only where its Python is.
+    return Status::InvalidArgument("'" + name + "' is a Python environment (bpql.train's): only Python makes it again: "
+                                   "bpql.load_agent(RUN).evaluate(), bpql.resume(RUN)");
   } else {
     std::string all;
     for (const std::string& n : EnvironmentNames()) all += (all.empty() ? "" : ", ") + n;
