@@ -304,15 +304,11 @@ class TrainedAgent:
         """The action for ``augmented_state`` (see the class documentation), or for each row of a
         batch ``(n, augmented_dim)``: an array ``(n, action_dim)`` (``(n,)`` indices for a
         discrete task), row i the action for row i (sampled ones in row order from the one
-        sampler)."""
+        sampler), in one C++ call."""
         state = _np.asarray(augmented_state, dtype=float)
         seed = None if seed is None else _args.integer(seed, "seed", low=0)
-        if state.ndim == 2:
-            if state.shape[0] == 0:
-                raise ValueError("augmented_state: an empty batch")
-            rows = [self._core.act(row, bool(deterministic), 0 if seed is None else seed, seed is not None and i == 0)
-                    for i, row in enumerate(state)]
-            return _np.array(rows, dtype=_np.int64 if self.discrete else float)
+        if state.ndim == 2 and state.shape[0] == 0:
+            raise ValueError("augmented_state: an empty batch")
         return self._core.act(state, bool(deterministic), 0 if seed is None else seed, seed is not None)
 
     def predict(self, observation, state=None, episode_start=None, deterministic=False):

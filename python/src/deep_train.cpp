@@ -439,18 +439,39 @@ class PythonAgent {
 
   TrainedAgent& agent() { return *agent_; }
 
+  /// One augmented state (augmented_dim values): its action (an int for a discrete task); a
+  /// batch (n, augmented_dim): the actions (n, action_dim), or (n,) indices, row by row in
+  /// C++ (sampled rows draw from the one sampler in row order).
   py::object Act(const py::array_t<double, py::array::c_style | py::array::forcecast>& augmented, bool deterministic,
                  std::uint64_t seed, bool seeded) {
-    if (augmented.ndim() != 1 || augmented.size() != agent_->augmented_dim())
-      throw py::value_error(fmt::format("augmented_state: expected {} values (observation {} + delay {} x action {}), got "
-                                        "an array of shape {}",
-                                        agent_->augmented_dim(), agent_->observation_dim(), agent_->delay(),
-                                        agent_->action_dim(), ShapeText(augmented)));
+    const py::ssize_t width = agent_->augmented_dim();
+    const bool batch = augmented.ndim() == 2 && augmented.shape(1) == width && augmented.shape(0) > 0;
+    if (!batch && (augmented.ndim() != 1 || augmented.size() != width))
+      throw py::value_error(fmt::format("augmented_state: expected {} values (observation {} + delay {} x action {}) "
+                                        "or a batch (n, {}), got an array of shape {}",
+                                        width, agent_->observation_dim(), agent_->delay(), agent_->action_dim(), width,
+                                        ShapeText(augmented)));
     if (seeded) rng_ = Rng(seed);
-    ThrowIfError(agent_->Act(augmented.data(), deterministic, rng_, action_.data()));
-    if (agent_->discrete()) return py::int_(static_cast<long>(action_[0]));
-    py::array_t<double> out(static_cast<py::ssize_t>(action_.size()));
-    std::copy(action_.begin(), action_.end(), out.mutable_data());
+    const int action_dim = static_cast<int>(action_.size());
+    if (!batch) {
+      ThrowIfError(agent_->Act(augmented.data(), deterministic, rng_, action_.data()));
+      if (agent_->discrete()) return py::int_(static_cast<long>(action_[0]));
+      py::array_t<double> out(static_cast<py::ssize_t>(action_dim));
+      std::copy(action_.begin(), action_.end(), out.mutable_data());
+      return out;
+    }
+    const py::ssize_t rows = augmented.shape(0);
+    if (agent_->discrete()) {
+      py::array_t<long> out(rows);
+      for (py::ssize_t i = 0; i < rows; ++i) {
+        ThrowIfError(agent_->Act(augmented.data(i, 0), deterministic, rng_, action_.data()));
+        out.mutable_at(i) = static_cast<long>(action_[0]);
+      }
+      return out;
+    }
+    py::array_t<double> out({rows, static_cast<py::ssize_t>(action_dim)});
+    for (py::ssize_t i = 0; i < rows; ++i)
+      ThrowIfError(agent_->Act(augmented.data(i, 0), deterministic, rng_, out.mutable_data(i, 0)));
     return out;
   }
 

@@ -89,6 +89,14 @@ def test_a_gymnasium_run_resumes_without_its_env(tmp_path):
     bpql.train("CartPole-v1", obs_delay=1, steps=300, out=out, **settings)
     resumed = bpql.resume(out, steps=600)
     assert resumed.final["step"] == 600
+    # A discrete agent acts on a batch with indices, row for row as on one state.
+    agent = bpql.load_agent(out)
+    batch = np.random.default_rng(1).normal(size=(5, agent.augmented_dim))
+    actions = agent.act(batch)
+    assert actions.shape == (5,) and actions.dtype.kind == "i"
+    assert [agent.act(row) for row in batch] == actions.tolist()
+    with pytest.raises(ValueError, match=rf"or a batch \(n, {agent.augmented_dim}\), got an array of shape \(5, 3\)"):
+        agent.act(np.zeros((5, 3)))
 
 
 def test_the_command_line_says_that_a_gymnasium_run_is_evaluated_from_python(cli, pendulum_run):
