@@ -91,7 +91,10 @@ def test_a_gymnasium_run_resumes_without_its_env(tmp_path):
     assert resumed.final["step"] == 600
     # A discrete agent acts on a batch with indices, row for row as on one state.
     agent = bpql.load_agent(out)
-    batch = np.random.default_rng(1).normal(size=(5, agent.augmented_dim))
+    rng = np.random.default_rng(1)
+    # Observations, then the pending action as its index (0 or 1).
+    batch = np.hstack([rng.normal(size=(5, agent.observation_dim)),
+                       rng.integers(2, size=(5, agent.delay)).astype(float)])
     actions = agent.act(batch)
     assert actions.shape == (5,) and actions.dtype.kind == "i"
     assert [agent.act(row) for row in batch] == actions.tolist()
