@@ -171,15 +171,22 @@ class _DelayChannel(_gym.Wrapper):
         self._send(observation, float(reward), bool(terminated), bool(truncated), info)
 
     def _send(self, observation, reward, terminated, truncated, info):
-        k = len(self._packets)
+        k = self._base + len(self._packets)
         self._packets.append((_np.array(observation, copy=True), reward, terminated, truncated, info))
         self._arrival.append(k + self._draw_delay())
+
+    def _packet(self, k):
+        return self._packets[k - self._base]
+
+    def _sent(self):
+        """Packets sent so far in this episode (the next one's index)."""
+        return self._base + len(self._packets)
 
     def _arrived(self, k):
         return self._arrival[k] <= self._clock
 
     def _augmented_state(self):
-        observation = _np.asarray(self._packets[self._current][0], dtype=float).reshape(-1)
+        observation = _np.asarray(self._packet(self._current)[0], dtype=float).reshape(-1)
         recent = list(self._chosen)[len(self._chosen) - self._length:] if self._length else []
         return _np.concatenate([observation] + recent) if recent else observation.copy()
 
@@ -193,7 +200,7 @@ class _DelayChannel(_gym.Wrapper):
     def _observation(self):
         if self._augmented:
             return self._augmented_state()
-        return _np.array(self._packets[self._current][0], copy=True)
+        return _np.array(self._packet(self._current)[0], copy=True)
 
     def reset(self, *, seed=None, options=None):
         """Resets the true environment (``seed`` and ``options`` passed on; a seed also reseeds
@@ -203,7 +210,9 @@ class _DelayChannel(_gym.Wrapper):
         if seed is not None:
             self._rng = _np.random.default_rng([_count(seed, "seed"), _SALT])
         observation, info = self.env.reset(seed=seed, options=options)
-        self._packets, self._arrival = [], []
+        # Packets from index _base on (the ones before the agent's current one are dropped, so
+        # that a long episode holds no more than the packets in flight).
+        self._packets, self._arrival, self._base = [], [], 0
         self._clock, self._current, self._inner_done, self._steps = 0, 0, False, 0
         self._send(observation, 0.0, False, False, info)
         blind = self._first_reading()  # blind steps until y_0 is read: d_o, or y_0's own delay
@@ -220,7 +229,7 @@ class _DelayChannel(_gym.Wrapper):
         for action in fillers[self._action_delay:]:
             self._apply(action)
         self._started, self._done = True, False
-        return self._observation(), self._info(self._packets[0][4])
+        return self._observation(), self._info(self._packet(0)[4])
 
     def step(self, action):
         """Applies the action due now and returns the newest packet the agent has: its
@@ -236,13 +245,17 @@ class _DelayChannel(_gym.Wrapper):
         self._steps += 1
         previous = self._current
         self._current = self._choose(previous)
-        reward = sum(self._packets[k][1] for k in range(previous + 1, self._current + 1))
-        _, _, terminated, truncated, info = self._packets[self._current]
+        reward = sum(self._packet(k)[1] for k in range(previous + 1, self._current + 1))
+        _, _, terminated, truncated, info = self._packet(self._current)
         if self._current == previous:
             terminated = truncated = False
             info = {}
         self._done = terminated or truncated
-        return self._observation(), float(reward), terminated, truncated, self._info(info)
+        out = self._observation(), float(reward), terminated, truncated, self._info(info)
+        if self._current - self._base >= 64:  # the agent never goes back: older packets go
+            del self._packets[:self._current - self._base]
+            self._base = self._current
+        return out
 
     def _first_reading(self):
         return self._arrival[0]
@@ -278,7 +291,7 @@ class ConstantDelay(_DelayChannel, _gym.utils.RecordConstructorArgs):
 
     def _choose(self, previous):
         following = previous + 1  # one packet a step, in order
-        return following if following < len(self._packets) and self._arrived(following) else previous
+        return following if following < self._sent() and self._arrived(following) else previous
 
 
 class RandomObservationDelay(_DelayChannel, _gym.utils.RecordConstructorArgs):
@@ -341,7 +354,7 @@ class RandomObservationDelay(_DelayChannel, _gym.utils.RecordConstructorArgs):
 
     def _choose(self, previous):
         newest = previous
-        for k in range(previous + 1, len(self._packets)):
+        for k in range(previous + 1, self._sent()):
             if self._arrived(k):
                 newest = k
         if self._mode == "conservative" or newest == previous:

@@ -290,3 +290,16 @@ def test_more_augmented_actions_pad_in_front_of_the_same_pending_actions():
         np.testing.assert_array_equal(y[0][-3:], x[4]["augmented_state"][-3:])
     with pytest.raises(ValueError, match="^augmented_actions: 2 is below 3"):
         W.ConstantDelay(gym.make("Pendulum-v1"), 2, 1, augmented_actions=2)
+
+
+@pytest.mark.parametrize("wrapper, options", [(W.ConstantDelay, dict(obs_delay=5)),
+                                              (W.RandomObservationDelay, dict(delay="uniform:0:6"))])
+def test_a_long_episode_holds_only_the_packets_in_flight(wrapper, options):
+    # The packets before the agent's current one are dropped as it goes (it never goes back):
+    # a long episode's memory stays bounded, and the stream is the same.
+    env = wrapper(Recorder(gym.make("Pendulum-v1", max_episode_steps=3000)), **options)
+    stream, _ = _drive(env, 0, 3000, 0)
+    assert len(stream) - 1 == 3000
+    assert len(env._packets) <= 64 + 7 + 1  # private: the count of packets kept
+    for observation, _, _, _, info in stream[-50:]:
+        np.testing.assert_array_equal(observation, env.env.observations[info["packet"]])
