@@ -303,3 +303,21 @@ def test_a_long_episode_holds_only_the_packets_in_flight(wrapper, options):
     assert len(env._packets) <= 64 + 7 + 1  # private: the count of packets kept
     for observation, _, _, _, info in stream[-50:]:
         np.testing.assert_array_equal(observation, env.env.observations[info["packet"]])
+
+
+def test_the_examples_of_docs_gymnasium_md_run(tmp_path, monkeypatch):
+    # docs/gymnasium.md's Python blocks, in order, in one namespace (as a notebook would).
+    import os
+    import re
+    page = os.path.join(os.path.dirname(__file__), "..", "..", "docs", "gymnasium.md")
+    with open(page, encoding="utf-8") as f:
+        blocks = re.findall(r"```python\n(.*?)```", f.read(), flags=re.S)
+    assert len(blocks) >= 6
+    monkeypatch.chdir(tmp_path)
+    namespace = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        for block in blocks:
+            exec(compile(block, page, "exec"), namespace)
+    assert namespace["actions"].shape == (2, 1) and namespace["agent"].delay == 3
+    namespace["envs"].close()
