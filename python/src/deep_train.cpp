@@ -62,6 +62,16 @@ struct PythonFailure {
     std::lock_guard<std::mutex> lock(mutex);
     if (!exception) exception = std::move(e);
   }
+  /// Raises the recorded exception again (once), if there is one.
+  void RaiseAgain() {
+    std::exception_ptr e;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      e = exception;
+      exception = nullptr;
+    }
+    if (e) std::rethrow_exception(e);
+  }
 };
 
 /// A Python object with reset(seed=...) -> (obs, info) and step(action) -> (obs, reward,
@@ -239,15 +249,7 @@ class PythonTask {
   const EnvironmentFactory& factory() const { return factory_; }
 
   /// Raises again the first exception the task raised, if any.
-  void RaiseIfFailed() {
-    std::exception_ptr e;
-    {
-      std::lock_guard<std::mutex> lock(failure_->mutex);
-      e = failure_->exception;
-      failure_->exception = nullptr;
-    }
-    if (e) std::rethrow_exception(e);
-  }
+  void RaiseIfFailed() { failure_->RaiseAgain(); }
 
  private:
   std::shared_ptr<PythonTaskSpec> spec_;
@@ -274,15 +276,7 @@ class InterruptCheck {
     };
   }
   /// Raises the interruption again, if there was one.
-  void RaiseIfInterrupted() {
-    std::exception_ptr e;
-    {
-      std::lock_guard<std::mutex> lock(failure_->mutex);
-      e = failure_->exception;
-      failure_->exception = nullptr;
-    }
-    if (e) std::rethrow_exception(e);
-  }
+  void RaiseIfInterrupted() { failure_->RaiseAgain(); }
 
  private:
   std::shared_ptr<PythonFailure> failure_ = std::make_shared<PythonFailure>();
