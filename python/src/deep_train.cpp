@@ -31,6 +31,8 @@
 #include "bpql/deep/training/train_options.hpp"
 #include "bpql/deep/training/trained_agent.hpp"
 #include "bpql/deep/training/trainer.hpp"
+#include "bpql/support/exit_status.hpp"
+#include "bpql/support/file_io.hpp"
 #include "errors.hpp"
 #include "settings.hpp"
 
@@ -392,9 +394,10 @@ py::dict TrainPython(const std::string& env, const py::object& factory, const py
   return ResultDict(result);
 }
 
-/// bpql.resume's core.
-py::dict ResumePython(const std::string& run_dir, const py::object& factory, const py::object& spec, long steps,
-                      int threads, bool progress, std::uint64_t memory_limit) {
+/// bpql.resume's run and the hand-off's: ResumeTraining's status, after raising again the
+/// exception the Python task raised or the Ctrl-C that stopped it.
+Status ResumeWithPythonTask(const std::string& run_dir, const py::object& factory, const py::object& spec, long steps,
+                            int threads, bool progress, std::uint64_t memory_limit, TrainResult* result) {
   auto task = MaybePythonTask(factory, spec);
   ResumeOptions options;
   if (task) options.environment = task->factory();
@@ -404,16 +407,37 @@ py::dict ResumePython(const std::string& run_dir, const py::object& factory, con
   options.threads = threads;
   options.progress = progress;
   options.memory_limit_bytes = memory_limit;
-  TrainResult result;
   Status status;
   {
     py::gil_scoped_release release;
-    status = ResumeTraining(run_dir, options, &result);
+    status = ResumeTraining(run_dir, options, result);
   }
   if (task) task->RaiseIfFailed();
   interrupt.RaiseIfInterrupted();
-  ThrowIfError(status);
+  return status;
+}
+
+/// bpql.resume's core.
+py::dict ResumePython(const std::string& run_dir, const py::object& factory, const py::object& spec, long steps,
+                      int threads, bool progress, std::uint64_t memory_limit) {
+  TrainResult result;
+  ThrowIfError(ResumeWithPythonTask(run_dir, factory, spec, steps, threads, progress, memory_limit, &result));
   return ResultDict(result);
+}
+
+/// `bpql train --resume`'s work for a run the command line handed over
+/// (python/bpql/_command_line.py): (exit status, the command's closing line or its one-line
+/// error). A Ctrl-C is raised as KeyboardInterrupt.
+py::tuple ResumeForCommandLine(const std::string& run_dir, const py::object& factory, const py::object& spec, long steps,
+                               int threads, bool progress, std::uint64_t memory_limit) {
+  TrainResult result;
+  const Status status = ResumeWithPythonTask(run_dir, factory, spec, steps, threads, progress, memory_limit, &result);
+  if (!status.ok()) return py::make_tuple(CommandExitStatus(status), "--resume: " + status.message());
+  const EvalPoint& last = result.evals.back();
+  return py::make_tuple(0, fmt::format("resumed {}: final eval {:.1f} +- {:.1f} at step {}; {:.1f} s ({:.0f} steps/s, {} "
+                                       "updates in total)",
+                                       PrintableText(run_dir), last.mean, last.std, last.step, result.seconds,
+                                       result.steps_per_second, result.updates));
 }
 
 /// A trained agent for Python: its Python task (if any) lives as long as it.
@@ -481,6 +505,19 @@ class PythonAgent {
     return EvalPointDict(p);
   }
 
+  /// `bpql eval`'s work for a run the command line handed over (python/bpql/_command_line.py):
+  /// (exit status, the report line or the one-line error), the file written as the CLI does.
+  py::tuple EvaluateForCommandLine(int episodes) {
+    CheckpointEvaluation r;
+    Status s;
+    {
+      py::gil_scoped_release release;
+      s = EvaluateCheckpointToFile(*agent_, episodes, &r);
+    }
+    if (task_) task_->RaiseIfFailed();
+    return py::make_tuple(CommandExitStatus(s), s.ok() ? CheckpointEvaluationReport(*agent_, r) : s.message());
+  }
+
   py::object Config() const { return py::module_::import("json").attr("loads")(TrainConfigToJson(agent_->config()).dump()); }
 
  private:
@@ -514,12 +551,15 @@ void BindTraining(py::module_& m) {
         py::arg("settings"));
   m.def("_resume", &ResumePython, py::arg("run_dir"), py::arg("factory"), py::arg("spec"), py::arg("steps"),
         py::arg("threads"), py::arg("progress"), py::arg("memory_limit"));
+  m.def("_resume_for_command_line", &ResumeForCommandLine, py::arg("run_dir"), py::arg("factory"), py::arg("spec"),
+        py::arg("steps"), py::arg("threads"), py::arg("progress"), py::arg("memory_limit"));
   py::class_<PythonAgent>(m, "_Agent")
       .def(py::init<const std::string&, const py::object&, const py::object&, int>(), py::arg("run_dir"),
            py::arg("factory"), py::arg("spec"), py::arg("threads"))
       .def("act", &PythonAgent::Act, py::arg("augmented_state"), py::arg("deterministic"), py::arg("seed"),
            py::arg("seeded"))
       .def("evaluate", &PythonAgent::Evaluate, py::arg("episodes"))
+      .def("_evaluate_for_command_line", &PythonAgent::EvaluateForCommandLine, py::arg("episodes"))
       .def("config", &PythonAgent::Config)
       .def("evaluation_seed", [](PythonAgent& a, long e) { return a.agent().evaluation_seed(e); }, py::arg("episode"))
       .def_property_readonly("checkpoint_step", [](PythonAgent& a) { return a.agent().checkpoint_step(); })

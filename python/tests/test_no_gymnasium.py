@@ -33,3 +33,24 @@ def test_a_gymnasium_id_trains_the_built_in_task_it_names_as_before_with_a_warni
     import json
     assert json.loads((tmp_path / "run" / "config.json").read_text())["env"] == "pendulum"
     assert run.final["step"] == 100
+
+
+@pytest.mark.skipif(not getattr(bpql._bpql, "has_deep", False), reason="built without the deep side")
+def test_the_command_line_hands_a_gymnasium_run_to_python_which_says_gymnasium_is_missing(cli, tmp_path):
+    # A run folder recorded on a Gymnasium task (its config.json's env), evaluated where
+    # Gymnasium is not installed: the hand-off's interpreter refuses in the command's one line.
+    import json
+    import subprocess
+    settings = dict(warmup=50, update_after=50, update_every=50, eval_every=100, eval_episodes=1, log_every=50,
+                    hidden=[8, 8])
+    bpql.train("pendulum", steps=100, out=tmp_path / "run", **settings)
+    config = json.loads((tmp_path / "run" / "config.json").read_text())
+    config["env"] = "python:gymnasium:Pendulum-v1"
+    (tmp_path / "run" / "config.json").write_text(json.dumps(config))
+    for words in (["eval", str(tmp_path / "run")], ["train", "--resume", str(tmp_path / "run")]):
+        done = subprocess.run([cli] + words, capture_output=True, text=True)
+        assert done.returncode == 2, done.stderr
+        assert done.stderr.startswith(f"bpql {words[0]}: ") and "the Gymnasium task 'Pendulum-v1', which " \
+            "gymnasium.make does not know here (is Gymnasium installed" in done.stderr, done.stderr
+        assert done.stderr.count("\n") == 1, done.stderr
+    assert not list((tmp_path / "run").glob("eval-*.json")), "nothing written"

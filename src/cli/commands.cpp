@@ -7,24 +7,13 @@
 #include <new>
 #include <thread>
 
+#include "bpql/support/exit_status.hpp"
 #include "bpql/support/file_io.hpp"
 #include "bpql/support/version.hpp"
 
 namespace bpql::cli {
 
-int ExitStatus(const Status& status) {
-  switch (status.code()) {
-    case StatusCode::kOk: return kExitOk;
-    case StatusCode::kInvalidArgument:
-    case StatusCode::kResourceExhausted: return kExitBadInput;
-    case StatusCode::kNonFinite: return kExitNonFinite;
-    case StatusCode::kNotConverged:
-    case StatusCode::kNumericalError:
-    case StatusCode::kIoError:
-    case StatusCode::kCancelled: return kExitFailure;
-  }
-  return kExitFailure;
-}
+int ExitStatus(const Status& status) { return CommandExitStatus(status); }
 
 namespace {
 

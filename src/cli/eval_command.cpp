@@ -1,15 +1,14 @@
 // bpql eval: the agent of a run folder's checkpoint, evaluated with the run's own protocol
 // (deep::TrainedAgent), reported and written as RUN_DIR/eval-<step>.json.
 #include <cstdio>
-#include <filesystem>
 #include <sstream>
 
 #include <boost/program_options.hpp>
 #include <fmt/format.h>
-#include <nlohmann/json.hpp>
 
 #include "bpql/deep/training/trained_agent.hpp"
 #include "bpql/support/file_io.hpp"
+#include "python_handoff.hpp"
 #include "commands.hpp"
 #include "option_rows.hpp"
 #include "parse_options.hpp"
@@ -70,41 +69,19 @@ Status EvalCommand(const std::vector<std::string>& args) {
   if (!vm.count("run")) return Status::InvalidArgument("name the run folder to evaluate (bpql eval RUN_DIR)");
   const std::string run_dir = vm["run"].as<std::vector<std::string>>().front();
   if (e.episodes_given && e.episodes < 1) return Status::InvalidArgument(fmt::format("--episodes: {} is not >= 1", e.episodes));
-  int episodes = e.episodes;
-  const int threads = e.threads;
-  const long checkpoint = e.checkpoint;
-  const bool quiet = e.quiet;
+  if (const std::string task = GymnasiumTaskOfRun(run_dir); !task.empty())
+    return HandRunToPython(run_dir, task,
+                           {"eval", run_dir, std::to_string(e.episodes_given ? e.episodes : 0),
+                            vm.count("checkpoint") ? std::to_string(e.checkpoint) : "none", std::to_string(e.threads),
+                            e.quiet ? "1" : "0"});
   std::unique_ptr<deep::TrainedAgent> agent;
-  BPQL_RETURN_IF_ERROR(deep::TrainedAgent::Load(run_dir, threads, &agent));
-  if (vm.count("checkpoint") && checkpoint != agent->checkpoint_step())
-    return Status::InvalidArgument(fmt::format("--checkpoint {}: {} keeps its latest checkpoint only, at step {}", checkpoint,
-                                               PrintableText(run_dir), agent->checkpoint_step()));
-  const deep::TrainConfig& c = agent->config();
-  if (!vm.count("episodes")) episodes = c.eval_episodes;
-  const std::string out =
-      (std::filesystem::path(run_dir) / fmt::format("eval-{}.json", agent->checkpoint_step())).string();
-  BPQL_RETURN_IF_ERROR(CheckWritableOutput(out, "the evaluation file"));
-  deep::EvalPoint p;
-  BPQL_RETURN_IF_ERROR(agent->Evaluate(episodes, &p));
-  nlohmann::json doc;
-  doc["format"] = "bpql-eval/1";
-  doc["env"] = c.env;
-  doc["algo"] = deep::AlgorithmName(c.agent.algorithm);
-  // With random delays, the constant delay D the agent works with, and the distribution.
-  doc["obs_delay"] = deep::ObservationDelay(c);
-  if (!c.obs_delay_dist.empty()) doc["obs_delay_dist"] = c.obs_delay_dist;
-  doc["action_delay"] = c.action_delay;
-  doc["checkpoint_step"] = agent->checkpoint_step();
-  doc["episodes"] = episodes;
-  doc["mean"] = p.mean;
-  doc["std"] = p.std;
-  doc["min"] = p.min;
-  doc["max"] = p.max;
-  BPQL_RETURN_IF_ERROR(WriteFileAtomically(out, doc.dump(1) + "\n"));
-  if (!quiet)
-    std::printf("%s %s d=%d, checkpoint at step %ld: return %.2f +- %.2f over %d episodes (min %.2f, max %.2f); wrote %s\n",
-                deep::AlgorithmName(c.agent.algorithm).c_str(), PrintableText(c.env).c_str(), agent->delay(),
-                agent->checkpoint_step(), p.mean, p.std, episodes, p.min, p.max, PrintableText(out).c_str());
+  BPQL_RETURN_IF_ERROR(deep::TrainedAgent::Load(run_dir, e.threads, &agent));
+  if (vm.count("checkpoint") && e.checkpoint != agent->checkpoint_step())
+    return Status::InvalidArgument(fmt::format("--checkpoint {}: {} keeps its latest checkpoint only, at step {}",
+                                               e.checkpoint, PrintableText(run_dir), agent->checkpoint_step()));
+  deep::CheckpointEvaluation result;
+  BPQL_RETURN_IF_ERROR(deep::EvaluateCheckpointToFile(*agent, e.episodes_given ? e.episodes : 0, &result));
+  if (!e.quiet) std::printf("%s\n", deep::CheckpointEvaluationReport(*agent, result).c_str());
   return Status::Ok();
 }
 

@@ -1,6 +1,7 @@
 // bpql train: runs one training protocol (bpql_core's deep::Train) from command-line options.
 #include <cstdio>
 #include <filesystem>
+#include <set>
 #include <sstream>
 #include <type_traits>
 #include <variant>
@@ -18,6 +19,7 @@
 #include "option_rows.hpp"
 #include "parse_options.hpp"
 #include "problem_options.hpp"
+#include "python_handoff.hpp"
 #include "train_command_seeds.hpp"
 
 namespace bpql::cli {
@@ -122,6 +124,19 @@ Status TrainCommand(const std::vector<std::string>& args) {
   if (UsesSeeds(vm)) return TrainSeedsCommand(vm, &c);
   if (vm.count("resume")) {
     const std::string dir = vm["resume"].as<std::string>();
+    if (const std::string task = GymnasiumTaskOfRun(dir); !task.empty()) {
+      // Python resumes it (bpql.resume), with the settings of its config.json.
+      const std::set<std::string> allowed = {"steps", "threads", "quiet", "memory-limit"};
+      for (const deep::TrainOption& o : deep::TrainOptions())
+        if (!allowed.count(o.name) && GivenSetting(vm, o.name))
+          return Status::InvalidArgument(fmt::format(
+              "--{}: {} is a run on the Gymnasium task '{}', which Python resumes with its own settings (only --steps, "
+              "--threads, --quiet, --memory-limit may be given)",
+              o.name, PrintableText(dir), PrintableText(task)));
+      return HandRunToPython(dir, task,
+                             {"resume", dir, std::to_string(GivenSetting(vm, "steps") ? c.steps : 0),
+                              std::to_string(threads), c.progress ? "1" : "0", std::to_string(c.memory_limit_bytes)});
+    }
     const std::string config_path = (std::filesystem::path(dir) / "config.json").string();
     deep::TrainConfig stored;
     // Settings given with --resume are compared with the run's. A folder whose config.json

@@ -214,7 +214,7 @@ Status MakeEnvironment(const std::string& name, const std::string& model_file, c
     // A run of bpql.train on a Python environment (Gymnasium's tasks included): recorded so,
     // and made again only where its Python is.
     return Status::InvalidArgument("'" + name + "' is a Python environment (bpql.train's): only Python makes it again: "
-                                   "bpql.load_agent(RUN).evaluate(), bpql.resume(RUN)");
+                                   "bpql.load_agent(RUN, env=...).evaluate(), bpql.resume(RUN, env=...)");
   } else {
     std::string all;
     for (const std::string& n : EnvironmentNames()) all += (all.empty() ? "" : ", ") + n;

@@ -4,10 +4,12 @@
 #include <filesystem>
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include "bpql/deep/agents/registry.hpp"
 #include "bpql/deep/agents/temporary_buffer.hpp"
 #include "bpql/deep/training/run_files.hpp"
+#include "bpql/support/file_io.hpp"
 #include "training/evaluation.hpp"
 
 namespace bpql::deep {
@@ -83,6 +85,40 @@ Status TrainedAgent::Evaluate(int episodes, EvalPoint* point) {
   Rng eval_rng(0);  // as the trainer's evaluations: the mean action draws nothing
   return RunEvaluation(
       c, checkpoint_step_, [&](const TemporaryBuffer& b, float* a) { agent_->Act(b, true, eval_rng, a); }, point);
+}
+
+Status EvaluateCheckpointToFile(TrainedAgent& agent, int episodes, CheckpointEvaluation* result) {
+  const TrainConfig& c = agent.config();
+  CheckpointEvaluation r;
+  r.episodes = episodes == 0 ? c.eval_episodes : episodes;
+  r.path = (std::filesystem::path(c.run_dir) / fmt::format("eval-{}.json", agent.checkpoint_step())).string();
+  BPQL_RETURN_IF_ERROR(CheckWritableOutput(r.path, "the evaluation file"));
+  BPQL_RETURN_IF_ERROR(agent.Evaluate(r.episodes, &r.point));
+  nlohmann::json doc;
+  doc["format"] = "bpql-eval/1";
+  doc["env"] = c.env;
+  doc["algo"] = AlgorithmName(c.agent.algorithm);
+  // With random delays, the constant delay D the agent works with, and the distribution.
+  doc["obs_delay"] = ObservationDelay(c);
+  if (!c.obs_delay_dist.empty()) doc["obs_delay_dist"] = c.obs_delay_dist;
+  doc["action_delay"] = c.action_delay;
+  doc["checkpoint_step"] = agent.checkpoint_step();
+  doc["episodes"] = r.episodes;
+  doc["mean"] = r.point.mean;
+  doc["std"] = r.point.std;
+  doc["min"] = r.point.min;
+  doc["max"] = r.point.max;
+  BPQL_RETURN_IF_ERROR(WriteFileAtomically(r.path, doc.dump(1) + "\n"));
+  *result = std::move(r);
+  return Status::Ok();
+}
+
+std::string CheckpointEvaluationReport(const TrainedAgent& agent, const CheckpointEvaluation& r) {
+  const TrainConfig& c = agent.config();
+  return fmt::format("{} {} d={}, checkpoint at step {}: return {:.2f} +- {:.2f} over {} episodes (min {:.2f}, max {:.2f}); "
+                     "wrote {}",
+                     AlgorithmName(c.agent.algorithm), PrintableText(c.env), agent.delay(), agent.checkpoint_step(),
+                     r.point.mean, r.point.std, r.episodes, r.point.min, r.point.max, PrintableText(r.path));
 }
 
 }  // namespace bpql::deep

@@ -199,10 +199,11 @@ TEST(EnvTest, RegisteredEnvironmentIsBuiltByNameUntilUnregistered) {
   EXPECT_NE(s.message().find("unknown environment 'test:my-pendulum'"), std::string::npos) << s.message();
   UnregisterEnvironment("test:my-pendulum");  // nothing registered: nothing happens
   // A run of bpql.train on a Python environment names it so; only Python makes it again.
-  s = MakeEnvironment("python:gymnasium:Pendulum-v1", 0.0, 0, &c);
+  // (The command line hands a Gymnasium task's run to Python before it gets here.)
+  s = MakeEnvironment("python:MyTask", 0.0, 0, &c);
   EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
-  EXPECT_EQ(s.message(), "'python:gymnasium:Pendulum-v1' is a Python environment (bpql.train's): only Python makes it "
-                         "again: bpql.load_agent(RUN).evaluate(), bpql.resume(RUN)");
+  EXPECT_EQ(s.message(), "'python:MyTask' is a Python environment (bpql.train's): only Python makes it again: "
+                         "bpql.load_agent(RUN, env=...).evaluate(), bpql.resume(RUN, env=...)");
 
   auto factory = [](std::unique_ptr<Environment>* env) {
     *env = std::make_unique<CartPole>();

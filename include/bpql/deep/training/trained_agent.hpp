@@ -78,4 +78,21 @@ class TrainedAgent {
   std::vector<float> start_actions_, unit_action_;
 };
 
+/// What `bpql eval` reports: the checkpoint's evaluation and the file that holds it.
+struct CheckpointEvaluation {
+  int episodes = 0;
+  EvalPoint point;
+  std::string path;  // RUN_DIR/eval-<step>.json
+};
+
+/// `bpql eval`'s work, shared by the command line and the Python package, so that a run on a
+/// Gymnasium task (which only Python makes again) is evaluated and written the same way:
+/// evaluates `agent` over `episodes` episodes (0: the run's eval_episodes; Evaluate) and
+/// writes RUN_DIR/eval-<step>.json (bpql-eval/1) atomically, the output checked to be
+/// writable before the evaluation starts. The errors of Evaluate and of the file's writing.
+[[nodiscard]] Status EvaluateCheckpointToFile(TrainedAgent& agent, int episodes, CheckpointEvaluation* result);
+
+/// `bpql eval`'s one-line report of `result` (no newline).
+std::string CheckpointEvaluationReport(const TrainedAgent& agent, const CheckpointEvaluation& result);
+
 }  // namespace bpql::deep
