@@ -269,7 +269,7 @@ endif()
 # are left out.
 file(GLOB BPQL_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/cli/*.cpp)
 if(NOT BPQL_DEEP)
-  list(FILTER BPQL_CLI_SOURCES EXCLUDE REGEX "/(train|plot|eval)_command[a-z_]*\\.cpp$")
+  list(FILTER BPQL_CLI_SOURCES EXCLUDE REGEX "/(train|plot|eval)_[a-z_]*\\.cpp$")
 endif()
 set(BPQL_CLI_MAIN ${PROJECT_SOURCE_DIR}/src/cli/main.cpp)
 set(BPQL_CLI_LIBRARY_SOURCES ${BPQL_CLI_SOURCES})

@@ -6,6 +6,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <limits>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -17,6 +19,8 @@
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+
+#include "bpql/deep/io/event_file.hpp"
 
 namespace bpql::testing {
 
@@ -119,7 +123,8 @@ inline void CheckRunInfoForm(const std::string& name, const std::string& text) {
 /// Every file of a run folder as Tree() gives it, with the parts that differ from one launch
 /// to the next replaced by a check of their form (docs/train-config.md, "Provenance and wall
 /// time"): run_info.json (its presence stays compared), the wall-time columns of losses.csv
-/// (wall_time_s, steps_per_second) and episodes.csv (wall_time_s), and run_summary.json's
+/// (wall_time_s, steps_per_second) and episodes.csv (wall_time_s), the TensorBoard events'
+/// wall times and time/ scalars (the others compared as step, tag and value), and run_summary.json's
 /// wall_time_s and steps_per_second (numbers >= 0, removed; the rest compared). What two
 /// runs must share byte for byte is compared so; nothing else is left out.
 inline std::map<std::string, std::string> ComparableTree(const std::filesystem::path& dir) {
@@ -134,6 +139,28 @@ inline std::map<std::string, std::string> ComparableTree(const std::filesystem::
       text = WithoutTimeColumns(where, text, {"wall_time_s", "steps_per_second"});
     } else if (name == "episodes.csv") {
       text = WithoutTimeColumns(where, text, {"wall_time_s"});
+    } else if (name == bpql::deep::kEventFileName) {
+      // The events as (step, tag, value) lines, the wall times checked to go forward; the
+      // records' framing and checksums are checked by reading them.
+      std::vector<bpql::deep::EventScalar> scalars;
+      std::string kept;
+      const bpql::Status read = bpql::deep::ReadEventFile(where, text, std::numeric_limits<long>::max(), &scalars, &kept);
+      if (!read.ok()) ADD_FAILURE() << read.message();
+      if (kept.size() != text.size()) ADD_FAILURE() << where << ": " << text.size() - kept.size() << " bytes after its records";
+      std::string lines;
+      double previous = 0;
+      for (const auto& e : scalars) {
+        if (!(e.wall_time >= previous)) ADD_FAILURE() << where << ": wall time " << e.wall_time << " before " << previous;
+        previous = e.wall_time;
+        if (e.tag.rfind("time/", 0) == 0) {  // the times and rates of this launch: their form only
+          if (!(std::isfinite(e.value) && e.value >= 0)) ADD_FAILURE() << where << ": " << e.tag << " is " << e.value;
+          continue;
+        }
+        char value[32];
+        std::snprintf(value, sizeof value, "%.9g", static_cast<double>(e.value));
+        lines += std::to_string(e.step) + " " + e.tag + " " + value + "\n";
+      }
+      text = lines;
     } else if (name == "run_summary.json") {
       nlohmann::json doc = nlohmann::json::parse(text, nullptr, false);
       for (const char* key : {"wall_time_s", "steps_per_second"}) {

@@ -7,6 +7,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
@@ -130,6 +131,42 @@ Status RunGnuplot(const std::string& script, const std::vector<std::string>& arg
   if (Status st = ReadRegularFile(picture, picture_bytes); !st.ok() || picture_bytes->empty())
     return Status::IoError(fmt::format("gnuplot wrote no picture for {}: {}", PrintableText(out_path), FirstLine(log)));
   return Status::Ok();
+}
+
+std::vector<std::string> StepTicLabels(long max_step, long* spacing) {
+  max_step = std::max(1L, max_step);
+  // The smallest round spacing (1, 2 or 5 times a power of ten) with at most 10 ticks past 0.
+  long step = 0;
+  for (long power = 1; step == 0; power *= 10)
+    for (long m : {1L, 2L, 5L})
+      if (step == 0 && max_step / (m * power) <= 10) step = m * power;
+  *spacing = step;
+  // One unit for the whole axis, from its largest tick, and as many decimals as the spacing
+  // needs in it (so that no two labels are the same), trailing zeros dropped.
+  const long last = max_step / step * step;
+  const char* suffix = last >= 1000000 ? "M" : last >= 1000 ? "k" : "";
+  const long unit = last >= 1000000 ? 1000000 : last >= 1000 ? 1000 : 1;
+  int decimals = 0;
+  for (long u = unit; step % u != 0; u /= 10) ++decimals;
+  std::vector<std::string> labels;
+  for (long v = 0; v <= max_step; v += step) {
+    std::string text = fmt::format("{:.{}f}", static_cast<double>(v) / static_cast<double>(unit), decimals);
+    if (text.find('.') != std::string::npos) {
+      text.erase(text.find_last_not_of('0') + 1);
+      if (text.back() == '.') text.pop_back();
+    }
+    labels.push_back(v == 0 ? "0" : text + suffix);
+  }
+  return labels;
+}
+
+std::string StepTics(long max_step) {
+  long spacing = 1;
+  const std::vector<std::string> labels = StepTicLabels(max_step, &spacing);
+  std::string fragment = "set xtics (";
+  for (std::size_t i = 0; i < labels.size(); ++i)
+    fragment += fmt::format("{}'{}' {}", i == 0 ? "" : ", ", labels[i], static_cast<long>(i) * spacing);
+  return fragment + ")\n";
 }
 
 }  // namespace bpql::cli

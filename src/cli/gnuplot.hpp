@@ -27,6 +27,15 @@ std::string JoinGnuplotLabels(const std::vector<std::string>& labels);
 /// array LABEL[1..count]; `count` is written into the script as a number.
 std::string GnuplotSplitLabels(std::size_t count);
 
+/// The x axis's ticks for steps 0..max_step, as a script fragment `set xtics (...)` of numbers
+/// and labels made here (no user text): 0, then 4 to 10 ticks at a round spacing (1, 2 or 5 times a
+/// power of ten) with labels in engineering notation (500, 1.5k, 2M) that are distinct at every
+/// run length, unlike gnuplot's '%.0s%c' (which writes 1k 2k 2k 2k 3k for steps to 4k).
+std::string StepTics(long max_step);
+
+/// The labels of StepTics (for its tests): the tick at steps 0, spacing, 2 spacing, ...
+std::vector<std::string> StepTicLabels(long max_step, long* spacing);
+
 /// Runs gnuplot on `script`, which must be built from constants (and GnuplotTerminalFor's
 /// terminal) only, must `set output OUTPUT`, and may read ARG2..ARG9 = `args[0..7]` as
 /// strings. `data`, when not empty, is written to a file of gnuplot's private folder whose

@@ -1,24 +1,20 @@
 // bpql plot: learning curves of several run folders on one picture, drawn by gnuplot
-// (gnuplot.hpp: no user text ever reaches it as code). A single run: its evaluation mean,
-// shaded +- the std over its evaluation episodes. An experiment over seeds (multi_seed.hpp):
-// the mean over seeds, shaded with the 95 % confidence interval across seeds. Runs averaged by
-// bench/average_runs.py: their mean, shaded +- the std across them. The legend says which band
-// each curve has.
-#include <cstdint>
+// (gnuplot.hpp: no user text ever reaches it as code). A single run: its evaluation mean; an
+// experiment over seeds (multi_seed.hpp): the mean over seeds; runs averaged by
+// bench/average_runs.py: their mean. Every kind shaded with the same statistic (--band: the
+// 95 % confidence interval of the mean, or +- the std), which the legend names.
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <sstream>
 
 #include <boost/program_options.hpp>
-#include <nlohmann/json.hpp>
 
-#include "bpql/deep/training/multi_seed.hpp"
-#include "bpql/deep/training/run_files.hpp"
 #include "bpql/support/file_io.hpp"
 #include "commands.hpp"
 #include "option_rows.hpp"
 #include "gnuplot.hpp"
+#include "plot_curves.hpp"
 #include "parse_options.hpp"
 
 namespace bpql::cli {
@@ -27,77 +23,23 @@ namespace po = boost::program_options;
 
 namespace {
 
-// A curve: at each step the line's value and the band's low and high ends.
-struct CurveRow {
-  long step;
-  double mean, low, high;
-};
-struct Curve {
-  std::string label;
-  std::vector<CurveRow> rows;
-};
-
-// DIR/averaged.json of bench/average_runs.py ({"format": "bpql-averaged-runs/1", "runs": N}):
-// *runs = N, or 0 when the file is absent; an error message (one line naming the file) when
-// it is there and malformed.
-std::string ReadAveragedRuns(const std::string& dir, int* runs) {
-  *runs = 0;
-  const std::string path = (std::filesystem::path(dir) / "averaged.json").string();
-  std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) return "";
-  std::string text;
-  if (Status st = ReadRegularFile(path, &text); !st.ok()) return st.message();
-  const nlohmann::json doc = nlohmann::json::parse(text, nullptr, false);
-  const std::string source = PrintableText(path);
-  if (doc.is_discarded() || !doc.is_object() || !doc.contains("format") ||
-      doc.at("format") != "bpql-averaged-runs/1")
-    return source + ": not an averaged-runs file (no \"format\": \"bpql-averaged-runs/1\")";
-  if (!doc.contains("runs") || !doc.at("runs").is_number_unsigned() || doc.at("runs").get<std::uint64_t>() < 1 ||
-      doc.at("runs").get<std::uint64_t>() > 1000000)
-    return source + ": key 'runs' must be the number of averaged runs, an integer from 1";
-  *runs = static_cast<int>(doc.at("runs").get<std::uint64_t>());
-  return "";
-}
-
-// Reads DIR/eval.csv, or for an experiment (DIR/seeds.json) its seeds' curves; returns an
-// empty message on success. The label is the folder's name and what its band is.
-std::string ReadCurve(const std::string& dir, Curve* curve) {
-  std::string name = std::filesystem::path(dir).filename().string();
-  if (name.empty()) name = std::filesystem::path(dir).parent_path().filename().string();
-  if (deep::IsExperimentFolder(dir)) {
-    std::vector<deep::SeedCurvePoint> points;
-    int seeds = 0;
-    if (Status st = deep::ReadSeedCurve(dir, &points, &seeds); !st.ok()) return st.message();
-    for (const auto& p : points) curve->rows.push_back({p.step, p.stat.mean, p.stat.ci_low, p.stat.ci_high});
-    curve->label = seeds == 1 ? name + " (1 seed, no interval)"
-                              : name + " (mean of " + std::to_string(seeds) + " seeds, 95% CI)";
-    if (curve->rows.empty()) return dir + ": the experiment's seeds have no evaluation in common yet";
-    return "";
-  }
-  const std::string path = (std::filesystem::path(dir) / "eval.csv").string();
-  std::vector<deep::EvalPoint> rows;
-  if (Status st = deep::ReadEvalCsv(path, &rows); !st.ok()) return st.message();
-  for (const auto& r : rows) curve->rows.push_back({r.step, r.mean, r.mean - r.std, r.mean + r.std});
-  // bench/average_runs.py writes eval.csv in a run's columns, its std across the runs it
-  // averaged, and says so in averaged.json.
-  int averaged = 0;
-  if (const std::string error = ReadAveragedRuns(dir, &averaged); !error.empty()) return error;
-  curve->label = averaged > 0 ? name + " (mean of " + std::to_string(averaged) + (averaged == 1 ? " run" : " runs") +
-                                    ", \u00b1 std across runs)"
-                              : name + " (\u00b1 std over eval episodes)";
-  return "";
-}
-
-
 // The command's options.
 struct PlotArgs {
   std::string out = "curves.png", title = "evaluation return";
+  int band = kBandCi95;
 };
+
+const OptionWord kBandWords[] = {{"ci95", kBandCi95}, {"std", kBandStd}};
 
 const OptionRow<PlotArgs> kPlotRows[] = {
     {.name = "out", .form = OptionForm::kText, .field = OptionMember<&PlotArgs::out>(),
      .help = "picture to write: .png, .svg or .pdf (from the extension)"},
     {.name = "title", .form = OptionForm::kText, .field = OptionMember<&PlotArgs::title>(), .help = "plot title"},
+    {.name = "band", .form = OptionForm::kWord, .field = OptionMember<&PlotArgs::band>(),
+     .help = "the band around each curve, the same statistic for every kind of folder: ci95, the 95% confidence "
+             "interval of the mean (Student's t over a run's evaluation episodes, an experiment's seeds or the "
+             "averaged runs), or std, +- their standard deviation",
+     .words = kBandWords},
 };
 
 // The whole command: prints its help or its report; the outcome goes to the one exit path.
@@ -105,9 +47,10 @@ Status PlotCommand(const std::vector<std::string>& args) {
   PlotArgs p;
   po::options_description desc(
       "bpql plot: draw the learning curves of run folders written by bpql train on one picture\n"
-      "(needs gnuplot): a run's evaluation mean against steps, shaded +- the std over its evaluation\n"
-      "episodes; an experiment's (bpql train --seeds) mean over seeds, shaded with the 95% confidence\n"
-      "interval across seeds; a folder of bench/average_runs.py, shaded +- the std across its runs\n\nusage: bpql plot [--out FILE] DIR...\n\noptions");
+      "(needs gnuplot): a run's evaluation mean against steps, an experiment's (bpql train --seeds) mean\n"
+      "over seeds, a folder of bench/average_runs.py's mean over its runs; each shaded with the same\n"
+      "band (--band: the 95% confidence interval of the mean by default, or +- the std), which the\n"
+      "legend names\n\nusage: bpql plot [--out FILE] [--band ci95|std] DIR...\n\noptions");
   AddHelpOption(&desc);
   AddOptionRows(std::span<const OptionRow<PlotArgs>>(kPlotRows), p, &desc);
   po::positional_options_description positional;
@@ -127,9 +70,12 @@ Status PlotCommand(const std::vector<std::string>& args) {
   const std::string &out = p.out, &title = p.title;
   std::vector<Curve> curves(dirs.size());
   for (std::size_t i = 0; i < dirs.size(); ++i) {
-    const std::string error = ReadCurve(dirs[i], &curves[i]);
+    const std::string error = ReadCurve(dirs[i], static_cast<Band>(p.band), &curves[i]);
     if (!error.empty()) return Status::InvalidArgument(error);
   }
+  long max_step = 1;
+  for (const Curve& c : curves)
+    for (const CurveRow& r : c.rows) max_step = std::max(max_step, r.step);
   std::string terminal;
   BPQL_RETURN_IF_ERROR(GnuplotTerminalFor(out, "--out", &terminal));
   BPQL_RETURN_IF_ERROR(CheckWritableOutput(out, "--out"));
@@ -139,8 +85,8 @@ Status PlotCommand(const std::vector<std::string>& args) {
   script << "set terminal " << terminal << "\nset output OUTPUT\n"
          << "set title ARG2\nset xlabel 'agent steps'\nset ylabel 'return'\n"
          // The legend below the plot (full width: long labels never squeeze the curves), steps
-         // in engineering notation (20k, 1M) so that close ticks stay readable.
-         << "set key below\nset format x '%.0s%c'\nset grid\nset style fill transparent solid 0.15 noborder\n"
+         // in engineering notation (20k, 1.5M), distinct at every run length (StepTics).
+         << "set key below\nset grid\nset style fill transparent solid 0.15 noborder\n" << StepTics(max_step)
          << GnuplotSplitLabels(curves.size());
   // The curves are blocks of one data file (gnuplot's `index`), never script text.
   script << "plot ";

@@ -152,6 +152,7 @@ Status TrainCommand(const std::vector<std::string>& args) {
     deep::ResumeOptions options;
     options.steps = GivenSetting(vm, "steps") ? c.steps : 0;
     options.progress = c.progress;
+    options.tensorboard = c.tensorboard;
     options.threads = threads;
     options.memory_limit_bytes = c.memory_limit_bytes;
     options.command_line = c.command_line;

@@ -41,9 +41,9 @@ const OptionRow<RunsArgs> kRunsRows[] = {
      .show_default = false},
     {.name = "seeds", .form = OptionForm::kText, .field = OptionMember<&RunsArgs::seeds>(),
      .help = "an experiment: one run per seed of LIST (e.g. 0,1,2,3,4) in OUT/seed-S, each the run --seed S --out "
-             "OUT/seed-S would write, --jobs at a time; then OUT/seeds.json, OUT/summary.csv and OUT/summary.json "
-             "(final evaluation and mean of the last three per seed; mean, std and 95% confidence interval over "
-             "seeds). --resume OUT finishes it",
+             "OUT/seed-S would write, --jobs at a time; then OUT/seeds.json, OUT/summary.csv (final evaluation and "
+             "mean of the last three, a row per seed), OUT/summary_statistics.csv (mean, std and 95% confidence "
+             "interval over seeds) and OUT/summary.json (both). --resume OUT finishes it",
      .show_default = false, .value_name = "LIST"},
     {.name = "jobs", .field = OptionMember<&RunsArgs::jobs>(),
      .help = "with --seeds: runs at once, one thread each (default: the CPUs this process may use; 1 with --threads 2)",
@@ -78,8 +78,10 @@ Status TrainSeedsCommand(const po::variables_map& vm, deep::TrainConfig* config)
     options.jobs = config->agent.threads > 1 && !auto_threads ? 1 : AvailableCpus();
   }
   if (auto_threads && options.jobs > 1) config->agent.threads = 1;  // auto: the CPUs go to the runs
-  if (config->progress)
+  if (config->progress) {
     options.report = [](const std::string& line) { std::fprintf(stderr, "%s\n", PrintableText(line).c_str()); };
+    options.progress = true;
+  }
   std::vector<std::uint64_t> given_seeds;
   if (vm.count("seeds")) BPQL_RETURN_IF_ERROR(deep::ParseSeedList(vm["seeds"].as<std::string>(), "--seeds", &given_seeds));
   std::vector<deep::SeedOutcome> outcomes;
@@ -112,11 +114,12 @@ Status TrainSeedsCommand(const po::variables_map& vm, deep::TrainConfig* config)
     for (const deep::SeedOutcome& o : outcomes) seeds.push_back(o.seed);
     return seeds;
   }(), &summary));
-  std::printf("%s: %zu seeds (%d at once): final eval %s; mean of the last three evaluations %s; wrote %s and %s\n",
+  std::string files;
+  for (const std::string& name : deep::ExperimentSummaryFiles())
+    files += (files.empty() ? "" : ", ") + PrintableText((std::filesystem::path(dir) / name).string());
+  std::printf("%s: %zu seeds (%d at once): final eval %s; mean of the last three evaluations %s; wrote %s\n",
               PrintableText(dir).c_str(), outcomes.size(), std::min<int>(options.jobs, static_cast<int>(outcomes.size())),
-              Interval(summary.final_eval).c_str(), Interval(summary.last3_mean).c_str(),
-              PrintableText((std::filesystem::path(dir) / "summary.csv").string()).c_str(),
-              PrintableText((std::filesystem::path(dir) / "summary.json").string()).c_str());
+              Interval(summary.final_eval).c_str(), Interval(summary.last3_mean).c_str(), files.c_str());
   return Status::Ok();
 }
 

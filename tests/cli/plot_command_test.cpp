@@ -41,10 +41,12 @@ TEST(PlotCommandTest, DrawsCurvesOfRunFoldersAsPng) {
   std::filesystem::remove_all(base);
 }
 
-// A folder that looks like a run: plot reads only its eval.csv.
+// A folder that looks like a run: plot reads only its eval.csv, and config.json's number of
+// evaluation episodes (for the default band, the 95% interval).
 std::filesystem::path FakeRun(const std::filesystem::path& dir, const std::string& csv) {
   std::filesystem::create_directories(dir);
   std::ofstream(dir / "eval.csv") << csv;
+  std::ofstream(dir / "config.json") << R"({"eval_episodes": 5})";
   return dir;
 }
 
@@ -111,9 +113,16 @@ TEST_F(PlotInputCommandTest, AveragedRunsSayTheirBandIsAcrossRuns) {
   ASSERT_EQ(r.status, 0) << r.output;
   std::ifstream in(out);
   const std::string svg((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  EXPECT_NE(svg.find("avg (mean of 3 runs, \u00b1 std across runs)"), std::string::npos);
-  EXPECT_NE(svg.find("one (\u00b1 std over eval episodes)"), std::string::npos);
-  EXPECT_EQ(svg.find("avg (\u00b1 std over eval episodes)"), std::string::npos);
+  EXPECT_NE(svg.find("avg (mean of 3 runs, 95% CI across runs)"), std::string::npos);
+  EXPECT_NE(svg.find("one (95% CI over 5 eval episodes)"), std::string::npos);
+  EXPECT_EQ(svg.find("avg (95% CI over"), std::string::npos);
+  std::filesystem::remove(out);
+  const CliRun std_band = Cli("plot --band std --out " + out + " " + averaged.string() + " " + single.string());
+  ASSERT_EQ(std_band.status, 0) << std_band.output;
+  std::ifstream in_std(out);
+  const std::string svg_std((std::istreambuf_iterator<char>(in_std)), std::istreambuf_iterator<char>());
+  EXPECT_NE(svg_std.find("avg (mean of 3 runs, \u00b1 std across runs)"), std::string::npos);
+  EXPECT_NE(svg_std.find("one (\u00b1 std over its eval episodes)"), std::string::npos);
   std::filesystem::remove(out);
   for (const char* bad : {R"({"format": "bpql-averaged-runs/1", "runs": 0})", R"({"runs": 3})", "{",
                           R"({"format": false, "runs": 3})", R"({"format": ["bpql-averaged-runs/1"], "runs": 3})"}) {
@@ -145,6 +154,17 @@ TEST_F(PlotInputCommandTest, BadCurvesAndFailedPlotsLeaveNothing) {
     EXPECT_FALSE(std::filesystem::exists(out));
   }
   const auto run = FakeRun(base_ / "good", good_);
+  // The default band needs the number of evaluation episodes: a damaged config.json is named.
+  std::ofstream(base_ / "good" / "config.json", std::ios::trunc) << R"({"eval_episodes": 0})";
+  const CliRun episodes = Cli("plot --out " + out + " " + run.string());
+  EXPECT_EQ(episodes.status, 2) << episodes.output;
+  EXPECT_NE(episodes.output.find("config.json: key 'eval_episodes' must be the number of evaluation episodes"),
+            std::string::npos) << episodes.output;
+  EXPECT_FALSE(std::filesystem::exists(out));
+  const CliRun bad_band = Cli("plot --band sem --out " + out + " " + run.string());
+  EXPECT_EQ(bad_band.status, 2) << bad_band.output;
+  EXPECT_NE(bad_band.output.find("--band must be ci95 or std"), std::string::npos) << bad_band.output;
+  std::ofstream(base_ / "good" / "config.json", std::ios::trunc) << R"({"eval_episodes": 5})";
   const CliRun proc = Cli("plot --out /proc/version.png " + run.string());
   EXPECT_NE(proc.status, 0) << proc.output;
   EXPECT_NE(proc.output.find("/proc/version.png"), std::string::npos) << proc.output;

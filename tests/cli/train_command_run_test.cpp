@@ -158,14 +158,15 @@ class TrainRunFolderCliTest : public ::testing::Test {
 };
 
 // A kill (_exit(137), as kill -9) at each step of a resume-point save, a checkpoint save, a
-// CSV row and the start of a run, then --resume: the finished folder is byte-identical to the
-// uninterrupted run's (eval.csv, losses.csv, config.json, checkpoint/, resume/).
+// CSV row, a TensorBoard record (cut in half) and the start of a run, then --resume: the
+// finished folder is byte-identical to the uninterrupted run's (eval.csv, losses.csv,
+// config.json, checkpoint/, resume/), its events the same steps, tags and values.
 TEST_F(TrainRunFolderCliTest, AKillAtEverySavePointThenResumeGivesTheUninterruptedRun) {
   const fs::path dir = base_ / "run", log = base_ / "log";
   for (const char* point : {"config-written", "file:1", "file:3", "file:8", "file:15", "file:24", "checkpoint-staged:1",
                             "checkpoint-swapped:1", "checkpoint-staged:3", "checkpoint-swapped:2", "resume-staged:1",
                             "resume-swapped:1", "resume-staged:2", "resume-swapped:2", "csv-row:1", "csv-row:5",
-                            "csv-row:8"}) {
+                            "csv-row:8", "event-record:1", "event-record:4", "event-record:9"}) {
     fs::remove_all(dir);
     ASSERT_EQ(RunCli("train " + kTiny + " --out " + dir.string(), point, log), 137) << point << ": " << ReadFile(log);
     ASSERT_EQ(RunCli("train --quiet --resume " + dir.string(), "", log), 0) << point << ": " << ReadFile(log);

@@ -74,7 +74,8 @@ class TrainSeedsCliTest : public ::testing::Test {
 };
 
 // Each seed's folder is the single run's, byte for byte; stderr holds one whole line per seed
-// (two jobs at once: no progress lines to interleave); stdout the summary.
+// and the experiment's progress line (never a run's own: two jobs at once would interleave
+// them); stdout the summary.
 TEST_F(TrainSeedsCliTest, EachSeedIsTheSingleRunWithOneLinePerSeed) {
   const int status = RunWithFault("train " + kTiny + " --seeds 0,1 --jobs 2 --out " + P("exp"), "", base_ / "log");
   const std::string log = ReadFile(base_ / "log");
@@ -85,18 +86,27 @@ TEST_F(TrainSeedsCliTest, EachSeedIsTheSingleRunWithOneLinePerSeed) {
   EXPECT_EQ(ComparableTree(base_ / "exp" / "seed-1").at("losses.csv"), ComparableTree(base_ / "single").at("losses.csv"));
   EXPECT_EQ(Differences(ComparableTree(base_ / "exp" / "seed-1"), ComparableTree(base_ / "single")), "");
   std::istringstream lines(log);
-  int seed_lines = 0, summary_lines = 0;
+  int seed_lines = 0, summary_lines = 0, progress_lines = 0;
   const std::regex seed_line(R"(seed [01] done \([12]/2\): final eval -?[0-9.]+ \+- [0-9.]+ at step 600; .*)");
+  // The experiment's progress line (a log, not a terminal: plain lines every 10 s, and the last).
+  const std::regex progress_line(
+      R"(\[bpql pendulum d=1\] 2 seeds: step ([0-9]+)/1200 \( *[0-9]+%\)  [0-9]+ steps/s  elapsed [0-9]+:[0-9]{2}  )"
+      R"(eta [0-9]+:[0-9]{2}  seeds done [0-2]/2)");
+  std::string last_progress;
   for (std::string line; std::getline(lines, line);) {
     if (std::regex_match(line, seed_line)) ++seed_lines;
     else if (line.find(": 2 seeds (2 at once): final eval ") != std::string::npos) ++summary_lines;
+    else if (std::regex_match(line, progress_line)) ++progress_lines, last_progress = line;
     else ADD_FAILURE() << "unexpected line: " << line;
   }
   EXPECT_EQ(seed_lines, 2) << log;
   EXPECT_EQ(summary_lines, 1) << log;
+  EXPECT_GE(progress_lines, 1) << log;
+  EXPECT_NE(last_progress.find("step 1200/1200 (100%)"), std::string::npos) << last_progress;
+  EXPECT_NE(last_progress.find("seeds done 2/2"), std::string::npos) << last_progress;
   EXPECT_EQ(log.find('\r'), std::string::npos);
-  EXPECT_TRUE(fs::exists(base_ / "exp" / "summary.csv"));
-  EXPECT_TRUE(fs::exists(base_ / "exp" / "summary.json"));
+  for (const char* name : {"summary.csv", "summary_statistics.csv", "summary.json"})
+    EXPECT_TRUE(fs::exists(base_ / "exp" / name)) << name;
   // An existing experiment is refused without --overwrite, and left as it was.
   const auto before = Tree(base_ / "exp");
   const CliRun again = Cli("train " + kTiny + " --quiet --seeds 0,1 --out " + P("exp"));
@@ -176,8 +186,8 @@ TEST_F(TrainSeedsCliTest, AnOutFolderThatCannotBeMadeExitsTwoForSeedsAndForOneRu
   }
 }
 
-// An experiment's curve is its mean over seeds with the 95% interval, a single run's the
-// spread over its evaluation episodes, and the legend says which.
+// Every kind of folder has the same band, the 95% interval by default (across seeds, over a
+// run's evaluation episodes), or +- the std with --band std, and the legend says which.
 TEST_F(TrainSeedsCliTest, PlotNamesTheBandOfEachCurve) {
   ASSERT_EQ(RunWithFault("train " + kTiny + " --quiet --seeds 0,1,2 --out " + P("exp"), "", base_ / "log"), 0)
       << ReadFile(base_ / "log");
@@ -186,9 +196,14 @@ TEST_F(TrainSeedsCliTest, PlotNamesTheBandOfEachCurve) {
   const CliRun r = Cli("plot --out " + P("curves.svg") + " " + P("exp") + " " + P("single") + " " + P("one"));
   ASSERT_EQ(r.status, 0) << r.output;
   const std::string svg = ReadFile(base_ / "curves.svg");
-  EXPECT_NE(svg.find("exp (mean of 3 seeds, 95% CI)"), std::string::npos);
-  EXPECT_NE(svg.find("single (\u00b1 std over eval episodes)"), std::string::npos);
-  EXPECT_NE(svg.find("one (1 seed, no interval)"), std::string::npos);
+  EXPECT_NE(svg.find("exp (mean of 3 seeds, 95% CI across seeds)"), std::string::npos);
+  EXPECT_NE(svg.find("single (1 eval episode, no band)"), std::string::npos);
+  EXPECT_NE(svg.find("one (1 seed, no band)"), std::string::npos);
+  const CliRun s = Cli("plot --band std --out " + P("curves.svg") + " " + P("exp") + " " + P("single"));
+  ASSERT_EQ(s.status, 0) << s.output;
+  const std::string svg_std = ReadFile(base_ / "curves.svg");
+  EXPECT_NE(svg_std.find("exp (mean of 3 seeds, \u00b1 std across seeds)"), std::string::npos);
+  EXPECT_NE(svg_std.find("single (\u00b1 std over its eval episodes)"), std::string::npos);
 }
 
 }  // namespace

@@ -420,7 +420,7 @@ Status RepairFolder(const std::string& target, std::string* actions) {
 namespace {
 const char* const kRunEntries[] = {"config.json",    "eval.csv",       "losses.csv",    "checkpoint",    "resume",
                                    "checkpoint.tmp", "checkpoint.old", "resume.tmp",    "resume.old",    "episodes.csv",
-                                   "run_info.json",  "run_summary.json"};
+                                   "run_info.json",  "run_summary.json", "events.out.tfevents.bpql"};
 }  // namespace
 
 namespace {
@@ -467,7 +467,7 @@ Status CsvAppender::Open(const std::string& path) {
   return Status::Ok();
 }
 
-Status CsvAppender::Append(const std::string& line) {
+Status CsvAppender::Append(const std::string& line, const char* fault) {
   auto put = [&](const char* p, std::size_t n) -> Status {
     while (n > 0) {
       const ssize_t w = ::write(fd_, p, n);
@@ -478,10 +478,10 @@ Status CsvAppender::Append(const std::string& line) {
     }
     return Status::Ok();
   };
-  if (FaultNamed("csv-row")) {
+  if (FaultNamed(fault)) {
     const std::size_t half = line.size() / 2;
     BPQL_RETURN_IF_ERROR(put(line.data(), half));
-    FaultPoint("csv-row");
+    FaultPoint(fault);
     return put(line.data() + half, line.size() - half);
   }
   return put(line.data(), line.size());

@@ -2,12 +2,18 @@
 // threads and the completeness of a seed's folder (the summary over seeds: seed_statistics.cpp).
 #include "bpql/deep/training/multi_seed.hpp"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <cstdio>
 #include <exception>
 #include <filesystem>
 #include <limits>
+#include <memory>
 #include <mutex>
 #include <numbers>
 #include <set>
@@ -18,10 +24,12 @@
 
 #include "bpql/deep/io/run_folder.hpp"
 #include "bpql/deep/training/run_files.hpp"
+#include "bpql/deep/training/seed_statistics.hpp"
 #include "bpql/deep/training/train_options.hpp"
 #include "bpql/support/file_io.hpp"
 #include "bpql/support/memory.hpp"
 #include "io/json_file.hpp"
+#include "training/progress_clock.hpp"
 #include "training/train_folder.hpp"
 
 namespace bpql::deep {
@@ -33,7 +41,7 @@ namespace {
 constexpr const char* kExperimentFile = "seeds.json";
 constexpr const char* kFormat = "bpql-seeds 1";
 
-std::string InFolder(const std::string& dir, const char* name) { return (fs::path(dir) / name).string(); }
+std::string InFolder(const std::string& dir, const std::string& name) { return (fs::path(dir) / name).string(); }
 
 // seeds.json: the seeds and the settings every seed's run shares (config.json's keys but the seed).
 std::string ExperimentText(const TrainConfig& config, const std::vector<std::uint64_t>& seeds) {
@@ -80,6 +88,75 @@ struct SeedJob {
   std::size_t outcome = 0;
 };
 
+// The experiment's progress line on stderr (MultiSeedOptions::progress): the steps of all
+// pending seeds together over their total, this launch's rate, the time left at that rate and
+// the seeds done, from each run's StepProgress. Its own thread shows it (ProgressInterval);
+// the caller holds `mutex` around the seeds' report lines, before which the line is cleared.
+class ExperimentProgress {
+ public:
+  ExperimentProgress(const std::vector<SeedJob>& jobs, std::size_t total, std::size_t done, std::mutex& mutex)
+      : slots_(new StepProgress[jobs.size()]), count_(jobs.size()), total_(total), done_(done), mutex_(mutex),
+        terminal_(isatty(fileno(stderr)) == 1), start_(std::chrono::steady_clock::now()) {
+    for (const SeedJob& job : jobs) steps_ += job.config.steps;
+    const TrainConfig& c = jobs.front().config;
+    title_ = fmt::format("[{} {} d={}] {} seed{}", AlgorithmName(c.agent.algorithm), c.env,
+                         ObservationDelay(c) + c.action_delay, total, total == 1 ? "" : "s");
+    thread_ = std::thread([this] {
+      std::unique_lock<std::mutex> lock(mutex_);
+      while (!stop_.wait_for(lock, ProgressInterval(terminal_), [this] { return stopping_; })) Show();
+    });
+  }
+  ~ExperimentProgress() {
+    {
+      const std::lock_guard<std::mutex> hold(mutex_);
+      stopping_ = true;
+      Show();
+      if (terminal_ && shown_) std::fputc('\n', stderr);
+    }
+    stop_.notify_all();
+    thread_.join();
+  }
+  StepProgress* slot(std::size_t i) { return &slots_[i]; }
+  /// Under the mutex: a seed ended (its report line follows).
+  void SeedEnded() {
+    ++done_;
+    if (terminal_ && shown_) std::fputs("\r\033[K", stderr);
+    shown_ = false;
+  }
+
+ private:
+  void Show() {
+    long at = 0, from = 0;
+    for (std::size_t i = 0; i < count_; ++i) {
+      const long start = slots_[i].start.load(std::memory_order_relaxed);
+      at += slots_[i].step.load(std::memory_order_relaxed);
+      if (start >= 0) from += start;
+    }
+    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+    const double rate = static_cast<double>(at - from) / std::max(secs, 1e-9);
+    const std::string line = fmt::format(
+        "{}: step {}/{} ({:3.0f}%)  {:.0f} steps/s  elapsed {}  eta {}  seeds done {}/{}", title_, at, steps_,
+        100.0 * static_cast<double>(at) / static_cast<double>(std::max(1L, steps_)), rate, ProgressClock(secs),
+        rate > 0 ? ProgressClock(static_cast<double>(steps_ - at) / rate) : std::string("-"), done_, total_);
+    if (terminal_)
+      std::fprintf(stderr, "\r%s\033[K", line.c_str());
+    else
+      std::fprintf(stderr, "%s\n", line.c_str());
+    std::fflush(stderr);
+    shown_ = true;
+  }
+  std::unique_ptr<StepProgress[]> slots_;
+  std::size_t count_, total_, done_;
+  long steps_ = 0;
+  std::mutex& mutex_;
+  bool terminal_;
+  std::chrono::steady_clock::time_point start_;
+  std::string title_;
+  std::condition_variable stop_;
+  bool stopping_ = false, shown_ = false;
+  std::thread thread_;
+};
+
 // Runs `jobs` on options.jobs threads, a job at a time per thread, in list order; the
 // statuses go to `statuses` by job index. An exception of a run (std::bad_alloc) would end the
 // process from a worker thread: it is kept and rethrown here, on the calling thread, once every
@@ -90,16 +167,22 @@ void RunJobs(const std::vector<SeedJob>& jobs, const MultiSeedOptions& options, 
   std::mutex report_mutex;
   std::size_t finished = total - jobs.size();
   std::vector<std::exception_ptr> thrown(jobs.size());
+  std::unique_ptr<ExperimentProgress> progress;
+  if (options.progress && !jobs.empty())
+    progress = std::make_unique<ExperimentProgress>(jobs, total, finished, report_mutex);
   auto work = [&] {
     for (std::size_t i = next.fetch_add(1); i < jobs.size(); i = next.fetch_add(1)) {
-      const SeedJob& job = jobs[i];
+      SeedJob job = jobs[i];
+      if (progress) job.config.step_progress = progress->slot(i);
       SeedOutcome& out = (*outcomes)[job.outcome];
       Status s;
       try {
         if (job.resume) {
           ResumeOptions r;
+          r.step_progress = job.config.step_progress;
           r.steps = job.config.steps;
           r.progress = job.config.progress;
+          r.tensorboard = job.config.tensorboard;
           r.threads = job.config.agent.threads;
           r.memory_limit_bytes = job.config.memory_limit_bytes;
           r.command_line = job.config.command_line;
@@ -113,9 +196,11 @@ void RunJobs(const std::vector<SeedJob>& jobs, const MultiSeedOptions& options, 
       }
       out.resumed = job.resume;
       (*statuses)[i] = s;
-      if (!options.report) continue;
+      if (!options.report && !progress) continue;
       const std::lock_guard<std::mutex> hold(report_mutex);
       ++finished;
+      if (progress) progress->SeedEnded();
+      if (!options.report) continue;
       if (s.ok() && !out.result.evals.empty()) {
         const EvalPoint& last = out.result.evals.back();
         options.report(fmt::format("seed {} {} ({}/{}): final eval {:.1f} +- {:.1f} at step {}; {:.1f} s ({:.0f} steps/s)",
@@ -139,6 +224,7 @@ void RunJobs(const std::vector<SeedJob>& jobs, const MultiSeedOptions& options, 
   for (int t = 1; t < threads; ++t) team.emplace_back(guarded, t);
   guarded(0);
   for (std::thread& t : team) t.join();
+  progress.reset();  // its last line, before the summary's
   for (const auto* list : {&thrown, &reporting})
     for (const std::exception_ptr& e : *list)
       if (e) std::rethrow_exception(e);
@@ -170,8 +256,9 @@ Status RunAndSummarize(const std::string& dir, const std::vector<std::uint64_t>&
                        const TrainConfig& each, const MultiSeedOptions& options, std::vector<SeedOutcome>* all) {
   for (SeedJob& job : jobs) {
     job.config.memory_limit_bytes = each.memory_limit_bytes;
-    // Several runs at once would interleave their progress lines: the report lines stand for them.
-    if (options.jobs > 1 && jobs.size() > 1) job.config.progress = false;
+    // Several runs at once would interleave their progress lines: the report lines stand for
+    // them, and the experiment's own line (options.progress) for all.
+    if ((options.jobs > 1 && jobs.size() > 1) || options.progress) job.config.progress = false;
   }
   std::vector<Status> statuses(jobs.size());
   RunJobs(jobs, options, seeds.size(), all, &statuses);
@@ -186,7 +273,7 @@ Status RunAndSummarize(const std::string& dir, const std::vector<std::uint64_t>&
 // The summary's files, removed when seeds are about to run (a summary never describes runs
 // that have changed since).
 Status RemoveSummary(const std::string& dir) {
-  for (const char* name : {"summary.csv", "summary.json"}) {
+  for (const std::string& name : ExperimentSummaryFiles()) {
     std::error_code ec;
     fs::remove(InFolder(dir, name), ec);
     if (ec) return Status::IoError(fmt::format("{}: cannot remove ({})", PrintableText(InFolder(dir, name)), ec.message()));
@@ -252,7 +339,9 @@ std::vector<std::string> SeedRunFolders(const std::string& dir) {
 bool HoldsExperiment(const std::string& dir, std::string* found) {
   std::vector<std::string> held;
   std::error_code ec;
-  for (const char* name : {kExperimentFile, "summary.csv", "summary.json"})
+  std::vector<std::string> files = {kExperimentFile};
+  files.insert(files.end(), ExperimentSummaryFiles().begin(), ExperimentSummaryFiles().end());
+  for (const std::string& name : files)
     if (fs::exists(InFolder(dir, name), ec)) held.push_back(name);
   for (const std::string& folder : SeedRunFolders(dir)) held.push_back(fs::path(folder).filename().string() + "/");
   *found = fmt::format("{}", fmt::join(held, ", "));

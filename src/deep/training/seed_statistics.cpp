@@ -116,30 +116,34 @@ Status SummarizeExperiment(const std::string& dir, const std::vector<std::uint64
   return Status::Ok();
 }
 
+const std::vector<std::string>& ExperimentSummaryFiles() {
+  static const std::vector<std::string> files = {"summary.csv", "summary_statistics.csv", "summary.json"};
+  return files;
+}
+
 Status WriteExperimentSummary(const std::string& dir, const ExperimentSummary& summary) {
-  std::string csv = "seed,final_step,final_eval,last3_mean\n";
+  std::string csv = "seed,final_step,final_eval,last3_mean,last3_count\n";
   nlohmann::json rows = nlohmann::json::array();
   for (const SeedSummary& s : summary.seeds) {
-    csv += fmt::format("{},{},{},{}\n", s.seed, s.final_step, CsvNumber(s.final_eval), CsvNumber(s.last3_mean));
+    csv += fmt::format("{},{},{},{},{}\n", s.seed, s.final_step, CsvNumber(s.final_eval), CsvNumber(s.last3_mean),
+                       s.last3_count);
     rows.push_back({{"seed", s.seed}, {"final_step", s.final_step}, {"final_eval", s.final_eval},
                     {"last3_mean", s.last3_mean}, {"last3_count", s.last3_count}});
   }
   const SeedStatistic &f = summary.final_eval, &l = summary.last3_mean;
-  csv += fmt::format("mean,,{},{}\n", CsvNumber(f.mean), CsvNumber(l.mean));
-  csv += fmt::format("std,,{},{}\n", CsvNumber(f.std), CsvNumber(l.std));
-  csv += fmt::format("ci95_low,,{},{}\n", CsvNumber(f.ci_low), CsvNumber(l.ci_low));
-  csv += fmt::format("ci95_high,,{},{}\n", CsvNumber(f.ci_high), CsvNumber(l.ci_high));
+  std::string statistics = "quantity,n,mean,std,t_quantile,ci95_low,ci95_high\n";
+  for (const auto& [name, s] : {std::pair<const char*, const SeedStatistic&>{"final_eval", f}, {"last3_mean", l}})
+    statistics += fmt::format("{},{},{},{},{},{},{}\n", name, s.n, CsvNumber(s.mean), CsvNumber(s.std), CsvNumber(s.t),
+                              CsvNumber(s.ci_low), CsvNumber(s.ci_high));
   nlohmann::json doc = {{"n", summary.seeds.size()},
                         {"seeds", rows},
                         {"final_eval", StatisticJson(f)},
                         {"last3_mean", StatisticJson(l)},
                         {"interval", kIntervalText}};
-  if (summary.seeds.size() < 2) {
-    csv += "# one seed: no standard deviation or confidence interval\n";
-    doc["note"] = "one seed: no standard deviation or confidence interval";
-  }
+  if (summary.seeds.size() < 2) doc["note"] = "one seed: no standard deviation or confidence interval";
   StagedOutputs out;
   BPQL_RETURN_IF_ERROR(out.Stage(InRunFolder(dir, "summary.csv"), csv));
+  BPQL_RETURN_IF_ERROR(out.Stage(InRunFolder(dir, "summary_statistics.csv"), statistics));
   BPQL_RETURN_IF_ERROR(out.Stage(InRunFolder(dir, "summary.json"), doc.dump(2) + "\n"));
   return out.Commit();
 }

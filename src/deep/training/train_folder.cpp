@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -9,6 +10,7 @@
 
 #include <fmt/format.h>
 
+#include "bpql/deep/io/event_file.hpp"
 #include "bpql/deep/training/multi_seed.hpp"
 #include "bpql/deep/training/run_files.hpp"
 #include "bpql/deep/training/train_options.hpp"
@@ -90,9 +92,23 @@ TrainFolder::TrainFolder(const TrainConfig& config)
       info_path_(Under(dir_, "run_info.json")),
       summary_path_(Under(dir_, "run_summary.json")),
       checkpoint_tmp_(Under(dir_, "checkpoint.tmp")),
-      resume_tmp_(Under(dir_, "resume.tmp")) {}
+      resume_tmp_(Under(dir_, "resume.tmp")),
+      events_path_(Under(dir_, kEventFileName)) {}
+
+namespace {
+// Seconds since the Unix epoch: an event's wall time, as TensorBoard shows it.
+double UnixSeconds() {
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+}  // namespace
+
+Status TrainFolder::AppendEvents(long step, const std::vector<std::pair<std::string, double>>& scalars) {
+  if (!events_.is_open()) return Status::Ok();
+  return events_.Append(ScalarEventRecord(UnixSeconds(), step, scalars), "event-record");
+}
 
 Status TrainFolder::WriteHeadersAndConfig() const {
+  if (config_.tensorboard) BPQL_RETURN_IF_ERROR(WriteFileAtomically(events_path_, EventFileHeader(UnixSeconds())));
   BPQL_RETURN_IF_ERROR(WriteFileAtomically(eval_path_, std::string(kEvalHeader) + "\n"));
   BPQL_RETURN_IF_ERROR(WriteFileAtomically(loss_path_, std::string(kLossHeader) + "\n"));
   BPQL_RETURN_IF_ERROR(WriteFileAtomically(episode_path_, std::string(kEpisodeHeader) + "\n"));
@@ -125,6 +141,7 @@ Status TrainFolder::Create(const RunLaunch& launch) {
   FaultPoint("config-written");
   BPQL_RETURN_IF_ERROR(WriteFileAtomically(eval_path_, std::string(kEvalHeader) + "\n"));
   BPQL_RETURN_IF_ERROR(WriteFileAtomically(loss_path_, std::string(kLossHeader) + "\n"));
+  if (config_.tensorboard) BPQL_RETURN_IF_ERROR(WriteFileAtomically(events_path_, EventFileHeader(UnixSeconds())));
   return WriteFileAtomically(episode_path_, std::string(kEpisodeHeader) + "\n");
 }
 
@@ -223,6 +240,20 @@ Status TrainFolder::Restore(Agent& agent, ActuatorNoise* noisy, LoopState* state
   FaultPoint("resume-csv-rewritten");
   BPQL_RETURN_IF_ERROR(WriteFileAtomically(loss_path_, kept));
   if (has_episodes) BPQL_RETURN_IF_ERROR(WriteFileAtomically(episode_path_, episode_kept));
+  if (config_.tensorboard) {
+    // The events are appended in step order beside the rows: those up to the resume point are
+    // the file as it was then (a run that had none, or a file cut before its header, starts
+    // one here).
+    std::string events_text, events_kept;
+    std::vector<EventScalar> scalars;
+    if (std::filesystem::exists(events_path_, ec)) {
+      const Status read = ReadRegularFile(events_path_, &events_text);
+      if (!read.ok()) return Status::InvalidArgument(read.message());
+      BPQL_RETURN_IF_ERROR(ReadEventFile(events_path_, events_text, loaded.step, &scalars, &events_kept));
+    }
+    if (events_kept.empty()) events_kept = EventFileHeader(UnixSeconds());
+    BPQL_RETURN_IF_ERROR(WriteFileAtomically(events_path_, events_kept));
+  }
   BPQL_RETURN_IF_ERROR(WriteFileAtomically(config_path_, TrainConfigToJson(config_).dump(2) + "\n"));
   launch.from_step = loaded.step;
   BPQL_RETURN_IF_ERROR(AppendRunLaunch(info_path_, launch, /*fresh=*/false));
@@ -234,6 +265,7 @@ Status TrainFolder::OpenCsvs() {
   if (!files_) return Status::Ok();
   BPQL_RETURN_IF_ERROR(eval_csv_.Open(eval_path_));
   BPQL_RETURN_IF_ERROR(loss_csv_.Open(loss_path_));
+  if (config_.tensorboard) BPQL_RETURN_IF_ERROR(events_.Open(events_path_));
   return wall_columns_ ? episode_csv_.Open(episode_path_) : Status::Ok();
 }
 
@@ -245,15 +277,30 @@ Status TrainFolder::AppendLosses(const LoopState& s, double wall_time_s) {
                                 s.episodes_in_log,
                                 s.episodes_in_log > 0 ? s.returns_in_log / static_cast<double>(s.episodes_in_log)
                                                       : std::nan(""));
-  if (wall_columns_)
-    row += fmt::format(",{:.3f},{:.1f}", wall_time_s,
-                       static_cast<double>(s.step - clock_from_step_) / std::max(wall_time_s, 1e-3));
-  return loss_csv_.Append(row + "\n");
+  const double steps_per_second = static_cast<double>(s.step - clock_from_step_) / std::max(wall_time_s, 1e-3);
+  if (wall_columns_) row += fmt::format(",{:.3f},{:.1f}", wall_time_s, steps_per_second);
+  BPQL_RETURN_IF_ERROR(loss_csv_.Append(row + "\n"));
+  // Stable-Baselines3's names; the values are the row's.
+  std::vector<std::pair<std::string, double>> scalars = {
+      {"train/critic_loss", s.sum.critic_loss / n}, {"train/actor_loss", s.sum.actor_loss / n},
+      {"train/ent_coef", s.sum.alpha / n},          {"train/entropy", s.sum.entropy / n},
+      {"train/n_updates", static_cast<double>(s.updates)}};
+  if (config_.agent.algorithm == Algorithm::kDelayedSac) scalars.emplace_back("train/model_loss", s.sum.model_loss / n);
+  if (s.episodes_in_log > 0)
+    scalars.emplace_back("rollout/ep_rew_mean", s.returns_in_log / static_cast<double>(s.episodes_in_log));
+  if (wall_columns_) {
+    scalars.emplace_back("time/fps", steps_per_second);
+    scalars.emplace_back("time/updates_per_second", static_cast<double>(s.updates) / std::max(wall_time_s, 1e-3));
+    scalars.emplace_back("time/time_elapsed", wall_time_s);
+  }
+  return AppendEvents(s.step, scalars);
 }
 
 Status TrainFolder::AppendEpisode(long step, double true_return, long length, double wall_time_s) {
   if (!files_ || !wall_columns_) return Status::Ok();
-  return episode_csv_.Append(fmt::format("{},{:.6g},{},{:.3f}\n", step, true_return, length, wall_time_s));
+  BPQL_RETURN_IF_ERROR(episode_csv_.Append(fmt::format("{},{:.6g},{},{:.3f}\n", step, true_return, length, wall_time_s)));
+  // CleanRL's names for the return and length of each training episode.
+  return AppendEvents(step, {{"charts/episodic_return", true_return}, {"charts/episodic_length", static_cast<double>(length)}});
 }
 
 Status TrainFolder::WriteSummary(const RunSummary& summary) {
@@ -266,6 +313,11 @@ Status TrainFolder::SaveEvaluation(const Agent& agent, const EvalPoint& point) {
   BPQL_RETURN_IF_ERROR(StageFolder(checkpoint_tmp_));
   BPQL_RETURN_IF_ERROR(AtStep(point.step, agent.Save(checkpoint_tmp_)));
   BPQL_RETURN_IF_ERROR(eval_csv_.Append(EvalRow(point)));
+  // Stable-Baselines3's EvalCallback names.
+  BPQL_RETURN_IF_ERROR(AppendEvents(point.step, {{"eval/mean_reward", point.mean},
+                                                 {"eval/std_reward", point.std},
+                                                 {"eval/min_reward", point.min},
+                                                 {"eval/max_reward", point.max}}));
   return CommitFolder(checkpoint_tmp_, Under(dir_, "checkpoint"), "checkpoint");
 }
 
@@ -275,6 +327,7 @@ Status TrainFolder::SaveResumePoint(const Agent& agent, const LoopState& state) 
   BPQL_RETURN_IF_ERROR(eval_csv_.Sync());
   BPQL_RETURN_IF_ERROR(loss_csv_.Sync());
   if (episode_csv_.is_open()) BPQL_RETURN_IF_ERROR(episode_csv_.Sync());
+  if (events_.is_open()) BPQL_RETURN_IF_ERROR(events_.Sync());
   BPQL_RETURN_IF_ERROR(StageFolder(resume_tmp_));  // whatever a failed save left there goes
   BPQL_RETURN_IF_ERROR(StageFolder(resume_tmp_ + "/agent"));
   BPQL_RETURN_IF_ERROR(AtStep(state.step, agent.Save(resume_tmp_ + "/agent")));

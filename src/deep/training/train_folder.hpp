@@ -5,6 +5,7 @@
 #pragma once
 
 #include <string>
+#include <utility>
 
 #include "bpql/deep/agents/agent.hpp"
 #include "bpql/deep/envs/env.hpp"
@@ -36,8 +37,9 @@ class TrainFolder {
   /// again (no resume point yet: *restart is true, the CSV headers and config.json are
   /// written again and `state` stays as it is) or loads the resume point: `state` as a whole,
   /// the agent and its replay memory, the actuator noise's generator into `noisy` (when the
-  /// task has one), and eval.csv, losses.csv, episodes.csv and config.json rewritten
-  /// atomically up to it. Then run_summary.json is removed and `launch` (its from_step set
+  /// task has one), and eval.csv, losses.csv, episodes.csv, config.json and the TensorBoard
+  /// event file (its records up to the resume point's step; a fresh one when there is none)
+  /// rewritten atomically up to it. Then run_summary.json is removed and `launch` (its from_step set
   /// here) appended to run_info.json. The wall time at the resume point (clock_start()) is
   /// episodes.csv's at the episode that ended there. A folder of an earlier build (losses.csv
   /// without the wall-time columns, no episodes.csv) keeps its format; its clock starts at the
@@ -48,7 +50,8 @@ class TrainFolder {
   [[nodiscard]] Status Restore(Agent& agent, ActuatorNoise* noisy, LoopState* state, std::string* repairs, bool* restart,
                                RunLaunch launch);
 
-  /// Opens eval.csv, losses.csv and episodes.csv for appending (after Create or Restore).
+  /// Opens eval.csv, losses.csv, episodes.csv and (config.tensorboard) the TensorBoard event
+  /// file for appending (after Create or Restore).
   [[nodiscard]] Status OpenCsvs();
 
   /// The run's wall time, in seconds, at the step the loop starts from (0 for a fresh run),
@@ -81,12 +84,14 @@ class TrainFolder {
   const TrainConfig& config_;
   bool files_;
   std::string dir_, eval_path_, loss_path_, episode_path_, config_path_, info_path_, summary_path_, checkpoint_tmp_,
-      resume_tmp_;
+      resume_tmp_, events_path_;
+  // The TensorBoard events, appended beside the CSV rows (config.tensorboard), in step order.
+  [[nodiscard]] Status AppendEvents(long step, const std::vector<std::pair<std::string, double>>& scalars);
   bool wall_columns_ = true;  // losses.csv has the wall-time columns and episodes.csv is written
   double clock_start_ = 0.0;
   long clock_from_step_ = 0;
   RunFolderLock lock_;  // a fresh run's (a resumed run's is held by ResumeTraining)
-  CsvAppender eval_csv_, loss_csv_, episode_csv_;
+  CsvAppender eval_csv_, loss_csv_, episode_csv_, events_;
 };
 
 /// The settings that must not change between a run and its resumption (all but the length).

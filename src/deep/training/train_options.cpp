@@ -33,6 +33,7 @@ namespace {
 // OptionMember<&TrainConfig::agent, &AgentConfig::lr>().
 
 constexpr OptionWord kStartActionWords[] = {{"noop", 0}, {"random", 1}};
+constexpr OptionWord kOnOffWords[] = {{"off", 0}, {"on", 1}};
 constexpr OptionWord kThreadWords[] = {{"1", 1}, {"2", 2}, {"auto", kAutoThreadsWord}};
 
 using F = OptionForm;
@@ -166,6 +167,10 @@ const TrainOption kOptions[] = {
      .show_default = false, .value_name = "SIZE"},
     {.name = "quiet", .form = F::kSwitch, .field = OptionMember<&TrainConfig::progress>(), .help = "no progress line",
      .switch_value = false},
+    {.name = "tensorboard", .form = F::kWord, .field = OptionMember<&TrainConfig::tensorboard>(),
+     .help = "on: the run also writes TensorBoard's event file events.out.tfevents.bpql beside its CSVs (tensorboard "
+             "--logdir runs/); off: none (a resume with on starts one at the resume point)",
+     .words = kOnOffWords},
 };
 
 // The names of Stable-Baselines3 and CleanRL where they differ from the rows'.

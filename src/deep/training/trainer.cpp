@@ -25,6 +25,7 @@
 #include "bpql/deep/training/run_info.hpp"
 #include "training/evaluation.hpp"
 #include "training/loop_state.hpp"
+#include "training/progress_clock.hpp"
 #include "training/train_folder.hpp"
 
 namespace bpql::deep {
@@ -133,7 +134,7 @@ class ProgressLine {
         last_(start_) {}
   void Show(long step, double last_eval) {
     const auto now = std::chrono::steady_clock::now();
-    if (now - last_ < std::chrono::seconds(terminal_ ? 1 : 10) && step != config_.steps) return;
+    if (now - last_ < ProgressInterval(terminal_) && step != config_.steps) return;
     last_ = now;
     const double secs = std::chrono::duration<double>(now - start_).count();
     const double rate = static_cast<double>(step - first_step_ + 1) / std::max(secs, 1e-9);
@@ -150,11 +151,7 @@ class ProgressLine {
   }
 
  private:
-  // Seconds as m:ss, or h:mm:ss from an hour on.
-  static std::string Clock(double seconds) {
-    const long s = static_cast<long>(std::min(seconds, 1e9) + 0.5);
-    return s >= 3600 ? fmt::format("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60) : fmt::format("{}:{:02}", s / 60, s % 60);
-  }
+  static std::string Clock(double seconds) { return ProgressClock(seconds); }
   const TrainConfig& config_;
   int delay_;
   long first_step_;
@@ -198,10 +195,15 @@ Status RunLoop(const TrainConfig& config, TrainingTask& task, Delayed& delayed, 
   ProgressLine progress(config, task.d, first_step);
   bool resume_point_due = false;
   long episode_start = state.step;  // the loop starts at an episode's start (step 0 or a resume point)
+  if (config.step_progress != nullptr) {
+    config.step_progress->step.store(state.step, std::memory_order_relaxed);
+    config.step_progress->start.store(state.step, std::memory_order_relaxed);
+  }
   for (long step = first_step; step <= config.steps; ++step) {
     if (config.interrupted && config.interrupted())
       return Status::Cancelled(fmt::format("interrupted before step {}", step));
     state.step = step;
+    if (config.step_progress != nullptr) config.step_progress->step.store(step, std::memory_order_relaxed);
     if (step <= config.warmup_steps) {
       codec.Random(state.act_rng, action.data());
     } else {
@@ -338,6 +340,8 @@ Status ResumeTraining(const std::string& run_dir, const ResumeOptions& options, 
   config.memory_limit_bytes = options.memory_limit_bytes;
   config.command_line = options.command_line;
   config.interrupted = options.interrupted;
+  config.step_progress = options.step_progress;
+  config.tensorboard = options.tensorboard;
   return RunTraining(config, &lock, result);
 }
 

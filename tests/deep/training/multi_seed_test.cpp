@@ -5,12 +5,14 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <stdexcept>
 #include <vector>
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -113,9 +115,15 @@ TEST_F(MultiSeedRunTest, EachSeedIsTheSingleRunAndTheSummaryIsItsStatistics) {
   EXPECT_EQ(doc.at("final_eval").at("mean").get<double>(), f.mean);
   EXPECT_EQ(doc.at("final_eval").at("std").get<double>(), f.std);
   EXPECT_NEAR(doc.at("last3_mean").at("ci95").at(1).get<double>(), l.mean + 4.302653 * l.std / std::sqrt(3.0), 1e-3);
+  // Tidy: a row per seed with numbers only, and the statistics in their own file.
   const std::string csv = ReadFile(base_ / "exp" / "summary.csv");
-  EXPECT_EQ(csv.rfind("seed,final_step,final_eval,last3_mean\n4,600,", 0), 0u) << csv;
-  EXPECT_NE(csv.find("\nci95_high,,"), std::string::npos) << csv;
+  EXPECT_EQ(csv.rfind("seed,final_step,final_eval,last3_mean,last3_count\n4,600,", 0), 0u) << csv;
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 1 + 3) << csv;
+  EXPECT_EQ(csv.find_first_not_of("0123456789.,-e\n", csv.find('\n')), std::string::npos) << csv;
+  const std::string statistics = ReadFile(base_ / "exp" / "summary_statistics.csv");
+  EXPECT_EQ(statistics, fmt::format("quantity,n,mean,std,t_quantile,ci95_low,ci95_high\n"
+                                    "final_eval,3,{},{},{},{},{}\nlast3_mean,3,{},{},{},{},{}\n",
+                                    f.mean, f.std, f.t, f.ci_low, f.ci_high, l.mean, l.std, l.t, l.ci_low, l.ci_high));
   TrainConfig stored;
   std::vector<std::uint64_t> stored_seeds;
   ASSERT_TRUE(ReadExperiment((base_ / "exp").string(), &stored, &stored_seeds).ok());
@@ -131,8 +139,10 @@ TEST_F(MultiSeedRunTest, EachSeedIsTheSingleRunAndTheSummaryIsItsStatistics) {
 TEST_F(MultiSeedRunTest, OneSeedHasNoInterval) {
   ASSERT_TRUE(TrainSeeds(Tiny(base_), {3}, MultiSeedOptions(), nullptr).ok());
   const std::string csv = ReadFile(base_ / "summary.csv");
-  EXPECT_NE(csv.find("\nstd,,,\n"), std::string::npos) << csv;
-  EXPECT_NE(csv.find("# one seed: no standard deviation or confidence interval\n"), std::string::npos) << csv;
+  EXPECT_EQ(csv.find('#'), std::string::npos) << csv;  // no comment line for a CSV reader to take as a row
+  const std::string statistics = ReadFile(base_ / "summary_statistics.csv");
+  EXPECT_NE(statistics.find("\nfinal_eval,1,"), std::string::npos) << statistics;
+  EXPECT_NE(statistics.find(",,,,\nlast3_mean,1,"), std::string::npos) << statistics;  // std, t and the interval empty
   std::ifstream in(base_ / "summary.json");
   const nlohmann::json doc = nlohmann::json::parse(in);
   EXPECT_TRUE(doc.at("final_eval").at("ci95").is_null());

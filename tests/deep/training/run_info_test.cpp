@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -13,6 +14,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "bpql/deep/io/event_file.hpp"
 #include "bpql/deep/io/run_folder.hpp"
 #include "bpql/deep/training/run_files.hpp"
 #include "bpql/deep/training/trainer.hpp"
@@ -238,9 +240,9 @@ TEST_F(RunInfoTest, WallTimeGoesOnFromTheResumePoint) {
 // A run folder of an earlier build (losses.csv of eight columns, no episodes.csv, no
 // run_info.json) resumes in its own format: it ends as the earlier build's uninterrupted run
 // would (the straight run here, whose losses.csv loses its wall-time columns), plus
-// run_info.json with the resume's entry and run_summary.json. A folder with wall-time columns
-// but no episodes.csv is refused. (Checked once by hand against the earlier binary itself:
-// its folders are these files byte for byte.)
+// run_info.json with the resume's entry, run_summary.json and TensorBoard events from the
+// resume point on. A folder with wall-time columns but no episodes.csv is refused. (Checked
+// once by hand against the earlier binary itself: its folders are these files byte for byte.)
 TEST_F(RunInfoTest, ARunFolderOfAnEarlierBuildResumesInItsOwnFormat) {
   TrainResult r;
   ASSERT_TRUE(Train(bpql::testing::TinyTrainRun(base_ / "straight"), &r).ok());
@@ -253,6 +255,7 @@ TEST_F(RunInfoTest, ARunFolderOfAnEarlierBuildResumesInItsOwnFormat) {
   fs::remove(old / "episodes.csv");
   fs::remove(old / "run_info.json");
   fs::remove(old / "run_summary.json");
+  fs::remove(old / kEventFileName);  // nor TensorBoard's events
   // Wall-time columns without episodes.csv: refused, named.
   Status s = ResumeTraining(old.string(), 600, false, &r);
   EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
@@ -275,6 +278,14 @@ TEST_F(RunInfoTest, ARunFolderOfAnEarlierBuildResumesInItsOwnFormat) {
   EXPECT_EQ(summary.at("final_eval").at("mean").get<double>(), r.evals.back().mean);
   got.erase("run_info.json");
   got.erase("run_summary.json");
+  // The resume starts an event file at its resume point: only the steps after it.
+  std::vector<EventScalar> events;
+  std::string kept;
+  ASSERT_TRUE(ReadEventFile("events", got.at(kEventFileName), std::numeric_limits<long>::max(), &events, &kept).ok());
+  ASSERT_FALSE(events.empty());
+  for (const EventScalar& e : events) EXPECT_GT(e.step, point) << e.tag;
+  got.erase(kEventFileName);
+  expected.erase(kEventFileName);
   EXPECT_EQ(Differences(expected, got), "");  // no episodes.csv started half way, among the rest
 }
 

@@ -264,7 +264,7 @@ TEST(TrainerTest, AnExistingRunIsRefusedUnlessOverwriteAndOverwriteLeavesNoStale
   Status s = Train(c, &r);
   EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
   EXPECT_NE(s.message().find("already holds a run (config.json, eval.csv, losses.csv, checkpoint, resume, episodes.csv, run_info.json, "
-                             "run_summary.json)"),
+                             "run_summary.json, events.out.tfevents.bpql)"),
             std::string::npos) << s.message();
   EXPECT_NE(s.message().find("--overwrite"), std::string::npos);
   EXPECT_EQ(Differences(before, Tree(base / "run")), "");

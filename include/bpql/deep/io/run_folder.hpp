@@ -144,8 +144,9 @@ class CsvAppender {
   ~CsvAppender();
   [[nodiscard]] Status Open(const std::string& path);
   bool is_open() const { return fd_ >= 0; }
-  /// Appends `line` (which ends with '\n'); passes the fault point "csv-row" halfway.
-  [[nodiscard]] Status Append(const std::string& line);
+  /// Appends `line` (a CSV row, which ends with '\n', or another file's record); passes the
+  /// fault point `fault` halfway ("csv-row" for rows, "event-record" for TensorBoard's).
+  [[nodiscard]] Status Append(const std::string& line, const char* fault = "csv-row");
   /// Flushes the file to disk (before a resume point that counts on its rows is committed).
   [[nodiscard]] Status Sync();
 

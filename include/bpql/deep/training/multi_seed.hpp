@@ -70,6 +70,11 @@ struct MultiSeedOptions {
   /// from two threads at once; may be empty. Per-run progress lines are shown only with
   /// jobs == 1 and config.progress (one run at a time: they cannot interleave).
   std::function<void(const std::string&)> report;
+  /// One progress line on stderr for the whole experiment: the steps of all pending seeds
+  /// together over their total, this launch's rate, the time left at it, and the seeds done
+  /// (rewritten about once a second on a terminal, a plain line every 10 seconds otherwise;
+  /// the report lines appear between). The runs' own progress lines are then off.
+  bool progress = false;
 };
 
 /// What became of one seed.

@@ -50,11 +50,17 @@ struct ExperimentSummary {
 [[nodiscard]] Status SummarizeExperiment(const std::string& dir, const std::vector<std::uint64_t>& seeds,
                                          ExperimentSummary* summary);
 
-/// Writes DIR/summary.csv and DIR/summary.json, both atomically and together (StagedOutputs).
-/// summary.csv: header `seed,final_step,final_eval,last3_mean`, a row per seed, then rows whose
-/// first field is `mean`, `std`, `ci95_low`, `ci95_high` (the step field empty); with one seed
-/// the last three have empty values and a line `# one seed: no standard deviation or
-/// confidence interval` follows. summary.json holds the same and says how the interval is made.
+/// The files of an experiment's summary, in DIR: summary.csv, summary_statistics.csv,
+/// summary.json (removed together when seeds are about to run again).
+const std::vector<std::string>& ExperimentSummaryFiles();
+
+/// Writes the summary's files atomically and together (StagedOutputs), tidy, so that any CSV
+/// reader (pandas.read_csv) gives numbers:
+///  - summary.csv: header `seed,final_step,final_eval,last3_mean,last3_count`, one row per seed;
+///  - summary_statistics.csv: header `quantity,n,mean,std,t_quantile,ci95_low,ci95_high`, a row
+///    for final_eval and one for last3_mean (empty cells, NaN to a reader, where one seed has
+///    no standard deviation or interval);
+///  - summary.json: the same, with how the interval is made (and a note for one seed).
 [[nodiscard]] Status WriteExperimentSummary(const std::string& dir, const ExperimentSummary& summary);
 
 /// One evaluation step of the curve over seeds: the mean over seeds of the mean returns there

@@ -3,6 +3,7 @@
 // and the ranges of these fields are one table; a new setting is a field here and a row there.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -16,6 +17,13 @@
 namespace bpql::deep {
 
 /// Everything a training run depends on. Same configuration, same results.
+/// Where a run says how far it is (TrainConfig::step_progress): written by the run's thread,
+/// read by any other. `start` is -1 until the run's loop starts.
+struct StepProgress {
+  std::atomic<long> start{-1};
+  std::atomic<long> step{0};
+};
+
 struct TrainConfig {
   std::string env = "pendulum";
   std::string model_file;      // MuJoCo tasks: an MJCF file instead of the built-in model
@@ -40,9 +48,10 @@ struct TrainConfig {
   std::string run_dir;         // where to write config.json, eval.csv, losses.csv, checkpoint/
   bool overwrite = false;      // run_dir may hold a run already: its files are removed first
   bool progress = false;       // a progress line on stderr, about once a second
+  bool tensorboard = true;     // TensorBoard's event file beside the CSVs (event_file.hpp)
   /// Requests whose memory estimate (train_memory.hpp) is above this are refused before
   /// anything is allocated; 0: the machine's available memory. Not a setting of the run
-  /// (config.json does not store it, nor agent.threads, run_dir, overwrite and progress).
+  /// (config.json does not store it, nor agent.threads, run_dir, overwrite, progress and tensorboard).
   std::uint64_t memory_limit_bytes = 0;
   /// The command line that started the run, word by word, for run_info.json (empty: started
   /// from the library, recorded as null). Not a setting of the run.
@@ -56,6 +65,10 @@ struct TrainConfig {
   /// run folder as a kill at that instant leaves it: resumable). bpql.train's Ctrl-C. Not a
   /// setting of the run.
   std::function<bool()> interrupted;
+  /// Set, the run stores there the step it starts from and, after every agent step, the step
+  /// it has reached (relaxed stores; the caller reads them from another thread): the progress
+  /// of an experiment over seeds (MultiSeedOptions::progress). Not a setting of the run.
+  StepProgress* step_progress = nullptr;
 };
 
 /// The run's task: made by config.environment when it is set, by config.env's name otherwise

@@ -82,11 +82,13 @@ Status ResumeTraining(const std::string& run_dir, long steps, bool progress, Tra
 struct ResumeOptions {
   long steps = 0;                       // agent steps in total (0: config.json's)
   bool progress = false;                // the progress line (TrainConfig::progress)
+  bool tensorboard = true;              // TrainConfig::tensorboard
   int threads = 1;                      // AgentConfig::threads
   std::uint64_t memory_limit_bytes = 0; // TrainConfig::memory_limit_bytes
   std::vector<std::string> command_line; // TrainConfig::command_line (of the resume)
   EnvironmentFactory environment;        // TrainConfig::environment (the run's own task, if any)
   std::function<bool()> interrupted;     // TrainConfig::interrupted
+  StepProgress* step_progress = nullptr; // TrainConfig::step_progress
 };
 
 /// ResumeTraining as above, with the settings config.json does not store from `options`.
