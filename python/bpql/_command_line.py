@@ -5,7 +5,7 @@ again. The ``bpql`` executable reads and checks its options, then hands the run 
 (``python -m bpql._command_line``, the interpreter beside it or ``BPQL_PYTHON``) with the parsed
 values as fixed words of its own::
 
-    eval RUN_DIR EPISODES(0: the run's) CHECKPOINT(none: not given) THREADS QUIET(0|1)
+    eval RUN_DIR EPISODES(0: the run's) CHECKPOINT(latest|best|STEP) THREADS QUIET(0|1)
     resume RUN_DIR STEPS(0: the run's) THREADS PROGRESS(0|1) MEMORY_LIMIT_BYTES
 
 It does what the command does, with the same work in C++ (the evaluation file, the resumed
@@ -25,10 +25,7 @@ def _printable(text):
 
 
 def _eval(run_dir, episodes, checkpoint, threads, quiet):
-    agent = load_agent(run_dir, threads=int(threads))
-    if checkpoint != "none" and int(checkpoint) != agent.checkpoint_step:
-        return 2, (f"--checkpoint {int(checkpoint)}: {run_dir} keeps its latest checkpoint only, at step "
-                   f"{agent.checkpoint_step}")
+    agent = load_agent(run_dir, threads=int(threads), checkpoint=checkpoint)
     code, text = agent._core._evaluate_for_command_line(int(episodes))
     return code, (None if quiet == "1" and code == 0 else text)
 

@@ -334,10 +334,15 @@ class TrainedAgent:
                 f"checkpoint_step={self.checkpoint_step})")
 
 
-def load_agent(run_dir, env=None, threads=1, *, max_episode_steps=None):
-    """The agent saved in ``run_dir/checkpoint/`` at the run's last evaluation, as a
-    ``TrainedAgent``. A run on a Python environment needs ``env`` again (for its spaces, and
-    for ``evaluate``). ``ValueError`` naming the file when the folder is incomplete or
-    damaged."""
+def load_agent(run_dir, env=None, threads=1, *, max_episode_steps=None, checkpoint="latest"):
+    """The agent saved in ``run_dir`` as a ``TrainedAgent``: by default the latest checkpoint
+    (``checkpoint/``, the run's last evaluation); ``checkpoint="best"`` the best evaluation's
+    (``checkpoints/best/``), or an evaluation's step whose checkpoint the run kept
+    (``checkpoint_every``). A run on a Python environment needs ``env`` again (for its spaces,
+    and for ``evaluate``). ``ValueError`` naming the file when the folder is incomplete or
+    damaged, or the checkpoint is not there."""
     factory, spec = _task_for_run(run_dir, env, max_episode_steps)
-    return TrainedAgent(_bpql._Agent(_os.fspath(run_dir), factory, spec, _args.integer(threads, "threads", low=1, high=2)))
+    if isinstance(checkpoint, bool) or not isinstance(checkpoint, (int, str)):
+        raise TypeError(f"checkpoint: expected 'latest', 'best' or a step, got {type(checkpoint).__name__}")
+    return TrainedAgent(_bpql._Agent(_os.fspath(run_dir), factory, spec, _args.integer(threads, "threads", low=1, high=2),
+                                     str(checkpoint)))

@@ -443,12 +443,15 @@ py::tuple ResumeForCommandLine(const std::string& run_dir, const py::object& fac
 /// A trained agent for Python: its Python task (if any) lives as long as it.
 class PythonAgent {
  public:
-  PythonAgent(const std::string& run_dir, const py::object& factory, const py::object& spec, int threads)
+  PythonAgent(const std::string& run_dir, const py::object& factory, const py::object& spec, int threads,
+              const std::string& checkpoint)
       : task_(MaybePythonTask(factory, spec)) {
+    CheckpointChoice choice;
+    ThrowIfError(ParseCheckpointChoice(checkpoint, &choice));
     Status s;
     {
       py::gil_scoped_release release;
-      s = TrainedAgent::Load(run_dir, threads, task_ ? task_->factory() : EnvironmentFactory(), &agent_);
+      s = TrainedAgent::Load(run_dir, threads, task_ ? task_->factory() : EnvironmentFactory(), choice, &agent_);
     }
     if (task_) task_->RaiseIfFailed();
     ThrowIfError(s);
@@ -554,8 +557,8 @@ void BindTraining(py::module_& m) {
   m.def("_resume_for_command_line", &ResumeForCommandLine, py::arg("run_dir"), py::arg("factory"), py::arg("spec"),
         py::arg("steps"), py::arg("threads"), py::arg("progress"), py::arg("memory_limit"));
   py::class_<PythonAgent>(m, "_Agent")
-      .def(py::init<const std::string&, const py::object&, const py::object&, int>(), py::arg("run_dir"),
-           py::arg("factory"), py::arg("spec"), py::arg("threads"))
+      .def(py::init<const std::string&, const py::object&, const py::object&, int, const std::string&>(),
+           py::arg("run_dir"), py::arg("factory"), py::arg("spec"), py::arg("threads"), py::arg("checkpoint"))
       .def("act", &PythonAgent::Act, py::arg("augmented_state"), py::arg("deterministic"), py::arg("seed"),
            py::arg("seeded"))
       .def("evaluate", &PythonAgent::Evaluate, py::arg("episodes"))

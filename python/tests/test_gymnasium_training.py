@@ -128,8 +128,8 @@ def test_bpql_eval_on_a_gymnasium_run_refuses_in_one_line_as_the_command_does(cl
     import subprocess
     _, out = pendulum_run
     wrong = subprocess.run([cli, "eval", str(out), "--checkpoint", "7"], capture_output=True, text=True)
-    assert wrong.returncode == 2 and wrong.stderr.startswith("bpql eval: --checkpoint 7: ") \
-        and wrong.stderr.count("\n") == 1, wrong.stderr
+    assert wrong.returncode == 2 and wrong.stderr.startswith("bpql eval: ") and "checkpoint 7: " in wrong.stderr \
+        and "keeps the checkpoints of steps" in wrong.stderr and wrong.stderr.count("\n") == 1, wrong.stderr
     # No interpreter where BPQL_PYTHON points: one line naming it, status 1, nothing written.
     env = dict(os.environ, BPQL_PYTHON=str(tmp_path / "no-python"))
     missing = subprocess.run([cli, "eval", str(out)], capture_output=True, text=True, env=env)

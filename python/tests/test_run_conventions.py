@@ -137,3 +137,18 @@ def test_after_kills_and_resumes_the_events_have_no_duplicate_or_missing_step(cl
     for tag in reference:
         if not tag.startswith("time/"):
             assert resumed[tag] == reference[tag], tag
+
+
+def test_load_agent_takes_the_kept_and_the_best_checkpoints_each_to_its_own_evaluation(tmp_path):
+    run = bpql.train("pendulum", obs_delay=1, steps=600, out=tmp_path / "run", warmup=100, update_after=100,
+                     update_every=50, eval_every=100, eval_episodes=2, hidden=[16, 16], checkpoint_every=200)
+    rows = run.evals
+    best = int(max(range(len(rows)), key=lambda i: (rows[i][1], -i)))  # the first with the highest mean
+    for checkpoint, row in (("best", best), (200, 1), ("400", 3), ("latest", len(rows) - 1)):
+        agent = bpql.load_agent(tmp_path / "run", checkpoint=checkpoint)
+        assert agent.checkpoint_step == int(rows[row][0]), checkpoint
+        assert agent.evaluate()["mean"] == pytest.approx(rows[row][1], rel=1e-12, abs=1e-12), checkpoint
+    with pytest.raises(ValueError, match=r"checkpoint 300: .* keeps the checkpoints of steps 200, 400 and 600"):
+        bpql.load_agent(tmp_path / "run", checkpoint=300)
+    with pytest.raises(ValueError, match=r"checkpoint must be latest, best or the step of an evaluation, not 'worst'"):
+        bpql.load_agent(tmp_path / "run", checkpoint="worst")

@@ -23,7 +23,7 @@ namespace {
 struct EvalArgs {
   int episodes = 0;  // not given: the run's --eval-episodes
   bool episodes_given = false;
-  long checkpoint = -1;
+  std::string checkpoint = "latest";
   int threads = 1;
   bool quiet = false;
 };
@@ -34,9 +34,10 @@ const OptionRow<EvalArgs> kEvalRows[] = {
     {.name = "episodes", .field = OptionMember<&EvalArgs::episodes>(),
      .help = "evaluation episodes (default: the run's --eval-episodes; with it the result is the checkpoint's eval.csv row)",
      .show_default = false, .value_name = "N", .given = OptionMember<&EvalArgs::episodes_given>()},
-    {.name = "checkpoint", .field = OptionMember<&EvalArgs::checkpoint>(),
-     .help = "the checkpoint to evaluate, by its step; a run keeps its latest one only, so STEP must be that step",
-     .show_default = false, .value_name = "STEP"},
+    {.name = "checkpoint", .form = OptionForm::kText, .field = OptionMember<&EvalArgs::checkpoint>(),
+     .help = "the checkpoint to evaluate: latest (checkpoint/), best (checkpoints/best/: the best evaluation's), or "
+             "the step of an evaluation whose checkpoint the run kept (bpql train --checkpoint-every)",
+     .value_name = "STEP|best|latest"},
     {.name = "threads", .form = OptionForm::kWord, .field = OptionMember<&EvalArgs::threads>(),
      .help = "threads of the agent's products (1 or 2)", .words = kThreadWords},
     {.name = "quiet", .form = OptionForm::kSwitch, .field = OptionMember<&EvalArgs::quiet>(),
@@ -47,10 +48,11 @@ const OptionRow<EvalArgs> kEvalRows[] = {
 Status EvalCommand(const std::vector<std::string>& args) {
   EvalArgs e;
   po::options_description desc(
-      "bpql eval: evaluate the agent saved in a run folder (its checkpoint/, written at the run's last\n"
-      "evaluation) with the run's protocol: same task, delays, start actions and evaluation seeds, the\n"
-      "policy's mean action. Writes RUN_DIR/eval-<step>.json (bpql-eval/1) atomically.\n\n"
-      "usage: bpql eval RUN_DIR [--episodes N] [--checkpoint STEP] [--threads N] [--quiet]\n\noptions");
+      "bpql eval: evaluate an agent saved in a run folder (by default its checkpoint/, written at the run's\n"
+      "last evaluation; --checkpoint best or STEP for the kept ones) with the run's protocol: same task,\n"
+      "delays, start actions and evaluation seeds, the policy's mean action. Writes\n"
+      "RUN_DIR/eval-<step>.json (bpql-eval/1) atomically.\n\n"
+      "usage: bpql eval RUN_DIR [--episodes N] [--checkpoint STEP|best|latest] [--threads N] [--quiet]\n\noptions");
   AddHelpOption(&desc);
   AddOptionRows(std::span<const OptionRow<EvalArgs>>(kEvalRows), e, &desc);
   po::positional_options_description positional;
@@ -69,16 +71,14 @@ Status EvalCommand(const std::vector<std::string>& args) {
   if (!vm.count("run")) return Status::InvalidArgument("name the run folder to evaluate (bpql eval RUN_DIR)");
   const std::string run_dir = vm["run"].as<std::vector<std::string>>().front();
   if (e.episodes_given && e.episodes < 1) return Status::InvalidArgument(fmt::format("--episodes: {} is not >= 1", e.episodes));
+  deep::CheckpointChoice choice;
+  BPQL_RETURN_IF_ERROR(deep::ParseCheckpointChoice(e.checkpoint, &choice));
   if (const std::string task = GymnasiumTaskOfRun(run_dir); !task.empty())
     return HandRunToPython(run_dir, task,
-                           {"eval", run_dir, std::to_string(e.episodes_given ? e.episodes : 0),
-                            vm.count("checkpoint") ? std::to_string(e.checkpoint) : "none", std::to_string(e.threads),
-                            e.quiet ? "1" : "0"});
+                           {"eval", run_dir, std::to_string(e.episodes_given ? e.episodes : 0), e.checkpoint,
+                            std::to_string(e.threads), e.quiet ? "1" : "0"});
   std::unique_ptr<deep::TrainedAgent> agent;
-  BPQL_RETURN_IF_ERROR(deep::TrainedAgent::Load(run_dir, e.threads, &agent));
-  if (vm.count("checkpoint") && e.checkpoint != agent->checkpoint_step())
-    return Status::InvalidArgument(fmt::format("--checkpoint {}: {} keeps its latest checkpoint only, at step {}",
-                                               e.checkpoint, PrintableText(run_dir), agent->checkpoint_step()));
+  BPQL_RETURN_IF_ERROR(deep::TrainedAgent::Load(run_dir, e.threads, deep::EnvironmentFactory(), choice, &agent));
   deep::CheckpointEvaluation result;
   BPQL_RETURN_IF_ERROR(deep::EvaluateCheckpointToFile(*agent, e.episodes_given ? e.episodes : 0, &result));
   if (!e.quiet) std::printf("%s\n", deep::CheckpointEvaluationReport(*agent, result).c_str());

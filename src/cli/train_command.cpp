@@ -72,7 +72,7 @@ Status CheckResumeSettings(const po::variables_map& vm, const deep::TrainConfig&
   for (const deep::TrainOption& o : deep::TrainOptions()) {
     if (o.key == nullptr || !o.fixed_on_resume || !GivenSetting(vm, o.name) || mine.at(o.key) == theirs.at(o.key)) continue;
     return Status::InvalidArgument(fmt::format("--{} {} differs from the run's {} ({}); a resumed run keeps its settings "
-                                               "(only --steps, --threads, --quiet, --memory-limit may be given)",
+                                               "(only --steps, --threads, --quiet, --memory-limit, --resume-every, --tensorboard may be given)",
                                                o.name, Show(mine.at(o.key)), Show(theirs.at(o.key)), config_path));
   }
   if (Given(vm, "out")) {
@@ -126,7 +126,7 @@ Status TrainCommand(const std::vector<std::string>& args) {
     const std::string dir = vm["resume"].as<std::string>();
     if (const std::string task = GymnasiumTaskOfRun(dir); !task.empty()) {
       // Python resumes it (bpql.resume), with the settings of its config.json.
-      const std::set<std::string> allowed = {"steps", "threads", "quiet", "memory-limit"};
+      const std::set<std::string> allowed = {"steps", "threads", "quiet", "memory-limit"};  // bpql.resume's own
       for (const deep::TrainOption& o : deep::TrainOptions())
         if (!allowed.count(o.name) && GivenSetting(vm, o.name))
           return Status::InvalidArgument(fmt::format(
@@ -153,6 +153,7 @@ Status TrainCommand(const std::vector<std::string>& args) {
     options.steps = GivenSetting(vm, "steps") ? c.steps : 0;
     options.progress = c.progress;
     options.tensorboard = c.tensorboard;
+    options.resume_every_seconds = c.resume_every_seconds;
     options.threads = threads;
     options.memory_limit_bytes = c.memory_limit_bytes;
     options.command_line = c.command_line;

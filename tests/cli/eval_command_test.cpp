@@ -62,7 +62,9 @@ TEST(EvalCommandTest, ReproducesTheCheckpointsEvaluationAndWritesIt) {
   EXPECT_EQ(r.status, 0) << r.output;
 
   for (const auto& [args, expected] :
-       {std::pair<std::string, std::string>{"--checkpoint 200", "keeps its latest checkpoint only, at step 400"},
+       {std::pair<std::string, std::string>{"--checkpoint 200", "--checkpoint 200: " + dir.string() + " keeps the "
+                                                                "checkpoints of steps 400 (the latest; --checkpoint-every keeps others)"},
+        {"--checkpoint 4OO", "--checkpoint must be latest, best or the step of an evaluation, not '4OO'"},
         {"--episodes 0", "--episodes: 0 is not >= 1"},
         {"--threads 3", "--threads must be 1 or 2, not '3'"}}) {
     r = Cli("eval " + dir.string() + " " + args);
@@ -81,6 +83,57 @@ TEST(EvalCommandTest, ReproducesTheCheckpointsEvaluationAndWritesIt) {
   r = Cli("eval");
   EXPECT_EQ(r.status, 2) << r.output;
   EXPECT_NE(r.output.find("name the run folder"), std::string::npos) << r.output;
+  fs::remove_all(dir);
+}
+
+// Checkpoints kept beside the latest (--checkpoint-every, --keep, the best one): each is
+// evaluated with the run's protocol to its own evaluation's eval.csv row; a step whose
+// checkpoint was not kept is refused, naming those that were.
+TEST(EvalCommandTest, KeptAndBestCheckpointsReproduceTheirEvaluations) {
+  const fs::path dir = TempPath("kept");
+  std::string every_100 = kTinyRun;
+  every_100.replace(every_100.find("--eval-every 200"), 16, "--eval-every 100");
+  fs::remove_all(dir);
+  CliRun r = Cli(every_100 + dir.string() + " --checkpoint-every 200 --keep 1");
+  ASSERT_EQ(r.status, 0) << r.output;
+  std::vector<bpql::deep::EvalPoint> rows;
+  ASSERT_TRUE(bpql::deep::ReadEvalCsv((dir / "eval.csv").string(), &rows).ok());
+  ASSERT_EQ(rows.size(), 4u);  // steps 100, 200, 300, 400
+  // --keep 1: of step-200 and step-400 only the later is left; the best is the first argmax.
+  EXPECT_FALSE(fs::exists(dir / "checkpoints" / "step-200"));
+  EXPECT_TRUE(fs::is_directory(dir / "checkpoints" / "step-400"));
+  EXPECT_TRUE(fs::is_directory(dir / "checkpoints" / "best"));
+  std::size_t best = 0;
+  for (std::size_t i = 1; i < rows.size(); ++i)
+    if (rows[i].mean > rows[best].mean) best = i;
+  for (const auto& [choice, row] : {std::pair<std::string, std::size_t>{"best", best}, {"400", 3}, {"latest", 3}}) {
+    SCOPED_TRACE(choice);
+    r = Cli("eval " + dir.string() + " --quiet --checkpoint " + choice);
+    ASSERT_EQ(r.status, 0) << r.output;
+    const nlohmann::json doc = ReadJson(dir / ("eval-" + std::to_string(rows[row].step) + ".json"));
+    EXPECT_EQ(doc.at("checkpoint_step"), rows[row].step);
+    EXPECT_NEAR(doc.at("mean").get<double>(), rows[row].mean, 0.005 + 1e-12);
+    EXPECT_NEAR(doc.at("std").get<double>(), rows[row].std, 0.005 + 1e-12);
+  }
+  r = Cli("eval " + dir.string() + " --checkpoint 200");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("keeps the checkpoints of steps 400 (the latest"), std::string::npos) << r.output;
+  // Without --keep every one is kept; --checkpoint-every must be a multiple of --eval-every.
+  fs::remove_all(dir);
+  r = Cli(every_100 + dir.string() + " --checkpoint-every 200");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_TRUE(fs::is_directory(dir / "checkpoints" / "step-200"));
+  r = Cli("eval " + dir.string() + " --quiet --checkpoint 200");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NEAR(ReadJson(dir / "eval-200.json").at("mean").get<double>(), rows[1].mean, 0.005 + 1e-12);
+  fs::remove_all(dir);
+  r = Cli(every_100 + dir.string() + " --checkpoint-every 150");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("--checkpoint-every 150: checkpoints are saved at evaluations, so it must be a multiple of "
+                          "--eval-every (100)"),
+            std::string::npos)
+      << r.output;
+  EXPECT_FALSE(fs::exists(dir / "config.json"));
   fs::remove_all(dir);
 }
 

@@ -219,6 +219,58 @@ TEST_F(TrainRunFolderCliTest, RunInfoRecordsEveryLaunchWithItsCommandLine) {
   EXPECT_LE(first.at("start_time").get<std::string>(), second.at("start_time").get<std::string>());
 }
 
+// Resume points by time (--resume-every) besides those after evaluations: with evaluations at
+// the end only and a resume point at every episode end (an interval of a microsecond), a kill
+// while the second episode's row is written resumes from the first episode's end, not from
+// step 0, and the run ends as the uninterrupted one (resume points change nothing of a run;
+// only resume/, the last of them, is elsewhere).
+TEST_F(TrainRunFolderCliTest, ResumePointsByTimeLoseAtMostTheIntervalOfWork) {
+  const fs::path dir = base_ / "run", log = base_ / "log";
+  std::string end_only = kTiny;
+  end_only.replace(end_only.find("--eval-every 200"), 16, "--eval-every 0");
+  const std::string args = "train " + end_only + " --out ";
+  ASSERT_EQ(RunCli(args + (base_ / "end-only").string(), "", log), 0) << ReadFile(log);
+  // csv-row arrivals: losses 100, episode 200, losses 200, losses 300, episode 400, losses 400,
+  // losses 500, episode 600 ... (pendulum's episodes are 200 steps); the 5th is episode 400's.
+  ASSERT_EQ(RunCli(args + dir.string() + " --resume-every 0.000001", "csv-row:5", log), 137) << ReadFile(log);
+  ASSERT_EQ(RunCli("train --quiet --resume " + dir.string(), "", log), 0) << ReadFile(log);
+  const nlohmann::json info = nlohmann::json::parse(ReadFile(dir / "run_info.json"));
+  ASSERT_EQ(info.at("launches").size(), 2u) << info.dump();
+  EXPECT_EQ(info.at("launches")[1].at("from_step"), 200) << info.dump();
+  // The same files but resume/, which holds the last resume point, wherever time put it (here
+  // the killed launch's at step 200; the resume, with the default interval, saved no other).
+  auto without_resume = [](std::map<std::string, std::string> tree) {
+    for (auto it = tree.begin(); it != tree.end();) it = it->first.rfind("resume/", 0) == 0 ? tree.erase(it) : std::next(it);
+    return tree;
+  };
+  EXPECT_EQ(Differences(without_resume(ComparableTree(base_ / "end-only")), without_resume(ComparableTree(dir))), "");
+  EXPECT_EQ(nlohmann::json::parse(ReadFile(dir / "resume" / "state.json")).at("state").at("step"), 200);
+  // With resume points after evaluations only (--resume-every 0) the same kill loses it all.
+  fs::remove_all(dir);
+  ASSERT_EQ(RunCli(args + dir.string() + " --resume-every 0", "csv-row:5", log), 137) << ReadFile(log);
+  ASSERT_EQ(RunCli("train --quiet --resume " + dir.string(), "", log), 0) << ReadFile(log);
+  EXPECT_EQ(nlohmann::json::parse(ReadFile(dir / "run_info.json")).at("launches").back().at("from_step"), 0);
+  EXPECT_EQ(Differences(ComparableTree(base_ / "end-only"), ComparableTree(dir)), "");
+}
+
+// Kept checkpoints (--checkpoint-every, the best) are saved as checkpoint/ is: a kill while one
+// is staged or swapped in, then --resume, gives the uninterrupted run's folder.
+TEST_F(TrainRunFolderCliTest, AKillWhileAKeptCheckpointIsSavedResumesToTheUninterruptedRun) {
+  const fs::path dir = base_ / "run", log = base_ / "log";
+  const std::string args = "train " + kTiny + " --checkpoint-every 400 --out ";
+  ASSERT_EQ(RunCli(args + (base_ / "kept").string(), "", log), 0) << ReadFile(log);
+  const auto kept = ComparableTree(base_ / "kept");
+  EXPECT_TRUE(kept.count("checkpoints/step-400/actor.bin") && kept.count("checkpoints/best/actor.bin"));
+  // (Staged: before each kept save goes in; swapped: between the two halves of replacing one,
+  // which only a better evaluation's best does here.)
+  for (const char* point : {"kept-checkpoint-staged:1", "kept-checkpoint-swapped:1", "kept-checkpoint-staged:2"}) {
+    fs::remove_all(dir);
+    ASSERT_EQ(RunCli(args + dir.string(), point, log), 137) << point << ": " << ReadFile(log);
+    ASSERT_EQ(RunCli("train --quiet --resume " + dir.string(), "", log), 0) << point << ": " << ReadFile(log);
+    EXPECT_EQ(Differences(kept, ComparableTree(dir)), "") << point;
+  }
+}
+
 // A real kill -9 at random moments (three in a row, each after the run has started), then
 // --resume: the same folder as the uninterrupted run.
 TEST_F(TrainRunFolderCliTest, KillNineAtRandomMomentsThenResumeGivesTheUninterruptedRun) {

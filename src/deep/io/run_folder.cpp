@@ -420,7 +420,7 @@ Status RepairFolder(const std::string& target, std::string* actions) {
 namespace {
 const char* const kRunEntries[] = {"config.json",    "eval.csv",       "losses.csv",    "checkpoint",    "resume",
                                    "checkpoint.tmp", "checkpoint.old", "resume.tmp",    "resume.old",    "episodes.csv",
-                                   "run_info.json",  "run_summary.json", "events.out.tfevents.bpql"};
+                                   "run_info.json",  "run_summary.json", "events.out.tfevents.bpql", "checkpoints"};
 }  // namespace
 
 namespace {

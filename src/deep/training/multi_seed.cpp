@@ -183,6 +183,7 @@ void RunJobs(const std::vector<SeedJob>& jobs, const MultiSeedOptions& options, 
           r.steps = job.config.steps;
           r.progress = job.config.progress;
           r.tensorboard = job.config.tensorboard;
+          r.resume_every_seconds = job.config.resume_every_seconds;
           r.threads = job.config.agent.threads;
           r.memory_limit_bytes = job.config.memory_limit_bytes;
           r.command_line = job.config.command_line;

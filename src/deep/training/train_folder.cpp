@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <set>
 
 #include <fmt/format.h>
 
@@ -39,7 +40,7 @@ Status AtStep(long step, const Status& s) {
   return s.ok() || s.code() != StatusCode::kNonFinite ? s : Status::NonFinite(fmt::format("step {}: {}", step, s.message()));
 }
 
-std::string Under(const std::string& dir, const char* name) { return (std::filesystem::path(dir) / name).string(); }
+std::string Under(const std::string& dir, const std::string& name) { return (std::filesystem::path(dir) / name).string(); }
 
 // The first line of `text` (without its end of line).
 std::string FirstLine(const std::string& text) { return text.substr(0, text.find('\n')); }
@@ -96,6 +97,20 @@ TrainFolder::TrainFolder(const TrainConfig& config)
       events_path_(Under(dir_, kEventFileName)) {}
 
 namespace {
+// The kept checkpoints' leftovers of a kill (checkpoints/NAME.tmp, .old), repaired as
+// checkpoint/'s are.
+Status RepairKeptCheckpoints(const std::string& dir, std::string* actions) {
+  std::error_code ec;
+  std::set<std::string> targets;
+  for (const auto& e : std::filesystem::directory_iterator(Under(dir, "checkpoints"), ec)) {
+    const std::string path = e.path().string();
+    for (const char* suffix : {".tmp", ".old"})
+      if (path.size() > 4 && path.compare(path.size() - 4, 4, suffix) == 0) targets.insert(path.substr(0, path.size() - 4));
+  }
+  for (const std::string& target : targets) BPQL_RETURN_IF_ERROR(RepairFolder(target, actions));
+  return Status::Ok();
+}
+
 // Seconds since the Unix epoch: an event's wall time, as TensorBoard shows it.
 double UnixSeconds() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
@@ -151,6 +166,7 @@ Status TrainFolder::Restore(Agent& agent, ActuatorNoise* noisy, LoopState* state
   std::string actions;
   BPQL_RETURN_IF_ERROR(RepairFolder(Under(dir_, "resume"), &actions));
   BPQL_RETURN_IF_ERROR(RepairFolder(Under(dir_, "checkpoint"), &actions));
+  BPQL_RETURN_IF_ERROR(RepairKeptCheckpoints(dir_, &actions));
   if (config_.progress && !actions.empty()) std::fprintf(stderr, "%s", actions.c_str());
   *repairs += actions;
   const std::string point = Under(dir_, "resume");
@@ -172,6 +188,8 @@ Status TrainFolder::Restore(Agent& agent, ActuatorNoise* noisy, LoopState* state
     if (config_.progress) std::fprintf(stderr, "%s", note.c_str());
     *repairs += note;
     BPQL_RETURN_IF_ERROR(remove_summary());
+    std::filesystem::remove_all(Under(dir_, "checkpoints"), ec);  // evaluations that are gone
+    if (ec) return Status::IoError(fmt::format("{}: cannot be removed ({})", Under(dir_, "checkpoints"), ec.message()));
     BPQL_RETURN_IF_ERROR(WriteHeadersAndConfig());
     launch.from_step = 0;
     return AppendRunLaunch(info_path_, launch, /*fresh=*/false);
@@ -194,6 +212,7 @@ Status TrainFolder::Restore(Agent& agent, ActuatorNoise* noisy, LoopState* state
     return Status::InvalidArgument(fmt::format("--steps {} is before the resume point at step {}", config_.steps, loaded.step));
   BPQL_RETURN_IF_ERROR(agent.Load(Under(point, "agent")));
   BPQL_RETURN_IF_ERROR(agent.LoadReplay(Under(point, "replay.bin")));
+  BPQL_RETURN_IF_ERROR(RestoreKeptCheckpoints(point, loaded.step));
   // The files are brought back to the resume point, each replaced atomically: eval.csv
   // from the evaluations the resume point holds, losses.csv by its whole rows up to it.
   std::string eval_text = std::string(kEvalHeader) + "\n";
@@ -240,20 +259,7 @@ Status TrainFolder::Restore(Agent& agent, ActuatorNoise* noisy, LoopState* state
   FaultPoint("resume-csv-rewritten");
   BPQL_RETURN_IF_ERROR(WriteFileAtomically(loss_path_, kept));
   if (has_episodes) BPQL_RETURN_IF_ERROR(WriteFileAtomically(episode_path_, episode_kept));
-  if (config_.tensorboard) {
-    // The events are appended in step order beside the rows: those up to the resume point are
-    // the file as it was then (a run that had none, or a file cut before its header, starts
-    // one here).
-    std::string events_text, events_kept;
-    std::vector<EventScalar> scalars;
-    if (std::filesystem::exists(events_path_, ec)) {
-      const Status read = ReadRegularFile(events_path_, &events_text);
-      if (!read.ok()) return Status::InvalidArgument(read.message());
-      BPQL_RETURN_IF_ERROR(ReadEventFile(events_path_, events_text, loaded.step, &scalars, &events_kept));
-    }
-    if (events_kept.empty()) events_kept = EventFileHeader(UnixSeconds());
-    BPQL_RETURN_IF_ERROR(WriteFileAtomically(events_path_, events_kept));
-  }
+  if (config_.tensorboard) BPQL_RETURN_IF_ERROR(RestoreEvents(loaded.step));
   BPQL_RETURN_IF_ERROR(WriteFileAtomically(config_path_, TrainConfigToJson(config_).dump(2) + "\n"));
   launch.from_step = loaded.step;
   BPQL_RETURN_IF_ERROR(AppendRunLaunch(info_path_, launch, /*fresh=*/false));
@@ -308,7 +314,7 @@ Status TrainFolder::WriteSummary(const RunSummary& summary) {
   return WriteRunSummary(summary_path_, summary);
 }
 
-Status TrainFolder::SaveEvaluation(const Agent& agent, const EvalPoint& point) {
+Status TrainFolder::SaveEvaluation(const Agent& agent, const EvalPoint& point, bool best) {
   if (!files_) return Status::Ok();
   BPQL_RETURN_IF_ERROR(StageFolder(checkpoint_tmp_));
   BPQL_RETURN_IF_ERROR(AtStep(point.step, agent.Save(checkpoint_tmp_)));
@@ -318,7 +324,83 @@ Status TrainFolder::SaveEvaluation(const Agent& agent, const EvalPoint& point) {
                                                  {"eval/std_reward", point.std},
                                                  {"eval/min_reward", point.min},
                                                  {"eval/max_reward", point.max}}));
-  return CommitFolder(checkpoint_tmp_, Under(dir_, "checkpoint"), "checkpoint");
+  BPQL_RETURN_IF_ERROR(CommitFolder(checkpoint_tmp_, Under(dir_, "checkpoint"), "checkpoint"));
+  const bool periodic = config_.checkpoint_every > 0 && point.step % config_.checkpoint_every == 0;
+  if (!periodic && !(best && config_.keep_best)) return Status::Ok();
+  const std::string kept = Under(dir_, "checkpoints");
+  std::error_code ec;
+  std::filesystem::create_directories(kept, ec);
+  if (ec) return Status::IoError(fmt::format("{}: cannot be created ({})", kept, ec.message()));
+  // Each a save of its own, staged and swapped in whole as checkpoint/ is.
+  auto save = [&](const std::string& name) -> Status {
+    const std::string target = Under(kept, name), staged = target + ".tmp";
+    BPQL_RETURN_IF_ERROR(StageFolder(staged));
+    BPQL_RETURN_IF_ERROR(AtStep(point.step, agent.Save(staged)));
+    return CommitFolder(staged, target, "kept-checkpoint");
+  };
+  if (best && config_.keep_best) BPQL_RETURN_IF_ERROR(save("best"));
+  if (!periodic) return Status::Ok();
+  BPQL_RETURN_IF_ERROR(save(fmt::format("step-{}", point.step)));
+  if (config_.keep <= 0) return Status::Ok();
+  std::vector<long> steps = KeptCheckpointSteps(dir_);
+  for (std::size_t i = 0; i + static_cast<std::size_t>(config_.keep) < steps.size(); ++i) {
+    std::filesystem::remove_all(Under(kept, fmt::format("step-{}", steps[i])), ec);
+    if (ec) return Status::IoError(fmt::format("{}: cannot be removed ({})", Under(kept, fmt::format("step-{}", steps[i])), ec.message()));
+  }
+  return Status::Ok();
+}
+
+Status TrainFolder::RestoreEvents(long step) const {
+  // The events are appended in step order beside the rows: those up to the resume point are
+  // the file as it was then (a run that had none, or a file cut before its header, starts
+  // one here).
+  std::string text, kept;
+  std::vector<EventScalar> scalars;
+  std::error_code ec;
+  if (std::filesystem::exists(events_path_, ec)) {
+    const Status read = ReadRegularFile(events_path_, &text);
+    if (!read.ok()) return Status::InvalidArgument(read.message());
+    BPQL_RETURN_IF_ERROR(ReadEventFile(events_path_, text, step, &scalars, &kept));
+  }
+  if (kept.empty()) kept = EventFileHeader(UnixSeconds());
+  return WriteFileAtomically(events_path_, kept);
+}
+
+Status TrainFolder::RestoreKeptCheckpoints(const std::string& point, long step) const {
+  // Those of evaluations after the resume point go (the resumed run saves them again, the
+  // same); the best is the resume point's copy, or none if it had none.
+  const std::string kept = Under(dir_, "checkpoints");
+  std::error_code ec;
+  for (long s : KeptCheckpointSteps(dir_))
+    if (s > step) {
+      std::filesystem::remove_all(Under(kept, fmt::format("step-{}", s)), ec);
+      if (ec) return Status::IoError(fmt::format("{}/step-{}: cannot be removed ({})", kept, s, ec.message()));
+    }
+  const std::string best = Under(kept, "best"), saved = Under(point, "best");
+  if (std::filesystem::is_directory(saved, ec)) {
+    const std::string staged = best + ".tmp";
+    BPQL_RETURN_IF_ERROR(StageFolder(staged));
+    std::filesystem::copy(saved, staged, std::filesystem::copy_options::recursive, ec);
+    if (ec) return Status::IoError(fmt::format("{}: cannot be copied to {} ({})", saved, staged, ec.message()));
+    return CommitFolder(staged, best, "kept-checkpoint");
+  }
+  std::filesystem::remove_all(best, ec);
+  if (ec) return Status::IoError(fmt::format("{}: cannot be removed ({})", best, ec.message()));
+  return Status::Ok();
+}
+
+std::vector<long> KeptCheckpointSteps(const std::string& dir) {
+  std::vector<long> steps;
+  std::error_code ec;
+  for (const auto& e : std::filesystem::directory_iterator(Under(dir, "checkpoints"), ec)) {
+    const std::string name = e.path().filename().string();
+    if (name.rfind("step-", 0) != 0 || name.size() <= 5 || name.size() > 5 + 18 ||
+        name.find_first_not_of("0123456789", 5) != std::string::npos || !e.is_directory(ec))
+      continue;
+    steps.push_back(std::stol(name.substr(5)));
+  }
+  std::sort(steps.begin(), steps.end());
+  return steps;
 }
 
 Status TrainFolder::SaveResumePoint(const Agent& agent, const LoopState& state) {
@@ -331,6 +413,14 @@ Status TrainFolder::SaveResumePoint(const Agent& agent, const LoopState& state) 
   BPQL_RETURN_IF_ERROR(StageFolder(resume_tmp_));  // whatever a failed save left there goes
   BPQL_RETURN_IF_ERROR(StageFolder(resume_tmp_ + "/agent"));
   BPQL_RETURN_IF_ERROR(AtStep(state.step, agent.Save(resume_tmp_ + "/agent")));
+  // The best checkpoint as it is now: a resume from here puts it back (the launch that goes
+  // on past this point may replace it with a later evaluation's).
+  std::error_code ec;
+  const std::string best = Under(Under(dir_, "checkpoints"), "best");
+  if (std::filesystem::is_directory(best, ec)) {
+    std::filesystem::copy(best, resume_tmp_ + "/best", std::filesystem::copy_options::recursive, ec);
+    if (ec) return Status::IoError(fmt::format("{}: cannot be copied into the resume point ({})", best, ec.message()));
+  }
   BPQL_RETURN_IF_ERROR(agent.SaveReplay(resume_tmp_ + "/replay.bin"));
   BPQL_RETURN_IF_ERROR(WriteResumeState(resume_tmp_ + "/state.json", FixedSettings(config_), state));
   FaultPoint("file");

@@ -71,8 +71,10 @@ class TrainFolder {
   [[nodiscard]] Status WriteSummary(const RunSummary& summary);
 
   /// The checkpoint of an evaluation: the agent staged (a diverged agent refused there), the
-  /// eval.csv row appended, then checkpoint/ swapped in whole.
-  [[nodiscard]] Status SaveEvaluation(const Agent& agent, const EvalPoint& point);
+  /// eval.csv row appended, then checkpoint/ swapped in whole; and, each staged and swapped in
+  /// whole too, checkpoints/step-<S>/ when config.checkpoint_every divides the step (the
+  /// oldest removed beyond config.keep), checkpoints/best/ when `best` and config.keep_best.
+  [[nodiscard]] Status SaveEvaluation(const Agent& agent, const EvalPoint& point, bool best);
 
   /// A resume point at `state.step` (an episode boundary): the CSVs synced, the agent, its
   /// replay memory and the loop state staged in resume.tmp/, then swapped in as resume/.
@@ -80,6 +82,10 @@ class TrainFolder {
 
  private:
   Status WriteHeadersAndConfig() const;
+  // The event file brought back to its records up to `step`.
+  [[nodiscard]] Status RestoreEvents(long step) const;
+  // checkpoints/ brought back to the resume point `point` at `step`.
+  [[nodiscard]] Status RestoreKeptCheckpoints(const std::string& point, long step) const;
 
   const TrainConfig& config_;
   bool files_;
@@ -93,6 +99,9 @@ class TrainFolder {
   RunFolderLock lock_;  // a fresh run's (a resumed run's is held by ResumeTraining)
   CsvAppender eval_csv_, loss_csv_, episode_csv_, events_;
 };
+
+/// The steps S of the run folder's checkpoints/step-<S>/ folders, ascending.
+std::vector<long> KeptCheckpointSteps(const std::string& dir);
 
 /// The settings that must not change between a run and its resumption (all but the length).
 nlohmann::json FixedSettings(const TrainConfig& config);

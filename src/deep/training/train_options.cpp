@@ -167,6 +167,20 @@ const TrainOption kOptions[] = {
      .show_default = false, .value_name = "SIZE"},
     {.name = "quiet", .form = F::kSwitch, .field = OptionMember<&TrainConfig::progress>(), .help = "no progress line",
      .switch_value = false},
+    {.name = "resume-every", .form = F::kReal, .field = OptionMember<&TrainConfig::resume_every_seconds>(),
+     .help = "seconds: a resume point also at the first episode end after this much time since the last one (besides "
+             "the one after each evaluation), so that a kill loses at most about this much work; 0: after evaluations "
+             "only",
+     .low = 0},
+    {.name = "checkpoint-every", .key = "checkpoint_every", .field = OptionMember<&TrainConfig::checkpoint_every>(),
+     .help = "also keep the checkpoint of each evaluation at a multiple of N steps, as checkpoints/step-<S>/ "
+             "(bpql eval --checkpoint S); 0: none (checkpoint/ keeps the latest)",
+     .low = 0, .optional_in_json = true},
+    {.name = "keep", .key = "keep", .field = OptionMember<&TrainConfig::keep>(),
+     .help = "the latest K of the --checkpoint-every checkpoints are kept (0: all)", .low = 0, .optional_in_json = true},
+    {.name = "keep-best", .key = "keep_best", .form = F::kWord, .field = OptionMember<&TrainConfig::keep_best>(),
+     .help = "on: checkpoints/best/ holds the checkpoint of the best evaluation so far (bpql eval --checkpoint best)",
+     .words = kOnOffWords, .optional_in_json = true},
     {.name = "tensorboard", .form = F::kWord, .field = OptionMember<&TrainConfig::tensorboard>(),
      .help = "on: the run also writes TensorBoard's event file events.out.tfevents.bpql beside its CSVs (tensorboard "
              "--logdir runs/); off: none (a resume with on starts one at the resume point)",
@@ -210,6 +224,11 @@ namespace {
 
 // The checks that involve several settings or the task, after every row's own.
 Status CheckAcrossOptions(const TrainConfig& c) {
+  // Checkpoints are saved at evaluations: one every N steps needs an evaluation at each.
+  if (c.checkpoint_every > 0 && (c.eval_every == 0 || c.checkpoint_every % c.eval_every != 0))
+    return Status::InvalidArgument(fmt::format(
+        "--checkpoint-every {}: checkpoints are saved at evaluations, so it must be a multiple of --eval-every ({})",
+        c.checkpoint_every, c.eval_every));
   // A polyak below 0.5 keeps less of the target than it replaces: a tau given as --polyak
   // (--polyak 0.005 for SB3's tau 0.005) would otherwise train with a target that barely lags.
   if (c.agent.polyak < 0.5f)

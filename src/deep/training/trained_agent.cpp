@@ -1,9 +1,11 @@
 #include "bpql/deep/training/trained_agent.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <nlohmann/json.hpp>
 
 #include "bpql/deep/agents/registry.hpp"
@@ -11,6 +13,7 @@
 #include "bpql/deep/training/run_files.hpp"
 #include "bpql/support/file_io.hpp"
 #include "training/evaluation.hpp"
+#include "training/train_folder.hpp"
 
 namespace bpql::deep {
 
@@ -24,8 +27,25 @@ Status TrainedAgent::Load(const std::string& run_dir, int threads, std::unique_p
   return Load(run_dir, threads, EnvironmentFactory(), out);
 }
 
+Status ParseCheckpointChoice(const std::string& text, CheckpointChoice* choice) {
+  if (text == "latest" || text == "best") {
+    *choice = {text == "latest" ? CheckpointChoice::kLatest : CheckpointChoice::kBest, 0};
+    return Status::Ok();
+  }
+  if (text.empty() || text.size() > 18 || text.find_first_not_of("0123456789") != std::string::npos)
+    return Status::InvalidArgument(
+        fmt::format("--checkpoint must be latest, best or the step of an evaluation, not '{}'", PrintableText(text)));
+  *choice = {CheckpointChoice::kStep, std::stol(text)};
+  return Status::Ok();
+}
+
 Status TrainedAgent::Load(const std::string& run_dir, int threads, const EnvironmentFactory& environment,
                           std::unique_ptr<TrainedAgent>* out) {
+  return Load(run_dir, threads, environment, CheckpointChoice(), out);
+}
+
+Status TrainedAgent::Load(const std::string& run_dir, int threads, const EnvironmentFactory& environment,
+                          const CheckpointChoice& choice, std::unique_ptr<TrainedAgent>* out) {
   if (threads < 1) return Status::InvalidArgument(fmt::format("threads: {} is not >= 1", threads));
   const std::filesystem::path dir(run_dir);
   std::unique_ptr<TrainedAgent> t(new TrainedAgent());
@@ -34,10 +54,31 @@ Status TrainedAgent::Load(const std::string& run_dir, int threads, const Environ
   std::vector<EvalPoint> evals;
   BPQL_RETURN_IF_ERROR(ReadEvalCsv((dir / "eval.csv").string(), &evals));
   t->checkpoint_step_ = evals.back().step;
-  const std::filesystem::path checkpoint = dir / "checkpoint";
+  std::filesystem::path checkpoint = dir / "checkpoint";
+  if (choice.kind == CheckpointChoice::kBest) {
+    std::size_t best = 0;
+    for (std::size_t i = 1; i < evals.size(); ++i)
+      if (evals[i].mean > evals[best].mean) best = i;
+    t->checkpoint_step_ = evals[best].step;
+    checkpoint = dir / "checkpoints" / "best";
+  } else if (choice.kind == CheckpointChoice::kStep && choice.step != t->checkpoint_step_) {
+    std::vector<long> kept = KeptCheckpointSteps(run_dir);
+    const bool evaluated = std::any_of(evals.begin(), evals.end(), [&](const EvalPoint& e) { return e.step == choice.step; });
+    if (!evaluated || std::find(kept.begin(), kept.end(), choice.step) == kept.end()) {
+      kept.erase(std::remove(kept.begin(), kept.end(), t->checkpoint_step_), kept.end());
+      return Status::InvalidArgument(fmt::format(
+          "--checkpoint {}: {} keeps the checkpoints of steps {}{}{} (the latest; --checkpoint-every keeps others)",
+          choice.step, PrintableText(run_dir), fmt::join(kept, ", "), kept.empty() ? "" : " and ", t->checkpoint_step_));
+    }
+    t->checkpoint_step_ = choice.step;
+    checkpoint = dir / "checkpoints" / fmt::format("step-{}", choice.step);
+  }
   std::error_code ec;
   if (!std::filesystem::is_directory(checkpoint, ec))
-    return Status::InvalidArgument(fmt::format("{}: no checkpoint (a run saves one at each evaluation)", checkpoint.string()));
+    return Status::InvalidArgument(
+        choice.kind == CheckpointChoice::kBest
+            ? fmt::format("{}: no best checkpoint (a run keeps one unless --keep-best off, since issue 32)", checkpoint.string())
+            : fmt::format("{}: no checkpoint (a run saves one at each evaluation)", checkpoint.string()));
   BPQL_RETURN_IF_ERROR(MakeRunEnvironment(t->config_, 0.0, 0, &t->probe_));
   t->codec_ = std::make_unique<ActionCodec>(*t->probe_);
   t->config_.agent.threads = threads;

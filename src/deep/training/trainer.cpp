@@ -90,9 +90,11 @@ Status Evaluate(const TrainConfig& config, long step, Agent& agent, TrainFolder&
     if (!std::isfinite(value))
       return Status::NonFinite(fmt::format("step {}: the evaluation's {} return is {}; the run stops here, its last "
                                            "checkpoint and resume point are the last good ones", step, name, value));
+  bool best = true;  // above every earlier evaluation's mean (the first argmax is kept)
+  for (const EvalPoint& e : state.evals) best = best && p.mean > e.mean;
   state.evals.push_back(p);
   state.last_eval = p.mean;
-  return folder.SaveEvaluation(agent, p);
+  return folder.SaveEvaluation(agent, p, best);
 }
 
 // config.update_every gradient steps, their diagnostics summed into `state`. A diverged
@@ -194,6 +196,7 @@ Status RunLoop(const TrainConfig& config, TrainingTask& task, Delayed& delayed, 
   const long first_step = state.step + 1;
   ProgressLine progress(config, task.d, first_step);
   bool resume_point_due = false;
+  auto last_resume_point = std::chrono::steady_clock::now();
   long episode_start = state.step;  // the loop starts at an episode's start (step 0 or a resume point)
   if (config.step_progress != nullptr) {
     config.step_progress->step.store(state.step, std::memory_order_relaxed);
@@ -253,11 +256,19 @@ Status RunLoop(const TrainConfig& config, TrainingTask& task, Delayed& delayed, 
       BPQL_RETURN_IF_ERROR(Evaluate(config, step, agent, folder, state));
       resume_point_due = folder.has_files();
     }
-    // A resume point at the first episode boundary after an evaluation (not at the very end:
-    // there the final evaluation follows and a resume re-runs from the previous point).
-    if (episode_ended && resume_point_due && step < config.steps) {
-      BPQL_RETURN_IF_ERROR(folder.SaveResumePoint(agent, state));
-      resume_point_due = false;
+    // A resume point at the first episode boundary after an evaluation, or once
+    // resume_every_seconds have passed since the last one (not at the very end: there the
+    // final evaluation follows and a resume re-runs from the previous point). Where resume
+    // points fall changes nothing of the run: a resume from any of them continues it exactly.
+    if (episode_ended && step < config.steps && folder.has_files()) {
+      const auto now = std::chrono::steady_clock::now();
+      const bool time_due = config.resume_every_seconds > 0 &&
+                            std::chrono::duration<double>(now - last_resume_point).count() >= config.resume_every_seconds;
+      if (resume_point_due || time_due) {
+        BPQL_RETURN_IF_ERROR(folder.SaveResumePoint(agent, state));
+        resume_point_due = false;
+        last_resume_point = now;
+      }
     }
     if (config.progress) progress.Show(step, state.last_eval);
   }
@@ -342,6 +353,7 @@ Status ResumeTraining(const std::string& run_dir, const ResumeOptions& options, 
   config.interrupted = options.interrupted;
   config.step_progress = options.step_progress;
   config.tensorboard = options.tensorboard;
+  config.resume_every_seconds = options.resume_every_seconds;
   return RunTraining(config, &lock, result);
 }
 

@@ -70,7 +70,7 @@ TEST(TrainOptionsTest, NamesAndKeysAreUniqueAndEveryRowHasHelp) {
     EXPECT_EQ(FindTrainOption(o.name), &o);
   }
   EXPECT_EQ(FindTrainOption("no-such-option"), nullptr);
-  EXPECT_EQ(keys.size(), 29u);  // config.json's keys
+  EXPECT_EQ(keys.size(), 32u);  // config.json's keys
   EXPECT_EQ(TrainConfigToJson(TrainConfig()).size(), keys.size());
 }
 

@@ -264,7 +264,7 @@ TEST(TrainerTest, AnExistingRunIsRefusedUnlessOverwriteAndOverwriteLeavesNoStale
   Status s = Train(c, &r);
   EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
   EXPECT_NE(s.message().find("already holds a run (config.json, eval.csv, losses.csv, checkpoint, resume, episodes.csv, run_info.json, "
-                             "run_summary.json, events.out.tfevents.bpql)"),
+                             "run_summary.json, events.out.tfevents.bpql, checkpoints)"),
             std::string::npos) << s.message();
   EXPECT_NE(s.message().find("--overwrite"), std::string::npos);
   EXPECT_EQ(Differences(before, Tree(base / "run")), "");
@@ -327,8 +327,9 @@ TEST(TrainerTest, NonFiniteTrainingStopsAndKeepsTheLastGoodFiles) {
   };
   for (const Case& k : {Case{"nan-loss:300", "the critic loss of update 300 is nan"},
                         Case{"nan-eval:2", "step 400: the evaluation's mean return is nan"},
-                        // Agent save 4 is the checkpoint at step 400 (after resume point 0, checkpoint 200, resume point 398).
-                        Case{"nan-params:4", "step 400: " + (base / "poisoned" / "checkpoint.tmp" / "actor.bin").string() +
+                        // Agent save 5 is the checkpoint at step 400 (after resume point 0, checkpoint 200, the
+                        // best checkpoint 200, resume point 398).
+                        Case{"nan-params:5", "step 400: " + (base / "poisoned" / "checkpoint.tmp" / "actor.bin").string() +
                                                  ": network: parameter 0 is nan"}}) {
     const auto dir = base / "poisoned";
     std::filesystem::remove_all(dir);

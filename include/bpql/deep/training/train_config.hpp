@@ -49,6 +49,19 @@ struct TrainConfig {
   bool overwrite = false;      // run_dir may hold a run already: its files are removed first
   bool progress = false;       // a progress line on stderr, about once a second
   bool tensorboard = true;     // TensorBoard's event file beside the CSVs (event_file.hpp)
+  /// A resume point is saved at the first episode end after each evaluation, and also once
+  /// this many seconds have passed since the last one (0: after evaluations only), so that a
+  /// kill loses at most about this much work. Not a setting: where resume points fall changes
+  /// nothing of the run.
+  double resume_every_seconds = 300;
+  /// Checkpoints kept besides checkpoint/ (the latest): checkpoints/step-<S>/ at each evaluation
+  /// whose step S is a multiple of checkpoint_every (0: none), the latest `keep` of them (0:
+  /// all), and checkpoints/best/ at each evaluation whose mean return is above every earlier
+  /// one's (keep_best). Recorded in config.json (a resume goes on keeping them), though they
+  /// change nothing of the run's results.
+  long checkpoint_every = 0;
+  long keep = 0;
+  bool keep_best = true;
   /// Requests whose memory estimate (train_memory.hpp) is above this are refused before
   /// anything is allocated; 0: the machine's available memory. Not a setting of the run
   /// (config.json does not store it, nor agent.threads, run_dir, overwrite, progress and tensorboard).

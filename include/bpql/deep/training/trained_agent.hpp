@@ -17,7 +17,18 @@ namespace bpql::deep {
 class ActionCodec;
 class TemporaryBuffer;
 
-/// The agent of a run folder's latest checkpoint, with the settings it was trained with.
+/// Which of a run folder's checkpoints to read: the latest (checkpoint/, the default), the
+/// best (checkpoints/best/: the first evaluation with the highest mean return), or the one of
+/// the evaluation at `step` (the latest's, or a kept checkpoints/step-<S>/).
+struct CheckpointChoice {
+  enum Kind { kLatest, kBest, kStep } kind = kLatest;
+  long step = 0;
+};
+
+/// "latest", "best" or a step (digits) as a CheckpointChoice; InvalidArgument naming the text.
+[[nodiscard]] Status ParseCheckpointChoice(const std::string& text, CheckpointChoice* choice);
+
+/// The agent of a run folder's checkpoint, with the settings it was trained with.
 class TrainedAgent {
  public:
   /// Reads run_dir/config.json (ReadTrainConfigFile: every setting checked, and the task
@@ -31,6 +42,10 @@ class TrainedAgent {
   static Status Load(const std::string& run_dir, int threads, std::unique_ptr<TrainedAgent>* out);
   static Status Load(const std::string& run_dir, int threads, const EnvironmentFactory& environment,
                      std::unique_ptr<TrainedAgent>* out);
+  /// The same for the checkpoint `choice` names; checkpoint_step() is then its evaluation's
+  /// step. InvalidArgument naming the run and the checkpoints it keeps when there is none such.
+  static Status Load(const std::string& run_dir, int threads, const EnvironmentFactory& environment,
+                     const CheckpointChoice& choice, std::unique_ptr<TrainedAgent>* out);
   ~TrainedAgent();
 
   const TrainConfig& config() const { return config_; }

@@ -83,6 +83,7 @@ struct ResumeOptions {
   long steps = 0;                       // agent steps in total (0: config.json's)
   bool progress = false;                // the progress line (TrainConfig::progress)
   bool tensorboard = true;              // TrainConfig::tensorboard
+  double resume_every_seconds = 300;    // TrainConfig::resume_every_seconds
   int threads = 1;                      // AgentConfig::threads
   std::uint64_t memory_limit_bytes = 0; // TrainConfig::memory_limit_bytes
   std::vector<std::string> command_line; // TrainConfig::command_line (of the resume)
