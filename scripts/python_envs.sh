@@ -6,9 +6,10 @@
 #   python_envs.sh make BUILD    builds and installs them
 # The interpreters:
 #   path    the python3 on PATH: `pip wheel .` builds a wheel, which is installed with the
-#           test, gymnasium, mujoco and tensorboard extras into a fresh venv (numpy, scipy,
-#           pytest, mypy, gymnasium, mujoco, tensorboard from PyPI; bpql-test-extras in the venv
-#           names gymnasium, mujoco and tensorboard, so that their tests must run, not be skipped);
+#           test, gymnasium, mujoco, tensorboard and rliable extras into a fresh venv (numpy,
+#           scipy, pytest, mypy, gymnasium, mujoco, tensorboard, rliable from PyPI;
+#           bpql-test-extras in the venv names gymnasium, mujoco, tensorboard and rliable, so
+#           that their tests must run, not be skipped);
 #   debian  Debian's /usr/bin/python3 (also where it is the python3 on PATH): a fresh venv that
 #           sees Debian's packages (python3-numpy, -scipy, -pytest, -petsc4py; Debian 12's are
 #           the lower bounds pyproject.toml declares), and `pip install .` straight into it (or,
@@ -59,8 +60,8 @@ case $mode in
         [ "$(echo "$wheel" | wc -l)" -eq 1 ] || { echo "python_envs: expected one wheel in $wheels" >&2; exit 1; }
         "$python" -m venv "$venv"
         # With Gymnasium (its wrappers' and registration's tests); the debian venv runs without it.
-        "$venv/bin/python" -m pip install "${pip_flags[@]}" "$wheel[test,gymnasium,mujoco,tensorboard]"
-        echo gymnasium mujoco tensorboard >"$venv/bpql-test-extras"
+        "$venv/bin/python" -m pip install "${pip_flags[@]}" "$wheel[test,gymnasium,mujoco,tensorboard,rliable]"
+        echo gymnasium mujoco tensorboard rliable >"$venv/bpql-test-extras"
       fi
       (cd / && "$venv/bin/python" -c 'import bpql, sys; print(f"  bpql {bpql.__version__} in {bpql.__path__[0]}")')
       "$venv/bin/bpql" --version | sed 's/^/  /'

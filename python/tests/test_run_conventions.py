@@ -152,3 +152,61 @@ def test_load_agent_takes_the_kept_and_the_best_checkpoints_each_to_its_own_eval
         bpql.load_agent(tmp_path / "run", checkpoint=300)
     with pytest.raises(ValueError, match=r"checkpoint must be latest, best or the step of an evaluation, not 'worst'"):
         bpql.load_agent(tmp_path / "run", checkpoint="worst")
+
+
+@pytest.fixture(scope="module")
+def agents_by_tasks(cli, tmp_path_factory):
+    """Two agents by two tasks by three seeds, and their `bpql report` (a reference file puts the
+    tasks on one scale)."""
+    import json
+    base = tmp_path_factory.mktemp("report")
+    folders = []
+    for algo in ("bpql", "augmented-sac"):
+        for env in ("pendulum", "cartpole"):
+            out = base / f"{algo}-{env}"
+            args = [cli, "train", *TINY, "--algo", algo, "--seeds", "0,1,2", "--out", str(out)]
+            args[args.index("pendulum")] = env
+            done = subprocess.run(args, capture_output=True, text=True)
+            assert done.returncode == 0, done.stderr
+            folders.append(str(out))
+    (base / "ref.json").write_text(json.dumps({"pendulum": {"random": -1250, "reference": -150},
+                                               "cartpole": {"random": 20, "reference": 500}}))
+    report = base / "report.json"
+    done = subprocess.run([cli, "report", *folders, "--reference", str(base / "ref.json"), "--reps", "20000",
+                           "--json", str(report)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    return json.loads(report.read_text())
+
+
+def test_bpql_report_agrees_with_rliable_on_the_same_scores(agents_by_tasks):
+    pytest.importorskip("rliable", reason="rliable is not installed here (the rliable extra)")
+    import numpy as np
+    from rliable import library as rly
+    from rliable import metrics
+    doc = agents_by_tasks
+    assert sorted(doc["agents"]) == ["augmented-sac d=1", "bpql d=1"] and doc["tasks"] == ["cartpole", "pendulum"]
+    # rliable's score matrices are runs x tasks; the report's are tasks x runs.
+    scores = {agent: np.array(a["scores"]).T for agent, a in doc["agents"].items()}
+
+    def aggregates(x):
+        return np.array([metrics.aggregate_iqm(x), metrics.aggregate_median(x), metrics.aggregate_mean(x),
+                         metrics.aggregate_optimality_gap(x)])
+    points, intervals = rly.get_interval_estimates(scores, aggregates, reps=20000)
+    names = ("iqm", "median", "mean", "optimality_gap")
+    for agent, a in doc["agents"].items():
+        for k, name in enumerate(names):
+            # The point estimates are the same computation: equal to rounding.
+            assert a[name]["point"] == pytest.approx(points[agent][k], rel=1e-12, abs=1e-12), (agent, name)
+            # The intervals come from other random draws (20000 resamples each): the same within
+            # the sampling error, stated as 5 % of the interval's width (plus 1e-9 for a flat one).
+            low, high = a[name]["ci95"]
+            width = intervals[agent][1, k] - intervals[agent][0, k]
+            assert low == pytest.approx(intervals[agent][0, k], abs=0.05 * width + 1e-9), (agent, name)
+            assert high == pytest.approx(intervals[agent][1, k], abs=0.05 * width + 1e-9), (agent, name)
+    taus = np.array(doc["performance_profile"]["tau"])
+    for agent in scores:
+        np.testing.assert_allclose(doc["performance_profile"][agent], rly.score_distributions(scores[agent], taus),
+                                   rtol=0, atol=1e-12)
+    for entry in doc["probability_of_improvement"]:
+        expected = metrics.probability_of_improvement(scores[entry["x"]], scores[entry["y"]])
+        assert entry["p"] == pytest.approx(expected, rel=1e-12, abs=1e-12)

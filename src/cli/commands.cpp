@@ -51,6 +51,7 @@ const std::vector<Command>& Commands() {
       {"train", "train a deep agent (BPQL and baselines) in a delayed environment", RunTrain},
       {"eval", "evaluate a training run's saved agent with the run's protocol", RunEval},
       {"plot", "learning curves of training runs on one PNG (gnuplot)", RunPlot},
+      {"report", "agents compared over tasks and seeds: IQM with bootstrap intervals", RunReport},
 #endif
   };
   return commands;

@@ -46,6 +46,7 @@ int RunSweep(const std::vector<std::string>& args);
 int RunTrain(const std::vector<std::string>& args);
 int RunPlot(const std::vector<std::string>& args);
 int RunEval(const std::vector<std::string>& args);
+int RunReport(const std::vector<std::string>& args);
 
 /// The table of subcommands, in the order `bpql --help` lists them (train, eval and plot only
 /// in a build with the deep side, BPQL_DEEP).

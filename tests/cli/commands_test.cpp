@@ -69,7 +69,7 @@ TEST(CommandsTest, TheTableListsEveryCommandOnceInHelpOrder) {
     EXPECT_GT(std::string(c.summary).size(), 10u) << c.name;
   }
 #if BPQL_DEEP
-  const std::vector<std::string> expected = {"verify", "learn", "sweep", "train", "eval", "plot"};
+  const std::vector<std::string> expected = {"verify", "learn", "sweep", "train", "eval", "plot", "report"};
 #else
   const std::vector<std::string> expected = {"verify", "learn", "sweep"};
 #endif

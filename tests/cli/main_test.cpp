@@ -20,7 +20,7 @@ using bpql::testing::CliRun;
 int Lines(const std::string& text) { return static_cast<int>(std::count(text.begin(), text.end(), '\n')); }
 
 #if BPQL_DEEP
-const char* const kCommands[] = {"verify", "learn", "sweep", "train", "plot"};
+const char* const kCommands[] = {"verify", "learn", "sweep", "train", "eval", "plot", "report"};
 #else
 const char* const kCommands[] = {"verify", "learn", "sweep"};
 #endif
