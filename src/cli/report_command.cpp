@@ -21,6 +21,7 @@
 #include "bpql/deep/training/seed_statistics.hpp"
 #include "bpql/support/file_io.hpp"
 #include "commands.hpp"
+#include "gnuplot.hpp"
 #include "option_rows.hpp"
 #include "parse_options.hpp"
 
@@ -32,7 +33,7 @@ namespace {
 
 struct ReportArgs {
   int score = 0;  // 0: the final evaluation, 1: the mean of the last three
-  std::string reference, json;
+  std::string reference, json, plot;
   int reps = 2000;
   long seed = 0;
 };
@@ -49,6 +50,10 @@ const OptionRow<ReportArgs> kReportRows[] = {
     {.name = "reps", .field = OptionMember<&ReportArgs::reps>(), .help = "stratified bootstrap resamples", .low = 1,
      .high = 1000000},
     {.name = "seed", .field = OptionMember<&ReportArgs::seed>(), .help = "seed of the bootstrap's draws", .low = 0},
+    {.name = "plot", .form = OptionForm::kText, .field = OptionMember<&ReportArgs::plot>(),
+     .help = "also draw the IQM with its interval per agent and the performance profiles to FILE (.png, .svg or "
+             ".pdf; gnuplot)",
+     .show_default = false, .value_name = "FILE"},
     {.name = "json", .form = OptionForm::kText, .field = OptionMember<&ReportArgs::json>(),
      .help = "also write the report as JSON (bpql-report/1) to FILE, atomically", .show_default = false,
      .value_name = "FILE"},
@@ -78,6 +83,44 @@ Status ReadReferences(const std::string& path, std::map<std::string, std::pair<d
 
 std::string Interval(const deep::IntervalEstimate& e) { return fmt::format("{:.3f} [{:.3f}, {:.3f}]", e.point, e.low, e.high); }
 
+// The report's picture: left, each agent's IQM with its 95 % interval; right, the performance
+// profiles. The script is constants only; the agents' names are labels (ARG3), the numbers a
+// data file.
+Status DrawReport(const nlohmann::json& doc, const std::string& terminal, const std::string& out) {
+  std::vector<std::string> labels;
+  std::ostringstream data, script;
+  data.precision(17);
+  int k = 0;
+  for (const auto& [agent, a] : doc.at("agents").items()) {
+    labels.push_back(agent);
+    data << k << " " << a.at("iqm").at("point").get<double>() << " " << a.at("iqm").at("ci95")[0].get<double>() << " "
+         << a.at("iqm").at("ci95")[1].get<double>() << "\n";
+    ++k;
+  }
+  data << "\n\n";
+  const nlohmann::json& profile = doc.at("performance_profile");
+  for (const std::string& agent : labels) {
+    for (std::size_t i = 0; i < profile.at("tau").size(); ++i)
+      data << profile.at("tau")[i].get<double>() << " " << profile.at(agent)[i].get<double>() << "\n";
+    data << "\n\n";
+  }
+  script << "set terminal " << terminal << "\nset output OUTPUT\n" << GnuplotSplitLabels(labels.size())
+         << "set multiplot layout 1,2\nset title 'IQM with 95% stratified bootstrap interval'\nset grid\n"
+         << "set ytics (";
+  for (std::size_t i = 0; i < labels.size(); ++i) script << (i ? ", " : "") << "LABEL[" << i + 1 << "] " << i;
+  script << ")\nset yrange [-1:" << labels.size() << "]\nset xlabel ARG2\nset xtics rotate by -30\n"
+         << "plot DATA index 0 using 2:1:3:4 with xerrorbars pt 7 notitle\n"
+         << "set title 'performance profiles'\nset ytics auto\nset yrange [0:1.05]\nset xlabel ARG2\nset xtics norotate\n"
+         << "set ylabel 'fraction of runs with score > tau'\nset key below\nplot ";
+  for (std::size_t i = 0; i < labels.size(); ++i)
+    script << (i ? ", " : "") << "DATA index " << i + 1 << " using 1:2 with steps lw 2 title LABEL[" << i + 1 << "]";
+  script << "\nunset multiplot\n";
+  const std::string axis = doc.at("normalised").get<bool>() ? "normalised score" : "return";
+  std::string picture;
+  BPQL_RETURN_IF_ERROR(RunGnuplot(script.str(), {axis, JoinGnuplotLabels(labels)}, out, &picture, data.str()));
+  return WriteFileAtomically(out, picture);
+}
+
 Status ReportCommand(const std::vector<std::string>& args) {
   ReportArgs a;
   po::options_description desc(
@@ -85,7 +128,7 @@ Status ReportCommand(const std::vector<std::string>& args) {
       "Agarwal et al. (NeurIPS 2021) propose: per agent the interquartile mean, median, mean and\n"
       "optimality gap of the normalised scores with stratified bootstrap 95% intervals, and the\n"
       "probability of improvement of each agent over each other. An agent is an algorithm and its delay;\n"
-      "a task is the environment.\n\nusage: bpql report EXPERIMENT... [--reference FILE] [--score final|last3]\n\noptions");
+      "a task is the environment.\n\nusage: bpql report EXPERIMENT... [--reference FILE] [--score final|last3] [--plot FILE]\n\noptions");
   AddHelpOption(&desc);
   AddOptionRows(std::span<const OptionRow<ReportArgs>>(kReportRows), a, &desc);
   po::positional_options_description positional;
@@ -103,6 +146,11 @@ Status ReportCommand(const std::vector<std::string>& args) {
   BPQL_RETURN_IF_ERROR(CheckOptionRanges(std::span<const OptionRow<ReportArgs>>(kReportRows), a));
   if (!vm.count("experiments")) return Status::InvalidArgument("name at least one experiment folder");
   if (!a.json.empty()) BPQL_RETURN_IF_ERROR(CheckWritableOutput(a.json, "--json"));
+  std::string terminal;
+  if (!a.plot.empty()) {
+    BPQL_RETURN_IF_ERROR(GnuplotTerminalFor(a.plot, "--plot", &terminal));
+    BPQL_RETURN_IF_ERROR(CheckWritableOutput(a.plot, "--plot"));
+  }
   // scores[agent][task] = the seeds' scores.
   std::map<std::string, std::map<std::string, std::vector<double>>> scores;
   std::map<std::string, std::vector<std::string>> folders;
@@ -176,6 +224,7 @@ Status ReportCommand(const std::vector<std::string>& args) {
       std::printf("P(%s > %s) = %.3f\n", PrintableText(x).c_str(), PrintableText(y).c_str(), p);
       doc["probability_of_improvement"].push_back({{"x", x}, {"y", y}, {"p", p}});
     }
+  if (!a.plot.empty()) BPQL_RETURN_IF_ERROR(DrawReport(doc, terminal, a.plot));
   if (!a.json.empty()) BPQL_RETURN_IF_ERROR(WriteFileAtomically(a.json, doc.dump(1) + "\n"));
   return Status::Ok();
 }

@@ -62,6 +62,17 @@ TEST(ReportCommandTest, AgentsAreComparedWithTheMetricsOfTheirSeedsScores) {
   const auto& p = doc.at("probability_of_improvement");
   ASSERT_EQ(p.size(), 2u);
   EXPECT_DOUBLE_EQ(p[0].at("p").get<double>() + p[1].at("p").get<double>(), 1.0);
+  // The picture: a PNG from gnuplot; another extension is refused before anything runs.
+  r = Cli("report " + (base / "bpql").string() + " " + (base / "augmented-sac").string() + " --reps 50 --plot " +
+          (base / "report.png").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  std::ifstream png(base / "report.png", std::ios::binary);
+  std::string magic(4, '\0');
+  png.read(magic.data(), 4);
+  EXPECT_EQ(magic, "\x89PNG");
+  r = Cli("report " + (base / "bpql").string() + " --plot " + (base / "report.txt").string());
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_FALSE(fs::exists(base / "report.txt"));
   // Normalised by a reference file: (x - random) / (reference - random).
   std::ofstream(base / "ref.json") << R"({"pendulum": {"random": -1200, "reference": -150}})";
   r = Cli("report " + (base / "bpql").string() + " --reps 50 --reference " + (base / "ref.json").string() + " --json " +
