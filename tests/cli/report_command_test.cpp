@@ -98,6 +98,21 @@ TEST(ReportCommandTest, AgentsAreComparedWithTheMetricsOfTheirSeedsScores) {
   const CliRun missing = Cli("report " + (base / "bpql").string() + " --reference " + (base / "other.json").string());
   EXPECT_EQ(missing.status, 2) << missing.output;
   EXPECT_NE(missing.output.find("no reference for task 'pendulum'"), std::string::npos) << missing.output;
+  // Two tasks: their returns have no common scale without --reference; an agent missing one is
+  // refused by name.
+  std::string cartpole = kTiny;
+  cartpole.replace(cartpole.find("pendulum"), 8, "cartpole");
+  ASSERT_EQ(Cli(cartpole + " --algo bpql --out " + (base / "bpql-cartpole").string()).status, 0);
+  const CliRun scales = Cli("report " + (base / "bpql").string() + " " + (base / "bpql-cartpole").string());
+  EXPECT_EQ(scales.status, 2) << scales.output;
+  EXPECT_NE(scales.output.find("the folders hold 2 tasks, whose returns have no common scale: give --reference"),
+            std::string::npos)
+      << scales.output;
+  const CliRun lacking = Cli("report " + (base / "bpql").string() + " " + (base / "bpql-cartpole").string() + " " +
+                             (base / "augmented-sac").string());
+  EXPECT_EQ(lacking.status, 2) << lacking.output;
+  EXPECT_NE(lacking.output.find("agent 'augmented-sac d=1' has no experiment on task 'cartpole'"), std::string::npos)
+      << lacking.output;
   fs::remove_all(base);
 }
 
